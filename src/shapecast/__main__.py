@@ -1,0 +1,3 @@
+from shapecast.cli.main import main
+
+main()

@@ -1,0 +1,109 @@
+"""Kinematic skeletons and batched forward kinematics.
+
+Convention everywhere in shapecast: rotation matrices act on column vectors, and a joint's global
+rotation is its parent's global rotation times its local one:
+
+    R_global[i] = R_global[parent[i]] @ R_local[i]
+    p[i]        = p[parent[i]] + R_global[parent[i]] @ offset[i]
+    p[root]     = root_position + offset[root]
+
+(SMPL's own convention; the root rotates about its own rest position.) Formats written in the
+row-vector convention (the Human3.6M and CMU exponential-map text files) are converted by their
+readers with ``rowvec_local_rotmats``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from shapecast.geometry.rotations import rotvec_to_rotmat
+
+
+@dataclass(frozen=True, eq=False)
+class Skeleton:
+    """A kinematic tree: joint names, parents (parent index < child index, root -1) and rest offsets.
+
+    ``offsets_m`` (J, 3) is each joint's rest position relative to its parent, in metres; the
+    root's entry is its rest position in the world. Shape-dependent skeletons (SMPL) build one
+    Skeleton per body shape, see ``shapecast.body.smpl``.
+    """
+
+    name: str
+    joint_names: tuple[str, ...]
+    parents: tuple[int, ...]
+    offsets_m: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        j = len(self.joint_names)
+        if len(self.parents) != j or self.offsets_m.shape != (j, 3):
+            raise ValueError(f"skeleton {self.name}: {j} names, {len(self.parents)} parents, offsets {self.offsets_m.shape}")
+        for i, p in enumerate(self.parents):
+            if p >= i or (p < 0 and i != 0):
+                raise ValueError(f"skeleton {self.name}: joint {i} has parent {p}; parents must precede children")
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.joint_names)
+
+    def index(self, name: str) -> int:
+        try:
+            return self.joint_names.index(name)
+        except ValueError:
+            raise KeyError(f"skeleton {self.name} has no joint {name!r}") from None
+
+    def children(self, i: int) -> list[int]:
+        return [c for c, p in enumerate(self.parents) if p == i]
+
+    def rest_positions_m(self) -> np.ndarray:
+        """(J, 3) joint positions at zero rotation."""
+        pos = np.zeros_like(self.offsets_m)
+        for i, p in enumerate(self.parents):
+            pos[i] = self.offsets_m[i] + (pos[p] if p >= 0 else 0.0)
+        return pos
+
+    def forward(
+        self, local_rotmats: torch.Tensor, root_position_m: torch.Tensor | None = None, offsets_m: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """FK with this skeleton's offsets (or per-batch ``offsets_m`` (..., J, 3)); see ``forward_kinematics``."""
+        if offsets_m is None:
+            offsets_m = torch.as_tensor(self.offsets_m, dtype=local_rotmats.dtype, device=local_rotmats.device)
+        return forward_kinematics(local_rotmats, offsets_m, self.parents, root_position_m)
+
+
+def forward_kinematics(
+    local_rotmats: torch.Tensor,
+    offsets: torch.Tensor,
+    parents: tuple[int, ...] | list[int],
+    root_position: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Local joint rotations -> global rotations and joint positions.
+
+    local_rotmats: (..., J, 3, 3); offsets: (J, 3) or broadcastable (..., J, 3) rest offsets;
+    root_position: (..., 3) or None. Returns global_rotmats (..., J, 3, 3), positions (..., J, 3),
+    in the unit of ``offsets``.
+    """
+    j = local_rotmats.shape[-3]
+    batch = local_rotmats.shape[:-3]
+    offsets = offsets.to(local_rotmats.dtype).expand(*batch, j, 3)
+    rots: list[torch.Tensor] = []
+    pos: list[torch.Tensor] = []
+    for i in range(j):
+        p = parents[i]
+        if p < 0:
+            rots.append(local_rotmats[..., i, :, :])
+            root = offsets[..., i, :]
+            pos.append(root if root_position is None else root + root_position.to(root.dtype))
+        else:
+            rots.append(rots[p] @ local_rotmats[..., i, :, :])
+            pos.append(pos[p] + (rots[p] @ offsets[..., i, :, None])[..., 0])
+    return torch.stack(rots, dim=-3), torch.stack(pos, dim=-2)
+
+
+def rowvec_local_rotmats(expmap: torch.Tensor) -> torch.Tensor:
+    """(..., 3) exponential maps of a row-vector format (p = offset @ R_parent) -> column-convention
+    local rotation matrices (..., 3, 3): the transpose of Rodrigues' matrix."""
+    return rotvec_to_rotmat(expmap).transpose(-1, -2)
