@@ -1,0 +1,202 @@
+"""Motion file readers with format detection by content (not only by file name).
+
+Built in: AMASS / shapecast ``.npz`` (SMPL, SMPL-H, SMPL-X), the thesis HDF5 layout, packed stores,
+Human3.6M (99 values per line) and CMU Li et al. 2018 (117) exponential-map text, and the video
+estimators' outputs of ``shapecast.video.imports``. Other modules add formats with
+``register_reader`` (checked before the built-ins, in registration order).
+
+- ``detect_format(path) -> str``
+- ``read_any(path, sequence=None) -> Motion | SkeletonMotion``: one motion; for files holding many
+  sequences (thesis HDF5, packed store) name the ``sequence`` (or the file must hold exactly one).
+- ``read_motion(path)``: the same, but only SMPL motion (used by ``Motion.load``).
+- ``iter_sequences(path) -> (name, motion, attrs)`` over every sequence of any file.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterator, Union
+
+from shapecast.data.formats._text import first_line_width
+from shapecast.data.formats.amass import read_amass_npz
+from shapecast.data.formats.cmu import read_cmu_txt
+from shapecast.data.formats.h36m import read_h36m_txt
+from shapecast.data.formats.skeleton_motion import SkeletonMotion
+from shapecast.data.formats.thesis import iter_thesis_h5
+from shapecast.data.motion import Motion
+from shapecast.errors import InputError
+
+__all__ = [
+    "SkeletonMotion",
+    "Reader",
+    "register_reader",
+    "detect_format",
+    "read_any",
+    "read_motion",
+    "iter_sequences",
+    "read_amass_npz",
+    "read_h36m_txt",
+    "read_cmu_txt",
+    "iter_thesis_h5",
+]
+
+AnyMotion = Union[Motion, SkeletonMotion]
+_HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
+_ZIP_MAGIC = b"PK\x03\x04"
+
+
+@dataclass(frozen=True)
+class Reader:
+    """A file format: ``sniff(path, head)`` says whether ``path`` (first 512 bytes ``head``) is one;
+    ``read(path)`` returns one motion; ``iterate(path)`` (optional) yields (name, motion, attrs)."""
+
+    name: str
+    sniff: Callable[[Path, bytes], bool]
+    read: Callable[[Path], AnyMotion] | None = None
+    iterate: Callable[[Path], Iterator[tuple[str, AnyMotion, dict]]] | None = None
+
+
+_REGISTERED: list[Reader] = []
+
+
+def register_reader(reader: Reader) -> Reader:
+    """Add a format (e.g. BVH from the retarget package). Replaces one of the same name."""
+    _REGISTERED[:] = [r for r in _REGISTERED if r.name != reader.name]
+    _REGISTERED.append(reader)
+    return reader
+
+
+def _hdf5_kind(path: Path) -> str | None:
+    import h5py
+
+    from shapecast.data.formats.thesis import is_thesis_h5
+
+    try:
+        with h5py.File(path, "r") as f:
+            if f.attrs.get("format") in ("shapecast-store", b"shapecast-store"):
+                return "store"
+            return "thesis" if is_thesis_h5(f) else None
+    except OSError:
+        return None
+
+
+def _video_module():
+    try:
+        return importlib.import_module("shapecast.video.imports")
+    except ImportError as e:  # only a missing module is tolerated, not a broken one
+        if getattr(e, "name", None) in ("shapecast.video.imports", "shapecast.video"):
+            return None
+        raise
+
+
+def _is_video_estimate(path: Path, head: bytes) -> bool:
+    if not (path.suffix.lower() in (".pkl", ".pickle", ".joblib", ".pt") or head.startswith(_ZIP_MAGIC)):
+        return False
+    module = _video_module()
+    return module is not None and bool(module.is_video_estimate(path))
+
+
+def _read_video_estimate(path: Path) -> Motion:
+    return _video_module().read_video_estimate(path)
+
+
+def _iter_store(path: Path):
+    from shapecast.data.store import Store
+
+    with Store(path) as store:
+        for name in store.sequence_names():
+            yield name, store.motion(name), store.attrs(name)
+
+
+def _single(reader: Callable[[Path], AnyMotion]):
+    def iterate(path: Path):
+        motion = reader(path)
+        yield Path(path).stem, motion, {}
+
+    return iterate
+
+
+_BUILTIN: tuple[Reader, ...] = (
+    Reader("store", lambda p, h: h.startswith(_HDF5_MAGIC) and _hdf5_kind(p) == "store", iterate=_iter_store),
+    Reader(
+        "thesis",
+        lambda p, h: h.startswith(_HDF5_MAGIC) and _hdf5_kind(p) == "thesis",
+        iterate=lambda p: iter_thesis_h5(p),
+    ),
+    Reader("video-estimate", _is_video_estimate, read=_read_video_estimate),
+    Reader("amass", lambda p, h: h.startswith(_ZIP_MAGIC), read=read_amass_npz),
+    Reader("h36m", lambda p, h: first_line_width(p) == 99, read=read_h36m_txt),
+    Reader("cmu", lambda p, h: first_line_width(p) == 117, read=read_cmu_txt),
+)
+
+
+def _readers() -> list[Reader]:
+    return [*_REGISTERED, *_BUILTIN]
+
+
+def _find_reader(path: str | Path) -> tuple[Path, Reader]:
+    path = Path(path)
+    if path.is_dir():
+        raise InputError("is a folder, not a motion file", path)
+    if not path.exists():
+        raise InputError("file not found", path)
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(512)
+    except OSError as e:
+        raise InputError(f"cannot read ({e.strerror})", path) from None
+    if not head:
+        raise InputError("file is empty", path)
+    for reader in _readers():
+        if reader.sniff(path, head):
+            return path, reader
+    width = first_line_width(path)
+    hint = f" (text with {width} values per line; H3.6M has 99, CMU 117)" if width else ""
+    raise InputError(f"unknown motion format{hint}", path)
+
+
+def detect_format(path: str | Path) -> str:
+    """Name of the format of ``path``: store, thesis, video-estimate, amass, h36m, cmu or a registered one."""
+    return _find_reader(path)[1].name
+
+
+def iter_sequences(path: str | Path) -> Iterator[tuple[str, AnyMotion, dict]]:
+    """Every sequence in ``path`` as (name, Motion | SkeletonMotion, extra attributes)."""
+    path, reader = _find_reader(path)
+    if reader.iterate is not None:
+        yield from reader.iterate(path)
+    else:
+        yield from _single(reader.read)(path)
+
+
+def read_any(path: str | Path, sequence: str | None = None) -> AnyMotion:
+    """One motion from any known file; multi-sequence files need ``sequence`` unless they hold one."""
+    path, reader = _find_reader(path)
+    if reader.read is not None and sequence is None:
+        return reader.read(path)
+    found = []
+    for name, motion, _ in iter_sequences(path):
+        if sequence is None:
+            found.append(name)
+            if len(found) > 1:
+                break
+            first = motion
+        elif name == sequence:
+            return motion
+    if sequence is not None:
+        raise InputError(f"no sequence {sequence!r} in this {reader.name} file", path)
+    if len(found) == 1:
+        return first
+    raise InputError(f"{reader.name} file holds several sequences; name one (e.g. {found[0]!r})", path)
+
+
+def read_motion(path: str | Path, sequence: str | None = None) -> Motion:
+    """SMPL motion from any known file (AMASS / shapecast npz, thesis HDF5, store, video estimates)."""
+    motion = read_any(path, sequence)
+    if isinstance(motion, SkeletonMotion):
+        raise InputError(
+            f"{motion.representation} motion of the {motion.rep.skeleton_name} skeleton, not SMPL (retarget it first)", path
+        )
+    return motion

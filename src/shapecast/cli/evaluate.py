@@ -1,0 +1,89 @@
+"""``shapecast evaluate``: score checkpoints and baselines on a store under a protocol;
+``shapecast benchmark``: train (or load) every model of a suite, evaluate all, write one report."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+from shapecast.errors import InputError
+
+_out = Console()
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("evaluate")
+    def evaluate(
+        data: Path = typer.Option(..., "--data", "-d", help="Packed store (.h5) whose test split is scored."),
+        checkpoint: list[Path] = typer.Option([], "--checkpoint", "-c", help="A trained checkpoint; repeat for several."),
+        model: list[str] = typer.Option([], "--model", "-m", help="A parameter-free baseline by name (zero_velocity, constant_velocity); repeat for several."),
+        protocol: str = typer.Option("martinez8", "--protocol", "-p", help="martinez8 | mao256 | thesis1000 | all (all:STRIDE)."),
+        stride: int = typer.Option(None, "--stride", help="Window stride of protocol 'all' (default 5)."),
+        split: str = typer.Option("test", "--split", help="Store split to evaluate."),
+        horizons: str = typer.Option(None, "--horizons", help="Comma-separated horizons in ms (default: the protocol's)."),
+        out: Path = typer.Option(Path("results"), "--out", "-o", help="Output folder."),
+        renders: int = typer.Option(1, "--renders", help="Sample renders per action (GT beside every model), 0 for none."),
+        device: str = typer.Option("cpu", "--device", help="cpu, cuda, cuda:1, ..."),
+        batch_size: int = typer.Option(256, "--batch-size", help="Windows per forward pass."),
+    ) -> None:
+        """Per action x horizon tables (Markdown, CSV, results.json), rank tables and error curves."""
+        from shapecast.evaluation.run import run_evaluation
+
+        if not checkpoint and not model:
+            raise InputError("give at least one --checkpoint or --model")
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            run = run_evaluation(
+                data, list(checkpoint), list(model), protocol, out, stride=stride, split=split,
+                horizons_ms=None if horizons is None else _parse_horizons(horizons), renders=renders,
+                device=device, batch_size=batch_size,
+            )  # fmt: skip
+        for w in caught:
+            _out.print(f"[yellow]warning:[/] {w.message}", highlight=False)
+        _print_summary(run)
+        _out.print(f"wrote {run.paths['md']}, {run.paths['csv'].name}, {run.paths['json'].name} and plots in {Path(out)}")
+
+    @app.command("benchmark")
+    def benchmark(
+        config: Path = typer.Option(Path("benchmarks/suite_cmu_smpl.yaml"), "--config", help="Suite YAML."),
+        out: Path = typer.Option(None, "--out", "-o", help="Report folder (default: the suite's)."),
+        retrain: bool = typer.Option(False, "--retrain", help="Train again even where a checkpoint exists."),
+        device: str = typer.Option("cpu", "--device"),
+    ) -> None:
+        """Train or load every model of the suite, evaluate them all, write one report (thesis Tables 6-9, Figs 39-40)."""
+        from shapecast.evaluation.benchmark import run_suite
+
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            report = run_suite(config, out_dir=out, retrain=retrain, device=device)
+        for w in caught:
+            _out.print(f"[yellow]warning:[/] {w.message}", highlight=False)
+        _out.print(f"wrote {report}")
+
+
+def _parse_horizons(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise InputError(f"--horizons must be comma-separated numbers in ms, got {text!r}") from None
+    if not values or min(values) <= 0:
+        raise InputError(f"--horizons must be positive, got {text!r}")
+    return values
+
+
+def _print_summary(run) -> None:
+    from rich.table import Table
+
+    from shapecast.evaluation.report import _fmt
+
+    metric, hs, results = run.primary_metric, run.horizons_ms, run.results
+    table = Table(title=f"{run.protocol}: {metric}, average over {len(results[0].curves)} actions")
+    table.add_column("model")
+    for h in hs:
+        table.add_column(f"{h:g} ms", justify="right")
+    for r in results:
+        table.add_row(r.model, *[_fmt(metric, r.value("average", metric, h)) for h in hs])
+    _out.print(table)

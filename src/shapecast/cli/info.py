@@ -1,0 +1,107 @@
+"""``shapecast info FILE``: what a motion file or store holds."""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from shapecast.data.formats import SkeletonMotion, detect_format, iter_sequences, read_any
+from shapecast.data.motion import Motion
+from shapecast.data.store import Store
+
+_out = Console()
+
+
+def _motion_rows(kind: str, motion: Motion | SkeletonMotion) -> list[tuple[str, str]]:
+    rows = [("kind", kind), ("frames", str(motion.num_frames)), ("fps", f"{motion.fps:g}"), ("duration", f"{motion.duration_s:.2f} s")]
+    if isinstance(motion, Motion):
+        rows += [
+            ("representation", "smpl72"),
+            ("joints", "24 (SMPL)"),
+            ("betas", np.array2string(motion.betas, precision=3, max_line_width=200)),
+            ("gender", motion.gender),
+        ]
+        if motion.predicted_from is not None:
+            rows.append(("predicted from", f"frame {motion.predicted_from}"))
+    else:
+        rows += [
+            ("representation", motion.representation),
+            ("joints", f"{motion.num_joints} ({motion.rep.skeleton_name})"),
+            ("betas", "none (fixed skeleton)"),
+        ]
+        if motion.subaction:
+            rows.append(("subaction", motion.subaction))
+    rows += [("subject", motion.subject or "-"), ("action", motion.action or "-"), ("source", motion.source or "-")]
+    return rows
+
+
+def _store_rows(path: Path) -> list[tuple[str, str]]:
+    with Store(path) as s:
+        frames = {n: s.num_frames(n) for n in s.sequence_names()}
+        total = sum(frames.values())
+        rows = [
+            ("kind", f"store ({s.kind})"),
+            ("representation", f"{s.representation} (D={s.feature_dim})"),
+            ("skeleton", f"{s.skeleton_name} ({s.skeleton.num_joints} joints)"),
+            ("fps", f"{s.fps:g}"),
+            ("sequences", str(len(frames))),
+            ("frames", f"{total} ({total / s.fps / 60:.1f} min)"),
+        ]
+        for split, names in sorted(s.splits.items()):
+            n = sum(frames[x] for x in names)
+            rows.append((f"split {split}", f"{len(names)} sequences, {n} frames"))
+        rows.append(("stats over", f"{s.stats_over} ({int(s.constant_dims.sum())} constant columns)"))
+        counts = Counter(s.attrs(n).get("action", "") for n in frames)
+        rows.append(("actions", ", ".join(f"{a} ({counts.get(a, 0)})" for a in s.actions) or "-"))
+        subjects = sorted({s.attrs(n).get("subject", "") for n in frames} - {""})
+        if subjects:
+            rows.append(("subjects", ", ".join(subjects)))
+        names = list(frames)
+        rows.append(("sequence names", ", ".join(names[:6]) + (", ..." if len(names) > 6 else "")))
+        if s.acknowledgement:
+            rows.append(("acknowledgement", s.acknowledgement))
+    return rows
+
+
+def _multi_rows(kind: str, path: Path) -> list[tuple[str, str]]:
+    seqs = list(iter_sequences(path))
+    first = seqs[0][1]
+    frames = sum(m.num_frames for _, m, _ in seqs)
+    subjects = sorted({m.subject for _, m, _ in seqs} - {""})
+    actions = sorted({m.action for _, m, _ in seqs} - {""})
+    return [
+        ("kind", kind),
+        ("sequences", str(len(seqs))),
+        ("frames", str(frames)),
+        ("fps", f"{first.fps:g}"),
+        ("duration", f"{frames / first.fps:.1f} s in all"),
+        ("joints", "24 (SMPL)" if isinstance(first, Motion) else str(first.num_joints)),
+        ("subjects", ", ".join(subjects) or "-"),
+        ("actions", ", ".join(actions) or "-"),
+    ]
+
+
+def info_command(path: Path = typer.Argument(..., help="Motion file or packed store.")) -> None:
+    """Print kind, frames, fps, duration, joints, betas, subject and action of a file."""
+    kind = detect_format(path)
+    if kind == "store":
+        rows = _store_rows(path)
+    elif kind == "thesis":
+        rows = _multi_rows(kind, path)
+    else:
+        rows = _motion_rows(kind, read_any(path))
+    table = Table(title=str(path), show_header=False, title_justify="left")
+    table.add_column(style="bold")
+    table.add_column(overflow="fold")
+    for key, value in rows:
+        table.add_row(key, value)
+    _out.print(table)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("info")(info_command)

@@ -1,0 +1,44 @@
+"""``shapecast pack KIND SOURCE -o data.h5``: pack a dataset into one HDF5 store."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+
+from shapecast.data.packing import pack, pack_kinds
+
+_console = Console(stderr=True)
+
+
+def _kinds_help() -> str:
+    return "; ".join(f"{name}: {k.description}" for name, k in pack_kinds().items())
+
+
+def pack_command(
+    kind: str = typer.Argument(..., help="Dataset kind (amass, thesis, h36m, cmu, ...)."),
+    source: Path = typer.Argument(..., help="Dataset folder (or file for thesis / single files)."),
+    output: Path = typer.Option(..., "-o", "--output", help="Store to write (.h5)."),
+    fps: Optional[float] = typer.Option(None, "--fps", help="Target frame rate (default: the kind's benchmark rate; h36m/amass 25, thesis/cmu keep their own)."),
+    split: str = typer.Option("default", "--split", help="Split scheme: default, or mao (h36m/thesis: train S1,S6-S9, val S11, test S5)."),
+    stats: str = typer.Option("train", "--stats", help="Normalisation statistics over 'train' or 'all' (the thesis)."),
+    compression: str = typer.Option("gzip", "--compression", help="none, lzf, gzip or gzip:LEVEL."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Pack a dataset into a store (see docs/architecture.md for the schema)."""
+    report = pack(
+        kind, source, output, fps=fps, split=split, stats=stats, compression=compression,
+        progress=not quiet, warn=lambda m: _console.print(f"[yellow]warning:[/] {m}", highlight=False, soft_wrap=True),
+    )  # fmt: skip
+    splits = ", ".join(f"{k} {v}" for k, v in sorted(report.split_sizes.items())) or "none"
+    rate = report.source_frames / max(report.seconds, 1e-9)
+    print(
+        f"wrote {report.output}: {report.sequences} sequences, {report.frames} frames at {report.fps:g} fps "
+        f"(splits: {splits}) in {report.seconds:.1f} s, {rate:,.0f} source frames/s"
+    )
+
+
+def register(app: typer.Typer) -> None:
+    app.command("pack", help="Pack a dataset (" + ", ".join(pack_kinds()) + ") into one HDF5 store.")(pack_command)

@@ -1,0 +1,70 @@
+"""``shapecast predict``: forecast the frames that follow a motion file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+_out = Console()
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("predict")
+    def predict(
+        input: Path = typer.Option(..., "--input", "-i", help="Observed motion: any file shapecast reads (AMASS .npz, H3.6M/CMU text, ...)."),
+        output: Path = typer.Option(..., "--output", "-o", help="Output .npz: the input motion with the predicted frames appended."),
+        checkpoint: Path = typer.Option(None, "--checkpoint", "-c", help="Trained checkpoint (default: the bundled dct_mlp)."),
+        model: str = typer.Option(None, "--model", "-m", help="Use a baseline instead (zero_velocity, constant_velocity)."),
+        frames: int = typer.Option(25, "--frames", "-n", help="Frames to predict."),
+        action: str = typer.Option(None, "--action", help="Action label, for models trained with action one-hots."),
+        sequence: str = typer.Option(None, "--sequence", help="Sequence name, for files that hold several (stores, thesis HDF5)."),
+        render: Path = typer.Option(None, "--render", help="Also render the result (.gif / .mp4 / .png)."),
+        device: str = typer.Option("cpu", "--device", help="cpu, cuda, cuda:1, mps or auto."),
+    ) -> None:
+        """Predict FRAMES frames after the end of the input and save observed + predicted frames."""
+        import numpy as np
+
+        from shapecast.data.formats import read_any
+        from shapecast.data.motion import Motion
+        from shapecast.errors import InputError
+        from shapecast.training.predictor import Predictor
+
+        if checkpoint is not None and model is not None:
+            raise InputError("give --checkpoint or --model, not both")
+        motion = read_any(input, sequence=sequence)
+        if model is not None:
+            kind = "smpl72" if isinstance(motion, Motion) else motion.representation
+            predictor = Predictor.from_model(model, representation=kind, fps=motion.fps, device=device)
+        else:
+            predictor = Predictor.load(checkpoint, device=device)
+        result = predictor.predict(motion, frames=frames, action=action)
+        if isinstance(result, Motion):
+            result.save(output)
+        else:
+            from shapecast.fileio import atomic_path
+
+            with atomic_path(output, suffix=".npz") as tmp:
+                np.savez_compressed(tmp, features=result.features, representation=np.str_(result.representation),
+                                    fps=np.float64(result.fps), predicted_from=np.int64(result.meta["predicted_from"]))
+        observed = result.predicted_from if isinstance(result, Motion) else result.meta["predicted_from"]
+        _out.print(f"{predictor.model_name}: {observed} observed + {frames} predicted frames at {result.fps:g} fps -> {output}")
+        if render is not None:
+            _render(result, render)
+            _out.print(f"rendered {render}")
+
+
+def _render(result, path: Path) -> None:
+    """The observed + predicted motion as one body (the renderer marks frames after predicted_from)."""
+    from shapecast.data.motion import Motion
+
+    if isinstance(result, Motion):
+        from shapecast.rendering import render_comparison
+
+        render_comparison(result, None, path)
+    else:
+        from shapecast.rendering import render_skeletons
+
+        joints = result.joints_m().numpy()
+        render_skeletons(joints, {}, result.skeleton.parents, path, fps=result.fps, predicted_from=result.meta["predicted_from"])

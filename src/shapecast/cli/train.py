@@ -1,0 +1,43 @@
+"""``shapecast train``: train any registered model from a YAML config (also under torchrun)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+_out = Console()
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("train")
+    def train(
+        config: Path = typer.Option(..., "--config", "-c", help="Training config YAML (see configs/)."),
+        overrides: list[str] = typer.Option([], "--set", help="Override one setting: section.key=value (repeatable), e.g. optim.lr=1e-4."),
+        resume: bool = typer.Option(False, "--resume", help="Continue exactly from run.out_dir/last.pt."),
+    ) -> None:
+        """Train a model; writes best.pt, last.pt, config.yaml, train/val CSV and TensorBoard logs to run.out_dir.
+
+        Multi-GPU / multi-node: torchrun --nproc_per_node N -m shapecast train --config ...
+        """
+        from shapecast.training.config import load_config
+        from shapecast.training.trainer import train as run_training
+
+        if not config.is_file():
+            raise FileNotFoundError(2, "file not found", str(config))
+        result = run_training(load_config(config, overrides), resume=resume)
+        if result.out_dir is not None and _is_rank0():
+            val = "  ".join(f"{k}={v:.4f}" for k, v in result.val.items() if k.startswith("euler_"))
+            zv = "  ".join(f"{k}={v:.4f}" for k, v in result.zero_velocity.items() if k.startswith("euler_"))
+            _out.print(f"{'interrupted' if result.interrupted else 'done'} at step {result.step} in {result.wall_s:.1f} s; checkpoints in {result.out_dir}")
+            if val:
+                _out.print(f"val Euler error:   {val}")
+            if zv:
+                _out.print(f"zero-velocity:     {zv}")
+
+
+def _is_rank0() -> bool:
+    import os
+
+    return os.environ.get("RANK", "0") == "0"

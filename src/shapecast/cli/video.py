@@ -1,0 +1,54 @@
+"""``shapecast video``: an RGB video in, the person's fitted SMPL motion and its forecast out."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("video")
+    def video(
+        input: Path = typer.Argument(..., help="Input video (.mp4, .mov, ... anything ffmpeg reads) of one person."),
+        output: Path = typer.Option(..., "--output", "-o", help="Output .mp4 (input | fitted body, then forecast); <stem>.npz is written beside it."),
+        seconds: float = typer.Option(1.0, "--seconds", "-s", help="Seconds to predict after the last frame."),
+        checkpoint: Path = typer.Option(None, "--checkpoint", "-c", help="Trained checkpoint (default: the bundled one)."),
+        sliding: bool = typer.Option(False, "--sliding", help="Also forecast from every frame (shown over the fitted body; saved as sliding_pred_poses)."),
+        body: str = typer.Option("skeleton", "--body", help="Right panel: skeleton (fast) or mannequin (shaded mesh)."),
+        iterations: int = typer.Option(250, "--iterations", help="Optimiser steps of the SMPL fit."),
+        max_height: int = typer.Option(720, "--max-height", help="Output video height cap in pixels."),
+        device: str = typer.Option("cpu", "--device", help="Device of the fit: cpu, cuda, ..."),
+    ) -> None:
+        """Fit SMPL (pose + shape) to the person in a video with MediaPipe landmarks, forecast the next seconds."""
+        from rich.console import Console
+
+        from shapecast.errors import InputError
+        from shapecast.video.fit import FitConfig
+        from shapecast.video.pipeline import VideoConfig, progress_bar, run_video
+
+        if output.suffix.lower() != ".mp4":
+            raise InputError("output must be an .mp4 file", output)
+        if iterations < 1:
+            raise InputError(f"--iterations must be >= 1, got {iterations}")
+        cfg = VideoConfig(
+            seconds=seconds,
+            checkpoint=None if checkpoint is None else str(checkpoint),
+            sliding=sliding,
+            body=body,
+            max_height=max_height,
+            fit=FitConfig(iterations=iterations, device=device),
+        )
+        console = Console(stderr=True)
+        with progress_bar(console) as progress:
+            result = run_video(input, output, cfg, progress=progress)
+        for note in result.notes:
+            console.print(f"[yellow]note:[/] {note}", highlight=False)
+        t = result.motion.num_frames
+        console.print(
+            f"{input.name}: {t} frames, person detected in {int(result.detected.sum())}, body fitted on "
+            f"{int(result.fitted.sum())} ({100 * result.fitted.mean():.1f}%); forecast {len(result.pred_poses)} frames at "
+            f"{result.forecast.fps:g} fps with {result.predictor}; total {sum(result.timings_s.values()):.1f} s",
+            highlight=False,
+        )
+        console.print(f"wrote {output} and {output.with_suffix('.npz')}", highlight=False)

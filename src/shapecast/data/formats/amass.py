@@ -1,0 +1,127 @@
+"""AMASS ``.npz`` motion files (SMPL, SMPL-H, SMPL-X) and shapecast's own Motion ``.npz``.
+
+Pose vectors by width:
+- 72 (SMPL): the 24 SMPL joints as they are.
+- 156 (SMPL-H): root + 21 body joints (66 values), then 15 left-hand and 15 right-hand finger joints.
+- 165 (SMPL-X): root + 21 body joints (66), jaw, left eye, right eye (9), then the two hands (90).
+
+SMPL's joints 22/23 (left/right hand) do not exist in SMPL-H or SMPL-X: there the whole hand turns
+with the wrist (joints 20/21) and the fingers articulate on their own. We set SMPL joints 22/23 to
+zero rotation (a flat hand aligned with the wrist) and drop the finger/face joints; this keeps
+every body joint exact. (Copying ``poses[:, :72]`` as some converters do would wrongly put the left
+index finger's two joints into SMPL's hand joints.)
+
+Betas: AMASS stores 16 (SMPL-H/X); SMPL uses the first 10. SMPL-X betas are SMPL-X's shape space
+(as mannequin-x's); ``meta['body_model']`` records which model the file was fitted with.
+"""
+
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from shapecast.data.motion import Motion
+from shapecast.errors import InputError
+
+POSE_WIDTHS = {72: "smpl", 156: "smplh", 165: "smplx"}
+
+
+def _scalar(value) -> object:
+    arr = np.asarray(value)
+    if arr.dtype.kind in "SU" or arr.dtype == object:
+        item = arr.reshape(-1)[0] if arr.size else ""
+        return item.decode(errors="replace") if isinstance(item, bytes) else str(item)
+    if arr.size != 1:
+        raise ValueError(f"expected one value, got shape {arr.shape}")
+    return arr.reshape(-1)[0].item()
+
+
+def smpl_poses_from_amass(poses: np.ndarray, source=None) -> tuple[np.ndarray, str]:
+    """(T, 72|156|165) pose vectors -> ((T, 24, 3) SMPL axis-angle, body model name)."""
+    if poses.ndim != 2 or poses.shape[1] not in POSE_WIDTHS:
+        raise InputError(f"poses must be (T, 72), (T, 156) or (T, 165), got {poses.shape}", source)
+    model = POSE_WIDTHS[poses.shape[1]]
+    if model == "smpl":
+        return poses.reshape(-1, 24, 3), model
+    out = np.zeros((poses.shape[0], 24, 3), dtype=poses.dtype)
+    out[:, :22] = poses[:, :66].reshape(-1, 22, 3)
+    return out, model
+
+
+def _load_npz(path: Path) -> dict[str, np.ndarray]:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as e:
+        msg = str(e).splitlines()[0][:100] if str(e) else type(e).__name__
+        if "allow_pickle" in msg or "Object arrays" in msg:
+            msg = "holds Python objects (not a plain AMASS/shapecast npz)"
+        raise InputError(f"unreadable npz: {msg}", path) from None
+
+
+def read_amass_npz(path: str | Path) -> Motion:
+    """AMASS / shapecast ``.npz`` -> Motion (see the module docstring for the pose mapping)."""
+    path = Path(path)
+    data = _load_npz(path)
+    if "poses" not in data:
+        if "betas" in data and "trans" not in data:
+            raise InputError("AMASS shape file (betas and gender only, no motion)", path)
+        raise InputError(f"npz has no 'poses' key (keys: {', '.join(sorted(data)) or 'none'})", path)
+    poses = np.asarray(data["poses"])
+    if poses.dtype.kind not in "fiu":
+        raise InputError(f"poses are not numbers ({poses.dtype})", path)
+    if poses.ndim == 3 and poses.shape[1:] == (24, 3):
+        poses = poses.reshape(poses.shape[0], 72)
+    poses, model = smpl_poses_from_amass(poses.astype(np.float32), path)
+    t = poses.shape[0]
+    fps = None
+    for key in ("mocap_framerate", "mocap_frame_rate", "fps"):
+        if key in data:
+            try:
+                fps = float(_scalar(data[key]))
+            except (TypeError, ValueError) as e:
+                raise InputError(f"{key}: {e}", path) from None
+            break
+    if fps is None:
+        raise InputError("no frame rate (mocap_framerate or mocap_frame_rate)", path)
+    trans = np.asarray(data["trans"], dtype=np.float32) if "trans" in data else None
+    if trans is not None and trans.shape != (t, 3):
+        raise InputError(f"trans must be ({t}, 3), got {trans.shape}", path)
+    betas = np.asarray(data.get("betas", np.zeros(10)), dtype=np.float32).reshape(-1)
+    if betas.shape[0] < 10:
+        raise InputError(f"betas must have at least 10 values, got {betas.shape[0]}", path)
+    text = {}
+    for key in ("gender", "subject", "action", "source"):
+        try:
+            text[key] = _scalar(data[key]) if key in data else ""
+        except ValueError as e:
+            raise InputError(f"{key}: {e}", path) from None
+    predicted_from = None
+    if "predicted_from" in data:
+        pf = int(_scalar(data["predicted_from"]))
+        predicted_from = None if pf < 0 else pf
+    gender = str(text["gender"]).strip().lower()
+    try:
+        return Motion(
+            poses=poses,
+            betas=betas[:10],
+            trans=trans,
+            fps=fps,
+            gender=gender,
+            subject=str(text["subject"]),
+            action=str(text["action"]),
+            source=str(text["source"]) or str(path),
+            predicted_from=predicted_from,
+        )
+    except InputError as e:  # name this file, not the original source it records
+        raise InputError(e.problem, path) from None
+
+
+def amass_body_model(path: str | Path) -> str:
+    """Which body model an AMASS npz was fitted with: smpl / smplh / smplx (from its pose width)."""
+    data = _load_npz(Path(path))
+    if "surface_model_type" in data:
+        return str(_scalar(data["surface_model_type"])).lower().replace("-", "")
+    return POSE_WIDTHS.get(np.asarray(data.get("poses", np.zeros((0, 0)))).shape[-1], "unknown")

@@ -1,0 +1,56 @@
+"""CMU motion capture in the exponential-map text format of Li et al. 2018 (117 values per line,
+120 Hz, ``train|test/<action folder>/<action>_<n>.txt``), kept in its 38-joint skeleton
+(representation ``cmu117``).
+
+Checked on the files in ../shared: the root position is in ASF length units (pelvis about 1.0 m
+high) and at 120 Hz walking moves the root at about 1.3 m/s, so the raw rate is 120 Hz. Each file's
+first line is a rest-like frame (root rotation exactly zero, a jump of ~20x the usual frame-to-frame
+change); it is kept, as the benchmark code keeps it, and flagged in ``meta["rest_first_frame"]``.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from shapecast.data.formats._text import read_float_table
+from shapecast.data.formats.skeleton_motion import SkeletonMotion
+
+CMU_FPS = 120.0
+CMU_ACKNOWLEDGEMENT = (
+    "The data used in this project was obtained from mocap.cs.cmu.edu. "
+    "The database was created with funding from NSF EIA-0196217."
+)
+
+_NAME = re.compile(r"^(?P<action>.+?)_(?P<sub>\d+)$")
+
+
+def parse_cmu_name(path: str | Path) -> tuple[str, str, str]:
+    """``.../train/walking_extra/walking_10.txt`` -> (split "train", action "walking", "10").
+
+    The action is the file name's stem without its number (the folder ``walking_extra`` holds
+    more walking clips)."""
+    path = Path(path)
+    m = _NAME.match(path.stem)
+    sub = m["sub"] if m else ""
+    action = m["action"] if m else path.stem
+    split = path.parent.parent.name if path.parent.parent.name in ("train", "test", "val") else ""
+    return split, action, sub
+
+
+def _rest_first_frame(data: np.ndarray) -> bool:
+    if data.shape[0] < 3 or np.any(data[0, 3:6] != 0):
+        return False
+    jump = np.abs(data[1] - data[0]).mean()
+    usual = np.abs(np.diff(data[1:], axis=0)).mean()
+    return bool(jump > 5 * max(usual, 1e-9))
+
+
+def read_cmu_txt(path: str | Path, fps: float = CMU_FPS) -> SkeletonMotion:
+    """One CMU exponential-map file -> SkeletonMotion (cmu117, root position in ASF units)."""
+    split, action, sub = parse_cmu_name(path)
+    data = read_float_table(path, 117)
+    meta = {"split": split, "folder": Path(path).parent.name, "rest_first_frame": _rest_first_frame(data)}
+    return SkeletonMotion(data, "cmu117", fps, action=action, subaction=sub, source=str(path), meta=meta)

@@ -1,0 +1,345 @@
+"""``shapecast pack``: turn a dataset (folder or file) into a packed store, one sequence at a time.
+
+Each dataset kind is a ``PackKind`` in a small registry: how to list its source files, how to
+read one file into sequences, its representation, its split schemes and its default frame rate.
+Built in: ``amass``, ``thesis``, ``h36m``, ``cmu``. Other packages add kinds with
+``register_pack_kind``; modules named in ``PLUGIN_MODULES`` are imported (if they exist) before
+the registry is listed, so e.g. ``shapecast.retarget.pack`` can register ``bvh``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterator
+
+from shapecast.data.formats.amass import amass_body_model, read_amass_npz
+from shapecast.data.formats.cmu import CMU_ACKNOWLEDGEMENT, read_cmu_txt
+from shapecast.data.formats.h36m import H36M_ACTIONS, H36M_SPLITS, H36M_SUBJECTS, parse_h36m_name, read_h36m_txt
+from shapecast.data.formats.skeleton_motion import SkeletonMotion
+from shapecast.data.formats.thesis import THESIS_ACTIONS, iter_thesis_h5
+from shapecast.data.motion import Motion
+from shapecast.data.resample import resample
+from shapecast.data.store import StoreWriter
+from shapecast.errors import InputError
+
+__all__ = ["PackItem", "PackKind", "PackReport", "register_pack_kind", "get_pack_kind", "pack_kinds", "pack", "AMASS_SPLITS"]
+
+PLUGIN_MODULES = ("shapecast.retarget.pack",)
+
+
+@dataclass
+class PackItem:
+    """One sequence to store: its name (no '/'), motion, split-relevant info and extra attributes."""
+
+    name: str
+    motion: Motion | SkeletonMotion
+    attrs: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class PackKind:
+    """A dataset kind for ``shapecast pack``.
+
+    list_sources(source) -> files to read (in order; the progress bar counts them);
+    read(path, source, warn) -> PackItems of one file; split_schemes: {name: item -> split or None},
+    must contain ``default``; default_fps: None keeps the source rate.
+    """
+
+    name: str
+    representation: str
+    description: str
+    list_sources: Callable[[Path, Callable[[str], None]], list[Path]]
+    read: Callable[[Path, Path, Callable[[str], None]], Iterator[PackItem]]
+    split_schemes: dict[str, Callable[[PackItem], str | None]]
+    default_fps: float | None = None
+    acknowledgement: str = ""
+    actions: tuple[str, ...] | None = None
+
+
+_KINDS: dict[str, PackKind] = {}
+_plugins_loaded = False
+
+
+def register_pack_kind(kind: PackKind) -> PackKind:
+    if "default" not in kind.split_schemes:
+        raise ValueError(f"pack kind {kind.name}: split_schemes needs 'default'")
+    _KINDS[kind.name] = kind
+    return kind
+
+
+def _load_plugins() -> None:
+    global _plugins_loaded
+    if _plugins_loaded:
+        return
+    _plugins_loaded = True
+    for module in PLUGIN_MODULES:
+        try:
+            importlib.import_module(module)
+        except ModuleNotFoundError as e:
+            if e.name is None or not module.startswith(e.name):
+                raise
+
+
+def pack_kinds() -> dict[str, PackKind]:
+    _load_plugins()
+    return dict(_KINDS)
+
+
+def get_pack_kind(name: str) -> PackKind:
+    kinds = pack_kinds()
+    if name not in kinds:
+        raise InputError(f"unknown dataset kind {name!r} (known: {', '.join(kinds)})")
+    return kinds[name]
+
+
+def _rel_name(path: Path, root: Path) -> str:
+    rel = path.relative_to(root) if root.is_dir() else Path(path.name)
+    return ".".join(rel.with_suffix("").parts).replace("/", ".")
+
+
+# --- AMASS -------------------------------------------------------------------------------------
+
+# Train / validation / test by AMASS sub-dataset (Mao et al. 2020 and later). Folder names of both
+# AMASS releases are accepted.
+AMASS_SPLITS = {
+    "train": ("ACCAD", "MPI_Limits", "CMU", "Eyes_Japan_Dataset", "KIT", "EKUT", "TotalCapture", "TCD_handMocap"),
+    "val": ("HumanEva", "MPI_HDM05", "SFU", "MPI_mosh"),
+    "test": ("BMLrub",),
+}
+_AMASS_ALIASES = {
+    "biomotionlab_ntroje": "BMLrub", "posepriorss": "MPI_Limits", "poseprior": "MPI_Limits",
+    "eyes_japan": "Eyes_Japan_Dataset", "tcdhands": "TCD_handMocap", "hdm05": "MPI_HDM05", "mosh": "MPI_mosh",
+}  # fmt: skip
+_AMASS_CANON = {d.lower(): d for names in AMASS_SPLITS.values() for d in names}
+
+
+def amass_dataset_name(folder: str) -> str:
+    """Canonical AMASS sub-dataset name of a folder name (either release's spelling)."""
+    low = folder.lower()
+    return _AMASS_ALIASES.get(low, _AMASS_CANON.get(low, folder))
+
+
+def _amass_list(source: Path, warn) -> list[Path]:
+    if source.is_file():
+        return [source]
+    files = sorted(p for p in source.rglob("*.npz") if p.name != "shape.npz")
+    if not files:
+        raise InputError("no .npz motion files in this folder", source)
+    return files
+
+
+def _amass_read(path: Path, source: Path, warn) -> Iterator[PackItem]:
+    try:
+        motion = read_amass_npz(path)
+    except InputError as e:
+        if "shape file" in e.problem:
+            return
+        raise
+    rel = path.relative_to(source).parts if source.is_dir() else (path.name,)
+    first = rel[0] if len(rel) > 1 else (source.name if source.is_dir() else path.parent.name)
+    dataset = amass_dataset_name(first)
+    subject = rel[1] if len(rel) > 2 else motion.subject
+    name = _rel_name(path, source)
+    if len(rel) == 1 and source.is_dir():
+        name = f"{source.name}.{name}"
+    yield PackItem(name, motion.replace(subject=subject), {"dataset": dataset, "body_model": amass_body_model(path)})
+
+
+def _amass_split(item: PackItem) -> str | None:
+    for split, names in AMASS_SPLITS.items():
+        if item.attrs["dataset"] in names:
+            return split
+    return None
+
+
+# --- thesis HDF5 ----------------------------------------------------------------------------------
+
+
+def _file_only(what: str):
+    def list_sources(source: Path, warn) -> list[Path]:
+        if not source.is_file():
+            raise InputError(f"expected the {what} file", source)
+        return [source]
+
+    return list_sources
+
+
+def _thesis_read(path: Path, source: Path, warn) -> Iterator[PackItem]:
+    for name, motion, attrs in iter_thesis_h5(path):
+        yield PackItem(name, motion, attrs)
+
+
+def _subject_split(scheme: dict[str, tuple[str, ...]]):
+    def split(item: PackItem) -> str | None:
+        for name, subjects in scheme.items():
+            if item.motion.subject in subjects:
+                return name
+        return None
+
+    return split
+
+
+# --- Human3.6M text -------------------------------------------------------------------------------
+
+
+def _h36m_list(source: Path, warn) -> list[Path]:
+    if source.is_file():
+        return [source]
+    files = sorted(source.glob("S*/*.txt"), key=lambda p: (int(p.parent.name[1:]) if p.parent.name[1:].isdigit() else 99, p.name))
+    if not files:
+        raise InputError("no S*/<action>_<subaction>.txt files (Human3.6M exponential-map layout)", source)
+    present = {(p.parent.name, p.stem.lower()) for p in files}
+    subjects = sorted({p.parent.name for p in files} | set(H36M_SUBJECTS), key=lambda s: int(s[1:]) if s[1:].isdigit() else 99)
+    missing = [f"{s}/{a}_{k}.txt" for s in subjects for a in H36M_ACTIONS for k in (1, 2) if (s, f"{a}_{k}") not in present]
+    if missing:
+        shown = ", ".join(missing[:40]) + (f", ... ({len(missing)} in all)" if len(missing) > 40 else "")
+        warn(f"partial Human3.6M copy: {len(missing)} of {len(subjects) * 30} expected files missing: {shown}")
+    return files
+
+
+def _h36m_read(path: Path, source: Path, warn) -> Iterator[PackItem]:
+    motion = read_h36m_txt(path)
+    subject, action, sub = parse_h36m_name(path)
+    if action not in H36M_ACTIONS:
+        warn(f"{path}: action {action!r} is not one of the 15 Human3.6M actions; stored as is")
+    yield PackItem(f"{subject or 'S?'}.{action}_{sub}", motion, {})
+
+
+# --- CMU Li et al. 2018 text -----------------------------------------------------------------------
+
+
+def _cmu_list(source: Path, warn) -> list[Path]:
+    if source.is_file():
+        return [source]
+    files = sorted(p for split in ("train", "test") for p in (source / split).glob("*/*.txt"))
+    if not files:
+        raise InputError("no train/<action>/*.txt or test/<action>/*.txt files (CMU Li et al. 2018 layout)", source)
+    for split in ("train", "test"):
+        for folder in sorted(p for p in (source / split).glob("*") if p.is_dir()):
+            if not any(folder.glob("*.txt")):
+                warn(f"{folder}: no files (partial copy)")
+    return files
+
+
+def _cmu_read(path: Path, source: Path, warn) -> Iterator[PackItem]:
+    motion = read_cmu_txt(path)
+    split = motion.meta["split"] or "train"
+    yield PackItem(f"{split}.{path.stem}", motion, {"folder": motion.meta["folder"], "split_folder": split})
+
+
+for _kind in (
+    PackKind(
+        "amass", "smpl72", "AMASS folder (or one .npz): SMPL / SMPL-H / SMPL-X fits, splits by sub-dataset",
+        _amass_list, _amass_read, {"default": _amass_split}, default_fps=25.0,
+    ),
+    PackKind(
+        "thesis", "smpl72", "the seed thesis's HDF5 of SMPL estimates from Human3.6M video (keys 000..205)",
+        _file_only("thesis HDF5"), _thesis_read,
+        {"default": _subject_split(H36M_SPLITS["default"]), "mao": _subject_split(H36M_SPLITS["mao"])},
+        actions=THESIS_ACTIONS,
+    ),
+    PackKind(
+        "h36m", "h36m99", "Human3.6M exponential-map text folder S*/<action>_<subaction>.txt (50 Hz)",
+        _h36m_list, _h36m_read,
+        {"default": _subject_split(H36M_SPLITS["default"]), "mao": _subject_split(H36M_SPLITS["mao"])},
+        default_fps=25.0, actions=H36M_ACTIONS,
+    ),
+    PackKind(
+        "cmu", "cmu117", "CMU exponential-map text of Li et al. 2018: train|test/<action>/*.txt (120 Hz)",
+        _cmu_list, _cmu_read, {"default": lambda item: item.attrs["split_folder"]},
+        acknowledgement=CMU_ACKNOWLEDGEMENT,
+    ),
+):  # fmt: skip
+    register_pack_kind(_kind)
+
+
+@dataclass
+class PackReport:
+    output: Path
+    kind: str
+    fps: float
+    sequences: int = 0
+    frames: int = 0
+    source_frames: int = 0
+    split_sizes: dict[str, int] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+def pack(
+    kind: str,
+    source: str | Path,
+    output: str | Path,
+    *,
+    fps: float | None = None,
+    split: str = "default",
+    stats: str = "train",
+    compression: str | None = "gzip",
+    progress: bool = True,
+    warn: Callable[[str], None] | None = None,
+) -> PackReport:
+    """Pack ``source`` of dataset ``kind`` into the store ``output``; see ``shapecast pack --help``."""
+    k = get_pack_kind(kind)
+    source = Path(source)
+    if not source.exists():
+        raise InputError("source not found", source)
+    if split not in k.split_schemes:
+        raise InputError(f"kind {kind} has no split scheme {split!r} (has: {', '.join(k.split_schemes)})")
+    if stats not in ("train", "all"):
+        raise InputError(f"--stats must be train or all, got {stats!r}")
+    assign = k.split_schemes[split]
+    warnings: list[str] = []
+
+    def _warn(msg: str) -> None:
+        warnings.append(msg)
+        if warn is not None:
+            warn(msg)
+
+    t0 = time.perf_counter()
+    files = k.list_sources(source, _warn)
+    target_fps = fps if fps is not None else k.default_fps
+    report = PackReport(Path(output), kind, 0.0, warnings=warnings)
+    writer: StoreWriter | None = None
+    unassigned = 0
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    columns = (TextColumn(f"pack {kind}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+    with Progress(*columns, disable=not progress, transient=False) as bar:
+        task = bar.add_task("files", total=len(files))
+        try:
+            for path in files:
+                for item in k.read(path, source, _warn):
+                    report.source_frames += item.motion.num_frames
+                    motion = resample(item.motion, target_fps)
+                    if writer is None:
+                        report.fps = motion.fps
+                        writer = StoreWriter(
+                            output, kind=kind, representation=k.representation, fps=motion.fps,
+                            acknowledgement=k.acknowledgement, compression=compression, actions=k.actions,
+                            attrs={"split_scheme": split, "source_root": str(source)},
+                        )  # fmt: skip
+                    elif abs(motion.fps - writer.fps) > 1e-6:
+                        raise InputError(f"frame rate {motion.fps} differs from the store's {writer.fps}; pass --fps", path)
+                    s = assign(item)
+                    unassigned += s is None
+                    extra = {k2: v for k2, v in item.attrs.items() if k2 != "split_folder"}
+                    writer.add_motion(item.name, motion, split=s, source_fps=item.motion.fps, **extra)
+                    report.sequences += 1
+                    report.frames += motion.num_frames
+                    if s is not None:
+                        report.split_sizes[s] = report.split_sizes.get(s, 0) + 1
+                bar.advance(task)
+            if writer is None:
+                raise InputError("no sequences found", source)
+            if unassigned:
+                _warn(f"{unassigned} sequence(s) belong to no split (stored, but not in /splits)")
+            writer.finish(stats_over=stats)
+        except BaseException as e:
+            if writer is not None:
+                writer.abort(e)
+            raise
+    report.seconds = time.perf_counter() - t0
+    return report

@@ -1,0 +1,319 @@
+"""Training windows over a packed store: past + future frames, random cropping, subsampling.
+
+Subsampling modes (the thesis's 4.3.1.2), applied to the store's frames:
+- ``none``: consecutive frames;
+- ``even`` / ``odd``: every 2nd frame, starting at an even / odd frame of the sequence;
+- ``window-n`` (``window-2``, ``window-3``...): from each block of n frames keep one, chosen at random.
+
+``make_full_input`` builds the thesis's input types for full-sequence networks (hidden: future
+frames zeroed; repeated: the last observed frame repeated). Models use it too.
+
+Two ways to draw windows, both deterministic given the seed:
+- ``WindowDataset`` (a torch Dataset): item i is window i (``random_crop=False``: the i-th of all
+  windows at ``stride``; ``random_crop=True``: a random window drawn from ``(seed, epoch, i)``);
+- ``WindowBatchSampler``: whole batches in a few vectorised tensor ops; ``batch(step)`` depends only
+  on ``(seed, step)``, so a resumed run sees the same data.
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from shapecast.data.store import Store
+from shapecast.errors import InputError
+
+__all__ = [
+    "INPUT_TYPES",
+    "make_full_input",
+    "normalise",
+    "denormalise",
+    "parse_subsample",
+    "window_span",
+    "WindowDataset",
+    "WindowBatchSampler",
+]
+
+INPUT_TYPES = ("hidden", "repeated")
+
+
+def make_full_input(past: torch.Tensor, frames: int, input_type: str = "repeated") -> torch.Tensor:
+    """past: (B, T_in, D) -> (B, T_in + frames, D) with the ``frames`` future slots filled.
+
+    ``hidden``: zeros (in normalised space: the mean pose); ``repeated``: the last observed frame.
+    """
+    if frames < 0:
+        raise ValueError("frames must be >= 0")
+    if input_type == "hidden":
+        fill = past.new_zeros(*past.shape[:-2], frames, past.shape[-1])
+    elif input_type == "repeated":
+        fill = past[..., -1:, :].expand(*past.shape[:-2], frames, past.shape[-1])
+    else:
+        raise ValueError(f"input_type must be one of {INPUT_TYPES}, got {input_type!r}")
+    return torch.cat([past, fill], dim=-2)
+
+
+def normalise(x: torch.Tensor, mean: torch.Tensor, std: torch.Tensor) -> torch.Tensor:
+    """(..., D) -> (x - mean) / std."""
+    return (x - mean) / std
+
+
+def denormalise(x: torch.Tensor, mean: torch.Tensor, std: torch.Tensor) -> torch.Tensor:
+    """(..., D) -> x * std + mean."""
+    return x * std + mean
+
+
+def parse_subsample(mode: str) -> tuple[str, int]:
+    """``none`` / ``even`` / ``odd`` / ``window-n`` -> (kind, n)."""
+    if mode in ("none", "even", "odd"):
+        return mode, 1 if mode == "none" else 2
+    m = re.fullmatch(r"window-?(\d+)", mode)
+    if m and int(m[1]) >= 1:
+        return "window", int(m[1])
+    raise ValueError(f"subsample must be none, even, odd or window-n, got {mode!r}")
+
+
+def window_span(frames: int, mode: str) -> int:
+    """Store frames one window of ``frames`` output frames covers."""
+    kind, n = parse_subsample(mode)
+    if kind == "none":
+        return frames
+    if kind in ("even", "odd"):
+        return 2 * frames - 1
+    return n * frames
+
+
+def _seed_for(*numbers: int) -> int:
+    return int(np.random.SeedSequence([int(x) & 0xFFFFFFFF for x in numbers]).generate_state(1, np.uint64)[0] >> 1)
+
+
+class WindowDataset(Dataset):
+    """Windows of ``past_frames`` + ``future_frames`` (after subsampling) from one split of a store.
+
+    Items are dicts: past (T_in, D), future (T_out, D) float32 (normalised if ``normalise``),
+    action (int64, index into ``actions``, -1 if none), sequence (int64, index into ``names``),
+    start (int64, first store frame), and for SMPL stores betas (10,).
+
+    weighting: ``windows`` draws every window equally often (long sequences more often);
+    ``sequence`` first draws a sequence uniformly, then a window in it (Martinez / the thesis).
+    Sequences shorter than one window are skipped with a warning.
+    """
+
+    def __init__(
+        self,
+        store: Store | str | Path,
+        split: str = "train",
+        past_frames: int = 50,
+        future_frames: int = 25,
+        *,
+        subsample: str = "none",
+        random_crop: bool = True,
+        stride: int = 1,
+        samples_per_epoch: int | None = None,
+        weighting: str = "windows",
+        normalise: bool = True,
+        zero_root: bool = False,
+        zero_translation: bool = False,
+        seed: int = 0,
+        device: str | torch.device = "cpu",
+    ):
+        if past_frames < 1 or future_frames < 0:
+            raise ValueError("past_frames must be >= 1 and future_frames >= 0")
+        if weighting not in ("windows", "sequence"):
+            raise ValueError("weighting must be 'windows' or 'sequence'")
+        own = not isinstance(store, Store)
+        store = Store(store) if own else store
+        try:
+            self._load(store, split, normalise, zero_root, zero_translation)
+        finally:
+            if own:
+                store.close()
+        self.split = split
+        self.past_frames, self.future_frames = past_frames, future_frames
+        self.frames = past_frames + future_frames
+        self.subsample = subsample
+        self.kind, self.n = parse_subsample(subsample)
+        self.span = window_span(self.frames, subsample)
+        self.random_crop, self.stride = random_crop, max(int(stride), 1)
+        self.weighting, self.seed, self.epoch = weighting, int(seed), 0
+        self.normalised = normalise
+        self._select_sequences()
+        self.samples_per_epoch = samples_per_epoch
+        self.to(device)
+
+    # --- loading ----------------------------------------------------------------------------
+    def _load(self, store: Store, split: str, normalise: bool, zero_root: bool, zero_translation: bool) -> None:
+        names = store.split(split)
+        if not names:
+            raise InputError(f"split {split!r} is empty", store.path)
+        self.store_path = store.path
+        self.fps = store.fps
+        self.representation = store.representation
+        self.rep = store.rep
+        self.actions = list(store.actions)
+        self.mean = torch.as_tensor(store.mean)
+        self.std = torch.as_tensor(store.std)
+        self.all_names = names
+        feats = [store.features(n) for n in names]
+        lengths = np.array([len(f) for f in feats], np.int64)
+        data = torch.from_numpy(np.concatenate(feats, 0)) if feats else torch.zeros(0, store.feature_dim)
+        dims = (list(self.rep.root_orientation_dims) if zero_root else []) + (list(self.rep.translation_dims) if zero_translation else [])
+        if dims:
+            data[:, dims] = 0
+        if normalise:
+            data = (data - self.mean) / self.std
+        self.data = data.float().contiguous()
+        self._all_lengths = lengths
+        self._all_offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+        self._all_actions = np.array([store.action_index(n) for n in names], np.int64)
+        self._all_betas = np.stack([store.betas(n) for n in names]).astype(np.float32) if store.is_smpl else None
+
+    def _select_sequences(self) -> None:
+        nvalid = self._all_lengths - self.span + 1
+        if self.kind in ("even", "odd"):
+            parity = 0 if self.kind == "even" else 1
+            nvalid = np.maximum((nvalid - parity + 1) // 2, 0)  # starts of the right parity
+        keep = nvalid > 0
+        short = [n for n, k in zip(self.all_names, keep) if not k]
+        if short:
+            warnings.warn(f"{len(short)} sequence(s) shorter than a window of {self.span} frames skipped (e.g. {short[0]})", stacklevel=3)
+        if not keep.any():
+            raise InputError(f"no sequence in split {self.split!r} is long enough for a window of {self.span} frames", self.store_path)
+        idx = np.flatnonzero(keep)
+        self.names = [self.all_names[i] for i in idx]
+        self.sequence_ids = idx  # index into all_names
+        self.lengths = self._all_lengths[idx]
+        self.offsets = self._all_offsets[idx]
+        self.nvalid = nvalid[idx]
+        self.seq_actions = self._all_actions[idx]
+        self.betas = None if self._all_betas is None else self._all_betas[idx]
+        self._cum = np.concatenate([[0], np.cumsum(self.nvalid)])
+
+    def to(self, device) -> "WindowDataset":
+        """Move the frames (and index tables) to ``device``; batches are then gathered there."""
+        self.device = torch.device(device)
+        self.data = self.data.to(self.device)
+        t = lambda a: torch.as_tensor(a, device=self.device)  # noqa: E731
+        self._t_offsets, self._t_nvalid, self._t_cum = t(self.offsets), t(self.nvalid), t(self._cum)
+        self._t_actions = t(self.seq_actions)
+        self._t_betas = None if self.betas is None else t(self.betas)
+        self._t_seqids = t(self.sequence_ids)
+        self._arange = torch.arange(self.frames, device=self.device)
+        return self
+
+    # --- sizes ------------------------------------------------------------------------------
+    @property
+    def num_windows(self) -> int:
+        """Distinct windows at stride 1 (before window-n's random choices)."""
+        return int(self._cum[-1])
+
+    def __len__(self) -> int:
+        if self.random_crop:
+            return self.samples_per_epoch or len(self.names)
+        return int(sum((nv + self.stride - 1) // self.stride for nv in self.nvalid))
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = int(epoch)
+
+    # --- drawing ----------------------------------------------------------------------------
+    def _starts_to_index(self, seq: torch.Tensor, k: torch.Tensor, gen: torch.Generator | None) -> tuple[torch.Tensor, torch.Tensor]:
+        """seq (B,), k-th valid start (B,) -> first store frame (B,), gather index (B, frames)."""
+        if self.kind in ("even", "odd"):
+            start = 2 * k + (0 if self.kind == "even" else 1)
+            offs = 2 * self._arange
+        elif self.kind == "window":
+            start = k
+            pick = torch.randint(0, self.n, (len(seq), self.frames), generator=gen, device=self.device) if self.n > 1 else 0
+            offs = self.n * self._arange + pick
+        else:
+            start, offs = k, self._arange
+        index = self._t_offsets[seq, None] + start[:, None] + offs
+        return start, index
+
+    def _pack(self, seq: torch.Tensor, start: torch.Tensor, index: torch.Tensor) -> dict[str, torch.Tensor]:
+        window = self.data[index]  # (B, frames, D)
+        out = {
+            "past": window[:, : self.past_frames],
+            "future": window[:, self.past_frames :],
+            "action": self._t_actions[seq],
+            "sequence": self._t_seqids[seq],
+            "start": start,
+        }
+        if self._t_betas is not None:
+            out["betas"] = self._t_betas[seq]
+        return out
+
+    def draw(self, batch_size: int, gen: torch.Generator) -> dict[str, torch.Tensor]:
+        """A random batch (B, ...) from generator ``gen`` (on this dataset's device)."""
+        if self.weighting == "windows":
+            w = torch.randint(0, self.num_windows, (batch_size,), generator=gen, device=self.device)
+            seq = torch.searchsorted(self._t_cum, w, right=True) - 1
+            k = w - self._t_cum[seq]
+        else:
+            seq = torch.randint(0, len(self.names), (batch_size,), generator=gen, device=self.device)
+            u = torch.rand(batch_size, generator=gen, device=self.device, dtype=torch.float64)
+            k = torch.minimum((u * self._t_nvalid[seq]).long(), self._t_nvalid[seq] - 1)
+        start, index = self._starts_to_index(seq, k, gen)
+        return self._pack(seq, start, index)
+
+    def _generator(self, *key: int) -> torch.Generator:
+        g = torch.Generator(device=self.device)
+        g.manual_seed(_seed_for(self.seed, *key))
+        return g
+
+    def window(self, i: int) -> dict[str, torch.Tensor]:
+        """Window i (see the class doc), as a batch of one."""
+        if not 0 <= i < len(self):
+            raise IndexError(i)
+        gen = self._generator(self.epoch, i)
+        if self.random_crop:
+            return self.draw(1, gen)
+        per_seq = (self.nvalid + self.stride - 1) // self.stride
+        cum = np.concatenate([[0], np.cumsum(per_seq)])
+        s = int(np.searchsorted(cum, i, side="right") - 1)
+        seq = torch.tensor([s], device=self.device)
+        k = torch.tensor([(i - cum[s]) * self.stride], device=self.device)
+        start, index = self._starts_to_index(seq, k, gen)
+        return self._pack(seq, start, index)
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        return {k: v[0] for k, v in self.window(int(i)).items()}
+
+    def denormalise(self, x: torch.Tensor) -> torch.Tensor:
+        """(..., D) normalised -> store units (identity if the dataset is not normalised)."""
+        if not self.normalised:
+            return x
+        return denormalise(x, self.mean.to(x.device, x.dtype), self.std.to(x.device, x.dtype))
+
+
+class WindowBatchSampler:
+    """Fast random batches: ``batch(step)`` is a function of (seed, step) only.
+
+    >>> sampler = WindowBatchSampler(dataset, batch_size=256, seed=0)
+    >>> for step, batch in zip(range(start_step, steps), sampler.iterate(start_step)): ...
+    """
+
+    def __init__(self, dataset: WindowDataset, batch_size: int = 256, seed: int | None = None):
+        self.dataset = dataset
+        self.batch_size = int(batch_size)
+        self.seed = dataset.seed if seed is None else int(seed)
+
+    def batch(self, step: int) -> dict[str, torch.Tensor]:
+        gen = torch.Generator(device=self.dataset.device)
+        gen.manual_seed(_seed_for(self.seed, 0x5A3, step))
+        return self.dataset.draw(self.batch_size, gen)
+
+    def iterate(self, start_step: int = 0) -> Iterator[dict[str, torch.Tensor]]:
+        step = start_step
+        while True:
+            yield self.batch(step)
+            step += 1
+
+    def __iter__(self) -> Iterator[dict[str, torch.Tensor]]:
+        return self.iterate(0)

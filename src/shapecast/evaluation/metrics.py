@@ -1,0 +1,118 @@
+"""Error metrics of motion prediction, as pure batched tensor functions, one value per frame.
+
+Every function takes predictions and ground truth of the same shape and returns per-frame errors
+``(B, T)``: the protocols average them over windows, and a table reads one frame (a horizon) or a
+mean over frames. Feature vectors are *un-normalised* unless the name says ``normalised``.
+
+The thesis's five metrics (its section 4.4.2.2) are these functions applied to the whole window
+(observed + predicted frames) or to the predicted frames only; see ``shapecast.evaluation.evaluate``.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from shapecast.geometry.rotations import rotvec_to_euler_protocol
+
+__all__ = [
+    "STD_THRESHOLD",
+    "euler_features",
+    "euler_error",
+    "expmap_error",
+    "normalised_mse",
+    "mpjpe_mm",
+    "kept_columns",
+]
+
+STD_THRESHOLD = 1e-4
+"""Columns whose ground-truth std is not above this are left out of the Euler error (the protocol)."""
+
+
+def _column_mask(dim: int, ignored: slice | list[int] | tuple[int, ...], device) -> torch.Tensor:
+    mask = torch.ones(dim, dtype=torch.bool, device=device)
+    mask[ignored if isinstance(ignored, slice) else list(ignored)] = False
+    return mask
+
+
+def euler_features(features: torch.Tensor, rotation_start: int) -> torch.Tensor:
+    """Replace every exp-map 3-tuple of a feature vector by the protocol's Euler angles.
+
+    features: (..., D) with exp-map triples in columns ``rotation_start, rotation_start + 3, ...``
+    up to D (3 for H3.6M/CMU files: columns 3..D-1, the root orientation included; 0 for smpl72).
+    Columns before ``rotation_start`` (translation) are copied. The matrix is Rodrigues' of each
+    triple as written (no row-vector transpose), as the published errors were computed.
+    Returns (..., D) in the dtype of ``features``.
+    """
+    d = features.shape[-1]
+    if (d - rotation_start) % 3:
+        raise ValueError(f"{d - rotation_start} rotation columns from {rotation_start} are not 3-tuples")
+    triples = features[..., rotation_start:].reshape(*features.shape[:-1], -1, 3)
+    euler = rotvec_to_euler_protocol(triples).reshape(*features.shape[:-1], d - rotation_start)
+    return torch.cat([features[..., :rotation_start], euler], dim=-1)
+
+
+def kept_columns(
+    gt: torch.Tensor, ignored: slice | list[int] | tuple[int, ...], threshold: float = STD_THRESHOLD
+) -> torch.Tensor:
+    """(B, T, D) ground truth -> (B, D) bool: columns not ignored whose std over the T frames
+    (population std, as numpy's) is above ``threshold``."""
+    std = gt.std(dim=-2, correction=0)
+    return (std > threshold) & _column_mask(gt.shape[-1], ignored, gt.device)
+
+
+def euler_error(
+    pred: torch.Tensor,
+    gt: torch.Tensor,
+    rotation_start: int,
+    ignored: slice | list[int] | tuple[int, ...],
+    threshold: float = STD_THRESHOLD,
+) -> torch.Tensor:
+    """Euler-angle error of the Human3.6M protocol (benchmarks.md section 1), per frame.
+
+    pred, gt: (B, T, D) un-normalised exp-map features of B windows over the T frames to score.
+    Each triple from ``rotation_start`` is turned into Euler angles; ``ignored`` columns (root
+    translation and orientation: 0:6 for H3.6M, 0:3 for smpl72) are set to zero in both; of the
+    rest, the columns whose ground-truth Euler std over the T frames of the window exceeds
+    ``threshold`` are kept; the error of a frame is the L2 norm over the kept columns.
+    Computed in float64. Returns (B, T) radians.
+    """
+    if pred.shape != gt.shape or pred.ndim != 3:
+        raise ValueError(f"pred {tuple(pred.shape)} and gt {tuple(gt.shape)} must be the same (B, T, D)")
+    pred_e = euler_features(pred.double(), rotation_start)
+    gt_e = euler_features(gt.double(), rotation_start)
+    keep = kept_columns(gt_e, ignored, threshold)  # zeroed columns have std 0: never kept
+    sq = (pred_e - gt_e) ** 2 * keep[:, None, :]
+    return sq.sum(-1).sqrt()
+
+
+def expmap_error(pred: torch.Tensor, gt: torch.Tensor, ignored: slice | list[int] | tuple[int, ...]) -> torch.Tensor:
+    """(B, T, D) un-normalised features -> (B, T): L2 norm of the difference over the columns that are
+    not ``ignored`` (root translation/orientation), the thesis's exp-map metric."""
+    if pred.shape != gt.shape:
+        raise ValueError(f"pred {tuple(pred.shape)} and gt {tuple(gt.shape)} differ")
+    mask = _column_mask(gt.shape[-1], ignored, gt.device)
+    return ((pred - gt) ** 2 * mask).sum(-1).sqrt()
+
+
+def normalised_mse(
+    pred_normalised: torch.Tensor, gt_normalised: torch.Tensor, ignored: slice | list[int] | tuple[int, ...]
+) -> torch.Tensor:
+    """(B, T, D) normalised features -> (B, T): mean squared difference over the columns that are not
+    ``ignored`` (the thesis's training loss, which zeroes the root orientation)."""
+    if pred_normalised.shape != gt_normalised.shape:
+        raise ValueError(f"pred {tuple(pred_normalised.shape)} and gt {tuple(gt_normalised.shape)} differ")
+    mask = _column_mask(gt_normalised.shape[-1], ignored, gt_normalised.device)
+    return ((pred_normalised - gt_normalised) ** 2 * mask).sum(-1) / mask.sum()
+
+
+def mpjpe_mm(
+    pred_positions_m: torch.Tensor, gt_positions_m: torch.Tensor, joints: list[int] | tuple[int, ...] | None = None
+) -> torch.Tensor:
+    """Mean per-joint position error. positions: (B, T, J, 3) metres -> (B, T) millimetres, the mean
+    over ``joints`` (all when None) of the Euclidean distance."""
+    if pred_positions_m.shape != gt_positions_m.shape or pred_positions_m.shape[-1] != 3:
+        raise ValueError(f"positions {tuple(pred_positions_m.shape)} and {tuple(gt_positions_m.shape)} must be equal (..., J, 3)")
+    dist = (pred_positions_m - gt_positions_m).norm(dim=-1)
+    if joints is not None:
+        dist = dist[..., list(joints)]
+    return dist.mean(-1) * 1000.0

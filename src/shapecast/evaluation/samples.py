@@ -1,0 +1,66 @@
+"""Sample renders of an evaluation: for the first windows of each action, the ground truth beside
+every model's prediction, through ``shapecast.rendering`` (SMPL stores: a frame strip as the
+thesis's Figures 41-44 and a GIF; skeleton stores: a GIF of the joints)."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from shapecast.data.motion import Motion
+from shapecast.evaluation.evaluate import EvalData, _predict
+from shapecast.evaluation.protocols import Protocol, Window
+
+__all__ = ["render_samples"]
+
+
+def _window_predictions(predictors, data: EvalData, protocol: Protocol, window: Window, action: str, device) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """-> gt (O + P, D) and {model: (O + P, D)} observed frames followed by the prediction."""
+    obs, fut = protocol.observed_frames, protocol.predicted_frames
+    x = data.features[window.sequence]
+    gt = x[window.start : window.start + obs + fut]
+    preds = {}
+    for p in predictors:
+        context = max(int(getattr(p, "past_frames", obs)), obs)
+        past = torch.as_tensor(x[window.start + obs - context : window.start + obs][None], device=device)
+        future = _predict(p, past, fut, action, data.actions)[0].cpu().numpy()
+        preds[p.name] = np.concatenate([gt[:obs], future], axis=0)
+    return gt, preds
+
+
+def render_samples(predictors, data: EvalData, protocol: Protocol, windows: dict[str, list[Window]], out_dir, per_action: int = 1, device="cpu") -> dict[str, Path]:
+    """Render ``per_action`` windows of each action into ``out_dir/samples/``. Returns {label: path};
+    empty, with a warning, when the rendering package is not available."""
+    try:
+        from shapecast.rendering import render_skeletons, render_strip
+    except ImportError as e:
+        warnings.warn(f"sample renders skipped: shapecast.rendering is not available ({e})", stacklevel=2)
+        return {}
+    out = Path(out_dir) / "samples"
+    rep = data.representation
+    obs = protocol.observed_frames
+    paths: dict[str, Path] = {}
+    for action, wins in windows.items():
+        for k, w in enumerate(wins[:per_action]):
+            gt, preds = _window_predictions(predictors, data, protocol, w, action, device)
+            label = f"{action}_{k}"
+            if rep.skeleton_name == "smpl24":
+                betas = data.betas.get(w.sequence, np.zeros(10, np.float32))
+
+                def motion(f: np.ndarray) -> Motion:
+                    return Motion(poses=f.reshape(len(f), 24, 3), betas=betas, fps=data.fps, action=action, predicted_from=obs)
+
+                paths[f"strip_{label}"] = render_strip(
+                    motion(gt), {m: motion(f) for m, f in preds.items()}, out / f"{label}_strip.png", last_observed=obs - 1, progress=False
+                )
+            else:
+                parents = rep.skeleton().parents
+                gt_m = rep.joints_m(torch.as_tensor(gt)).numpy()
+                preds_m = {m: rep.joints_m(torch.as_tensor(f)).numpy() for m, f in preds.items()}
+                paths[f"gif_{label}"] = render_skeletons(
+                    gt_m, preds_m, parents, out / f"{label}.gif", fps=data.fps, predicted_from=obs, size=320, progress=False
+                )
+    return paths

@@ -1,0 +1,137 @@
+"""The one interface every motion model implements.
+
+A model maps observed frames to future frames on *normalised* features (the store's mean/std):
+``forward(past: (B, T_in, D), frames) -> (B, frames, D)``. Models with a fixed native output length
+(``native_frames``) roll out autoregressively: predict a chunk, append it to the context, predict
+again from the last ``past_frames`` frames, until ``frames`` are produced. ``loss`` returns the
+training objective; the default is the weighted mean squared error on the predicted frames.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any, ClassVar
+
+import torch
+from torch import nn
+
+__all__ = ["ModelConfig", "MotionModel", "weighted_mse", "rnn_class"]
+
+
+@dataclass
+class ModelConfig:
+    """Settings every model has. Plain types only: the dataclass is stored in checkpoints as a dict.
+
+    input_dim: D, the feature dimension of the store's representation (72, 99, 117, ...).
+    past_frames: T_in, observed frames the model reads (longer inputs are cropped to the last T_in).
+    num_actions: size of the action one-hot (0: the model ignores actions).
+    """
+
+    input_dim: int = 72
+    past_frames: int = 50
+    num_actions: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> "ModelConfig":
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown settings for {cls.__name__}: {', '.join(unknown)} (known: {', '.join(sorted(known))})")
+        return cls(**values)
+
+
+def weighted_mse(pred: torch.Tensor, target: torch.Tensor, dim_weights: torch.Tensor | None = None) -> torch.Tensor:
+    """Mean squared error over (B, T, D), each feature column scaled by ``dim_weights`` (D,).
+
+    Columns with weight 0 (root orientation in the thesis's loss, constant columns) do not count in
+    the mean, so the loss scale does not depend on how many columns are ignored.
+    """
+    sq = (pred - target) ** 2
+    if dim_weights is None:
+        return sq.mean()
+    w = dim_weights.to(sq)
+    return (sq * w).sum() / (w.sum() * sq.shape[0] * sq.shape[1]).clamp_min(1e-12)
+
+
+def rnn_class(cell: str) -> type[nn.RNNBase]:
+    """"gru" -> nn.GRU, "lstm" -> nn.LSTM."""
+    try:
+        return {"gru": nn.GRU, "lstm": nn.LSTM}[cell.lower()]
+    except KeyError:
+        raise ValueError(f"rnn cell must be 'gru' or 'lstm', got {cell!r}") from None
+
+
+class MotionModel(nn.Module):
+    """Base class: subclasses set ``config_class`` and implement ``predict_native``.
+
+    native_frames: how many frames one call of ``predict_native`` yields (None: any number).
+    trainable: False for the parameter-free baselines.
+    """
+
+    config_class: ClassVar[type[ModelConfig]] = ModelConfig
+    name: ClassVar[str] = ""
+    trainable: ClassVar[bool] = True
+
+    def __init__(self, config: ModelConfig):
+        super().__init__()
+        self.config = config
+
+    @property
+    def native_frames(self) -> int | None:
+        return None
+
+    def predict_native(self, past: torch.Tensor, frames: int, action: torch.Tensor | None) -> torch.Tensor:
+        """past: (B, past_frames, D) -> (B, frames, D), frames <= native_frames."""
+        raise NotImplementedError
+
+    def _check_past(self, past: torch.Tensor) -> torch.Tensor:
+        if past.ndim != 3 or past.shape[-1] != self.config.input_dim:
+            raise ValueError(f"past must be (B, T, {self.config.input_dim}), got {tuple(past.shape)}")
+        if past.shape[1] < self.config.past_frames:
+            raise ValueError(f"{self.name} needs {self.config.past_frames} observed frames, got {past.shape[1]}")
+        return past[:, -self.config.past_frames :]
+
+    def action_one_hot(self, action: torch.Tensor | None, batch: int, like: torch.Tensor) -> torch.Tensor | None:
+        """action: (B,) int indices or (B, A) one-hot -> (B, A) float, or None when actions are off."""
+        if self.config.num_actions == 0:
+            return None
+        if action is None:
+            raise ValueError(f"{self.name} was trained with action labels: pass action=")
+        action = torch.as_tensor(action, device=like.device)
+        if action.ndim == 1:
+            action = nn.functional.one_hot(action.long(), self.config.num_actions)
+        if action.shape != (batch, self.config.num_actions):
+            raise ValueError(f"action must be (B,) or (B, {self.config.num_actions}), got {tuple(action.shape)}")
+        return action.to(like.dtype)
+
+    def forward(self, past: torch.Tensor, frames: int, action: torch.Tensor | None = None) -> torch.Tensor:
+        """past: (B, T_in >= past_frames, D) normalised -> (B, frames, D) normalised predictions."""
+        context = self._check_past(past)
+        if frames < 1:
+            raise ValueError(f"frames must be >= 1, got {frames}")
+        chunk = self.native_frames or frames
+        outputs: list[torch.Tensor] = []
+        produced = 0
+        while produced < frames:
+            n = min(chunk, frames - produced)
+            out = self.predict_native(context, n, action)
+            outputs.append(out)
+            produced += n
+            if produced < frames:
+                context = torch.cat([context, out], dim=1)[:, -self.config.past_frames :]
+        return torch.cat(outputs, dim=1)
+
+    def loss(
+        self,
+        past: torch.Tensor,
+        future: torch.Tensor,
+        action: torch.Tensor | None = None,
+        dim_weights: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """past: (B, T_in, D), future: (B, T_out, D) -> (scalar loss, {term: detached scalar} for logs)."""
+        pred = self(past, future.shape[1], action)
+        mse = weighted_mse(pred, future, dim_weights)
+        return mse, {"mse": mse.detach()}

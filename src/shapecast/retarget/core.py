@@ -1,0 +1,220 @@
+"""Rotation-based retargeting of any rig with per-frame joint rotations to SMPL-24.
+
+For each mapped SMPL joint k, its global rotation is the source joint's global rotation times a
+constant rest alignment (``retarget.align``): ``G_smpl[k] = G_src[map[k]] @ A[k]``; local
+rotations follow as ``L[k] = G_smpl[parent]^T @ G_smpl[k]``. Working on global rotations keeps
+bone twist and lets a rig have more (or fewer) joints along a chain than SMPL.
+
+The root follows the source's hip centre, scaled by SMPL leg length / source leg length so that
+planted feet stay planted on the smaller or larger body; a constant vertical offset then puts
+SMPL's soles on the floor (y = 0) where the source's feet are planted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from shapecast.body.smpl import SMPL_JOINT_NAMES, SMPL_PARENTS, smpl_skeleton
+from shapecast.data.formats.rig import RigMotion
+from shapecast.data.motion import Motion
+from shapecast.errors import InputError
+from shapecast.geometry.rotations import rotmat_to_rotvec, rotvec_to_rotmat
+from shapecast.geometry.skeleton import Skeleton
+from shapecast.retarget.align import rest_alignment, up_axis_matrix
+from shapecast.retarget.contact import FOOT_JOINTS, lowest_sole_m, planted_mask
+from shapecast.retarget.joint_map import JointMap, builtin_map, detect_map
+
+__all__ = ["Retargeter", "Retargeted", "retarget", "smpl_globals", "globals_to_locals", "locals_to_globals"]
+
+_J = {n: i for i, n in enumerate(SMPL_JOINT_NAMES)}
+_LEGS = (("left_hip", "left_knee", "left_ankle"), ("right_hip", "right_knee", "right_ankle"))
+
+
+def smpl_globals(src_globals: torch.Tensor, idx: list[int | None], align: torch.Tensor) -> torch.Tensor:
+    """src_globals: (..., J, 3, 3) source global rotations in SMPL axes; idx: (24,) source joint per
+    SMPL joint (None: keeps its rest orientation relative to its parent); align: (24, 3, 3).
+    Returns SMPL global rotations (..., 24, 3, 3)."""
+    out: list[torch.Tensor] = []
+    for k, parent in enumerate(SMPL_PARENTS):
+        out.append(out[parent] if idx[k] is None else src_globals[..., idx[k], :, :] @ align[k])
+    return torch.stack(out, dim=-3)
+
+
+def globals_to_locals(globals_: torch.Tensor, parents: tuple[int, ...]) -> torch.Tensor:
+    """(..., J, 3, 3) global rotations -> local rotations L[i] = G[parent]^T G[i] (root: G[0])."""
+    par = [p if p >= 0 else i for i, p in enumerate(parents)]
+    parent_g = globals_[..., par, :, :]
+    local = parent_g.transpose(-1, -2) @ globals_
+    root = [i for i, p in enumerate(parents) if p < 0]
+    local[..., root, :, :] = globals_[..., root, :, :]
+    return local
+
+
+def locals_to_globals(locals_: torch.Tensor, parents: tuple[int, ...]) -> torch.Tensor:
+    """(..., J, 3, 3) local rotations -> global rotations."""
+    out: list[torch.Tensor] = []
+    for i, p in enumerate(parents):
+        out.append(locals_[..., i, :, :] if p < 0 else out[p] @ locals_[..., i, :, :])
+    return torch.stack(out, dim=-3)
+
+
+def _leg_length_m(rest: np.ndarray, idx: list[int]) -> float:
+    return float(np.mean([sum(np.linalg.norm(rest[idx[_J[b]]] - rest[idx[_J[a]]]) for a, b in zip(leg, leg[1:])) for leg in _LEGS]))
+
+
+@dataclass(frozen=True, eq=False)
+class Retargeted:
+    """The converted motion and what the conversion used (the quality report reads it)."""
+
+    motion: Motion
+    retargeter: "Retargeter"
+    ground_offset_m: float
+
+
+class Retargeter:
+    """Everything fixed per (source skeleton, joint map, SMPL shape): index map, rest alignment,
+    axis change and leg-length scale. ``__call__`` converts motions of that skeleton."""
+
+    def __init__(self, skeleton: Skeleton, joint_map: JointMap, up_axis: str = "y", betas=None, source: str | None = None):
+        self.source_skeleton = skeleton
+        self.joint_map = joint_map
+        self.up_axis = joint_map.up or up_axis
+        self.betas = np.zeros(10, np.float32) if betas is None else np.asarray(betas, np.float32).reshape(10)
+        self.smpl_skeleton = smpl_skeleton(self.betas)
+        self.idx = joint_map.indices(skeleton)
+        self.rig_to_smpl = up_axis_matrix(self.up_axis)  # (3, 3) rig world -> SMPL world
+        self.src_rest_m = skeleton.rest_positions_m() @ self.rig_to_smpl.T
+        self.smpl_rest_m = self.smpl_skeleton.rest_positions_m()
+        self._check_source_ancestry(source)
+        self.align = rest_alignment(self.smpl_rest_m, self.src_rest_m, self.idx)
+        src_leg = _leg_length_m(self.src_rest_m, self.idx)
+        if src_leg < 1e-3:
+            raise InputError("the mapped hip, knee and ankle joints of the source coincide: cannot scale the legs", source)
+        self.scale = _leg_length_m(self.smpl_rest_m, list(range(24))) / src_leg
+        hips = [_J["left_hip"], _J["right_hip"]]
+        self.smpl_hip_centre_rel_m = self.smpl_rest_m[hips].mean(0) - self.smpl_rest_m[0]
+
+    def _check_source_ancestry(self, source: str | None) -> None:
+        """A mapped SMPL joint's source joint must descend from its mapped SMPL ancestor's."""
+        parents = self.source_skeleton.parents
+        for k, parent in enumerate(SMPL_PARENTS):
+            anc = parent
+            while anc >= 0 and self.idx[anc] is None:
+                anc = SMPL_PARENTS[anc]
+            if self.idx[k] is None or anc < 0:
+                continue
+            j, target = self.idx[k], self.idx[anc]
+            while j >= 0 and j != target:
+                j = parents[j]
+            if j != target:
+                names = self.source_skeleton.joint_names
+                raise InputError(
+                    f"joint map {self.joint_map.name!r}: {SMPL_JOINT_NAMES[k]} -> {names[self.idx[k]]!r} is not below "
+                    f"{SMPL_JOINT_NAMES[anc]} -> {names[self.idx[anc]]!r} in the source hierarchy",
+                    self.joint_map.path or source,
+                )
+
+    def source_fk(self, rig: RigMotion) -> tuple[torch.Tensor, torch.Tensor]:
+        """Source global rotations (T, J, 3, 3) and joint positions (T, J, 3), in SMPL axes, metres."""
+        globals_, pos = rig.forward()
+        m = torch.as_tensor(self.rig_to_smpl, dtype=globals_.dtype, device=globals_.device)
+        return m @ globals_ @ m.T, pos @ m.T
+
+    def __call__(self, rig: RigMotion, fit_ground: bool = True) -> Retargeted:
+        if rig.skeleton is not self.source_skeleton and rig.skeleton.joint_names != self.source_skeleton.joint_names:
+            raise InputError("motion is of another skeleton than this retargeter's", rig.source or None)
+        src_g, src_p = self.source_fk(rig)
+        dev, dt = src_g.device, src_g.dtype
+        align = torch.as_tensor(self.align, dtype=dt, device=dev)
+        g = smpl_globals(src_g, self.idx, align)
+        local = globals_to_locals(g, SMPL_PARENTS)
+        hips = [self.idx[_J["left_hip"]], self.idx[_J["right_hip"]]]
+        hip_centre = self.scale * src_p[:, hips].mean(1)
+        rel = torch.as_tensor(self.smpl_hip_centre_rel_m, dtype=dt, device=dev)
+        trans = hip_centre - (g[:, 0] @ rel[:, None])[..., 0] - torch.as_tensor(self.smpl_rest_m[0], dtype=dt, device=dev)
+        ground = self.ground_offset_m(src_p, local, trans, rig.fps) if fit_ground else 0.0
+        trans = trans + torch.tensor([0.0, ground, 0.0], dtype=dt, device=dev)
+        motion = Motion(
+            poses=rotmat_to_rotvec(local).cpu().numpy(),
+            betas=self.betas,
+            trans=trans.cpu().numpy(),
+            fps=rig.fps,
+            source=rig.source,
+        )
+        return Retargeted(motion, self, ground)
+
+    def smpl_fk(self, local: torch.Tensor, trans: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(T, 24, 3, 3) local rotations, (T, 3) trans -> global rotations (T, 24, 3, 3) and joint
+        positions (T, 24, 3) on this SMPL shape."""
+        return self.smpl_skeleton.forward(local, trans)
+
+    def planted_sides(self, src_positions_m: torch.Tensor, fps: float) -> torch.Tensor:
+        """(T, J, 3) source joints (SMPL axes) -> (T, 2) bool: left / right foot planted at the source."""
+        planted = torch.zeros(src_positions_m.shape[0], 2, dtype=torch.bool, device=src_positions_m.device)
+        for i, k in enumerate(FOOT_JOINTS):
+            if self.idx[k] is not None:
+                planted[:, i % 2] |= planted_mask(src_positions_m[:, [self.idx[k]]], fps)[:, 0]
+        return planted
+
+    def ground_offset_m(self, src_positions_m: torch.Tensor, local: torch.Tensor, trans: torch.Tensor, fps: float) -> float:
+        """Vertical shift putting the converted soles on y = 0 (median over the source's planted frames)."""
+        planted = self.planted_sides(src_positions_m, fps)
+        if not planted.any():
+            return 0.0
+        g, pos = self.smpl_fk(local, trans)
+        return float(-torch.quantile(lowest_sole_m(g, pos, self.betas)[planted], GROUND_QUANTILE))
+
+    def to_rig(self, motion: Motion, fps: float | None = None) -> RigMotion:
+        """The inverse map: SMPL motion on this SMPL shape -> motion of the source rig (unmapped
+        source joints keep their rest orientation relative to their parent). Used to check that
+        retargeting is exact: rig -> SMPL -> rig -> SMPL returns the same SMPL rotations."""
+        dt = torch.float64
+        local = rotvec_to_rotmat(torch.as_tensor(motion.poses, dtype=dt))
+        g = locals_to_globals(local, SMPL_PARENTS)
+        align = torch.as_tensor(self.align, dtype=dt)
+        by_source = {j: k for k, j in enumerate(self.idx) if j is not None}
+        parents = self.source_skeleton.parents
+        m = torch.as_tensor(self.rig_to_smpl, dtype=dt)
+        src_g: list[torch.Tensor] = []
+        for j, p in enumerate(parents):
+            if j in by_source:
+                k = by_source[j]
+                src_g.append(m.T @ (g[:, k] @ align[k].T) @ m)
+            else:
+                src_g.append(src_g[p] if p >= 0 else m.T @ (g[:, 0] @ align[0].T) @ m)
+        src_global = torch.stack(src_g, dim=1)
+        src_local = globals_to_locals(src_global, parents)
+        # Root: put the source's hip centre where the scaled-back SMPL hip centre is.
+        trans = torch.as_tensor(motion.trans, dtype=dt)
+        rel = torch.as_tensor(self.smpl_hip_centre_rel_m, dtype=dt)
+        hip_centre = (trans + torch.as_tensor(self.smpl_rest_m[0], dtype=dt) + (g[:, 0] @ rel[:, None])[..., 0]) / self.scale
+        hips = [self.idx[_J["left_hip"]], self.idx[_J["right_hip"]]]
+        # The hips' place relative to the root joint, from FK with the root at its rest offset.
+        _, p0 = self.source_skeleton.forward(src_local, None)
+        p0 = p0 @ m.T
+        hip_rel = p0[:, hips].mean(1) - p0[:, 0]
+        root_pos_smpl = hip_centre - hip_rel
+        root_position = root_pos_smpl @ m - torch.as_tensor(self.source_skeleton.offsets_m[0], dtype=dt)
+        return RigMotion(self.source_skeleton, src_local, root_position, fps or motion.fps, self.up_axis, motion.source)
+
+
+def resolve_map(rig: RigMotion, joint_map: JointMap | None) -> JointMap:
+    """The given map, else the reader's suggestion, else the shipped map that fits the skeleton."""
+    if joint_map is not None:
+        return joint_map
+    hint = rig.meta.get("joint_map")
+    if hint:
+        candidate = builtin_map(hint)
+        if candidate.matches(rig.skeleton):
+            return candidate
+    return detect_map(rig.skeleton, rig.source or None)
+
+
+def retarget(rig: RigMotion, joint_map: JointMap | None = None, betas=None) -> Retargeted:
+    """Convert one rig motion to SMPL-24 (shape ``betas``, default zero) with ``joint_map`` (default:
+    the map the reader suggests or the shipped map that fits)."""
+    jm = resolve_map(rig, joint_map)
+    return Retargeter(rig.skeleton, jm, rig.up_axis, betas, rig.source or None)(rig)

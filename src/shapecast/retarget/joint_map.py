@@ -1,0 +1,139 @@
+"""Joint maps: which source-rig joint drives each SMPL-24 joint, read from YAML.
+
+A map file (see the shipped ones in ``retarget/maps/``)::
+
+    name: cmu_bvh30
+    description: CMU BVH conversions, 30 joints (Hips, LHipJoint, LeftUpLeg ...)
+    up: y                    # the rig world's up axis (x, y, z, optionally signed)
+    length_unit_m: 0.056444  # optional: metres per file length unit (BVH files carry no unit)
+    joints:                  # SMPL joint name -> source joint name
+      pelvis: Hips
+      left_hip: LeftUpLeg
+      ...
+
+SMPL joints left out keep their rest orientation relative to their parent. Pelvis, hips, knees
+and ankles must be mapped: they carry the root and the legs that scale the translation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import yaml
+
+from shapecast.body.smpl import SMPL_JOINT_NAMES
+from shapecast.errors import InputError
+from shapecast.geometry.skeleton import Skeleton
+
+__all__ = ["JointMap", "load_joint_map", "builtin_map", "builtin_map_names", "detect_map", "REQUIRED_SMPL_JOINTS"]
+
+MAPS_DIR = Path(__file__).with_name("maps")
+REQUIRED_SMPL_JOINTS = ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle")
+
+
+@dataclass(frozen=True)
+class JointMap:
+    """name; joints: SMPL joint name -> source joint name; up: rig world up axis (or None: the
+    reader's); length_unit_m: metres per file length unit (or None: the reader's); path: the file."""
+
+    name: str
+    joints: dict[str, str]
+    up: str | None = None
+    length_unit_m: float | None = None
+    description: str = ""
+    path: str | None = None
+    extra: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        unknown = [k for k in self.joints if k not in SMPL_JOINT_NAMES]
+        if unknown:
+            raise InputError(f"joint map: {', '.join(unknown)} are not SMPL joints (known: {', '.join(SMPL_JOINT_NAMES)})", self.path)
+        missing = [k for k in REQUIRED_SMPL_JOINTS if k not in self.joints]
+        if missing:
+            raise InputError(f"joint map must map {', '.join(missing)}", self.path)
+        targets = list(self.joints.values())
+        doubled = sorted({t for t in targets if targets.count(t) > 1})
+        if doubled:
+            raise InputError(f"joint map drives several SMPL joints from {', '.join(doubled)}", self.path)
+        if self.length_unit_m is not None and not self.length_unit_m > 0:
+            raise InputError(f"joint map: length_unit_m must be > 0, got {self.length_unit_m}", self.path)
+
+    def indices(self, skeleton: Skeleton) -> list[int | None]:
+        """(24,) source joint index per SMPL joint (None where unmapped). A map naming a joint
+        the skeleton lacks raises InputError listing them."""
+        names = set(skeleton.joint_names)
+        missing = [src for src in self.joints.values() if src not in names]
+        if missing:
+            raise InputError(
+                f"joint map {self.name!r} names {', '.join(repr(m) for m in missing)}, which the skeleton "
+                f"({skeleton.num_joints} joints: {', '.join(skeleton.joint_names[:8])}, ...) does not have",
+                self.path,
+            )
+        return [skeleton.index(self.joints[k]) if k in self.joints else None for k in SMPL_JOINT_NAMES]
+
+    def matches(self, skeleton: Skeleton) -> bool:
+        return all(src in skeleton.joint_names for src in self.joints.values())
+
+
+def _parse(data, path: str | None) -> JointMap:
+    if not isinstance(data, dict) or not isinstance(data.get("joints"), dict):
+        raise InputError("joint map must be a YAML mapping with a 'joints' mapping (SMPL joint: source joint)", path)
+    joints = {str(k): str(v) for k, v in data["joints"].items() if v is not None}
+    unit = data.get("length_unit_m")
+    try:
+        unit = None if unit is None else float(unit)
+    except (TypeError, ValueError):
+        raise InputError(f"joint map: length_unit_m must be a number, got {unit!r}", path) from None
+    up = data.get("up")
+    if up is not None and str(up).strip().lower().lstrip("+-") not in ("x", "y", "z"):
+        raise InputError(f"joint map: up must be x, y or z (optionally signed), got {up!r}", path)
+    known = {"name", "joints", "up", "length_unit_m", "description"}
+    return JointMap(
+        name=str(data.get("name") or (Path(path).stem if path else "map")),
+        joints=joints,
+        up=None if up is None else str(up).strip().lower(),
+        length_unit_m=unit,
+        description=str(data.get("description", "")),
+        path=path,
+        extra={k: v for k, v in data.items() if k not in known},
+    )
+
+
+def load_joint_map(path: str | Path) -> JointMap:
+    """Read a user's YAML joint map; unreadable or malformed files raise InputError."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("joint map file not found", path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (yaml.YAMLError, UnicodeDecodeError) as e:
+        raise InputError(f"joint map is not valid YAML ({e.__class__.__name__})", path) from None
+    return _parse(data, str(path))
+
+
+def builtin_map_names() -> tuple[str, ...]:
+    return tuple(sorted(p.stem for p in MAPS_DIR.glob("*.yaml")))
+
+
+@lru_cache(maxsize=None)
+def builtin_map(name: str) -> JointMap:
+    """One of the shipped maps: ``cmu38``, ``cmu_asf``, ``cmu_bvh30``, ``salsa42``."""
+    path = MAPS_DIR / f"{name}.yaml"
+    if not path.is_file():
+        raise InputError(f"no built-in joint map {name!r}; shipped: {', '.join(builtin_map_names())}")
+    return load_joint_map(path)
+
+
+def detect_map(skeleton: Skeleton, path: str | None = None) -> JointMap:
+    """The shipped map whose source joints all exist in ``skeleton`` (the most specific first)."""
+    candidates = [builtin_map(n) for n in builtin_map_names()]
+    fitting = [m for m in candidates if m.matches(skeleton)]
+    if not fitting:
+        raise InputError(
+            f"no shipped joint map fits this {skeleton.num_joints}-joint rig ({', '.join(skeleton.joint_names[:6])}, ...); "
+            "pass one with --map map.yaml",
+            path,
+        )
+    return max(fitting, key=lambda m: len(m.joints))

@@ -1,0 +1,138 @@
+"""Quality report of one conversion: bone directions, foot skating and ground contact.
+
+- Bones: for every SMPL bone (parent -> child) whose two joints are mapped, the angle between its
+  direction in the converted SMPL body (FK on the SMPL skeleton of the motion's betas) and the
+  direction between the two mapped source joints (FK on the source skeleton); mean and 99th
+  percentile over frames. Limbs (thigh, shin, foot, clavicle, upper arm, forearm, hand) match
+  almost exactly when the map is right; the torso and neck bones show the real compromise.
+- Skating: on the frames where a source foot joint is planted (low and nearly still), its
+  horizontal speed in the source and the matching SMPL joint's in the converted body (cm/s).
+- Ground: the lowest sole height over the clip (negative = below the floor y = 0) and the head's
+  height above the floor, source and converted. SMPL's soles are the rest mesh's sole points,
+  carried rigidly by the ankle (heel) and foot (toes) joints; the source rig has no mesh, so its
+  sole height is a foot joint's height minus that joint's median height when planted.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+
+from shapecast.body.smpl import SMPL_JOINT_NAMES, SMPL_PARENTS
+from shapecast.data.formats.rig import RigMotion
+from shapecast.geometry.rotations import rotvec_to_rotmat
+from shapecast.retarget.contact import FOOT_JOINTS, horizontal_speed_m_s, lowest_sole_m, planted_mask
+from shapecast.retarget.core import Retargeted
+
+__all__ = ["quality_report", "LIMB_JOINTS", "SUMMARY_KEYS", "TARGETS", "check_targets"]
+
+# A bone is named by its child joint; these children end limb bones, every other bone is torso/neck.
+LIMB_JOINTS = frozenset(
+    SMPL_JOINT_NAMES.index(n)
+    for n in (
+        "left_knee", "right_knee", "left_ankle", "right_ankle", "left_foot", "right_foot",
+        "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist",
+        "left_hand", "right_hand",
+    )
+)  # fmt: skip
+SUMMARY_KEYS = ("limb_mean_deg", "limb_p99_deg", "torso_mean_deg", "skate_source_cm_s", "skate_converted_cm_s", "penetration_cm")
+TARGETS = "limbs mean <= 2 deg, p99 <= 5 deg; torso mean <= 20 deg; converted skating <= 1.2 x source + 1 cm/s; penetration <= 2 cm"
+_MIN_BONE_M = 1e-3
+
+
+def _angles_deg(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """(..., 3), (..., 3) -> (...) angle between the vectors in degrees (atan2: exact near 0)."""
+    return torch.rad2deg(torch.atan2(torch.linalg.cross(a, b).norm(dim=-1), (a * b).sum(-1)))
+
+
+def quality_report(rig: RigMotion, result: Retargeted) -> dict:
+    """The report of converting ``rig`` into ``result`` (both at the source frame rate)."""
+    rt = result.retargeter
+    motion = result.motion
+    _, src_p = rt.source_fk(rig)
+    local = rotvec_to_rotmat(torch.as_tensor(motion.poses, dtype=torch.float64))
+    smpl_g, smpl_p = rt.smpl_fk(local, torch.as_tensor(motion.trans, dtype=torch.float64))
+    idx = rt.idx
+
+    bones, limb, torso = [], [], []
+    for k, parent in enumerate(SMPL_PARENTS):
+        if parent < 0 or idx[k] is None or idx[parent] is None:
+            continue
+        if min(np.linalg.norm(rt.src_rest_m[idx[k]] - rt.src_rest_m[idx[parent]]), np.linalg.norm(rt.smpl_rest_m[k] - rt.smpl_rest_m[parent])) < _MIN_BONE_M:
+            continue  # a zero-length bone in either rig has no direction
+        ang = _angles_deg(smpl_p[:, k] - smpl_p[:, parent], src_p[:, idx[k]] - src_p[:, idx[parent]])
+        group = "limb" if k in LIMB_JOINTS else "torso"
+        (limb if group == "limb" else torso).append(ang)
+        bones.append(
+            {
+                "bone": f"{SMPL_JOINT_NAMES[parent]}->{SMPL_JOINT_NAMES[k]}",
+                "source": f"{rig.skeleton.joint_names[idx[parent]]}->{rig.skeleton.joint_names[idx[k]]}",
+                "group": group,
+                "mean_deg": float(ang.mean()),
+                "p99_deg": float(torch.quantile(ang, 0.99)),
+            }
+        )
+
+    feet = [(FOOT_JOINTS[i], idx[FOOT_JOINTS[i]], i) for i in range(len(FOOT_JOINTS)) if idx[FOOT_JOINTS[i]] is not None]
+    src_feet = src_p[:, [s for _, s, _ in feet]]
+    smpl_feet = smpl_p[:, [k for k, _, _ in feet]]
+    planted = planted_mask(src_feet, rig.fps)
+    src_speed = horizontal_speed_m_s(src_feet, rig.fps)
+    smpl_speed = horizontal_speed_m_s(smpl_feet, rig.fps)
+    has_plant = bool(planted.any())
+
+    src_sole = torch.stack(
+        [src_feet[planted[:, f], f, 1].median() if planted[:, f].any() else src_feet[:, f, 1].min() for f in range(len(feet))]
+    )
+    src_lowest = (src_feet[..., 1] - src_sole).min()
+    smpl_lowest = lowest_sole_m(smpl_g, smpl_p, motion.betas).min()
+    head = SMPL_JOINT_NAMES.index("head")
+    head_src = float(src_p[:, idx[head], 1].median()) if idx[head] is not None else math.nan
+
+    def pooled(vals: list[torch.Tensor], q: float | None = None) -> float:
+        if not vals:
+            return math.nan
+        allv = torch.cat(vals)
+        return float(allv.mean() if q is None else torch.quantile(allv, q))
+
+    return {
+        "source": rig.source,
+        "joint_map": rt.joint_map.name,
+        "frames": rig.num_frames,
+        "fps": rig.fps,
+        "betas": "zero" if not np.any(motion.betas) else [float(b) for b in motion.betas],
+        "leg_scale": rt.scale,
+        "ground_offset_cm": 100 * result.ground_offset_m,
+        "limb_mean_deg": pooled(limb),
+        "limb_p99_deg": pooled(limb, 0.99),
+        "torso_mean_deg": pooled(torso),
+        "torso_p99_deg": pooled(torso, 0.99),
+        "planted_fraction": float(planted.float().mean()),
+        "skate_source_cm_s": 100 * float(src_speed[planted].mean()) if has_plant else math.nan,
+        "skate_converted_cm_s": 100 * float(smpl_speed[planted].mean()) if has_plant else math.nan,
+        "lowest_sole_source_cm": 100 * float(src_lowest),
+        "lowest_sole_converted_cm": 100 * float(smpl_lowest),
+        "penetration_source_cm": 100 * max(0.0, -float(src_lowest)),
+        "penetration_cm": 100 * max(0.0, -float(smpl_lowest)),
+        "head_height_source_m": head_src,
+        "head_height_converted_m": float(smpl_p[:, head, 1].median()),
+        "bones": bones,
+    }
+
+
+def check_targets(report: dict) -> list[str]:
+    """The issue's targets this report misses (empty: all met)."""
+    misses = []
+    if not report["limb_mean_deg"] <= 2:
+        misses.append(f"limb mean {report['limb_mean_deg']:.2f} deg > 2")
+    if not report["limb_p99_deg"] <= 5:
+        misses.append(f"limb p99 {report['limb_p99_deg']:.2f} deg > 5")
+    if not report["torso_mean_deg"] <= 20:
+        misses.append(f"torso mean {report['torso_mean_deg']:.2f} deg > 20")
+    if not report["skate_converted_cm_s"] <= 1.2 * report["skate_source_cm_s"] + 1:
+        misses.append(f"skating {report['skate_converted_cm_s']:.2f} cm/s > 1.2 x {report['skate_source_cm_s']:.2f} + 1")
+    if not report["penetration_cm"] <= 2:
+        misses.append(f"penetration {report['penetration_cm']:.2f} cm > 2")
+    return misses

@@ -1,0 +1,77 @@
+"""Checkpoints are data, not code: a dict of tensors and plain Python values, written atomically,
+read with ``torch.load(weights_only=True)`` so a file from anywhere cannot run code on load.
+
+Layout (format "shapecast-checkpoint", version 1):
+  model: {name, config (dict), state (state_dict)}; optimizer, scheduler: state dicts; step;
+  best_metric; rng: {torch, cuda, numpy, python}; train_config: the fully resolved config (dict);
+  stats: {mean, std} (D,) normalisation of the store; representation, fps, actions (names of the
+  one-hot), loss_dims_ignored (columns left out of the loss), package_version.
+"""
+
+from __future__ import annotations
+
+import random
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from shapecast.errors import InputError
+from shapecast.fileio import atomic_path
+
+__all__ = ["FORMAT", "VERSION", "save_checkpoint", "load_checkpoint", "rng_state", "set_rng_state"]
+
+FORMAT = "shapecast-checkpoint"
+VERSION = 1
+_REQUIRED = ("model", "step", "stats", "representation", "fps", "train_config")
+
+
+def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
+    """Write ``payload`` (plus format and version) to ``path`` atomically."""
+    from shapecast import __version__
+
+    payload = {"format": FORMAT, "version": VERSION, "package_version": __version__, **payload}
+    with atomic_path(path, suffix=".pt") as tmp:
+        torch.save(payload, tmp)
+
+
+def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
+    """Read a checkpoint safely; anything that is not a complete shapecast checkpoint -> InputError."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("checkpoint not found", path)
+    try:
+        payload = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as e:  # torch raises UnpicklingError, RuntimeError, EOFError, ... for bad files
+        reason = "it holds objects other than tensors and plain values" if "weights_only" in str(e) else "truncated or not a torch file"
+        raise InputError(f"not a shapecast checkpoint ({reason})", path) from None
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        raise InputError("not a shapecast checkpoint (no 'format: shapecast-checkpoint')", path)
+    if payload.get("version") != VERSION:
+        raise InputError(f"unsupported checkpoint version {payload.get('version')!r} (this shapecast reads {VERSION})", path)
+    missing = [k for k in _REQUIRED if k not in payload]
+    if missing:
+        raise InputError(f"checkpoint lacks {', '.join(missing)}", path)
+    return payload
+
+
+def rng_state() -> dict[str, Any]:
+    """Every random generator the training loop may touch, as tensors and plain values."""
+    np_state = np.random.get_state()
+    return {
+        "torch": torch.get_rng_state(),
+        "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
+        "numpy": {"keys": torch.from_numpy(np_state[1].astype(np.int64)), "pos": int(np_state[2]), "has_gauss": int(np_state[3]), "cached_gaussian": float(np_state[4])},
+        "python": [random.getstate()[0], list(random.getstate()[1]), random.getstate()[2]],
+    }
+
+
+def set_rng_state(state: dict[str, Any]) -> None:
+    torch.set_rng_state(state["torch"])
+    if state["cuda"] and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+    n = state["numpy"]
+    np.random.set_state(("MT19937", n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["cached_gaussian"]))
+    version, internal, gauss = state["python"]
+    random.setstate((version, tuple(internal), gauss))

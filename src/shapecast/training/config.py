@@ -1,0 +1,210 @@
+"""Training configuration: nested dataclasses of plain types, read from YAML, overridden by
+``--set section.key=value``, and saved fully resolved next to every checkpoint."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields, is_dataclass
+from pathlib import Path
+from typing import Any, get_type_hints
+
+import yaml
+
+from shapecast.errors import InputError
+
+__all__ = [
+    "DataConfig",
+    "OptimConfig",
+    "ScheduleConfig",
+    "LossConfig",
+    "EvalConfig",
+    "RunConfig",
+    "TrainConfig",
+    "load_config",
+    "apply_overrides",
+]
+
+
+@dataclass
+class DataConfig:
+    """store: packed HDF5 store (architecture.md). past_frames / future_frames: the training
+    window (observed + supervised frames). subsample: none | even | odd | window-N (thesis 4.3.1.2),
+    applied when windows are cut. time_reversal: flip half of the training windows in time (siMLPe).
+    actions: train only on these actions (None: all). use_actions: feed the action one-hot (MA)."""
+
+    store: str = ""
+    train_split: str = "train"
+    val_split: str = "test"
+    past_frames: int = 50
+    future_frames: int = 25
+    subsample: str = "none"
+    time_reversal: bool = False
+    actions: list[str] | None = None
+    use_actions: bool = False
+
+
+@dataclass
+class OptimConfig:
+    optimizer: str = "adam"  # adam | adamw | sgd
+    lr: float = 1e-3
+    weight_decay: float = 0.0
+    betas: list[float] = field(default_factory=lambda: [0.9, 0.999])
+    momentum: float = 0.0  # sgd only
+    clip_grad_norm: float | None = None
+    batch_size: int = 16
+    iterations: int = 1000
+
+
+@dataclass
+class ScheduleConfig:
+    """kind: constant | constant_then_linear (thesis Table 4: constant for ``constant_steps``, then
+    linear to 0 at the last iteration) | step (Martinez: x ``gamma`` every ``step_every``) |
+    piecewise (lr x ``factors[i]`` from ``milestones[i]`` on; siMLPe: 3e-4 then 1e-5 after 30k)."""
+
+    kind: str = "constant"
+    constant_steps: int = 0
+    step_every: int = 10000
+    gamma: float = 0.95
+    milestones: list[int] = field(default_factory=list)
+    factors: list[float] = field(default_factory=list)
+
+
+@dataclass
+class LossConfig:
+    """zero_root_orientation: leave the root orientation out of the loss (thesis 4.4.2.1).
+    zero_translation: leave the root translation columns (h36m99/cmu117) out too.
+    ignore_constant_dims: leave out the columns the store marks constant."""
+
+    zero_root_orientation: bool = True
+    zero_translation: bool = False
+    ignore_constant_dims: bool = True
+
+
+@dataclass
+class EvalConfig:
+    """Validation every ``every`` steps on ``windows`` fixed windows of the val split, predicting
+    ``future_frames``; Euler errors are reported at ``horizons_ms``."""
+
+    every: int = 500
+    windows: int = 256
+    future_frames: int = 25
+    seed: int = 1234567890
+    batch_size: int = 256
+    horizons_ms: list[int] = field(default_factory=lambda: [80, 160, 320, 400, 560, 1000])
+
+
+@dataclass
+class RunConfig:
+    out_dir: str = "runs/default"
+    seed: int = 0
+    device: str = "auto"  # auto | cpu | cuda | cuda:N | mps
+    num_threads: int = 0  # torch intra-op threads; 0 leaves torch's default
+    log_every: int = 10
+    progress: bool = True
+
+
+_SECTIONS = {
+    "data": DataConfig,
+    "optim": OptimConfig,
+    "schedule": ScheduleConfig,
+    "loss": LossConfig,
+    "eval": EvalConfig,
+    "run": RunConfig,
+}
+
+
+@dataclass
+class TrainConfig:
+    """model: {"name": registered model, <its settings>}; the other sections as above."""
+
+    model: dict[str, Any] = field(default_factory=lambda: {"name": "dct_mlp"})
+    data: DataConfig = field(default_factory=DataConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    run: RunConfig = field(default_factory=RunConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any], source: str | Path | None = None) -> "TrainConfig":
+        if not isinstance(values, dict):
+            raise InputError("config must be a mapping of sections", source)
+        unknown = sorted(set(values) - {"model", *_SECTIONS})
+        if unknown:
+            raise InputError(f"unknown config section(s): {', '.join(unknown)}", source)
+        model = dict(values.get("model") or {})
+        if "name" not in model:
+            raise InputError("config needs model.name", source)
+        sections = {}
+        for name, section_cls in _SECTIONS.items():
+            given = values.get(name) or {}
+            if not isinstance(given, dict):
+                raise InputError(f"config section {name!r} must be a mapping", source)
+            known = {f.name for f in fields(section_cls)}
+            bad = sorted(set(given) - known)
+            if bad:
+                raise InputError(f"unknown key(s) in {name}: {', '.join(bad)} (known: {', '.join(sorted(known))})", source)
+            sections[name] = section_cls(**_coerce_floats(section_cls, given))
+        return cls(model=model, **sections)
+
+
+def _coerce_floats(section_cls: type, given: dict[str, Any]) -> dict[str, Any]:
+    # YAML 1.1 reads "1e-3" as a string; fields typed float take it as the number it is.
+    hints = get_type_hints(section_cls)
+    out = dict(given)
+    for key, value in given.items():
+        if isinstance(value, str) and "float" in str(hints[key]) and _looks_like_float(value):
+            out[key] = float(value)
+    return out
+
+
+def _parse_value(text: str) -> Any:
+    # YAML gives numbers, booleans, null and lists their types: --set optim.lr=1e-4 is a float.
+    value = yaml.safe_load(text)
+    if isinstance(value, str) and _looks_like_float(value):
+        return float(value)
+    return value
+
+
+def _looks_like_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def apply_overrides(values: dict[str, Any], overrides: list[str], source: str | Path | None = None) -> dict[str, Any]:
+    """Apply ``section.key=value`` strings (values parsed as YAML) to a config mapping in place."""
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        parts = key.strip().split(".")
+        if not sep or len(parts) < 2 or not all(parts):
+            raise InputError(f"--set expects section.key=value, got {item!r}", source)
+        node = values
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise InputError(f"--set {key}: {part} is not a section", source)
+        node[parts[-1]] = _parse_value(text)
+    return values
+
+
+def load_config(path: str | Path, overrides: list[str] | None = None) -> TrainConfig:
+    """Read a YAML training config, apply ``--set`` overrides, validate the keys."""
+    path = Path(path)
+    try:
+        values = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as e:
+        raise InputError(f"not valid YAML ({e.__class__.__name__})", path) from None
+    except UnicodeDecodeError:
+        raise InputError("not a text file", path) from None
+    apply_overrides(values, list(overrides or []), path)
+    return TrainConfig.from_dict(values, path)
+
+
+def config_to_yaml(config: TrainConfig | dict[str, Any]) -> str:
+    data = config.to_dict() if is_dataclass(config) else config
+    return yaml.safe_dump(data, sort_keys=False)

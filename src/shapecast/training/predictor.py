@@ -1,0 +1,188 @@
+"""``Predictor``: a trained (or baseline) model with its normalisation, on raw motion.
+
+    p = Predictor.load("runs/x/best.pt")          # or Predictor.load() for the bundled dct_mlp
+    forecast = p.predict(motion, frames=25)        # Motion with 25 predicted frames appended
+    future = p.predict_features(past, frames=25)   # (B, T_in, D) raw features -> (B, 25, D) raw
+
+Columns the model was trained without (``loss_dims_ignored``: root orientation in the thesis's loss,
+constant columns) are not predictions of anything; they are held at their last observed value.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import torch
+
+from shapecast.data.formats.skeleton_motion import SkeletonMotion
+from shapecast.data.motion import Motion
+from shapecast.data.representation import get_representation
+from shapecast.data.resample import resample
+from shapecast.errors import InputError
+from shapecast.models import build_model
+from shapecast.models.base import MotionModel
+from shapecast.training.checkpoint import load_checkpoint
+from shapecast.training.trainer import select_device
+
+__all__ = ["Predictor", "bundled_checkpoint", "BUNDLED"]
+
+_CHECKPOINT_DIR = Path(__file__).resolve().parents[1] / "checkpoints"
+BUNDLED = {"dct_mlp": "dct_mlp_cmu_smpl.pt", "martinez": "martinez_cmu_smpl.pt"}
+
+
+def bundled_checkpoint(name: str = "dct_mlp") -> Path:
+    """Path of a pretrained checkpoint shipped in the package (trained on the bundled CMU sample)."""
+    if name not in BUNDLED:
+        raise InputError(f"no bundled checkpoint {name!r} (bundled: {', '.join(BUNDLED)})")
+    path = _CHECKPOINT_DIR / BUNDLED[name]
+    if not path.is_file():
+        raise InputError("bundled checkpoint missing from this install", path)
+    return path
+
+
+class Predictor:
+    """model: a MotionModel on normalised features; mean, std: (D,) the normalisation;
+    representation: feature layout name; fps: frame rate the model runs at; actions: one-hot names
+    (MA models); hold_dims: columns copied from the last observed frame instead of predicted."""
+
+    def __init__(
+        self,
+        model: MotionModel,
+        mean: torch.Tensor,
+        std: torch.Tensor,
+        representation: str = "smpl72",
+        fps: float = 25.0,
+        actions: Sequence[str] = (),
+        hold_dims: Sequence[int] = (),
+        device: str | torch.device = "auto",
+        source: str = "",
+        train_config: dict[str, Any] | None = None,
+    ):
+        self.rep = get_representation(representation)
+        self.device = select_device(device) if isinstance(device, str) else device
+        self.model = model.to(self.device).eval()
+        self.mean = torch.as_tensor(mean, dtype=torch.float32).to(self.device)
+        self.std = torch.as_tensor(std, dtype=torch.float32).to(self.device)
+        if self.mean.shape != (self.rep.dim,) or self.std.shape != (self.rep.dim,):
+            raise InputError(f"normalisation must be ({self.rep.dim},) for {representation}", source or None)
+        self.fps = float(fps)
+        self.actions = list(actions)
+        self.hold_dims = list(hold_dims)
+        self.source = source
+        self.train_config = train_config or {}
+
+    @property
+    def representation(self) -> str:
+        return self.rep.name
+
+    @property
+    def past_frames(self) -> int:
+        return self.model.config.past_frames
+
+    @property
+    def model_name(self) -> str:
+        return self.model.name
+
+    def __repr__(self) -> str:
+        return f"Predictor({self.model_name}, {self.representation}, {self.fps:g} fps, past_frames={self.past_frames})"
+
+    @classmethod
+    def load(cls, path: str | Path | None = None, device: str | torch.device = "auto") -> "Predictor":
+        """A trained checkpoint (``None``: the bundled dct_mlp)."""
+        path = bundled_checkpoint("dct_mlp") if path is None else Path(path)
+        ckpt = load_checkpoint(path)
+        m = ckpt["model"]
+        try:
+            model = build_model(m["name"], m["config"])
+            model.load_state_dict(m["state"])
+        except (ValueError, KeyError, RuntimeError, TypeError) as e:
+            raise InputError(f"checkpoint model does not load: {str(e).splitlines()[0]}", path) from None
+        return cls(
+            model, ckpt["stats"]["mean"], ckpt["stats"]["std"], ckpt["representation"], ckpt["fps"],
+            ckpt.get("actions", []), ckpt.get("loss_dims_ignored", []), device, str(path), ckpt["train_config"],
+        )
+
+    @classmethod
+    def from_model(
+        cls,
+        name: str,
+        representation: str = "smpl72",
+        fps: float = 25.0,
+        past_frames: int | None = None,
+        mean: Any = None,
+        std: Any = None,
+        device: str | torch.device = "cpu",
+        **settings: Any,
+    ) -> "Predictor":
+        """A model made from settings, not trained (the baselines; or any model for tests)."""
+        rep = get_representation(representation)
+        if past_frames is not None:
+            settings["past_frames"] = past_frames
+        model = build_model(name, input_dim=rep.dim, **settings)
+        mean = torch.zeros(rep.dim) if mean is None else mean
+        std = torch.ones(rep.dim) if std is None else std
+        return cls(model, mean, std, representation, fps, device=device, source=f"<{name}>")
+
+    def _action_ids(self, action, batch: int) -> torch.Tensor | None:
+        if not self.actions:
+            return None
+        if action is None:
+            raise InputError(f"this model needs the action (one of: {', '.join(self.actions)})", self.source or None)
+        names = [action] * batch if isinstance(action, str) else list(action)
+        unknown = sorted({a for a in names if a not in self.actions})
+        if unknown or len(names) != batch:
+            raise InputError(f"actions must be {batch} of: {', '.join(self.actions)} (got {unknown or len(names)})", self.source or None)
+        return torch.tensor([self.actions.index(a) for a in names], device=self.device)
+
+    @torch.no_grad()
+    def predict_features(self, past, frames: int = 25, action: str | Sequence[str] | None = None):
+        """past: (B, T_in, D) or (T_in, D) raw features (numpy or torch), T_in >= past_frames ->
+        (B, frames, D) / (frames, D) raw predicted features, same array type (and device) as ``past``."""
+        is_numpy = not torch.is_tensor(past)
+        x = torch.as_tensor(np.asarray(past)) if is_numpy else past
+        single = x.ndim == 2
+        x = x[None] if single else x
+        if x.ndim != 3 or x.shape[-1] != self.rep.dim:
+            raise InputError(f"past must be (B, T, {self.rep.dim}) {self.representation} features, got {tuple(np.shape(past))}", self.source or None)
+        if x.shape[1] < self.past_frames:
+            raise InputError(f"{self.model_name} needs at least {self.past_frames} observed frames, got {x.shape[1]}", self.source or None)
+        if frames < 1:
+            raise InputError(f"frames must be >= 1, got {frames}", self.source or None)
+        out_device, out_dtype = x.device, x.dtype
+        x = x[:, -self.past_frames :].to(self.device, torch.float32)
+        if not torch.isfinite(x).all():
+            raise InputError("past contains NaN or Inf", self.source or None)
+        norm = (x - self.mean) / self.std
+        pred = self.model(norm, frames, self._action_ids(action, x.shape[0])) * self.std + self.mean
+        if self.hold_dims:
+            pred[..., self.hold_dims] = x[:, -1:, self.hold_dims]
+        pred = pred[0] if single else pred
+        dtype = out_dtype if out_dtype.is_floating_point else torch.float32
+        pred = pred.to(out_device, dtype)
+        return pred.numpy() if is_numpy else pred
+
+    def predict(self, motion: Motion | SkeletonMotion, frames: int = 25, action: str | None = None):
+        """The motion (resampled to the model's fps if needed) with ``frames`` predicted frames
+        appended; ``predicted_from`` marks the first. Root translation of SMPL motion continues at
+        the mean velocity of the last 0.2 s (the models predict rotations only)."""
+        kind = "smpl72" if isinstance(motion, Motion) else getattr(motion, "representation", None)
+        if kind != self.representation:
+            raise InputError(f"this model predicts {self.representation} motion, the input is {kind}", motion.source or None)
+        motion = resample(motion, self.fps)
+        if self.actions and action is None:
+            action = motion.action or None
+        if isinstance(motion, SkeletonMotion):
+            future = self.predict_features(motion.features, frames, action)
+            meta = {**motion.meta, "predicted_from": motion.num_frames}
+            return motion.replace(features=np.concatenate([motion.features, future]), meta=meta)
+        future = self.predict_features(motion.poses.reshape(motion.num_frames, -1), frames, action)
+        k = min(max(1, round(0.2 * self.fps)), motion.num_frames - 1)
+        velocity = (motion.trans[-1] - motion.trans[-1 - k]) / k if k else np.zeros(3, np.float32)
+        trans = motion.trans[-1] + velocity * np.arange(1, frames + 1, dtype=np.float32)[:, None]
+        return motion.replace(
+            poses=np.concatenate([motion.poses, future.reshape(frames, 24, 3)]),
+            trans=np.concatenate([motion.trans, trans.astype(np.float32)]),
+            predicted_from=motion.num_frames,
+        )

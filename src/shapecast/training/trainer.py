@@ -1,0 +1,465 @@
+"""One trainer for every model: laptop CPU to many GPUs (``torchrun ... -m shapecast train``).
+
+Reproducible and resumable: the model is initialised from ``run.seed``; the batch of step s on
+rank r is drawn from a generator seeded by (seed, r, s) alone; checkpoints hold model, optimiser,
+scheduler, step and RNG states, so ``resume=True`` continues bit for bit. Rank 0 validates, logs
+(TensorBoard + CSV, rewritten atomically with each checkpoint so they always match ``last.pt``)
+and writes ``best.pt`` / ``last.pt`` plus ``config.yaml`` in ``run.out_dir``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import time
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from torch import nn
+
+from shapecast.errors import InputError
+from shapecast.evaluation.metrics import euler_error
+from shapecast.fileio import atomic_write_text
+from shapecast.models import build_model, model_class
+from shapecast.models.base import MotionModel, weighted_mse
+from shapecast.training.checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
+from shapecast.training.config import TrainConfig, config_to_yaml
+from shapecast.training.data import WindowSampler, open_store, subsample_stride
+
+__all__ = ["train", "TrainResult", "select_device", "lr_factor", "loss_dim_weights", "horizon_frames"]
+
+# Settings that may change between a run and its --resume without breaking exactness.
+_RESUMABLE_CHANGES = {"optim.iterations", "eval.every", "run.log_every", "run.progress", "run.device", "run.num_threads"}
+
+
+@dataclass
+class TrainResult:
+    out_dir: Path
+    step: int
+    best_metric: float
+    val: dict[str, float] = field(default_factory=dict)
+    zero_velocity: dict[str, float] = field(default_factory=dict)
+    wall_s: float = 0.0
+    interrupted: bool = False
+
+
+def select_device(name: str = "auto", local_rank: int = 0) -> torch.device:
+    """auto: cuda (this rank's GPU) if present, else mps, else cpu."""
+    if name != "auto":
+        return torch.device(name)
+    if torch.cuda.is_available():
+        return torch.device("cuda", local_rank % torch.cuda.device_count())
+    if getattr(torch.backends, "mps", None) is not None and torch.backends.mps.is_available():
+        return torch.device("mps")
+    return torch.device("cpu")
+
+
+def lr_factor(schedule, iterations: int):
+    """-> f(step) multiplying the base lr after ``step`` completed optimiser steps."""
+    kind = schedule.kind
+    if kind == "constant":
+        return lambda step: 1.0
+    if kind == "constant_then_linear":
+        decay = max(iterations - schedule.constant_steps, 1)
+        return lambda step: 1.0 if step < schedule.constant_steps else max(0.0, 1.0 - (step - schedule.constant_steps) / decay)
+    if kind == "step":
+        return lambda step: schedule.gamma ** (step // schedule.step_every)
+    if kind == "piecewise":
+        if len(schedule.milestones) != len(schedule.factors):
+            raise InputError("schedule.milestones and schedule.factors must have the same length")
+        pairs = sorted(zip(schedule.milestones, schedule.factors))
+        return lambda step: next((f for m, f in reversed(pairs) if step >= m), 1.0)
+    raise InputError(f"unknown schedule.kind {kind!r} (constant, constant_then_linear, step, piecewise)")
+
+
+def _optimizer(model: nn.Module, optim) -> torch.optim.Optimizer:
+    params = [p for p in model.parameters() if p.requires_grad]
+    name = optim.optimizer.lower()
+    if name == "adam":
+        return torch.optim.Adam(params, lr=optim.lr, betas=tuple(optim.betas), weight_decay=optim.weight_decay)
+    if name == "adamw":
+        return torch.optim.AdamW(params, lr=optim.lr, betas=tuple(optim.betas), weight_decay=optim.weight_decay)
+    if name == "sgd":
+        return torch.optim.SGD(params, lr=optim.lr, momentum=optim.momentum, weight_decay=optim.weight_decay)
+    raise InputError(f"unknown optim.optimizer {optim.optimizer!r} (adam, adamw, sgd)")
+
+
+def loss_dim_weights(representation, constant_dims: torch.Tensor, loss_config) -> torch.Tensor:
+    """(D,) 1 for columns in the loss, 0 for those the config leaves out."""
+    w = torch.ones(representation.dim)
+    if loss_config.zero_root_orientation:
+        w[list(representation.root_orientation_dims)] = 0
+    if loss_config.zero_translation and representation.translation_dims:
+        w[list(representation.translation_dims)] = 0
+    if loss_config.ignore_constant_dims:
+        w[constant_dims] = 0
+    return w
+
+
+def horizon_frames(horizons_ms: list[int], fps: float, frames: int) -> dict[int, int]:
+    """{ms: 0-based predicted frame} for the horizons within ``frames`` (80 ms at 25 fps -> 1)."""
+    out = {}
+    for ms in horizons_ms:
+        k = round(ms * fps / 1000.0) - 1
+        if 0 <= k < frames:
+            out[ms] = k
+    return out
+
+
+def _resolve_model(config: TrainConfig, input_dim: int, num_actions: int) -> dict[str, Any]:
+    """The model section with everything the data decides filled in, validated by the model's config class."""
+    settings = dict(config.model)
+    name = settings.pop("name")
+    try:
+        cls = model_class(name)
+    except ValueError as e:
+        raise InputError(str(e)) from None
+    known = {f.name for f in fields(cls.config_class)}
+    settings.update(input_dim=input_dim, past_frames=config.data.past_frames, num_actions=num_actions)
+    if "future_frames" in known and "future_frames" not in config.model:
+        settings["future_frames"] = config.data.future_frames
+    try:
+        resolved = cls.config_class.from_dict(settings).to_dict()
+    except (ValueError, TypeError) as e:
+        raise InputError(f"model settings: {e}") from None
+    return {"name": name, **resolved}
+
+
+class _LossModule(nn.Module):
+    """Routes ``model.loss`` through ``forward`` so DistributedDataParallel sees the computation."""
+
+    def __init__(self, model: MotionModel):
+        super().__init__()
+        self.model = model
+
+    def forward(self, past, future, action, dim_weights):
+        return self.model.loss(past, future, action, dim_weights)
+
+
+def _step_seed(seed: int, rank: int, step: int) -> int:
+    return int(np.random.SeedSequence([seed, rank, step]).generate_state(1, np.uint64)[0] >> 1)
+
+
+def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out = {}
+    for k, v in d.items():
+        out.update(_flatten(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+    return out
+
+
+def _config_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    a, b = _flatten(old), _flatten(new)
+    return sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+
+
+class _Logs:
+    """CSV rows kept in memory and rewritten atomically with each checkpoint, plus TensorBoard."""
+
+    def __init__(self, out_dir: Path, start_step: int, enabled: bool):
+        self.out_dir, self.enabled = out_dir, enabled
+        self.rows: dict[str, list[dict[str, Any]]] = {"train": [], "val": []}
+        self.writer = None
+        if not enabled:
+            return
+        for split in self.rows:
+            path = out_dir / f"{split}.csv"
+            if start_step and path.exists():
+                self.rows[split] = [r for r in _read_csv(path) if int(r["step"]) <= start_step]
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.writer = SummaryWriter(str(out_dir / "tensorboard"), purge_step=start_step + 1 if start_step else None)
+
+    def add(self, split: str, step: int, values: dict[str, float]) -> None:
+        if not self.enabled:
+            return
+        self.rows[split].append({"step": step, **values})
+        for k, v in values.items():
+            self.writer.add_scalar(f"{split}/{k}", v, step)
+
+    def flush(self) -> None:
+        if not self.enabled:
+            return
+        for split, rows in self.rows.items():
+            if rows:
+                columns = list(dict.fromkeys(k for r in rows for k in r))
+                lines = [",".join(columns)] + [",".join(_fmt(r.get(c, "")) for c in columns) for r in rows]
+                atomic_write_text(self.out_dir / f"{split}.csv", "\n".join(lines) + "\n")
+        self.writer.flush()
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.flush()
+            self.writer.close()
+
+
+def _fmt(v) -> str:
+    return f"{v:.6g}" if isinstance(v, float) else str(v)
+
+
+def _read_csv(path: Path) -> list[dict[str, Any]]:
+    lines = path.read_text().splitlines()
+    if not lines:
+        return []
+    header = lines[0].split(",")
+    rows = []
+    for line in lines[1:]:
+        values = line.split(",")
+        rows.append({k: (float(v) if k != "step" and v != "" else v) for k, v in zip(header, values)})
+    return rows
+
+
+class _Progress:
+    """A rich progress bar with loss, lr, it/s and ETA (or nothing when disabled)."""
+
+    def __init__(self, enabled: bool, total: int, start: int):
+        self.enabled = enabled
+        if not enabled:
+            return
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+        self.progress = Progress(
+            TextColumn("[bold]train"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("loss {task.fields[loss]}  lr {task.fields[lr]}  {task.fields[speed]} it/s"),
+            TimeElapsedColumn(),
+            TextColumn("eta"),
+            TimeRemainingColumn(),
+        )
+        self.progress.start()
+        self.task = self.progress.add_task("train", total=total, completed=start, loss="-", lr="-", speed="-")
+
+    def update(self, step: int, loss: float | None = None, lr: float | None = None, speed: float | None = None) -> None:
+        if not self.enabled:
+            return
+        extra = {}
+        if loss is not None:
+            extra = {"loss": f"{loss:.4f}", "lr": f"{lr:.2e}", "speed": f"{speed:.1f}"}
+        self.progress.update(self.task, completed=step, **extra)
+
+    def log(self, text: str) -> None:
+        if self.enabled:
+            self.progress.console.print(text, highlight=False)
+
+    def close(self) -> None:
+        if self.enabled:
+            self.progress.stop()
+
+
+@torch.no_grad()
+def _validate(model, windows, actions, use_actions, past, weights, mean, std, rep, fps, horizons_ms, batch, device) -> dict[str, float]:
+    """Normalised MSE and Euler errors (protocol of benchmarks.md section 1, averaged over
+    actions) of ``model`` on fixed windows (N, past + F, D)."""
+    was_training = model.training
+    model.eval()
+    preds = []
+    for i in range(0, windows.shape[0], batch):
+        w = windows[i : i + batch].to(device)
+        a = actions[i : i + batch].to(device) if use_actions else None
+        preds.append(model(w[:, :past], w.shape[1] - past, a).float().cpu())
+    model.train(was_training)
+    pred, gt = torch.cat(preds), windows[:, past:]
+    out = {"loss": float(weighted_mse(pred, gt, weights))}
+    ignored = list(rep.translation_dims) + list(rep.root_orientation_dims)
+    err = euler_error(pred * std + mean, gt * std + mean, rep.rotation_start, ignored)  # (N, F)
+    per_action = torch.stack([err[actions == a].mean(0) for a in actions.unique()])  # (A, F)
+    avg = per_action.mean(0)
+    for ms, k in horizon_frames(horizons_ms, fps, gt.shape[1]).items():
+        out[f"euler_{ms}ms"] = float(avg[k])
+    out["euler_mean"] = float(np.mean([v for k, v in out.items() if k.startswith("euler_")]))
+    return out
+
+
+def _init_distributed() -> tuple[int, int, int]:
+    """(rank, world size, local rank) from torchrun's environment; starts the process group."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world == 1:
+        return 0, 1, 0
+    if not dist.is_initialized():
+        dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+    return dist.get_rank(), world, int(os.environ.get("LOCAL_RANK", "0"))
+
+
+def train(config: TrainConfig, resume: bool = False, max_steps: int | None = None) -> TrainResult:
+    """Train ``config``; ``resume`` continues from ``run.out_dir/last.pt``; ``max_steps`` stops
+    after that many completed steps (the schedule still spans ``optim.iterations``)."""
+    t0 = time.perf_counter()
+    rank, world, local_rank = _init_distributed()
+    device = select_device(config.run.device, local_rank)
+    if config.run.num_threads:
+        torch.set_num_threads(config.run.num_threads)
+    out_dir = Path(config.run.out_dir)
+    main = rank == 0
+
+    store = open_store(config.data.store)
+    rep = store.representation
+    stride = subsample_stride(config.data.subsample)
+    fps = store.fps / stride
+    past, future = config.data.past_frames, config.data.future_frames
+    train_seqs, train_acts, _ = store.split(config.data.train_split, config.data.actions)
+    val_seqs, val_acts, _ = store.split(config.data.val_split, config.data.actions)
+    train_sampler = WindowSampler(train_seqs, train_acts, past + future, config.data.subsample)
+    val_windows, val_actions = WindowSampler(val_seqs, val_acts, past + config.eval.future_frames, config.data.subsample).fixed(
+        config.eval.windows, config.eval.seed
+    )
+    num_actions = len(store.actions) if config.data.use_actions else 0
+    resolved = config.to_dict()
+    resolved["model"] = _resolve_model(config, rep.dim, num_actions)
+    if config.optim.batch_size % world:
+        raise InputError(f"optim.batch_size {config.optim.batch_size} is not divisible by the {world} processes")
+    per_rank_batch = config.optim.batch_size // world
+
+    torch.manual_seed(config.run.seed)
+    model = build_model(resolved["model"]["name"], {k: v for k, v in resolved["model"].items() if k != "name"})
+    if not model.trainable:
+        raise InputError(f"model {model.name!r} has no trainable parameters; use Predictor.from_model({model.name!r})")
+    model.to(device)
+    weights = loss_dim_weights(rep, store.constant_dims, config.loss)
+    weights_dev = weights.to(device)
+    optimizer = _optimizer(model, config.optim)
+    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lr_factor(config.schedule, config.optim.iterations))
+
+    start_step, best = 0, math.inf
+    log_window: dict[str, Any] = {"steps": 0, "sums": {}}
+    if resume:
+        ckpt = load_checkpoint(out_dir / "last.pt")
+        changed = [k for k in _config_changes(ckpt["train_config"], resolved) if k not in _RESUMABLE_CHANGES]
+        if changed:
+            raise InputError(f"--resume with a different config ({', '.join(changed)}); use a new run.out_dir", out_dir / "last.pt")
+        model.load_state_dict(ckpt["model"]["state"])
+        optimizer.load_state_dict(ckpt["optimizer"])
+        scheduler.load_state_dict(ckpt["scheduler"])
+        start_step, best = int(ckpt["step"]), float(ckpt["best_metric"])
+        set_rng_state(ckpt["rng"])
+        log_window = ckpt.get("log_window", {"steps": 0, "sums": {}})
+
+    net: nn.Module = _LossModule(model)
+    if world > 1:
+        net = nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
+    if main:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out_dir / "config.yaml", config_to_yaml(resolved))
+    logs = _Logs(out_dir, start_step, main)
+    mean, std = store.mean, store.std
+    store.close()
+
+    def validate() -> dict[str, float]:
+        return _validate(model, val_windows, val_actions, config.data.use_actions, past, weights, mean, std, rep, fps,
+                         config.eval.horizons_ms, config.eval.batch_size, device)
+
+    zero_velocity: dict[str, float] = {}
+    if main:
+        zv = build_model("zero_velocity", input_dim=rep.dim)
+        zero_velocity = _validate(zv, val_windows, val_actions, False, past, weights, mean, std, rep, fps,
+                                  config.eval.horizons_ms, config.eval.batch_size, torch.device("cpu"))
+
+    def save(step: int, val: dict[str, float] | None) -> None:
+        nonlocal best
+        if not main:
+            return
+        improved = val is not None and val["euler_mean"] < best
+        if improved:
+            best = val["euler_mean"]
+        payload = {
+            "model": {"name": model.name, "config": model.config.to_dict(), "state": model.state_dict()},
+            "optimizer": optimizer.state_dict(),
+            "scheduler": scheduler.state_dict(),
+            "step": step,
+            "best_metric": best,
+            "val": val or {},
+            "rng": rng_state(),
+            "train_config": resolved,
+            "stats": {"mean": mean, "std": std},
+            "representation": rep.name,
+            "fps": fps,
+            "actions": list(store.actions) if config.data.use_actions else [],
+            "loss_dims_ignored": [int(i) for i in torch.nonzero(weights == 0).flatten()],
+            # The loss sums of a log window cut by an interruption, so the resumed logs match.
+            "log_window": {"steps": window_steps, "sums": {k: float(v) for k, v in running.items()}},
+        }
+        save_checkpoint(out_dir / "last.pt", payload)
+        if improved:
+            save_checkpoint(out_dir / "best.pt", payload)
+        logs.flush()
+
+    stop_at = config.optim.iterations if max_steps is None else min(max_steps, config.optim.iterations)
+    progress = _Progress(main and config.run.progress, config.optim.iterations, start_step)
+    if main and zero_velocity:
+        progress.log("zero-velocity on val: " + "  ".join(f"{k}={v:.3f}" for k, v in zero_velocity.items() if k.startswith("euler_")))
+    interrupted = {"flag": False}
+    previous_handler = None
+    if main and hasattr(signal, "SIGINT") and _in_main_thread():
+        previous_handler = signal.signal(signal.SIGINT, lambda *_: interrupted.__setitem__("flag", True))
+
+    val: dict[str, float] = {}
+    running: dict[str, Any] = {k: torch.tensor(v) for k, v in log_window["sums"].items()}
+    window_t, window_steps = time.perf_counter(), log_window["steps"]
+    step = start_step
+    model.train()
+    try:
+        while step < stop_at:
+            generator = torch.Generator().manual_seed(_step_seed(config.run.seed, rank, step))
+            windows, actions = train_sampler.draw(generator, per_rank_batch, config.data.time_reversal)
+            windows = windows.to(device, non_blocking=True)
+            action = actions.to(device) if config.data.use_actions else None
+            loss, terms = net(windows[:, :past], windows[:, past:], action, weights_dev)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            if config.optim.clip_grad_norm:
+                terms["grad_norm"] = nn.utils.clip_grad_norm_(model.parameters(), config.optim.clip_grad_norm).detach()
+            optimizer.step()
+            scheduler.step()
+            step += 1
+            window_steps += 1
+            for k, v in {"loss": loss.detach(), **terms}.items():
+                running[k] = running.get(k, 0.0) + v.float()
+
+            if step % config.run.log_every == 0 or step == config.optim.iterations:
+                now = time.perf_counter()
+                speed = window_steps / max(now - window_t, 1e-9)
+                values = {k: float(v) / window_steps for k, v in running.items()}
+                values.update(lr=optimizer.param_groups[0]["lr"], it_per_s=speed)
+                logs.add("train", step, values)
+                progress.update(step, values["loss"], values["lr"], speed)
+                running, window_t, window_steps = {}, now, 0
+                if not math.isfinite(values["loss"]):
+                    raise RuntimeError(f"training loss became {values['loss']} at step {step}; lower optim.lr or set optim.clip_grad_norm")
+            else:
+                progress.update(step)
+
+            final = step == stop_at
+            if step % config.eval.every == 0 or step == config.optim.iterations:
+                if main:
+                    val = validate()
+                    logs.add("val", step, val)
+                    progress.log(f"step {step}: val " + "  ".join(f"{k}={v:.4f}" for k, v in val.items()))
+                save(step, val)
+            elif final:
+                save(step, None)
+            if world > 1:
+                flag = torch.tensor([float(interrupted["flag"])])
+                dist.all_reduce(flag, op=dist.ReduceOp.MAX)
+                interrupted["flag"] = bool(flag.item())
+            if interrupted["flag"] and not final:
+                save(step, None)
+                progress.log(f"interrupted: saved {out_dir / 'last.pt'} at step {step}; continue with --resume")
+                break
+    finally:
+        progress.close()
+        logs.close()
+        if previous_handler is not None:
+            signal.signal(signal.SIGINT, previous_handler)
+    if world > 1:
+        dist.barrier()
+    return TrainResult(out_dir, step, best, val, zero_velocity, time.perf_counter() - t0, interrupted["flag"])
+
+
+def _in_main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()

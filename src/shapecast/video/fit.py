@@ -1,0 +1,401 @@
+"""SMPL pose and shape from per-frame 3D landmarks: one batched torch optimisation over the clip.
+
+Stages:
+1. shape: betas from the median bone lengths of the clip (limbs, shoulder width, torso), with a
+   Gaussian prior; fixed afterwards, one body for the whole clip.
+2. warm start: the root orientation of every frame from its hip and shoulder lines (or the poses of
+   an earlier fit, ``init_poses``).
+3. pose: all frames' local rotations (6D) at once, minimising
+   - landmark-to-joint: Huber distance of hip-centred SMPL joints to the landmarks they match,
+   - bone directions: unit-vector distance of limb, spine, neck, hand and foot directions, plus the
+     head's ear axis and nose direction (the head joint has no child, so only these orient it),
+   - temporal smoothness: joint accelerations in m/s^2 (and 6D velocity), within each segment,
+   - joint limits: anatomical boxes on each joint's local axis-angle (knees and elbows are hinges),
+   - a weak pose prior on the joints no landmark sees well (spine, collars, feet, hands).
+   Every data term is weighted by MediaPipe's visibility; frames in bridged gaps have no data and
+   follow the smoothness terms, which interpolate them.
+
+Segments: runs of detected frames, joined across gaps of at most ``max_gap_s`` (default 0.5 s);
+longer gaps, and undetected frames before the first or after the last detection, are not fitted.
+
+Global translation: per frame, the camera-frame position of the hip centre that makes the metric 3D
+landmarks project onto their 2D image positions (pinhole, assumed field of view, linear least
+squares), then smoothed along time. Axes are the camera's turned Y up (not gravity: a tilted camera
+gives a tilted world).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Callable
+
+import numpy as np
+import scipy.sparse
+import scipy.sparse.linalg
+import torch
+
+from shapecast.body.smpl import SMPL_PARENTS, smpl_rest_joints_m
+from shapecast.errors import InputError
+from shapecast.geometry.rotations import rotmat_to_rotvec, rotmat_to_sixd, rotvec_to_rotmat, sixd_to_rotmat
+from shapecast.geometry.skeleton import forward_kinematics
+from shapecast.video import landmarks as L
+from shapecast.video.landmarks import MEDIAPIPE_TO_WORLD, Landmarks
+
+
+@dataclass
+class FitConfig:
+    """Weights and schedule of the fit (saved with every result)."""
+
+    iterations: int = 250
+    lr: float = 0.05
+    max_gap_s: float = 0.5
+    w_position: float = 1.0
+    w_direction: float = 0.5
+    w_accel: float = 2e-6  # on (m/s^2)^2: about 1 cm of position error per 25 m/s^2 of acceleration
+    w_rot_velocity: float = 1e-3
+    w_limits: float = 10.0
+    w_prior: float = 1e-3
+    w_betas: float = 1e-3
+    huber_m: float = 0.05
+    field_of_view_deg: float = 60.0
+    trans_smoothing: float = 10.0
+    device: str = "cpu"
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class FitResult:
+    """poses (T, 24, 3) axis-angle, betas (10,), trans_m (T, 3); fitted (T,) bool: a body was fitted
+    (detected or in a bridged gap); segment (T,) int (-1 outside segments); joints_m (T, 24, 3) world
+    joints; loss: final value of each term. Frames outside segments repeat the nearest fitted frame."""
+
+    poses: np.ndarray
+    betas: np.ndarray
+    trans_m: np.ndarray
+    fitted: np.ndarray
+    segment: np.ndarray
+    joints_m: np.ndarray
+    loss: dict
+
+
+# ---------------------------------------------------------------------------------------------
+# Correspondences: each term compares a linear combination of SMPL joints with one of landmarks.
+# ---------------------------------------------------------------------------------------------
+
+
+def _combo(n: int, *indices: int) -> np.ndarray:
+    row = np.zeros(n)
+    row[list(indices)] = 1.0 / len(indices)
+    return row
+
+
+# (SMPL joints averaged, landmarks averaged, weight)
+_POSITIONS = [
+    ((16,), (L.L_SHOULDER,), 1.0), ((17,), (L.R_SHOULDER,), 1.0),
+    ((18,), (L.L_ELBOW,), 1.0), ((19,), (L.R_ELBOW,), 1.0),
+    ((20,), (L.L_WRIST,), 1.0), ((21,), (L.R_WRIST,), 1.0),
+    ((4,), (L.L_KNEE,), 1.0), ((5,), (L.R_KNEE,), 1.0),
+    ((7,), (L.L_ANKLE,), 1.0), ((8,), (L.R_ANKLE,), 1.0),
+    ((1,), (L.L_HIP,), 0.3), ((2,), (L.R_HIP,), 0.3),  # MediaPipe's hips sit wider than SMPL's joints
+]  # fmt: skip
+# (SMPL from, SMPL to, landmarks from, landmarks to, weight)
+_DIRECTIONS = [
+    ((2,), (1,), (L.R_HIP,), (L.L_HIP,), 1.0),
+    ((17,), (16,), (L.R_SHOULDER,), (L.L_SHOULDER,), 1.0),
+    ((1, 2), (16, 17), (L.L_HIP, L.R_HIP), (L.L_SHOULDER, L.R_SHOULDER), 1.0),
+    ((16, 17), (15,), (L.L_SHOULDER, L.R_SHOULDER), (L.L_EAR, L.R_EAR), 0.5),
+    ((1,), (4,), (L.L_HIP,), (L.L_KNEE,), 1.0), ((4,), (7,), (L.L_KNEE,), (L.L_ANKLE,), 1.0),
+    ((2,), (5,), (L.R_HIP,), (L.R_KNEE,), 1.0), ((5,), (8,), (L.R_KNEE,), (L.R_ANKLE,), 1.0),
+    ((7,), (10,), (L.L_ANKLE,), (L.L_FOOT_INDEX,), 0.5), ((8,), (11,), (L.R_ANKLE,), (L.R_FOOT_INDEX,), 0.5),
+    ((16,), (18,), (L.L_SHOULDER,), (L.L_ELBOW,), 1.0), ((18,), (20,), (L.L_ELBOW,), (L.L_WRIST,), 1.0),
+    ((17,), (19,), (L.R_SHOULDER,), (L.R_ELBOW,), 1.0), ((19,), (21,), (L.R_ELBOW,), (L.R_WRIST,), 1.0),
+    ((20,), (22,), (L.L_WRIST,), (L.L_PINKY, L.L_INDEX), 0.3), ((21,), (23,), (L.R_WRIST,), (L.R_PINKY, L.R_INDEX), 0.3),
+]  # fmt: skip
+# Head orientation: (vector in the head joint's frame, landmarks from, landmarks to, weight)
+_HEAD_VECTORS = [
+    ((-1.0, 0.0, 0.0), (L.L_EAR,), (L.R_EAR,), 0.5),
+    ((0.0, -0.2, 1.0), (L.L_EAR, L.R_EAR), (L.NOSE,), 0.5),
+]
+HEAD = 15
+# Bones whose observed lengths fix the betas: (SMPL from, SMPL to, landmarks from, landmarks to).
+_BONES = [d[:4] for d in _DIRECTIONS[1:3] + _DIRECTIONS[4:8] + _DIRECTIONS[10:14]]
+# Anatomical ranges of each joint's local axis-angle components (radians), SMPL axes (x left,
+# y up, z forward): knees flex about +x, the left elbow about -y and the right about +y.
+_WIDE = (-np.pi, np.pi)
+_LIMITS = {
+    1: ((-2.5, 0.7), (-0.9, 0.9), (-0.6, 1.3)), 2: ((-2.5, 0.7), (-0.9, 0.9), (-1.3, 0.6)),
+    3: ((-0.5, 1.0), (-0.6, 0.6), (-0.5, 0.5)), 6: ((-0.5, 0.8), (-0.6, 0.6), (-0.5, 0.5)),
+    9: ((-0.5, 0.8), (-0.6, 0.6), (-0.5, 0.5)),
+    4: ((-0.1, 2.7), (-0.3, 0.3), (-0.25, 0.25)), 5: ((-0.1, 2.7), (-0.3, 0.3), (-0.25, 0.25)),
+    7: ((-0.9, 0.9), (-0.6, 0.6), (-0.6, 0.6)), 8: ((-0.9, 0.9), (-0.6, 0.6), (-0.6, 0.6)),
+    10: ((-0.4, 0.4), (-0.3, 0.3), (-0.3, 0.3)), 11: ((-0.4, 0.4), (-0.3, 0.3), (-0.3, 0.3)),
+    12: ((-0.7, 0.9), (-1.0, 1.0), (-0.6, 0.6)), 15: ((-0.7, 0.9), (-1.0, 1.0), (-0.6, 0.6)),
+    13: ((-0.5, 0.5), (-0.5, 0.5), (-0.4, 0.6)), 14: ((-0.5, 0.5), (-0.5, 0.5), (-0.6, 0.4)),
+    16: ((-2.6, 2.6), (-2.6, 2.6), (-2.6, 2.6)), 17: ((-2.6, 2.6), (-2.6, 2.6), (-2.6, 2.6)),
+    18: ((-1.6, 1.6), (-2.7, 0.15), (-0.35, 0.35)), 19: ((-1.6, 1.6), (-0.15, 2.7), (-0.35, 0.35)),
+    20: ((-1.2, 1.2), (-1.3, 1.3), (-0.9, 0.9)), 21: ((-1.2, 1.2), (-1.3, 1.3), (-0.9, 0.9)),
+    22: ((-0.3, 0.3), (-0.3, 0.3), (-0.3, 0.3)), 23: ((-0.3, 0.3), (-0.3, 0.3), (-0.3, 0.3)),
+}  # fmt: skip
+_PRIOR_JOINTS = (3, 6, 9, 10, 11, 13, 14, 22, 23)
+
+
+def joint_limit_box() -> tuple[np.ndarray, np.ndarray]:
+    """(24, 3) lower and upper bounds of each joint's local axis-angle (the root is free)."""
+    lo = np.full((24, 3), -np.inf)
+    hi = np.full((24, 3), np.inf)
+    for j, ranges in _LIMITS.items():
+        lo[j], hi[j] = np.array(ranges).T
+    return lo, hi
+
+
+# ---------------------------------------------------------------------------------------------
+# Segments and small numeric helpers
+# ---------------------------------------------------------------------------------------------
+
+
+def find_segments(detected: np.ndarray, max_gap_frames: int) -> np.ndarray:
+    """(T,) bool -> (T,) segment id: detected runs joined over gaps <= max_gap_frames; -1 elsewhere."""
+    seg = np.full(detected.shape[0], -1)
+    idx = np.flatnonzero(detected)
+    if idx.size == 0:
+        return seg
+    current, start = 0, idx[0]
+    for prev, nxt in zip(idx[:-1], idx[1:]):
+        if nxt - prev - 1 > max_gap_frames:
+            seg[start : prev + 1] = current
+            current, start = current + 1, nxt
+    seg[start : idx[-1] + 1] = current
+    return seg
+
+
+def _unit(v: torch.Tensor) -> torch.Tensor:
+    return v / v.norm(dim=-1, keepdim=True).clamp(min=1e-6)
+
+
+def _root_from_torso(world_m: np.ndarray) -> np.ndarray:
+    """(T, 33, 3) landmarks -> (T, 3, 3) root rotation whose x axis is the hip line (right to left)
+    and y axis the spine (hips to shoulders), as the SMPL pelvis at rest."""
+    x = world_m[:, L.L_HIP] - world_m[:, L.R_HIP]
+    up = (world_m[:, L.L_SHOULDER] + world_m[:, L.R_SHOULDER] - world_m[:, L.L_HIP] - world_m[:, L.R_HIP]) / 2
+    x = x / np.maximum(np.linalg.norm(x, axis=-1, keepdims=True), 1e-6)
+    y = up - (up * x).sum(-1, keepdims=True) * x
+    y = y / np.maximum(np.linalg.norm(y, axis=-1, keepdims=True), 1e-6)
+    z = np.cross(x, y)
+    rot = np.stack([x, y, z], axis=-1)
+    bad = ~np.isfinite(rot).all(axis=(1, 2)) | (np.abs(np.linalg.det(rot) - 1) > 1e-3)
+    rot[bad] = np.eye(3)
+    return rot
+
+
+def smooth_along_time(values: np.ndarray, weights: np.ndarray, segment: np.ndarray, strength: float) -> np.ndarray:
+    """Weighted least squares with a second-difference penalty, separately per segment.
+
+    values: (T, D); weights: (T,) >= 0 (0 = no observation: interpolated); segment: (T,) ids.
+    Minimises sum_t w_t |x_t - y_t|^2 + strength * sum_t |x_{t+1} - 2 x_t + x_{t-1}|^2.
+    """
+    out = values.copy()
+    for s in np.unique(segment[segment >= 0]):
+        idx = np.flatnonzero(segment == s)
+        n = idx.size
+        w = weights[idx]
+        if n < 3 or w.sum() <= 0:
+            out[idx] = (w[:, None] * values[idx]).sum(0) / max(w.sum(), 1e-12) if w.sum() > 0 else values[idx]
+            continue
+        d2 = scipy.sparse.diags([np.ones(n - 2), -2 * np.ones(n - 2), np.ones(n - 2)], [0, 1, 2], shape=(n - 2, n))
+        a = scipy.sparse.diags(w) + strength * (d2.T @ d2) + 1e-9 * scipy.sparse.eye(n)
+        out[idx] = scipy.sparse.linalg.spsolve(a.tocsc(), w[:, None] * values[idx]).reshape(n, -1)
+    return out
+
+
+def hip_centre_in_camera(lm: Landmarks, fov_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """(T, 3) camera-frame position (x right, y down, z forward, metres) of the hip centre and (T,)
+    weights, from metric 3D landmarks and their 2D image positions under a pinhole camera whose
+    longer image side spans ``fov_deg``. For each landmark, u = f (X + t) / (Z + t_z) is linear in t."""
+    f = 0.5 * max(lm.width, lm.height) / np.tan(np.radians(fov_deg) / 2)
+    cam = lm.world_m * MEDIAPIPE_TO_WORLD  # back to MediaPipe's camera-aligned axes
+    px = lm.image_xy * [lm.width, lm.height] - [lm.width / 2, lm.height / 2]
+    out = np.zeros((lm.num_frames, 3))
+    weight = np.zeros(lm.num_frames)
+    for t in np.flatnonzero(lm.detected):
+        w = lm.visibility[t]
+        rows = []
+        rhs = []
+        for axis in (0, 1):
+            coef = np.zeros((33, 3))
+            coef[:, axis] = f
+            coef[:, 2] = -px[t, :, axis]
+            rows.append(coef * w[:, None])
+            rhs.append((px[t, :, axis] * cam[t, :, 2] - f * cam[t, :, axis]) * w)
+        sol, *_ = np.linalg.lstsq(np.concatenate(rows), np.concatenate(rhs), rcond=None)
+        if np.isfinite(sol).all() and sol[2] > 0.1:
+            out[t] = sol
+            weight[t] = lm.confidence[t]
+    return out, weight
+
+
+# ---------------------------------------------------------------------------------------------
+# The fit
+# ---------------------------------------------------------------------------------------------
+
+
+def _smpl_positions(rotmats: torch.Tensor, rest: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """rotmats (N, 24, 3, 3), rest joints (24, 3) -> global rotmats and hip-centred joints (N, 24, 3)."""
+    offsets = torch.cat([rest[:1] * 0, rest[1:] - rest[list(SMPL_PARENTS[1:])]], dim=0)
+    glob, pos = forward_kinematics(rotmats, offsets, SMPL_PARENTS)
+    return glob, pos - (pos[:, 1:2] + pos[:, 2:3]) / 2
+
+
+def _matrices(rows, n: int, device, dtype) -> torch.Tensor:
+    return torch.tensor(np.stack([_combo(n, *r) for r in rows]), device=device, dtype=dtype)
+
+
+def fit_betas(world_m: torch.Tensor, vis: torch.Tensor, cfg: FitConfig) -> torch.Tensor:
+    """Betas (10,) whose rest bone lengths match the clip's visibility-weighted median bone lengths."""
+    dev, dt = world_m.device, world_m.dtype
+    a_s, b_s, a_l, b_l = (_matrices([b[k] for b in _BONES], 24 if k < 2 else 33, dev, dt) for k in range(4))
+    seg = (b_l @ world_m - a_l @ world_m).norm(dim=-1)  # (N, K)
+    wv = torch.minimum(a_l @ vis.T, b_l @ vis.T).T  # (N, K)
+    lengths = []
+    for k in range(seg.shape[1]):
+        good = wv[:, k] > 0.5
+        lengths.append(seg[good, k].median() if good.any() else seg[:, k].median())
+    target = torch.stack(lengths)
+    betas = torch.zeros(10, device=dev, dtype=dt, requires_grad=True)
+    opt = torch.optim.Adam([betas], lr=0.1)
+    for _ in range(150):
+        rest = smpl_rest_joints_m(betas)
+        model = (b_s @ rest - a_s @ rest).norm(dim=-1)
+        loss = ((model - target) ** 2).sum() + cfg.w_betas * (betas**2).sum()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return betas.detach()
+
+
+def fit_landmarks(
+    lm: Landmarks,
+    cfg: FitConfig | None = None,
+    init_poses: np.ndarray | None = None,
+    betas: np.ndarray | None = None,
+    on_step: Callable[[int, float], None] | None = None,
+) -> FitResult:
+    """Fit SMPL to ``lm`` (see module doc). ``init_poses`` (T, 24, 3) warm-starts the pose stage,
+    ``betas`` (10,) skips the shape stage. Raises InputError if no frame has a person."""
+    cfg = cfg or FitConfig()
+    dev, dt = torch.device(cfg.device), torch.float32
+    segment = find_segments(lm.detected, int(np.floor(cfg.max_gap_s * lm.fps + 1e-9)))
+    frames = np.flatnonzero(segment >= 0)
+    if frames.size == 0:
+        raise InputError("no person found in any frame")
+    n = frames.size
+    world = torch.as_tensor(lm.world_m[frames], device=dev, dtype=dt)
+    vis = torch.as_tensor(lm.visibility[frames] * lm.detected[frames, None], device=dev, dtype=dt)
+
+    observed = torch.as_tensor(lm.detected[frames], device=dev)
+    betas_t = fit_betas(world[observed], vis[observed], cfg) if betas is None else torch.as_tensor(betas, device=dev, dtype=dt)
+    rest = smpl_rest_joints_m(betas_t).to(dev, dt)
+
+    # Warm start: root orientation from the torso (detected frames), held over bridged gaps.
+    if init_poses is not None:
+        init = rotvec_to_rotmat(torch.as_tensor(np.asarray(init_poses)[frames], device=dev, dtype=dt))
+    else:
+        root = _root_from_torso(lm.world_m)
+        det_idx = np.flatnonzero(lm.detected)
+        nearest = det_idx[np.abs(frames[:, None] - det_idx[None, :]).argmin(axis=1)]
+        init = torch.eye(3, device=dev, dtype=dt).repeat(n, 24, 1, 1)
+        init[:, 0] = torch.as_tensor(root[nearest], device=dev, dtype=dt)
+    sixd = rotmat_to_sixd(init).clone().requires_grad_(True)
+
+    pos_s, pos_l = _matrices([p[0] for p in _POSITIONS], 24, dev, dt), _matrices([p[1] for p in _POSITIONS], 33, dev, dt)
+    pos_w = torch.tensor([p[2] for p in _POSITIONS], device=dev, dtype=dt)
+    da_s, db_s, da_l, db_l = (_matrices([d[k] for d in _DIRECTIONS], 24 if k < 2 else 33, dev, dt) for k in range(4))
+    dir_w = torch.tensor([d[4] for d in _DIRECTIONS], device=dev, dtype=dt)
+    hv = _unit(torch.tensor([h[0] for h in _HEAD_VECTORS], device=dev, dtype=dt))
+    ha_l, hb_l = (_matrices([h[k] for h in _HEAD_VECTORS], 33, dev, dt) for k in (1, 2))
+    head_w = torch.tensor([h[3] for h in _HEAD_VECTORS], device=dev, dtype=dt)
+
+    target_pos = pos_l @ world
+    w_pos = (pos_l @ vis.T).T * pos_w
+    target_dir = _unit(db_l @ world - da_l @ world)
+    w_dir = torch.minimum(da_l @ vis.T, db_l @ vis.T).T * dir_w
+    target_head = _unit(hb_l @ world - ha_l @ world)
+    w_head = torch.minimum(ha_l @ vis.T, hb_l @ vis.T).T * head_w
+    norm = vis.amax(dim=1).sum().clamp(min=1.0)  # number of observed frames
+
+    # Consecutive frames of one segment (smoothness never crosses a split).
+    seg = segment[frames]
+    same1 = torch.as_tensor((seg[1:] == seg[:-1]) & (np.diff(frames) == 1), device=dev)
+    same2 = same1[1:] & same1[:-1]
+    lo, hi = (torch.as_tensor(b, device=dev, dtype=dt) for b in joint_limit_box())
+    finite = torch.isfinite(lo)
+    lo, hi = torch.where(finite, lo, 0.0), torch.where(finite, hi, 0.0)
+    prior_mask = torch.zeros(24, 1, device=dev, dtype=dt)
+    prior_mask[list(_PRIOR_JOINTS)] = 1.0
+    fps2 = float(lm.fps) ** 2
+
+    opt = torch.optim.Adam([sixd], lr=cfg.lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, cfg.iterations, eta_min=cfg.lr * 0.05)
+    terms: dict[str, torch.Tensor] = {}
+    for step in range(cfg.iterations):
+        rotmats = sixd_to_rotmat(sixd)
+        glob, joints = _smpl_positions(rotmats, rest)
+        err = (pos_s @ joints - target_pos).norm(dim=-1)
+        huber = torch.where(err < cfg.huber_m, 0.5 * err**2, cfg.huber_m * (err - 0.5 * cfg.huber_m))
+        terms["position"] = cfg.w_position * (w_pos * huber).sum() / norm
+        d = _unit(db_s @ joints - da_s @ joints)
+        terms["direction"] = cfg.w_direction * (w_dir * ((d - target_dir) ** 2).sum(-1)).sum() / norm
+        head = (glob[:, HEAD] @ hv.T).transpose(-1, -2)  # (N, K, 3) unit vectors
+        terms["head"] = cfg.w_direction * (w_head * ((head - target_head) ** 2).sum(-1)).sum() / norm
+        if n >= 3:
+            acc = (joints[2:] - 2 * joints[1:-1] + joints[:-2]) * fps2
+            terms["accel"] = cfg.w_accel * ((acc**2).sum(-1).mean(-1) * same2).sum() / norm
+        if n >= 2:
+            vel = sixd[1:] - sixd[:-1]
+            terms["rot_velocity"] = cfg.w_rot_velocity * ((vel**2).sum((-1, -2)) * same1).sum() / norm
+        rotvec = rotmat_to_rotvec(rotmats)
+        excess = torch.relu(lo - rotvec) + torch.relu(rotvec - hi)
+        terms["limits"] = cfg.w_limits * (excess**2 * finite).sum() / n
+        terms["prior"] = cfg.w_prior * ((rotvec**2) * prior_mask).sum() / n
+        loss = sum(terms.values())
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sched.step()
+        if on_step is not None:
+            on_step(step, float(loss.detach()))
+
+    with torch.no_grad():
+        rotmats = sixd_to_rotmat(sixd)
+        poses_fit = rotmat_to_rotvec(rotmats).cpu().double().numpy()
+        _, joints_fit = _smpl_positions(rotmats, rest)
+        joints_fit = joints_fit.cpu().double().numpy()
+    betas_np = betas_t.cpu().double().numpy()
+    rest_np = rest.cpu().double().numpy()
+
+    # Translation: the hip centre's camera position, smoothed, in the Y-up world; SMPL's trans puts
+    # the fitted hip centre there (the root joint sits at rest[0] + trans before rotating).
+    t = lm.num_frames
+    cam, w_cam = hip_centre_in_camera(lm, cfg.field_of_view_deg)
+    hip_world = smooth_along_time(cam * MEDIAPIPE_TO_WORLD, w_cam, segment, cfg.trans_smoothing)
+    poses = np.zeros((t, 24, 3))
+    hip_rel_root = np.zeros((t, 3))
+    joints_world = np.zeros((t, 24, 3))
+    poses[frames] = poses_fit
+    # joints_fit is hip-centred; the root joint's position in it is joints_fit[:, 0].
+    hip_rel_root[frames] = -joints_fit[:, 0]
+    joints_world[frames] = joints_fit + hip_world[frames, None, :]
+    # Frames outside segments repeat the nearest fitted frame (marked fitted=False).
+    nearest = frames[np.abs(np.arange(t)[:, None] - frames[None, :]).argmin(axis=1)]
+    poses, hip_rel_root, joints_world, hip_world = poses[nearest], hip_rel_root[nearest], joints_world[nearest], hip_world[nearest]
+    trans = hip_world - hip_rel_root - rest_np[0]
+    return FitResult(
+        poses=poses.astype(np.float32),
+        betas=betas_np.astype(np.float32),
+        trans_m=trans.astype(np.float32),
+        fitted=segment >= 0,
+        segment=segment,
+        joints_m=joints_world.astype(np.float32),
+        loss={k: float(v.detach()) for k, v in terms.items()},
+    )

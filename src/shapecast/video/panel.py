@@ -1,0 +1,114 @@
+"""The right-hand panel of ``shapecast video``: the fitted body, then its predicted continuation.
+
+Two ways to draw it:
+- ``"mannequin"``: the rendering layer's shaded mesh (``shapecast.rendering.render_frames``), the
+  nicer picture;
+- ``"skeleton"``: shaded capsules per bone drawn with OpenCV, seen from the input camera's side
+  (the fit's world is the camera's, turned Y up), about 1 ms a frame: what keeps the whole
+  pipeline above 10 frames/s on two CPU cores.
+Predicted frames are drawn in ``PREDICTED_RGB``, fitted ones in ``FITTED_RGB``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from shapecast.body.smpl import SMPL_PARENTS
+
+FITTED_RGB = (70, 130, 220)
+PREDICTED_RGB = (235, 120, 40)
+BACKGROUND_RGB = (238, 240, 244)
+_BONE_RADIUS_M = {12: 0.05, 15: 0.07, 3: 0.08, 6: 0.08, 9: 0.08}  # child joint -> radius; else 0.035
+
+
+def compose(left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """Side by side (same height, widths made even for yuv420p)."""
+    out = np.concatenate([left, right], axis=1)
+    h, w = out.shape[:2]
+    return out[: h - h % 2, : w - w % 2]
+
+
+def fit_height(frame: np.ndarray, height: int) -> np.ndarray:
+    """Resize an (H, W, 3) frame to ``height`` rows keeping its aspect ratio."""
+    import cv2
+
+    h, w = frame.shape[:2]
+    if h == height:
+        return frame
+    return cv2.resize(frame, (max(2, round(w * height / h)), height), interpolation=cv2.INTER_AREA)
+
+
+def label(frame: np.ndarray, text: str, rgb=(40, 40, 40)) -> np.ndarray:
+    import cv2
+
+    scale = max(frame.shape[0] / 720, 0.35)
+    cv2.putText(frame, text, (int(12 * scale), int(34 * scale)), cv2.FONT_HERSHEY_SIMPLEX, 0.9 * scale, rgb, max(1, int(2 * scale)), cv2.LINE_AA)
+    return frame
+
+
+class SkeletonPainter:
+    """Perspective view from +Z (the input camera's side) of SMPL joints in the Y-up world, from a
+    camera that follows the (smoothed) hip centre at a distance that frames a standing body."""
+
+    def __init__(self, body_height_m: float, size: int, fov_deg: float = 40.0):
+        self.size = size
+        self.f = 0.5 * size / np.tan(np.radians(fov_deg) / 2)
+        self.distance = 0.62 * max(body_height_m, 1.0) / np.tan(np.radians(fov_deg) / 2)
+
+    def project(self, joints_m: np.ndarray, centre_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(24, 3) joints, (3,) look-at point -> pixel xy (24, 2) and depth (24,)."""
+        rel = joints_m - (centre_m + [0.0, 0.0, self.distance])
+        depth = -rel[:, 2]
+        xy = np.stack([self.f * rel[:, 0] / depth, -self.f * rel[:, 1] / depth], axis=1) + self.size / 2
+        return xy, depth
+
+    def draw(self, joints_m: np.ndarray, centre_m: np.ndarray, rgb, canvas: np.ndarray | None = None) -> np.ndarray:
+        """Draw one body (24, 3) onto ``canvas`` (or a fresh background), nearest bones last."""
+        import cv2
+
+        img = np.full((self.size, self.size, 3), BACKGROUND_RGB, np.uint8) if canvas is None else canvas
+        xy, depth = self.project(joints_m, centre_m)
+        base = np.asarray(rgb, np.float64)
+        bones = [(depth[c] + depth[p], p, c) for c, p in enumerate(SMPL_PARENTS) if p >= 0 and c not in (22, 23)]
+        near, far = depth.min(), depth.max()
+        for _, p, c in sorted(bones, reverse=True):
+            r_px = max(2, int(self.f * _BONE_RADIUS_M.get(c, 0.035) / max(depth[c], 0.1)))
+            # Nearer bones lighter: a cheap depth cue.
+            shade = 0.75 + 0.35 * (far - 0.5 * (depth[p] + depth[c])) / max(far - near, 1e-6)
+            colour = tuple(int(v) for v in np.clip(base * shade, 0, 255))
+            a, b = tuple(np.round(xy[p]).astype(int)), tuple(np.round(xy[c]).astype(int))
+            cv2.line(img, a, b, colour, 2 * r_px, cv2.LINE_AA)
+            cv2.circle(img, b, r_px, colour, -1, cv2.LINE_AA)
+        head_px = max(3, int(self.f * 0.1 / max(depth[15], 0.1)))
+        cv2.circle(img, tuple(np.round(xy[15]).astype(int)), head_px, tuple(int(v) for v in base), -1, cv2.LINE_AA)
+        return img
+
+
+def _smooth_follow(points: np.ndarray, valid: np.ndarray, width: int = 9) -> np.ndarray:
+    """(T, 3) points, invalid ones replaced by the nearest valid, then a moving average."""
+    out = points.copy()
+    idx = np.flatnonzero(valid)
+    if idx.size:
+        out = out[idx[np.abs(np.arange(len(out))[:, None] - idx).argmin(1)]]
+    padded = np.pad(out, ((width // 2, width // 2), (0, 0)), mode="edge")
+    kernel = np.ones(width) / width
+    return np.stack([np.convolve(padded[:, k], kernel, mode="valid") for k in range(out.shape[1])], axis=1)
+
+
+def skeleton_panels(joints_m: np.ndarray, predicted: np.ndarray, visible: np.ndarray, size: int, overlay_m: np.ndarray | None = None) -> list[np.ndarray]:
+    """Frames (size, size, 3) of SMPL joints (T, 24, 3): fitted in blue, ``predicted`` (T,) in orange;
+    frames with ``visible`` False are left empty. ``overlay_m`` (T, 24, 3) with NaN where absent:
+    a second (predicted) body drawn over the first (sliding forecasts)."""
+    shown = joints_m[visible] if visible.any() else joints_m
+    height = float(np.median(np.ptp(shown[:, :, 1], axis=1))) if len(shown) else 1.7
+    painter = SkeletonPainter(max(height, 1.2), size)
+    centre = _smooth_follow((joints_m[:, 1] + joints_m[:, 2]) / 2, visible)
+    frames = []
+    for t in range(joints_m.shape[0]):
+        img = np.full((size, size, 3), BACKGROUND_RGB, np.uint8)
+        if visible[t]:
+            painter.draw(joints_m[t], centre[t], PREDICTED_RGB if predicted[t] else FITTED_RGB, img)
+        if overlay_m is not None and np.isfinite(overlay_m[t]).all():
+            painter.draw(overlay_m[t], centre[t], PREDICTED_RGB, img)
+        frames.append(img)
+    return frames

@@ -1,0 +1,133 @@
+"""Rotation conversions against scipy.spatial.transform, including the edge cases."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial.transform import Rotation, Slerp
+
+from shapecast.geometry import rotations as rot
+
+
+def _random_rotvecs(n=200, seed=0):
+    r = Rotation.random(n, random_state=seed)
+    edge = Rotation.from_rotvec(
+        [
+            [0, 0, 0],
+            [1e-9, 0, 0],
+            [math.pi, 0, 0],
+            [0, math.pi, 0],
+            [0, 0, -math.pi],
+            [math.pi / math.sqrt(3)] * 3,
+            [0, math.pi / 2, 0],  # gimbal lock of the protocol Euler angles
+            [0, -math.pi / 2, 0],
+        ]
+    )
+    return Rotation.concatenate([r, edge])
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_rotvec_rotmat_quat_match_scipy(dtype):
+    r = _random_rotvecs()
+    tol = 1e-5 if dtype == torch.float32 else 1e-10
+    rv = torch.tensor(r.as_rotvec(), dtype=dtype)
+    m = rot.rotvec_to_rotmat(rv)
+    assert m.dtype == dtype
+    np.testing.assert_allclose(m.numpy(), r.as_matrix(), atol=tol)
+    # back to axis-angle: compare as rotations (at angle pi the sign of the axis is free)
+    back = Rotation.from_rotvec(rot.rotmat_to_rotvec(m).double().numpy())
+    assert np.all((back.inv() * r).magnitude() < 50 * tol)
+    assert torch.all(rot.rotmat_to_rotvec(m).norm(dim=-1) <= math.pi + 1e-6)
+    q = rot.rotvec_to_quat(rv).double().numpy()
+    ref = r.as_quat()  # XYZW
+    np.testing.assert_allclose(np.abs((q * ref).sum(-1)), 1.0, atol=tol)  # same up to sign
+    np.testing.assert_allclose(rot.quat_to_rotmat(torch.tensor(ref, dtype=dtype)).numpy(), r.as_matrix(), atol=tol)
+    np.testing.assert_allclose(np.abs((rot.rotmat_to_quat(m).double().numpy() * ref).sum(-1)), 1.0, atol=10 * tol)
+    back_q = Rotation.from_rotvec(rot.quat_to_rotvec(torch.tensor(ref, dtype=dtype)).double().numpy())
+    assert np.all((back_q.inv() * r).magnitude() < 50 * tol)
+
+
+def test_batched_leading_dims_and_sixd_round_trip():
+    rv = torch.tensor(_random_rotvecs(24).as_rotvec()).reshape(4, 8, 1, 3)
+    m = rot.rotvec_to_rotmat(rv)
+    assert m.shape == (4, 8, 1, 3, 3)
+    six = rot.rotmat_to_sixd(m)
+    assert six.shape == (4, 8, 1, 6)
+    # 6D is the first two columns, column after column
+    torch.testing.assert_close(six[..., :3], m[..., :, 0])
+    torch.testing.assert_close(rot.sixd_to_rotmat(six), m)
+    # a perturbed 6D vector still maps to a proper rotation
+    noisy = rot.sixd_to_rotmat(six + 0.1 * torch.randn_like(six, dtype=six.dtype))
+    eye = torch.eye(3, dtype=m.dtype).expand_as(noisy)
+    torch.testing.assert_close(noisy @ noisy.transpose(-1, -2), eye)
+    assert torch.allclose(torch.linalg.det(noisy), torch.ones(()).double())
+    # compare as matrices: at angle pi, r and -r are the same rotation
+    torch.testing.assert_close(rot.rotvec_to_rotmat(rot.sixd_to_rotvec(rot.rotvec_to_sixd(rv))), m, atol=1e-9, rtol=0)
+
+
+def test_gradients_finite_at_zero_and_pi():
+    rv = torch.tensor([[0.0, 0.0, 0.0], [0.3, -0.2, 0.1], [math.pi - 1e-4, 0, 0]], dtype=torch.float64, requires_grad=True)
+    rot.rotvec_to_rotmat(rv).sum().backward()
+    assert torch.isfinite(rv.grad).all()
+    # d R / d r at zero is the hat operator: R ~ I + [r]x
+    eps = torch.tensor([1e-7, 0, 0], dtype=torch.float64)
+    d = (rot.rotvec_to_rotmat(eps) - torch.eye(3, dtype=torch.float64)) / 1e-7
+    torch.testing.assert_close(d, torch.tensor([[0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]], dtype=torch.float64), atol=1e-6, rtol=0)
+
+
+def _protocol_euler_reference(m: np.ndarray) -> np.ndarray:
+    """Independent reference away from gimbal lock: the protocol's angles equal scipy's extrinsic
+    'xyz' angles of the transposed matrix (derived by hand from E2 = -asin(R02) etc.)."""
+    return Rotation.from_matrix(np.swapaxes(m, -1, -2)).as_euler("xyz")
+
+
+def test_protocol_euler_matches_scipy_away_from_lock():
+    r = Rotation.random(500, random_state=3)
+    m = r.as_matrix()
+    e = rot.rotmat_to_euler_protocol(torch.tensor(m)).numpy()
+    np.testing.assert_allclose(e, _protocol_euler_reference(m), atol=1e-9)
+    # and the exact formula of benchmarks.md section 1
+    e2 = -np.arcsin(m[:, 0, 2])
+    e1 = np.arctan2(m[:, 1, 2] / np.cos(e2), m[:, 2, 2] / np.cos(e2))
+    e3 = np.arctan2(m[:, 0, 1] / np.cos(e2), m[:, 0, 0] / np.cos(e2))
+    np.testing.assert_allclose(e, np.stack([e1, e2, e3], -1), atol=1e-12)
+
+
+def test_protocol_euler_gimbal_lock_special_case():
+    # Hand-built matrices with R[0,2] exactly +1 and -1 (rows/columns of a proper rotation).
+    s, c = math.sin(0.7), math.cos(0.7)
+    plus = torch.tensor([[0.0, 0, 1], [s, c, 0], [-c, s, 0]], dtype=torch.float64)
+    minus = torch.tensor([[0.0, 0, -1], [s, c, 0], [c, -s, 0]], dtype=torch.float64)
+    for m in (plus, minus):
+        assert torch.allclose(m @ m.T, torch.eye(3, dtype=torch.float64)) and torch.isclose(torch.linalg.det(m), torch.tensor(1.0, dtype=torch.float64))
+    # special case: E3 = 0, E2 = -pi/2 and E1 = atan2(R01, R02) for +1; E2 = +pi/2 for -1
+    torch.testing.assert_close(rot.rotmat_to_euler_protocol(plus), torch.tensor([0.0, -math.pi / 2, 0.0], dtype=torch.float64))
+    torch.testing.assert_close(rot.rotmat_to_euler_protocol(minus), torch.tensor([math.pi, math.pi / 2, 0.0], dtype=torch.float64))
+    # batched with ordinary matrices, no NaN anywhere, gradient finite
+    batch = torch.stack([plus, minus, rot.rotvec_to_rotmat(torch.tensor([0.1, 0.2, 0.3], dtype=torch.float64))]).requires_grad_(True)
+    e = rot.rotmat_to_euler_protocol(batch)
+    assert torch.isfinite(e).all()
+    e.sum().backward()
+    assert torch.isfinite(batch.grad).all()
+
+
+def test_protocol_euler_of_rotvec_and_identity():
+    assert torch.equal(rot.rotvec_to_euler_protocol(torch.zeros(2, 3)), torch.zeros(2, 3))
+    rv = torch.tensor([[0.0, 0.0, 0.4]], dtype=torch.float64)  # pure z rotation by 0.4
+    e = rot.rotvec_to_euler_protocol(rv)
+    # R01 = -sin(0.4), R00 = cos(0.4): E3 = -0.4 by the protocol formula
+    torch.testing.assert_close(e, torch.tensor([[0.0, 0.0, -0.4]], dtype=torch.float64))
+
+
+def test_slerp_matches_scipy():
+    a, b = Rotation.random(2, random_state=5)
+    t = np.linspace(0, 1, 7)
+    ref = Slerp([0, 1], Rotation.concatenate([a, b]))(t)
+    r0 = torch.tensor(a.as_rotvec()).expand(7, 3)
+    r1 = torch.tensor(b.as_rotvec()).expand(7, 3)
+    out = Rotation.from_rotvec(rot.rotvec_slerp(r0, r1, torch.tensor(t)).numpy())
+    assert np.all((out.inv() * ref).magnitude() < 1e-9)
+    # identical endpoints: no NaN, stays put
+    same = rot.rotvec_slerp(r0, r0, torch.tensor(t))
+    torch.testing.assert_close(same, r0)

@@ -1,0 +1,222 @@
+"""The Human3.6M protocols end to end on synthetic files of the real layout, against a literal
+numpy port of the published zero-velocity computation (benchmarks.md section 1)."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from shapecast.cli.main import app, main
+from shapecast.data.store import StoreWriter
+
+ACTIONS = ("walking", "eating")
+SUBJECTS = ("S1", "S5", "S6")  # S5 is the test subject
+
+
+def _synthetic_sequence(rng, lines: int) -> np.ndarray:
+    """(lines, 99) at 50 Hz: smooth joint rotations, some joints exactly still (as H3.6M's)."""
+    t = np.arange(lines)[:, None] / 50.0
+    freq = rng.uniform(0.2, 1.5, (1, 99))
+    phase = rng.uniform(0, 2 * np.pi, (1, 99))
+    amp = rng.uniform(0.05, 0.6, (1, 99))
+    x = amp * np.sin(2 * np.pi * freq * t + phase) + rng.normal(0, 0.3, (1, 99))
+    x[:, 0:3] = 1000 * x[:, 0:3]  # translation in mm
+    x[:, [48, 49, 50, 63, 64, 65, 90, 91, 92]] = 0.0  # never-moving joints: constant columns
+    x[:, 70] = 0.25  # a constant but non-zero column
+    return x
+
+
+def _write_h36m_tree(root: Path, lines=(420, 390), skip: tuple[str, ...] = ()) -> dict[tuple[str, str, str], np.ndarray]:
+    rng = np.random.default_rng(0)
+    data = {}
+    for subject in SUBJECTS:
+        for action in ACTIONS:
+            for sub in ("1", "2"):
+                x = _synthetic_sequence(rng, lines[int(sub) - 1] + 10 * SUBJECTS.index(subject))
+                data[(subject, action, sub)] = x
+                path = root / subject / f"{action}_{sub}.txt"
+                if f"{subject}/{action}_{sub}" in skip:
+                    continue
+                path.parent.mkdir(parents=True, exist_ok=True)
+                np.savetxt(path, x, delimiter=",", fmt="%.8f")
+    return data
+
+
+def _expmap2rotmat(r):
+    theta = np.linalg.norm(r)
+    r0 = r / (theta + np.finfo(np.float32).eps)
+    k = np.array([[0, -r0[2], r0[1]], [r0[2], 0, -r0[0]], [-r0[1], r0[0], 0]])
+    return np.eye(3) + np.sin(theta) * k + (1 - np.cos(theta)) * k @ k
+
+
+def _rotmat2euler(m):
+    if m[0, 2] in (1, -1):
+        e3 = 0.0
+        d = np.arctan2(m[0, 1], m[0, 2])
+        return np.array([d, np.pi / 2 if m[0, 2] == -1 else -np.pi / 2, e3])
+    e2 = -np.arcsin(m[0, 2])
+    c = np.cos(e2)
+    return np.array([np.arctan2(m[1, 2] / c, m[2, 2] / c), e2, np.arctan2(m[0, 1] / c, m[0, 0] / c)])
+
+
+def _reference_zero_velocity(data, horizons=(1, 3, 7, 9, 13, 24)) -> dict[str, list[float]]:
+    """The published procedure written out: 25 fps, train stats, constant columns -> mean,
+    8 seeded windows, Euler of every triple from column 3, columns 0:6 zeroed, gt std filter."""
+    even = {k: v[::2] for k, v in data.items()}
+    train = np.concatenate([v for (s, _, _), v in even.items() if s != "S5"])
+    mean, std = train.mean(0), train.std(0)
+    ignore = std < 1e-4
+    out = {}
+    for action in ACTIONS:
+        seqs = {sub: even[("S5", action, sub)].copy() for sub in ("1", "2")}
+        for x in seqs.values():
+            x[:, ignore] = mean[ignore]
+        rng = np.random.RandomState(1234567890)
+        draws = []
+        for _ in range(4):
+            draws.append(("1", rng.randint(16, len(seqs["1"]) - 150)))
+            draws.append(("2", rng.randint(16, len(seqs["2"]) - 150)))
+        errors = []
+        for sub, i in draws:
+            sel = seqs[sub][i : i + 75]
+            gt, pred = sel[50:].copy(), np.repeat(sel[49:50], 25, axis=0)
+            for x in (gt, pred):
+                for j in range(25):
+                    for k in range(3, 97, 3):
+                        x[j, k : k + 3] = _rotmat2euler(_expmap2rotmat(x[j, k : k + 3]))
+                x[:, 0:6] = 0
+            use = np.where(np.std(gt, 0) > 1e-4)[0]
+            errors.append(np.sqrt(((gt[:, use] - pred[:, use]) ** 2).sum(1)))
+        mean_err = np.mean(errors, 0)
+        out[action] = [float(mean_err[h]) for h in horizons]
+    return out
+
+
+def _pack_with_store_writer(data, path: Path, skip=()) -> Path:
+    with StoreWriter(path, kind="h36m", representation="h36m99", fps=25, compression=None) as w:
+        for (subject, action, sub), x in sorted(data.items()):
+            if f"{subject}/{action}_{sub}" in skip:
+                continue
+            w.add(f"{subject}_{action}_{sub}", x[::2], split="test" if subject == "S5" else "train", subject=subject, action=action, subaction=sub)
+        w.finish()
+    return path
+
+
+def _cli(args: list[str], capsys) -> tuple[int, str]:
+    """Run the shapecast command line as a user would: exit code and everything it printed."""
+    try:
+        main(args)
+        code = 0
+    except SystemExit as e:
+        code = e.code or 0
+    captured = capsys.readouterr()
+    return code, captured.out + captured.err
+
+
+def _rows(out: Path) -> list[dict]:
+    return json.loads((out / "results.json").read_text())
+
+
+def test_zero_velocity_martinez8_matches_literal_recipe(tmp_path, capsys):
+    data = _write_h36m_tree(tmp_path / "h36m")
+    store = _pack_with_store_writer(data, tmp_path / "h36m.h5")
+    out = tmp_path / "res"
+    code, output = _cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "martinez8", "-o", str(out), "--renders", "0"], capsys)
+    assert code == 0, output
+    rows = _rows(out)
+    ref = _reference_zero_velocity(data)
+    for action in ACTIONS:
+        got = [next(x["value"] for x in rows if x["action"] == action and x["metric"] == "euler" and x["horizon_ms"] == h) for h in (80, 160, 320, 400, 560, 1000)]
+        np.testing.assert_allclose(got, ref[action], rtol=1e-5, atol=1e-6)
+    avg = [x for x in rows if x["action"] == "average" and x["metric"] == "euler" and x["horizon_ms"] == 1000]
+    assert avg[0]["value"] == pytest.approx(np.mean([ref[a][-1] for a in ACTIONS]), rel=1e-5)
+    assert {x["metric"] for x in rows} == {"euler", "euler_all", "expmap", "expmap_all", "expmap_norm_mse", "mpjpe_mm"}
+    assert (out / "report.md").exists() and (out / "curves_euler.png").stat().st_size > 1000
+    assert (out / "results.csv").read_text().startswith("model,action,metric,horizon_ms,value")
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["windows_per_action"] == {"eating": 8, "walking": 8}
+
+
+def test_mao256_zero_velocity_mpjpe_against_direct_fk(tmp_path, capsys):
+    from scipy.spatial.transform import Rotation
+
+    from shapecast.body.skeletons import h36m_skeleton
+
+    data = _write_h36m_tree(tmp_path / "h36m")
+    store = _pack_with_store_writer(data, tmp_path / "h36m.h5")
+    out = tmp_path / "res"
+    code, output = _cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "mao256", "-o", str(out), "--renders", "0"], capsys)
+    assert code == 0, output
+    rows = _rows(out)
+    # Reference: the row-vector FK of the H3.6M files in mm, global rotation and translation zeroed.
+    skel = h36m_skeleton()
+    offsets_mm = skel.offsets_m * 1000
+
+    def fk_mm(frame):
+        frame = frame.copy()
+        frame[0:6] = 0
+        rot = [None] * 32
+        pos = np.zeros((32, 3))
+        for j, p in enumerate(skel.parents):
+            r_local = Rotation.from_rotvec(frame[3 + 3 * j : 6 + 3 * j]).as_matrix()
+            if p < 0:
+                rot[j], pos[j] = r_local, offsets_mm[j]
+            else:
+                rot[j] = r_local @ rot[p]  # row-vector convention: p = offset @ R_parent + p_parent
+                pos[j] = offsets_mm[j] @ rot[p] + pos[p]
+        return pos
+
+    even = {k: v[::2] for k, v in data.items()}
+    action = "walking"
+    rng = np.random.RandomState(1234567890)
+    errs = []
+    for _ in range(128):
+        for sub in ("1", "2"):
+            x = even[("S5", action, sub)]
+            i = rng.randint(16, len(x) - 150)
+            last = fk_mm(x[i + 49])
+            errs.append([np.linalg.norm(fk_mm(x[i + 50 + k]) - last, axis=1).mean() for k in (1, 9, 24)])
+    ref = np.mean(errs, 0)
+    got = [next(r["value"] for r in rows if r["action"] == action and r["metric"] == "mpjpe_mm" and r["horizon_ms"] == h) for h in (80, 400, 1000)]
+    np.testing.assert_allclose(got, ref, rtol=1e-4)
+    assert math.isfinite(got[0]) and got[0] < got[-1]
+
+
+def test_partial_copy_skips_action_with_warning(tmp_path, capsys):
+    data = _write_h36m_tree(tmp_path / "h36m")
+    store = _pack_with_store_writer(data, tmp_path / "h36m.h5", skip=("S5/eating_2",))
+    out = tmp_path / "res"
+    code, output = _cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "martinez8", "-o", str(out), "--renders", "0"], capsys)
+    assert code == 0, output
+    assert "skipping 'eating'" in output and "sub-action 2" in output
+    assert {x["action"] for x in _rows(out)} == {"walking", "average"}
+
+
+def test_pack_then_evaluate_end_to_end(tmp_path, capsys):
+    """``shapecast pack h36m`` (core) on the file tree, then evaluate: same numbers as the recipe."""
+    if "pack" not in {c.name for c in app.registered_groups} | {c.name for c in app.registered_commands}:
+        pytest.skip("shapecast pack is not available")
+    data = _write_h36m_tree(tmp_path / "h36m", skip=("S6/eating_1",))
+    del data[("S6", "eating", "1")]
+    store = tmp_path / "h36m.h5"
+    code, output = _cli(["pack", "h36m", str(tmp_path / "h36m"), "-o", str(store)], capsys)
+    assert code == 0, output
+    out = tmp_path / "res"
+    code, output = _cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "martinez8", "-o", str(out), "--renders", "0"], capsys)
+    assert code == 0, output
+    rows = _rows(out)
+    ref = _reference_zero_velocity(data)
+    got = [next(x["value"] for x in rows if x["action"] == "walking" and x["metric"] == "euler" and x["horizon_ms"] == h) for h in (80, 160, 320, 400, 560, 1000)]
+    np.testing.assert_allclose(got, ref["walking"], rtol=1e-4, atol=1e-5)
+
+
+def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
+    bogus = tmp_path / "x.h5"
+    bogus.write_bytes(b"not hdf5")
+    code, output = _cli(["evaluate", "--model", "zero_velocity", "--data", str(bogus), "-o", str(tmp_path / "o")], capsys)
+    assert code == 2 and "x.h5" in output and "Traceback" not in output
+    data = _write_h36m_tree(tmp_path / "h36m")
+    store = _pack_with_store_writer(data, tmp_path / "h36m.h5")
+    code, output = _cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "nope", "-o", str(tmp_path / "o")], capsys)
+    assert code == 2 and "unknown protocol" in output

@@ -1,0 +1,176 @@
+"""The trainer: exact resume, logs, schedules, config handling, 2-process DDP on gloo."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+
+from models_synthetic import write_synthetic_store
+from shapecast.errors import InputError
+from shapecast.training.config import ScheduleConfig, TrainConfig, load_config
+from shapecast.training.trainer import horizon_frames, lr_factor, train
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    return write_synthetic_store(tmp_path_factory.mktemp("store") / "synthetic.h5")
+
+
+def config(store: Path, out_dir: Path, **sections) -> TrainConfig:
+    values = {
+        "model": {"name": "dct_mlp", "num_blocks": 2, "output_frames": 5},
+        "data": {"store": str(store), "past_frames": 10, "future_frames": 5},
+        "optim": {"iterations": 8, "batch_size": 8, "lr": 1e-3, "clip_grad_norm": 1.0},
+        "schedule": {"kind": "constant_then_linear", "constant_steps": 3},
+        "eval": {"every": 4, "windows": 16, "future_frames": 10},
+        "run": {"out_dir": str(out_dir), "progress": False, "log_every": 2, "seed": 3},
+    }
+    for k, v in sections.items():
+        values[k] = v if k == "model" else {**values.get(k, {}), **v}
+    return TrainConfig.from_dict(values)
+
+
+def _state(path: Path) -> dict:
+    return torch.load(path, weights_only=True)
+
+
+@pytest.mark.parametrize(
+    "model",
+    [
+        {"name": "dct_mlp", "num_blocks": 2, "output_frames": 5},
+        # Two layers with dropout: the resumed run must also restore the torch RNG.
+        {"name": "martinez", "hidden_size": 16, "num_layers": 2, "dropout": 0.3},
+    ],
+)
+def test_resume_equals_uninterrupted_run(store, tmp_path, model):
+    full = train(config(store, tmp_path / "full", model=model, data={"time_reversal": True}))
+    cfg = config(store, tmp_path / "split", model=model, data={"time_reversal": True})
+    part = train(cfg, max_steps=3)  # interrupted after step 3 (not a checkpoint step)
+    assert part.step == 3 and _state(tmp_path / "split" / "last.pt")["step"] == 3
+    resumed = train(cfg, resume=True)
+    assert resumed.step == full.step == 8
+    a, b = _state(tmp_path / "full" / "last.pt"), _state(tmp_path / "split" / "last.pt")
+    for k, v in a["model"]["state"].items():
+        assert torch.equal(v, b["model"]["state"][k]), k
+    for (ka, va), (kb, vb) in zip(a["optimizer"]["state"].items(), b["optimizer"]["state"].items()):
+        for name in va:
+            assert torch.equal(torch.as_tensor(va[name]), torch.as_tensor(vb[name]))
+    assert a["scheduler"] == b["scheduler"]
+    # The logs of the resumed run equal the uninterrupted ones (apart from the timing column).
+    strip = lambda p: [",".join(c for i, c in enumerate(line.split(",")) if i != idx) for line in p.read_text().splitlines() for idx in [p.read_text().splitlines()[0].split(",").index("it_per_s")]]
+    assert strip(tmp_path / "full" / "train.csv") == strip(tmp_path / "split" / "train.csv")
+    assert (tmp_path / "full" / "val.csv").read_text() == (tmp_path / "split" / "val.csv").read_text()
+
+
+def test_outputs_config_and_best_checkpoint(store, tmp_path):
+    result = train(config(store, tmp_path))
+    saved = yaml.safe_load((tmp_path / "config.yaml").read_text())
+    assert saved["model"]["input_dim"] == 72 and saved["model"]["past_frames"] == 10
+    assert saved["optim"]["iterations"] == 8
+    best = _state(tmp_path / "best.pt")
+    assert best["train_config"] == saved
+    assert best["val"]["euler_mean"] == pytest.approx(result.best_metric)
+    assert set(result.zero_velocity) >= {"euler_80ms", "euler_160ms", "euler_320ms", "euler_400ms"}
+    assert best["loss_dims_ignored"][:3] == [0, 1, 2]  # root orientation out of the loss (thesis)
+    assert (tmp_path / "tensorboard").is_dir()
+    rows = (tmp_path / "val.csv").read_text().splitlines()
+    assert rows[0].startswith("step,loss,euler_80ms") and len(rows) == 3  # steps 4 and 8
+
+
+def test_resume_refuses_a_different_config(store, tmp_path):
+    train(config(store, tmp_path), max_steps=2)
+    with pytest.raises(InputError, match="optim.lr"):
+        train(config(store, tmp_path, optim={"lr": 5e-3}), resume=True)
+    with pytest.raises(InputError, match="checkpoint not found"):
+        train(config(store, tmp_path / "empty"), resume=True)
+
+
+def test_baselines_are_not_trained(store, tmp_path):
+    with pytest.raises(InputError, match="no trainable parameters"):
+        train(config(store, tmp_path, model={"name": "zero_velocity"}))
+
+
+def test_schedules():
+    thesis = lr_factor(ScheduleConfig(kind="constant_then_linear", constant_steps=100), iterations=2000)
+    assert [thesis(s) for s in (0, 99, 100, 1050, 2000)] == [1.0, 1.0, 1.0, pytest.approx(0.5), 0.0]
+    martinez = lr_factor(ScheduleConfig(kind="step", step_every=10000, gamma=0.95), iterations=100000)
+    assert martinez(9999) == 1.0 and martinez(10000) == 0.95 and martinez(25000) == pytest.approx(0.95**2)
+    simlpe = lr_factor(ScheduleConfig(kind="piecewise", milestones=[30000], factors=[1e-5 / 3e-4]), iterations=40000)
+    assert simlpe(29999) == 1.0 and 3e-4 * simlpe(30000) == pytest.approx(1e-5)
+
+
+def test_horizons_in_frames():
+    assert horizon_frames([80, 160, 320, 400, 560, 1000], 25.0, 25) == {80: 1, 160: 3, 320: 7, 400: 9, 560: 13, 1000: 24}
+    assert horizon_frames([80, 1000], 25.0, 10) == {80: 1}
+
+
+def test_config_file_overrides_and_errors(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("model: {name: martinez}\noptim: {lr: 1e-3}\n")
+    cfg = load_config(path, ["optim.lr=5e-4", "model.hidden_size=64", "data.actions=[walking, running]"])
+    assert cfg.optim.lr == 5e-4 and cfg.model["hidden_size"] == 64 and cfg.data.actions == ["walking", "running"]
+    path.write_text("model: {name: martinez}\noptim: {learning_rate: 1}\n")
+    with pytest.raises(InputError, match="learning_rate"):
+        load_config(path)
+    with pytest.raises(InputError, match="section.key=value"):
+        load_config(tmp_path / "c.yaml", ["lr"])
+
+
+def test_shipped_configs_are_valid():
+    paths = sorted((REPO / "configs").rglob("*.yaml"))
+    assert len(paths) >= 9
+    for path in paths:
+        cfg = load_config(path)
+        assert cfg.model["name"] and cfg.optim.iterations > 0, path
+
+
+def test_ddp_two_processes_on_gloo(store, tmp_path):
+    """torchrun with 2 CPU processes: DDP averages the two ranks' gradients, so the result equals
+    one process stepping on both ranks' batches together (SGD makes that comparison exact up to
+    float rounding); only rank 0 writes."""
+    cfg = config(store, tmp_path / "ddp", optim={"optimizer": "sgd", "lr": 0.05, "iterations": 4, "clip_grad_norm": None},
+                 schedule={"kind": "constant"}, eval={"every": 4})
+    cfg_path = tmp_path / "ddp.yaml"
+    cfg_path.write_text(yaml.safe_dump(cfg.to_dict()))
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(REPO / "src")}
+    proc = subprocess.run(
+        [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2",
+         "-m", "shapecast", "train", "--config", str(cfg_path)],
+        capture_output=True, text=True, env=env, timeout=240,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = tmp_path / "ddp"
+    assert sorted(p.name for p in out.glob("*.pt")) == ["best.pt", "last.pt"]
+    ddp_state = _state(out / "last.pt")["model"]["state"]
+
+    # Reference: a single process, each step on the concatenation of rank 0's and rank 1's windows.
+    from shapecast.models import build_model
+    from shapecast.training.data import WindowSampler, open_store
+    from shapecast.training.trainer import _resolve_model, _step_seed, loss_dim_weights
+
+    data = open_store(store)
+    seqs, acts, _ = data.split("train")
+    sampler = WindowSampler(seqs, acts, 15)
+    resolved = _resolve_model(cfg, 72, 0)
+    torch.manual_seed(cfg.run.seed)
+    model = build_model("dct_mlp", {k: v for k, v in resolved.items() if k != "name"})
+    weights = loss_dim_weights(data.representation, data.constant_dims, cfg.loss)
+    opt = torch.optim.SGD(model.parameters(), lr=0.05)
+    for step in range(4):
+        parts = [sampler.draw(torch.Generator().manual_seed(_step_seed(cfg.run.seed, r, step)), 4)[0] for r in (0, 1)]
+        w = torch.cat(parts)
+        loss, _ = model.loss(w[:, :10], w[:, 10:], None, weights)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    for k, v in model.state_dict().items():
+        torch.testing.assert_close(ddp_state[k], v, atol=1e-6, rtol=1e-5)
+    assert not torch.equal(ddp_state["fc_out.weight"], build_model("dct_mlp", {k: v for k, v in resolved.items() if k != "name"}).fc_out.weight)
