@@ -79,7 +79,8 @@ def test_outputs_config_and_best_checkpoint(store, tmp_path):
     assert best["train_config"] == saved
     assert best["val"]["euler_mean"] == pytest.approx(result.best_metric)
     assert set(result.zero_velocity) >= {"euler_80ms", "euler_160ms", "euler_320ms", "euler_400ms"}
-    assert best["loss_dims_ignored"][:3] == [0, 1, 2]  # root orientation out of the loss (thesis)
+    # Root orientation (thesis) and the constant last joint are left out of the loss.
+    assert best["loss_dims_ignored"] == [0, 1, 2, 69, 70, 71]
     assert (tmp_path / "tensorboard").is_dir()
     rows = (tmp_path / "val.csv").read_text().splitlines()
     assert rows[0].startswith("step,loss,euler_80ms") and len(rows) == 3  # steps 4 and 8
@@ -115,8 +116,8 @@ def test_horizons_in_frames():
 def test_config_file_overrides_and_errors(tmp_path):
     path = tmp_path / "c.yaml"
     path.write_text("model: {name: martinez}\noptim: {lr: 1e-3}\n")
-    cfg = load_config(path, ["optim.lr=5e-4", "model.hidden_size=64", "data.actions=[walking, running]"])
-    assert cfg.optim.lr == 5e-4 and cfg.model["hidden_size"] == 64 and cfg.data.actions == ["walking", "running"]
+    cfg = load_config(path, ["optim.lr=5e-4", "model.hidden_size=64", "eval.horizons_ms=[80, 400]"])
+    assert cfg.optim.lr == 5e-4 and cfg.model["hidden_size"] == 64 and cfg.eval.horizons_ms == [80, 400]
     path.write_text("model: {name: martinez}\noptim: {learning_rate: 1}\n")
     with pytest.raises(InputError, match="learning_rate"):
         load_config(path)
@@ -152,20 +153,20 @@ def test_ddp_two_processes_on_gloo(store, tmp_path):
     ddp_state = _state(out / "last.pt")["model"]["state"]
 
     # Reference: a single process, each step on the concatenation of rank 0's and rank 1's windows.
+    from shapecast.data.store import Store
+    from shapecast.data.windows import WindowDataset
     from shapecast.models import build_model
-    from shapecast.training.data import WindowSampler, open_store
-    from shapecast.training.trainer import _resolve_model, _step_seed, loss_dim_weights
+    from shapecast.training.trainer import _resolve_model, draw_batch, loss_dim_weights
 
-    data = open_store(store)
-    seqs, acts, _ = data.split("train")
-    sampler = WindowSampler(seqs, acts, 15)
+    with Store(store) as s:
+        dataset = WindowDataset(s, "train", 10, 5, seed=cfg.run.seed)
+        weights = loss_dim_weights(s.rep, torch.as_tensor(s.constant_dims), cfg.loss)
     resolved = _resolve_model(cfg, 72, 0)
     torch.manual_seed(cfg.run.seed)
     model = build_model("dct_mlp", {k: v for k, v in resolved.items() if k != "name"})
-    weights = loss_dim_weights(data.representation, data.constant_dims, cfg.loss)
     opt = torch.optim.SGD(model.parameters(), lr=0.05)
     for step in range(4):
-        parts = [sampler.draw(torch.Generator().manual_seed(_step_seed(cfg.run.seed, r, step)), 4)[0] for r in (0, 1)]
+        parts = [draw_batch(dataset, cfg.run.seed, r, step, 4, False)[0] for r in (0, 1)]
         w = torch.cat(parts)
         loss, _ = model.loss(w[:, :10], w[:, 10:], None, weights)
         opt.zero_grad()

@@ -23,9 +23,19 @@ import torch
 
 from shapecast.errors import InputError
 
-__all__ = ["MannequinBody", "SmplBody", "skeleton_mesh", "cluster_faces", "SMPL_DIR_ENV"]
+__all__ = ["MannequinBody", "SmplBody", "skeleton_mesh", "cluster_faces", "vertex_normals", "SMPL_DIR_ENV"]
 
 SMPL_DIR_ENV = "SHAPECAST_SMPL_DIR"
+
+
+def vertex_normals(verts: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
+    """verts: (..., V, 3), faces: (F, 3) -> (..., V, 3) area-weighted unit normals."""
+    a, b, c = (verts.index_select(-2, faces[:, k]) for k in range(3))
+    n = torch.linalg.cross(b - a, c - a, dim=-1)
+    out = torch.zeros_like(verts)
+    for k in range(3):
+        out.index_add_(-2, faces[:, k], n)
+    return out / out.norm(dim=-1, keepdim=True).clamp(min=1e-12)
 
 
 @lru_cache(maxsize=8)
@@ -56,6 +66,7 @@ class MannequinBody:
             np.asarray(m._identity["skin_bind_positions"]), dtype=torch.float32, device=self.device
         )
         self.faces = torch.as_tensor(np.asarray(m.faces, np.int64), device=self.device)
+        self._rest_normals = vertex_normals(self._rest, self.faces)
 
     @property
     def num_vertices(self) -> int:
@@ -79,19 +90,29 @@ class MannequinBody:
         """(T, 24, 3) positions of the SMPL-named joints (the mannequin's first 24)."""
         return self.joint_transforms(poses, trans)[:, :24, :3, 3].astype(np.float32)
 
-    def vertices(self, poses: np.ndarray, trans: np.ndarray, chunk: int = 32) -> torch.Tensor:
+    def vertices(self, poses: np.ndarray, trans: np.ndarray) -> torch.Tensor:
         """poses: (T, 24, 3), trans: (T, 3) -> (T, V, 3) float32 on ``self.device``."""
+        return self.vertices_and_normals(poses, trans, with_normals=False)[0]
+
+    def vertices_and_normals(
+        self, poses: np.ndarray, trans: np.ndarray, with_normals: bool = True, chunk: int = 32
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """(T, V, 3) vertices and (T, V, 3) unit normals: the rest normals turned by each vertex's
+        blended rotation (the usual skinning approximation; exact on the rigid parts)."""
         g = torch.as_tensor(self.joint_transforms(poses, trans), dtype=torch.float32, device=self.device)
         rot = g[:, :, :3, :3]
         # Fold the bind position into the translation: R (s - b) + t = R s + (t - R b).
         shift = g[:, :, :3, 3] - (rot @ self._bind[None, :, :, None])[..., 0]
         affine = torch.cat([rot.reshape(*rot.shape[:2], 9), shift], dim=-1)  # (T, J, 12)
-        out = []
+        verts, normals = [], []
         for start in range(0, affine.shape[0], chunk):
             blend = torch.matmul(self._weights, affine[start : start + chunk])  # (t, V, 12)
             r = blend[..., :9].reshape(*blend.shape[:2], 3, 3)
-            out.append((r @ self._rest[None, :, :, None])[..., 0] + blend[..., 9:])
-        return torch.cat(out)
+            verts.append((r @ self._rest[None, :, :, None])[..., 0] + blend[..., 9:])
+            if with_normals:
+                n = (r @ self._rest_normals[None, :, :, None])[..., 0]
+                normals.append(n / n.norm(dim=-1, keepdim=True).clamp(min=1e-12))
+        return torch.cat(verts), (torch.cat(normals) if with_normals else None)
 
 
 class SmplBody:
@@ -129,6 +150,11 @@ class SmplBody:
     def vertices(self, poses: np.ndarray, trans: np.ndarray) -> torch.Tensor:
         """poses: (T, 24, 3), trans: (T, 3) -> (T, 6890, 3)."""
         return self._forward(poses, trans)[0]
+
+    def vertices_and_normals(self, poses: np.ndarray, trans: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        """(T, 6890, 3) vertices and their unit normals from the posed mesh."""
+        verts = self.vertices(poses, trans)
+        return verts, vertex_normals(verts, self.faces)
 
     def joints(self, poses: np.ndarray, trans: np.ndarray) -> np.ndarray:
         """(T, 24, 3) SMPL joint positions."""

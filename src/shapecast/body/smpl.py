@@ -98,6 +98,8 @@ class _SmplUnpickler(pickle.Unpickler):
             return super().find_class(module, name)
         if (module, name) in (("copy_reg", "_reconstructor"), ("copyreg", "_reconstructor"), ("__builtin__", "object"), ("builtins", "object")):
             return super().find_class("copyreg" if "copy" in module else "builtins", name)
+        if (module, name) == ("_codecs", "encode"):  # bytes inside protocol-2 pickles
+            return super().find_class(module, name)
         raise pickle.UnpicklingError(f"{module}.{name} is not allowed in an SMPL model file")
 
 

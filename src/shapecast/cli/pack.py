@@ -24,7 +24,7 @@ def pack_command(
     fps: Optional[float] = typer.Option(None, "--fps", help="Target frame rate (default: the kind's benchmark rate; h36m/amass 25, thesis/cmu keep their own)."),
     split: str = typer.Option("default", "--split", help="Split scheme: default, or mao (h36m/thesis: train S1,S6-S9, val S11, test S5)."),
     stats: str = typer.Option("train", "--stats", help="Normalisation statistics over 'train' or 'all' (the thesis)."),
-    compression: str = typer.Option("gzip", "--compression", help="none, lzf, gzip or gzip:LEVEL."),
+    compression: str = typer.Option("lzf", "--compression", help="lzf (fast, h5py), gzip or gzip:LEVEL (any HDF5 reader, ~10% smaller, 3x slower), none."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """Pack a dataset into a store (see docs/architecture.md for the schema)."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import typer
@@ -26,7 +27,11 @@ def register(app: typer.Typer) -> None:
 
         if not config.is_file():
             raise FileNotFoundError(2, "file not found", str(config))
-        result = run_training(load_config(config, overrides), resume=resume)
+        cfg = load_config(config, overrides)
+        with warnings.catch_warnings():
+            # Data warnings (short sequences skipped, ...) as one line each, not with source lines.
+            warnings.showwarning = lambda message, *_: _out.print(f"[yellow]warning:[/] {message}", highlight=False)
+            result = run_training(cfg, resume=resume)
         if result.out_dir is not None and _is_rank0():
             val = "  ".join(f"{k}={v:.4f}" for k, v in result.val.items() if k.startswith("euler_"))
             zv = "  ".join(f"{k}={v:.4f}" for k, v in result.zero_velocity.items() if k.startswith("euler_"))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from pathlib import Path
 
 import typer
@@ -40,7 +41,8 @@ def register(app: typer.Typer) -> None:
             fit=FitConfig(iterations=iterations, device=device),
         )
         console = Console(stderr=True)
-        with progress_bar(console) as progress:
+        # Bars on a terminal; logs and pipes get the summary lines only (an error stays one line).
+        with progress_bar(console) if console.is_terminal else nullcontext() as progress:
             result = run_video(input, output, cfg, progress=progress)
         for note in result.notes:
             console.print(f"[yellow]note:[/] {note}", highlight=False)
@@ -51,4 +53,5 @@ def register(app: typer.Typer) -> None:
             f"{result.forecast.fps:g} fps with {result.predictor}; total {sum(result.timings_s.values()):.1f} s",
             highlight=False,
         )
+        console.print("stages: " + ", ".join(f"{k} {v:.1f} s" for k, v in result.timings_s.items()), highlight=False)
         console.print(f"wrote {output} and {output.with_suffix('.npz')}", highlight=False)

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
 
-from shapecast.data.formats.amass import amass_body_model, read_amass_npz
+from shapecast.data.formats.amass import read_amass_npz_with_model
 from shapecast.data.formats.cmu import CMU_ACKNOWLEDGEMENT, read_cmu_txt
 from shapecast.data.formats.h36m import H36M_ACTIONS, H36M_SPLITS, H36M_SUBJECTS, parse_h36m_name, read_h36m_txt
 from shapecast.data.formats.skeleton_motion import SkeletonMotion
@@ -133,7 +133,7 @@ def _amass_list(source: Path, warn) -> list[Path]:
 
 def _amass_read(path: Path, source: Path, warn) -> Iterator[PackItem]:
     try:
-        motion = read_amass_npz(path)
+        motion, body_model = read_amass_npz_with_model(path)
     except InputError as e:
         if "shape file" in e.problem:
             return
@@ -145,7 +145,7 @@ def _amass_read(path: Path, source: Path, warn) -> Iterator[PackItem]:
     name = _rel_name(path, source)
     if len(rel) == 1 and source.is_dir():
         name = f"{source.name}.{name}"
-    yield PackItem(name, motion.replace(subject=subject), {"dataset": dataset, "body_model": amass_body_model(path)})
+    yield PackItem(name, motion, {"subject": subject, "dataset": dataset, "body_model": body_model})
 
 
 def _amass_split(item: PackItem) -> str | None:
@@ -188,6 +188,8 @@ def _subject_split(scheme: dict[str, tuple[str, ...]]):
 def _h36m_list(source: Path, warn) -> list[Path]:
     if source.is_file():
         return [source]
+    if not any(source.glob("S*/*.txt")) and any(source.glob("*/S*/*.txt")):  # e.g. h3.6m/dataset/S1/...
+        source = next(p.parent.parent for p in source.glob("*/S*/*.txt"))
     files = sorted(source.glob("S*/*.txt"), key=lambda p: (int(p.parent.name[1:]) if p.parent.name[1:].isdigit() else 99, p.name))
     if not files:
         raise InputError("no S*/<action>_<subaction>.txt files (Human3.6M exponential-map layout)", source)
@@ -277,7 +279,7 @@ def pack(
     fps: float | None = None,
     split: str = "default",
     stats: str = "train",
-    compression: str | None = "gzip",
+    compression: str | None = "lzf",
     progress: bool = True,
     warn: Callable[[str], None] | None = None,
 ) -> PackReport:

@@ -96,7 +96,7 @@ class StoreWriter:
         representation: str,
         fps: float,
         acknowledgement: str = "",
-        compression: str | None = "gzip",
+        compression: str | None = "lzf",
         actions: list[str] | tuple[str, ...] | None = None,
         attrs: dict | None = None,
     ):

@@ -102,7 +102,9 @@ class WindowDataset(Dataset):
 
     weighting: ``windows`` draws every window equally often (long sequences more often);
     ``sequence`` first draws a sequence uniformly, then a window in it (Martinez / the thesis).
-    Sequences shorter than one window are skipped with a warning.
+    Sequences shorter than one window are skipped with a warning. With ``random_crop`` an epoch
+    (``len``) is ``samples_per_epoch``, else the number of windows (``windows`` weighting) or of
+    sequences (``sequence`` weighting, the thesis's one random crop per sequence).
     """
 
     def __init__(
@@ -214,8 +216,8 @@ class WindowDataset(Dataset):
         return int(self._cum[-1])
 
     def __len__(self) -> int:
-        if self.random_crop:
-            return self.samples_per_epoch or len(self.names)
+        if self.random_crop:  # an epoch: every window once on average / every sequence once
+            return self.samples_per_epoch or (self.num_windows if self.weighting == "windows" else len(self.names))
         return int(sum((nv + self.stride - 1) // self.stride for nv in self.nvalid))
 
     def set_epoch(self, epoch: int) -> None:

@@ -28,10 +28,10 @@ import torch
 
 from shapecast.data.representation import Representation, get_representation
 from shapecast.errors import InputError
-from shapecast.evaluation.metrics import euler_error, expmap_error, mpjpe_mm, normalised_mse
+from shapecast.evaluation.metrics import euler_features, expmap_error, kept_columns, masked_l2, mpjpe_mm, normalised_mse
 from shapecast.evaluation.protocols import Protocol, SequenceRef
 
-__all__ = ["METRICS", "EvalData", "EvalResult", "load_eval_data", "evaluate_predictor", "model_label"]
+__all__ = ["METRICS", "EvalData", "EvalResult", "load_eval_data", "evaluate_predictor", "evaluate_predictors", "model_label"]
 
 METRICS = ("euler", "euler_all", "expmap", "expmap_all", "expmap_norm_mse", "mpjpe_mm")
 WHOLE_WINDOW = {"euler_all", "expmap_all", "expmap_norm_mse"}
@@ -84,13 +84,15 @@ def load_eval_data(path: str | Path, split: str = "test") -> EvalData:
 class EvalResult:
     """One predictor under one protocol. curves: {action: {metric: (predicted_frames,)}}, where a
     per-frame metric holds the error of predicted frame k and a whole-window metric the mean over
-    the window up to predicted frame k; windows: {action: count}."""
+    the window up to predicted frame k; windows: {action: count}; distinct: {action: count of
+    different windows} (random protocols draw with replacement)."""
 
     model: str
     protocol: str
     fps: float
     curves: dict[str, dict[str, np.ndarray]]
     windows: dict[str, int]
+    distinct: dict[str, int] = field(default_factory=dict)
 
     def average(self) -> dict[str, np.ndarray]:
         """{metric: mean over actions of the per-action curves}."""
@@ -115,92 +117,119 @@ def _predict(predictor, past: torch.Tensor, frames: int, action: str, actions: t
         return predictor.predict_features(past, frames, **kwargs)
 
 
-def _window_metrics(
-    pred: torch.Tensor, gt: torch.Tensor, observed: int, data: EvalData, betas: torch.Tensor | None, joints
-) -> dict[str, torch.Tensor]:
-    """pred, gt: (B, O + P, D) round-tripped windows (pred's first O frames are gt's) ->
-    {metric: (B, P)}."""
-    rep = data.representation
-    ignored = list(rep.translation_dims) + list(rep.root_orientation_dims)
-    p = pred.shape[1] - observed
-    n_frames = torch.arange(observed + 1, observed + p + 1, device=pred.device, dtype=torch.float64)
+class _Truth:
+    """What every model's prediction of a batch of windows is compared with, computed once.
 
-    def window_mean(per_frame: torch.Tensor) -> torch.Tensor:  # (B, O + P) -> (B, P): mean over frames < O + k
-        return per_frame.double().cumsum(-1)[:, observed:] / n_frames
+    gt: (B, O + P, D) round-tripped ground truth; betas: (B, 10) or None."""
 
-    mean = torch.as_tensor(data.mean, device=pred.device)
-    std = torch.as_tensor(data.std, device=pred.device)
-    out = {
-        "euler": euler_error(pred[:, observed:], gt[:, observed:], rep.rotation_start, ignored),
-        "euler_all": window_mean(euler_error(pred, gt, rep.rotation_start, ignored)),
-        "expmap": expmap_error(pred[:, observed:], gt[:, observed:], ignored).double(),
-        "expmap_all": window_mean(expmap_error(pred, gt, ignored)),
-        "expmap_norm_mse": window_mean(normalised_mse((pred - mean) / std, (gt - mean) / std, ignored)),
-    }
-    fut_p = rep.zero_root(pred[:, observed:], translation=True)
-    fut_g = rep.zero_root(gt[:, observed:], translation=True)
-    out["mpjpe_mm"] = mpjpe_mm(rep.joints_m(fut_p, betas=betas), rep.joints_m(fut_g, betas=betas), joints).double()
-    return out
+    def __init__(self, gt: torch.Tensor, observed: int, data: EvalData, betas: torch.Tensor | None):
+        rep = data.representation
+        self.observed, self.rep, self.betas = observed, rep, betas
+        self.ignored = list(rep.translation_dims) + list(rep.root_orientation_dims)
+        self.future = gt[:, observed:]
+        euler = euler_features(gt.double(), rep.rotation_start)
+        self.euler_future = euler[:, observed:]
+        self.keep_future = kept_columns(self.euler_future, self.ignored)  # the protocol: std over predicted frames
+        self.keep_window = kept_columns(euler, self.ignored)  # the thesis's whole-window metric
+        self.mean = torch.as_tensor(data.mean, device=gt.device)
+        self.std = torch.as_tensor(data.std, device=gt.device)
+        self.joints_m = rep.joints_m(rep.zero_root(self.future, translation=True), betas=betas)
+        p = self.future.shape[1]
+        self.window_frames = torch.arange(observed + 1, observed + p + 1, device=gt.device, dtype=torch.float64)
+
+    def window_mean(self, future_errors: torch.Tensor) -> torch.Tensor:
+        """(B, P) errors of the predicted frames -> (B, P): mean over the window up to each predicted
+        frame, the observed frames counting with error 0 (they are the input)."""
+        return future_errors.double().cumsum(-1) / self.window_frames
+
+    def metrics(self, future: torch.Tensor, mpjpe_joints) -> dict[str, torch.Tensor]:
+        """future: (B, P, D) round-tripped prediction -> {metric: (B, P)}."""
+        euler_sq = (euler_features(future.double(), self.rep.rotation_start) - self.euler_future) ** 2
+        expmap = expmap_error(future, self.future, self.ignored)
+        nmse = normalised_mse((future - self.mean) / self.std, (self.future - self.mean) / self.std, self.ignored)
+        pred_joints = self.rep.joints_m(self.rep.zero_root(future, translation=True), betas=self.betas)
+        return {
+            "euler": masked_l2(euler_sq, self.keep_future),
+            "euler_all": self.window_mean(masked_l2(euler_sq, self.keep_window)),
+            "expmap": expmap.double(),
+            "expmap_all": self.window_mean(expmap),
+            "expmap_norm_mse": self.window_mean(nmse),
+            "mpjpe_mm": mpjpe_mm(pred_joints, self.joints_m, mpjpe_joints).double(),
+        }
 
 
-def evaluate_predictor(
-    predictor,
+def _check_predictor(predictor, data: EvalData) -> None:
+    pred_fps = getattr(predictor, "fps", None)
+    if pred_fps is not None and abs(pred_fps - data.fps) > 1e-6:
+        raise InputError(f"model {model_label(predictor)} runs at {pred_fps:g} fps, the store at {data.fps:g} fps", data.path)
+
+
+def evaluate_predictors(
+    predictors: list,
     data: EvalData,
     protocol: Protocol,
     windows: dict[str, list] | None = None,
     batch_size: int = 256,
     device: str | torch.device = "cpu",
     progress=None,
-) -> EvalResult:
-    """Run ``predictor`` (``predict_features(past (B, T_in, D) un-normalised, frames)``, ``past_frames``,
-    ``fps``) on the protocol's windows of ``data``. ``progress``: an optional rich Progress."""
+) -> list[EvalResult]:
+    """Run every predictor (``predict_features(past (B, T_in, D) un-normalised, frames)``,
+    ``past_frames``, ``fps``) on the protocol's windows of ``data``; the ground truth side of every
+    metric is computed once per batch of windows. ``progress``: an optional rich Progress."""
     if protocol.fps is not None and abs(data.fps - protocol.fps) > 1e-6:
         raise InputError(f"protocol {protocol.name} is defined at {protocol.fps:g} fps, the store has {data.fps:g} fps", data.path)
-    pred_fps = getattr(predictor, "fps", None)
-    if pred_fps is not None and abs(pred_fps - data.fps) > 1e-6:
-        raise InputError(f"model {model_label(predictor)} runs at {pred_fps:g} fps, the store at {data.fps:g} fps", data.path)
+    for p in predictors:
+        _check_predictor(p, data)
     if windows is None:
         windows = protocol.windows(data.sequences)
     if not windows:
         raise InputError(f"protocol {protocol.name} found no test window", data.path)
     obs, fut = protocol.observed_frames, protocol.predicted_frames
-    context = max(int(getattr(predictor, "past_frames", obs)), obs)
+    contexts = [max(int(getattr(p, "past_frames", obs)), obs) for p in predictors]
+    context = max(contexts)
     device = torch.device(device)
     const = torch.as_tensor(data.constant_dims, dtype=torch.bool, device=device)
     mean = torch.as_tensor(data.mean, dtype=torch.float32, device=device)
-    joints = protocol.mpjpe_joints.get(data.representation.skeleton_name)
+    mpjpe_joints = protocol.mpjpe_joints.get(data.representation.skeleton_name)
 
     def roundtrip(x: torch.Tensor) -> torch.Tensor:
         return torch.where(const, mean, x)
 
-    task = progress.add_task(f"{model_label(predictor)} {protocol.name}", total=sum(map(len, windows.values()))) if progress else None
-    curves, counts = {}, {}
+    total = sum(map(len, windows.values())) * len(predictors)
+    task = progress.add_task(f"{protocol.name}: {len(predictors)} model(s)", total=total) if progress else None
+    sums: list[dict[str, dict[str, torch.Tensor]]] = [{} for _ in predictors]
     for action, wins in windows.items():
-        sums: dict[str, torch.Tensor] = {}
         for b0 in range(0, len(wins), batch_size):
             chunk = wins[b0 : b0 + batch_size]
             segs = []
             for w in chunk:
-                first = w.start + obs - context
-                if first < 0:
-                    raise InputError(f"model needs {context} observed frames; window at {w.start} of {w.sequence} has {w.start + obs}", data.path)
-                segs.append(data.features[w.sequence][first : w.start + obs + fut])
+                if w.start + obs - context < 0:
+                    raise InputError(f"a model needs {context} observed frames; window at {w.start} of {w.sequence} has {w.start + obs}", data.path)
+                segs.append(data.features[w.sequence][w.start + obs - context : w.start + obs + fut])
             seg = torch.as_tensor(np.stack(segs), device=device)
-            gt = roundtrip(seg[:, context - obs :])
-            future = _predict(predictor, seg[:, :context], fut, action, data.actions)
-            if future.shape != (len(chunk), fut, seg.shape[-1]):
-                raise InputError(f"model returned {tuple(future.shape)}, expected {(len(chunk), fut, seg.shape[-1])}")
-            if not torch.isfinite(future).all():
-                raise InputError(f"model {model_label(predictor)} predicted NaN or Inf for {action!r}")
-            pred = torch.cat([gt[:, :obs], roundtrip(future.to(gt))], dim=1)
             betas = None
             if data.representation.skeleton_name == "smpl24":
                 betas = torch.as_tensor(np.stack([data.betas.get(w.sequence, np.zeros(10, np.float32)) for w in chunk]), device=device)
-            for name, value in _window_metrics(pred, gt, obs, data, betas, joints).items():
-                sums[name] = sums.get(name, 0) + value.sum(0)
-            if progress:
-                progress.advance(task, len(chunk))
-        curves[action] = {m: (sums[m] / len(wins)).cpu().numpy() for m in METRICS}
-        counts[action] = len(wins)
-    return EvalResult(model_label(predictor), protocol.name, data.fps, curves, counts)
+            truth = _Truth(roundtrip(seg[:, context - obs :]), obs, data, betas)
+            for k, (p, ctx) in enumerate(zip(predictors, contexts)):
+                future = _predict(p, seg[:, context - ctx : context], fut, action, data.actions)
+                if tuple(future.shape) != (len(chunk), fut, seg.shape[-1]):
+                    raise InputError(f"model {model_label(p)} returned {tuple(future.shape)}, expected {(len(chunk), fut, seg.shape[-1])}")
+                if not torch.isfinite(future).all():
+                    raise InputError(f"model {model_label(p)} predicted NaN or Inf for {action!r}")
+                acc = sums[k].setdefault(action, {})
+                for name, value in truth.metrics(roundtrip(future.to(seg)), mpjpe_joints).items():
+                    acc[name] = acc.get(name, 0) + value.sum(0)
+                if progress:
+                    progress.advance(task, len(chunk))
+    counts = {a: len(w) for a, w in windows.items()}
+    distinct = {a: len(set(w)) for a, w in windows.items()}
+    return [
+        EvalResult(model_label(p), protocol.name, data.fps, {a: {m: (s[a][m] / counts[a]).cpu().numpy() for m in METRICS} for a in windows}, counts, distinct)
+        for p, s in zip(predictors, sums)
+    ]
 
+
+def evaluate_predictor(predictor, data: EvalData, protocol: Protocol, **kwargs) -> EvalResult:
+    """One predictor; see ``evaluate_predictors``."""
+    return evaluate_predictors([predictor], data, protocol, **kwargs)[0]

@@ -22,6 +22,7 @@ __all__ = [
     "normalised_mse",
     "mpjpe_mm",
     "kept_columns",
+    "masked_l2",
 ]
 
 STD_THRESHOLD = 1e-4
@@ -81,8 +82,12 @@ def euler_error(
     pred_e = euler_features(pred.double(), rotation_start)
     gt_e = euler_features(gt.double(), rotation_start)
     keep = kept_columns(gt_e, ignored, threshold)  # zeroed columns have std 0: never kept
-    sq = (pred_e - gt_e) ** 2 * keep[:, None, :]
-    return sq.sum(-1).sqrt()
+    return masked_l2((pred_e - gt_e) ** 2, keep)
+
+
+def masked_l2(squared_diff: torch.Tensor, keep: torch.Tensor) -> torch.Tensor:
+    """squared_diff: (B, T, D), keep: (B, D) bool per window -> (B, T) L2 norm over the kept columns."""
+    return (squared_diff * keep[:, None, :]).sum(-1).sqrt()
 
 
 def expmap_error(pred: torch.Tensor, gt: torch.Tensor, ignored: slice | list[int] | tuple[int, ...]) -> torch.Tensor:

@@ -167,12 +167,9 @@ def write_report(
     atomic_write_text(paths["config"], json.dumps(config, indent=1, default=str) + "\n")
 
     md = [f"# {title}\n", intro] if intro else [f"# {title}\n"]
-    windows = results[0].windows
-    md.append(
-        f"Protocol `{results[0].protocol}`, {len(windows)} actions, "
-        + ", ".join(f"{a}: {n}" for a, n in windows.items())
-        + " windows. Bold: lowest of each action and horizon.\n"
-    )
+    r0 = results[0]
+    counts = [f"{a}: {n}" + (f" ({r0.distinct[a]} distinct)" if r0.distinct.get(a, n) != n else "") for a, n in r0.windows.items()]
+    md.append(f"Protocol `{r0.protocol}`, {len(counts)} actions, windows per action: {', '.join(counts)}. Bold: lowest of each action and horizon.\n")
     for metric in ("euler", "mpjpe_mm"):
         if metric in metrics:
             png = plot_curves(results, metric, out / f"curves_{metric}.png")

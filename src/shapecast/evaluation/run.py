@@ -13,7 +13,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 import shapecast
 from shapecast.errors import InputError
-from shapecast.evaluation.evaluate import EvalData, EvalResult, evaluate_predictor, load_eval_data, model_label
+from shapecast.evaluation.evaluate import EvalData, EvalResult, evaluate_predictors, load_eval_data, model_label
 from shapecast.evaluation.protocols import Protocol, get_protocol
 from shapecast.evaluation.report import write_report
 
@@ -120,10 +120,8 @@ def run_evaluation(
     if not windows:
         raise InputError(f"protocol {protocol.name} found no usable action in split {split!r}", data_path)
     started = time.perf_counter()
-    results = []
     with progress_bar() as progress:
-        for p in preds:
-            results.append(evaluate_predictor(p, data, protocol, windows, batch_size=batch_size, device=device, progress=progress))
+        results = evaluate_predictors(preds, data, protocol, windows, batch_size=batch_size, device=device, progress=progress)
     seconds = time.perf_counter() - started
 
     metric = primary_metric(protocol)

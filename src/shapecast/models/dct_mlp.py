@@ -60,26 +60,21 @@ class DCTMLPConfig(ModelConfig):
 
 
 class _Block(nn.Module):
-    """x: (B, D, T) -> x + LayerNorm_D(FC_T(x))."""
+    """x: (T, B, D) -> x + LayerNorm_D(FC_T(x)): the FC mixes frames (DCT coefficients), the
+    LayerNorm normalises the D features of each coefficient (siMLPe's spatial LayerNorm)."""
 
     def __init__(self, frames: int, dim: int, layer_norm: bool, gain: float):
         super().__init__()
         self.fc = nn.Linear(frames, frames)
         nn.init.xavier_uniform_(self.fc.weight, gain=gain)
         nn.init.zeros_(self.fc.bias)
-        self.layer_norm = layer_norm
-        if layer_norm:
-            self.weight = nn.Parameter(torch.ones(dim, 1))
-            self.bias = nn.Parameter(torch.zeros(dim, 1))
+        self.norm = nn.LayerNorm(dim, eps=1e-5) if layer_norm else nn.Identity()
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        y = self.fc(x)
-        if self.layer_norm:
-            # Normalise over the feature axis at each DCT coefficient, as siMLPe's spatial LayerNorm.
-            mean = y.mean(dim=-2, keepdim=True)
-            var = y.var(dim=-2, keepdim=True, unbiased=False)
-            y = (y - mean) / torch.sqrt(var + 1e-5) * self.weight + self.bias
-        return x + y
+        # Time-major layout: the temporal FC is one (T, T) @ (T, B*D) product with its bias fused.
+        t, b, d = x.shape
+        y = torch.addmm(self.fc.bias[:, None], self.fc.weight, x.reshape(t, b * d)).view(t, b, d)
+        return x + self.norm(y)
 
 
 @register_model("dct_mlp")
@@ -109,7 +104,7 @@ class DCTMLP(MotionModel):
         one_hot = self.action_one_hot(action, past.shape[0], past)
         if one_hot is not None:
             x = torch.cat([x, one_hot[:, None].expand(-1, x.shape[1], -1)], dim=-1)
-        y = self.blocks(self.fc_in(x).transpose(1, 2)).transpose(1, 2)
+        y = self.blocks(self.fc_in(x).transpose(0, 1).contiguous()).transpose(0, 1)
         y = dct.T @ self.fc_out(y)  # back to frames
         return y[:, :frames] + past[:, -1:]
 

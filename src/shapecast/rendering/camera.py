@@ -74,8 +74,8 @@ def _smooth(x: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def follow_cameras(
-    reference_m: np.ndarray,
-    all_points_m: np.ndarray,
+    references_m: list[np.ndarray],
+    points_m: list[np.ndarray],
     facing: np.ndarray,
     floor_y_m: float,
     size: tuple[int, int],
@@ -84,32 +84,40 @@ def follow_cameras(
     elevation_deg: float = 12.0,
     fov_deg: float = 35.0,
     still_below_m: float = 0.6,
-) -> list[Camera]:
-    """One camera per frame.
+    smooth_s: float = 0.5,
+    margin: float = 0.84,
+) -> list[list[Camera]]:
+    """Cameras for P panels, one per frame each, with one orientation and distance for all.
 
-    reference_m: (T, 3) the point to follow (the ground truth's root); all_points_m: (T, N, 3)
-    points that must stay in view (every body's vertices, subsampled). The camera looks at the
-    body from ``azimuth_deg`` to the body's left of its facing direction, slightly from above. If
-    the reference travels less than ``still_below_m`` the camera stands still.
+    references_m: per panel (T, 3), the point its camera follows (its body's centre); points_m:
+    per panel (T, N, 3) points that must stay in view. The cameras look at the bodies from
+    ``azimuth_deg`` to the left of ``facing`` (the ground truth's facing direction), slightly
+    from above. A reference that travels less than ``still_below_m`` gets a still camera, one
+    that travels more follows it smoothed over ``smooth_s`` seconds (0: exactly). The distance is
+    the smallest that keeps every point inside ``margin`` of the image.
     """
     height, width = size
-    centre = reference_m.copy()
-    travel = np.linalg.norm(centre[:, [0, 2]] - centre[:, [0, 2]].mean(0), axis=1).max()
-    if travel < still_below_m:
-        centre[:] = centre.mean(0)
-    else:
-        centre = _smooth(centre, sigma=0.5 * fps)
-    top = all_points_m[..., 1].max()
-    centre[:, 1] = 0.5 * (floor_y_m + top)
+    top = max(float(p[..., 1].max()) for p in points_m)
+    targets = []
+    for ref in references_m:
+        centre = np.array(ref, dtype=float)
+        travel = np.linalg.norm(centre[:, [0, 2]] - centre[:, [0, 2]].mean(0), axis=1).max()
+        centre = np.repeat(centre.mean(0, keepdims=True), len(centre), 0) if travel < still_below_m else _smooth(centre, smooth_s * fps)
+        centre[:, 1] = 0.5 * (floor_y_m + top)
+        targets.append(centre)
     a, e = math.radians(azimuth_deg), math.radians(elevation_deg)
     ca, sa = math.cos(a), math.sin(a)
-    # Rotate the facing direction about +Y by the azimuth: the camera sits in front of the body.
+    # The facing direction turned about +Y by the azimuth: the camera stands in front of the body.
     toward_camera = np.array([ca * facing[0] + sa * facing[2], 0.0, -sa * facing[0] + ca * facing[2]])
     toward_camera = math.cos(e) * toward_camera + math.sin(e) * UP
     rotation = look_rotation(-toward_camera)
-    # Distance so that a sphere around every point, centred at each frame's target, fits the view.
-    radius = np.linalg.norm(all_points_m - centre[:, None], axis=-1).max()
-    half_fov = math.radians(fov_deg) / 2
-    distance = 1.05 * radius / math.sin(half_fov * min(1.0, width / height))
-    focal = (height / 2) / math.tan(half_fov)
-    return [Camera(rotation, c + distance * toward_camera, focal, height, width) for c in centre]
+    focal = (height / 2) / math.tan(math.radians(fov_deg) / 2)
+    # A point at camera coordinates (x, y, z) around the target projects inside the margin when
+    # |x| / (d + z) <= margin * (W / 2) / focal (same for y), so d >= |x| / tan_x - z.
+    tan_x, tan_y = margin * width / 2 / focal, margin * height / 2 / focal
+    distance = 0.5
+    for p, c in zip(points_m, targets):
+        cam = (p - c[:, None]) @ rotation.T
+        need = np.maximum(np.abs(cam[..., 0]) / tan_x, np.abs(cam[..., 1]) / tan_y) - cam[..., 2]
+        distance = max(distance, float(need.max()))
+    return [[Camera(rotation, c + distance * toward_camera, focal, height, width) for c in centre] for centre in targets]

@@ -60,21 +60,25 @@ def _edge_table(p0: torch.Tensor, p1: torch.Tensor, p2: torch.Tensor) -> torch.T
 def _bin_fragments(coef, x0, y0, w, h, side):
     """All pixel centres inside the triangles of one bin (boxes at most side x side).
 
-    coef: (N, 3, 3) edge coefficients signed inside-positive. Returns triangle row (M,), flat
-    offsets of pixel x (M,), y (M,) and the edge values (M, 3).
+    coef: (N, 3, 3) edge coefficients signed inside-positive. Returns the triangle row (M,),
+    flat pixel index inside the bin's boxes as (row, dy, dx) and the edge values (M, 3).
     """
     d = torch.arange(side, device=coef.device)
     cx = (x0[:, None] + d).to(coef.dtype) + 0.5  # (N, S)
     cy = (y0[:, None] + d).to(coef.dtype) + 0.5
-    # e[n, k, j, i] for pixel row j, column i of the box.
-    e = (
-        coef[:, :, 0, None, None] * cx[:, None, None, :]
-        + coef[:, :, 1, None, None] * cy[:, None, :, None]
-        + coef[:, :, 2, None, None]
-    )
-    inside = (e >= 0).all(dim=1) & (d[None, :, None] < h[:, None, None]) & (d[None, None, :] < w[:, None, None])
-    rows, j, i = inside.nonzero(as_tuple=True)
-    return rows, x0[rows] + i, y0[rows] + j, e.permute(0, 2, 3, 1)[rows, j, i]
+    # e_k[n, j, i] = A_k cx[i] + (B_k cy[j] + C_k): one full-size add per edge.
+    edges = [
+        (coef[:, k, 0, None] * cx)[:, None, :] + torch.addcmul(coef[:, k, 2, None], coef[:, k, 1, None], cy)[:, :, None]
+        for k in range(3)
+    ]
+    inside = torch.minimum(torch.minimum(edges[0], edges[1]), edges[2]) >= 0
+    inside &= (d[None, :, None] < h[:, None, None]) & (d[None, None, :] < w[:, None, None])
+    flat = inside.view(-1).nonzero(as_tuple=True)[0]
+    rows = flat // (side * side)
+    rem = flat - rows * (side * side)
+    dy = rem // side
+    e = torch.stack([edge.view(-1).index_select(0, flat) for edge in edges], dim=1)
+    return rows, x0.index_select(0, rows) + (rem - dy * side), y0.index_select(0, rows) + dy, e
 
 
 def rasterize(
@@ -111,6 +115,8 @@ def rasterize(
     coef = _edge_table(p0[:, :2], p1[:, :2], p2[:, :2]) * torch.sign(area[ids])[:, None, None]
     x0, y0, w, h = x0[ids].long(), y0[ids].long(), w[ids].long(), h[ids].long()
     inv_z = 1.0 / torch.stack([p0[:, 2], p1[:, 2], p2[:, 2]], dim=1)
+    # sum_k e_k is twice the area everywhere: fold it in, so 1/z at a fragment is sum_k e_k wz_k.
+    wz = inv_z / (coef[:, :, 0] * p0[:, None, 0] + coef[:, :, 1] * p0[:, None, 1] + coef[:, :, 2]).sum(1, keepdim=True)
 
     sides = torch.tensor(_BIN_SIDES, device=device)
     bins = torch.bucketize(torch.maximum(w, h), sides)
@@ -126,8 +132,8 @@ def rasterize(
             if not with_barycentrics:
                 covered[py * width + px] = True
                 continue
-            tri_rows = m[rows]
-            frag_inv_z = (e * inv_z[tri_rows]).sum(dim=1) / e.sum(dim=1)
+            tri_rows = m.index_select(0, rows)
+            frag_inv_z = (e * wz.index_select(0, tri_rows)).sum(dim=1)
             depth_q = (_DEPTH_SCALE / frag_inv_z).clamp(max=2.0**38 - 1).long()
             zbuf.scatter_reduce_(0, py * width + px, (depth_q << _FACE_BITS) | tri_rows, reduce="amin")
     if not with_barycentrics:

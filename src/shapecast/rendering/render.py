@@ -11,6 +11,8 @@ model's predicted frames have the model's own colour.
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,7 +53,7 @@ class _Layer:
     predicted: np.ndarray  # (T,) bool
     faces: torch.Tensor  # (F, 3)
     shadow_faces: torch.Tensor  # (F', 3) coarse faces for the shadow
-    vertices: Callable[[np.ndarray], torch.Tensor]  # frame indices (n,) -> (n, V, 3)
+    vertices: Callable[[np.ndarray], tuple[torch.Tensor, torch.Tensor]]  # frames (n,) -> (n, V, 3) twice: points, unit normals
     facing: np.ndarray | None = None  # (3,) mean facing direction (ground truth only)
 
     def albedo(self, i: int, num_vertices: int) -> torch.Tensor:
@@ -103,12 +105,12 @@ def _aligned(gt: Motion, pred: Motion, name: str, n_obs: int | None) -> tuple[Mo
 # ------------------------------------------------------------------------------------------
 
 
-def _vertex_source(compute: Callable[[np.ndarray], torch.Tensor], num_frames: int, num_vertices: int) -> Callable:
-    """Keep all frames' vertices when they fit in memory, else compute them per request."""
-    if num_frames * num_vertices * 12 > _KEEP_VERTICES_BYTES:
+def _vertex_source(compute: Callable, num_frames: int, num_vertices: int) -> Callable:
+    """Keep all frames' vertices and normals when they fit in memory, else compute them per request."""
+    if num_frames * num_vertices * 24 > _KEEP_VERTICES_BYTES:
         return compute
-    everything = compute(np.arange(num_frames))
-    return lambda idx: everything[torch.as_tensor(idx)]
+    verts, normals = compute(np.arange(num_frames))
+    return lambda idx: (verts[torch.as_tensor(idx)], normals[torch.as_tensor(idx)])
 
 
 def _body_layer(
@@ -129,21 +131,22 @@ def _body_layer(
         joints = torch.as_tensor(model.joints(motion.poses, motion.trans), device=device)
         return _positions_layer(joints, SMPL_PARENTS, predicted, name, colour)
     rest = model.vertices(*rest_pose)[0].cpu().numpy()
-    shadow = torch.as_tensor(cluster_faces(rest, model.faces.cpu().numpy(), 0.03), device=device)
+    shadow = torch.as_tensor(cluster_faces(rest, model.faces.cpu().numpy(), 0.04), device=device)
 
-    def compute(idx: np.ndarray) -> torch.Tensor:
-        return model.vertices(motion.poses[idx], motion.trans[idx])
+    def compute(idx: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        return model.vertices_and_normals(motion.poses[idx], motion.trans[idx])
 
     return _Layer(name, np.asarray(colour), predicted, model.faces, shadow, _vertex_source(compute, motion.num_frames, rest.shape[0]))
 
 
 def _positions_layer(joints_m: torch.Tensor, parents, predicted: np.ndarray, name: str, colour) -> _Layer:
-    from shapecast.body.mesh import skeleton_mesh
+    from shapecast.body.mesh import skeleton_mesh, vertex_normals
 
     verts, faces = skeleton_mesh(joints_m, parents)
     verts = verts.to(joints_m.device)
     faces = faces.to(joints_m.device)
-    return _Layer(name, np.asarray(colour), predicted, faces, faces, lambda idx: verts[torch.as_tensor(idx)])
+    normals = vertex_normals(verts, faces)
+    return _Layer(name, np.asarray(colour), predicted, faces, faces, lambda idx: (verts[torch.as_tensor(idx)], normals[torch.as_tensor(idx)]))
 
 
 def _root_facing(motion: Motion) -> np.ndarray:
@@ -172,51 +175,53 @@ class _Clip:
 
     panels: list[list[_Layer]]
     frames: np.ndarray  # (N,) indices into the layers' timeline
-    cameras: list[Camera]
+    cameras: list[list[Camera]]  # per panel, per output frame
     stage: Stage
     fps: float
     n_obs: int | None
 
 
 def _prepare(
-    layers: list[_Layer], layout: str, frames: np.ndarray, fps: float, n_obs: int | None, size: tuple[int, int]
+    layers: list[_Layer], layout: str, frames: np.ndarray, fps: float, n_obs: int | None, size: tuple[int, int], smooth_s: float = 0.5
 ) -> _Clip:
     if layout not in ("side", "overlay"):
         raise InputError(f"layout must be 'side' or 'overlay', got {layout!r}")
     gt = layers[0]
     floor_y = math.inf
     for i in range(0, len(frames), 64):
-        floor_y = min(floor_y, float(gt.vertices(frames[i : i + 64])[..., 1].amin()))
+        floor_y = min(floor_y, float(gt.vertices(frames[i : i + 64])[0][..., 1].amin()))
     samples = []
     for layer in layers:
-        v = layer.vertices(frames)
+        v = layer.vertices(frames)[0]
         samples.append(v[:, :: max(1, v.shape[1] // 400)].cpu().numpy())
-    pts = np.concatenate(samples, axis=1)  # (N, P, 3)
-    reference = samples[0].mean(axis=1)
-    cams = follow_cameras(reference, pts, gt.facing, floor_y, size, fps)
-    radius = float(np.linalg.norm(pts - pts.mean(axis=(0, 1)), axis=-1).max())
-    target_dist = float(np.linalg.norm((cams[0].eye - reference[0])[[0, 2]]))
-    stage = Stage.build(cams[0], floor_y, radius, target_dist)
     panels = [[layer] for layer in layers] if layout == "side" else [layers]
+    groups = [samples[j : j + 1] for j in range(len(layers))] if layout == "side" else [samples]
+    cams = follow_cameras(
+        [g[0].mean(axis=1) for g in groups], [np.concatenate(g, axis=1) for g in groups], gt.facing, floor_y, size, fps, smooth_s=smooth_s
+    )
+    target_dist = float(np.linalg.norm((cams[0][0].eye - groups[0][0][0].mean(axis=0))[[0, 2]]))
+    stage = Stage.build(cams[0][0], floor_y, target_dist)
     return _Clip(panels, frames, cams, stage, fps, n_obs)
 
 
-def _draw(clip: _Clip, k: int, panel: list[_Layer], cam: Camera | None = None) -> np.ndarray:
-    """Panel ``panel`` at output frame k -> (H, W, 3) uint8 without labels."""
+def _draw(clip: _Clip, k: int, p: int) -> np.ndarray:
+    """Panel p at output frame k -> (H, W, 3) uint8 without labels."""
     i = int(clip.frames[k])
-    cam = clip.cameras[k] if cam is None else cam
-    verts, faces, shadow, albedo = [], [], [], []
+    panel, cam = clip.panels[p], clip.cameras[p][k]
+    verts, normals, faces, shadow, albedo = [], [], [], [], []
     offset = 0
     # In an overlay the predictions' observed frames are the ground truth's: draw them once.
     shown = [layer for j, layer in enumerate(panel) if j == 0 or len(panel) == 1 or layer.predicted[i]]
     for layer in shown:
-        v = layer.vertices(np.array([i]))[0]
+        v, n = layer.vertices(np.array([i]))
+        v, n = v[0], n[0]
         verts.append(v)
+        normals.append(n)
         faces.append(layer.faces + offset)
         shadow.append(layer.shadow_faces + offset)
         albedo.append(layer.albedo(i, v.shape[0]))
         offset += v.shape[0]
-    image = render_panel(clip.stage, cam, torch.cat(verts), torch.cat(faces), torch.cat(albedo), torch.cat(shadow))
+    image = render_panel(clip.stage, cam, torch.cat(verts), torch.cat(normals), torch.cat(faces), torch.cat(albedo), torch.cat(shadow))
     return (image.clamp(0, 1) * 255 + 0.5).to(torch.uint8).cpu().numpy()
 
 
@@ -259,17 +264,29 @@ def _progress(total: int, description: str, enabled: bool):
 
 
 def _render_clip(clip: _Clip, labels: bool, progress: bool) -> np.ndarray:
+    """All output frames, panels side by side: (N, H, P * W, 3) uint8. Frames are drawn by a few
+    threads (torch releases the GIL inside its kernels)."""
+
+    def frame(k: int) -> np.ndarray:
+        tiles = []
+        for p, panel in enumerate(clip.panels):
+            img = _draw(clip, k, p)
+            tiles.append(_labelled(clip, k, panel, img, p == 0) if labels else img)
+        return np.concatenate(tiles, axis=1)
+
     out = []
-    with _progress(len(clip.frames), "rendering", progress) as bar:
+    with _progress(len(clip.frames), "rendering", progress) as bar, ThreadPoolExecutor(_workers()) as pool:
         task = bar.add_task("rendering", total=len(clip.frames))
-        for k in range(len(clip.frames)):
-            tiles = []
-            for p, panel in enumerate(clip.panels):
-                img = _draw(clip, k, panel)
-                tiles.append(_labelled(clip, k, panel, img, p == 0) if labels else img)
-            out.append(np.concatenate(tiles, axis=1))
+        for image in pool.map(frame, range(len(clip.frames))):
+            out.append(image)
             bar.advance(task)
     return np.stack(out)
+
+
+def _workers() -> int:
+    """Render threads: $SHAPECAST_RENDER_THREADS, else the CPU count (at most 8)."""
+    env = os.environ.get("SHAPECAST_RENDER_THREADS")
+    return max(1, int(env)) if env else max(1, min(8, os.cpu_count() or 1))
 
 
 # ------------------------------------------------------------------------------------------
@@ -398,7 +415,7 @@ def _strip(clip: _Clip, offsets: Sequence[int], progress: bool, cell: tuple[int,
             draw_text(d, (c * w + w // 2, 3), f"+{off}", s, bold=True, anchor="ma")
             draw_text(d, (c * w + w // 2, 3 + s + 2), f"{off / clip.fps * 1000:.0f} ms", round(s * 0.8), anchor="ma", fill=(90, 90, 90))
             for r, panel in enumerate(clip.panels):
-                img = _draw(clip, c, panel)
+                img = _draw(clip, c, r)
                 canvas.paste(Image.fromarray(img), (c * w, header + r * h))
                 bar.advance(task)
         for r, panel in enumerate(clip.panels):
@@ -438,7 +455,7 @@ def render_strip(
         raise InputError(f"no strip frame falls inside the {ground_truth.num_frames} frames", ground_truth.source or None)
     idx = np.array([n_obs - 1 + o for o in offsets])
     cell = (size, (size * 3 // 4) // 2 * 2)
-    clip = _prepare(layers, "side", idx, ground_truth.fps, n_obs, cell)
+    clip = _prepare(layers, "side", idx, ground_truth.fps, n_obs, cell, smooth_s=0.0)
     return write_png(_strip(clip, offsets, progress, cell), out_path)
 
 
@@ -498,7 +515,7 @@ def render_skeletons(
         if not offsets:
             raise InputError(f"no strip frame falls inside the {t} frames", path)
         cell = (256, 192)
-        clip = _prepare(layers, "side", np.array([n_obs - 1 + o for o in offsets]), fps, n_obs, cell)
+        clip = _prepare(layers, "side", np.array([n_obs - 1 + o for o in offsets]), fps, n_obs, cell, smooth_s=0.0)
         return write_png(_strip(clip, offsets, progress, cell), path)
     max_fps = GIF_MAX_FPS if path is not None and path.suffix.lower() == ".gif" else None
     idx, rate = _output_frames(t, fps, out_fps, None, max_fps)

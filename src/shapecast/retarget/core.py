@@ -30,6 +30,7 @@ from shapecast.retarget.joint_map import JointMap, builtin_map, detect_map
 __all__ = ["Retargeter", "Retargeted", "retarget", "smpl_globals", "globals_to_locals", "locals_to_globals"]
 
 _J = {n: i for i, n in enumerate(SMPL_JOINT_NAMES)}
+GROUND_QUANTILE = 0.05
 _LEGS = (("left_hip", "left_knee", "left_ankle"), ("right_hip", "right_knee", "right_ankle"))
 
 
@@ -160,7 +161,9 @@ class Retargeter:
         return planted
 
     def ground_offset_m(self, src_positions_m: torch.Tensor, local: torch.Tensor, trans: torch.Tensor, fps: float) -> float:
-        """Vertical shift putting the converted soles on y = 0 (median over the source's planted frames)."""
+        """Vertical shift putting the converted soles on the floor y = 0 where the source's feet are
+        planted: GROUND_QUANTILE of the planted soles lies on it (mocap feet bob by a few cm while
+        planted; the median would sink half of those frames into the floor)."""
         planted = self.planted_sides(src_positions_m, fps)
         if not planted.any():
             return 0.0
@@ -213,8 +216,18 @@ def resolve_map(rig: RigMotion, joint_map: JointMap | None) -> JointMap:
     return detect_map(rig.skeleton, rig.source or None)
 
 
-def retarget(rig: RigMotion, joint_map: JointMap | None = None, betas=None) -> Retargeted:
+def apply_map_unit(rig: RigMotion, joint_map: JointMap) -> RigMotion:
+    """The rig in metres by the map's ``length_unit_m`` where it differs from the unit the reader used."""
+    unit = rig.meta.get("file_unit_m")
+    if joint_map.length_unit_m is None or unit is None or abs(unit - joint_map.length_unit_m) <= 1e-9 * unit:
+        return rig
+    return rig.rescaled(joint_map.length_unit_m / unit)
+
+
+def retarget(rig: RigMotion, joint_map: JointMap | None = None, betas=None) -> tuple[RigMotion, Retargeted]:
     """Convert one rig motion to SMPL-24 (shape ``betas``, default zero) with ``joint_map`` (default:
-    the map the reader suggests or the shipped map that fits)."""
+    the map the reader suggests or the shipped map that fits). Returns the rig as converted (in
+    the map's length unit) and the result."""
     jm = resolve_map(rig, joint_map)
-    return Retargeter(rig.skeleton, jm, rig.up_axis, betas, rig.source or None)(rig)
+    rig = apply_map_unit(rig, jm)
+    return rig, Retargeter(rig.skeleton, jm, rig.up_axis, betas, rig.source or None)(rig)

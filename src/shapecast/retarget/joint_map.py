@@ -4,6 +4,7 @@ A map file (see the shipped ones in ``retarget/maps/``)::
 
     name: cmu_bvh30
     description: CMU BVH conversions, 30 joints (Hips, LHipJoint, LeftUpLeg ...)
+    base: cmu38              # optional: start from a shipped map, override some joints below
     up: y                    # the rig world's up axis (x, y, z, optionally signed)
     length_unit_m: 0.056444  # optional: metres per file length unit (BVH files carry no unit)
     joints:                  # SMPL joint name -> source joint name
@@ -78,6 +79,9 @@ class JointMap:
 
 
 def _parse(data, path: str | None) -> JointMap:
+    if isinstance(data, dict) and data.get("base") is not None:
+        base = builtin_map(str(data["base"]))  # a map that differs from a shipped one only in a few joints
+        data = {"up": base.up, "length_unit_m": base.length_unit_m, **data, "joints": {**base.joints, **(data.get("joints") or {})}}
     if not isinstance(data, dict) or not isinstance(data.get("joints"), dict):
         raise InputError("joint map must be a YAML mapping with a 'joints' mapping (SMPL joint: source joint)", path)
     joints = {str(k): str(v) for k, v in data["joints"].items() if v is not None}
@@ -89,7 +93,7 @@ def _parse(data, path: str | None) -> JointMap:
     up = data.get("up")
     if up is not None and str(up).strip().lower().lstrip("+-") not in ("x", "y", "z"):
         raise InputError(f"joint map: up must be x, y or z (optionally signed), got {up!r}", path)
-    known = {"name", "joints", "up", "length_unit_m", "description"}
+    known = {"name", "joints", "up", "length_unit_m", "description", "base"}
     return JointMap(
         name=str(data.get("name") or (Path(path).stem if path else "map")),
         joints=joints,

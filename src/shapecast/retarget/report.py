@@ -6,7 +6,9 @@
   percentile over frames. Limbs (thigh, shin, foot, clavicle, upper arm, forearm, hand) match
   almost exactly when the map is right; the torso and neck bones show the real compromise.
 - Skating: on the frames where a source foot joint is planted (low and nearly still), its
-  horizontal speed in the source and the matching SMPL joint's in the converted body (cm/s).
+  horizontal speed in the source and the matching SMPL joint's in the converted body (cm/s). The
+  converted body is the source scaled by the leg-length ratio, so its feet slide that much faster
+  for the same motion: the target compares with the source speed times that ratio.
 - Ground: the lowest sole height over the clip (negative = below the floor y = 0) and the head's
   height above the floor, source and converted. SMPL's soles are the rest mesh's sole points,
   carried rigidly by the ankle (heel) and foot (toes) joints; the source rig has no mesh, so its
@@ -47,13 +49,25 @@ def _angles_deg(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return torch.rad2deg(torch.atan2(torch.linalg.cross(a, b).norm(dim=-1), (a * b).sum(-1)))
 
 
+def _positions(rig: RigMotion, result: Retargeted) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Source joints (T, J, 3) in SMPL axes, converted SMPL global rotations and joints."""
+    rt = result.retargeter
+    _, src_p = rt.source_fk(rig)
+    local = rotvec_to_rotmat(torch.as_tensor(result.motion.poses, dtype=torch.float64))
+    smpl_g, smpl_p = rt.smpl_fk(local, torch.as_tensor(result.motion.trans, dtype=torch.float64))
+    return src_p, smpl_g, smpl_p
+
+
 def quality_report(rig: RigMotion, result: Retargeted) -> dict:
-    """The report of converting ``rig`` into ``result`` (both at the source frame rate)."""
+    """The report of converting ``rig`` into ``result`` (both at the source frame rate).
+
+    Each bone also gets ``rest_deg``, its angle when the source stands in its rest pose: the part
+    of the error that is fixed rig geometry (e.g. a rig whose root sits below its hip joints)."""
     rt = result.retargeter
     motion = result.motion
-    _, src_p = rt.source_fk(rig)
-    local = rotvec_to_rotmat(torch.as_tensor(motion.poses, dtype=torch.float64))
-    smpl_g, smpl_p = rt.smpl_fk(local, torch.as_tensor(motion.trans, dtype=torch.float64))
+    src_p, smpl_g, smpl_p = _positions(rig, result)
+    rest_rig = RigMotion(rig.skeleton, torch.eye(3, dtype=torch.float64).expand(1, rig.skeleton.num_joints, 3, 3), torch.zeros(1, 3, dtype=torch.float64), rig.fps, rig.up_axis)
+    rest_src_p, _, rest_smpl_p = _positions(rest_rig, rt(rest_rig, fit_ground=False))
     idx = rt.idx
 
     bones, limb, torso = [], [], []
@@ -63,6 +77,7 @@ def quality_report(rig: RigMotion, result: Retargeted) -> dict:
         if min(np.linalg.norm(rt.src_rest_m[idx[k]] - rt.src_rest_m[idx[parent]]), np.linalg.norm(rt.smpl_rest_m[k] - rt.smpl_rest_m[parent])) < _MIN_BONE_M:
             continue  # a zero-length bone in either rig has no direction
         ang = _angles_deg(smpl_p[:, k] - smpl_p[:, parent], src_p[:, idx[k]] - src_p[:, idx[parent]])
+        rest = _angles_deg(rest_smpl_p[0, k] - rest_smpl_p[0, parent], rest_src_p[0, idx[k]] - rest_src_p[0, idx[parent]])
         group = "limb" if k in LIMB_JOINTS else "torso"
         (limb if group == "limb" else torso).append(ang)
         bones.append(
@@ -72,6 +87,7 @@ def quality_report(rig: RigMotion, result: Retargeted) -> dict:
                 "group": group,
                 "mean_deg": float(ang.mean()),
                 "p99_deg": float(torch.quantile(ang, 0.99)),
+                "rest_deg": float(rest),
             }
         )
 
@@ -111,6 +127,7 @@ def quality_report(rig: RigMotion, result: Retargeted) -> dict:
         "torso_p99_deg": pooled(torso, 0.99),
         "planted_fraction": float(planted.float().mean()),
         "skate_source_cm_s": 100 * float(src_speed[planted].mean()) if has_plant else math.nan,
+        "skate_source_at_smpl_size_cm_s": 100 * rt.scale * float(src_speed[planted].mean()) if has_plant else math.nan,
         "skate_converted_cm_s": 100 * float(smpl_speed[planted].mean()) if has_plant else math.nan,
         "lowest_sole_source_cm": 100 * float(src_lowest),
         "lowest_sole_converted_cm": 100 * float(smpl_lowest),
@@ -131,8 +148,10 @@ def check_targets(report: dict) -> list[str]:
         misses.append(f"limb p99 {report['limb_p99_deg']:.2f} deg > 5")
     if not report["torso_mean_deg"] <= 20:
         misses.append(f"torso mean {report['torso_mean_deg']:.2f} deg > 20")
-    if not report["skate_converted_cm_s"] <= 1.2 * report["skate_source_cm_s"] + 1:
-        misses.append(f"skating {report['skate_converted_cm_s']:.2f} cm/s > 1.2 x {report['skate_source_cm_s']:.2f} + 1")
+    # A body scaled up by the leg ratio slides its feet faster by that ratio: compare at SMPL size.
+    source_skate = report["skate_source_at_smpl_size_cm_s"]
+    if not report["skate_converted_cm_s"] <= 1.2 * source_skate + 1:
+        misses.append(f"skating {report['skate_converted_cm_s']:.2f} cm/s > 1.2 x {source_skate:.2f} (source at SMPL size) + 1")
     if not report["penetration_cm"] <= 2:
         misses.append(f"penetration {report['penetration_cm']:.2f} cm > 2")
     return misses

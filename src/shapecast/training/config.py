@@ -28,8 +28,9 @@ __all__ = [
 class DataConfig:
     """store: packed HDF5 store (architecture.md). past_frames / future_frames: the training
     window (observed + supervised frames). subsample: none | even | odd | window-N (thesis 4.3.1.2),
-    applied when windows are cut. time_reversal: flip half of the training windows in time (siMLPe).
-    actions: train only on these actions (None: all). use_actions: feed the action one-hot (MA)."""
+    applied when windows are cut. weighting: windows (every window equally likely) | sequence (a
+    sequence uniformly, then a window in it: Martinez, the thesis). time_reversal: flip half of the
+    training windows in time (siMLPe). use_actions: feed the action one-hot (MA)."""
 
     store: str = ""
     train_split: str = "train"
@@ -37,8 +38,8 @@ class DataConfig:
     past_frames: int = 50
     future_frames: int = 25
     subsample: str = "none"
+    weighting: str = "windows"
     time_reversal: bool = False
-    actions: list[str] | None = None
     use_actions: bool = False
 
 

@@ -22,6 +22,8 @@ import torch
 import torch.distributed as dist
 from torch import nn
 
+from shapecast.data.store import Store
+from shapecast.data.windows import WindowDataset, parse_subsample
 from shapecast.errors import InputError
 from shapecast.evaluation.metrics import euler_error
 from shapecast.fileio import atomic_write_text
@@ -29,7 +31,6 @@ from shapecast.models import build_model, model_class
 from shapecast.models.base import MotionModel, weighted_mse
 from shapecast.training.checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from shapecast.training.config import TrainConfig, config_to_yaml
-from shapecast.training.data import WindowSampler, open_store, subsample_stride
 
 __all__ = ["train", "TrainResult", "select_device", "lr_factor", "loss_dim_weights", "horizon_frames"]
 
@@ -143,6 +144,19 @@ class _LossModule(nn.Module):
 
 def _step_seed(seed: int, rank: int, step: int) -> int:
     return int(np.random.SeedSequence([seed, rank, step]).generate_state(1, np.uint64)[0] >> 1)
+
+
+def draw_batch(dataset: WindowDataset, seed: int, rank: int, step: int, batch: int, time_reversal: bool) -> tuple[torch.Tensor, torch.Tensor]:
+    """The training batch of ``step`` on ``rank``: windows (B, T_in + T_out, D), action ids (B,).
+
+    A function of (seed, rank, step) only; time reversal (siMLPe) flips half the windows."""
+    generator = torch.Generator(device=dataset.device).manual_seed(_step_seed(seed, rank, step))
+    drawn = dataset.draw(batch, generator)
+    windows = torch.cat([drawn["past"], drawn["future"]], dim=1)
+    if time_reversal:
+        flip = torch.rand(batch, generator=generator, device=dataset.device) < 0.5
+        windows = torch.where(flip[:, None, None], windows.flip(1), windows)
+    return windows, drawn["action"]
 
 
 def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -296,18 +310,27 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
     out_dir = Path(config.run.out_dir)
     main = rank == 0
 
-    store = open_store(config.data.store)
-    rep = store.representation
-    stride = subsample_stride(config.data.subsample)
-    fps = store.fps / stride
     past, future = config.data.past_frames, config.data.future_frames
-    train_seqs, train_acts, _ = store.split(config.data.train_split, config.data.actions)
-    val_seqs, val_acts, _ = store.split(config.data.val_split, config.data.actions)
-    train_sampler = WindowSampler(train_seqs, train_acts, past + future, config.data.subsample)
-    val_windows, val_actions = WindowSampler(val_seqs, val_acts, past + config.eval.future_frames, config.data.subsample).fixed(
-        config.eval.windows, config.eval.seed
-    )
-    num_actions = len(store.actions) if config.data.use_actions else 0
+    try:
+        stride = parse_subsample(config.data.subsample)[1]
+    except ValueError as e:
+        raise InputError(str(e)) from None
+    with Store(config.data.store) as store:
+        rep = store.rep
+        fps = store.fps / stride
+        train_data = WindowDataset(store, config.data.train_split, past, future, subsample=config.data.subsample,
+                                   weighting=config.data.weighting, seed=config.run.seed, device=device)
+        # Validation windows do not depend on how training samples: every window equally likely.
+        val_data = WindowDataset(store, config.data.val_split, past, config.eval.future_frames, subsample=config.data.subsample)
+        val_batch = val_data.draw(config.eval.windows, torch.Generator().manual_seed(config.eval.seed))
+        val_windows = torch.cat([val_batch["past"], val_batch["future"]], dim=1)
+        val_actions = val_batch["action"]
+        mean, std = torch.as_tensor(store.mean), torch.as_tensor(store.std)
+        constant_dims = torch.as_tensor(store.constant_dims)
+        actions = list(store.actions)
+    if config.data.use_actions and not actions:
+        raise InputError("data.use_actions is set but the store has no action labels", config.data.store)
+    num_actions = len(actions) if config.data.use_actions else 0
     resolved = config.to_dict()
     resolved["model"] = _resolve_model(config, rep.dim, num_actions)
     if config.optim.batch_size % world:
@@ -319,7 +342,7 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
     if not model.trainable:
         raise InputError(f"model {model.name!r} has no trainable parameters; use Predictor.from_model({model.name!r})")
     model.to(device)
-    weights = loss_dim_weights(rep, store.constant_dims, config.loss)
+    weights = loss_dim_weights(rep, constant_dims, config.loss)
     weights_dev = weights.to(device)
     optimizer = _optimizer(model, config.optim)
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lr_factor(config.schedule, config.optim.iterations))
@@ -345,8 +368,6 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
         out_dir.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out_dir / "config.yaml", config_to_yaml(resolved))
     logs = _Logs(out_dir, start_step, main)
-    mean, std = store.mean, store.std
-    store.close()
 
     def validate() -> dict[str, float]:
         return _validate(model, val_windows, val_actions, config.data.use_actions, past, weights, mean, std, rep, fps,
@@ -377,7 +398,7 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
             "stats": {"mean": mean, "std": std},
             "representation": rep.name,
             "fps": fps,
-            "actions": list(store.actions) if config.data.use_actions else [],
+            "actions": actions if config.data.use_actions else [],
             "loss_dims_ignored": [int(i) for i in torch.nonzero(weights == 0).flatten()],
             # The loss sums of a log window cut by an interruption, so the resumed logs match.
             "log_window": {"steps": window_steps, "sums": {k: float(v) for k, v in running.items()}},
@@ -403,10 +424,8 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
     model.train()
     try:
         while step < stop_at:
-            generator = torch.Generator().manual_seed(_step_seed(config.run.seed, rank, step))
-            windows, actions = train_sampler.draw(generator, per_rank_batch, config.data.time_reversal)
-            windows = windows.to(device, non_blocking=True)
-            action = actions.to(device) if config.data.use_actions else None
+            windows, action_ids = draw_batch(train_data, config.run.seed, rank, step, per_rank_batch, config.data.time_reversal)
+            action = action_ids if config.data.use_actions else None
             loss, terms = net(windows[:, :past], windows[:, past:], action, weights_dev)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()

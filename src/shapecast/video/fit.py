@@ -12,8 +12,9 @@ Stages:
    - temporal smoothness: joint accelerations in m/s^2 (and 6D velocity), within each segment,
    - joint limits: anatomical boxes on each joint's local axis-angle (knees and elbows are hinges),
    - a weak pose prior on the joints no landmark sees well (spine, collars, feet, hands).
-   Every data term is weighted by MediaPipe's visibility; frames in bridged gaps have no data and
-   follow the smoothness terms, which interpolate them.
+   Every data term is weighted by MediaPipe's visibility. Frames in bridged gaps have no data; the
+   smoothness terms tie them to their neighbours, and at the end their local rotations are the
+   slerp between the fitted frames on either side of the gap.
 
 Segments: runs of detected frames, joined across gaps of at most ``max_gap_s`` (default 0.5 s);
 longer gaps, and undetected frames before the first or after the last detection, are not fitted.
@@ -36,7 +37,7 @@ import torch
 
 from shapecast.body.smpl import SMPL_PARENTS, smpl_rest_joints_m
 from shapecast.errors import InputError
-from shapecast.geometry.rotations import rotmat_to_rotvec, rotmat_to_sixd, rotvec_to_rotmat, sixd_to_rotmat
+from shapecast.geometry.rotations import rotmat_to_rotvec, rotmat_to_sixd, rotvec_slerp, rotvec_to_rotmat, sixd_to_rotmat
 from shapecast.geometry.skeleton import forward_kinematics
 from shapecast.video import landmarks as L
 from shapecast.video.landmarks import MEDIAPIPE_TO_WORLD, Landmarks
@@ -56,6 +57,7 @@ class FitConfig:
     w_limits: float = 10.0
     w_prior: float = 1e-3
     w_betas: float = 1e-3
+    w_reprojection: float = 1.0
     huber_m: float = 0.05
     field_of_view_deg: float = 60.0
     trans_smoothing: float = 10.0
@@ -240,6 +242,23 @@ def hip_centre_in_camera(lm: Landmarks, fov_deg: float) -> tuple[np.ndarray, np.
 # ---------------------------------------------------------------------------------------------
 
 
+def bridge_gaps(poses: torch.Tensor, observed: np.ndarray, segment: np.ndarray) -> torch.Tensor:
+    """Frames without data inside a segment: slerp between the fitted frames on either side.
+
+    poses: (N, 24, 3) axis-angle of consecutive fitted frames; observed, segment: (N,).
+    """
+    out = poses.clone()
+    obs = np.flatnonzero(observed)
+    for i in np.flatnonzero(~observed):
+        before, after = obs[obs < i], obs[obs > i]
+        if before.size == 0 or after.size == 0 or not segment[before[-1]] == segment[i] == segment[after[0]]:
+            continue
+        a, b = before[-1], after[0]
+        w = torch.full((24,), (i - a) / (b - a), dtype=poses.dtype, device=poses.device)
+        out[i] = rotvec_slerp(poses[a], poses[b], w)
+    return out
+
+
 def _smpl_positions(rotmats: torch.Tensor, rest: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """rotmats (N, 24, 3, 3), rest joints (24, 3) -> global rotmats and hip-centred joints (N, 24, 3)."""
     offsets = torch.cat([rest[:1] * 0, rest[1:] - rest[list(SMPL_PARENTS[1:])]], dim=0)
@@ -324,6 +343,19 @@ def fit_landmarks(
     w_head = torch.minimum(ha_l @ vis.T, hb_l @ vis.T).T * head_w
     norm = vis.amax(dim=1).sum().clamp(min=1.0)  # number of observed frames
 
+    # Camera: pinhole with the assumed field of view; the hip centre's camera position per frame
+    # starts from the linear estimate (smoothed, bridged over gaps) and is optimised with the pose.
+    f_px = 0.5 * max(lm.width, lm.height) / np.tan(np.radians(cfg.field_of_view_deg) / 2)
+    cam0, w_cam = hip_centre_in_camera(lm, cfg.field_of_view_deg)
+    cam0 = smooth_along_time(cam0, w_cam, segment, cfg.trans_smoothing)[frames]
+    has_cam = torch.as_tensor(w_cam[frames] > 0, device=dev, dtype=dt)
+    cam0[cam0[:, 2] < 0.5] = (0.0, 0.0, 3.0)
+    hip_cam = torch.as_tensor(cam0, device=dev, dtype=dt).requires_grad_(True)
+    flip = torch.as_tensor(MEDIAPIPE_TO_WORLD, device=dev, dtype=dt)
+    px = torch.as_tensor(lm.image_xy[frames] * [lm.width, lm.height] - [lm.width / 2, lm.height / 2], device=dev, dtype=dt)
+    target_px = pos_l @ px
+    w_px = w_pos * has_cam[:, None]
+
     # Consecutive frames of one segment (smoothness never crosses a split).
     seg = segment[frames]
     same1 = torch.as_tensor((seg[1:] == seg[:-1]) & (np.diff(frames) == 1), device=dev)
@@ -335,7 +367,7 @@ def fit_landmarks(
     prior_mask[list(_PRIOR_JOINTS)] = 1.0
     fps2 = float(lm.fps) ** 2
 
-    opt = torch.optim.Adam([sixd], lr=cfg.lr)
+    opt = torch.optim.Adam([{"params": [sixd]}, {"params": [hip_cam], "lr": cfg.lr * 0.2}], lr=cfg.lr)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, cfg.iterations, eta_min=cfg.lr * 0.05)
     terms: dict[str, torch.Tensor] = {}
     for step in range(cfg.iterations):
@@ -344,12 +376,19 @@ def fit_landmarks(
         err = (pos_s @ joints - target_pos).norm(dim=-1)
         huber = torch.where(err < cfg.huber_m, 0.5 * err**2, cfg.huber_m * (err - 0.5 * cfg.huber_m))
         terms["position"] = cfg.w_position * (w_pos * huber).sum() / norm
+        # Reprojection: 2D landmarks are sharper than MediaPipe's 3D guesses; errors in metres at the body.
+        cam_pts = (pos_s @ joints) * flip + hip_cam[:, None]
+        depth = cam_pts[..., 2].clamp(min=0.1)
+        err2d = ((f_px * cam_pts[..., :2] / depth[..., None] - target_px).norm(dim=-1) * depth.detach() / f_px)
+        huber2d = torch.where(err2d < cfg.huber_m, 0.5 * err2d**2, cfg.huber_m * (err2d - 0.5 * cfg.huber_m))
+        terms["reprojection"] = cfg.w_reprojection * (w_px * huber2d).sum() / norm
         d = _unit(db_s @ joints - da_s @ joints)
         terms["direction"] = cfg.w_direction * (w_dir * ((d - target_dir) ** 2).sum(-1)).sum() / norm
         head = (glob[:, HEAD] @ hv.T).transpose(-1, -2)  # (N, K, 3) unit vectors
         terms["head"] = cfg.w_direction * (w_head * ((head - target_head) ** 2).sum(-1)).sum() / norm
         if n >= 3:
-            acc = (joints[2:] - 2 * joints[1:-1] + joints[:-2]) * fps2
+            absolute = joints + (hip_cam * flip)[:, None]
+            acc = (absolute[2:] - 2 * absolute[1:-1] + absolute[:-2]) * fps2
             terms["accel"] = cfg.w_accel * ((acc**2).sum(-1).mean(-1) * same2).sum() / norm
         if n >= 2:
             vel = sixd[1:] - sixd[:-1]
@@ -367,8 +406,9 @@ def fit_landmarks(
             on_step(step, float(loss.detach()))
 
     with torch.no_grad():
-        rotmats = sixd_to_rotmat(sixd)
-        poses_fit = rotmat_to_rotvec(rotmats).cpu().double().numpy()
+        poses_t = bridge_gaps(rotmat_to_rotvec(sixd_to_rotmat(sixd)), lm.detected[frames], seg)
+        rotmats = rotvec_to_rotmat(poses_t)
+        poses_fit = poses_t.cpu().double().numpy()
         _, joints_fit = _smpl_positions(rotmats, rest)
         joints_fit = joints_fit.cpu().double().numpy()
     betas_np = betas_t.cpu().double().numpy()
@@ -377,8 +417,8 @@ def fit_landmarks(
     # Translation: the hip centre's camera position, smoothed, in the Y-up world; SMPL's trans puts
     # the fitted hip centre there (the root joint sits at rest[0] + trans before rotating).
     t = lm.num_frames
-    cam, w_cam = hip_centre_in_camera(lm, cfg.field_of_view_deg)
-    hip_world = smooth_along_time(cam * MEDIAPIPE_TO_WORLD, w_cam, segment, cfg.trans_smoothing)
+    hip_world = np.zeros((t, 3))
+    hip_world[frames] = hip_cam.detach().cpu().double().numpy() * MEDIAPIPE_TO_WORLD
     poses = np.zeros((t, 24, 3))
     hip_rel_root = np.zeros((t, 3))
     joints_world = np.zeros((t, 24, 3))

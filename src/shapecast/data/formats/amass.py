@@ -50,10 +50,14 @@ def smpl_poses_from_amass(poses: np.ndarray, source=None) -> tuple[np.ndarray, s
     return out, model
 
 
-def _load_npz(path: Path) -> dict[str, np.ndarray]:
+_KEYS = ("poses", "trans", "betas", "mocap_framerate", "mocap_frame_rate", "fps", "gender", "subject", "action", "source", "predicted_from", "surface_model_type")
+
+
+def _load_npz(path: Path, keys: tuple[str, ...] | None = _KEYS) -> dict[str, np.ndarray]:
+    """The arrays of ``keys`` present in the npz (all if None); others (e.g. dmpls) are not read."""
     try:
         with np.load(path, allow_pickle=False) as z:
-            return {k: z[k] for k in z.files}
+            return {k: z[k] for k in z.files if keys is None or k in keys}
     except (zipfile.BadZipFile, EOFError, OSError, ValueError) as e:
         msg = str(e).splitlines()[0][:100] if str(e) else type(e).__name__
         if "allow_pickle" in msg or "Object arrays" in msg:
@@ -63,18 +67,25 @@ def _load_npz(path: Path) -> dict[str, np.ndarray]:
 
 def read_amass_npz(path: str | Path) -> Motion:
     """AMASS / shapecast ``.npz`` -> Motion (see the module docstring for the pose mapping)."""
+    return read_amass_npz_with_model(path)[0]
+
+
+def read_amass_npz_with_model(path: str | Path) -> tuple[Motion, str]:
+    """(Motion, body model "smpl" | "smplh" | "smplx") of an AMASS / shapecast ``.npz``."""
     path = Path(path)
     data = _load_npz(path)
     if "poses" not in data:
         if "betas" in data and "trans" not in data:
             raise InputError("AMASS shape file (betas and gender only, no motion)", path)
-        raise InputError(f"npz has no 'poses' key (keys: {', '.join(sorted(data)) or 'none'})", path)
+        keys = ", ".join(sorted(_load_npz(path, None))) or "none"
+        raise InputError(f"npz has no 'poses' key (keys: {keys})", path)
     poses = np.asarray(data["poses"])
     if poses.dtype.kind not in "fiu":
         raise InputError(f"poses are not numbers ({poses.dtype})", path)
     if poses.ndim == 3 and poses.shape[1:] == (24, 3):
         poses = poses.reshape(poses.shape[0], 72)
-    poses, model = smpl_poses_from_amass(poses.astype(np.float32), path)
+    poses, model = smpl_poses_from_amass(poses, path)
+    poses = poses.astype(np.float32)
     t = poses.shape[0]
     fps = None
     for key in ("mocap_framerate", "mocap_frame_rate", "fps"):
@@ -103,8 +114,10 @@ def read_amass_npz(path: str | Path) -> Motion:
         pf = int(_scalar(data["predicted_from"]))
         predicted_from = None if pf < 0 else pf
     gender = str(text["gender"]).strip().lower()
+    if "surface_model_type" in data:
+        model = str(_scalar(data["surface_model_type"])).lower().replace("-", "").replace("+", "") or model
     try:
-        return Motion(
+        motion = Motion(
             poses=poses,
             betas=betas[:10],
             trans=trans,
@@ -117,11 +130,4 @@ def read_amass_npz(path: str | Path) -> Motion:
         )
     except InputError as e:  # name this file, not the original source it records
         raise InputError(e.problem, path) from None
-
-
-def amass_body_model(path: str | Path) -> str:
-    """Which body model an AMASS npz was fitted with: smpl / smplh / smplx (from its pose width)."""
-    data = _load_npz(Path(path))
-    if "surface_model_type" in data:
-        return str(_scalar(data["surface_model_type"])).lower().replace("-", "")
-    return POSE_WIDTHS.get(np.asarray(data.get("poses", np.zeros((0, 0)))).shape[-1], "unknown")
+    return motion, model

@@ -16,9 +16,31 @@ import torch
 from shapecast.errors import InputError
 from shapecast.geometry.skeleton import Skeleton
 
-__all__ = ["RigMotion", "AXES"]
+__all__ = ["RigMotion", "AXES", "axis_rotmats", "euler_rotmats_deg"]
 
 AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def axis_rotmats(axis: str, angles_rad: torch.Tensor) -> torch.Tensor:
+    """(...,) angles about ``axis`` (x, y or z) -> (..., 3, 3) rotations (right-handed)."""
+    c, s = torch.cos(angles_rad), torch.sin(angles_rad)
+    one, zero = torch.ones_like(c), torch.zeros_like(c)
+    rows = {
+        "x": ((one, zero, zero), (zero, c, -s), (zero, s, c)),
+        "y": ((c, zero, s), (zero, one, zero), (-s, zero, c)),
+        "z": ((c, -s, zero), (s, c, zero), (zero, zero, one)),
+    }[axis.lower()]
+    return torch.stack([torch.stack(r, dim=-1) for r in rows], dim=-2)
+
+
+def euler_rotmats_deg(order: str, angles_deg: torch.Tensor) -> torch.Tensor:
+    """Rotations from Euler angles in degrees: ``order`` like "ZYX" (any length), angles (..., len(order));
+    R = R_order[0] @ R_order[1] @ ... (the BVH channel convention: the first listed turns outermost)."""
+    angles = torch.deg2rad(torch.as_tensor(angles_deg, dtype=torch.float64))
+    out = torch.eye(3, dtype=angles.dtype, device=angles.device).expand(*angles.shape[:-1], 3, 3)
+    for i, axis in enumerate(order):
+        out = out @ axis_rotmats(axis, angles[..., i])
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,6 +88,15 @@ class RigMotion:
     def forward(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Global rotations (T, J, 3, 3) and joint positions (T, J, 3) in metres, rig axes."""
         return self.skeleton.forward(self.local_rotmats, self.root_position_m)
+
+    def rescaled(self, factor: float) -> "RigMotion":
+        """The same motion with every length (offsets, root positions) multiplied by ``factor``."""
+        sk = self.skeleton
+        skeleton = Skeleton(sk.name, sk.joint_names, sk.parents, sk.offsets_m * factor, dict(sk.meta))
+        meta = dict(self.meta)
+        if "file_unit_m" in meta:
+            meta["file_unit_m"] = meta["file_unit_m"] * factor
+        return RigMotion(skeleton, self.local_rotmats, self.root_position_m * factor, self.fps, self.up_axis, self.source, meta)
 
     def slice(self, start: int, stop: int | None = None) -> "RigMotion":
         return RigMotion(

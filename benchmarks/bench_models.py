@@ -1,0 +1,116 @@
+"""Speed of every registered model: parameters, training iterations/s at batch 16 and 256, and
+inference time of one 25-frame (1 s) forecast from 50 observed frames at batch 1 and per sequence
+at batch 256. Model sizes come from a config folder (default configs/cmu_smpl, the bundled CPU
+models; configs/thesis or configs/h36m for the published sizes).
+
+    .venv/bin/python benchmarks/bench_models.py [--configs configs/cmu_smpl] [--device cpu] [--threads 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import torch
+from rich.console import Console
+from rich.table import Table
+
+from shapecast.models import available_models, build_model
+from shapecast.training.config import load_config
+
+REPO = Path(__file__).resolve().parents[1]
+TARGETS_MS = {"dct_mlp": 2.0, "martinez": 15.0}
+
+
+def settings_for(name: str, configs: Path, dim: int) -> tuple[dict, int, int]:
+    """Model settings, past and future frames from ``configs/<name>.yaml`` (or the defaults)."""
+    path = next((p for p in sorted(configs.glob("*.yaml")) if load_config(p).model["name"] == name), None)
+    if path is None:
+        return {"input_dim": dim}, 50, 25
+    cfg = load_config(path)
+    s = {k: v for k, v in cfg.model.items() if k != "name"}
+    if "future_frames" in build_model(name, input_dim=dim).config.to_dict() and "future_frames" not in s:
+        s["future_frames"] = cfg.data.future_frames
+    return {**s, "input_dim": dim, "past_frames": cfg.data.past_frames}, cfg.data.past_frames, cfg.data.future_frames
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def time_call(fn, device: torch.device, repeats: int, min_s: float = 0.5) -> float:
+    """Median seconds of ``fn()`` over ``repeats`` timed calls (at least ``min_s`` in total)."""
+    fn()
+    _sync(device)
+    times = []
+    start = time.perf_counter()
+    while len(times) < repeats or time.perf_counter() - start < min_s:
+        t = time.perf_counter()
+        fn()
+        _sync(device)
+        times.append(time.perf_counter() - t)
+        if len(times) >= 200:
+            break
+    return statistics.median(times)
+
+
+def bench(name: str, settings: dict, past: int, future: int, dim: int, device: torch.device, repeats: int) -> dict:
+    torch.manual_seed(0)
+    model = build_model(name, **settings).to(device)
+    params = sum(p.numel() for p in model.parameters())
+    row = {"model": name, "params": params}
+    for batch in (16, 256):
+        if not model.trainable:
+            row[f"train_{batch}"] = None
+            continue
+        x = torch.randn(batch, past + future, dim, device=device)
+        opt = torch.optim.Adam(model.parameters(), lr=1e-4)
+
+        def step():
+            loss, _ = model.loss(x[:, :past], x[:, past:])
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+
+        row[f"train_{batch}"] = 1.0 / time_call(step, device, max(3, repeats // 4))
+    model.eval()
+    for batch in (1, 256):
+        x = torch.randn(batch, past, dim, device=device)
+        with torch.inference_mode():
+            s = time_call(lambda: model(x, 25), device, repeats)
+        row[f"infer_{batch}_ms"] = 1000 * s / batch
+    return row
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--configs", type=Path, default=REPO / "configs" / "cmu_smpl")
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--threads", type=int, default=1, help="torch intra-op threads on CPU")
+    ap.add_argument("--dim", type=int, default=72, help="feature dimension (72 smpl72, 99 h36m99, 117 cmu117)")
+    ap.add_argument("--repeats", type=int, default=20)
+    ap.add_argument("--models", nargs="*", default=None)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    device = torch.device(args.device)
+    where = torch.cuda.get_device_name(device) if device.type == "cuda" else f"{platform.processor() or platform.machine()}, {args.threads} thread(s)"
+    table = Table(title=f"shapecast models on {device} ({where}); D={args.dim}, 50 observed -> 25 predicted frames; sizes from {args.configs.name}")
+    for col in ("model", "params", "train it/s b16", "train it/s b256", "infer ms b1", "infer ms/seq b256", "target b1"):
+        table.add_column(col, justify="left" if col == "model" else "right")
+    fmt = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
+    for name in args.models or available_models():
+        settings, past, future = settings_for(name, args.configs, args.dim)
+        r = bench(name, settings, past, future, args.dim, device, args.repeats)
+        target = TARGETS_MS.get(name)
+        verdict = "" if target is None else f"<= {target:g} ms {'ok' if r['infer_1_ms'] <= target else 'MISSED'}"
+        table.add_row(name, f"{r['params']:,}", fmt(r["train_16"], ".1f"), fmt(r["train_256"], ".2f"),
+                      f"{r['infer_1_ms']:.2f}", f"{r['infer_256_ms']:.3f}", verdict)
+    Console(width=160).print(table)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,34 @@
+# dct_mlp (siMLPe) sized for the bundled CMU sample (src/shapecast/sample_data/cmu_smpl.h5:
+# smpl72 at 25 fps, 72 train / 24 test sequences) and a few minutes of CPU training. The network is
+# siMLPe's (48 blocks over 50 frames); it predicts all 25 frames (1 s) in one pass instead of
+# siMLPe's 10-then-feed-back, which keeps one 1-s forecast under 2 ms on a laptop CPU.
+model:
+  name: dct_mlp
+  output_frames: 25
+  num_blocks: 48
+data:
+  store: src/shapecast/sample_data/cmu_smpl.h5
+  train_split: train
+  val_split: test
+  past_frames: 50
+  future_frames: 25
+  time_reversal: true
+optim:
+  optimizer: adamw
+  lr: 1.0e-3
+  weight_decay: 1.0e-4
+  batch_size: 64
+  iterations: 3000
+schedule:
+  kind: constant_then_linear
+  constant_steps: 1500
+loss:
+  zero_root_orientation: true
+eval:
+  every: 500
+  windows: 512
+  future_frames: 25
+run:
+  out_dir: runs/cmu_smpl/dct_mlp
+  seed: 0
+  num_threads: 1

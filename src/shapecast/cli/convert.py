@@ -1,0 +1,110 @@
+"""``shapecast convert`` (a mocap file -> SMPL .npz with a quality report) and
+``shapecast build-sample`` (the bundled CMU -> SMPL sample dataset)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from shapecast.errors import InputError
+from shapecast.fileio import atomic_write_text
+
+_console = Console()
+
+
+def report_table(report: dict, title: str | None = None) -> Table:
+    """The quality report as a rich table: per-bone rows, then the summary with the targets."""
+    from shapecast.retarget.report import check_targets
+
+    table = Table(title=title or f"retarget quality: {Path(report['source']).name} ({report['joint_map']} map)")
+    table.add_column("bone (SMPL)")
+    table.add_column("source")
+    table.add_column("group")
+    table.add_column("mean deg", justify="right")
+    table.add_column("p99 deg", justify="right")
+    table.add_column("at rest", justify="right")
+    for b in report["bones"]:
+        table.add_row(b["bone"], b["source"], b["group"], f"{b['mean_deg']:.2f}", f"{b['p99_deg']:.2f}", f"{b['rest_deg']:.2f}")
+    table.add_section()
+    table.add_row("limbs", "", "", f"{report['limb_mean_deg']:.2f}", f"{report['limb_p99_deg']:.2f}")
+    table.add_row("torso/neck", "", "", f"{report['torso_mean_deg']:.2f}", f"{report['torso_p99_deg']:.2f}")
+    table.add_section()
+    table.add_row("skating cm/s (planted)", f"source {report['skate_source_cm_s']:.2f}", "", f"conv {report['skate_converted_cm_s']:.2f}", "")
+    table.add_row("lowest sole cm", f"source {report['lowest_sole_source_cm']:.2f}", "", f"conv {report['lowest_sole_converted_cm']:.2f}", "")
+    table.add_row("head height m", f"source {report['head_height_source_m']:.2f}", "", f"conv {report['head_height_converted_m']:.2f}", "")
+    misses = check_targets(report)
+    table.caption = "targets met" if not misses else "targets missed: " + "; ".join(misses)
+    return table
+
+
+def _json_default(value):
+    if isinstance(value, float) and math.isnan(value):
+        return None
+    raise TypeError(type(value))
+
+
+def convert_command(
+    file: Path = typer.Argument(..., help="Motion file: BVH, ASF/AMC (.amc; its .asf beside it or --asf), CMU exponential-map text (.txt)."),
+    output: Path = typer.Option(..., "-o", "--output", help="SMPL motion to write (.npz, AMASS-style keys)."),
+    joint_map: Optional[Path] = typer.Option(None, "--map", help="YAML joint map (SMPL joint: source joint); default: the shipped map that fits."),
+    fps: Optional[float] = typer.Option(None, "--fps", help="Output frame rate (default: the source's)."),
+    report_path: Optional[Path] = typer.Option(None, "--report", help="Write the quality report as JSON."),
+    asf: Optional[Path] = typer.Option(None, "--asf", help="ASF skeleton of an .amc file (default: <subject>.asf beside it)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="Do not print the report table."),
+) -> None:
+    """Retarget a mocap file to SMPL-24 and report how well it carried over."""
+    from shapecast.data.resample import resample
+    from shapecast.retarget.core import retarget
+    from shapecast.retarget.joint_map import load_joint_map
+    from shapecast.retarget.report import quality_report
+    from shapecast.retarget.sources import read_rig
+
+    if fps is not None and not fps > 0:
+        raise InputError(f"--fps must be > 0, got {fps}")
+    rig = read_rig(file, asf=asf)
+    jm = load_joint_map(joint_map) if joint_map is not None else None
+    rig, result = retarget(rig, jm)
+    report = quality_report(rig, result)
+    motion = resample(result.motion, fps) if fps else result.motion
+    motion.save(output)
+    if report_path is not None:
+        atomic_write_text(report_path, json.dumps(report, indent=1, default=_json_default) + "\n")
+    if not quiet:
+        _console.print(report_table(report))
+    print(f"wrote {output}: {motion.num_frames} frames at {motion.fps:g} fps ({rig.num_frames} source frames at {rig.fps:g})")
+
+
+def build_sample_command(
+    source: Path = typer.Option(Path("../shared/data/cmu-li2018"), "--source", help="CMU Li et al. 2018 folder (train/, test/)."),
+    output: Path = typer.Option(Path("src/shapecast/sample_data/cmu_smpl.h5"), "-o", "--output", help="Store to write."),
+    fps: float = typer.Option(25.0, "--fps", help="Frame rate of the store."),
+    sheet: Optional[Path] = typer.Option(None, "--contact-sheet", help="Also draw the contact sheet PNG (source beside SMPL)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Build the bundled sample dataset: every CMU clip retargeted to SMPL, packed as a store."""
+    from shapecast.retarget.sample import build_sample, draw_sample_sheet
+
+    if not source.is_dir():
+        raise InputError("source folder not found", source)
+    summary = build_sample(source, output, fps=fps, progress=not quiet)
+    frames = ", ".join(f"{k} {v}" for k, v in summary["frames"].items())
+    q = summary["quality_mean"]
+    print(
+        f"wrote {output}: {summary['sequences']} sequences ({frames} frames at {fps:g} fps); mean over clips: "
+        f"limbs {q['limb_mean_deg']:.2g} deg, torso {q['torso_mean_deg']:.1f} deg, skating source {q['skate_source_cm_s']:.1f} "
+        f"/ converted {q['skate_converted_cm_s']:.1f} cm/s, penetration {q['penetration_cm']:.1f} cm"
+    )
+    if sheet is not None:
+        draw_sample_sheet(source, sheet)
+        print(f"wrote {sheet}")
+
+
+def register(app: typer.Typer) -> None:
+    app.command("convert", help="Retarget a BVH / ASF-AMC / CMU text file to SMPL (.npz) with a quality report.")(convert_command)
+    app.command("build-sample", help="Build the bundled CMU -> SMPL sample dataset (make sample-data).")(build_sample_command)

@@ -1,0 +1,82 @@
+"""``shapecast render``: a motion (and predictions of it) as a GIF, an MP4 or a thesis-style strip."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+_out = Console()
+
+
+def _named(spec: str) -> tuple[str, Path]:
+    """``NAME=path`` or ``path`` (named after the file)."""
+    name, sep, path = spec.partition("=")
+    if sep and name and not Path(spec).exists():
+        return name, Path(path)
+    return Path(spec).stem, Path(spec)
+
+
+def _frames(spec: str | None) -> slice | None:
+    if spec is None:
+        return None
+    from shapecast.errors import InputError
+
+    try:
+        parts = [int(p) if p else None for p in spec.split(":")]
+    except ValueError:
+        raise InputError(f"--frames wants START:STOP (e.g. 0:100), got {spec!r}") from None
+    if len(parts) != 2:
+        raise InputError(f"--frames wants START:STOP (e.g. 0:100), got {spec!r}")
+    return slice(*parts)
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("render")
+    def render(
+        motion: Path = typer.Argument(..., help="Ground-truth motion: any file shapecast reads (AMASS/shapecast .npz, H3.6M/CMU text, ...)."),
+        output: Path = typer.Option(..., "--output", "-o", help="Output: .gif or .mp4 (animation), .png (frame strip)."),
+        compare: list[str] = typer.Option(None, "--compare", "-c", help="A prediction to show beside it: PATH or NAME=PATH (repeatable)."),
+        body: str = typer.Option("mannequin", "--body", "-b", help="mannequin (free, default), smpl (needs model files) or skeleton."),
+        smpl_model: Path = typer.Option(None, "--smpl-model", help="SMPL model file or folder (default: $SHAPECAST_SMPL_DIR)."),
+        layout: str = typer.Option("side", "--layout", help="side (one panel each) or overlay (one panel)."),
+        size: int = typer.Option(None, "--size", help="Panel height in pixels (default 512; 256 for strips)."),
+        fps: float = typer.Option(None, "--fps", help="Output frame rate (frames are skipped to reach it)."),
+        frames: str = typer.Option(None, "--frames", help="Only frames START:STOP of the ground truth."),
+        observed: int = typer.Option(None, "--observed", help="Frames of observed input (default: the file's predicted_from)."),
+        sequence: str = typer.Option(None, "--sequence", help="Sequence name, for files that hold several."),
+    ) -> None:
+        """Render MOTION (with --compare predictions beside it): ground truth, predictions and
+        observed frames in their own colours, labelled with frame, time and status."""
+        from shapecast.data.formats import SkeletonMotion, read_any
+        from shapecast.errors import InputError
+        from shapecast.rendering import render_comparison, render_skeletons, render_strip
+
+        gt = read_any(motion, sequence=sequence)
+        predictions = {}
+        for spec in compare or []:
+            name, path = _named(spec)
+            if name in predictions:
+                raise InputError(f"two predictions are named {name!r}; use NAME=PATH", path)
+            predictions[name] = read_any(path)
+        strip = output.suffix.lower() == ".png"
+        if isinstance(gt, SkeletonMotion):
+            if any(not isinstance(p, SkeletonMotion) or p.representation != gt.representation for p in predictions.values()):
+                raise InputError(f"predictions of a {gt.representation} motion must be {gt.representation} motions too", motion)
+            if body != "mannequin" and body != "skeleton":
+                raise InputError(f"a {gt.representation} motion can only be drawn as a skeleton", motion)
+            start = observed if observed is not None else gt.meta.get("predicted_from")
+            pred_m = {n: p.joints_m().numpy() for n, p in predictions.items()}
+            result = render_skeletons(
+                gt.joints_m().numpy(), pred_m, gt.skeleton.parents, output, fps=gt.fps, predicted_from=start,
+                size=size or 512, layout=layout, out_fps=fps,
+            )  # fmt: skip
+        elif strip:
+            result = render_strip(gt, predictions, output, observed_frames=observed, size=size or 256, body=body, smpl_model=smpl_model)
+        else:
+            result = render_comparison(
+                gt, predictions, output, size=size or 512, fps=fps, body=body, smpl_model=smpl_model, layout=layout,
+                frames=_frames(frames), observed_frames=observed,
+            )  # fmt: skip
+        _out.print(f"wrote {result}")

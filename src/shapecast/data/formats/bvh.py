@@ -1,0 +1,204 @@
+"""BVH motion capture files -> ``RigMotion`` (any hierarchy, channel and rotation order).
+
+- HIERARCHY: ``ROOT``/``JOINT`` blocks with ``OFFSET`` and ``CHANNELS``; ``End Site`` blocks become
+  joints named ``<parent>_end`` without channels. Offsets are in the parent's frame.
+- Rotation channels compose in the order listed: ``Zrotation Yrotation Xrotation`` gives
+  R = Rz @ Ry @ Rx (degrees), any subset and order allowed; joints without rotation channels
+  keep the identity. Position channels of the root give the root translation (added to its
+  OFFSET); other joints' position channels must be constant (some exporters write their OFFSET
+  there) - per-frame bone stretching cannot be represented by a skeleton.
+- MOTION: ``Frames:``, ``Frame Time:`` (fps = 1 / frame time, rounded to an integer when the
+  file's few printed digits are all that keeps it from one), one line of numbers per frame.
+- BVH has no length unit: ``unit_m`` (metres per file unit) is given, or guessed from the rest
+  skeleton's height (m, cm, mm, inches or CMU ASF units, 0.05644 m); ``meta["file_unit_m"]`` and
+  ``meta["unit_guessed"]`` record which. The up axis is taken to be +Y (the BVH convention).
+Line endings LF or CRLF.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from shapecast.data.formats.rig import RigMotion, euler_rotmats_deg
+from shapecast.errors import InputError
+from shapecast.geometry.skeleton import Skeleton
+
+__all__ = ["read_bvh", "parse_bvh_hierarchy", "guess_length_unit_m", "BvhJoint"]
+
+CMU_ASF_UNIT_M = 0.0254 / 0.45
+# (lowest, highest) plausible standing height of a person in each unit, and metres per unit.
+_UNIT_RANGES = ((0.8, 2.6, 1.0), (14.0, 46.0, CMU_ASF_UNIT_M), (30.0, 100.0, 0.0254), (80.0, 260.0, 0.01), (800.0, 2600.0, 0.001))
+_CHANNELS = {"xposition", "yposition", "zposition", "xrotation", "yrotation", "zrotation"}
+
+
+class BvhJoint:
+    """One parsed joint: name, parent index, offset (file units), channel names (as written)."""
+
+    __slots__ = ("name", "parent", "offset", "channels")
+
+    def __init__(self, name: str, parent: int, offset: np.ndarray, channels: list[str]):
+        self.name, self.parent, self.offset, self.channels = name, parent, offset, channels
+
+
+def _tokens(text: str) -> list[str]:
+    return re.findall(r"[{}]|[^\s{}]+", text)
+
+
+def parse_bvh_hierarchy(text: str, path: str | Path | None = None) -> tuple[list[BvhJoint], int]:
+    """The HIERARCHY section -> (joints in file order, parents before children; token index of MOTION)."""
+    tok = _tokens(text)
+    if not tok or tok[0].upper() != "HIERARCHY":
+        raise InputError("not a BVH file (no HIERARCHY header)", path)
+    joints: list[BvhJoint] = []
+    stack: list[int] = []
+    i = 1
+
+    def need(n: int) -> None:
+        if i + n > len(tok):
+            raise InputError("BVH hierarchy is truncated", path)
+
+    while i < len(tok):
+        t = tok[i].upper()
+        if t == "MOTION":
+            break
+        if t in ("ROOT", "JOINT") or (t == "END" and i + 1 < len(tok) and tok[i + 1].upper() == "SITE"):
+            if t == "ROOT" and joints:
+                raise InputError("BVH files with several ROOT hierarchies are not supported", path)
+            if t != "ROOT" and not stack:
+                raise InputError(f"{tok[i]} outside the ROOT block", path)
+            need(2)
+            parent = stack[-1] if stack else -1
+            name = f"{joints[parent].name}_end" if t == "END" else tok[i + 1]
+            i += 2
+            need(1)
+            if tok[i] != "{":
+                raise InputError(f"BVH joint {name}: expected '{{', found {tok[i]!r}", path)
+            joints.append(BvhJoint(name, parent, np.zeros(3), []))
+            stack.append(len(joints) - 1)
+            i += 1
+        elif t == "OFFSET":
+            need(4)
+            if not stack:
+                raise InputError("OFFSET outside a joint", path)
+            try:
+                joints[stack[-1]].offset = np.array([float(v) for v in tok[i + 1 : i + 4]])
+            except ValueError:
+                raise InputError(f"BVH joint {joints[stack[-1]].name}: bad OFFSET {tok[i + 1 : i + 4]}", path) from None
+            i += 4
+        elif t == "CHANNELS":
+            need(2)
+            try:
+                n = int(tok[i + 1])
+            except ValueError:
+                raise InputError(f"bad CHANNELS count {tok[i + 1]!r}", path) from None
+            need(2 + n)
+            names = tok[i + 2 : i + 2 + n]
+            bad = [c for c in names if c.lower() not in _CHANNELS]
+            if bad or not stack:
+                raise InputError(f"BVH joint channels {bad or names} are not X/Y/Z position/rotation", path)
+            joints[stack[-1]].channels = names
+            i += 2 + n
+        elif t == "}":
+            if not stack:
+                raise InputError("unbalanced '}' in BVH hierarchy", path)
+            stack.pop()
+            i += 1
+        else:
+            raise InputError(f"unexpected {tok[i]!r} in BVH hierarchy", path)
+    if stack or i >= len(tok):
+        raise InputError("BVH hierarchy is truncated (no MOTION section)", path)
+    if not joints:
+        raise InputError("BVH hierarchy has no joints", path)
+    names = [j.name for j in joints]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise InputError(f"BVH joint names repeat: {', '.join(dup)}", path)
+    return joints, i
+
+
+def guess_length_unit_m(height_units: float) -> float | None:
+    """Metres per unit for a standing rest skeleton ``height_units`` tall, or None if no unit fits."""
+    fits = [unit for low, high, unit in _UNIT_RANGES if low <= height_units <= high]
+    # inches and CMU ASF units overlap (30..46): CMU's is the far more common BVH source of such heights.
+    return fits[0] if fits else None
+
+
+def _fps(frame_time: float, path) -> float:
+    if not (np.isfinite(frame_time) and frame_time > 0):
+        raise InputError(f"BVH Frame Time must be > 0, got {frame_time}", path)
+    fps = 1.0 / frame_time
+    return float(round(fps)) if abs(fps - round(fps)) < 1e-4 * fps else fps
+
+
+def read_bvh(path: str | Path, unit_m: float | None = None) -> RigMotion:
+    """A BVH file -> RigMotion (offsets and root positions in metres, local rotations column-convention)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8", errors="strict")
+    except UnicodeDecodeError:
+        raise InputError("not a text file (BVH expected)", path) from None
+    joints, motion_at = parse_bvh_hierarchy(text, path)
+    head = re.search(r"MOTION\s+Frames:\s*(\S+)\s+Frame\s+Time:\s*(\S+)", text, re.IGNORECASE)
+    if head is None:
+        raise InputError("BVH MOTION section lacks 'Frames:' / 'Frame Time:'", path)
+    try:
+        frames, frame_time = int(head[1]), float(head[2])
+    except ValueError:
+        raise InputError(f"bad BVH frame count or frame time ({head[1]!r}, {head[2]!r})", path) from None
+    fps = _fps(frame_time, path)
+    width = sum(len(j.channels) for j in joints)
+    try:
+        values = np.array(text[head.end() :].split(), dtype=np.float64)
+    except ValueError:
+        raise InputError("BVH motion data contains text that is not a number", path) from None
+    if frames < 1:
+        raise InputError("BVH file has no frames", path)
+    if values.size < frames * width:
+        raise InputError(f"BVH motion is truncated: {values.size // max(width, 1)} of {frames} frames ({width} channels each)", path)
+    if values.size > frames * width:
+        raise InputError(f"BVH motion has {values.size} numbers, more than {frames} frames x {width} channels", path)
+    data = values.reshape(frames, width)
+    if not np.isfinite(data).all():
+        raise InputError("BVH motion contains NaN or Inf", path)
+
+    offsets = np.stack([j.offset for j in joints])
+    rot = torch.eye(3, dtype=torch.float64).repeat(frames, len(joints), 1, 1)
+    root_pos = torch.zeros(frames, 3, dtype=torch.float64)
+    col = 0
+    for ji, j in enumerate(joints):
+        lower = [c.lower() for c in j.channels]
+        cols = {c: col + k for k, c in enumerate(lower)}
+        rot_axes = "".join(c[0] for c in lower if c.endswith("rotation"))
+        if rot_axes:
+            rot[:, ji] = euler_rotmats_deg(rot_axes, torch.as_tensor(data[:, [cols[f"{a}rotation"] for a in rot_axes]]))
+        pos_axes = [a for a in "xyz" if f"{a}position" in cols]
+        if pos_axes:
+            pos = np.zeros((frames, 3))
+            for a in pos_axes:
+                pos[:, "xyz".index(a)] = data[:, cols[f"{a}position"]]
+            if j.parent < 0:
+                root_pos = torch.as_tensor(pos)
+            elif np.ptp(pos, axis=0).max() > 1e-6 * max(1.0, np.abs(pos).max()):
+                raise InputError(f"BVH joint {j.name} has per-frame translation channels (bone stretching is not supported)", path)
+            else:
+                offsets[ji] = offsets[ji] + pos[0] if np.allclose(j.offset, 0) else pos[0]
+        col += len(j.channels)
+
+    skeleton_units = Skeleton(path.stem, tuple(j.name for j in joints), tuple(j.parent for j in joints), offsets)
+    guessed = unit_m is None
+    if guessed:
+        rest = skeleton_units.rest_positions_m()
+        unit_m = guess_length_unit_m(float(np.ptp(rest[:, 1])))
+        if unit_m is None:
+            raise InputError(
+                f"cannot tell this BVH's length unit from its rest height ({np.ptp(rest[:, 1]):.3g} units); give the unit (map length_unit_m)", path
+            )
+    if not unit_m > 0:
+        raise InputError(f"length unit must be > 0, got {unit_m}", path)
+    skeleton = Skeleton(path.stem, skeleton_units.joint_names, skeleton_units.parents, offsets * unit_m, {"format": "bvh"})
+    meta = {"file_unit_m": unit_m, "unit_guessed": guessed, "frame_time_s": frame_time, "channels": {j.name: j.channels for j in joints}}
+    return RigMotion(skeleton, rot, root_pos * unit_m, fps, "y", str(path), meta)

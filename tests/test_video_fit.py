@@ -1,0 +1,149 @@
+"""The SMPL fit on synthetic landmarks made from known SMPL motion, and its helpers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from shapecast.body.smpl import SMPL_PARENTS, smpl_joints_m, smpl_rest_joints_m
+from shapecast.errors import InputError
+from shapecast.geometry.rotations import rotvec_to_rotmat
+from shapecast.geometry.skeleton import forward_kinematics
+from shapecast.video import landmarks as L
+from shapecast.video.fit import FitConfig, find_segments, fit_landmarks, hip_centre_in_camera, smooth_along_time
+from shapecast.video.landmarks import MEDIAPIPE_TO_WORLD, Landmarks, select_track
+
+FPS = 30.0
+# SMPL joint standing in for each MediaPipe landmark of the synthetic "detector".
+_STAND_IN = {
+    L.L_SHOULDER: 16, L.R_SHOULDER: 17, L.L_ELBOW: 18, L.R_ELBOW: 19, L.L_WRIST: 20, L.R_WRIST: 21,
+    L.L_HIP: 1, L.R_HIP: 2, L.L_KNEE: 4, L.R_KNEE: 5, L.L_ANKLE: 7, L.R_ANKLE: 8,
+    L.L_FOOT_INDEX: 10, L.R_FOOT_INDEX: 11, L.L_INDEX: 22, L.R_INDEX: 23, L.L_PINKY: 22, L.R_PINKY: 23,
+}  # fmt: skip
+
+
+def _motion(t: int) -> np.ndarray:
+    s = np.arange(t) / FPS
+    p = np.zeros((t, 24, 3))
+    p[:, 0, 1] = 0.4 * np.sin(s)
+    p[:, 1, 0] = -0.6 * np.sin(2 * np.pi * s)
+    p[:, 2, 0] = 0.6 * np.sin(2 * np.pi * s)
+    p[:, 4, 0] = 0.4 + 0.4 * np.sin(2 * np.pi * s)
+    p[:, 5, 0] = 0.4 - 0.4 * np.sin(2 * np.pi * s)
+    p[:, 16, 2] = -1.0 + 0.3 * np.sin(3 * s)
+    p[:, 17, 2] = 1.0
+    p[:, 18, 1] = -0.6 - 0.5 * np.sin(4 * s)
+    p[:, 19, 1] = 0.8
+    p[:, 15, 1] = 0.4 * np.sin(2 * s)
+    return p
+
+
+def _landmarks(poses, betas, noise_m=0.005, seed=0):
+    """MediaPipe-like landmarks of a known SMPL body: joints, plus ears/nose on the head's frame."""
+    rng = np.random.default_rng(seed)
+    t = poses.shape[0]
+    p = torch.as_tensor(poses, dtype=torch.float32)
+    b = torch.as_tensor(betas, dtype=torch.float32)
+    joints = smpl_joints_m(p, b).numpy()
+    joints -= (joints[:, 1:2] + joints[:, 2:3]) / 2
+    rest = smpl_rest_joints_m(b)
+    offsets = torch.cat([rest[:1], rest[1:] - rest[list(SMPL_PARENTS[1:])]])
+    glob = forward_kinematics(rotvec_to_rotmat(p), offsets, SMPL_PARENTS)[0].numpy()
+    world = np.zeros((t, 33, 3))
+    for lm, j in _STAND_IN.items():
+        world[:, lm] = joints[:, j]
+    head, rot = joints[:, 15], glob[:, 15]
+    world[:, L.L_EAR] = head + rot @ [0.07, 0.0, 0.0]
+    world[:, L.R_EAR] = head + rot @ [-0.07, 0.0, 0.0]
+    world[:, L.NOSE] = head + rot @ [0.0, -0.02, 0.1]
+    world += rng.normal(0, noise_m, world.shape)
+    image = world[:, :, :2] * [0.25, -0.25] + 0.5
+    return Landmarks(world, image, np.ones((t, 33)), np.ones(t, bool), np.ones(t), 512, 512, FPS), joints
+
+
+def _hip_centred(poses, betas):
+    j = smpl_joints_m(torch.as_tensor(poses, dtype=torch.float32), torch.as_tensor(betas, dtype=torch.float32)).numpy()
+    return j - (j[:, 1:2] + j[:, 2:3]) / 2
+
+
+def test_find_segments_joins_short_gaps_only():
+    det = np.array([0, 1, 1, 0, 0, 1, 0, 0, 0, 0, 1, 1, 0], bool)
+    np.testing.assert_array_equal(find_segments(det, 2), [-1, 0, 0, 0, 0, 0, -1, -1, -1, -1, 1, 1, -1])
+    np.testing.assert_array_equal(find_segments(det, 4), [-1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, -1])
+    assert (find_segments(np.zeros(4, bool), 3) == -1).all()
+
+
+def test_smoothing_interpolates_unobserved_frames_linearly():
+    y = np.stack([np.arange(10.0), -2 * np.arange(10.0)], 1)
+    w = np.ones(10)
+    w[3:7] = 0
+    y_obs = y.copy()
+    y_obs[3:7] = 99.0  # must be ignored
+    out = smooth_along_time(y_obs, w, np.zeros(10, int), strength=5.0)
+    np.testing.assert_allclose(out, y, atol=1e-6)  # a line has zero second difference
+
+
+def test_hip_centre_from_projection_recovers_the_translation():
+    rng = np.random.default_rng(1)
+    cam_pts = rng.normal(scale=0.4, size=(1, 33, 3))  # hip-centred, camera axes (y down)
+    t_true = np.array([0.3, -0.2, 4.0])
+    f = 0.5 * 640 / np.tan(np.radians(60) / 2)
+    p = cam_pts[0] + t_true
+    image = np.stack([(f * p[:, 0] / p[:, 2] + 320) / 640, (f * p[:, 1] / p[:, 2] + 240) / 480], -1)[None]
+    lm = Landmarks(cam_pts * MEDIAPIPE_TO_WORLD, image, np.ones((1, 33)), np.ones(1, bool), np.ones(1), 640, 480, FPS)
+    est, w = hip_centre_in_camera(lm, 60.0)
+    np.testing.assert_allclose(est[0], t_true, atol=1e-6)
+    assert w[0] > 0
+
+
+@pytest.fixture(scope="module")
+def clip():
+    poses = _motion(45)
+    betas = np.zeros(10)
+    betas[0] = 0.8
+    lm, joints = _landmarks(poses, betas)
+    return poses, betas, lm, joints
+
+
+def test_fit_recovers_pose_and_height(clip):
+    poses, betas, lm, joints = clip
+    res = fit_landmarks(lm, FitConfig(iterations=200))
+    fitted = _hip_centred(res.poses, res.betas)
+    err_mm = 1000 * np.linalg.norm(fitted[:, :22] - joints[:, :22], axis=-1)
+    assert err_mm.mean() < 30, err_mm.mean()
+    assert abs(res.betas[0] - betas[0]) < 0.35  # height from bone lengths
+    # Hinge joints stay on the anatomical side (knees flex about +x only).
+    assert (res.poses[:, [4, 5], 0] > -0.15).all()
+    assert res.fitted.all() and (res.segment == 0).all()
+
+
+def test_short_gap_is_interpolated_long_gap_splits(clip):
+    poses, betas, lm, joints = clip
+    short = lm.without(np.isin(np.arange(45), np.arange(20, 28)))  # 8 frames < 0.5 s
+    res = fit_landmarks(short, FitConfig(iterations=150), betas=betas)
+    assert res.fitted.all() and (res.segment == 0).all()
+    fitted = _hip_centred(res.poses, res.betas)
+    gap_mm = 1000 * np.linalg.norm(fitted[20:28, :22] - joints[20:28, :22], axis=-1).mean()
+    assert gap_mm < 80, gap_mm
+    long = lm.without(np.isin(np.arange(45), np.arange(10, 30)))  # 20 frames > 0.5 s
+    res = fit_landmarks(long, FitConfig(iterations=50), betas=betas)
+    assert set(res.segment[:10]) == {0} and set(res.segment[30:]) == {1} and (res.segment[10:30] == -1).all()
+    assert not res.fitted[10:30].any()
+
+
+def test_no_person_raises(clip):
+    lm = clip[2]
+    with pytest.raises(InputError, match="no person"):
+        fit_landmarks(lm.without(np.ones(lm.num_frames, bool)))
+
+
+def test_select_track_keeps_the_large_central_person(clip):
+    lm = clip[2]
+    image = lm.image_xy.copy()
+    # Frames 30..44: MediaPipe "jumped" to a small person in a corner.
+    image[30:] = 0.05 + 0.2 * (image[30:] - 0.5) + [0.8, 0.1]
+    jumped = Landmarks(lm.world_m, image, lm.visibility, lm.detected, lm.confidence, lm.width, lm.height, lm.fps)
+    kept, tracks, chosen = select_track(jumped)
+    assert tracks == 2 and chosen == 0
+    assert kept.detected[:30].all() and not kept.detected[30:].any()
