@@ -97,11 +97,13 @@ def main() -> None:
         table = Table(title=f"shapecast data benchmarks ({args.minutes:g} min of 120 Hz SMPL-H, {total} frames)")
         for col in ("measurement", "setting", "result", "target"):
             table.add_column(col)
-        for fps, comp, label in ((25.0, "gzip", "-> 25 fps (SO(3) slerp), gzip"), (30.0, "gzip", "-> 30 fps (every 4th), gzip"),
-                                 (25.0, "lzf", "-> 25 fps, lzf"), (120.0, "gzip", "120 fps kept, gzip")):  # fmt: skip
+        for fps, comp, label in ((25.0, "none", "-> 25 fps (SO(3) slerp), default"), (30.0, "none", "-> 30 fps (every 4th)"),
+                                 (25.0, "lzf", "-> 25 fps, lzf"), (25.0, "gzip", "-> 25 fps, gzip"),
+                                 (120.0, "none", "120 fps kept")):  # fmt: skip
             seconds, src_frames, _ = bench_pack(src, work / "store.h5", fps, comp)
-            table.add_row("pack amass", label, f"{src_frames / seconds:,.0f} frames/s ({seconds:.2f} s)", ">= 100k")
-            if fps == 25.0 and comp == "gzip":
+            size = (work / "store.h5").stat().st_size / 2**20
+            table.add_row("pack amass", label, f"{src_frames / seconds:,.0f} frames/s ({seconds:.2f} s, {size:.0f} MiB)", ">= 100k")
+            if fps == 25.0 and comp == "none":
                 shutil.copy(work / "store.h5", work / "store25.h5")
         for subsample in ("none", "window-2"):
             rate = bench_windows(work / "store25.h5", args.batch, subsample, args.steps)

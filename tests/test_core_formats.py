@@ -40,6 +40,16 @@ def test_amass_frame_rate_key_variants_and_str_gender(tmp_path):
     assert detect_format(tmp_path / "x.npz") == "amass"
 
 
+def test_amass_split_root_orient_pose_body_layout(tmp_path):
+    rng = np.random.default_rng(4)
+    root, body = rng.normal(0, 0.3, (9, 3)), rng.normal(0, 0.3, (9, 63))
+    np.savez(tmp_path / "s.npz", root_orient=root, pose_body=body, trans=np.zeros((9, 3)), betas=np.zeros(16), mocap_frame_rate=30.0, gender="neutral")
+    m = read_any(tmp_path / "s.npz")
+    np.testing.assert_allclose(m.poses[:, 0], root, rtol=1e-6)
+    np.testing.assert_allclose(m.poses[:, 1:22].reshape(9, 63), body, rtol=1e-6)
+    assert not m.poses[:, 22:].any() and m.fps == 30
+
+
 def test_own_motion_npz_round_trip(tmp_path):
     rng = np.random.default_rng(0)
     m = Motion(rng.normal(0, 0.3, (20, 24, 3)), rng.normal(0, 1, 10), rng.normal(0, 1, (20, 3)), fps=25, gender="female", subject="S9", action="walking", predicted_from=10)
@@ -184,3 +194,15 @@ def test_cli_info_every_format(tmp_path, capsys):
     assert run_cli("info", tmp_path / "missing.npz") == 2
     err = capsys.readouterr().err
     assert "missing.npz" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.skipif(not (SHARED / "data/cmu-bvh").exists(), reason="../shared absent")
+def test_mocap_rigs_are_detected_and_not_taken_for_smpl(capsys):
+    bvh = SHARED / "data/cmu-bvh/131_01.bvh"
+    amc = SHARED / "data/cmu-asfamc/01_01.amc"
+    assert detect_format(bvh) == "bvh" and detect_format(amc) == "asf-amc"
+    with pytest.raises(InputError, match="not SMPL"):
+        read_motion(bvh)
+    assert run_cli("info", bvh) == 0
+    out = capsys.readouterr().out
+    assert "bvh" in out and "120" in out

@@ -234,7 +234,7 @@ def test_official_style_chumpy_pickle_and_hostile_pickles(tmp_path, smpl_model):
 
 def test_forward_kinematics_hand_case():
     # two joints: root at (1,0,0), child offset (0,1,0); root turned 90 deg about Z -> child at (0,0,0)
-    rot = torch.tensor([[[0.0, -1, 0], [1, 0, 0], [0, 0, 1]], np.eye(3)], dtype=torch.float64)
+    rot = torch.tensor([[[0.0, -1, 0], [1, 0, 0], [0, 0, 1]], np.eye(3).tolist()], dtype=torch.float64)
     offsets = torch.tensor([[1.0, 0, 0], [0, 1, 0]], dtype=torch.float64)
     g, p = forward_kinematics(rot, offsets, (-1, 0), torch.tensor([0.0, 0, 2], dtype=torch.float64))
     torch.testing.assert_close(p, torch.tensor([[1.0, 0, 2], [0, 0, 2]], dtype=torch.float64))

@@ -125,7 +125,7 @@ def test_pack_h36m_default_and_mao_splits(h36m_root, tmp_path):
 def test_pack_partial_h36m_copy_warns_listing_missing_files(tmp_path):
     root = _h36m_folder(tmp_path / "src", subjects=("S1", "S5"), frames=9, skip=("S1/eating_2", "S5/posing_1"))
     warnings = []
-    pack("h36m", root, tmp_path / "p.h5", progress=False, warn=warnings.append)
+    pack("h36m", root, tmp_path / "p.h5", progress=False, warn=warnings.append, compression="lzf")
     text = " ".join(warnings)
     assert "S1/eating_2.txt" in text and "S5/posing_1.txt" in text and "S6/walking_1.txt" in text
     with Store(tmp_path / "p.h5") as s:
@@ -161,6 +161,7 @@ def test_pack_thesis_amass_and_cli(tmp_path, capsys):
     # bad input through the CLI: one line, exit 2, no file written
     assert run_cli("pack", "h36m", tmp_path / "nothing", "-o", tmp_path / "z.h5") == 2
     assert run_cli("pack", "bogus", tmp_path, "-o", tmp_path / "z.h5") == 2
+    assert run_cli("pack", "thesis", tmp_path / "thesis.h5", "-o", tmp_path / "z.h5", "--compression", "zip") == 2
     assert "unknown dataset kind" in capsys.readouterr().err
     assert not (tmp_path / "z.h5").exists()
 

@@ -143,3 +143,27 @@ def test_window_errors(tmp_path):
         WindowDataset(path, split="val", past_frames=2, future_frames=2)
     with pytest.raises(ValueError):
         WindowDataset(path, past_frames=2, future_frames=2, subsample="window-x")
+
+
+def test_representations_and_zero_translation(tmp_path):
+    from shapecast.geometry.rotations import rotvec_to_rotmat
+
+    rng = np.random.default_rng(3)
+    f = torch.tensor(rng.normal(0, 0.5, (4, 117)))
+    cmu = get_representation("cmu117")
+    assert cmu.translation_dims == (0, 1, 2) and cmu.root_orientation_dims == (3, 4, 5) and cmu.num_joints == 38
+    rot = cmu.features_to_local_rotmats(f)
+    torch.testing.assert_close(rot, rotvec_to_rotmat(f[:, 3:].reshape(4, 38, 3)).transpose(-1, -2))  # row-vector file
+    torch.testing.assert_close(cmu.root_position_m(f), f[:, :3] * 0.0254 / 0.45)
+    smpl = get_representation("smpl72")
+    g = torch.tensor(rng.normal(0, 0.5, (4, 72)))
+    torch.testing.assert_close(smpl.features_to_local_rotmats(g), rotvec_to_rotmat(g.reshape(4, 24, 3)))
+    assert smpl.translation_dims == () and smpl.root_position_m(g).abs().sum() == 0
+    path = tmp_path / "c.h5"
+    with StoreWriter(path, kind="cmu", representation="cmu117", fps=25) as w:
+        w.add("a", rng.normal(5, 1, (40, 117)), split="train")
+        w.finish()
+    ds = WindowDataset(path, past_frames=5, future_frames=5, zero_root=True, zero_translation=True)
+    raw = ds.denormalise(ds[0]["past"])
+    assert torch.allclose(raw[:, :6], torch.zeros(()), atol=1e-5) and (raw[:, 6:].abs() > 0).all()
+    assert "betas" not in ds[0]

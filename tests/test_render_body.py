@@ -61,10 +61,11 @@ def test_betas_change_height_and_normals_follow_the_skin():
     mesh_normals = vertex_normals(verts, body.faces)
     cos = (normals * mesh_normals).sum(-1)
     assert float(cos.mean()) > 0.95 and torch.allclose(normals.norm(dim=-1), torch.ones(()), atol=1e-4)
-    # Outward: normals point away from the segment they sit on, seen as away from the centroid on average.
-    rest = body.vertices(*_random_motion(1, 0, 0.0))[0]
-    outward = ((rest - rest.mean(0)) * vertex_normals(rest, body.faces)).sum(-1)
-    assert float((outward > 0).float().mean()) > 0.6
+    # Faces wind outward (what culling relies on): the signed volume is a person's, positive.
+    rest = body.vertices(*_random_motion(1, 0, 0.0))[0].double()
+    a, b, c = (rest[body.faces[:, k]] for k in range(3))
+    volume_m3 = float((a * torch.linalg.cross(b, c, dim=-1)).sum() / 6)
+    assert 0.03 < volume_m3 < 0.15
 
 
 def _smpl_like_model(tmp_path):

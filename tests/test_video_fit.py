@@ -58,7 +58,10 @@ def _landmarks(poses, betas, noise_m=0.005, seed=0):
     world[:, L.R_EAR] = head + rot @ [-0.07, 0.0, 0.0]
     world[:, L.NOSE] = head + rot @ [0.0, -0.02, 0.1]
     world += rng.normal(0, noise_m, world.shape)
-    image = world[:, :, :2] * [0.25, -0.25] + 0.5
+    # The image: a pinhole camera (60 degrees across 512 px) 3 m in front of the hips.
+    cam = world * MEDIAPIPE_TO_WORLD + [0.0, 0.0, 3.0]
+    f = 256 / np.tan(np.radians(30))
+    image = (f * cam[..., :2] / cam[..., 2:] + 256) / 512
     return Landmarks(world, image, np.ones((t, 33)), np.ones(t, bool), np.ones(t), 512, 512, FPS), joints
 
 

@@ -2,6 +2,7 @@
 # smpl72 at 25 fps, 72 train / 24 test sequences) and a few minutes of CPU training. The network is
 # siMLPe's (48 blocks over 50 frames); it predicts all 25 frames (1 s) in one pass instead of
 # siMLPe's 10-then-feed-back, which keeps one 1-s forecast under 2 ms on a laptop CPU.
+# 1200 iterations: on 11k training frames longer runs overfit (3000 iterations: best at 1000).
 model:
   name: dct_mlp
   output_frames: 25
@@ -18,14 +19,14 @@ optim:
   lr: 1.0e-3
   weight_decay: 1.0e-4
   batch_size: 64
-  iterations: 3000
+  iterations: 1200
 schedule:
   kind: constant_then_linear
-  constant_steps: 1500
+  constant_steps: 600
 loss:
   zero_root_orientation: true
 eval:
-  every: 500
+  every: 200
   windows: 512
   future_frames: 25
 run:

@@ -26,7 +26,7 @@ schedule:
 loss:
   zero_root_orientation: true
 eval:
-  every: 500
+  every: 250
   windows: 512
   future_frames: 25
 run:

@@ -73,6 +73,8 @@ class _ChumpyArray:
     """Stand-in for chumpy objects in the official pickles: keeps the pickled state, whose ``x``
     is the array (the official files store plain ``chumpy.ch.Ch`` leaves)."""
 
+    state: dict = {}
+
     def __init__(self, *args, **kwargs):
         self.state = {}
 

@@ -38,6 +38,7 @@ def report_table(report: dict, title: str | None = None) -> Table:
     table.add_row("skating cm/s (planted)", f"source {report['skate_source_cm_s']:.2f}", "", f"conv {report['skate_converted_cm_s']:.2f}", "")
     table.add_row("lowest sole cm", f"source {report['lowest_sole_source_cm']:.2f}", "", f"conv {report['lowest_sole_converted_cm']:.2f}", "")
     table.add_row("head height m", f"source {report['head_height_source_m']:.2f}", "", f"conv {report['head_height_converted_m']:.2f}", "")
+    table.add_row("ground lift cm", f"max {report['ground_lift_max_cm']:.2f}", "", f"mean {report['ground_lift_mean_cm']:.2f}", "")
     misses = check_targets(report)
     table.caption = "targets met" if not misses else "targets missed: " + "; ".join(misses)
     return table
@@ -80,6 +81,56 @@ def convert_command(
     print(f"wrote {output}: {motion.num_frames} frames at {motion.fps:g} fps ({rig.num_frames} source frames at {rig.fps:g})")
 
 
+SUMMARY_COLUMNS = (
+    ("limb_mean_deg", "limb mean deg", "{:.2g}"),
+    ("limb_p99_deg", "limb p99 deg", "{:.2g}"),
+    ("torso_mean_deg", "torso mean deg", "{:.1f}"),
+    ("skate_source_cm_s", "skate source cm/s", "{:.1f}"),
+    ("skate_source_at_smpl_size_cm_s", "(at SMPL size)", "{:.1f}"),
+    ("skate_converted_cm_s", "skate converted cm/s", "{:.1f}"),
+    ("penetration_source_cm", "source below floor cm", "{:.1f}"),
+    ("penetration_before_lift_cm", "below floor before lift cm", "{:.1f}"),
+    ("ground_lift_mean_cm", "lift mean cm", "{:.1f}"),
+    ("penetration_cm", "penetration cm", "{:.1f}"),
+    ("head_height_source_m", "head source m", "{:.2f}"),
+    ("head_height_converted_m", "head converted m", "{:.2f}"),
+)
+
+
+def retarget_report_command(
+    files: list[Path] = typer.Argument(..., help="Motion files (BVH, AMC, CMU text) to convert and report on."),
+    markdown: Optional[Path] = typer.Option(None, "--markdown", help="Also write the table as Markdown."),
+    reports: Optional[Path] = typer.Option(None, "--json", help="Also write all reports as one JSON list."),
+) -> None:
+    """Quality-report summary of many conversions, one row per file, with the targets each misses."""
+    from rich.progress import track
+
+    from shapecast.retarget.core import retarget
+    from shapecast.retarget.report import check_targets, quality_report
+    from shapecast.retarget.sources import read_rig
+
+    rows = []
+    for f in track(files, description="retarget", transient=True):
+        rig, result = retarget(read_rig(f))
+        rows.append(quality_report(rig, result))
+    table = Table(title="retarget quality (targets: limbs mean <= 2, p99 <= 5 deg; torso <= 20 deg; skating <= 1.2 x source at SMPL size + 1; penetration <= 2 cm)")
+    heads = ["file", "map", "frames"] + [h for _, h, _ in SUMMARY_COLUMNS] + ["misses"]
+    for h in heads:
+        table.add_column(h, overflow="fold")
+    md = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
+    for r in rows:
+        misses = check_targets(r)
+        cells = [Path(r["source"]).name, r["joint_map"], str(r["frames"])] + [fmt.format(r[k]) for k, _, fmt in SUMMARY_COLUMNS]
+        cells.append("; ".join(m.split(" ")[0] + ("" if m.startswith("limb") else "") for m in misses) or "-")
+        table.add_row(*cells)
+        md.append("| " + " | ".join(cells) + " |")
+    _console.print(table)
+    if markdown is not None:
+        atomic_write_text(markdown, "\n".join(md) + "\n")
+    if reports is not None:
+        atomic_write_text(reports, json.dumps(rows, indent=1, default=_json_default) + "\n")
+
+
 def build_sample_command(
     source: Path = typer.Option(Path("../shared/data/cmu-li2018"), "--source", help="CMU Li et al. 2018 folder (train/, test/)."),
     output: Path = typer.Option(Path("src/shapecast/sample_data/cmu_smpl.h5"), "-o", "--output", help="Store to write."),
@@ -107,4 +158,5 @@ def build_sample_command(
 
 def register(app: typer.Typer) -> None:
     app.command("convert", help="Retarget a BVH / ASF-AMC / CMU text file to SMPL (.npz) with a quality report.")(convert_command)
+    app.command("retarget-report", help="Convert several mocap files and print one quality-summary row per file.")(retarget_report_command)
     app.command("build-sample", help="Build the bundled CMU -> SMPL sample dataset (make sample-data).")(build_sample_command)

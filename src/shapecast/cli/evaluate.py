@@ -43,7 +43,7 @@ def register(app: typer.Typer) -> None:
             )  # fmt: skip
         for w in caught:
             _out.print(f"[yellow]warning:[/] {w.message}", highlight=False)
-        _print_summary(run)
+        print_summary(run)
         _out.print(f"wrote {run.paths['md']}, {run.paths['csv'].name}, {run.paths['json'].name} and plots in {Path(out)}")
 
     @app.command("benchmark")
@@ -74,7 +74,7 @@ def _parse_horizons(text: str) -> tuple[float, ...]:
     return values
 
 
-def _print_summary(run) -> None:
+def print_summary(run) -> None:
     from rich.table import Table
 
     from shapecast.evaluation.report import _fmt

@@ -40,6 +40,22 @@ def _motion_rows(kind: str, motion: Motion | SkeletonMotion) -> list[tuple[str, 
     return rows
 
 
+def _rig_rows(kind: str, rig) -> list[tuple[str, str]]:
+    sk = rig.skeleton
+    return [
+        ("kind", kind),
+        ("frames", str(rig.num_frames)),
+        ("fps", f"{rig.fps:g}"),
+        ("duration", f"{rig.num_frames / rig.fps:.2f} s"),
+        ("joints", f"{sk.num_joints} ({sk.name}: {', '.join(sk.joint_names[:4])}, ...)"),
+        ("betas", "none (mocap rig: `shapecast convert` retargets it to SMPL)"),
+        ("up axis", rig.up_axis),
+        ("subject", str(rig.meta.get("subject", "-")) or "-"),
+        ("action", str(rig.meta.get("action", "-")) or "-"),
+        ("source", rig.source or "-"),
+    ]
+
+
 def _store_rows(path: Path) -> list[tuple[str, str]]:
     with Store(path) as s:
         frames = {n: s.num_frames(n) for n in s.sequence_names()}
@@ -94,7 +110,8 @@ def info_command(path: Path = typer.Argument(..., help="Motion file or packed st
     elif kind == "thesis":
         rows = _multi_rows(kind, path)
     else:
-        rows = _motion_rows(kind, read_any(path))
+        motion = read_any(path)
+        rows = _motion_rows(kind, motion) if isinstance(motion, (Motion, SkeletonMotion)) else _rig_rows(kind, motion)
     table = Table(title=str(path), show_header=False, title_justify="left")
     table.add_column(style="bold")
     table.add_column(overflow="fold")

@@ -14,7 +14,7 @@ _console = Console(stderr=True)
 
 
 def _kinds_help() -> str:
-    return "; ".join(f"{name}: {k.description}" for name, k in pack_kinds().items())
+    return "Kinds: " + "; ".join(f"{name}: {k.description}" for name, k in pack_kinds().items()) + "."
 
 
 def pack_command(
@@ -24,7 +24,7 @@ def pack_command(
     fps: Optional[float] = typer.Option(None, "--fps", help="Target frame rate (default: the kind's benchmark rate; h36m/amass 25, thesis/cmu keep their own)."),
     split: str = typer.Option("default", "--split", help="Split scheme: default, or mao (h36m/thesis: train S1,S6-S9, val S11, test S5)."),
     stats: str = typer.Option("train", "--stats", help="Normalisation statistics over 'train' or 'all' (the thesis)."),
-    compression: str = typer.Option("lzf", "--compression", help="lzf (fast, h5py), gzip or gzip:LEVEL (any HDF5 reader, ~10% smaller, 3x slower), none."),
+    compression: str = typer.Option("none", "--compression", help="none, lzf (h5py only) or gzip / gzip:LEVEL; motion compresses only to ~0.9 of its size."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """Pack a dataset into a store (see docs/architecture.md for the schema)."""
@@ -41,4 +41,4 @@ def pack_command(
 
 
 def register(app: typer.Typer) -> None:
-    app.command("pack", help="Pack a dataset (" + ", ".join(pack_kinds()) + ") into one HDF5 store.")(pack_command)
+    app.command("pack", help="Pack a dataset (" + ", ".join(pack_kinds()) + ") into one HDF5 store.", epilog=_kinds_help())(pack_command)

@@ -279,7 +279,7 @@ def pack(
     fps: float | None = None,
     split: str = "default",
     stats: str = "train",
-    compression: str | None = "lzf",
+    compression: str | None = "none",
     progress: bool = True,
     warn: Callable[[str], None] | None = None,
 ) -> PackReport:

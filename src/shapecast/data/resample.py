@@ -46,11 +46,14 @@ def resample_rotvecs(rotvecs: np.ndarray, src_fps: float, dst_fps: float) -> np.
     if k is not None:
         return rotvecs[::k]
     lower, weight = sample_times(rotvecs.shape[0], src_fps, dst_fps)
-    upper = np.minimum(lower + 1, rotvecs.shape[0] - 1)
-    r = torch.from_numpy(np.ascontiguousarray(rotvecs))  # float32 input stays float32 (2x faster)
-    w = torch.as_tensor(weight, dtype=r.dtype).reshape(-1, *([1] * (r.ndim - 2))).expand(len(lower), *r.shape[1:-1])
-    out = rotvec_slerp(r[lower], r[upper], w)
-    return out.numpy().astype(rotvecs.dtype)
+    out = rotvecs[lower].copy()  # frames that fall on a source frame are copied exactly
+    mid = np.flatnonzero(weight > 1e-9)
+    if len(mid):
+        upper = np.minimum(lower[mid] + 1, rotvecs.shape[0] - 1)
+        r = torch.from_numpy(np.ascontiguousarray(rotvecs))  # float32 input stays float32 (2x faster)
+        w = torch.as_tensor(weight[mid], dtype=r.dtype).reshape(-1, *([1] * (r.ndim - 2))).expand(len(mid), *r.shape[1:-1])
+        out[mid] = rotvec_slerp(r[lower[mid]], r[upper], w).numpy()
+    return out
 
 
 def resample_linear(values: np.ndarray, src_fps: float, dst_fps: float) -> np.ndarray:

@@ -1,5 +1,8 @@
 """The packed HDF5 store (schema version 1 of docs/architecture.md): writer and reader.
 
+Compression (``none`` by default, ``lzf``, ``gzip[:level]``) buys little on motion: float32 angles
+compress to ~0.9 of their size (gzip+shuffle on the CMU sample store) at 3-15x the write time.
+
 ``StoreWriter`` streams: each ``add`` writes one sequence to a temporary file and folds it into
 running statistics, so packing never holds more than one sequence; ``finish`` writes the splits,
 the mean/std and renames the file into place (nothing half-written is ever left at ``path``).
@@ -13,7 +16,7 @@ whose std is below 1e-4 are constant: ``/stats/constant_dims`` marks them and th
 from __future__ import annotations
 
 import contextlib
-import getpass
+import re
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -72,10 +75,10 @@ def _compression_kwargs(compression: str | None) -> dict:
         return {}
     if compression == "lzf":
         return {"compression": "lzf", "shuffle": True}
-    if compression == "gzip" or compression.startswith("gzip"):
-        level = int(compression[4:].lstrip(":") or 4) if compression != "gzip" else 4
-        return {"compression": "gzip", "compression_opts": level, "shuffle": True}
-    raise ValueError(f"unknown compression {compression!r} (none, lzf, gzip, gzip:1..9)")
+    m = re.fullmatch(r"gzip(?::([0-9]))?", compression)
+    if m:
+        return {"compression": "gzip", "compression_opts": int(m[1] or 4), "shuffle": True}
+    raise InputError(f"unknown compression {compression!r} (none, lzf, gzip, gzip:0..9)")
 
 
 class StoreWriter:
@@ -96,7 +99,7 @@ class StoreWriter:
         representation: str,
         fps: float,
         acknowledgement: str = "",
-        compression: str | None = "lzf",
+        compression: str | None = "none",
         actions: list[str] | tuple[str, ...] | None = None,
         attrs: dict | None = None,
     ):
@@ -125,7 +128,7 @@ class StoreWriter:
         a["fps"] = self.fps
         a["feature_dim"] = self.rep.dim
         a["acknowledgement"] = acknowledgement
-        a["created_by"] = f"shapecast {getattr(shapecast, '__version__', '')} ({getpass.getuser()})".strip()
+        a["created_by"] = f"shapecast {getattr(shapecast, '__version__', '')}".strip()
         for key, value in (attrs or {}).items():
             a[key] = value
         if self.rep.skeleton_name != "smpl24":
@@ -174,7 +177,7 @@ class StoreWriter:
             betas = np.zeros(10, np.float32) if betas is None else np.asarray(betas, np.float32).reshape(-1)[:10]
             if trans.shape != (t, 3) or betas.shape != (10,):
                 raise InputError(f"trans must be ({t}, 3) and betas (10,), got {trans.shape}, {betas.shape}", where)
-            g.create_dataset("trans", data=trans, **self._compression)
+            g.create_dataset("trans", data=trans)  # (T, 3): too small to gain from compression
             g["betas"] = betas
         for key in _SEQUENCE_ATTRS:
             g.attrs[key] = str(attrs.pop(key, "") or "")

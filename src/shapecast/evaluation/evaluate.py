@@ -20,6 +20,7 @@ Root columns (translation and orientation) never count. Results: mean over windo
 from __future__ import annotations
 
 import inspect
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -195,12 +196,16 @@ def evaluate_predictors(
     def roundtrip(x: torch.Tensor) -> torch.Tensor:
         return torch.where(const, mean, x)
 
-    total = sum(map(len, windows.values())) * len(predictors)
+    # Random protocols draw with replacement: score each distinct window once, weighted by its draws.
+    distinct = {a: Counter(w) for a, w in windows.items()}
+    total = sum(map(len, distinct.values())) * len(predictors)
     task = progress.add_task(f"{protocol.name}: {len(predictors)} model(s)", total=total) if progress else None
     sums: list[dict[str, dict[str, torch.Tensor]]] = [{} for _ in predictors]
-    for action, wins in windows.items():
+    for action, draws in distinct.items():
+        wins = list(draws)
         for b0 in range(0, len(wins), batch_size):
             chunk = wins[b0 : b0 + batch_size]
+            weight = torch.tensor([draws[w] for w in chunk], dtype=torch.float64, device=device)[:, None]
             segs = []
             for w in chunk:
                 if w.start + obs - context < 0:
@@ -219,13 +224,15 @@ def evaluate_predictors(
                     raise InputError(f"model {model_label(p)} predicted NaN or Inf for {action!r}")
                 acc = sums[k].setdefault(action, {})
                 for name, value in truth.metrics(roundtrip(future.to(seg)), mpjpe_joints).items():
-                    acc[name] = acc.get(name, 0) + value.sum(0)
+                    acc[name] = acc.get(name, 0) + (value * weight).sum(0)
                 if progress:
                     progress.advance(task, len(chunk))
     counts = {a: len(w) for a, w in windows.items()}
-    distinct = {a: len(set(w)) for a, w in windows.items()}
     return [
-        EvalResult(model_label(p), protocol.name, data.fps, {a: {m: (s[a][m] / counts[a]).cpu().numpy() for m in METRICS} for a in windows}, counts, distinct)
+        EvalResult(
+            model_label(p), protocol.name, data.fps, {a: {m: (s[a][m] / counts[a]).cpu().numpy() for m in METRICS} for a in windows},
+            counts, {a: len(d) for a, d in distinct.items()},
+        )
         for p, s in zip(predictors, sums)
     ]
 

@@ -92,19 +92,23 @@ def follow_cameras(
     references_m: per panel (T, 3), the point its camera follows (its body's centre); points_m:
     per panel (T, N, 3) points that must stay in view. The cameras look at the bodies from
     ``azimuth_deg`` to the left of ``facing`` (the ground truth's facing direction), slightly
-    from above. A reference that travels less than ``still_below_m`` gets a still camera, one
+    from above. A reference that travels less than ``still_below_m`` gets a still camera (the first
+    panel's, if that one is still too), one
     that travels more follows it smoothed over ``smooth_s`` seconds (0: exactly). The distance is
     the smallest that keeps every point inside ``margin`` of the image.
     """
     height, width = size
     top = max(float(p[..., 1].max()) for p in points_m)
-    targets = []
+    targets, still = [], []
     for ref in references_m:
         centre = np.array(ref, dtype=float)
         travel = np.linalg.norm(centre[:, [0, 2]] - centre[:, [0, 2]].mean(0), axis=1).max()
-        centre = np.repeat(centre.mean(0, keepdims=True), len(centre), 0) if travel < still_below_m else _smooth(centre, smooth_s * fps)
+        still.append(travel < still_below_m)
+        centre = np.repeat(centre.mean(0, keepdims=True), len(centre), 0) if still[-1] else _smooth(centre, smooth_s * fps)
         centre[:, 1] = 0.5 * (floor_y_m + top)
         targets.append(centre)
+    # Bodies that stay put beside a ground truth that stays put share its view exactly.
+    targets = [targets[0] if still[0] and s else t for t, s in zip(targets, still)]
     a, e = math.radians(azimuth_deg), math.radians(elevation_deg)
     ca, sa = math.cos(a), math.sin(a)
     # The facing direction turned about +Y by the azimuth: the camera stands in front of the body.

@@ -193,7 +193,7 @@ def _prepare(
     samples = []
     for layer in layers:
         v = layer.vertices(frames)[0]
-        samples.append(v[:, :: max(1, v.shape[1] // 400)].cpu().numpy())
+        samples.append(v[:, :: max(1, v.shape[1] // 3000)].cpu().numpy())
     panels = [[layer] for layer in layers] if layout == "side" else [layers]
     groups = [samples[j : j + 1] for j in range(len(layers))] if layout == "side" else [samples]
     cams = follow_cameras(

@@ -6,7 +6,7 @@ so the floor's per-pixel geometry is computed once in ``Stage``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -61,6 +61,7 @@ class Stage:
     floor_base: torch.Tensor  # (N, 3) colour on a light tile (faded into the background)
     floor_delta: torch.Tensor  # (N, 3) dark minus light tile (faded)
     floor_depth: torch.Tensor  # (H * W,) camera depth of the floor (inf where none)
+    _floors: dict = field(default_factory=dict)  # eye bytes -> floor image, for still cameras
 
     @classmethod
     def build(cls, camera: Camera, floor_y_m: float, target_distance_m: float) -> "Stage":
@@ -98,11 +99,17 @@ class Stage:
         )  # fmt: skip
 
     def floor_image(self, eye: np.ndarray) -> torch.Tensor:
-        """(H, W, 3) background with the checkered floor seen from ``eye``."""
-        p = self.floor_tiles + torch.as_tensor(eye[[0, 2]] / TILE_M, dtype=torch.float32)
-        image = self.background.clone()
-        image.view(-1, 3)[self.floor_pixels] = self.floor_base + _filtered_checker(p, self.floor_footprint) * self.floor_delta
-        return image
+        """(H, W, 3) background with the checkered floor seen from ``eye`` (a fresh tensor)."""
+        key = np.asarray(eye, np.float64).tobytes()
+        image = self._floors.get(key)
+        if image is None:
+            p = self.floor_tiles + torch.as_tensor(eye[[0, 2]] / TILE_M, dtype=torch.float32)
+            image = self.background.clone()
+            image.view(-1, 3)[self.floor_pixels] = self.floor_base + _filtered_checker(p, self.floor_footprint) * self.floor_delta
+            if len(self._floors) > 16:
+                self._floors.clear()
+            self._floors[key] = image
+        return image.clone()
 
 
 def shadow_mask(

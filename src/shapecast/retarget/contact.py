@@ -9,7 +9,7 @@ import torch
 
 from shapecast.body.smpl import SMPL_JOINT_NAMES, smpl_rest_joints_m
 
-__all__ = ["FOOT_JOINTS", "horizontal_speed_m_s", "planted_mask", "smpl_sole_heights_m", "smpl_sole_points", "lowest_sole_m"]
+__all__ = ["FOOT_JOINTS", "horizontal_speed_m_s", "planted_mask", "smpl_sole_heights_m", "smpl_sole_points", "lowest_sole_m", "ground_lift_m"]
 
 FOOT_JOINTS = tuple(SMPL_JOINT_NAMES.index(n) for n in ("left_ankle", "right_ankle", "left_foot", "right_foot"))
 HEIGHT_BAND_M = 0.05
@@ -82,3 +82,25 @@ def lowest_sole_m(global_rotmats: torch.Tensor, positions_m: torch.Tensor, betas
         y = positions_m[:, joint, None, 1] + (global_rotmats[:, joint, 1, :] @ p.T)
         parts.append(y.min(dim=-1).values)
     return torch.stack([torch.minimum(parts[0], parts[1]), torch.minimum(parts[2], parts[3])], dim=-1)
+
+
+LIFT_SMOOTH_S = 0.05
+"""Standard deviation of the Gaussian that smooths the ground lift (seconds)."""
+
+
+def ground_lift_m(lowest_sole: torch.Tensor, fps: float, sigma_s: float = LIFT_SMOOTH_S) -> torch.Tensor:
+    """(T,) lowest sole height -> (T,) smooth upward shift >= the depth below the floor at every frame.
+
+    A running maximum over +-3 sigma followed by a Gaussian of sigma (cut at 3 sigma) never drops
+    below the depth it smooths: every term of the average covers the frame itself."""
+    depth = (-lowest_sole).clamp(min=0)
+    if not bool((depth > 0).any()):
+        return depth
+    half = max(1, int(round(3 * sigma_s * fps)))
+    x = torch.nn.functional.pad(depth[None, None], (half, half), mode="replicate")
+    peak = torch.nn.functional.max_pool1d(x, 2 * half + 1, stride=1)
+    taps = torch.arange(-half, half + 1, dtype=depth.dtype, device=depth.device)
+    kernel = torch.exp(-0.5 * (taps / (sigma_s * fps)) ** 2)
+    kernel = (kernel / kernel.sum())[None, None]
+    smooth = torch.nn.functional.conv1d(torch.nn.functional.pad(peak, (half, half), mode="replicate"), kernel)
+    return smooth[0, 0]

@@ -7,7 +7,8 @@ bone twist and lets a rig have more (or fewer) joints along a chain than SMPL.
 
 The root follows the source's hip centre, scaled by SMPL leg length / source leg length so that
 planted feet stay planted on the smaller or larger body; a constant vertical offset then puts
-SMPL's soles on the floor (y = 0) where the source's feet are planted.
+SMPL's soles on the floor (y = 0) where the source's feet are planted, and a smooth per-frame lift
+(reported) keeps them out of the floor where the mocap feet dip below it.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from shapecast.errors import InputError
 from shapecast.geometry.rotations import rotmat_to_rotvec, rotvec_to_rotmat
 from shapecast.geometry.skeleton import Skeleton
 from shapecast.retarget.align import rest_alignment, up_axis_matrix
-from shapecast.retarget.contact import FOOT_JOINTS, lowest_sole_m, planted_mask
+from shapecast.retarget.contact import FOOT_JOINTS, ground_lift_m, lowest_sole_m, planted_mask
 from shapecast.retarget.joint_map import JointMap, builtin_map, detect_map
 
 __all__ = ["Retargeter", "Retargeted", "retarget", "smpl_globals", "globals_to_locals", "locals_to_globals"]
@@ -73,6 +74,8 @@ class Retargeted:
     motion: Motion
     retargeter: "Retargeter"
     ground_offset_m: float
+    lift_m: torch.Tensor | None = None
+    """(T,) the smooth upward shift that kept the soles out of the floor (None: not applied)."""
 
 
 class Retargeter:
@@ -127,6 +130,8 @@ class Retargeter:
     def __call__(self, rig: RigMotion, fit_ground: bool = True) -> Retargeted:
         if rig.skeleton is not self.source_skeleton and rig.skeleton.joint_names != self.source_skeleton.joint_names:
             raise InputError("motion is of another skeleton than this retargeter's", rig.source or None)
+        if self.joint_map.up is None and rig.up_axis != self.up_axis:
+            raise InputError(f"motion's up axis {rig.up_axis!r} is not this retargeter's {self.up_axis!r}", rig.source or None)
         src_g, src_p = self.source_fk(rig)
         dev, dt = src_g.device, src_g.dtype
         align = torch.as_tensor(self.align, dtype=dt, device=dev)
@@ -138,6 +143,12 @@ class Retargeter:
         trans = hip_centre - (g[:, 0] @ rel[:, None])[..., 0] - torch.as_tensor(self.smpl_rest_m[0], dtype=dt, device=dev)
         ground = self.ground_offset_m(src_p, local, trans, rig.fps) if fit_ground else 0.0
         trans = trans + torch.tensor([0.0, ground, 0.0], dtype=dt, device=dev)
+        lift = None
+        if fit_ground:
+            # Where a sole still dips below the floor (mocap feet do, by a few cm), lift the body.
+            g_smpl, p_smpl = self.smpl_fk(local, trans)
+            lift = ground_lift_m(lowest_sole_m(g_smpl, p_smpl, self.betas).min(dim=-1).values, rig.fps)
+            trans = trans + lift[:, None] * torch.tensor([0.0, 1.0, 0.0], dtype=dt, device=dev)
         motion = Motion(
             poses=rotmat_to_rotvec(local).cpu().numpy(),
             betas=self.betas,
@@ -145,7 +156,7 @@ class Retargeter:
             fps=rig.fps,
             source=rig.source,
         )
-        return Retargeted(motion, self, ground)
+        return Retargeted(motion, self, ground, lift)
 
     def smpl_fk(self, local: torch.Tensor, trans: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(T, 24, 3, 3) local rotations, (T, 3) trans -> global rotations (T, 24, 3, 3) and joint

@@ -12,7 +12,9 @@
 - Ground: the lowest sole height over the clip (negative = below the floor y = 0) and the head's
   height above the floor, source and converted. SMPL's soles are the rest mesh's sole points,
   carried rigidly by the ankle (heel) and foot (toes) joints; the source rig has no mesh, so its
-  sole height is a foot joint's height minus that joint's median height when planted.
+  sole height is a foot joint's height minus that joint's median height when planted. The
+  conversion lifts the body where its soles would dip below the floor; the report gives the lift
+  (max, mean) and the penetration there would have been without it.
 """
 
 from __future__ import annotations
@@ -103,7 +105,8 @@ def quality_report(rig: RigMotion, result: Retargeted) -> dict:
         [src_feet[planted[:, f], f, 1].median() if planted[:, f].any() else src_feet[:, f, 1].min() for f in range(len(feet))]
     )
     src_lowest = (src_feet[..., 1] - src_sole).min()
-    smpl_lowest = lowest_sole_m(smpl_g, smpl_p, motion.betas).min()
+    smpl_lowest_t = lowest_sole_m(smpl_g, smpl_p, motion.betas).min(dim=-1).values
+    smpl_lowest = smpl_lowest_t.min()
     head = SMPL_JOINT_NAMES.index("head")
     head_src = float(src_p[:, idx[head], 1].median()) if idx[head] is not None else math.nan
 
@@ -121,6 +124,9 @@ def quality_report(rig: RigMotion, result: Retargeted) -> dict:
         "betas": "zero" if not np.any(motion.betas) else [float(b) for b in motion.betas],
         "leg_scale": rt.scale,
         "ground_offset_cm": 100 * result.ground_offset_m,
+        "ground_lift_max_cm": 100 * float(result.lift_m.max()) if result.lift_m is not None else 0.0,
+        "ground_lift_mean_cm": 100 * float(result.lift_m.mean()) if result.lift_m is not None else 0.0,
+        "penetration_before_lift_cm": 100 * max(0.0, -float(smpl_lowest_t.min() if result.lift_m is None else (smpl_lowest_t - result.lift_m).min())),
         "limb_mean_deg": pooled(limb),
         "limb_p99_deg": pooled(limb, 0.99),
         "torso_mean_deg": pooled(torso),

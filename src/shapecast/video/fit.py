@@ -50,14 +50,14 @@ class FitConfig:
     iterations: int = 250
     lr: float = 0.05
     max_gap_s: float = 0.5
-    w_position: float = 1.0
-    w_direction: float = 0.5
+    w_position: float = 0.1
+    w_direction: float = 0.05
     w_accel: float = 2e-6  # on (m/s^2)^2: about 1 cm of position error per 25 m/s^2 of acceleration
     w_rot_velocity: float = 1e-3
     w_limits: float = 10.0
     w_prior: float = 1e-3
     w_betas: float = 1e-3
-    w_reprojection: float = 1.0
+    w_reprojection: float = 5.0
     huber_m: float = 0.05
     field_of_view_deg: float = 60.0
     trans_smoothing: float = 10.0

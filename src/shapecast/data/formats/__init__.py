@@ -1,8 +1,9 @@
 """Motion file readers with format detection by content (not only by file name).
 
 Built in: AMASS / shapecast ``.npz`` (SMPL, SMPL-H, SMPL-X), the thesis HDF5 layout, packed stores,
-Human3.6M (99 values per line) and CMU Li et al. 2018 (117) exponential-map text, and the video
-estimators' outputs of ``shapecast.video.imports``. Other modules add formats with
+Human3.6M (99 values per line) and CMU Li et al. 2018 (117) exponential-map text, the video
+estimators' outputs of ``shapecast.video.imports``, and mocap rigs (BVH, ASF/AMC: ``RigMotion``
+of ``formats.rig``, read by the retarget engineer's ``formats.bvh`` / ``formats.asfamc``). Other modules add formats with
 ``register_reader`` (checked before the built-ins, in registration order).
 
 - ``detect_format(path) -> str``
@@ -42,7 +43,7 @@ __all__ = [
     "iter_thesis_h5",
 ]
 
-AnyMotion = Union[Motion, SkeletonMotion]
+AnyMotion = Union[Motion, SkeletonMotion, "RigMotion"]  # noqa: F821 (formats.rig, read lazily)
 _HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 _ZIP_MAGIC = b"PK\x03\x04"
 
@@ -102,6 +103,23 @@ def _read_video_estimate(path: Path) -> Motion:
     return _video_module().read_video_estimate(path)
 
 
+def _read_bvh(path: Path):
+    from shapecast.data.formats.bvh import read_bvh
+
+    return read_bvh(path)
+
+
+def _read_amc(path: Path):
+    from shapecast.data.formats.asfamc import find_asf, read_asf_amc
+
+    return read_asf_amc(find_asf(path), path)
+
+
+def _is_amc(path: Path, head: bytes) -> bool:
+    text = head.lstrip().upper()
+    return path.suffix.lower() == ".amc" or (text.startswith((b"#", b":FULLY-SPECIFIED", b":DEGREES")) and b":DEGREES" in head.upper())
+
+
 def _iter_store(path: Path):
     from shapecast.data.store import Store
 
@@ -127,6 +145,8 @@ _BUILTIN: tuple[Reader, ...] = (
     ),
     Reader("video-estimate", _is_video_estimate, read=_read_video_estimate),
     Reader("amass", lambda p, h: h.startswith(_ZIP_MAGIC), read=read_amass_npz),
+    Reader("bvh", lambda p, h: h.lstrip().upper().startswith(b"HIERARCHY"), read=_read_bvh),
+    Reader("asf-amc", _is_amc, read=_read_amc),
     Reader("h36m", lambda p, h: first_line_width(p) == 99, read=read_h36m_txt),
     Reader("cmu", lambda p, h: first_line_width(p) == 117, read=read_cmu_txt),
 )
@@ -158,7 +178,8 @@ def _find_reader(path: str | Path) -> tuple[Path, Reader]:
 
 
 def detect_format(path: str | Path) -> str:
-    """Name of the format of ``path``: store, thesis, video-estimate, amass, h36m, cmu or a registered one."""
+    """Name of the format of ``path``: store, thesis, video-estimate, amass, bvh, asf-amc, h36m, cmu or a
+    registered one."""
     return _find_reader(path)[1].name
 
 
@@ -199,4 +220,6 @@ def read_motion(path: str | Path, sequence: str | None = None) -> Motion:
         raise InputError(
             f"{motion.representation} motion of the {motion.rep.skeleton_name} skeleton, not SMPL (retarget it first)", path
         )
+    if not isinstance(motion, Motion):
+        raise InputError(f"{type(motion).__name__} of a mocap rig, not SMPL motion (retarget it first)", path)
     return motion

@@ -1,6 +1,7 @@
 """AMASS ``.npz`` motion files (SMPL, SMPL-H, SMPL-X) and shapecast's own Motion ``.npz``.
 
-Pose vectors by width:
+Pose vectors by width (files with ``root_orient`` (T, 3) + ``pose_body`` (T, 63) instead of
+``poses`` are read as SMPL-X):
 - 72 (SMPL): the 24 SMPL joints as they are.
 - 156 (SMPL-H): root + 21 body joints (66 values), then 15 left-hand and 15 right-hand finger joints.
 - 165 (SMPL-X): root + 21 body joints (66), jaw, left eye, right eye (9), then the two hands (90).
@@ -50,7 +51,7 @@ def smpl_poses_from_amass(poses: np.ndarray, source=None) -> tuple[np.ndarray, s
     return out, model
 
 
-_KEYS = ("poses", "trans", "betas", "mocap_framerate", "mocap_frame_rate", "fps", "gender", "subject", "action", "source", "predicted_from", "surface_model_type")
+_KEYS = ("poses", "root_orient", "pose_body", "trans", "betas", "mocap_framerate", "mocap_frame_rate", "fps", "gender", "subject", "action", "source", "predicted_from", "surface_model_type")
 
 
 def _load_npz(path: Path, keys: tuple[str, ...] | None = _KEYS) -> dict[str, np.ndarray]:
@@ -74,6 +75,12 @@ def read_amass_npz_with_model(path: str | Path) -> tuple[Motion, str]:
     """(Motion, body model "smpl" | "smplh" | "smplx") of an AMASS / shapecast ``.npz``."""
     path = Path(path)
     data = _load_npz(path)
+    if "poses" not in data and {"root_orient", "pose_body"} <= set(data):
+        # split layout of newer AMASS SMPL-X files / processed sets: root (T, 3) + body (T, 63)
+        data["poses"] = np.concatenate([np.asarray(data["root_orient"]), np.asarray(data["pose_body"])], axis=-1)
+        if data["poses"].ndim != 2 or data["poses"].shape[1] != 66:
+            raise InputError(f"root_orient + pose_body must be (T, 3) + (T, 63), got {data['poses'].shape}", path)
+        data["poses"] = np.concatenate([data["poses"], np.zeros((len(data["poses"]), 99))], axis=1)  # as SMPL-X 165
     if "poses" not in data:
         if "betas" in data and "trans" not in data:
             raise InputError("AMASS shape file (betas and gender only, no motion)", path)

@@ -6,8 +6,9 @@ of the ``orientation`` angles; ``position``), ``:bonedata`` (per bone: ``directi
 ``axis a b c ORDER``, ``dof``), ``:hierarchy``. AMC: a frame number line, then one line per bone
 with its dof values in the ``dof`` order.
 
-Conventions (Acclaim): Euler angles compose in the order written, the first applied first, so
-``axis a b c XYZ`` is C = Rz(c) Ry(b) Rx(a) and ``dof rx ry rz`` is M = Rz Ry Rx; a bone's global
+Conventions (Acclaim): Euler angles turn about fixed axes in the order written, the first applied
+first, so ``axis a b c XYZ`` (a, b, c about x, y, z) is C = Rz(c) Ry(b) Rx(a) and ``dof rx ry rz``
+is M = Rz Ry Rx (root: the R* of its ``order`` line likewise); a bone's global
 rotation is W = W_parent C M C^-1, and its bone vector is W direction * length. In the generic
 skeleton each bone is a joint at the bone's start (its parent's end) carrying that rotation,
 named after the bone; a leaf bone also gets a joint ``<bone>_end`` at its tip - the layout of
@@ -120,6 +121,8 @@ def _lines(path: Path) -> list[str]:
             text = path.read_text(encoding="latin-1")
         except OSError as e:
             raise InputError(f"cannot read ({e})", path) from None
+    # Acclaim: commas and parentheses are whitespace (the "limits (-160.0 20.0)" lines).
+    text = text.replace(",", " ").replace("(", " ").replace(")", " ")
     return [ln.split("#", 1)[0].strip() for ln in text.replace("\r\n", "\n").replace("\r", "\n").split("\n")]
 
 

@@ -1,0 +1,180 @@
+"""Retargeting math: exactness on known cases and the SMPL -> rig -> SMPL round trip."""
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial.transform import Rotation
+
+from shapecast.body.skeletons import cmu_skeleton
+from shapecast.body.smpl import SMPL_JOINT_NAMES, SMPL_PARENTS, smpl_skeleton
+from shapecast.data.formats.rig import RigMotion
+from shapecast.data.motion import Motion
+from shapecast.geometry.rotations import rotvec_to_rotmat
+from shapecast.geometry.skeleton import Skeleton
+from shapecast.retarget.align import rest_alignment, shortest_arc, up_axis_matrix
+from shapecast.retarget.core import Retargeter, globals_to_locals, locals_to_globals, retarget
+from shapecast.retarget.joint_map import JointMap, builtin_map
+from shapecast.retarget.report import quality_report
+
+IDENTITY_MAP = JointMap("smpl", {n: n for n in SMPL_JOINT_NAMES})
+
+
+def _geodesic(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Angle (rad) between rotation matrices."""
+    cos = ((a.transpose(-1, -2) @ b).diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2
+    return torch.arccos(cos.clamp(-1, 1))
+
+
+def _random_poses(t: int, seed: int, scale: float = 0.6) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return (rng.normal(size=(t, 24, 3)) * scale).astype(np.float32)
+
+
+def _smpl_rig(rotation: np.ndarray | None = None, up: str = "y", t: int = 6) -> tuple[RigMotion, np.ndarray]:
+    """SMPL's own skeleton as a source rig (optionally with its world turned by ``rotation``)."""
+    sk = smpl_skeleton()
+    poses = _random_poses(t, 1)
+    local = rotvec_to_rotmat(torch.as_tensor(poses, dtype=torch.float64))
+    rng = np.random.default_rng(2)
+    root = torch.as_tensor(rng.normal(size=(t, 3)) * 0.3, dtype=torch.float64)
+    offsets = sk.offsets_m
+    if rotation is not None:
+        r = torch.as_tensor(rotation)
+        local = local.clone()
+        local[:, 0] = r @ local[:, 0] @ r.T
+        local[:, 1:] = r @ local[:, 1:] @ r.T
+        offsets = offsets @ rotation.T
+        root = root @ r.T
+    rig_sk = Skeleton("smpl-as-rig", sk.joint_names, sk.parents, offsets)
+    return RigMotion(rig_sk, local, root, 30.0, up), poses
+
+
+def test_shortest_arc_matches_scipy_alignment():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        a, b = rng.normal(size=3), rng.normal(size=3)
+        r = shortest_arc(a, b)
+        assert np.allclose(r @ (a / np.linalg.norm(a)), b / np.linalg.norm(b), atol=1e-12)
+        # the smallest rotation: its angle equals the angle between the vectors
+        angle = np.linalg.norm(Rotation.from_matrix(r).as_rotvec())
+        assert angle == pytest.approx(np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1, 1)), abs=1e-9)
+    flipped = shortest_arc(np.array([0, 1.0, 0]), np.array([0, -1.0, 0]))
+    assert np.allclose(flipped @ [0, 1, 0], [0, -1, 0])
+
+
+def test_up_axis_matrix_maps_up_to_y():
+    for up, vec in (("y", [0, 1, 0]), ("z", [0, 0, 1]), ("-z", [0, 0, -1]), ("x", [1, 0, 0]), ("-y", [0, -1, 0])):
+        m = up_axis_matrix(up)
+        assert np.allclose(m @ vec, [0, 1, 0])
+        assert np.allclose(m.T @ m, np.eye(3)) and np.linalg.det(m) == pytest.approx(1)
+
+
+def test_globals_locals_inverse():
+    local = rotvec_to_rotmat(torch.as_tensor(_random_poses(3, 5), dtype=torch.float64))
+    back = globals_to_locals(locals_to_globals(local, SMPL_PARENTS), SMPL_PARENTS)
+    assert torch.allclose(back, local, atol=1e-12)
+
+
+def test_smpl_rig_to_smpl_is_exact():
+    """SMPL's own skeleton as the source: the alignment is the identity and poses come back unchanged."""
+    rig, poses = _smpl_rig()
+    rt = Retargeter(rig.skeleton, IDENTITY_MAP)
+    assert np.allclose(rt.align, np.eye(3), atol=1e-9)
+    assert rt.scale == pytest.approx(1.0)
+    out = rt(rig, fit_ground=False).motion
+    err = _geodesic(rotvec_to_rotmat(torch.as_tensor(out.poses, dtype=torch.float64)), rotvec_to_rotmat(torch.as_tensor(poses, dtype=torch.float64)))
+    assert err.max() < 1e-5  # float32 storage of the poses
+    assert np.allclose(out.trans, rig.root_position_m.numpy(), atol=1e-6)
+
+
+def test_z_up_world_gives_the_same_smpl_motion():
+    """The same motion recorded in a Z-up world (rest pose and motion turned 90 deg about x)."""
+    rot = Rotation.from_euler("x", 90, degrees=True).as_matrix()  # y -> z
+    y_rig, _ = _smpl_rig()
+    z_rig, _ = _smpl_rig(rot, up="z")
+    a = Retargeter(y_rig.skeleton, IDENTITY_MAP)(y_rig, fit_ground=False).motion
+    b = Retargeter(z_rig.skeleton, IDENTITY_MAP, up_axis=z_rig.up_axis)(z_rig, fit_ground=False).motion
+    assert np.abs(a.poses - b.poses).max() < 1e-5
+    assert np.abs(a.trans - b.trans).max() < 1e-6
+
+
+def test_rig_with_a_turned_rest_pose_keeps_twist():
+    """A rig whose rest pose faces -Z (turned 180 deg about Y) but whose world is SMPL's: the body
+    frame alignment turns it back, so the converted SMPL pose equals the pose drawn in SMPL."""
+    sk = smpl_skeleton()
+    turn = Rotation.from_euler("y", 180, degrees=True).as_matrix()
+    rig_sk = Skeleton("turned", sk.joint_names, sk.parents, sk.offsets_m @ turn.T)
+    poses = _random_poses(4, 3, 0.4)
+    smpl_local = rotvec_to_rotmat(torch.as_tensor(poses, dtype=torch.float64))
+    t = torch.as_tensor(turn)
+    # The turned rig performs the same world motion: G_rig = G_smpl @ turn^T (rest turned by turn).
+    g = locals_to_globals(smpl_local, SMPL_PARENTS) @ t.T
+    rig = RigMotion(rig_sk, globals_to_locals(g, sk.parents), torch.zeros(4, 3, dtype=torch.float64), 30.0)
+    out = Retargeter(rig_sk, IDENTITY_MAP)(rig, fit_ground=False).motion
+    err = _geodesic(rotvec_to_rotmat(torch.as_tensor(out.poses, dtype=torch.float64)), smpl_local)
+    assert err.max() < 1e-5
+
+
+@pytest.mark.parametrize("map_name", ["cmu38", "cmu_bvh30b"])
+def test_round_trip_smpl_rig_smpl_is_identity(map_name):
+    """SMPL -> source rig -> SMPL returns the same rotations (within 1e-4 rad) and translation."""
+    if map_name == "cmu38":
+        skeleton = cmu_skeleton()
+    else:  # SMPL's bones, 1.3 x longer, arms hanging down in the rest pose, under the 131 BVH names
+        sk = smpl_skeleton()
+        to_source = builtin_map(map_name).joints
+        offsets = sk.offsets_m * 1.3
+        for side, sign in (("left", -1), ("right", 1)):
+            down = Rotation.from_euler("z", sign * 75, degrees=True).as_matrix()
+            for joint in ("elbow", "wrist", "hand"):
+                i = SMPL_JOINT_NAMES.index(f"{side}_{joint}")
+                offsets[i] = down @ offsets[i]
+        skeleton = Skeleton("b", tuple(to_source[n] for n in sk.joint_names), sk.parents, offsets)
+    jm = builtin_map(map_name)
+    rt = Retargeter(skeleton, jm)
+    poses = _random_poses(8, 4, 0.5)
+    trans = np.random.default_rng(9).normal(size=(8, 3)).astype(np.float32)
+    motion = Motion(poses=poses, trans=trans, fps=30.0)
+    rig = rt.to_rig(motion)
+    back = rt(rig, fit_ground=False).motion
+    err = _geodesic(rotvec_to_rotmat(torch.as_tensor(back.poses, dtype=torch.float64)), rotvec_to_rotmat(torch.as_tensor(poses, dtype=torch.float64)))
+    assert err.max() < 1e-4
+    assert np.abs(back.trans - trans).max() < 1e-5
+
+
+def test_limb_directions_match_on_random_cmu_motion():
+    rt = Retargeter(cmu_skeleton(), builtin_map("cmu38"))
+    rig = rt.to_rig(Motion(poses=_random_poses(20, 7, 0.5), fps=30.0))
+    report = quality_report(rig, rt(rig))
+    assert report["limb_mean_deg"] < 1e-3 and report["limb_p99_deg"] < 1e-3
+    assert report["torso_mean_deg"] < 40
+    limbs = {b["bone"] for b in report["bones"] if b["group"] == "limb"}
+    assert {"left_hip->left_knee", "right_elbow->right_wrist", "left_ankle->left_foot"} <= limbs
+
+
+def test_leg_scale_and_planted_feet_stay_planted():
+    """A source rig twice SMPL's size walking in place: SMPL translation is scaled by 1/2."""
+    sk = smpl_skeleton()
+    big = Skeleton("big", sk.joint_names, sk.parents, sk.offsets_m * 2.0)
+    rt = Retargeter(big, IDENTITY_MAP)
+    assert rt.scale == pytest.approx(0.5)
+    rig, _ = _smpl_rig()
+    rig = RigMotion(big, rig.local_rotmats, rig.root_position_m * 2.0, 30.0)
+    out = rt(rig, fit_ground=False).motion
+    assert np.allclose(out.trans, rig.root_position_m.numpy() / 2.0, atol=1e-6)
+
+
+def test_rest_alignment_unmapped_joint_inherits_parent():
+    sk = smpl_skeleton()
+    idx = list(range(24))
+    idx[6] = None  # spine2 unmapped
+    align = rest_alignment(sk.rest_positions_m(), sk.rest_positions_m(), idx)
+    assert np.allclose(align[6], align[3])
+
+
+def test_retarget_picks_the_shipped_map_and_runs_on_cuda_style_device_free_inputs():
+    rt = Retargeter(cmu_skeleton(), builtin_map("cmu38"))
+    rig = rt.to_rig(Motion(poses=_random_poses(3, 8, 0.3), fps=120.0))
+    rig_out, result = retarget(rig)
+    assert result.retargeter.joint_map.name in ("cmu38", "cmu_asf")
+    assert result.motion.poses.shape == (3, 24, 3) and result.motion.fps == 120.0
