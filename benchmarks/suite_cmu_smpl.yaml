@@ -23,13 +23,13 @@ train:
     weighting: sequence
   optim:
     optimizer: adam
-    lr: 1.0e-3
+    lr: 2.0e-3
     weight_decay: 5.0e-5  # thesis Table 4
     batch_size: 32
-    iterations: 400
+    iterations: 250
   schedule:
     kind: constant_then_linear  # thesis 5.1.4: constant, then linear decay to 0
-    constant_steps: 200
+    constant_steps: 125
   loss:
     zero_root_orientation: true  # thesis 4.4.2.1
   eval:
@@ -54,4 +54,4 @@ models:
     model: {name: simple_residual, cell: lstm, hidden_size: 128, num_layers: 2, input_type: repeated, future_frames: 50}
   - label: dct_mlp
     model: {name: dct_mlp, output_frames: 25, num_blocks: 48}
-    train: {data: {time_reversal: true}, optim: {optimizer: adamw, weight_decay: 1.0e-4, batch_size: 64}}
+    train: {data: {time_reversal: true}, optim: {optimizer: adamw, weight_decay: 1.0e-4}}

@@ -176,3 +176,26 @@ def test_pack_real_cmu_folders(tmp_path):
         raw = np.loadtxt(SHARED / "data/cmu-li2018/test/running/running_1.txt", delimiter=",")
         np.testing.assert_allclose(s.features("test.running_1"), raw[::4], rtol=1e-6)  # 120 -> 30: every 4th
     assert report.frames < report.source_frames
+
+
+def test_pack_kind_registry_plugs_in_new_kinds(tmp_path):
+    from shapecast.data import packing
+    from shapecast.data.formats import read_cmu_txt
+    from shapecast.data.packing import PackItem, PackKind, register_pack_kind
+
+    for i in range(3):
+        write_text_table(tmp_path / "src" / f"clip_{i}.txt", 12, 117, seed=i)
+    kind = PackKind(
+        "toy", "cmu117", "test kind", lambda src, warn: sorted(src.glob("*.txt")),
+        lambda path, src, warn: iter([PackItem(path.stem, read_cmu_txt(path), {"tag": "x"})]),
+        {"default": lambda item: "test" if item.name.endswith("2") else "train"}, default_fps=60.0,
+    )  # fmt: skip
+    register_pack_kind(kind)
+    try:
+        assert "toy" in packing.pack_kinds()
+        assert run_cli("pack", "toy", tmp_path / "src", "-o", tmp_path / "toy.h5", "-q") == 0
+        with Store(tmp_path / "toy.h5") as s:
+            assert s.kind == "toy" and s.fps == 60 and s.splits == {"train": ["clip_0", "clip_1"], "test": ["clip_2"]}
+            assert s.num_frames("clip_0") == 6 and s.attrs("clip_1")["tag"] == "x"
+    finally:
+        packing._KINDS.pop("toy")

@@ -220,3 +220,24 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
     store = _pack_with_store_writer(data, tmp_path / "h36m.h5")
     code, output = _cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "nope", "-o", str(tmp_path / "o")], capsys)
     assert code == 2 and "unknown protocol" in output
+
+
+def test_repeated_windows_are_weighted_by_their_draws(tmp_path):
+    """Random protocols draw with replacement; scoring each distinct window once must equal the
+    plain mean over all draws."""
+    from shapecast.evaluation.evaluate import evaluate_predictors, load_eval_data
+    from shapecast.evaluation.protocols import PROTOCOLS, Window
+    from shapecast.evaluation.run import baseline_predictor
+
+    data = _write_h36m_tree(tmp_path / "h36m")
+    ev = load_eval_data(_pack_with_store_writer(data, tmp_path / "h36m.h5"))
+    zv = baseline_predictor("constant_velocity", ev)
+    proto = PROTOCOLS["martinez8"]
+    w1, w2 = Window("S5_walking_1", 20), Window("S5_walking_2", 40)
+    (both,) = evaluate_predictors([zv], ev, proto, {"walking": [w1, w2, w1]})
+    (one,) = evaluate_predictors([zv], ev, proto, {"walking": [w1]})
+    (two,) = evaluate_predictors([zv], ev, proto, {"walking": [w2]})
+    assert both.windows == {"walking": 3} and both.distinct == {"walking": 2}
+    for m in ("euler", "mpjpe_mm", "expmap_all"):
+        expected = (2 * one.curves["walking"][m] + two.curves["walking"][m]) / 3
+        np.testing.assert_allclose(both.curves["walking"][m], expected, rtol=1e-10)

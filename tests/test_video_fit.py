@@ -119,6 +119,12 @@ def test_fit_recovers_pose_and_height(clip):
     # Hinge joints stay on the anatomical side (knees flex about +x only).
     assert (res.poses[:, [4, 5], 0] > -0.15).all()
     assert res.fitted.all() and (res.segment == 0).all()
+    # Translation: the camera saw the hips 3 m ahead; the world is the camera's, Y up, +Z towards it.
+    hips = (res.joints_m[:, 1] + res.joints_m[:, 2]) / 2
+    np.testing.assert_allclose(hips[:, :2], 0.0, atol=0.02)
+    np.testing.assert_allclose(hips[:, 2], -3.0, atol=0.1)  # depth trades off against body size
+    world = smpl_joints_m(torch.as_tensor(res.poses), torch.as_tensor(res.betas), torch.as_tensor(res.trans_m)).numpy()
+    np.testing.assert_allclose(world, res.joints_m, atol=1e-4)  # trans follows SMPL's convention
 
 
 def test_short_gap_is_interpolated_long_gap_splits(clip):

@@ -9,7 +9,8 @@ Two sources of rest joints, chosen per call:
   four finger-base knuckles (index/middle/ring/pinky 1), about 10 cm beyond the wrist, where
   SMPL's own J_regressor puts them.
 - the user's SMPL model file (``model_path``, or ``$SHAPECAST_SMPL_DIR``): rest joints are
-  ``J_regressor @ (v_template + shapedirs @ betas)`` computed with smplx's own functions.
+  ``J_regressor @ (v_template + shapedirs @ betas)`` as smplx computes them (``smplx_layer`` gives
+  the smplx layer itself, for meshes).
 
 Joint positions follow SMPL: the root rotates about its rest position and ``trans`` is added.
 """
@@ -238,6 +239,18 @@ def _as_betas(betas, like: torch.Tensor | None = None) -> torch.Tensor:
     return b
 
 
+@lru_cache(maxsize=8)
+def _model_linear_rest(path: str) -> tuple[np.ndarray, np.ndarray]:
+    """(24, 3) rest joints at zero shape and (24, 3, 10) their response to betas, of a model file:
+    J(b) = J_regressor @ (v_template + shapedirs @ b) is linear in b, so it is regressed once."""
+    model = _cached_model(path)
+    regressor = model["J_regressor"]
+    n = min(NUM_BETAS, model["shapedirs"].shape[-1])
+    dirs = np.zeros((24, 3, NUM_BETAS))
+    dirs[..., :n] = np.einsum("jv,vck->jck", regressor, model["shapedirs"][..., :n])
+    return regressor @ model["v_template"], dirs
+
+
 def smpl_rest_joints_m(betas=None, model_path: str | Path | None = None, gender: str = "neutral") -> torch.Tensor:
     """betas: (..., 10) (or None = mean shape) -> rest joint positions (..., 24, 3) in metres.
 
@@ -245,21 +258,10 @@ def smpl_rest_joints_m(betas=None, model_path: str | Path | None = None, gender:
     """
     b = _as_betas(betas, betas if isinstance(betas, torch.Tensor) else None)
     path = resolve_smpl_model_path(model_path, gender)
-    if path is None:
-        base, dirs = _mannequin_linear_rest()
-        base_t = torch.as_tensor(base, dtype=b.dtype, device=b.device)
-        dirs_t = torch.as_tensor(dirs, dtype=b.dtype, device=b.device)
-        return base_t + torch.einsum("jck,...k->...jc", dirs_t, b)
-    from smplx.lbs import blend_shapes, vertices2joints
-
-    model = _cached_model(str(path))
-    n = min(NUM_BETAS, model["shapedirs"].shape[-1])
-    v_template = torch.as_tensor(model["v_template"], dtype=b.dtype, device=b.device)
-    shapedirs = torch.as_tensor(model["shapedirs"][..., :n], dtype=b.dtype, device=b.device)
-    regressor = torch.as_tensor(model["J_regressor"], dtype=b.dtype, device=b.device)
-    flat = b[..., :n].reshape(-1, n)
-    verts = v_template + blend_shapes(flat, shapedirs)  # (N, V, 3)
-    return vertices2joints(regressor, verts).reshape(*b.shape[:-1], 24, 3)
+    base, dirs = _mannequin_linear_rest() if path is None else _model_linear_rest(str(path))
+    base_t = torch.as_tensor(base, dtype=b.dtype, device=b.device)
+    dirs_t = torch.as_tensor(dirs, dtype=b.dtype, device=b.device)
+    return base_t + torch.einsum("jck,...k->...jc", dirs_t, b)
 
 
 def smpl_skeleton(betas=None, model_path: str | Path | None = None, gender: str = "neutral") -> Skeleton:

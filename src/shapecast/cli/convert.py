@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 from typing import Optional
 
@@ -118,10 +119,11 @@ def retarget_report_command(
     for h in heads:
         table.add_column(h, overflow="fold")
     md = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
+    common = Path(os.path.commonpath([str(Path(f).resolve().parent) for f in files]))
     for r in rows:
         misses = check_targets(r)
-        cells = [Path(r["source"]).name, r["joint_map"], str(r["frames"])] + [fmt.format(r[k]) for k, _, fmt in SUMMARY_COLUMNS]
-        cells.append("; ".join(m.split(" ")[0] + ("" if m.startswith("limb") else "") for m in misses) or "-")
+        cells = [str(Path(r["source"]).resolve().relative_to(common)), r["joint_map"], str(r["frames"])] + [fmt.format(r[k]) for k, _, fmt in SUMMARY_COLUMNS]
+        cells.append("; ".join(m.split(" ")[0] for m in misses) or "-")
         table.add_row(*cells)
         md.append("| " + " | ".join(cells) + " |")
     _console.print(table)

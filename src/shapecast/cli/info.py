@@ -85,20 +85,27 @@ def _store_rows(path: Path) -> list[tuple[str, str]]:
 
 
 def _multi_rows(kind: str, path: Path) -> list[tuple[str, str]]:
-    seqs = list(iter_sequences(path))
-    first = seqs[0][1]
-    frames = sum(m.num_frames for _, m, _ in seqs)
-    subjects = sorted({m.subject for _, m, _ in seqs} - {""})
-    actions = sorted({m.action for _, m, _ in seqs} - {""})
+    """Summary of a multi-sequence file, read one sequence at a time."""
+    count = frames = 0
+    fps, joints = 0.0, ""
+    subjects: set[str] = set()
+    actions: set[str] = set()
+    for _, m, _ in iter_sequences(path):
+        count += 1
+        frames += m.num_frames
+        fps = m.fps
+        joints = "24 (SMPL)" if isinstance(m, Motion) else str(m.num_joints)
+        subjects.add(m.subject)
+        actions.add(m.action)
     return [
         ("kind", kind),
-        ("sequences", str(len(seqs))),
+        ("sequences", str(count)),
         ("frames", str(frames)),
-        ("fps", f"{first.fps:g}"),
-        ("duration", f"{frames / first.fps:.1f} s in all"),
-        ("joints", "24 (SMPL)" if isinstance(first, Motion) else str(first.num_joints)),
-        ("subjects", ", ".join(subjects) or "-"),
-        ("actions", ", ".join(actions) or "-"),
+        ("fps", f"{fps:g}"),
+        ("duration", f"{frames / fps:.1f} s in all" if fps else "-"),
+        ("joints", joints),
+        ("subjects", ", ".join(sorted(subjects - {""})) or "-"),
+        ("actions", ", ".join(sorted(actions - {""})) or "-"),
     ]
 
 

@@ -324,12 +324,19 @@ class Store:
             if key not in self._file:
                 self._file.close()
                 raise InputError(f"store lacks /{key} (unfinished or damaged)", self.path)
-        self.fps = float(a["fps"])
-        self.kind = _text(a["kind"])
-        self.representation = _text(a["representation"])
-        self.rep = get_representation(self.representation)
-        self.feature_dim = int(a["feature_dim"])
-        self.skeleton_name = _text(a["skeleton"])
+        try:
+            self.fps = float(a["fps"])
+            self.kind = _text(a["kind"])
+            self.representation = _text(a["representation"])
+            self.rep = get_representation(self.representation)
+            self.feature_dim = int(a["feature_dim"])
+            self.skeleton_name = _text(a["skeleton"])
+        except KeyError as e:
+            self._file.close()
+            raise InputError(f"store lacks or has an unknown {e}", self.path) from None
+        if self.feature_dim != self.rep.dim:
+            self._file.close()
+            raise InputError(f"feature_dim {self.feature_dim} does not match {self.representation} ({self.rep.dim})", self.path)
         self.stats_over = _text(a.get("stats_over", ""))
         self.acknowledgement = _text(a.get("acknowledgement", ""))
         self.created_by = _text(a.get("created_by", ""))

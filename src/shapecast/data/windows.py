@@ -162,15 +162,17 @@ class WindowDataset(Dataset):
         self.mean = torch.as_tensor(store.mean)
         self.std = torch.as_tensor(store.std)
         self.all_names = names
-        feats = [store.features(n) for n in names]
-        lengths = np.array([len(f) for f in feats], np.int64)
-        data = torch.from_numpy(np.concatenate(feats, 0)) if feats else torch.zeros(0, store.feature_dim)
+        lengths = np.array([store.num_frames(n) for n in names], np.int64)
+        flat = np.empty((int(lengths.sum()), store.feature_dim), np.float32)  # one copy of the split
+        for name, start, length in zip(names, np.cumsum(lengths) - lengths, lengths):
+            flat[start : start + length] = store.features(name)
+        data = torch.from_numpy(flat)
         dims = (list(self.rep.root_orientation_dims) if zero_root else []) + (list(self.rep.translation_dims) if zero_translation else [])
         if dims:
             data[:, dims] = 0
         if normalise:
-            data = (data - self.mean) / self.std
-        self.data = data.float().contiguous()
+            data.sub_(self.mean).div_(self.std)  # in place: large splits are held once
+        self.data = data
         self._all_lengths = lengths
         self._all_offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
         self._all_actions = np.array([store.action_index(n) for n in names], np.int64)

@@ -1,17 +1,18 @@
 """Score predictors on a packed store under a protocol: every metric, per action, per predicted frame.
 
 The flow of one evaluation: the protocol picks test windows per action; each predictor gets the
-observed frames (un-normalised features) and predicts the rest; predictions and ground truth go
-through the normalise -> un-normalise round trip of the published protocol (columns constant in the
-statistics set come back as their mean, exactly as Martinez et al.'s ``unNormalizeData``); then
+observed frames (un-normalised features) and predicts the rest; for the angle metrics, predictions
+and ground truth go through the normalise -> un-normalise round trip of the published protocol
+(columns constant in the statistics set come back as their mean, exactly as Martinez et al.'s
+``unNormalizeData``; MPJPE uses the values as stored, as Mao et al. read the files); then
 
 - ``euler``: Euler error of each predicted frame, std filter over the window's predicted frames;
 - ``euler_all``: the same over the whole window (observed frames count with error 0, as the
   thesis's model outputs them from the input), mean over the window up to the horizon;
 - ``expmap`` / ``expmap_all``: L2 of the exp-map difference, predicted frame / whole-window mean;
 - ``expmap_norm_mse``: mean squared error of normalised features over the whole window (the loss);
-- ``mpjpe_mm``: mean joint error by FK with the sequence's skeleton (SMPL: its betas), root
-  orientation and translation zeroed in both (as Mao et al.'s Human3.6M protocol).
+- ``mpjpe_mm``: mean joint error of each predicted frame by FK with the sequence's skeleton (SMPL:
+  its betas), root orientation and translation zeroed in both (as Mao et al.'s Human3.6M protocol).
 
 Root columns (translation and orientation) never count. Results: mean over windows per action;
 ``average`` is the mean over actions.
@@ -121,9 +122,11 @@ def _predict(predictor, past: torch.Tensor, frames: int, action: str, actions: t
 class _Truth:
     """What every model's prediction of a batch of windows is compared with, computed once.
 
-    gt: (B, O + P, D) round-tripped ground truth; betas: (B, 10) or None."""
+    raw, gt: (B, O + P, D) ground truth as stored and round-tripped (constant columns -> mean);
+    betas: (B, 10) or None. The angle metrics use the round trip (Martinez et al.'s code); MPJPE
+    uses the raw values, as Mao et al.'s protocol reads the files directly."""
 
-    def __init__(self, gt: torch.Tensor, observed: int, data: EvalData, betas: torch.Tensor | None):
+    def __init__(self, raw: torch.Tensor, gt: torch.Tensor, observed: int, data: EvalData, betas: torch.Tensor | None):
         rep = data.representation
         self.observed, self.rep, self.betas = observed, rep, betas
         self.ignored = list(rep.translation_dims) + list(rep.root_orientation_dims)
@@ -134,7 +137,7 @@ class _Truth:
         self.keep_window = kept_columns(euler, self.ignored)  # the thesis's whole-window metric
         self.mean = torch.as_tensor(data.mean, device=gt.device)
         self.std = torch.as_tensor(data.std, device=gt.device)
-        self.joints_m = rep.joints_m(rep.zero_root(self.future, translation=True), betas=betas)
+        self.joints_m = rep.joints_m(rep.zero_root(raw[:, observed:], translation=True), betas=betas)
         p = self.future.shape[1]
         self.window_frames = torch.arange(observed + 1, observed + p + 1, device=gt.device, dtype=torch.float64)
 
@@ -143,12 +146,12 @@ class _Truth:
         frame, the observed frames counting with error 0 (they are the input)."""
         return future_errors.double().cumsum(-1) / self.window_frames
 
-    def metrics(self, future: torch.Tensor, mpjpe_joints) -> dict[str, torch.Tensor]:
-        """future: (B, P, D) round-tripped prediction -> {metric: (B, P)}."""
+    def metrics(self, raw_future: torch.Tensor, future: torch.Tensor, mpjpe_joints) -> dict[str, torch.Tensor]:
+        """raw_future, future: (B, P, D) prediction as returned and round-tripped -> {metric: (B, P)}."""
         euler_sq = (euler_features(future.double(), self.rep.rotation_start) - self.euler_future) ** 2
         expmap = expmap_error(future, self.future, self.ignored)
         nmse = normalised_mse((future - self.mean) / self.std, (self.future - self.mean) / self.std, self.ignored)
-        pred_joints = self.rep.joints_m(self.rep.zero_root(future, translation=True), betas=self.betas)
+        pred_joints = self.rep.joints_m(self.rep.zero_root(raw_future, translation=True), betas=self.betas)
         return {
             "euler": masked_l2(euler_sq, self.keep_future),
             "euler_all": self.window_mean(masked_l2(euler_sq, self.keep_window)),
@@ -215,7 +218,8 @@ def evaluate_predictors(
             betas = None
             if data.representation.skeleton_name == "smpl24":
                 betas = torch.as_tensor(np.stack([data.betas.get(w.sequence, np.zeros(10, np.float32)) for w in chunk]), device=device)
-            truth = _Truth(roundtrip(seg[:, context - obs :]), obs, data, betas)
+            raw = seg[:, context - obs :]
+            truth = _Truth(raw, roundtrip(raw), obs, data, betas)
             for k, (p, ctx) in enumerate(zip(predictors, contexts)):
                 future = _predict(p, seg[:, context - ctx : context], fut, action, data.actions)
                 if tuple(future.shape) != (len(chunk), fut, seg.shape[-1]):
@@ -223,7 +227,8 @@ def evaluate_predictors(
                 if not torch.isfinite(future).all():
                     raise InputError(f"model {model_label(p)} predicted NaN or Inf for {action!r}")
                 acc = sums[k].setdefault(action, {})
-                for name, value in truth.metrics(roundtrip(future.to(seg)), mpjpe_joints).items():
+                future = future.to(seg)
+                for name, value in truth.metrics(future, roundtrip(future), mpjpe_joints).items():
                     acc[name] = acc.get(name, 0) + (value * weight).sum(0)
                 if progress:
                     progress.advance(task, len(chunk))

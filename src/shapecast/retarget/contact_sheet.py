@@ -1,7 +1,7 @@
 """Contact sheet: source skeleton beside the converted SMPL skeleton, same view, a few frames per clip.
 
-One row per clip, one panel per frame; in each panel the source rig (grey) stands on the left and
-the SMPL-24 skeleton (left side blue, right side red) on the right, both drawn with the same
+One row per clip, one panel per frame; in each panel the source rig (light colours) stands on the
+left and the SMPL-24 skeleton (dark; left side blue, right side red) on the right, both drawn with the same
 orthographic camera, on the same floor line, so a reader sees at a glance whether the pose, the
 facing, the left/right sides and the ground contact carried over.
 """
@@ -33,6 +33,19 @@ def view_project(points_m: np.ndarray, azimuth_deg: float) -> np.ndarray:
     return np.stack([points_m @ right, points_m[..., 1]], axis=-1)
 
 
+def _source_sides(rt, parents: tuple[int, ...]) -> list[str]:
+    """Side of each source joint ("l", "r" or ""): that of the nearest ancestor the map ties to an SMPL side."""
+    tied = {j: ("l" if k in _LEFT else "r" if k in _RIGHT else "") for k, j in enumerate(rt.idx) if j is not None}
+    sides = []
+    for j, p in enumerate(parents):
+        sides.append(tied[j] if j in tied else (sides[p] if p >= 0 else ""))
+    return sides
+
+
+_COLORS = {"l": "tab:blue", "r": "tab:red", "": "0.15"}
+_SOURCE_COLORS = {"l": "#8fb8de", "r": "#e8a0a0", "": "0.55"}
+
+
 def _pelvis_heading_deg(rotmat: np.ndarray) -> float:
     fwd = rotmat @ np.array([0.0, 0.0, 1.0])
     return float(np.degrees(np.arctan2(fwd[0], fwd[2])))
@@ -54,6 +67,7 @@ def contact_sheet(clips: list[tuple[str, RigMotion, Retargeted]], path: str | Pa
         local = rotvec_to_rotmat(torch.as_tensor(result.motion.poses, dtype=torch.float64))
         smpl_g, smpl_p = rt.smpl_fk(local, torch.as_tensor(result.motion.trans, dtype=torch.float64))
         src_p, smpl_p, smpl_g = src_p.numpy(), smpl_p.numpy(), smpl_g.numpy()
+        src_sides = _source_sides(rt, rig.skeleton.parents)
         picks = np.linspace(0, rig.num_frames - 1, cols + 2)[1:-1].round().astype(int)
         for c, t in enumerate(picks):
             ax = axes[r, c]
@@ -65,21 +79,21 @@ def contact_sheet(clips: list[tuple[str, RigMotion, Retargeted]], path: str | Pa
             m2[:, 0] += 0.45
             for j, p in enumerate(rig.skeleton.parents):
                 if p >= 0:
-                    ax.plot(*s2[[p, j]].T, color="0.45", lw=1.6, solid_capstyle="round")
+                    ax.plot(*s2[[p, j]].T, color=_SOURCE_COLORS[src_sides[j]], lw=1.6, solid_capstyle="round")
             for j, p in enumerate(SMPL_PARENTS):
                 if p >= 0:
-                    color = "tab:blue" if j in _LEFT else "tab:red" if j in _RIGHT else "0.15"
-                    ax.plot(*m2[[p, j]].T, color=color, lw=2.0, solid_capstyle="round")
+                    side = "l" if j in _LEFT else "r" if j in _RIGHT else ""
+                    ax.plot(*m2[[p, j]].T, color=_COLORS[side], lw=2.0, solid_capstyle="round")
             ax.axhline(0.0, color="0.7", lw=0.8)
             ax.set_xlim(-1.3, 1.3)
             ax.set_ylim(-0.15, 2.1)
             ax.set_aspect("equal")
             ax.set_xticks([])
             ax.set_yticks([])
-            ax.set_title(f"{label}  t={t / rig.fps:.1f}s", fontsize=8)
-        axes[r, 0].set_ylabel("source | SMPL", fontsize=8)
-    fig.suptitle("source rig (grey) beside converted SMPL-24 (blue = left, red = right), same camera", fontsize=10)
-    fig.tight_layout()
+            ax.set_title(f"t = {t / rig.fps:.1f} s", fontsize=8)
+        axes[r, 0].set_ylabel(label, fontsize=8)
+    fig.suptitle("source rig (light) beside converted SMPL-24 (dark); blue = left side, red = right; same camera", fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.98))
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=dpi)
     plt.close(fig)

@@ -127,5 +127,5 @@ def draw_sample_sheet(source: str | Path, path: str | Path, frames_per_clip: int
         rig, info = cmu_rig_motion(p)
         if info["action"] not in seen:
             seen.add(info["action"])
-            clips.append((f"{info['action']} ({info['split']}/{p.stem})", rig, retargeter(rig)))
+            clips.append((f"{info['split']}/{p.stem}", rig, retargeter(rig)))
     return contact_sheet(clips, path, frames_per_clip)

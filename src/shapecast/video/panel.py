@@ -1,12 +1,12 @@
 """The right-hand panel of ``shapecast video``: the fitted body, then its predicted continuation.
 
 Two ways to draw it:
-- ``"mannequin"``: the rendering layer's shaded mesh (``shapecast.rendering.render_frames``), the
-  nicer picture;
+- ``"mannequin"``: the rendering layer's shaded mesh (``shapecast.rendering.render_frames``, its
+  follow camera, observed frames grey and predicted ones blue), the nicer picture, ~0.2 s a frame;
 - ``"skeleton"``: shaded capsules per bone drawn with OpenCV, seen from the input camera's side
   (the fit's world is the camera's, turned Y up), about 1 ms a frame: what keeps the whole
   pipeline above 10 frames/s on two CPU cores.
-Predicted frames are drawn in ``PREDICTED_RGB``, fitted ones in ``FITTED_RGB``.
+The skeleton draws predicted frames in ``PREDICTED_RGB`` (orange), fitted ones in ``FITTED_RGB``.
 """
 
 from __future__ import annotations

@@ -205,7 +205,7 @@ def _right_panels(result: VideoResult, disp: _Display, cfg: VideoConfig, size: i
         from shapecast.rendering import render_frames
 
         shown = result.motion.replace(poses=disp.poses, trans=disp.trans, predicted_from=disp.first_predicted if disp.predicted.any() else None)
-        frames = list(render_frames(shown, None, size=size, body="mannequin", progress=False))
+        frames = list(render_frames(shown, None, size=size, body="mannequin", labels=False, progress=False))
     else:
         raise InputError(f"body must be 'skeleton' or 'mannequin', got {cfg.body!r}")
     advance(len(frames))

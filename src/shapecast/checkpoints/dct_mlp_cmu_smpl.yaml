@@ -1,0 +1,62 @@
+model:
+  name: dct_mlp
+  input_dim: 72
+  past_frames: 50
+  num_actions: 0
+  output_frames: 25
+  num_blocks: 48
+  layer_norm: true
+  velocity_weight: 1.0
+  init_gain: 1.0e-08
+data:
+  store: src/shapecast/sample_data/cmu_smpl.h5
+  train_split: train
+  val_split: test
+  past_frames: 50
+  future_frames: 25
+  subsample: none
+  weighting: windows
+  time_reversal: true
+  use_actions: false
+optim:
+  optimizer: adamw
+  lr: 0.001
+  weight_decay: 0.0001
+  betas:
+  - 0.9
+  - 0.999
+  momentum: 0.0
+  clip_grad_norm: null
+  batch_size: 64
+  iterations: 1200
+schedule:
+  kind: constant_then_linear
+  constant_steps: 600
+  step_every: 10000
+  gamma: 0.95
+  milestones: []
+  factors: []
+loss:
+  zero_root_orientation: true
+  zero_translation: false
+  ignore_constant_dims: true
+eval:
+  every: 200
+  windows: 512
+  future_frames: 25
+  seed: 1234567890
+  batch_size: 256
+  horizons_ms:
+  - 80
+  - 160
+  - 320
+  - 400
+  - 560
+  - 1000
+run:
+  out_dir: runs/cmu_smpl/dct_mlp
+  seed: 0
+  device: auto
+  num_threads: 1
+  log_every: 10
+  progress: true

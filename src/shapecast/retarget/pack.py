@@ -1,0 +1,61 @@
+"""The ``bvh`` kind of ``shapecast pack``: a folder of mocap files (BVH, ASF/AMC) retargeted to SMPL.
+
+``shapecast pack bvh FOLDER -o data.h5 [--fps 25]`` finds every ``.bvh`` and ``.amc`` below FOLDER
+(an AMC takes the ASF of its subject beside it), converts each with the shipped joint map that
+fits its rig, and stores SMPL (``smpl72``). Splits: a file below a folder named ``train``,
+``val`` or ``test`` joins that split, every other file ``train``. The retargeting quality
+summary goes into each sequence's attributes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable, Iterator
+
+from shapecast.data.packing import PackItem, PackKind, register_pack_kind
+from shapecast.errors import InputError
+from shapecast.retarget.core import retarget
+from shapecast.retarget.report import SUMMARY_KEYS, quality_report
+from shapecast.retarget.sources import read_rig
+
+__all__ = ["list_mocap_files", "read_mocap_items"]
+
+_SPLITS = ("train", "val", "test")
+
+
+def list_mocap_files(source: Path, warn: Callable[[str], None]) -> list[Path]:
+    if source.is_file():
+        return [source]
+    files = sorted(p for p in source.rglob("*") if p.suffix.lower() in (".bvh", ".amc") and p.is_file())
+    if not files:
+        raise InputError("no .bvh or .amc files below this folder", source)
+    return files
+
+
+def _split(path: Path, root: Path) -> str:
+    parts = path.relative_to(root).parts[:-1] if root.is_dir() else ()
+    return next((p for p in parts if p in _SPLITS), "train")
+
+
+def read_mocap_items(path: Path, source: Path, warn: Callable[[str], None]) -> Iterator[PackItem]:
+    rig, result = retarget(read_rig(path))
+    report = quality_report(rig, result)
+    root = source if source.is_dir() else path.parent
+    rel = path.relative_to(root)
+    name = ".".join(rel.with_suffix("").parts)
+    folder = path.parent.name if path.parent != root else ""
+    motion = result.motion.replace(source=str(rel), action="" if folder in _SPLITS else folder)
+    attrs = {"split_folder": _split(path, root), "joint_map": report["joint_map"], **{f"retarget_{k}": float(report[k]) for k in SUMMARY_KEYS}}
+    yield PackItem(name, motion, attrs)
+
+
+register_pack_kind(
+    PackKind(
+        "bvh",
+        "smpl72",
+        "folder of mocap files (.bvh, .amc + .asf) retargeted to SMPL-24 with the shipped joint maps",
+        list_mocap_files,
+        read_mocap_items,
+        {"default": lambda item: item.attrs["split_folder"]},
+    )
+)

@@ -1,0 +1,125 @@
+"""The issue's targets on the real CMU files of ../shared, and the bundled sample dataset."""
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import torch
+
+from shapecast.data.formats.asfamc import read_asf_amc
+from shapecast.data.formats.bvh import read_bvh
+from shapecast.retarget.core import retarget
+from shapecast.retarget.report import check_targets, quality_report
+from shapecast.retarget.sources import read_rig
+from shapecast.sample_data import CMU_SMPL
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+needs_shared = pytest.mark.skipif(not SHARED.is_dir(), reason="../shared data not present")
+
+
+def _report(path: Path, frames: int | None = None) -> dict:
+    rig = read_rig(path)
+    if frames is not None:
+        rig = rig.slice(0, frames)
+    rig, result = retarget(rig)
+    return quality_report(rig, result)
+
+
+@needs_shared
+@pytest.mark.parametrize(
+    "rel, map_name",
+    [
+        ("cmu-li2018/test/walking/walking_1.txt", "cmu38"),
+        ("cmu-li2018/test/soccer/soccer_1.txt", "cmu38"),
+        ("cmu-asfamc/11_01.amc", "cmu_asf"),
+        ("cmu-bvh/01_01.bvh", "cmu_bvh30"),
+        ("cmu-bvh/131_02.bvh", "cmu_bvh30b"),
+    ],
+)
+def test_targets_on_shared_cmu_files(rel, map_name):
+    report = _report(SHARED / rel, frames=900)
+    assert report["joint_map"] == map_name
+    assert check_targets(report) == []
+    assert 1.3 < report["head_height_converted_m"] < 1.7  # a standing SMPL body, feet on the floor
+
+
+@needs_shared
+def test_salsa_limbs_and_skating_exact_torso_is_rig_geometry():
+    """The salsa rig's hips sit above its root: that fixed pelvis angle is all that its torso error is."""
+    report = _report(SHARED / "cmu-bvh/salsa/60_03_scaled.bvh", frames=900)
+    assert report["joint_map"] == "salsa42"
+    misses = check_targets(report)
+    assert all(m.startswith("torso") for m in misses)
+    for bone in report["bones"]:
+        assert bone["mean_deg"] == pytest.approx(bone["rest_deg"], abs=0.5), bone["bone"]
+
+
+@needs_shared
+def test_amc_and_bvh_of_the_same_clip_agree():
+    """01_01 as ASF/AMC and as BVH (which adds a T-pose frame 0): same SMPL legs, pelvis and path."""
+    amc = read_asf_amc(SHARED / "cmu-asfamc/01.asf", SHARED / "cmu-asfamc/01_01.amc").slice(0, 300)
+    bvh = read_bvh(SHARED / "cmu-bvh/01_01.bvh").slice(1, 301)
+    _, a = retarget(amc)
+    _, b = retarget(bvh)
+    legs = [0, 1, 2, 4, 5, 7, 8]
+    ra = torch.as_tensor(a.motion.poses[:, legs], dtype=torch.float64)
+    rb = torch.as_tensor(b.motion.poses[:, legs], dtype=torch.float64)
+    from shapecast.geometry.rotations import rotvec_to_rotmat
+
+    rel = rotvec_to_rotmat(ra).transpose(-1, -2) @ rotvec_to_rotmat(rb)
+    angle = torch.arccos(((rel.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1, 1))
+    assert angle.max() < 1e-3
+    assert np.abs(a.motion.trans - b.motion.trans).max() < 1e-3
+
+
+@pytest.mark.skipif(not CMU_SMPL.is_file(), reason="sample dataset not built")
+def test_sample_dataset_contract():
+    with h5py.File(CMU_SMPL) as f:
+        a = f.attrs
+        assert (a["format"], a["representation"], a["skeleton"], float(a["fps"])) == ("shapecast-store", "smpl72", "smpl24", 25.0)
+        assert "mocap.cs.cmu.edu" in a["acknowledgement"] and "NSF EIA-0196217" in a["acknowledgement"]
+        assert set(f["splits"]) == {"train", "test"}
+        actions = {f["sequences"][n].attrs["action"] for n in f["sequences"]}
+        assert actions == {"basketball", "basketball_signal", "directing_traffic", "jumping", "running", "soccer", "walking", "washwindow"}
+        for name in list(f["sequences"])[:10]:
+            g = f["sequences"][name]
+            assert g["features"].shape[1] == 72 and g["trans"].shape == (g["features"].shape[0], 3) and g["betas"].shape == (10,)
+    assert CMU_SMPL.stat().st_size <= 20 * 2**20
+
+
+@needs_shared
+@pytest.mark.skipif(not CMU_SMPL.is_file(), reason="sample dataset not built")
+def test_sample_dataset_rebuilds_identically(tmp_path):
+    from shapecast.retarget.sample import build_sample
+
+    out = tmp_path / "rebuilt.h5"
+    build_sample(SHARED / "cmu-li2018", out, progress=False)
+    with h5py.File(CMU_SMPL) as old, h5py.File(out) as new:
+        assert sorted(old["sequences"]) == sorted(new["sequences"])
+        for split in old["splits"]:
+            assert list(old["splits"][split].asstr()) == list(new["splits"][split].asstr())
+        for name in old["sequences"]:
+            for key in ("features", "trans", "betas"):
+                np.testing.assert_allclose(new["sequences"][name][key][()], old["sequences"][name][key][()], atol=1e-5, err_msg=f"{name}/{key}")
+        for key in ("mean", "std"):
+            np.testing.assert_allclose(new["stats"][key][()], old["stats"][key][()], atol=1e-5)
+
+
+@needs_shared
+def test_pack_bvh_kind_retargets_a_folder(tmp_path):
+    import shutil
+
+    from shapecast.data.packing import pack
+    from shapecast.data.store import Store
+
+    (tmp_path / "src" / "test" / "kick").mkdir(parents=True)
+    for name in ("11.asf", "11_01.amc"):
+        shutil.copy(SHARED / "cmu-asfamc" / name, tmp_path / "src" / "test" / "kick" / name)
+    pack("bvh", tmp_path / "src", tmp_path / "out.h5", fps=25.0, stats="all", progress=False)
+    with Store(tmp_path / "out.h5") as store:
+        assert store.kind == "bvh" and store.representation == "smpl72" and store.fps == 25.0
+        assert store.splits == {"test": ["test.kick.11_01"]}
+        attrs = store.attrs("test.kick.11_01")
+        assert attrs["action"] == "kick" and attrs["joint_map"] == "cmu_asf" and attrs["retarget_limb_mean_deg"] < 1e-3
+        assert store.features("test.kick.11_01").shape == (125, 72)
