@@ -17,6 +17,7 @@ import platform
 import shutil
 import tempfile
 import time
+import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -63,6 +64,15 @@ def bench_pack(src: Path, out: Path, fps: float | None, compression: str) -> tup
     return time.perf_counter() - t0, report.source_frames, report.frames
 
 
+def bench_pack_memory(src: Path, out: Path) -> float:
+    """Peak numpy/Python heap (MiB) while packing: streaming keeps it at about one sequence."""
+    tracemalloc.start()
+    pack("amass", src, out, fps=25.0, progress=False)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return peak / 2**20
+
+
 def bench_windows(store: Path, batch: int, subsample: str, steps: int) -> float:
     ds = WindowDataset(store, "train", 50, 25, subsample=subsample)
     sampler = WindowBatchSampler(ds, batch, seed=0)
@@ -105,6 +115,9 @@ def main() -> None:
             table.add_row("pack amass", label, f"{src_frames / seconds:,.0f} frames/s ({seconds:.2f} s, {size:.0f} MiB)", ">= 100k")
             if fps == 25.0 and comp == "none":
                 shutil.copy(work / "store.h5", work / "store25.h5")
+        raw_mib = sum(p.stat().st_size for p in src.rglob("*.npz")) / 2**20
+        peak = bench_pack_memory(src, work / "store_mem.h5")
+        table.add_row("pack amass memory", f"peak heap while packing {raw_mib:.0f} MiB of npz", f"{peak:.1f} MiB", "one sequence")
         for subsample in ("none", "window-2"):
             rate = bench_windows(work / "store25.h5", args.batch, subsample, args.steps)
             table.add_row("window batches", f"batch {args.batch}, 50+25 frames, {subsample}", f"{rate:,.0f} windows/s", ">= 20k")

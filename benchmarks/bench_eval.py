@@ -42,7 +42,7 @@ def _write_store(path: Path, rng: np.random.Generator) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--device", default="cpu")
-    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--batch-size", type=int, default=256)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -60,16 +60,18 @@ def main() -> None:
         data = load_eval_data(store)
         t_load = time.perf_counter() - t0
         torch.manual_seed(0)
-        predictor = Predictor.from_model("dct_mlp", representation="h36m99", fps=25, past_frames=50, device=args.device, output_frames=10, num_blocks=48)
+        predictor = Predictor.from_model(
+            "dct_mlp", representation="h36m99", fps=25, past_frames=50, mean=data.mean, std=data.std, device=args.device, output_frames=10, num_blocks=48
+        )
         protocol = PROTOCOLS["mao256"]
         t0 = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             windows = protocol.windows(data.sequences)
         t_windows = time.perf_counter() - t0
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         (result,) = evaluate_predictors([predictor], data, protocol, windows, batch_size=args.batch_size, device=args.device)
-        t_eval = time.perf_counter() - t0
+        t_eval, c_eval = time.perf_counter() - t0, time.process_time() - c0
 
     n = sum(result.windows.values())
     rows = [
@@ -84,7 +86,8 @@ def main() -> None:
     print(f"{'step':<46} {'seconds':>8}")
     for name, sec in rows:
         print(f"{name:<46} {sec:8.2f}")
-    print(f"{'windows per second':<46} {n / t_eval:8.1f}")
+    print(f"{'predict + all metrics, CPU time of this process':<46} {c_eval:8.2f}")
+    print(f"{'windows per second (wall)':<46} {n / t_eval:8.1f}")
     print(f"average MPJPE at 1000 ms (untrained model): {result.value('average', 'mpjpe_mm', 1000):.1f} mm")
 
 

@@ -69,9 +69,17 @@ def _smpl_model(folder: Path) -> Path:
     last, base = len(v) - 1, 1 + (rings - 1) * segs
     f += [[last, base + s, base + (s + 1) % segs] for s in range(segs)]
     parents = [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21]
+    # Joints where the mannequin has them; each vertex follows its nearest joint.
+    from shapecast.body.mesh import MannequinBody
+
+    joints = MannequinBody().joints(np.zeros((1, 24, 3), np.float32), np.zeros((1, 3), np.float32))[0]
+    v = v + [0.0, -0.35, 0.0]
+    d2 = ((v[:, None] - joints[None]) ** 2).sum(-1)
+    regressor = np.zeros((24, len(v)))
+    np.put_along_axis(regressor, np.argsort(d2, axis=0)[:6].T, 1 / 6, axis=1)
     model = {
         "v_template": v, "shapedirs": np.zeros((len(v), 3, 10)), "posedirs": np.zeros((len(v), 3, 207)),
-        "J_regressor": np.full((24, len(v)), 1.0 / len(v)), "weights": np.eye(24)[np.arange(len(v)) % 24],
+        "J_regressor": regressor, "weights": np.eye(24)[d2.argmin(1)],
         "kintree_table": np.array([[4294967295] + parents[1:], list(range(24))], np.int64), "f": np.asarray(f),
     }  # fmt: skip
     path = folder / "SMPL_NEUTRAL.pkl"
@@ -95,14 +103,15 @@ def main() -> None:
     preds = {"zero velocity": _held(gt)}
     render_frames(gt, preds, size=64, frames=range(2))  # imports, caches
     table = Table(title=f"shapecast rendering, {args.frames} frames, panels {args.size}x{args.size} ({source})")
-    for col in ("case", "panels", "seconds", "frames/s", "ms/frame"):
+    for col in ("case", "panels", "wall s", "frames/s", "CPU s", "CPU ms/frame"):
         table.add_column(col, justify="right" if col != "case" else "left")
 
     def row(case: str, panels: int, fn) -> np.ndarray:
-        t = time.perf_counter()
+        # CPU time of this process over all its threads: what the work costs whatever else runs.
+        t, c = time.perf_counter(), time.process_time()
         out = fn()
-        dt = time.perf_counter() - t
-        table.add_row(case, str(panels), f"{dt:.2f}", f"{args.frames / dt:.1f}", f"{1000 * dt / args.frames:.1f}")
+        dt, dc = time.perf_counter() - t, time.process_time() - c
+        table.add_row(case, str(panels), f"{dt:.2f}", f"{args.frames / dt:.1f}", f"{dc:.2f}", f"{1000 * dc / args.frames:.1f}")
         return out
 
     frames = row("mannequin GT + 1 prediction (target >= 15 fps)", 2, lambda: render_frames(gt, preds, size=args.size))
@@ -116,9 +125,10 @@ def main() -> None:
         row("encode MP4 (libx264)", 2, lambda: write_frames(frames, Path(tmp) / "b.mp4", gt.fps))
     console = Console()
     console.print(table)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     console.print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, no GPU; torch {torch.__version__}, "
-        f"{torch.get_num_threads()} intra-op threads, {_workers()} render threads"
+        f"{torch.get_num_threads()} intra-op threads, {_workers()} render threads; load average at the end {load:.1f}"
     )
 
 

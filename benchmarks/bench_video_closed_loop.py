@@ -118,7 +118,7 @@ def main() -> int:
     ap.add_argument("--store", type=Path, default=SAMPLE)
     ap.add_argument("--sequences", type=int, default=8)
     ap.add_argument("--size", type=int, default=448)
-    ap.add_argument("--start-s", type=float, default=1.0, help="skip this much of each sequence")
+    ap.add_argument("--start-s", type=float, default=0.4, help="skip this much of each sequence")
     ap.add_argument("--observed-s", type=float, default=2.0)
     ap.add_argument("--future-s", type=float, default=1.0)
     ap.add_argument("--checkpoint", default=None)
@@ -129,7 +129,7 @@ def main() -> int:
     from rich.progress import Progress
     from rich.table import Table
 
-    console = Console()
+    console = Console(width=200)
     cfg = VideoConfig(seconds=args.future_s, checkpoint=args.checkpoint)
     cfg.fit.iterations = args.iterations
     predictor, note = load_predictor(args.checkpoint)

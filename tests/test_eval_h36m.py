@@ -14,7 +14,7 @@ ACTIONS = ("walking", "eating")
 SUBJECTS = ("S1", "S5", "S6")  # S5 is the test subject
 
 
-def _synthetic_sequence(rng, lines: int) -> np.ndarray:
+def _synthetic_sequence(rng, lines: int, still: float = 0.25) -> np.ndarray:
     """(lines, 99) at 50 Hz: smooth joint rotations, some joints exactly still (as H3.6M's)."""
     t = np.arange(lines)[:, None] / 50.0
     freq = rng.uniform(0.2, 1.5, (1, 99))
@@ -23,7 +23,7 @@ def _synthetic_sequence(rng, lines: int) -> np.ndarray:
     x = amp * np.sin(2 * np.pi * freq * t + phase) + rng.normal(0, 0.3, (1, 99))
     x[:, 0:3] = 1000 * x[:, 0:3]  # translation in mm
     x[:, [48, 49, 50, 63, 64, 65, 90, 91, 92]] = 0.0  # never-moving joints: constant columns
-    x[:, 70] = 0.25  # a constant but non-zero column
+    x[:, 70] = still  # a constant but non-zero column
     return x
 
 
@@ -33,7 +33,10 @@ def _write_h36m_tree(root: Path, lines=(420, 390), skip: tuple[str, ...] = ()) -
     for subject in SUBJECTS:
         for action in ACTIONS:
             for sub in ("1", "2"):
-                x = _synthetic_sequence(rng, lines[int(sub) - 1] + 10 * SUBJECTS.index(subject))
+                # column 70 is constant in training, at another value in the test subject: the Euler
+                # protocol un-normalises it to the training mean, MPJPE (Mao) reads it as it is
+                still = 0.4 if subject == "S5" else 0.25
+                x = _synthetic_sequence(rng, lines[int(sub) - 1] + 10 * SUBJECTS.index(subject), still)
                 data[(subject, action, sub)] = x
                 path = root / subject / f"{action}_{sub}.txt"
                 if f"{subject}/{action}_{sub}" in skip:

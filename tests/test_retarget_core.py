@@ -178,3 +178,26 @@ def test_retarget_picks_the_shipped_map_and_runs_on_cuda_style_device_free_input
     rig_out, result = retarget(rig)
     assert result.retargeter.joint_map.name in ("cmu38", "cmu_asf")
     assert result.motion.poses.shape == (3, 24, 3) and result.motion.fps == 120.0
+
+
+def test_ground_lift_covers_every_dip_and_is_smooth():
+    from shapecast.retarget.contact import ground_lift_m
+
+    t = torch.arange(600, dtype=torch.float64) / 120.0
+    sole = 0.02 * torch.sin(2 * np.pi * 1.3 * t) - 0.005 + 0.03 * torch.exp(-(((t - 2.5) / 0.05) ** 2)) * -1
+    lift = ground_lift_m(sole, 120.0)
+    assert torch.all(lift >= (-sole).clamp(min=0) - 1e-12)  # never leaves a frame below the floor
+    assert float(lift.max()) < float((-sole).max()) + 1e-9  # and lifts no more than the deepest dip
+    assert float(lift.diff().abs().max()) < 0.01  # no jumps (< 1 cm per frame at 120 Hz)
+    assert torch.all(ground_lift_m(sole.abs() + 0.01, 120.0) == 0)
+
+
+def test_planted_mask_low_and_still():
+    from shapecast.retarget.contact import planted_mask
+
+    t = torch.arange(240, dtype=torch.float64) / 120.0
+    x = torch.where(t < 1.0, torch.zeros_like(t), (t - 1.0) * 1.5)  # still for 1 s, then 1.5 m/s
+    y = torch.where(t < 1.0, torch.full_like(t, 0.02), 0.02 + 0.2 * (t - 1.0))  # low, then rising
+    pos = torch.stack([x, y, torch.zeros_like(t)], -1)[:, None]
+    planted = planted_mask(pos, 120.0)[:, 0]
+    assert planted[5:115].all() and not planted[130:].any()

@@ -105,3 +105,17 @@ def test_convert_cli_bad_map_is_one_line_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "skull" in err and len(err.splitlines()) <= 2 and "Traceback" not in err
     assert not (tmp_path / "o.npz").exists()
+
+
+def test_retarget_report_cli_writes_markdown(tmp_path, capsys):
+    clips = [tmp_path / "a_1.txt", tmp_path / "b_2.txt"]
+    for c in clips:
+        _cmu_text_fixture(c, 20)
+    md, js = tmp_path / "t.md", tmp_path / "t.json"
+    with pytest.raises(SystemExit) as code:
+        main(["retarget-report", *map(str, clips), "--markdown", str(md), "--json", str(js)])
+    assert code.value.code == 0
+    lines = md.read_text().splitlines()
+    assert lines[0].startswith("| file | map | frames | limb mean deg") and len(lines) == 4
+    assert "a_1.txt" in lines[2] and "cmu38" in lines[2]
+    assert len(json.loads(js.read_text())) == 2

@@ -9,7 +9,9 @@ import torch
 
 from shapecast.data.formats.asfamc import read_asf_amc
 from shapecast.data.formats.bvh import read_bvh
-from shapecast.retarget.core import retarget
+from shapecast.data.motion import Motion
+from shapecast.geometry.rotations import rotvec_to_rotmat
+from shapecast.retarget.core import Retargeter, apply_map_unit, resolve_map, retarget
 from shapecast.retarget.report import check_targets, quality_report
 from shapecast.retarget.sources import read_rig
 from shapecast.sample_data import CMU_SMPL
@@ -65,8 +67,6 @@ def test_amc_and_bvh_of_the_same_clip_agree():
     legs = [0, 1, 2, 4, 5, 7, 8]
     ra = torch.as_tensor(a.motion.poses[:, legs], dtype=torch.float64)
     rb = torch.as_tensor(b.motion.poses[:, legs], dtype=torch.float64)
-    from shapecast.geometry.rotations import rotvec_to_rotmat
-
     rel = rotvec_to_rotmat(ra).transpose(-1, -2) @ rotvec_to_rotmat(rb)
     angle = torch.arccos(((rel.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1, 1))
     assert angle.max() < 1e-3
@@ -123,3 +123,22 @@ def test_pack_bvh_kind_retargets_a_folder(tmp_path):
         attrs = store.attrs("test.kick.11_01")
         assert attrs["action"] == "kick" and attrs["joint_map"] == "cmu_asf" and attrs["retarget_limb_mean_deg"] < 1e-3
         assert store.features("test.kick.11_01").shape == (125, 72)
+
+
+@needs_shared
+@pytest.mark.parametrize("rel", ["cmu-bvh/01_01.bvh", "cmu-bvh/131_01.bvh", "cmu-bvh/salsa/60_01_scaled.bvh", "cmu-asfamc/11_01.amc"])
+def test_round_trip_on_the_real_rigs(rel):
+    """SMPL -> each shared rig -> SMPL is the identity (joints the map leaves out held at rest)."""
+    rig = read_rig(SHARED / rel).slice(0, 2)
+    jm = resolve_map(rig, None)
+    rig = apply_map_unit(rig, jm)
+    rt = Retargeter(rig.skeleton, jm, rig.up_axis)
+    poses = np.random.default_rng(3).normal(size=(6, 24, 3)).astype(np.float32) * 0.5
+    poses[:, [k for k in range(24) if rt.idx[k] is None]] = 0
+    trans = np.random.default_rng(4).normal(size=(6, 3)).astype(np.float32)
+    back = rt(rt.to_rig(Motion(poses=poses, trans=trans, fps=120.0)), fit_ground=False).motion
+    a = rotvec_to_rotmat(torch.as_tensor(poses, dtype=torch.float64))
+    b = rotvec_to_rotmat(torch.as_tensor(back.poses, dtype=torch.float64))
+    angle = torch.arccos((((a.transpose(-1, -2) @ b).diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1, 1))
+    assert angle.max() < 1e-4
+    assert np.abs(back.trans - trans).max() < 1e-5

@@ -15,6 +15,7 @@ from rich.table import Table
 
 from shapecast.errors import InputError
 from shapecast.fileio import atomic_write_text
+from shapecast.sample_data import CMU_SMPL
 
 _console = Console()
 
@@ -135,7 +136,7 @@ def retarget_report_command(
 
 def build_sample_command(
     source: Path = typer.Option(Path("../shared/data/cmu-li2018"), "--source", help="CMU Li et al. 2018 folder (train/, test/)."),
-    output: Path = typer.Option(Path("src/shapecast/sample_data/cmu_smpl.h5"), "-o", "--output", help="Store to write."),
+    output: Path = typer.Option(CMU_SMPL, "-o", "--output", help="Store to write (default: the bundled one)."),
     fps: float = typer.Option(25.0, "--fps", help="Frame rate of the store."),
     sheet: Optional[Path] = typer.Option(None, "--contact-sheet", help="Also draw the contact sheet PNG (source beside SMPL)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),

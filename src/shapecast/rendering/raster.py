@@ -2,8 +2,8 @@
 
 Each triangle becomes three edge functions ``e_k(x, y) = A_k x + B_k y + C_k`` (the edge opposite
 vertex k), signed so that inside means all three >= 0; ``e_k / sum(e)`` are the screen-space
-barycentric weights. Triangles are binned by the size of their pixel bounding box and each bin
-tests all pixel centres of its boxes at once, so the work is the covered area plus a little per
+barycentric weights. Every pixel centre of every triangle's bounding box is tested at once (the
+boxes are enumerated with ``repeat_interleave``), so the work is the boxes' area plus a little per
 triangle. The nearest fragment per pixel wins through one ``scatter_reduce`` of int64 keys packing
 (depth, face), which also makes the result deterministic (equal depths go to the lower face).
 Neighbouring triangles evaluate a shared edge with exactly negated coefficients, so meshes render
@@ -19,7 +19,6 @@ import torch
 _FACE_BITS = 24  # up to 16.7 M faces per draw
 _DEPTH_SCALE = 2.0**38 / 1000.0  # depth quantum ~4 nm over 0..1000 m
 _EMPTY = torch.iinfo(torch.int64).max
-_BIN_SIDES = (1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64, 96, 128, 192, 256, 384, 512, 768, 1024, 1536, 2048, 4096)
 _MAX_CANDIDATES = 2_000_000  # pixel tests per chunk; bounds memory for big triangles
 
 
@@ -47,38 +46,34 @@ class Fragments:
         return m.view(self.height, self.width)
 
 
-def _edge_table(p0: torch.Tensor, p1: torch.Tensor, p2: torch.Tensor) -> torch.Tensor:
-    """Screen positions (N, 2) of the three vertices -> edge coefficients (N, 3, 3): [A, B, C] of
-    edge k, which runs from vertex k+1 to vertex k+2; A x + B y + C is twice the signed area of
-    (pixel, start, end)."""
-    rows = []
-    for a, b in ((p1, p2), (p2, p0), (p0, p1)):
-        rows.append(torch.stack([a[:, 1] - b[:, 1], b[:, 0] - a[:, 0], a[:, 0] * b[:, 1] - b[:, 0] * a[:, 1]], dim=-1))
-    return torch.stack(rows, dim=1)
+def _edge_table(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    """Vertex x, y (N, 3) on the screen -> edge coefficients (N, 3, 3): [A, B, C] of edge k, which
+    runs from vertex k+1 to vertex k+2; A x + B y + C is twice the signed area of (pixel, start, end)."""
+    x1, x2 = x.roll(-1, dims=1), x.roll(-2, dims=1)
+    y1, y2 = y.roll(-1, dims=1), y.roll(-2, dims=1)
+    return torch.stack([y1 - y2, x2 - x1, x1 * y2 - x2 * y1], dim=-1)
 
 
-def _bin_fragments(coef, x0, y0, w, h, side):
-    """All pixel centres inside the triangles of one bin (boxes at most side x side).
+def _box_fragments(coef: torch.Tensor, x0, y0, w, h):
+    """All pixel centres inside the triangles, tested over exactly each triangle's box.
 
-    coef: (N, 3, 3) edge coefficients signed inside-positive. Returns the triangle row (M,),
-    flat pixel index inside the bin's boxes as (row, dy, dx) and the edge values (M, 3).
+    coef: (N, 9) edge coefficients [A0, B0, C0, A1, ...] signed inside-positive; x0, y0, w, h:
+    (N,) boxes. Returns the triangle row (M,), pixel x, y (M,) and edge values (M, 3).
     """
-    d = torch.arange(side, device=coef.device)
-    cx = (x0[:, None] + d).to(coef.dtype) + 0.5  # (N, S)
-    cy = (y0[:, None] + d).to(coef.dtype) + 0.5
-    # e_k[n, j, i] = A_k cx[i] + (B_k cy[j] + C_k): one full-size add per edge.
-    edges = [
-        (coef[:, k, 0, None] * cx)[:, None, :] + torch.addcmul(coef[:, k, 2, None], coef[:, k, 1, None], cy)[:, :, None]
-        for k in range(3)
-    ]
-    inside = torch.minimum(torch.minimum(edges[0], edges[1]), edges[2]) >= 0
-    inside &= (d[None, :, None] < h[:, None, None]) & (d[None, None, :] < w[:, None, None])
-    flat = inside.view(-1).nonzero(as_tuple=True)[0]
-    rows = flat // (side * side)
-    rem = flat - rows * (side * side)
-    dy = rem // side
-    e = torch.stack([edge.view(-1).index_select(0, flat) for edge in edges], dim=1)
-    return rows, x0.index_select(0, rows) + (rem - dy * side), y0.index_select(0, rows) + dy, e
+    counts = w * h
+    rows = torch.repeat_interleave(torch.arange(len(counts), device=coef.device), counts)
+    first = torch.cumsum(counts, 0) - counts
+    local = torch.arange(len(rows), device=coef.device) - first.index_select(0, rows)
+    wr = w.index_select(0, rows)
+    dy = torch.div(local, wr, rounding_mode="floor")
+    px = x0.index_select(0, rows) + (local - dy * wr)
+    py = y0.index_select(0, rows) + dy
+    c = coef.index_select(0, rows)
+    cx = px.to(c.dtype) + 0.5
+    cy = py.to(c.dtype) + 0.5
+    e = torch.stack([torch.addcmul(torch.addcmul(c[:, 3 * k + 2], c[:, 3 * k], cx), c[:, 3 * k + 1], cy) for k in range(3)], 1)
+    keep = (e.amin(dim=1) >= 0).nonzero(as_tuple=True)[0]
+    return rows.index_select(0, keep), px.index_select(0, keep), py.index_select(0, keep), e.index_select(0, keep)
 
 
 def rasterize(
@@ -102,40 +97,40 @@ def rasterize(
     p0, p1, p2 = (verts_px.index_select(0, faces[:, k]) for k in range(3))
     # Twice the signed area on the y-down screen: negative for front faces.
     area = (p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1])
-    lo = torch.minimum(torch.minimum(p0, p1), p2)
-    hi = torch.maximum(torch.maximum(p0, p1), p2)
+    keep = (torch.minimum(torch.minimum(p0[:, 2], p1[:, 2]), p2[:, 2]) > near) & ((area < 0) if cull_backfaces else (area != 0))
+    ids = keep.nonzero(as_tuple=True)[0]
+    tri = torch.stack([p.index_select(0, ids) for p in (p0, p1, p2)], dim=1)  # (N, 3 vertices, xyz)
+    area = area.index_select(0, ids)
+    lo = tri[:, :, :2].amin(dim=1)
+    hi = tri[:, :, :2].amax(dim=1)
     x0 = torch.ceil(lo[:, 0] - 0.5).clamp(min=0)
     y0 = torch.ceil(lo[:, 1] - 0.5).clamp(min=0)
-    w = torch.floor(hi[:, 0] - 0.5).clamp(max=width - 1) - x0 + 1
-    h = torch.floor(hi[:, 1] - 0.5).clamp(max=height - 1) - y0 + 1
-    keep = (lo[:, 2] > near) & ((area < 0) if cull_backfaces else (area != 0)) & (w > 0) & (h > 0)
-    ids = keep.nonzero(as_tuple=True)[0]
-    p0, p1, p2 = p0[ids], p1[ids], p2[ids]
-    # Inside-positive for either winding.
-    coef = _edge_table(p0[:, :2], p1[:, :2], p2[:, :2]) * torch.sign(area[ids])[:, None, None]
-    x0, y0, w, h = x0[ids].long(), y0[ids].long(), w[ids].long(), h[ids].long()
-    inv_z = 1.0 / torch.stack([p0[:, 2], p1[:, 2], p2[:, 2]], dim=1)
+    w = (torch.floor(hi[:, 0] - 0.5).clamp(max=width - 1) - x0 + 1).clamp(min=0).long()
+    h = (torch.floor(hi[:, 1] - 0.5).clamp(max=height - 1) - y0 + 1).clamp(min=0).long()
+    x0, y0 = x0.long(), y0.long()
+    coef = _edge_table(tri[:, :, 0], tri[:, :, 1]) * torch.sign(area)[:, None, None]  # inside-positive
     # sum_k e_k is twice the area everywhere: fold it in, so 1/z at a fragment is sum_k e_k wz_k.
-    wz = inv_z / (coef[:, :, 0] * p0[:, None, 0] + coef[:, :, 1] * p0[:, None, 1] + coef[:, :, 2]).sum(1, keepdim=True)
+    wz = 1.0 / (tri[:, :, 2] * area.abs()[:, None])
 
-    sides = torch.tensor(_BIN_SIDES, device=device)
-    bins = torch.bucketize(torch.maximum(w, h), sides)
+    coef = coef.reshape(-1, 9)
     covered = torch.zeros(height * width, dtype=torch.bool, device=device)
     zbuf = torch.full((height * width,), _EMPTY, dtype=torch.int64, device=device)
-    for b in torch.unique(bins).tolist():
-        side = _BIN_SIDES[b]
-        members = (bins == b).nonzero(as_tuple=True)[0]
-        step = max(1, _MAX_CANDIDATES // (side * side))
-        for start in range(0, members.numel(), step):
-            m = members[start : start + step]
-            rows, px, py, e = _bin_fragments(coef[m], x0[m], y0[m], w[m], h[m], side)
-            if not with_barycentrics:
-                covered[py * width + px] = True
-                continue
-            tri_rows = m.index_select(0, rows)
-            frag_inv_z = (e * wz.index_select(0, tri_rows)).sum(dim=1)
-            depth_q = (_DEPTH_SCALE / frag_inv_z).clamp(max=2.0**38 - 1).long()
-            zbuf.scatter_reduce_(0, py * width + px, (depth_q << _FACE_BITS) | tri_rows, reduce="amin")
+    # Chunks of whole triangles with at most _MAX_CANDIDATES box pixels (a bigger triangle alone).
+    ends = torch.cumsum(w * h, 0)
+    total = int(ends[-1]) if len(ends) else 0
+    cuts = torch.searchsorted(ends, torch.arange(_MAX_CANDIDATES, max(total, _MAX_CANDIDATES), _MAX_CANDIDATES, device=device))
+    bounds = torch.unique(torch.cat([torch.zeros(1, dtype=torch.long, device=device), cuts + 1, torch.tensor([len(ends)], device=device)]))
+    for a, b in zip(bounds[:-1].tolist(), bounds[1:].tolist()):
+        if b <= a:
+            continue
+        rows, px, py, e = _box_fragments(coef[a:b], x0[a:b], y0[a:b], w[a:b], h[a:b])
+        rows = rows + a
+        if not with_barycentrics:
+            covered[py * width + px] = True
+            continue
+        frag_inv_z = (e * wz.index_select(0, rows)).sum(dim=1)
+        depth_q = (_DEPTH_SCALE / frag_inv_z).clamp(max=2.0**38 - 1).long()
+        zbuf.scatter_reduce_(0, py * width + px, (depth_q << _FACE_BITS) | rows, reduce="amin")
     if not with_barycentrics:
         pixel = covered.nonzero(as_tuple=True)[0]
         return Fragments(height, width, pixel, torch.zeros_like(pixel))
@@ -143,13 +138,13 @@ def rasterize(
     rows = zbuf[pixel] & ((1 << _FACE_BITS) - 1)
 
     # Perspective-correct barycentrics of the winning face at each covered pixel centre.
-    c = coef[rows]  # (P, 3, 3)
+    c = coef.index_select(0, rows).view(-1, 3, 3)
     cx = (pixel % width).to(c.dtype) + 0.5
     cy = (pixel // width).to(c.dtype) + 0.5
     e = c[..., 0] * cx[:, None] + c[..., 1] * cy[:, None] + c[..., 2]
-    bp = e * inv_z[rows]
+    bp = e * wz.index_select(0, rows)  # e_k / (z_k |area|): sums to 1 / depth
     denom = bp.sum(dim=1, keepdim=True)
-    return Fragments(height, width, pixel, ids[rows], bp / denom, (e.sum(dim=1, keepdim=True) / denom)[:, 0])
+    return Fragments(height, width, pixel, ids.index_select(0, rows), bp / denom, 1.0 / denom[:, 0])
 
 
 def coverage(verts_px: torch.Tensor, faces: torch.Tensor, height: int, width: int) -> torch.Tensor:

@@ -29,7 +29,7 @@ from shapecast.rendering.scene import Stage, render_panel
 
 __all__ = ["render_frames", "render_comparison", "render_strip", "render_skeletons", "THESIS_STRIP_OFFSETS"]
 
-OBSERVED_COLOUR = np.array([0.64, 0.67, 0.72])
+OBSERVED_COLOUR = np.array([0.70, 0.72, 0.76])
 GROUND_TRUTH_COLOUR = np.array([0.27, 0.46, 0.74])
 MODEL_COLOURS = (
     np.array([0.93, 0.49, 0.16]),  # orange

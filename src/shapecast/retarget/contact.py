@@ -1,4 +1,4 @@
-"""Foot contact: planted frames (low and nearly still), horizontal foot speed, SMPL sole heights."""
+"""Foot contact: planted frames (low and nearly still), horizontal foot speed, SMPL soles, ground lift."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import torch
 
 from shapecast.body.smpl import SMPL_JOINT_NAMES, smpl_rest_joints_m
 
-__all__ = ["FOOT_JOINTS", "horizontal_speed_m_s", "planted_mask", "smpl_sole_heights_m", "smpl_sole_points", "lowest_sole_m", "ground_lift_m"]
+__all__ = ["FOOT_JOINTS", "horizontal_speed_m_s", "planted_mask", "smpl_sole_points", "lowest_sole_m", "ground_lift_m"]
 
 FOOT_JOINTS = tuple(SMPL_JOINT_NAMES.index(n) for n in ("left_ankle", "right_ankle", "left_foot", "right_foot"))
 HEIGHT_BAND_M = 0.05
@@ -52,12 +52,6 @@ def _rest_mesh(betas: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
 def _key(betas) -> tuple[float, ...]:
     b = np.zeros(10) if betas is None else np.asarray(betas, np.float64).reshape(10)
     return tuple(float(x) for x in b)
-
-
-def smpl_sole_heights_m(betas=None) -> torch.Tensor:
-    """(4,) rest height of SMPL's ankles and feet (FOOT_JOINTS) above the floor the rest body stands on."""
-    verts, joints = _rest_mesh(_key(betas))
-    return torch.tensor(joints[list(FOOT_JOINTS), 1] - verts[:, 1].min(), dtype=torch.float64)
 
 
 def smpl_sole_points(betas=None) -> list[tuple[int, np.ndarray]]:

@@ -128,8 +128,12 @@ class Retargeter:
         return m @ globals_ @ m.T, pos @ m.T
 
     def __call__(self, rig: RigMotion, fit_ground: bool = True) -> Retargeted:
-        if rig.skeleton is not self.source_skeleton and rig.skeleton.joint_names != self.source_skeleton.joint_names:
-            raise InputError("motion is of another skeleton than this retargeter's", rig.source or None)
+        same = rig.skeleton is self.source_skeleton or (
+            rig.skeleton.joint_names == self.source_skeleton.joint_names
+            and np.allclose(rig.skeleton.offsets_m, self.source_skeleton.offsets_m, atol=1e-9)
+        )
+        if not same:
+            raise InputError("motion is of another skeleton than this retargeter's (build one per skeleton)", rig.source or None)
         if self.joint_map.up is None and rig.up_axis != self.up_axis:
             raise InputError(f"motion's up axis {rig.up_axis!r} is not this retargeter's {self.up_axis!r}", rig.source or None)
         src_g, src_p = self.source_fk(rig)

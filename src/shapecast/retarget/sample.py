@@ -8,7 +8,10 @@ Choices, all recorded in the store's attributes:
 - 120 Hz -> 25 fps by slerp of the SMPL joint rotations and linear translation, after
   retargeting at the source rate (the quality figures stored per sequence are at 120 Hz);
 - actions are the files' action names (``walking_extra/walking_10`` is ``walking``), the folder
-  is kept in the ``folder`` attribute.
+  is kept in the ``folder`` attribute;
+- the clips are kept as they are; ``source_root_jumps`` counts the frames where the source's root
+  orientation jumps by more than 20 degrees in 1/120 s (glitches of the source conversion, in 8 of
+  the 96 clips).
 
 Deterministic: the same source gives the same arrays (tests rebuild and compare).
 """
@@ -18,6 +21,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from shapecast.body.skeletons import cmu_skeleton
 from shapecast.data.formats.cmu import CMU_ACKNOWLEDGEMENT, CMU_FPS, read_cmu_txt
@@ -62,6 +66,18 @@ def cmu_rig_motion(path: str | Path, drop_rest_frame: bool = True) -> tuple[RigM
     return rig, info
 
 
+ROOT_JUMP_DEG = 20.0
+"""A root turning more than this between two 120 Hz frames (2400 deg/s) is a glitch of the source."""
+
+
+def root_jumps(rig: RigMotion, limit_deg: float = ROOT_JUMP_DEG) -> int:
+    """Number of frame-to-frame root orientation changes above ``limit_deg`` (source glitches)."""
+    r = rig.local_rotmats[:, 0]
+    rel = r[:-1].transpose(-1, -2) @ r[1:]
+    cos = ((rel.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1, 1)
+    return int((torch.rad2deg(torch.arccos(cos)) > limit_deg).sum())
+
+
 def build_sample(source: str | Path, output: str | Path, fps: float = SAMPLE_FPS, progress: bool = True) -> dict:
     """Retarget every clip under ``source`` and write the store ``output``; returns a summary
     (sequences, frames per split, mean quality figures)."""
@@ -101,6 +117,7 @@ def build_sample(source: str | Path, output: str | Path, fps: float = SAMPLE_FPS
                 folder=info["folder"],
                 source_fps=rig.fps,
                 dropped_frames=info["dropped_frames"],
+                source_root_jumps=root_jumps(rig),
                 **{f"retarget_{k}": float(report[k]) for k in SUMMARY_KEYS},
             )
             for k in SUMMARY_KEYS:

@@ -184,8 +184,8 @@ def read_bvh(path: str | Path, unit_m: float | None = None) -> RigMotion:
                 root_pos = torch.as_tensor(pos)
             elif np.ptp(pos, axis=0).max() > 1e-6 * max(1.0, np.abs(pos).max()):
                 raise InputError(f"BVH joint {j.name} has per-frame translation channels (bone stretching is not supported)", path)
-            else:
-                offsets[ji] = offsets[ji] + pos[0] if np.allclose(j.offset, 0) else pos[0]
+            else:  # a constant bone translation written as channels: it is the bone's offset
+                offsets[ji] = pos[0]
         col += len(j.channels)
 
     skeleton_units = Skeleton(path.stem, tuple(j.name for j in joints), tuple(j.parent for j in joints), offsets)
