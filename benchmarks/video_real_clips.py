@@ -4,7 +4,7 @@
 
 For each clip: ``shapecast video`` (the same ``run_video``) into a temporary out.mp4 / out.npz,
 then a table of frames, detections, fitted frames and stage times, and from out.mp4 a strip of
-five frames (PNG) and a small animated GIF (every k-th frame, half size) in ``--out``.
+five frames (PNG) and a small animated GIF (every k-th frame, quarter size) in ``--out``.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def main() -> int:
     ap.add_argument("--out", type=Path, default=Path("docs/media"))
     ap.add_argument("--body", default="mannequin")
     ap.add_argument("--seconds", type=float, default=1.0)
-    ap.add_argument("--gif-frames", type=int, default=40)
+    ap.add_argument("--gif-frames", type=int, default=30)
     args = ap.parse_args()
     import imageio.v3 as iio
     from rich.console import Console
@@ -58,7 +58,7 @@ def main() -> int:
                 iio.imwrite(p, strip(frames))
             step = max(1, len(frames) // args.gif_frames)
             with atomic_path(args.out / f"video_{clip.stem}.gif") as p:
-                iio.imwrite(p, frames[::step, ::3, ::3], duration=1000 * step / res.motion.fps, loop=0)
+                iio.imwrite(p, frames[::step, ::4, ::4], duration=1000 * step / res.motion.fps, loop=0)
             t = res.motion.num_frames
             table.add_row(
                 clip.name, str(t), str(int(res.detected.sum())), str(int(res.fitted.sum())), f"{100 * res.fitted.mean():.1f}",

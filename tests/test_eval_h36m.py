@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from shapecast.cli.main import app, main
+from shapecast.cli.main import main
 from shapecast.data.store import StoreWriter
 
 ACTIONS = ("walking", "eating")
@@ -23,7 +23,7 @@ def _synthetic_sequence(rng, lines: int, still: float = 0.25) -> np.ndarray:
     x = amp * np.sin(2 * np.pi * freq * t + phase) + rng.normal(0, 0.3, (1, 99))
     x[:, 0:3] = 1000 * x[:, 0:3]  # translation in mm
     x[:, [48, 49, 50, 63, 64, 65, 90, 91, 92]] = 0.0  # never-moving joints: constant columns
-    x[:, 70] = still  # a constant but non-zero column
+    x[:, 57] = still  # a constant but non-zero column (LeftForeArm about x: moves the hand)
     return x
 
 
@@ -33,7 +33,7 @@ def _write_h36m_tree(root: Path, lines=(420, 390), skip: tuple[str, ...] = ()) -
     for subject in SUBJECTS:
         for action in ACTIONS:
             for sub in ("1", "2"):
-                # column 70 is constant in training, at another value in the test subject: the Euler
+                # column 57 is constant in training, at another value in the test subject: the Euler
                 # protocol un-normalises it to the training mean, MPJPE (Mao) reads it as it is
                 still = 0.4 if subject == "S5" else 0.25
                 x = _synthetic_sequence(rng, lines[int(sub) - 1] + 10 * SUBJECTS.index(subject), still)
@@ -63,7 +63,7 @@ def _rotmat2euler(m):
     return np.array([np.arctan2(m[1, 2] / c, m[2, 2] / c), e2, np.arctan2(m[0, 1] / c, m[0, 0] / c)])
 
 
-def _reference_zero_velocity(data, horizons=(1, 3, 7, 9, 13, 24)) -> dict[str, list[float]]:
+def _reference_zero_velocity(data, horizons=(1, 3, 7, 9, 13, 24), actions=ACTIONS) -> dict[str, list[float]]:
     """The published procedure written out: 25 fps, train stats, constant columns -> mean,
     8 seeded windows, Euler of every triple from column 3, columns 0:6 zeroed, gt std filter."""
     even = {k: v[::2] for k, v in data.items()}
@@ -71,7 +71,7 @@ def _reference_zero_velocity(data, horizons=(1, 3, 7, 9, 13, 24)) -> dict[str, l
     mean, std = train.mean(0), train.std(0)
     ignore = std < 1e-4
     out = {}
-    for action in ACTIONS:
+    for action in actions:
         seqs = {sub: even[("S5", action, sub)].copy() for sub in ("1", "2")}
         for x in seqs.values():
             x[:, ignore] = mean[ignore]
@@ -197,19 +197,22 @@ def test_partial_copy_skips_action_with_warning(tmp_path, capsys):
 
 
 def test_pack_then_evaluate_end_to_end(tmp_path, capsys):
-    """``shapecast pack h36m`` (core) on the file tree, then evaluate: same numbers as the recipe."""
-    if "pack" not in {c.name for c in app.registered_groups} | {c.name for c in app.registered_commands}:
-        pytest.skip("shapecast pack is not available")
-    data = _write_h36m_tree(tmp_path / "h36m", skip=("S6/eating_1",))
-    del data[("S6", "eating", "1")]
+    """``shapecast pack h36m`` on a partial file tree, then evaluate: pack warns about the missing
+    files, the protocol skips the action that lost a test sub-action, the rest equals the recipe."""
+    data = _write_h36m_tree(tmp_path / "h36m", skip=("S6/eating_1", "S5/eating_2"))
+    for key in (("S6", "eating", "1"), ("S5", "eating", "2")):
+        del data[key]
     store = tmp_path / "h36m.h5"
     code, output = _cli(["pack", "h36m", str(tmp_path / "h36m"), "-o", str(store)], capsys)
     assert code == 0, output
+    assert "partial Human3.6M copy" in output and "missing" in output  # (this tree has 2 of the 15 actions)
     out = tmp_path / "res"
     code, output = _cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "martinez8", "-o", str(out), "--renders", "0"], capsys)
     assert code == 0, output
+    assert "skipping 'eating'" in output
     rows = _rows(out)
-    ref = _reference_zero_velocity(data)
+    assert {x["action"] for x in rows} == {"walking", "average"}
+    ref = _reference_zero_velocity({k: v for k, v in data.items() if k[1] == "walking" or k[0] != "S5"}, actions=("walking",))
     got = [next(x["value"] for x in rows if x["action"] == "walking" and x["metric"] == "euler" and x["horizon_ms"] == h) for h in (80, 160, 320, 400, 560, 1000)]
     np.testing.assert_allclose(got, ref["walking"], rtol=1e-4, atol=1e-5)
 

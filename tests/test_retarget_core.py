@@ -201,3 +201,27 @@ def test_planted_mask_low_and_still():
     pos = torch.stack([x, y, torch.zeros_like(t)], -1)[:, None]
     planted = planted_mask(pos, 120.0)[:, 0]
     assert planted[5:115].all() and not planted[130:].any()
+
+
+def test_fit_betas_recovers_bone_lengths_of_a_shaped_smpl_rig():
+    from shapecast.body.smpl import smpl_rest_joints_m
+    from shapecast.retarget.shape import FIT_BONES, fit_betas
+
+    true = np.array([1.5, -1.0, 0.5, 0, 0, 0, 0, 0, 0, 0], np.float32)
+    fitted = fit_betas(smpl_skeleton(true), IDENTITY_MAP)
+    a = smpl_rest_joints_m(torch.as_tensor(true, dtype=torch.float64))
+    b = smpl_rest_joints_m(torch.as_tensor(fitted, dtype=torch.float64))
+    err = max(abs(float((a[i] - a[j]).norm() - (b[i] - b[j]).norm())) for i, j in FIT_BONES)
+    assert err < 0.015
+    assert abs(fitted[0] - true[0]) < 0.6  # the height coefficient is found
+
+
+def test_retarget_with_fitted_betas_scales_legs_about_one():
+    sk = smpl_skeleton(np.array([2.0] + [0] * 9, np.float32))
+    rig = RigMotion(sk, torch.eye(3, dtype=torch.float64).repeat(4, 24, 1, 1), torch.zeros(4, 3, dtype=torch.float64), 30.0)
+    _, zero = retarget(rig, IDENTITY_MAP)
+    _, fit = retarget(rig, IDENTITY_MAP, betas="fit")
+    assert zero.retargeter.scale < 0.95 and abs(fit.retargeter.scale - 1) < 0.02
+    assert fit.motion.betas[0] > 1.0
+    with pytest.raises(Exception, match="fit"):
+        retarget(rig, IDENTITY_MAP, betas="tall")

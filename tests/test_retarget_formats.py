@@ -201,6 +201,9 @@ def test_amc_errors(tmp_path):
     (tmp_path / "short.amc").write_text(text.replace("leg ", "leg 1.0\nxx ", 1).split("xx")[0])
     with pytest.raises(InputError, match="leg"):
         read_asf_amc(tmp_path / "07.asf", tmp_path / "short.amc")
+    (tmp_path / "truncated.amc").write_text(text.rsplit("hand", 1)[0])
+    with pytest.raises(InputError, match="frame 2 lacks hand"):
+        read_asf_amc(tmp_path / "07.asf", tmp_path / "truncated.amc")
     (tmp_path / "not.asf").write_text("hello\n")
     with pytest.raises(InputError, match="bonedata"):
         read_asf_amc(tmp_path / "not.asf", tmp_path / "short.amc")

@@ -82,7 +82,7 @@ def test_convert_cli_writes_motion_and_report(tmp_path, capsys):
     _cmu_text_fixture(clip)
     out, report = tmp_path / "walk.npz", tmp_path / "walk.json"
     with pytest.raises(SystemExit) as code:
-        main(["convert", str(clip), "-o", str(out), "--report", str(report), "--fps", "30"])
+        main(["convert", str(clip), "-o", str(out), "--report", str(report), "--fps", "30", "--contact-sheet", str(tmp_path / "s.png")])
     assert code.value.code == 0
     printed = capsys.readouterr().out
     assert "retarget quality" in printed and "limbs" in printed and "skating" in printed
@@ -92,6 +92,7 @@ def test_convert_cli_writes_motion_and_report(tmp_path, capsys):
     for key in ("limb_mean_deg", "limb_p99_deg", "torso_mean_deg", "skate_source_cm_s", "skate_converted_cm_s", "penetration_cm"):
         assert key in data
     assert data["limb_mean_deg"] < 1e-3 and data["frames"] == 40
+    assert (tmp_path / "s.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_convert_cli_bad_map_is_one_line_exit_2(tmp_path, capsys):

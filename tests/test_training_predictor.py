@@ -145,8 +145,6 @@ def test_predict_cli(checkpoint, tmp_path):
 
 
 @pytest.mark.parametrize("name", sorted(BUNDLED))
-@pytest.mark.skipif(not all((REPO / "src/shapecast/checkpoints" / f).is_file() for f in BUNDLED.values()),
-                    reason="TEMPORARY until the bundled checkpoints are trained on the bundled sample")
 def test_bundled_checkpoints(name):
     path = bundled_checkpoint(name)
     ckpt = load_checkpoint(path)

@@ -1,6 +1,8 @@
 # Martinez residual seq2seq sized for the bundled CMU sample on a CPU: one GRU layer of 256 (the
 # published 1024 runs ~8x slower and overfits 11k training frames), residual velocities, decoder
 # fed its own predictions, action one-hot (MA), Adam instead of the paper's SGD for a short run.
+# As the paper's short-term model it is trained on 10 predicted frames (validation rolls out 25) and
+# the best checkpoint is chosen on the 80-400 ms errors; longer runs overfit the 11k training frames.
 model:
   name: martinez
   cell: gru
@@ -11,24 +13,26 @@ data:
   train_split: train
   val_split: test
   past_frames: 50
-  future_frames: 25
+  future_frames: 10
   weighting: sequence
   use_actions: true
 optim:
   optimizer: adam
   lr: 1.0e-3
+  weight_decay: 1.0e-4
   batch_size: 32
-  iterations: 3000
+  iterations: 1500
   clip_grad_norm: 5.0
 schedule:
   kind: constant_then_linear
-  constant_steps: 1500
+  constant_steps: 750
 loss:
   zero_root_orientation: true
 eval:
   every: 250
   windows: 512
   future_frames: 25
+  horizons_ms: [80, 160, 320, 400]
 run:
   out_dir: runs/cmu_smpl/martinez
   seed: 0

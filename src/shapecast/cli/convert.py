@@ -59,6 +59,8 @@ def convert_command(
     fps: Optional[float] = typer.Option(None, "--fps", help="Output frame rate (default: the source's)."),
     report_path: Optional[Path] = typer.Option(None, "--report", help="Write the quality report as JSON."),
     asf: Optional[Path] = typer.Option(None, "--asf", help="ASF skeleton of an .amc file (default: <subject>.asf beside it)."),
+    sheet: Optional[Path] = typer.Option(None, "--contact-sheet", help="Also draw source beside SMPL for 6 frames (PNG), to check a map by eye."),
+    betas: str = typer.Option("zero", "--betas", help="SMPL shape: 'zero' (mean shape, translation scaled to its legs) or 'fit' (fitted to the source's bone lengths)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Do not print the report table."),
 ) -> None:
     """Retarget a mocap file to SMPL-24 and report how well it carried over."""
@@ -72,12 +74,18 @@ def convert_command(
         raise InputError(f"--fps must be > 0, got {fps}")
     rig = read_rig(file, asf=asf)
     jm = load_joint_map(joint_map) if joint_map is not None else None
-    rig, result = retarget(rig, jm)
+    if betas not in ("zero", "fit"):
+        raise InputError(f"--betas must be zero or fit, got {betas!r}")
+    rig, result = retarget(rig, jm, betas=None if betas == "zero" else "fit")
     report = quality_report(rig, result)
     motion = resample(result.motion, fps) if fps else result.motion
     motion.save(output)
     if report_path is not None:
         atomic_write_text(report_path, json.dumps(report, indent=1, default=_json_default) + "\n")
+    if sheet is not None:
+        from shapecast.retarget.contact_sheet import contact_sheet
+
+        contact_sheet([(file.name, rig, result)], sheet, frames_per_clip=6)
     if not quiet:
         _console.print(report_table(report))
     print(f"wrote {output}: {motion.num_frames} frames at {motion.fps:g} fps ({rig.num_frames} source frames at {rig.fps:g})")

@@ -1,0 +1,30 @@
+"""Evaluation: the field's metrics and protocols, per action x horizon reports, the benchmark suite.
+
+    from shapecast.evaluation import euler_error, mpjpe_mm, PROTOCOLS, evaluate_predictors, load_eval_data
+
+CLI: ``shapecast evaluate`` (``shapecast.evaluation.run``) and ``shapecast benchmark``
+(``shapecast.evaluation.benchmark``).
+"""
+
+from shapecast.evaluation.evaluate import METRICS, EvalData, EvalResult, evaluate_predictor, evaluate_predictors, load_eval_data
+from shapecast.evaluation.metrics import euler_error, euler_features, expmap_error, mpjpe_mm, normalised_mse
+from shapecast.evaluation.protocols import PROTOCOLS, Protocol, SequenceRef, Window, get_protocol
+
+__all__ = [
+    "METRICS",
+    "PROTOCOLS",
+    "EvalData",
+    "EvalResult",
+    "Protocol",
+    "SequenceRef",
+    "Window",
+    "euler_error",
+    "euler_features",
+    "evaluate_predictor",
+    "evaluate_predictors",
+    "expmap_error",
+    "get_protocol",
+    "load_eval_data",
+    "mpjpe_mm",
+    "normalised_mse",
+]

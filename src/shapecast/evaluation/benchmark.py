@@ -28,12 +28,15 @@ An existing ``last.pt`` of the same resolved config is reused unless ``retrain``
 from __future__ import annotations
 
 import copy
+import os
+import platform
 import shlex
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+import torch
 import yaml
 
 from shapecast.errors import InputError
@@ -156,8 +159,10 @@ def run_suite(config_path: str | Path, out_dir: str | Path | None = None, retrai
     command = "shapecast benchmark --config " + shlex.quote(str(config_path)) + (f" -o {shlex.quote(str(out_dir))}" if out_dir else "")
     table = ["| model | parameters | training steps | training time (s) | source |", "|---|---|---|---|---|"]
     table += [f"| {r['label']} | {r['params']:,} | {r['steps']} | {r['train_s']:.0f} | {r['source']} |" for r in rows]
+    machine = f"{os.cpu_count()}-core {platform.machine()} CPU" + (f", {torch.cuda.get_device_name()}" if torch.cuda.is_available() else ", no GPU")
     intro = (
-        f"Regenerate with `{command}` (from the repository root).\n\n"
+        f"Regenerate with `{command}` (from the repository root). Trained and evaluated on a {machine}, "
+        f"device `{device}`; training took {train_s / 60:.1f} min in all.\n\n"
         f"Data: `{suite['data']}`, split `{suite['split']}`; protocol `{suite['protocol']}`. Training settings of every model are in "
         f"`{Path(config_path).as_posix()}` and each run's `config.yaml`; models are scored from their final checkpoint.\n\n"
         + "\n".join(table)

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from shapecast.data.representation import Representation, get_representation
+from shapecast.data.representation import Representation
 from shapecast.errors import InputError
 from shapecast.evaluation.metrics import euler_features, expmap_error, kept_columns, masked_l2, mpjpe_mm, normalised_mse
 from shapecast.evaluation.protocols import Protocol, SequenceRef
@@ -111,7 +111,8 @@ def model_label(predictor) -> str:
     return getattr(predictor, "name", None) or getattr(predictor, "model_name", None) or "model"
 
 
-def _predict(predictor, past: torch.Tensor, frames: int, action: str, actions: tuple[str, ...]) -> torch.Tensor:
+def _predict(predictor, past: torch.Tensor, frames: int, action: str) -> torch.Tensor:
+    """past: (B, T, D) -> (B, frames, D); the action label goes to predictors that take one."""
     kwargs = {}
     if "action" in inspect.signature(predictor.predict_features).parameters:
         kwargs["action"] = [action] * past.shape[0]
@@ -221,7 +222,7 @@ def evaluate_predictors(
             raw = seg[:, context - obs :]
             truth = _Truth(raw, roundtrip(raw), obs, data, betas)
             for k, (p, ctx) in enumerate(zip(predictors, contexts)):
-                future = _predict(p, seg[:, context - ctx : context], fut, action, data.actions)
+                future = _predict(p, seg[:, context - ctx : context], fut, action)
                 if tuple(future.shape) != (len(chunk), fut, seg.shape[-1]):
                     raise InputError(f"model {model_label(p)} returned {tuple(future.shape)}, expected {(len(chunk), fut, seg.shape[-1])}")
                 if not torch.isfinite(future).all():

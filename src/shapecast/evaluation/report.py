@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -152,9 +153,10 @@ def write_report(
     title: str = "shapecast evaluation",
     metrics=METRICS,
     intro: str = "",
+    samples: dict[str, Path] | None = None,
 ) -> dict[str, Path]:
-    """Write results.json, results.csv, report.md (tables, rank table, plots) and config.json into
-    ``out_dir``. Returns {kind: path}."""
+    """Write results.json, results.csv, report.md (tables, rank table, plots, the ``samples``
+    renders) and config.json into ``out_dir``. Returns {kind: path}."""
     out = Path(out_dir)
     rows = result_rows(results, horizons_ms, metrics)
     paths = {"json": out / "results.json", "csv": out / "results.csv", "md": out / "report.md", "config": out / "config.json"}
@@ -187,5 +189,10 @@ def write_report(
             md.append(rank_table_md(results, metric, horizons_ms))
         if f"curves_{metric}" in paths:
             md.append(f"![{metric} per predicted frame]({paths[f'curves_{metric}'].name})\n")
+    if samples:
+        md.append("## Sample predictions\n")
+        md.append("The first window of each action: ground truth, then every model (frames after the last observed one).\n")
+        for label, path in samples.items():
+            md.append(f"![{label}]({Path(os.path.relpath(Path(path).resolve(), out.resolve())).as_posix()})\n")
     atomic_write_text(paths["md"], "\n".join(md))
     return paths

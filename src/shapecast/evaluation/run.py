@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import platform
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import torch
@@ -48,7 +48,7 @@ def load_predictor(path: str | Path, device: str = "cpu"):
     return Predictor.load(path, device=device)
 
 
-def baseline_predictor(name: str, data: EvalData):
+def baseline_predictor(name: str, data: EvalData, device: str = "cpu"):
     """A parameter-free model by name, for the store's representation and fps."""
     from shapecast.models import model_class
     from shapecast.training.predictor import Predictor
@@ -56,7 +56,7 @@ def baseline_predictor(name: str, data: EvalData):
     try:
         if model_class(name).trainable:
             raise InputError(f"model {name!r} must be trained: give its --checkpoint")
-        return Predictor.from_model(name, representation=data.representation.name, fps=data.fps, past_frames=2)
+        return Predictor.from_model(name, representation=data.representation.name, fps=data.fps, past_frames=2, device=device)
     except ValueError as e:
         raise InputError(str(e)) from None
 
@@ -92,8 +92,6 @@ def run_evaluation(
     except ValueError as e:
         raise InputError(str(e)) from None
     if horizons_ms is not None:
-        from dataclasses import replace
-
         protocol = replace(protocol, horizons_ms=tuple(horizons_ms))
     data = load_eval_data(data_path, split)
     try:
@@ -106,7 +104,7 @@ def run_evaluation(
         preds.append(load_predictor(c, device))
         sources.append(Path(c).stem)
     for m in models:
-        preds.append(baseline_predictor(m, data))
+        preds.append(baseline_predictor(m, data, device))
         sources.append(m)
     if not preds:
         raise InputError("nothing to evaluate: give a checkpoint or a model name")
@@ -132,7 +130,9 @@ def run_evaluation(
         "representation": data.representation.name,
         "fps": data.fps,
         "protocol": {k: v for k, v in protocol.__dict__.items() if k != "description"},
-        "models": [{"name": p.name, "source": s} for p, s in zip(preds, sources)],
+        "models": [
+            {"name": p.name, "source": getattr(p, "source", "") or s, "train_config": getattr(p, "train_config", None) or None} for p, s in zip(preds, sources)
+        ],
         "windows_per_action": {a: len(w) for a, w in windows.items()},
         "primary_metric": metric,
         "device": device,
@@ -141,11 +141,14 @@ def run_evaluation(
         "torch": torch.__version__,
         "python": platform.python_version(),
     }
-    paths = write_report(
-        results, out_dir, protocol.horizons_ms, metric, config, title=title or f"shapecast evaluate: {protocol.name} on {Path(data_path).name}", intro=intro
-    )
+    samples: dict[str, Path] = {}
     if renders > 0:
         from shapecast.evaluation.samples import render_samples
 
-        paths.update(render_samples(preds, data, protocol, windows, out_dir, per_action=renders, device=device))
+        samples = render_samples(preds, data, protocol, windows, out_dir, per_action=renders, device=device)
+    paths = write_report(
+        results, out_dir, protocol.horizons_ms, metric, config, title=title or f"shapecast evaluate: {protocol.name} on {Path(data_path).name}",
+        intro=intro, samples=samples,
+    )  # fmt: skip
+    paths.update(samples)
     return EvaluationRun(results, paths, protocol.name, metric, protocol.horizons_ms)

@@ -26,7 +26,7 @@ def _window_predictions(predictors, data: EvalData, protocol: Protocol, window: 
     for p in predictors:
         context = max(int(getattr(p, "past_frames", obs)), obs)
         past = torch.as_tensor(x[window.start + obs - context : window.start + obs][None], device=device)
-        future = _predict(p, past, fut, action, data.actions)[0].cpu().numpy()
+        future = _predict(p, past, fut, action)[0].cpu().numpy()
         preds[p.name] = np.concatenate([gt[:obs], future], axis=0)
     return gt, preds
 
@@ -54,7 +54,7 @@ def render_samples(predictors, data: EvalData, protocol: Protocol, windows: dict
                     return Motion(poses=f.reshape(len(f), 24, 3), betas=betas, fps=data.fps, action=action, predicted_from=obs)
 
                 paths[f"strip_{label}"] = render_strip(
-                    motion(gt), {m: motion(f) for m, f in preds.items()}, out / f"{label}_strip.png", observed_frames=obs, progress=False
+                    motion(gt), {m: motion(f) for m, f in preds.items()}, out / f"{label}_strip.png", observed_frames=obs, size=200, progress=False
                 )
             else:
                 parents = rep.skeleton().parents

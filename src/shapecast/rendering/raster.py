@@ -54,11 +54,12 @@ def _edge_table(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
     return torch.stack([y1 - y2, x2 - x1, x1 * y2 - x2 * y1], dim=-1)
 
 
-def _box_fragments(coef: torch.Tensor, x0, y0, w, h):
+def _box_fragments(coef: torch.Tensor, x0, y0, w, h, ox: int, oy: int):
     """All pixel centres inside the triangles, tested over exactly each triangle's box.
 
     coef: (N, 9) edge coefficients [A0, B0, C0, A1, ...] signed inside-positive; x0, y0, w, h:
-    (N,) boxes. Returns the triangle row (M,), pixel x, y (M,) and edge values (M, 3).
+    (N,) boxes relative to the pixel (ox, oy). Returns the triangle row (M,), relative pixel x, y (M,)
+    and edge values (M, 3).
     """
     counts = w * h
     rows = torch.repeat_interleave(torch.arange(len(counts), device=coef.device), counts)
@@ -69,8 +70,8 @@ def _box_fragments(coef: torch.Tensor, x0, y0, w, h):
     px = x0.index_select(0, rows) + (local - dy * wr)
     py = y0.index_select(0, rows) + dy
     c = coef.index_select(0, rows)
-    cx = px.to(c.dtype) + 0.5
-    cy = py.to(c.dtype) + 0.5
+    cx = (px + ox).to(c.dtype) + 0.5
+    cy = (py + oy).to(c.dtype) + 0.5
     e = torch.stack([torch.addcmul(torch.addcmul(c[:, 3 * k + 2], c[:, 3 * k], cx), c[:, 3 * k + 1], cy) for k in range(3)], 1)
     keep = (e.amin(dim=1) >= 0).nonzero(as_tuple=True)[0]
     return rows.index_select(0, keep), px.index_select(0, keep), py.index_select(0, keep), e.index_select(0, keep)
@@ -94,12 +95,13 @@ def rasterize(
     (no depth test; ``face`` is then arbitrary among the covering faces), e.g. for shadows.
     """
     device = verts_px.device
-    p0, p1, p2 = (verts_px.index_select(0, faces[:, k]) for k in range(3))
+    tri = verts_px.index_select(0, faces.reshape(-1)).view(-1, 3, 3)  # (F, 3 vertices, xyz)
+    x, y = tri[:, :, 0], tri[:, :, 1]
     # Twice the signed area on the y-down screen: negative for front faces.
-    area = (p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1])
-    keep = (torch.minimum(torch.minimum(p0[:, 2], p1[:, 2]), p2[:, 2]) > near) & ((area < 0) if cull_backfaces else (area != 0))
+    area = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0])
+    keep = (tri[:, :, 2].amin(dim=1) > near) & ((area < 0) if cull_backfaces else (area != 0))
     ids = keep.nonzero(as_tuple=True)[0]
-    tri = torch.stack([p.index_select(0, ids) for p in (p0, p1, p2)], dim=1)  # (N, 3 vertices, xyz)
+    tri = tri.index_select(0, ids)
     area = area.index_select(0, ids)
     lo = tri[:, :, :2].amin(dim=1)
     hi = tri[:, :, :2].amax(dim=1)
@@ -113,8 +115,20 @@ def rasterize(
     wz = 1.0 / (tri[:, :, 2] * area.abs()[:, None])
 
     coef = coef.reshape(-1, 9)
-    covered = torch.zeros(height * width, dtype=torch.bool, device=device)
-    zbuf = torch.full((height * width,), _EMPTY, dtype=torch.int64, device=device)
+    empty = torch.zeros(0, dtype=torch.long, device=device)
+    drawn = (w > 0) & (h > 0)
+    if not bool(drawn.any()):
+        none = Fragments(height, width, empty, empty)
+        if with_barycentrics:
+            none.bary, none.depth = torch.zeros(0, 3, device=device), torch.zeros(0, device=device)
+        return none
+    # Buffers only over the drawn triangles' bounding box, in its own row-major order.
+    bx0, by0 = int(x0[drawn].min()), int(y0[drawn].min())
+    rw = int((x0 + w)[drawn].max()) - bx0
+    rh = int((y0 + h)[drawn].max()) - by0
+    x0, y0 = x0 - bx0, y0 - by0
+    covered = torch.zeros(rh * rw, dtype=torch.bool, device=device)
+    zbuf = torch.full((rh * rw,), _EMPTY, dtype=torch.int64, device=device)
     # Chunks of whole triangles with at most _MAX_CANDIDATES box pixels (a bigger triangle alone).
     ends = torch.cumsum(w * h, 0)
     total = int(ends[-1]) if len(ends) else 0
@@ -123,24 +137,25 @@ def rasterize(
     for a, b in zip(bounds[:-1].tolist(), bounds[1:].tolist()):
         if b <= a:
             continue
-        rows, px, py, e = _box_fragments(coef[a:b], x0[a:b], y0[a:b], w[a:b], h[a:b])
+        rows, px, py, e = _box_fragments(coef[a:b], x0[a:b], y0[a:b], w[a:b], h[a:b], bx0, by0)
         rows = rows + a
         if not with_barycentrics:
-            covered[py * width + px] = True
+            covered[py * rw + px] = True
             continue
         frag_inv_z = (e * wz.index_select(0, rows)).sum(dim=1)
         depth_q = (_DEPTH_SCALE / frag_inv_z).clamp(max=2.0**38 - 1).long()
-        zbuf.scatter_reduce_(0, py * width + px, (depth_q << _FACE_BITS) | rows, reduce="amin")
+        zbuf.scatter_reduce_(0, py * rw + px, (depth_q << _FACE_BITS) | rows, reduce="amin")
+    local = (covered if not with_barycentrics else zbuf != _EMPTY).nonzero(as_tuple=True)[0]
+    ly, lx = torch.div(local, rw, rounding_mode="floor"), local % rw
+    pixel = (ly + by0) * width + (lx + bx0)
     if not with_barycentrics:
-        pixel = covered.nonzero(as_tuple=True)[0]
         return Fragments(height, width, pixel, torch.zeros_like(pixel))
-    pixel = (zbuf != _EMPTY).nonzero(as_tuple=True)[0]
-    rows = zbuf[pixel] & ((1 << _FACE_BITS) - 1)
+    rows = zbuf[local] & ((1 << _FACE_BITS) - 1)
 
     # Perspective-correct barycentrics of the winning face at each covered pixel centre.
     c = coef.index_select(0, rows).view(-1, 3, 3)
-    cx = (pixel % width).to(c.dtype) + 0.5
-    cy = (pixel // width).to(c.dtype) + 0.5
+    cx = (lx + bx0).to(c.dtype) + 0.5
+    cy = (ly + by0).to(c.dtype) + 0.5
     e = c[..., 0] * cx[:, None] + c[..., 1] * cy[:, None] + c[..., 2]
     bp = e * wz.index_select(0, rows)  # e_k / (z_k |area|): sums to 1 / depth
     denom = bp.sum(dim=1, keepdim=True)

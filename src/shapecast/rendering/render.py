@@ -222,7 +222,7 @@ def _draw(clip: _Clip, k: int, p: int) -> np.ndarray:
         albedo.append(layer.albedo(i, v.shape[0]))
         offset += v.shape[0]
     image = render_panel(clip.stage, cam, torch.cat(verts), torch.cat(normals), torch.cat(faces), torch.cat(albedo), torch.cat(shadow))
-    return (image.clamp(0, 1) * 255 + 0.5).to(torch.uint8).cpu().numpy()
+    return image.mul_(255).add_(0.5).to(torch.uint8).cpu().numpy()  # every term is within [0, 1]
 
 
 def _status(clip: _Clip, layer: _Layer, i: int, is_gt: bool) -> tuple[str, np.ndarray]:
@@ -275,11 +275,18 @@ def _render_clip(clip: _Clip, labels: bool, progress: bool) -> np.ndarray:
         return np.concatenate(tiles, axis=1)
 
     out = []
-    with _progress(len(clip.frames), "rendering", progress) as bar, ThreadPoolExecutor(_workers()) as pool:
-        task = bar.add_task("rendering", total=len(clip.frames))
-        for image in pool.map(frame, range(len(clip.frames))):
-            out.append(image)
-            bar.advance(task)
+    workers = _workers()
+    threads = torch.get_num_threads()
+    if workers > 1:
+        torch.set_num_threads(1)  # parallel over frames, not inside each small kernel
+    try:
+        with _progress(len(clip.frames), "rendering", progress) as bar, ThreadPoolExecutor(workers) as pool:
+            task = bar.add_task("rendering", total=len(clip.frames))
+            for image in pool.map(frame, range(len(clip.frames))):
+                out.append(image)
+                bar.advance(task)
+    finally:
+        torch.set_num_threads(threads)
     return np.stack(out)
 
 

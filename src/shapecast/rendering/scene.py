@@ -114,20 +114,26 @@ class Stage:
 
 def shadow_mask(
     verts: torch.Tensor, faces: torch.Tensor, camera: Camera, floor_y_m: float, light: np.ndarray, scale: int = 4
-) -> torch.Tensor:
-    # ``faces`` may be a decimated set (see ``shapecast.body.mesh.cluster_faces``): the shadow is blurred.
-    """(H, W) soft shadow in [0, 1]: the mesh flattened onto the floor along the light, rasterised
-    at 1/scale resolution and blurred."""
+) -> tuple[tuple[int, int, int, int], torch.Tensor] | None:
+    """Soft shadow: the mesh flattened onto the floor along the light, rasterised at 1/scale
+    resolution and blurred. ``faces`` may be a decimated set (``shapecast.body.mesh.cluster_faces``).
+    Returns ((y0, y1, x0, x1), values in [0, 1] of that full-resolution box), or None."""
     lt = torch.as_tensor(light, dtype=verts.dtype)
     flat = verts - lt * ((verts[:, 1:2] - floor_y_m) / lt[1])
     flat[:, 1] = floor_y_m + 1e-3
     h, w = camera.height // scale, camera.width // scale
     small = Camera(camera.rotation, camera.eye, camera.focal_px / scale, h, w)
     mask = coverage(small.project(flat), faces, h, w)
-    m = mask.to(torch.float32)[None, None]
+    rows, cols = mask.any(1).nonzero(as_tuple=True)[0], mask.any(0).nonzero(as_tuple=True)[0]
+    if rows.numel() == 0:
+        return None
+    y0, y1 = max(int(rows[0]) - 2, 0), min(int(rows[-1]) + 3, h)
+    x0, x1 = max(int(cols[0]) - 2, 0), min(int(cols[-1]) + 3, w)
+    m = mask[y0:y1, x0:x1].to(torch.float32)[None, None]
     m = F.avg_pool2d(F.pad(m, (1, 1, 1, 1), mode="replicate"), 3, stride=1)
-    m = F.interpolate(m, size=(camera.height, camera.width), mode="bilinear", align_corners=False)
-    return m[0, 0]
+    m = F.interpolate(m, scale_factor=scale, mode="bilinear", align_corners=False)[0, 0]
+    box = (y0 * scale, min(y1 * scale, camera.height), x0 * scale, min(x1 * scale, camera.width))
+    return box, m[: box[1] - box[0], : box[3] - box[2]]
 
 
 def render_panel(
@@ -144,9 +150,10 @@ def render_panel(
     shadow_faces: (F', 3) faces that cast the shadow (a decimated set), None for no shadow.
     Returns (H, W, 3) float RGB in [0, 1]."""
     image = stage.floor_image(camera.eye)
-    if shadow_faces is not None:
-        s = shadow_mask(verts, shadow_faces, camera, stage.floor_y_m, stage.light_world)
-        image = image * (1 - SHADOW_STRENGTH * s[..., None])
+    shadow = None if shadow_faces is None else shadow_mask(verts, shadow_faces, camera, stage.floor_y_m, stage.light_world)
+    if shadow is not None:
+        (y0, y1, x0, x1), s = shadow
+        image[y0:y1, x0:x1] *= 1 - SHADOW_STRENGTH * s[..., None]
     frags = rasterize(camera.project(verts), faces, stage.height, stage.width)
     visible = frags.depth <= stage.floor_depth.view(-1)[frags.pixel] + 0.02  # feet may dip into the floor
     pixel, face, bary = frags.pixel[visible], frags.face[visible], frags.bary[visible]

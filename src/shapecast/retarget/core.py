@@ -240,9 +240,16 @@ def apply_map_unit(rig: RigMotion, joint_map: JointMap) -> RigMotion:
 
 
 def retarget(rig: RigMotion, joint_map: JointMap | None = None, betas=None) -> tuple[RigMotion, Retargeted]:
-    """Convert one rig motion to SMPL-24 (shape ``betas``, default zero) with ``joint_map`` (default:
-    the map the reader suggests or the shipped map that fits). Returns the rig as converted (in
-    the map's length unit) and the result."""
+    """Convert one rig motion to SMPL-24 with ``joint_map`` (default: the map the reader suggests or
+    the shipped map that fits). ``betas``: None (zero, SMPL's mean shape), (10,) values, or "fit"
+    (fitted to the source's bone lengths, ``retarget.shape.fit_betas``). Returns the rig as
+    converted (in the map's length unit) and the result."""
     jm = resolve_map(rig, joint_map)
     rig = apply_map_unit(rig, jm)
+    if isinstance(betas, str):
+        if betas != "fit":
+            raise InputError(f"betas must be values or 'fit', got {betas!r}")
+        from shapecast.retarget.shape import fit_betas
+
+        betas = fit_betas(rig.skeleton, jm)
     return rig, Retargeter(rig.skeleton, jm, rig.up_axis, betas, rig.source or None)(rig)

@@ -48,12 +48,14 @@ def label(frame: np.ndarray, text: str, rgb=(40, 40, 40)) -> np.ndarray:
 
 class SkeletonPainter:
     """Perspective view from +Z (the input camera's side) of SMPL joints in the Y-up world, from a
-    camera that follows the (smoothed) hip centre at a distance that frames a standing body."""
+    camera that follows the (smoothed) centre of the body's box at a distance that frames it."""
 
-    def __init__(self, body_height_m: float, size: int, fov_deg: float = 40.0):
+    def __init__(self, body_extent_m: float, size: int, fov_deg: float = 40.0):
         self.size = size
         self.f = 0.5 * size / np.tan(np.radians(fov_deg) / 2)
-        self.distance = 0.62 * max(body_height_m, 1.0) / np.tan(np.radians(fov_deg) / 2)
+        # Far enough that a body of this extent (in any direction: it may lean towards the camera)
+        # fills about 80 % of the view from its nearest point.
+        self.distance = 0.62 * body_extent_m / np.tan(np.radians(fov_deg) / 2) + 0.5 * body_extent_m
 
     def project(self, joints_m: np.ndarray, centre_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(24, 3) joints, (3,) look-at point -> pixel xy (24, 2) and depth (24,)."""
@@ -100,9 +102,10 @@ def skeleton_panels(joints_m: np.ndarray, predicted: np.ndarray, visible: np.nda
     frames with ``visible`` False are left empty. ``overlay_m`` (T, 24, 3) with NaN where absent:
     a second (predicted) body drawn over the first (sliding forecasts)."""
     shown = joints_m[visible] if visible.any() else joints_m
-    height = float(np.median(np.ptp(shown[:, :, 1], axis=1))) if len(shown) else 1.7
-    painter = SkeletonPainter(max(height, 1.2), size)
-    centre = _smooth_follow((joints_m[:, 1] + joints_m[:, 2]) / 2, visible)
+    extent = float(np.median(np.ptp(shown, axis=1).max(axis=1))) if len(shown) else 1.7
+    painter = SkeletonPainter(max(extent, 1.2) + 0.25, size)  # + the head above its joint
+    box_centre = (joints_m.max(axis=1) + joints_m.min(axis=1)) / 2
+    centre = _smooth_follow(box_centre, visible)
     frames = []
     for t in range(joints_m.shape[0]):
         img = np.full((size, size, 3), BACKGROUND_RGB, np.uint8)

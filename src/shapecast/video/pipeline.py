@@ -89,8 +89,10 @@ class _Stages:
     def stage(self, name: str, total: int | None):
         task = self.progress.add_task(name, total=total) if self.progress is not None else None
         start = time.perf_counter()
+        done = [0]
 
         def advance(n: int = 1):
+            done[0] += n
             if task is not None:
                 self.progress.advance(task, n)
 
@@ -98,8 +100,9 @@ class _Stages:
             yield advance
         finally:
             self.timings[name] = time.perf_counter() - start
-            if task is not None:
-                self.progress.update(task, completed=self.progress.tasks[task].total or 1, total=self.progress.tasks[task].total or 1)
+            if task is not None:  # the container's frame count is an estimate: end the bar full
+                final = max(done[0], 1)
+                self.progress.update(task, total=final, completed=final)
 
 
 def _pad_front(motion: Motion, frames: int) -> Motion:
@@ -254,7 +257,7 @@ def write_video(result: VideoResult, input_path: Path, out_path: Path, cfg: Vide
         _, frames = iter_frames(input_path)
         left_w = max(2, round(info.width * height / info.height))
         size = (left_w + height - (left_w + height) % 2, height)
-        writer = imageio_ffmpeg.write_frames(str(tmp), size, fps=info.fps, quality=7, macro_block_size=1, ffmpeg_log_level="error", output_params=["-preset", "veryfast"])
+        writer = imageio_ffmpeg.write_frames(str(tmp), size, fps=info.fps, quality=7, macro_block_size=1, ffmpeg_log_level="error", output_params=["-preset", "ultrafast"])
         writer.send(None)
         last_left = np.zeros((height, left_w, 3), np.uint8)
         try:

@@ -12,7 +12,7 @@ is M = Rz Ry Rx (root: the R* of its ``order`` line likewise); a bone's global
 rotation is W = W_parent C M C^-1, and its bone vector is W direction * length. In the generic
 skeleton each bone is a joint at the bone's start (its parent's end) carrying that rotation,
 named after the bone; a leaf bone also gets a joint ``<bone>_end`` at its tip - the layout of
-the CMU-38 skeleton. Bones without dofs stay still; a bone missing from a frame keeps zeros.
+the CMU-38 skeleton. Bones without dofs stay still; every frame must give every bone with dofs.
 AMC has no frame rate: CMU's is 120 Hz (``fps``). Line endings LF or CRLF.
 """
 
@@ -275,8 +275,9 @@ def read_amc(asf: AsfSkeleton, path: str | Path) -> tuple[np.ndarray, dict[str, 
                 values[name][i] = _floats(vals, values[name].shape[1], f"frame {i + 1} bone {name}", path)
             elif name not in asf.bones:
                 raise InputError(f"frame {i + 1}: bone {name!r} is not in the ASF skeleton {asf.path.name}", path)
-        if "root" not in frame:
-            raise InputError(f"frame {i + 1} has no root line (truncated file?)", path)
+        missing = [n for n in ("root", *values) if n not in frame]
+        if missing:
+            raise InputError(f"frame {i + 1} lacks {', '.join(missing[:3])} (truncated file?)", path)
     return root, values, degrees
 
 

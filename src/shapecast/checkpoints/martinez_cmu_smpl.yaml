@@ -1,0 +1,62 @@
+model:
+  name: martinez
+  input_dim: 72
+  past_frames: 50
+  num_actions: 8
+  cell: gru
+  hidden_size: 256
+  num_layers: 1
+  residual: true
+  tied: true
+  dropout: 0.0
+  init_scale: 0.04
+data:
+  store: src/shapecast/sample_data/cmu_smpl.h5
+  train_split: train
+  val_split: test
+  past_frames: 50
+  future_frames: 10
+  subsample: none
+  weighting: sequence
+  time_reversal: false
+  use_actions: true
+optim:
+  optimizer: adam
+  lr: 0.001
+  weight_decay: 0.0001
+  betas:
+  - 0.9
+  - 0.999
+  momentum: 0.0
+  clip_grad_norm: 5.0
+  batch_size: 32
+  iterations: 1500
+schedule:
+  kind: constant_then_linear
+  constant_steps: 750
+  step_every: 10000
+  gamma: 0.95
+  milestones: []
+  factors: []
+loss:
+  zero_root_orientation: true
+  zero_translation: false
+  ignore_constant_dims: true
+eval:
+  every: 250
+  windows: 512
+  future_frames: 25
+  seed: 1234567890
+  batch_size: 256
+  horizons_ms:
+  - 80
+  - 160
+  - 320
+  - 400
+run:
+  out_dir: runs/cmu_smpl/martinez
+  seed: 0
+  device: auto
+  num_threads: 1
+  log_every: 10
+  progress: true

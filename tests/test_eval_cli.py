@@ -1,0 +1,61 @@
+"""``shapecast evaluate`` on other layouts and its input errors."""
+
+import json
+
+import numpy as np
+
+from shapecast.cli.main import main
+from shapecast.data.store import StoreWriter
+
+
+def _cli(args, capsys):
+    try:
+        main(args)
+        code = 0
+    except SystemExit as e:
+        code = e.code or 0
+    c = capsys.readouterr()
+    return code, c.out + c.err
+
+
+def _cmu_store(path):
+    rng = np.random.default_rng(1)
+    with StoreWriter(path, kind="cmu", representation="cmu117", fps=25, compression=None) as w:
+        for split in ("train", "test"):
+            for action in ("jumping", "running"):
+                t = np.arange(140)[:, None] / 25.0
+                x = 0.3 * np.sin(2 * np.pi * rng.uniform(0.3, 1.0, (1, 117)) * t + rng.uniform(0, 6, (1, 117)))
+                w.add(f"{split}.{action}_1", x.astype(np.float32), split=split, action=action, subaction="1")
+        w.finish()
+    return path
+
+
+def test_cmu_layout_all_protocol_with_stride(tmp_path, capsys):
+    store = _cmu_store(tmp_path / "cmu.h5")
+    out = tmp_path / "res"
+    code, output = _cli(["evaluate", "-m", "zero_velocity", "-m", "constant_velocity", "--data", str(store), "--protocol", "all", "--stride", "10", "-o", str(out), "--renders", "0"], capsys)
+    assert code == 0, output
+    rows = json.loads((out / "results.json").read_text())
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["windows_per_action"] == {"jumping": 7, "running": 7}  # starts 0, 10, ..., 60 of 140 frames
+    assert cfg["primary_metric"] == "mpjpe_mm"
+    zv = {r["horizon_ms"]: r["value"] for r in rows if r["model"] == "zero_velocity" and r["action"] == "average" and r["metric"] == "mpjpe_mm"}
+    assert list(zv) == [80, 160, 320, 400, 560, 1000] and all(v > 0 for v in zv.values())
+    assert zv[80] < zv[1000]
+    assert "Rank of the average" in (out / "report.md").read_text()
+
+
+def test_input_errors_are_one_line_exit_2(tmp_path, capsys):
+    store = _cmu_store(tmp_path / "cmu.h5")
+    base = ["evaluate", "--data", str(store), "-o", str(tmp_path / "o"), "--renders", "0"]
+    cases = [
+        (["-m", "martinez", "--protocol", "all"], "must be trained"),
+        (["-m", "zero_velocity", "--protocol", "all", "--horizons", "90"], "whole number of frames"),
+        (["-m", "zero_velocity", "--protocol", "martinez8"], "found no usable action"),  # no sub-action 2
+        (["-m", "zero_velocity", "--protocol", "all", "--split", "val"], "no split 'val'"),
+        (["-c", str(tmp_path / "missing.pt"), "--protocol", "all"], "missing.pt"),
+        (["--protocol", "all"], "at least one --checkpoint or --model"),
+    ]
+    for extra, message in cases:
+        code, output = _cli(base + extra, capsys)
+        assert code == 2 and message in output and "Traceback" not in output, (extra, output)
