@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test install sample-data pretrained docs-results clean
+.PHONY: demo test install sample-data pretrained results clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,18 @@ test: $(STAMP)
 
 sample-data: $(STAMP)
 	$(VENV)/bin/shapecast build-sample --source ../shared/data/cmu-li2018 -o src/shapecast/sample_data/cmu_smpl.h5
+
+# The bundled checkpoints: train on the bundled sample, ship the last checkpoint (see docs/models.md).
+pretrained: $(STAMP)
+	for m in dct_mlp martinez; do \
+	  $(VENV)/bin/shapecast train --config configs/cmu_smpl/$$m.yaml && \
+	  cp runs/cmu_smpl/$$m/last.pt src/shapecast/checkpoints/$${m}_cmu_smpl.pt && \
+	  cp runs/cmu_smpl/$$m/config.yaml src/shapecast/checkpoints/$${m}_cmu_smpl.yaml || exit 1; \
+	done
+
+# The committed report of every model on the bundled sample (docs/results/).
+results: $(STAMP)
+	$(VENV)/bin/shapecast benchmark --config benchmarks/suite_cmu_smpl.yaml
 
 clean:
 	rm -rf $(VENV) demo .pytest_cache

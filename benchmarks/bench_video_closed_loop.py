@@ -123,7 +123,7 @@ def main() -> int:
     ap.add_argument("--future-s", type=float, default=1.0)
     ap.add_argument("--checkpoint", default=None)
     ap.add_argument("--iterations", type=int, default=250)
-    ap.add_argument("--out", type=Path, default=Path("closed_loop_results"))
+    ap.add_argument("--out", type=Path, default=Path("results/video_closed_loop"))
     args = ap.parse_args()
     from rich.console import Console
     from rich.progress import Progress

@@ -26,10 +26,10 @@ train:
     lr: 2.0e-3
     weight_decay: 5.0e-5  # thesis Table 4
     batch_size: 32
-    iterations: 200
+    iterations: 300
   schedule:
     kind: constant_then_linear  # thesis 5.1.4: constant, then linear decay to 0
-    constant_steps: 100
+    constant_steps: 150
   loss:
     zero_root_orientation: true  # thesis 4.4.2.1
   eval:
@@ -55,8 +55,11 @@ models:
   - label: dct_mlp
     model: {name: dct_mlp, output_frames: 25, num_blocks: 48}
     train: {data: {time_reversal: true}, optim: {optimizer: adamw, weight_decay: 1.0e-4}}
-  # The pretrained checkpoint shipped in the package (3000 steps, configs/cmu_smpl/dct_mlp.yaml),
-  # loaded, not trained: what longer training of the same network gives on the same test.
+  # The pretrained checkpoints shipped in the package (trained by configs/cmu_smpl/*.yaml),
+  # loaded, not trained: what longer training of the same networks gives on the same test.
   - label: dct_mlp_bundled
     model: {name: dct_mlp}
     checkpoint: src/shapecast/checkpoints/dct_mlp_cmu_smpl.pt
+  - label: martinez_bundled
+    model: {name: martinez}
+    checkpoint: src/shapecast/checkpoints/martinez_cmu_smpl.pt

@@ -46,9 +46,13 @@ def main() -> None:
         if len(predictors) < 2:
             predictors[name] = Predictor.from_model(name, representation="smpl72", fps=gt.fps, past_frames=args.observed)
             used_by[name] = "baseline (no training)"
-    preds = {name.replace("_", " "): p.predict(past, frames=args.predicted) for name, p in predictors.items()}
+    # Models trained with action labels (e.g. the bundled martinez) are told the clip's action.
+    preds = {
+        name.replace("_", " "): p.predict(past, frames=args.predicted, action=motion.action if p.actions else None)
+        for name, p in predictors.items()
+    }
     MEDIA.mkdir(parents=True, exist_ok=True)
-    render_comparison(gt, preds, MEDIA / "rendering_compare.gif", size=320)
+    render_comparison(gt, preds, MEDIA / "rendering_compare.gif", size=320, antialias=2)
     render_strip(gt, preds, MEDIA / "rendering_strip.png", size=224)
     used = {
         "sequence": args.sequence, "source": str(SAMPLE.relative_to(ROOT)), "fps": gt.fps,

@@ -59,3 +59,23 @@ def test_input_errors_are_one_line_exit_2(tmp_path, capsys):
     for extra, message in cases:
         code, output = _cli(base + extra, capsys)
         assert code == 2 and message in output and "Traceback" not in output, (extra, output)
+
+
+def test_sample_renders_are_written_and_linked(tmp_path, capsys):
+    rng = np.random.default_rng(2)
+    store = tmp_path / "smpl.h5"
+    with StoreWriter(store, kind="thesis", representation="smpl72", fps=25, compression=None) as w:
+        for split in ("train", "test"):
+            t = np.arange(110)[:, None] / 25.0
+            poses = 0.3 * np.sin(2 * np.pi * 0.7 * t + rng.uniform(0, 6, (1, 72)))
+            w.add(f"{split}.walk", poses.astype(np.float32), betas=rng.normal(0, 1, 10), split=split, action="walk")
+        w.finish()
+    out = tmp_path / "res"
+    code, output = _cli(["evaluate", "-m", "zero_velocity", "--data", str(store), "--protocol", "thesis1000", "-o", str(out), "--renders", "1"], capsys)
+    assert code == 0, output
+    strip = out / "samples" / "walk_0_strip.png"
+    import imageio.v3 as iio
+
+    image = iio.imread(strip)
+    assert image.ndim == 3 and image.shape[0] > 200 and image.std() > 5  # two rows of bodies, not blank
+    assert "(samples/walk_0_strip.png)" in (out / "report.md").read_text()

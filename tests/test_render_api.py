@@ -80,6 +80,21 @@ def test_deterministic(arms):
     assert np.array_equal(arms, again)
 
 
+def test_antialias_keeps_the_silhouette_and_smooths_its_edge():
+    sharp = render_frames(_motion(["left_up"]), size=SIZE, labels=False)[0]
+    smooth = render_frames(_motion(["left_up"]), size=SIZE, labels=False, antialias=2)[0]
+    hard, soft = _blue(sharp), _blue(smooth)
+    assert (hard & soft).sum() / (hard | soft).sum() > 0.85
+    # Edge pixels mix body and floor: fewer hard jumps of blueness between neighbouring pixels.
+    def jumps(im):
+        b = im[..., 2].astype(int) - im[..., 0].astype(int)
+        return (np.abs(np.diff(b, axis=1)) > 40).sum() + (np.abs(np.diff(b, axis=0)) > 40).sum()
+
+    assert jumps(smooth) < 0.8 * jumps(sharp)
+    with pytest.raises(InputError, match="antialias"):
+        render_frames(_motion(["down"]), size=SIZE, antialias=5)
+
+
 def test_observed_and_predicted_frames_differ_in_colour():
     gt = _motion(["down"] * 4, predicted_from=2)
     frames = render_frames(gt, size=SIZE, labels=False)
@@ -89,6 +104,14 @@ def test_observed_and_predicted_frames_differ_in_colour():
     labelled = render_frames(gt, size=SIZE, frames=[3])
     diff = np.abs(labelled[0].astype(int) - frames[3].astype(int)).sum(-1) > 0
     assert diff.any() and not diff[SIZE // 3 : 2 * SIZE // 3, SIZE // 3 : 2 * SIZE // 3].any()
+
+
+def test_a_forecast_shown_alone_is_labelled_as_one():
+    fc = _motion(["down", "down", "left_up"], predicted_from=2)
+    truth = render_frames(fc, size=SIZE, labels=False)[2]
+    forecast = render_frames(fc, size=SIZE, labels=False, ground_truth_label="observed + forecast (model)")[2]
+    assert _blue(truth).mean() > 0.03 and _blue(forecast).mean() < 0.2 * _blue(truth).mean()  # orange, not blue
+    assert _saturated(forecast).mean() > 0.03
 
 
 def test_predictions_align_and_lay_out():
@@ -177,7 +200,7 @@ def test_skeletons_of_other_rigs():
         rest = rest - [0, rest[:, 1].min(), 0]
         moved = rest.copy()
         moved[:, 0] += 0.02 * np.arange(len(rest))  # a shear: not the rest pose
-        frames = render_skeletons(np.stack([rest, moved]), {}, skel.parents, None, fps=25, predicted_from=0, size=SIZE, progress=False)
+        frames = render_skeletons(np.stack([rest, moved]), {}, skel.parents, None, fps=25, predicted_from=0, size=SIZE, labels=False, progress=False)
         assert frames.shape == (2, SIZE, SIZE, 3)
         m = _blue(frames[0])
         assert 0.005 < m.mean() < 0.3
@@ -189,6 +212,22 @@ def test_skeletons_of_other_rigs():
     assert 0.005 < _blue(skeleton_frames[0]).mean() < _blue(render_frames(gt, size=SIZE, labels=False)[0]).mean()
     with pytest.raises(InputError):
         render_skeletons(np.zeros((2, 5, 3)), {}, skel.parents, None, fps=25)
+
+
+def test_skeleton_facing_from_named_hips():
+    """A skeleton whose hips say it faces +X is seen from the front: its left side (-Z when facing
+    +X) is on the image's right, so a raised left hand is right of the body's middle."""
+    from shapecast.rendering.render import hips_of
+
+    names = ("hips", "LeftUpLeg", "LeftFoot", "RightUpLeg", "RightFoot", "Spine", "Head", "LeftHand", "RightHand")
+    parents = (-1, 0, 1, 0, 3, 0, 5, 5, 5)
+    assert hips_of(names) == (1, 3)
+    # Facing +X: left is -Z. Left hand raised above the head.
+    pose = np.array([[0, 0.9, 0], [0, 0.9, -0.1], [0, 0.0, -0.1], [0, 0.9, 0.1], [0, 0.0, 0.1],
+                     [0, 1.4, 0], [0, 1.7, 0], [0, 2.0, -0.25], [0, 1.0, 0.25]], np.float32)  # fmt: skip
+    frames = render_skeletons(pose[None], {}, parents, None, fps=25, predicted_from=0, hips=hips_of(names), size=SIZE, labels=False, progress=False)
+    ys, xs = np.nonzero(_blue(frames[0]))
+    assert xs[ys <= ys.min() + 2].mean() > np.median(xs) + 2
 
 
 def test_smpl_body_renders_from_a_synthetic_model(tmp_path):

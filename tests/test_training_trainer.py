@@ -81,7 +81,7 @@ def test_outputs_config_and_best_checkpoint(store, tmp_path):
     assert set(result.zero_velocity) >= {"euler_80ms", "euler_160ms", "euler_320ms", "euler_400ms"}
     # Root orientation (thesis) and the constant last joint are left out of the loss.
     assert best["loss_dims_ignored"] == [0, 1, 2, 69, 70, 71]
-    assert (tmp_path / "tensorboard").is_dir()
+    assert (tmp_path / "tensorboard").is_dir() and (tmp_path / "curves.png").stat().st_size > 10_000
     rows = (tmp_path / "val.csv").read_text().splitlines()
     assert rows[0].startswith("step,loss,euler_80ms") and len(rows) == 3  # steps 4 and 8
 
@@ -126,11 +126,23 @@ def test_config_file_overrides_and_errors(tmp_path):
 
 
 def test_shipped_configs_are_valid():
+    from shapecast.models import build_model
+    from shapecast.training.trainer import _resolve_model
+
     paths = sorted((REPO / "configs").rglob("*.yaml"))
-    assert len(paths) >= 9
+    assert len(paths) >= 13
     for path in paths:
         cfg = load_config(path)
-        assert cfg.model["name"] and cfg.optim.iterations > 0, path
+        dim = 99 if path.parent.name == "h36m" else 72
+        resolved = _resolve_model(cfg, dim, 15 if cfg.data.use_actions else 0)
+        model = build_model(resolved.pop("name"), resolved)  # every model setting is known and valid
+        assert model.config.past_frames == cfg.data.past_frames and cfg.optim.iterations > 0, path
+    thesis = load_config(REPO / "configs/thesis/srivastava.yaml")
+    assert (thesis.optim.lr, thesis.optim.weight_decay, thesis.model["num_layers"], thesis.model["hidden_size"]) == (1e-3, 5e-5, 3, 512)
+    assert (thesis.data.past_frames + thesis.data.future_frames, thesis.data.subsample) == (99, "window-2")
+    ma = load_config(REPO / "configs/h36m/martinez_ma.yaml")
+    assert (ma.optim.optimizer, ma.optim.lr, ma.optim.clip_grad_norm, ma.optim.batch_size, ma.optim.iterations) == ("sgd", 0.005, 5.0, 16, 100000)
+    assert (ma.schedule.kind, ma.schedule.step_every, ma.schedule.gamma, ma.model["hidden_size"], ma.data.use_actions) == ("step", 10000, 0.95, 1024, True)
 
 
 def test_ddp_two_processes_on_gloo(store, tmp_path):
@@ -175,3 +187,28 @@ def test_ddp_two_processes_on_gloo(store, tmp_path):
     for k, v in model.state_dict().items():
         torch.testing.assert_close(ddp_state[k], v, atol=1e-6, rtol=1e-5)
     assert not torch.equal(ddp_state["fc_out.weight"], build_model("dct_mlp", {k: v for k, v in resolved.items() if k != "name"}).fc_out.weight)
+
+
+def test_ctrl_c_saves_last_checkpoint_and_resume_continues(store, tmp_path):
+    """SIGINT during `shapecast train` stops at a step boundary, writes last.pt, exits cleanly."""
+    import signal
+    import time
+
+    cfg = config(store, tmp_path / "run", optim={"iterations": 1_000_000}, eval={"every": 1_000_000})
+    cfg_path = tmp_path / "c.yaml"
+    cfg_path.write_text(yaml.safe_dump(cfg.to_dict()))
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "shapecast", "train", "--config", str(cfg_path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    deadline = time.time() + 120
+    while not (tmp_path / "run" / "config.yaml").exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    time.sleep(1.5)  # some training steps
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err[-2000:]
+    assert "interrupted" in out
+    step = _state(tmp_path / "run" / "last.pt")["step"]
+    assert 0 < step < 1_000_000
+    resumed = train(config(store, tmp_path / "run", optim={"iterations": step + 2}, eval={"every": 1_000_000}), resume=True)
+    assert resumed.step == step + 2

@@ -156,3 +156,45 @@ def test_select_track_keeps_the_large_central_person(clip):
     kept, tracks, chosen = select_track(jumped)
     assert tracks == 2 and chosen == 0
     assert kept.detected[:30].all() and not kept.detected[30:].any()
+
+
+def test_forecast_holds_axes_the_model_never_saw_move():
+    from shapecast.data.motion import Motion
+    from shapecast.training.predictor import Predictor
+    from shapecast.video.fit import FitResult
+    from shapecast.video.pipeline import forecast_latest
+
+    std = np.full(72, 0.5, np.float32)
+    std[54] = 1e-3  # an axis the training data kept still (as the elbow twist of retargeted CMU)
+    predictor = Predictor.from_model("zero_velocity", fps=25.0, past_frames=10, mean=np.zeros(72, np.float32), std=std)
+    poses = np.zeros((30, 24, 3), np.float32)
+    poses[:, 18, 0] = 0.3  # dim 54: 300 std away from the training mean
+    poses[:, 4, 0] = np.linspace(0.0, 4.0, 30)  # ends beyond mean + 5 std = 2.5
+    motion = Motion(poses=poses, fps=25.0)
+    fit = FitResult(poses, np.zeros(10), np.zeros((30, 3)), np.ones(30, bool), np.zeros(30, int), None, {})
+    out = forecast_latest(motion, fit, predictor, seconds=0.4)
+    pred = out.poses[out.predicted_from :]
+    assert pred.shape == (10, 24, 3)
+    np.testing.assert_allclose(out.poses[: out.predicted_from], poses[-10:])  # observed part unchanged
+    np.testing.assert_allclose(pred[:, 18, 0], 0.3)  # held at the fitted value, not the model's
+    np.testing.assert_allclose(pred[:, 4, 0], 2.5, atol=1e-6)  # the model saw the clipped input
+
+
+def test_mediapipe_left_right_swaps_are_undone(clip):
+    from shapecast.video.landmarks import LEGS, MIRROR, fix_front_back, fix_leg_swaps
+
+    lm = clip[2]
+    assert fix_front_back(lm)[1] == 0 and fix_leg_swaps(lm)[1] == 0  # nothing to undo: untouched
+    swapped = lm.world_m.copy(), lm.image_xy.copy(), lm.visibility.copy()
+    for a in swapped:
+        a[10:18] = a[10:18][:, MIRROR]  # MediaPipe read frames 10..17 as seen from the back
+    legs = np.arange(33)
+    legs[LEGS] = MIRROR[LEGS]
+    for a in swapped:
+        a[30:34] = a[30:34][:, legs]  # and mixed up the legs in 30..33
+    bad = Landmarks(*swapped, lm.detected, lm.confidence, lm.width, lm.height, lm.fps)
+    fixed, flipped = fix_front_back(bad)
+    fixed, leg_frames = fix_leg_swaps(fixed)
+    assert (flipped, leg_frames) == (8, 4)
+    np.testing.assert_array_equal(fixed.world_m, lm.world_m)
+    np.testing.assert_array_equal(fixed.image_xy, lm.image_xy)

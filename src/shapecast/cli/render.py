@@ -46,12 +46,14 @@ def register(app: typer.Typer) -> None:
         frames: str = typer.Option(None, "--frames", help="Only frames START:STOP of the ground truth."),
         observed: int = typer.Option(None, "--observed", help="Frames of observed input (default: the file's predicted_from)."),
         sequence: str = typer.Option(None, "--sequence", help="Sequence name, for files that hold several."),
+        antialias: int = typer.Option(None, "--antialias", help="Draw N times larger and average down: 1 (off, default for animations), 2 (default for strips), 3, 4."),
     ) -> None:
         """Render MOTION (with --compare predictions beside it): ground truth, predictions and
         observed frames in their own colours, labelled with frame, time and status."""
         from shapecast.data.formats import SkeletonMotion, read_any
         from shapecast.errors import InputError
         from shapecast.rendering import render_comparison, render_skeletons, render_strip
+        from shapecast.rendering.render import hips_of
 
         gt = read_any(motion, sequence=sequence)
         predictions = {}
@@ -70,13 +72,16 @@ def register(app: typer.Typer) -> None:
             pred_m = {n: p.joints_m().numpy() for n, p in predictions.items()}
             result = render_skeletons(
                 gt.joints_m().numpy(), pred_m, gt.skeleton.parents, output, fps=gt.fps, predicted_from=start,
-                size=size or 512, layout=layout, out_fps=fps,
+                hips=hips_of(gt.skeleton.joint_names), size=size or (256 if strip else 512), layout=layout, out_fps=fps,
+                frames=_frames(frames), antialias=antialias or 1,
             )  # fmt: skip
         elif strip:
-            result = render_strip(gt, predictions, output, observed_frames=observed, size=size or 256, body=body, smpl_model=smpl_model)
+            result = render_strip(
+                gt, predictions, output, observed_frames=observed, size=size or 256, body=body, smpl_model=smpl_model, antialias=antialias or 2
+            )
         else:
             result = render_comparison(
                 gt, predictions, output, size=size or 512, fps=fps, body=body, smpl_model=smpl_model, layout=layout,
-                frames=_frames(frames), observed_frames=observed,
+                frames=_frames(frames), antialias=antialias or 1, observed_frames=observed,
             )  # fmt: skip
         _out.print(f"wrote {result}")

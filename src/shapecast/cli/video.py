@@ -11,7 +11,7 @@ import typer
 def register(app: typer.Typer) -> None:
     @app.command("video")
     def video(
-        input: Path = typer.Argument(..., help="Input video (.mp4, .mov, ... anything ffmpeg reads) of one person."),
+        input: Path = typer.Argument(..., help="Input video (.mp4, .mov, ... anything ffmpeg reads) of a person."),
         output: Path = typer.Option(..., "--output", "-o", help="Output .mp4 (input | fitted body, then forecast); <stem>.npz is written beside it."),
         seconds: float = typer.Option(1.0, "--seconds", "-s", help="Seconds to predict after the last frame."),
         checkpoint: Path = typer.Option(None, "--checkpoint", "-c", help="Trained checkpoint (default: the bundled one)."),

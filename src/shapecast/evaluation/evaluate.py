@@ -31,7 +31,7 @@ import torch
 from shapecast.data.representation import Representation
 from shapecast.errors import InputError
 from shapecast.evaluation.metrics import euler_features, expmap_error, kept_columns, masked_l2, mpjpe_mm, normalised_mse
-from shapecast.evaluation.protocols import Protocol, SequenceRef
+from shapecast.evaluation.protocols import Protocol, SequenceRef, horizon_frames
 
 __all__ = ["METRICS", "EvalData", "EvalResult", "load_eval_data", "evaluate_predictor", "evaluate_predictors", "model_label"]
 
@@ -103,7 +103,7 @@ class EvalResult:
 
     def value(self, action: str, metric: str, horizon_ms: float) -> float:
         curve = self.average()[metric] if action == "average" else self.curves[action][metric]
-        return float(curve[round(horizon_ms * self.fps / 1000.0) - 1])
+        return float(curve[horizon_frames(horizon_ms, self.fps) - 1])
 
 
 def model_label(predictor) -> str:

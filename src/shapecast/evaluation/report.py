@@ -154,6 +154,7 @@ def write_report(
     metrics=METRICS,
     intro: str = "",
     samples: dict[str, Path] | None = None,
+    notes: list[str] | None = None,
 ) -> dict[str, Path]:
     """Write results.json, results.csv, report.md (tables, rank table, plots, the ``samples``
     renders) and config.json into ``out_dir``. Returns {kind: path}."""
@@ -172,6 +173,7 @@ def write_report(
     r0 = results[0]
     counts = [f"{a}: {n}" + (f" ({r0.distinct[a]} distinct)" if r0.distinct.get(a, n) != n else "") for a, n in r0.windows.items()]
     md.append(f"Protocol `{r0.protocol}`, {len(counts)} actions, windows per action: {', '.join(counts)}. Bold: lowest of each action and horizon.\n")
+    md.extend(f"Note: {n}.\n" for n in notes or [])
     for metric in ("euler", "mpjpe_mm"):
         if metric in metrics:
             png = plot_curves(results, metric, out / f"curves_{metric}.png")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import platform
 import time
+import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -114,7 +115,16 @@ def run_evaluation(
         if rep != data.representation.name:
             raise InputError(f"model {p.name} predicts {rep} features, the store holds {data.representation.name}", data_path)
 
-    windows = protocol.windows(data.sequences)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        windows = protocol.windows(data.sequences)
+    notes = [str(w.message) for w in caught]
+    for note in notes:
+        warnings.warn(note, stacklevel=2)
+    tested = {s.action for s in data.sequences}
+    untested = [a for a in data.actions if a not in tested]
+    if untested:
+        notes.append(f"actions of the store without a sequence in split {split!r}: {', '.join(untested)}")
     if not windows:
         raise InputError(f"protocol {protocol.name} found no usable action in split {split!r}", data_path)
     started = time.perf_counter()
@@ -148,7 +158,7 @@ def run_evaluation(
         samples = render_samples(preds, data, protocol, windows, out_dir, per_action=renders, device=device)
     paths = write_report(
         results, out_dir, protocol.horizons_ms, metric, config, title=title or f"shapecast evaluate: {protocol.name} on {Path(data_path).name}",
-        intro=intro, samples=samples,
+        intro=intro, samples=samples, notes=notes,
     )  # fmt: skip
     paths.update(samples)
     return EvaluationRun(results, paths, protocol.name, metric, protocol.horizons_ms)

@@ -27,7 +27,7 @@ from shapecast.rendering.labels import draw_text, label_panel, to_rgb8
 from shapecast.rendering.output import GIF_MAX_FPS, check_output_path, write_frames, write_png
 from shapecast.rendering.scene import Stage, render_panel
 
-__all__ = ["render_frames", "render_comparison", "render_strip", "render_skeletons", "THESIS_STRIP_OFFSETS"]
+__all__ = ["render_frames", "render_comparison", "render_strip", "render_skeletons", "hips_of", "THESIS_STRIP_OFFSETS"]
 
 OBSERVED_COLOUR = np.array([0.70, 0.72, 0.76])
 GROUND_TRUTH_COLOUR = np.array([0.27, 0.46, 0.74])
@@ -155,8 +155,20 @@ def _root_facing(motion: Motion) -> np.ndarray:
     return facing_direction(rotvec_to_rotmat(torch.as_tensor(motion.poses[:, 0], dtype=torch.float64)).numpy())
 
 
+def hips_of(joint_names: Sequence[str]) -> tuple[int, int] | None:
+    """(left, right) hip joint indices from joint names (SMPL, H3.6M, CMU, BVH styles), or None."""
+    names = [n.lower() for n in joint_names]
+    for part in ("upleg", "femur", "thigh", "hip"):
+        left = [i for i, n in enumerate(names) if part in n and (n.startswith("l") or "left" in n) and "hipjoint" not in n]
+        right = [i for i, n in enumerate(names) if part in n and (n.startswith("r") or "right" in n) and "hipjoint" not in n]
+        if left and right:
+            return left[0], right[0]
+    return None
+
+
 def _hips_facing(joints_m: np.ndarray, left: int, right: int) -> np.ndarray:
-    """Facing from the hips: left-to-right... the body faces ``left x up`` (left on +X faces +Z)."""
+    """Mean facing direction from the hips: a body whose left hip is towards ``side`` faces
+    ``side x up`` (left on +X: facing +Z, as SMPL)."""
     side = (joints_m[:, left] - joints_m[:, right]).mean(0)
     f = np.cross(side, [0.0, 1.0, 0.0])
     f[1] = 0
@@ -179,13 +191,24 @@ class _Clip:
     stage: Stage
     fps: float
     n_obs: int | None
+    antialias: int = 1  # panels are drawn this many times larger and averaged down
 
 
 def _prepare(
-    layers: list[_Layer], layout: str, frames: np.ndarray, fps: float, n_obs: int | None, size: tuple[int, int], smooth_s: float = 0.5
+    layers: list[_Layer],
+    layout: str,
+    frames: np.ndarray,
+    fps: float,
+    n_obs: int | None,
+    size: tuple[int, int],
+    smooth_s: float = 0.5,
+    antialias: int = 1,
 ) -> _Clip:
     if layout not in ("side", "overlay"):
         raise InputError(f"layout must be 'side' or 'overlay', got {layout!r}")
+    if antialias not in (1, 2, 3, 4):
+        raise InputError(f"antialias must be 1 (off), 2, 3 or 4, got {antialias!r}")
+    size = (size[0] * antialias, size[1] * antialias)
     gt = layers[0]
     floor_y = math.inf
     for i in range(0, len(frames), 64):
@@ -201,7 +224,7 @@ def _prepare(
     )
     target_dist = float(np.linalg.norm((cams[0][0].eye - groups[0][0][0].mean(axis=0))[[0, 2]]))
     stage = Stage.build(cams[0][0], floor_y, target_dist)
-    return _Clip(panels, frames, cams, stage, fps, n_obs)
+    return _Clip(panels, frames, cams, stage, fps, n_obs, antialias)
 
 
 def _draw(clip: _Clip, k: int, p: int) -> np.ndarray:
@@ -222,6 +245,8 @@ def _draw(clip: _Clip, k: int, p: int) -> np.ndarray:
         albedo.append(layer.albedo(i, v.shape[0]))
         offset += v.shape[0]
     image = render_panel(clip.stage, cam, torch.cat(verts), torch.cat(normals), torch.cat(faces), torch.cat(albedo), torch.cat(shadow))
+    if clip.antialias > 1:
+        image = torch.nn.functional.avg_pool2d(image.permute(2, 0, 1)[None], clip.antialias)[0].permute(1, 2, 0).contiguous()
     return image.mul_(255).add_(0.5).to(torch.uint8).cpu().numpy()  # every term is within [0, 1]
 
 
@@ -229,7 +254,8 @@ def _status(clip: _Clip, layer: _Layer, i: int, is_gt: bool) -> tuple[str, np.nd
     if not layer.predicted[i]:
         return "observed", OBSERVED_COLOUR * 0.8
     after_ms = (i - (clip.n_obs or 0) + 1) / clip.fps * 1000
-    return (f"ground truth +{after_ms:.0f} ms" if is_gt else f"predicted +{after_ms:.0f} ms"), layer.colour * 0.85
+    truth = is_gt and layer.name == "ground truth"
+    return (f"ground truth +{after_ms:.0f} ms" if truth else f"predicted +{after_ms:.0f} ms"), layer.colour * 0.85
 
 
 def _labelled(clip: _Clip, k: int, panel: list[_Layer], image: np.ndarray, is_gt: bool) -> np.ndarray:
@@ -308,6 +334,7 @@ def _motion_layers(
     smpl_model,
     observed_frames: int | None,
     device,
+    ground_truth_label: str = "ground truth",
 ) -> tuple[list[_Layer], int | None]:
     if not isinstance(ground_truth, Motion):
         raise InputError(f"ground truth must be a Motion, got {type(ground_truth).__name__}")
@@ -317,14 +344,19 @@ def _motion_layers(
         raise InputError(f"observed frames {n_obs} outside 0..{ground_truth.num_frames}", ground_truth.source or None)
     t = ground_truth.num_frames
     gt_future = np.arange(t) >= (t if n_obs is None else n_obs)
-    gt_layer = _body_layer(ground_truth, gt_future, "ground truth", GROUND_TRUTH_COLOUR, body, smpl_model, device)
+    # A "ground truth" that is itself a forecast (e.g. ``predict --render``) gets a model's colour.
+    is_truth = ground_truth_label == "ground truth"
+    colours = MODEL_COLOURS if is_truth else MODEL_COLOURS[1:] + MODEL_COLOURS[:1]
+    gt_layer = _body_layer(
+        ground_truth, gt_future, ground_truth_label, GROUND_TRUTH_COLOUR if is_truth else MODEL_COLOURS[0], body, smpl_model, device
+    )
     gt_layer.facing = _root_facing(ground_truth)
     layers = [gt_layer]
     for j, (name, pred) in enumerate(predictions.items()):
         if not isinstance(pred, Motion):
             raise InputError(f"prediction {name!r} must be a Motion, got {type(pred).__name__}")
         aligned, predicted = _aligned(ground_truth, pred, name, n_obs)
-        layers.append(_body_layer(aligned, predicted, name, MODEL_COLOURS[j % len(MODEL_COLOURS)], body, smpl_model, device))
+        layers.append(_body_layer(aligned, predicted, name, colours[j % len(colours)], body, smpl_model, device))
     return layers, n_obs
 
 
@@ -354,6 +386,8 @@ def render_frames(
     frames: slice | Sequence[int] | None = None,
     observed_frames: int | None = None,
     labels: bool = True,
+    antialias: int = 1,
+    ground_truth_label: str = "ground truth",
     progress: bool = False,
     device: str | torch.device = "cpu",
 ) -> np.ndarray:
@@ -366,12 +400,15 @@ def render_frames(
     betas read as SMPL-X betas), "smpl" (needs ``smpl_model`` or $SHAPECAST_SMPL_DIR) or
     "skeleton". layout: "side" (one panel per motion, P = 1 + len(predictions)) or "overlay"
     (one panel). fps: output rate (frames are skipped to reach it; None = the motion's).
+    antialias: draw each panel 2-4 times larger and average it down (smooth edges, ~a^2 slower).
+    ground_truth_label: the first panel's name; anything but "ground truth" marks the reference
+    as a forecast itself (its frames after ``predicted_from`` are "predicted", in a model colour).
     """
     if size < 32 or size % 2:
         raise InputError(f"size must be an even number >= 32, got {size}")
-    layers, n_obs = _motion_layers(ground_truth, predictions, body, smpl_model, observed_frames, device)
+    layers, n_obs = _motion_layers(ground_truth, predictions, body, smpl_model, observed_frames, device, ground_truth_label)
     idx, _ = _output_frames(ground_truth.num_frames, ground_truth.fps, fps, frames, None)
-    clip = _prepare(layers, layout, idx, ground_truth.fps, n_obs, (size, size))
+    clip = _prepare(layers, layout, idx, ground_truth.fps, n_obs, (size, size), antialias=antialias)
     return _render_clip(clip, labels, progress)
 
 
@@ -387,6 +424,8 @@ def render_comparison(
     layout: str = "side",
     frames: slice | Sequence[int] | None = None,
     observed_frames: int | None = None,
+    antialias: int = 1,
+    ground_truth_label: str = "ground truth",
     progress: bool = True,
     device: str | torch.device = "cpu",
 ) -> Path:
@@ -395,13 +434,16 @@ def render_comparison(
     ``render_frames``; GIFs play at most at 50 fps (frames are skipped above that)."""
     out_path = check_output_path(out_path)
     if out_path.suffix.lower() == ".png":
-        return render_strip(ground_truth, predictions, out_path, body=body, smpl_model=smpl_model, observed_frames=observed_frames, progress=progress, device=device)
+        return render_strip(
+            ground_truth, predictions, out_path, body=body, smpl_model=smpl_model, observed_frames=observed_frames,
+            ground_truth_label=ground_truth_label, progress=progress, device=device,
+        )  # fmt: skip
     max_fps = GIF_MAX_FPS if out_path.suffix.lower() == ".gif" else None
     if size < 32 or size % 2:
         raise InputError(f"size must be an even number >= 32, got {size}")
-    layers, n_obs = _motion_layers(ground_truth, predictions, body, smpl_model, observed_frames, device)
+    layers, n_obs = _motion_layers(ground_truth, predictions, body, smpl_model, observed_frames, device, ground_truth_label)
     idx, out_fps = _output_frames(ground_truth.num_frames, ground_truth.fps, fps, frames, max_fps)
-    clip = _prepare(layers, layout, idx, ground_truth.fps, n_obs, (size, size))
+    clip = _prepare(layers, layout, idx, ground_truth.fps, n_obs, (size, size), antialias=antialias)
     images = _render_clip(clip, True, progress)
     return write_frames(images, out_path, out_fps)
 
@@ -447,14 +489,17 @@ def render_strip(
     size: int = 256,
     body: str = "mannequin",
     smpl_model: str | Path | None = None,
+    antialias: int = 2,
+    ground_truth_label: str = "ground truth",
     progress: bool = True,
     device: str | torch.device = "cpu",
 ) -> Path:
     """A PNG like the thesis's Figures 41-44: one row per motion (ground truth first), one column
     per frame ``offsets`` after the last observed one (offset 1 = the first predicted frame).
-    Offsets beyond the ground truth's end are left out. Cells are ``size`` high, 3/4 as wide."""
+    Offsets beyond the ground truth's end are left out. Cells are ``size`` high, 3/4 as wide,
+    drawn ``antialias`` times larger and averaged down."""
     out_path = check_output_path(out_path, (".png",))
-    layers, n_obs = _motion_layers(ground_truth, predictions, body, smpl_model, observed_frames, device)
+    layers, n_obs = _motion_layers(ground_truth, predictions, body, smpl_model, observed_frames, device, ground_truth_label)
     if n_obs is None or n_obs < 1:
         raise InputError("a strip needs observed frames: set predicted_from or observed_frames", ground_truth.source or None)
     offsets = [int(o) for o in offsets if n_obs - 1 + int(o) < ground_truth.num_frames]
@@ -462,7 +507,7 @@ def render_strip(
         raise InputError(f"no strip frame falls inside the {ground_truth.num_frames} frames", ground_truth.source or None)
     idx = np.array([n_obs - 1 + o for o in offsets])
     cell = (size, (size * 3 // 4) // 2 * 2)
-    clip = _prepare(layers, "side", idx, ground_truth.fps, n_obs, cell, smooth_s=0.0)
+    clip = _prepare(layers, "side", idx, ground_truth.fps, n_obs, cell, smooth_s=0.0, antialias=antialias)
     return write_png(_strip(clip, offsets, progress, cell), out_path)
 
 
@@ -478,6 +523,10 @@ def render_skeletons(
     size: int = 512,
     layout: str = "side",
     out_fps: float | None = None,
+    frames: slice | Sequence[int] | None = None,
+    labels: bool = True,
+    antialias: int = 1,
+    ground_truth_label: str = "ground truth",
     progress: bool = True,
 ) -> Path | np.ndarray:
     """Skeleton-only motions (H3.6M-32, CMU-38, any rig): joint positions in metres, Y up.
@@ -485,7 +534,7 @@ def render_skeletons(
     ground_truth_m: (T, J, 3); predictions_m: name -> (T, J, 3) on the same timeline (frames
     from ``predicted_from`` on are predicted) or (T', J, 3) forecast-only frames starting at
     ``predicted_from``. hips: (left, right) joint indices to find the facing direction (default:
-    the root's first two children). Writes .gif/.mp4/.png(strip) or, with ``out_path=None``,
+    the root's first two children; ``hips_of(joint_names)`` finds them by name). Writes .gif/.mp4/.png(strip) or, with ``out_path=None``,
     returns the frames (N, size, P * size, 3) uint8.
     """
     gt = torch.as_tensor(np.asarray(ground_truth_m), dtype=torch.float32)
@@ -495,7 +544,10 @@ def render_skeletons(
         raise InputError("ground truth positions contain NaN or Inf")
     t = gt.shape[0]
     n_obs = predicted_from
-    layers = [_positions_layer(gt, parents, np.arange(t) >= (t if n_obs is None else n_obs), "ground truth", GROUND_TRUTH_COLOUR)]
+    is_truth = ground_truth_label == "ground truth"
+    colours = MODEL_COLOURS if is_truth else MODEL_COLOURS[1:] + MODEL_COLOURS[:1]
+    gt_colour = GROUND_TRUTH_COLOUR if is_truth else MODEL_COLOURS[0]
+    layers = [_positions_layer(gt, parents, np.arange(t) >= (t if n_obs is None else n_obs), ground_truth_label, gt_colour)]
     for j, (name, p) in enumerate((predictions_m or {}).items()):
         p = torch.as_tensor(np.asarray(p), dtype=torch.float32)
         if p.ndim != 3 or p.shape[1:] != gt.shape[1:] or not torch.isfinite(p).all():
@@ -509,7 +561,7 @@ def render_skeletons(
             own = np.arange(t) >= n_obs
             full = torch.where(torch.as_tensor(own)[:, None, None], p[src], gt)
         predicted = own & (np.arange(t) >= (n_obs if n_obs is not None else 0))
-        layers.append(_positions_layer(full, parents, predicted, name, MODEL_COLOURS[j % len(MODEL_COLOURS)]))
+        layers.append(_positions_layer(full, parents, predicted, name, colours[j % len(colours)]))
     children = [c for c, q in enumerate(parents) if q == 0]
     left, right = hips if hips is not None else (children[0], children[1]) if len(children) >= 2 else (0, 0)
     layers[0].facing = _hips_facing(gt.numpy(), left, right)
@@ -521,11 +573,11 @@ def render_skeletons(
         offsets = [o for o in THESIS_STRIP_OFFSETS if n_obs - 1 + o < t]
         if not offsets:
             raise InputError(f"no strip frame falls inside the {t} frames", path)
-        cell = (256, 192)
-        clip = _prepare(layers, "side", np.array([n_obs - 1 + o for o in offsets]), fps, n_obs, cell, smooth_s=0.0)
+        cell = (size, (size * 3 // 4) // 2 * 2)
+        clip = _prepare(layers, "side", np.array([n_obs - 1 + o for o in offsets]), fps, n_obs, cell, smooth_s=0.0, antialias=max(antialias, 2))
         return write_png(_strip(clip, offsets, progress, cell), path)
     max_fps = GIF_MAX_FPS if path is not None and path.suffix.lower() == ".gif" else None
-    idx, rate = _output_frames(t, fps, out_fps, None, max_fps)
-    clip = _prepare(layers, layout, idx, fps, n_obs, (size, size))
-    images = _render_clip(clip, True, progress)
+    idx, rate = _output_frames(t, fps, out_fps, frames, max_fps)
+    clip = _prepare(layers, layout, idx, fps, n_obs, (size, size), antialias=antialias)
+    images = _render_clip(clip, labels, progress)
     return images if path is None else write_frames(images, path, rate)

@@ -129,7 +129,7 @@ class Predictor:
         if not self.actions:
             return None
         if action is None:
-            raise InputError(f"this model needs the action (one of: {', '.join(self.actions)})", self.source or None)
+            raise InputError(f"this model needs the action (--action / action=), one of: {', '.join(self.actions)}", self.source or None)
         names = [action] * batch if isinstance(action, str) else list(action)
         unknown = sorted({a for a in names if a not in self.actions})
         if unknown or len(names) != batch:

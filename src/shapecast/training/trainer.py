@@ -196,6 +196,40 @@ def _validate(model, windows, actions, use_actions, past, weights, mean, std, re
     return out
 
 
+@dataclass
+class _Data:
+    """train: the training windows; val_windows (N, T_in + F, D) / val_actions (N,): the fixed
+    validation windows (normalised); the store's metadata and statistics."""
+
+    train: WindowDataset
+    val_windows: torch.Tensor
+    val_actions: torch.Tensor
+    rep: Any
+    fps: float
+    mean: torch.Tensor
+    std: torch.Tensor
+    constant_dims: torch.Tensor
+    actions: list[str]
+
+
+def _load_data(config: TrainConfig, device: torch.device) -> _Data:
+    d = config.data
+    try:
+        stride = parse_subsample(d.subsample)[1]
+    except ValueError as e:
+        raise InputError(str(e)) from None
+    with Store(d.store) as store:
+        train = WindowDataset(store, d.train_split, d.past_frames, d.future_frames, subsample=d.subsample,
+                              weighting=d.weighting, seed=config.run.seed, device=device)
+        # Validation windows do not depend on how training samples: every window equally likely.
+        val = WindowDataset(store, d.val_split, d.past_frames, config.eval.future_frames, subsample=d.subsample)
+        batch = val.draw(config.eval.windows, torch.Generator().manual_seed(config.eval.seed))
+        return _Data(
+            train, torch.cat([batch["past"], batch["future"]], dim=1), batch["action"], store.rep, store.fps / stride,
+            torch.as_tensor(store.mean), torch.as_tensor(store.std), torch.as_tensor(store.constant_dims), list(store.actions),
+        )
+
+
 def _init_distributed() -> tuple[int, int, int]:
     """(rank, world size, local rank) from torchrun's environment; starts the process group."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
@@ -217,24 +251,10 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
     out_dir = Path(config.run.out_dir)
     main = rank == 0
 
-    past, future = config.data.past_frames, config.data.future_frames
-    try:
-        stride = parse_subsample(config.data.subsample)[1]
-    except ValueError as e:
-        raise InputError(str(e)) from None
-    with Store(config.data.store) as store:
-        rep = store.rep
-        fps = store.fps / stride
-        train_data = WindowDataset(store, config.data.train_split, past, future, subsample=config.data.subsample,
-                                   weighting=config.data.weighting, seed=config.run.seed, device=device)
-        # Validation windows do not depend on how training samples: every window equally likely.
-        val_data = WindowDataset(store, config.data.val_split, past, config.eval.future_frames, subsample=config.data.subsample)
-        val_batch = val_data.draw(config.eval.windows, torch.Generator().manual_seed(config.eval.seed))
-        val_windows = torch.cat([val_batch["past"], val_batch["future"]], dim=1)
-        val_actions = val_batch["action"]
-        mean, std = torch.as_tensor(store.mean), torch.as_tensor(store.std)
-        constant_dims = torch.as_tensor(store.constant_dims)
-        actions = list(store.actions)
+    past = config.data.past_frames
+    data = _load_data(config, device)
+    rep, fps, mean, std, actions = data.rep, data.fps, data.mean, data.std, data.actions
+    val_windows, val_actions = data.val_windows, data.val_actions
     if config.data.use_actions and not actions:
         raise InputError("data.use_actions is set but the store has no action labels", config.data.store)
     num_actions = len(actions) if config.data.use_actions else 0
@@ -249,7 +269,7 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
     if not model.trainable:
         raise InputError(f"model {model.name!r} has no trainable parameters; use Predictor.from_model({model.name!r})")
     model.to(device)
-    weights = loss_dim_weights(rep, constant_dims, config.loss)
+    weights = loss_dim_weights(rep, data.constant_dims, config.loss)
     weights_dev = weights.to(device)
     optimizer = _optimizer(model, config.optim)
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lr_factor(config.schedule, config.optim.iterations))
@@ -271,10 +291,6 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
     net: nn.Module = _LossModule(model)
     if world > 1:
         net = nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
-    if main:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(out_dir / "config.yaml", config_to_yaml(resolved))
-    logs = RunLogs(out_dir, start_step, main)
 
     def validate() -> dict[str, float]:
         return _validate(model, val_windows, val_actions, config.data.use_actions, past, weights, mean, std, rep, fps,
@@ -315,14 +331,25 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
             save_checkpoint(out_dir / "best.pt", payload)
         logs.flush()
 
+    logs = RunLogs(out_dir, start_step, main, zero_velocity)
     stop_at = config.optim.iterations if max_steps is None else min(max_steps, config.optim.iterations)
     progress = TrainProgress(main and config.run.progress, config.optim.iterations, start_step)
     if main and zero_velocity:
         progress.log("zero-velocity on val: " + "  ".join(f"{k}={v:.3f}" for k, v in zero_velocity.items() if k.startswith("euler_")))
     interrupted = {"flag": False}
+
+    def on_sigint(*_):
+        # First Ctrl-C: finish the step, save last.pt, stop. Second: stop at once.
+        if interrupted["flag"]:
+            raise KeyboardInterrupt
+        interrupted["flag"] = True
+
     previous_handler = None
     if main and hasattr(signal, "SIGINT") and _in_main_thread():
-        previous_handler = signal.signal(signal.SIGINT, lambda *_: interrupted.__setitem__("flag", True))
+        previous_handler = signal.signal(signal.SIGINT, on_sigint)
+    if main:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out_dir / "config.yaml", config_to_yaml(resolved))
 
     val: dict[str, float] = {}
     running: dict[str, Any] = {k: torch.tensor(v) for k, v in log_window["sums"].items()}
@@ -331,7 +358,7 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
     model.train()
     try:
         while step < stop_at:
-            windows, action_ids = draw_batch(train_data, config.run.seed, rank, step, per_rank_batch, config.data.time_reversal)
+            windows, action_ids = draw_batch(data.train, config.run.seed, rank, step, per_rank_batch, config.data.time_reversal)
             action = action_ids if config.data.use_actions else None
             loss, terms = net(windows[:, :past], windows[:, past:], action, weights_dev)
             optimizer.zero_grad(set_to_none=True)

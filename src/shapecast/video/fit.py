@@ -1,18 +1,19 @@
 """SMPL pose and shape from per-frame 3D landmarks: one batched torch optimisation over the clip.
 
 Stages:
-1. shape: betas from the median bone lengths of the clip (limbs, shoulder width, torso), with a
-   Gaussian prior; fixed afterwards, one body for the whole clip.
+1. shape: betas from the median bone lengths of the clip (limbs, shoulder width, torso) by
+   Gauss-Newton with a Gaussian prior; fixed afterwards, one body for the whole clip.
 2. warm start: the root orientation of every frame from its hip and shoulder lines (or the poses of
    an earlier fit, ``init_poses``).
-3. pose: all frames' local rotations (axis-angle, as SMPLify) and the hip centre's camera position at once, minimising
+3. pose: all frames' local rotations (axis-angle, as SMPLify) and the hip centre's camera
+   position at once, minimising
    - landmark-to-joint: Huber distance of hip-centred SMPL joints to the 3D landmarks they match,
    - reprojection: Huber distance (in metres at the body's depth) of the projected joints to the
      2D landmarks, which are much sharper than MediaPipe's 3D guesses (the main data term),
    - bone directions: unit-vector distance of limb, spine, neck, hand and foot directions, plus the
      head's ear axis and nose direction (the head joint has no child, so only these orient it),
-   - temporal smoothness: accelerations of the absolute joints in m/s^2 (and rotation velocity), within
-     each segment,
+   - temporal smoothness: accelerations of the absolute joints in m/s^2 (and rotation velocity),
+     within each segment,
    - joint limits: anatomical boxes on each joint's local axis-angle (knees and elbows are hinges),
    - a weak pose prior on the joints no landmark sees well (spine, collars, feet, hands).
    Every data term is weighted by MediaPipe's visibility. Frames in bridged gaps have no data; the
@@ -56,7 +57,7 @@ class FitConfig:
     max_gap_s: float = 0.5
     w_position: float = 0.1
     w_direction: float = 0.05
-    w_accel: float = 2e-6  # on (m/s^2)^2: about 1 cm of position error per 25 m/s^2 of acceleration
+    w_accel: float = 2e-6  # per (m/s^2)^2 of joint acceleration
     w_rot_velocity: float = 1e-3
     w_limits: float = 10.0
     w_prior: float = 1e-3

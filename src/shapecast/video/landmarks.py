@@ -153,6 +153,81 @@ def detect_landmarks(
     )
 
 
+# Each landmark's mirror image (left <-> right).
+MIRROR = np.arange(NUM_LANDMARKS)
+for _a, _b in ((1, 4), (2, 5), (3, 6), (7, 8), (9, 10), *((k, k + 1) for k in range(11, 33, 2))):
+    MIRROR[_a], MIRROR[_b] = _b, _a
+LEGS = np.arange(L_KNEE, NUM_LANDMARKS)  # knees, ankles, heels, foot tips
+
+
+def _relabel(lm: Landmarks, frames: np.ndarray, perm: np.ndarray) -> Landmarks:
+    world, image, vis = lm.world_m.copy(), lm.image_xy.copy(), lm.visibility.copy()
+    for a in (world, image, vis):
+        a[frames] = a[frames][:, perm]
+    return replace(lm, world_m=world, image_xy=image, visibility=vis)
+
+
+def _viterbi(unary: np.ndarray, pairwise: np.ndarray) -> np.ndarray:
+    """Two-state chain: unary (N, 2), pairwise (N-1, 2, 2) [previous, next] costs -> states (N,)."""
+    cost, back = unary[0].copy(), np.zeros((unary.shape[0], 2), int)
+    for t in range(1, unary.shape[0]):
+        total = cost[:, None] + pairwise[t - 1]
+        back[t] = total.argmin(axis=0)
+        cost = total.min(axis=0) + unary[t]
+    states = np.zeros(unary.shape[0], int)
+    states[-1] = int(cost.argmin())
+    for t in range(unary.shape[0] - 1, 0, -1):
+        states[t - 1] = back[t, states[t]]
+    return states
+
+
+def fix_front_back(lm: Landmarks, decisive: float = 0.3) -> tuple[Landmarks, int]:
+    """Undo MediaPipe taking a body's front for its back (it then swaps every left/right label).
+
+    In the image, the left shoulder and hip lie on one side of the right ones while the body faces
+    one way; a real turn passes through a narrow, side-on torso, a label swap jumps from one side
+    to the other. So every sign change of the 2D torso width (left minus right, shoulders and
+    hips) between frames where it is wide (> ``decisive`` times its median) toggles a reading, and
+    the frames of the minority reading get their labels mirrored back. Returns (landmarks, number
+    of frames relabelled).
+    """
+    det = np.flatnonzero(lm.detected)
+    if det.size < 2:
+        return lm, 0
+    x = lm.image_xy[det, :, 0] * lm.width
+    width = (x[:, L_SHOULDER] - x[:, R_SHOULDER] + x[:, L_HIP] - x[:, R_HIP]) / 2
+    wide = np.abs(width) > decisive * np.median(np.abs(width))
+    state = np.zeros(det.size, int)
+    current, last_sign = 0, 0.0
+    for i in range(det.size):
+        if wide[i]:
+            sign = np.sign(width[i])
+            if last_sign and sign != last_sign:
+                current ^= 1
+            last_sign = sign
+        state[i] = current
+    wrong = state != int(state.mean() > 0.5)
+    return _relabel(lm, det[wrong], MIRROR), int(wrong.sum())
+
+
+def fix_leg_swaps(lm: Landmarks, swap_cost: float = 0.02) -> tuple[Landmarks, int]:
+    """Undo MediaPipe swapping the two legs' labels: per frame the labelling whose 2D leg landmarks
+    move least between frames (in shoulder widths; ``swap_cost`` per frame for the swapped one),
+    by a two-state Viterbi chain; the minority labelling is relabelled. Returns (landmarks, frames)."""
+    det = np.flatnonzero(lm.detected)
+    if det.size < 2:
+        return lm, 0
+    px = lm.image_xy[det] * [lm.width, lm.height]
+    scale = np.median(np.abs(px[:, L_SHOULDER, 0] - px[:, R_SHOULDER, 0])) + 1e-6
+    readings = np.stack([px[:, LEGS], px[:, MIRROR[LEGS]]], axis=1) / scale  # (N, 2, 8, 2)
+    move = np.linalg.norm(readings[:-1, :, None] - readings[1:, None, :], axis=-1).mean(-1)  # (N-1, 2, 2)
+    state = _viterbi(np.tile([0.0, swap_cost], (det.size, 1)), move)
+    wrong = state != int(state.mean() > 0.5)
+    perm = np.arange(NUM_LANDMARKS)
+    perm[LEGS] = MIRROR[LEGS]
+    return _relabel(lm, det[wrong], perm), int(wrong.sum())
+
+
 def body_boxes(lm: Landmarks) -> np.ndarray:
     """(T, 4) 2D body box (x0, y0, x1, y1) in pixels over the 12 limb landmarks (nan if undetected)."""
     xy = lm.image_xy[:, list(BODY_LANDMARKS)] * np.array([lm.width, lm.height])

@@ -2,7 +2,7 @@
 
 Two ways to draw it:
 - ``"mannequin"``: the rendering layer's shaded mesh (``shapecast.rendering.render_frames``, its
-  follow camera, observed frames grey and predicted ones blue), the nicer picture, ~0.2 s a frame;
+  follow camera, observed frames grey and predicted ones blue), the nicer picture, 30-60 ms a frame;
 - ``"skeleton"``: shaded capsules per bone drawn with OpenCV, seen from the input camera's side
   (the fit's world is the camera's, turned Y up), about 1 ms a frame: what keeps the whole
   pipeline above 10 frames/s on two CPU cores.
@@ -10,6 +10,8 @@ The skeleton draws predicted frames in ``PREDICTED_RGB`` (orange), fitted ones i
 """
 
 from __future__ import annotations
+
+from typing import Iterator
 
 import numpy as np
 
@@ -97,21 +99,22 @@ def _smooth_follow(points: np.ndarray, valid: np.ndarray, width: int = 9) -> np.
     return np.stack([np.convolve(padded[:, k], kernel, mode="valid") for k in range(out.shape[1])], axis=1)
 
 
-def skeleton_panels(joints_m: np.ndarray, predicted: np.ndarray, visible: np.ndarray, size: int, overlay_m: np.ndarray | None = None) -> list[np.ndarray]:
-    """Frames (size, size, 3) of SMPL joints (T, 24, 3): fitted in blue, ``predicted`` (T,) in orange;
-    frames with ``visible`` False are left empty. ``overlay_m`` (T, 24, 3) with NaN where absent:
-    a second (predicted) body drawn over the first (sliding forecasts)."""
+def skeleton_panels(
+    joints_m: np.ndarray, predicted: np.ndarray, visible: np.ndarray, size: int, overlay_m: np.ndarray | None = None
+) -> Iterator[np.ndarray]:
+    """Frames (size, size, 3) of SMPL joints (T, 24, 3), drawn one at a time (long clips never sit in
+    memory): fitted in blue, ``predicted`` (T,) in orange; frames with ``visible`` False are left
+    empty. ``overlay_m`` (T, 24, 3) with NaN where absent: a second (predicted) body drawn over the
+    first (sliding forecasts)."""
     shown = joints_m[visible] if visible.any() else joints_m
     extent = float(np.median(np.ptp(shown, axis=1).max(axis=1))) if len(shown) else 1.7
     painter = SkeletonPainter(max(extent, 1.2) + 0.25, size)  # + the head above its joint
     box_centre = (joints_m.max(axis=1) + joints_m.min(axis=1)) / 2
     centre = _smooth_follow(box_centre, visible)
-    frames = []
     for t in range(joints_m.shape[0]):
         img = np.full((size, size, 3), BACKGROUND_RGB, np.uint8)
         if visible[t]:
             painter.draw(joints_m[t], centre[t], PREDICTED_RGB if predicted[t] else FITTED_RGB, img)
         if overlay_m is not None and np.isfinite(overlay_m[t]).all():
             painter.draw(overlay_m[t], centre[t], PREDICTED_RGB, img)
-        frames.append(img)
-    return frames
+        yield img

@@ -11,6 +11,7 @@ import time
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 import torch
@@ -23,7 +24,7 @@ from shapecast.fileio import atomic_path
 from shapecast.video import panel
 from shapecast.video.fit import FitConfig, FitResult, fit_landmarks
 from shapecast.video.frames import iter_frames, probe_video
-from shapecast.video.landmarks import Landmarks, detect_landmarks, select_track
+from shapecast.video.landmarks import Landmarks, detect_landmarks, fix_front_back, fix_leg_swaps, select_track
 
 
 @dataclass
@@ -103,6 +104,11 @@ class _Stages:
             if task is not None:  # the container's frame count is an estimate: end the bar full
                 final = max(done[0], 1)
                 self.progress.update(task, total=final, completed=final)
+
+    def move(self, source: str, target: str, seconds: float) -> None:
+        """Attribute ``seconds`` measured inside stage ``source`` to stage ``target``."""
+        self.timings[source] -= seconds
+        self.timings[target] = self.timings.get(target, 0.0) + seconds
 
 
 def _pad_front(motion: Motion, frames: int) -> Motion:
@@ -228,18 +234,17 @@ def _display(result: VideoResult, video_fps: float) -> _Display:
     return _Display(poses, trans, joints, predicted, visible, overlay, first)
 
 
-def _right_panels(result: VideoResult, disp: _Display, cfg: VideoConfig, size: int, advance) -> list[np.ndarray]:
+def _right_panels(result: VideoResult, disp: _Display, cfg: VideoConfig, size: int) -> Iterator[np.ndarray]:
+    """The skeleton panels are drawn lazily, frame by frame; the mannequin is rendered at once (its
+    follow camera needs the whole clip), so it holds (T, size, size, 3) in memory."""
     if cfg.body == "skeleton":
-        frames = panel.skeleton_panels(disp.joints, disp.predicted, disp.visible, size, disp.overlay)
-    elif cfg.body == "mannequin":
+        return panel.skeleton_panels(disp.joints, disp.predicted, disp.visible, size, disp.overlay)
+    if cfg.body == "mannequin":
         from shapecast.rendering import render_frames
 
         shown = result.motion.replace(poses=disp.poses, trans=disp.trans, predicted_from=disp.first_predicted if disp.predicted.any() else None)
-        frames = list(render_frames(shown, None, size=size, body="mannequin", labels=False, progress=False))
-    else:
-        raise InputError(f"body must be 'skeleton' or 'mannequin', got {cfg.body!r}")
-    advance(len(frames))
-    return frames
+        return iter(render_frames(shown, None, size=size, body="mannequin", labels=False, progress=False))
+    raise InputError(f"body must be 'skeleton' or 'mannequin', got {cfg.body!r}")
 
 
 def write_video(result: VideoResult, input_path: Path, out_path: Path, cfg: VideoConfig, stages: _Stages) -> None:
@@ -250,10 +255,13 @@ def write_video(result: VideoResult, input_path: Path, out_path: Path, cfg: Vide
     height = min(info.height, cfg.max_height)
     height -= height % 2
     disp = _display(result, info.fps)
-    with stages.stage("render body", len(disp.joints)) as advance:
-        right = _right_panels(result, disp, cfg, height, advance)
+    n_out = len(disp.joints)
+    with stages.stage("render body", n_out) as advance:
+        right = _right_panels(result, disp, cfg, height)
+        advance(n_out)
+    right, drawing_s = _timed(right)
     horizon_s = len(result.pred_poses) / result.forecast.fps
-    with stages.stage("write video", len(right)) as advance, atomic_path(out_path, suffix=".mp4") as tmp:
+    with stages.stage("write video", n_out) as advance, atomic_path(out_path, suffix=".mp4") as tmp:
         _, frames = iter_frames(input_path)
         left_w = max(2, round(info.width * height / info.height))
         size = (left_w + height - (left_w + height) % 2, height)
@@ -280,6 +288,25 @@ def write_video(result: VideoResult, input_path: Path, out_path: Path, cfg: Vide
         finally:
             writer.close()
             frames.close()
+    stages.move("write video", "render body", drawing_s[0])  # lazily drawn panels count as rendering
+
+
+def _timed(frames: Iterator[np.ndarray]) -> tuple[Iterator[np.ndarray], list[float]]:
+    """Wrap an iterator; the returned list's one item accumulates the seconds spent inside it."""
+    spent = [0.0]
+
+    def gen():
+        while True:
+            start = time.perf_counter()
+            try:
+                item = next(frames)
+            except StopIteration:
+                return
+            finally:
+                spent[0] += time.perf_counter() - start
+            yield item
+
+    return gen(), spent
 
 
 def save_npz(result: VideoResult, path: Path, cfg: VideoConfig) -> None:
@@ -326,6 +353,10 @@ def run_video(input_path: str | Path, out_path: str | Path | None, cfg: VideoCon
             f"{tracks} person tracks seen (MediaPipe follows one person at a time; it changed person {tracks - 1}x): "
             f"following track {chosen} (frames {kept[0]}-{kept[-1]}), the largest and most central"
         )
+    lm, flipped = fix_front_back(lm)
+    lm, legs = fix_leg_swaps(lm)
+    if flipped or legs:
+        notes.append(f"left/right labels of MediaPipe corrected: whole body in {flipped} frames, legs in {legs}")
     with stages.stage("fit SMPL", cfg.fit.iterations) as advance:
         fit = fit_landmarks(lm, cfg.fit, on_step=lambda step, loss: advance())
     motion = Motion(poses=fit.poses, betas=fit.betas, trans=fit.trans_m, fps=info.fps, source=str(input_path), action="video")
