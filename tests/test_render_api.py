@@ -257,3 +257,23 @@ def test_cli_render(tmp_path):
     with pytest.raises(SystemExit) as e:
         main(["render", str(tmp_path / "gt.npz"), "-o", str(tmp_path / "x.gif"), "--body", "smpl", "--smpl-model", str(tmp_path / "missing")])
     assert e.value.code == 2
+
+
+def test_cli_renders_a_cmu_text_motion_as_a_skeleton(tmp_path):
+    from core_fixtures import write_text_table
+
+    from shapecast.cli.main import main
+
+    src = tmp_path / "test" / "walking" / "walking_1.txt"
+    write_text_table(src, frames=12, width=117)
+    with pytest.raises(SystemExit) as e:
+        main(["render", str(src), "-o", str(tmp_path / "s.gif"), "--size", "64", "--observed", "6"])
+    assert e.value.code == 0
+    frames = iio.imread(tmp_path / "s.gif", index=None)
+    assert frames.shape[1:3] == (64, 64) and len(frames) >= 4  # 120 Hz -> at most 50 fps in a GIF
+    with pytest.raises(SystemExit) as e:
+        main(["render", str(src), "-o", str(tmp_path / "s.png"), "--size", "64", "--observed", "3"])
+    assert e.value.code == 0 and (tmp_path / "s.png").exists()
+    with pytest.raises(SystemExit) as e:
+        main(["render", str(src), "-o", str(tmp_path / "x.gif"), "--body", "smpl"])
+    assert e.value.code == 2

@@ -122,11 +122,14 @@ def plot_curves(results: list[EvalResult], metric: str, path: str | Path, action
     rows = -(-len(actions) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False, sharex=True)
     for ax, action in zip(axes.flat, actions):
-        for r in results:
-            curve = r.average()[metric] if action == "average" else r.curves[action][metric]
+        curves = [r.average()[metric] if action == "average" else r.curves[action][metric] for r in results]
+        for r, curve in zip(results, curves):
             t_ms = np.arange(1, len(curve) + 1) * 1000.0 / r.fps
             style = "--" if r.model in BASELINES else "-"
             ax.plot(t_ms, curve, style, label=r.model, linewidth=1.4)
+        # A diverging model (constant velocity at long horizons) must not flatten all the others.
+        typical = np.median(np.stack(curves), axis=0).max()
+        ax.set_ylim(0, min(max(c.max() for c in curves), 1.8 * typical) * 1.05)
         ax.set_title(action)
         ax.grid(alpha=0.3)
     for ax in axes.flat[len(actions) :]:

@@ -38,6 +38,10 @@ MODEL_COLOURS = (
     np.array([0.55, 0.38, 0.78]),  # purple
     np.array([0.83, 0.68, 0.12]),  # mustard
     np.array([0.13, 0.62, 0.70]),  # teal
+    np.array([0.60, 0.40, 0.25]),  # brown
+    np.array([0.93, 0.52, 0.72]),  # pink
+    np.array([0.50, 0.56, 0.16]),  # olive
+    np.array([0.36, 0.20, 0.52]),  # dark violet
 )
 THESIS_STRIP_OFFSETS = (2, 4, 8, 10, 20, 30, 40, 50)
 BODIES = ("mannequin", "smpl", "skeleton")

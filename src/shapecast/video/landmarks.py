@@ -8,6 +8,10 @@ may come back on someone else. ``split_tracks`` cuts the sequence where the 2D b
 (position or size), and ``select_track`` keeps the track with the largest, most central body over
 time; frames of the other tracks count as "no person".
 
+MediaPipe also sometimes takes a body's front for its back (then every left/right label is
+swapped) or swaps the legs' labels; ``fix_front_back`` and ``fix_leg_swaps`` make a clip read one
+way throughout, keeping MediaPipe's majority reading.
+
 Coordinates: MediaPipe's world landmarks are metres, origin between the hips, camera-aligned axes
 (x right, y down, z away from the camera). We return them in SMPL's world (Y up; a person facing the
 camera faces +Z): ``(x, -y, -z)``.
