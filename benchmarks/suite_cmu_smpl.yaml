@@ -1,11 +1,12 @@
 # The seed thesis's comparison (its Tables 6-9, Figures 39-40) on the bundled CMU -> SMPL sample:
 #   shapecast benchmark --config benchmarks/suite_cmu_smpl.yaml
-# Every network of the model registry is trained here only briefly (the whole suite runs in about
-# 15 minutes on 2 CPU cores): the thesis trained 3 x 512 RNNs for 22000 steps (configs/thesis/);
+# Every network of the model registry is trained here only briefly (the whole suite took 7.5 min on
+# 2 shared CPU cores, at most ~15 under heavy load): the thesis trained 3 x 512 RNNs for 22000 steps (configs/thesis/);
 # this suite keeps each architecture, its input type and loss, with smaller hidden sizes and a few
 # hundred Adam steps, so the ranking it shows is that of short training on 11k frames, not the
 # thesis's. The test protocol is the thesis's: 1000 seeded windows per action, 50 observed + 50
-# predicted frames at 25 fps.
+# predicted frames at 25 fps; training uses windows of 50 + 50 frames as the thesis (29 of the 72
+# training sequences are that long).
 name: "Thesis comparison on the bundled CMU SMPL sample (brief training)"
 data: src/shapecast/sample_data/cmu_smpl.h5
 protocol: thesis1000

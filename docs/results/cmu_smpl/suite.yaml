@@ -48,21 +48,21 @@ suite:
 command: shapecast benchmark --config benchmarks/suite_cmu_smpl.yaml
 argv: [.venv/bin/shapecast, benchmark, --config, benchmarks/suite_cmu_smpl.yaml]
 models:
-- {label: martinez, source: trained into runs/benchmark_cmu_smpl/martinez, steps: 300,
-  train_s: 61.69394674200021, params: 271944, checkpoint: runs/benchmark_cmu_smpl/martinez/last.pt}
-- {label: srivastava, source: trained into runs/benchmark_cmu_smpl/srivastava, steps: 300,
-  train_s: 81.04213890000028, params: 725136, checkpoint: runs/benchmark_cmu_smpl/srivastava/last.pt}
-- {label: erd_residual, source: trained into runs/benchmark_cmu_smpl/erd_residual,
-  steps: 300, train_s: 59.43551779600011, params: 249800, checkpoint: runs/benchmark_cmu_smpl/erd_residual/last.pt}
-- {label: erd, source: trained into runs/benchmark_cmu_smpl/erd, steps: 300, train_s: 52.020769060999555,
+- {label: martinez, source: reused runs/benchmark_cmu_smpl/martinez/last.pt, steps: 300,
+  train_s: 0.0, params: 271944, checkpoint: runs/benchmark_cmu_smpl/martinez/last.pt}
+- {label: srivastava, source: reused runs/benchmark_cmu_smpl/srivastava/last.pt, steps: 300,
+  train_s: 0.0, params: 725136, checkpoint: runs/benchmark_cmu_smpl/srivastava/last.pt}
+- {label: erd_residual, source: reused runs/benchmark_cmu_smpl/erd_residual/last.pt,
+  steps: 300, train_s: 0.0, params: 249800, checkpoint: runs/benchmark_cmu_smpl/erd_residual/last.pt}
+- {label: erd, source: reused runs/benchmark_cmu_smpl/erd/last.pt, steps: 300, train_s: 0.0,
   params: 249800, checkpoint: runs/benchmark_cmu_smpl/erd/last.pt}
-- {label: simple_residual, source: trained into runs/benchmark_cmu_smpl/simple_residual,
-  steps: 300, train_s: 41.86966117600059, params: 244808, checkpoint: runs/benchmark_cmu_smpl/simple_residual/last.pt}
-- {label: dct_mlp, source: trained into runs/benchmark_cmu_smpl/dct_mlp, steps: 300,
-  train_s: 90.02081558600003, params: 139824, checkpoint: runs/benchmark_cmu_smpl/dct_mlp/last.pt}
+- {label: simple_residual, source: reused runs/benchmark_cmu_smpl/simple_residual/last.pt,
+  steps: 300, train_s: 0.0, params: 244808, checkpoint: runs/benchmark_cmu_smpl/simple_residual/last.pt}
+- {label: dct_mlp, source: reused runs/benchmark_cmu_smpl/dct_mlp/last.pt, steps: 300,
+  train_s: 0.0, params: 139824, checkpoint: runs/benchmark_cmu_smpl/dct_mlp/last.pt}
 - {label: dct_mlp_bundled, source: loaded src/shapecast/checkpoints/dct_mlp_cmu_smpl.pt,
   steps: 1200, train_s: 0.0, params: 139824, checkpoint: src/shapecast/checkpoints/dct_mlp_cmu_smpl.pt}
 - {label: martinez_bundled, source: loaded src/shapecast/checkpoints/martinez_cmu_smpl.pt,
   steps: 1500, train_s: 0.0, params: 278088, checkpoint: src/shapecast/checkpoints/martinez_cmu_smpl.pt}
-train_s: 386.5
-total_s: 439.5
+train_s: 0.7
+total_s: 118.5

@@ -72,6 +72,8 @@ def convert_command(
 
     if fps is not None and not fps > 0:
         raise InputError(f"--fps must be > 0, got {fps}")
+    if output.resolve() == file.resolve():
+        raise InputError("the output would overwrite the input file; choose another --output", output)
     rig = read_rig(file, asf=asf)
     jm = load_joint_map(joint_map) if joint_map is not None else None
     if betas not in ("zero", "fit"):

@@ -33,6 +33,12 @@ def register(app: typer.Typer) -> None:
 
         if checkpoint is not None and model is not None:
             raise InputError("give --checkpoint or --model, not both")
+        if output.resolve() == input.resolve():
+            raise InputError("the output would overwrite the input motion; choose another --output", output)
+        if render is not None:
+            from shapecast.rendering.output import check_output_path
+
+            check_output_path(render)  # before anything is written
         motion = read_any(input, sequence=sequence)
         if model is not None:
             kind = "smpl72" if isinstance(motion, Motion) else motion.representation

@@ -22,6 +22,7 @@ def register(app: typer.Typer) -> None:
 
         Multi-GPU / multi-node: torchrun --nproc_per_node N -m shapecast train --config ...
         """
+        from shapecast.errors import InputError
         from shapecast.training.config import load_config
         from shapecast.training.trainer import train as run_training
 
@@ -31,7 +32,13 @@ def register(app: typer.Typer) -> None:
         with warnings.catch_warnings():
             # Data warnings (short sequences skipped, ...) as one line each, not with source lines.
             warnings.showwarning = lambda message, *_: _out.print(f"[yellow]warning:[/] {message}", highlight=False)
-            result = run_training(cfg, resume=resume)
+            try:
+                result = run_training(cfg, resume=resume)
+            except InputError as e:
+                if e.path is not None:
+                    raise
+                # A problem of no particular file (unknown model, schedule, ...) is the config's.
+                raise InputError(e.problem, config) from None
         if result.out_dir is not None and _is_rank0():
             val = "  ".join(f"{k}={v:.4f}" for k, v in result.val.items() if k.startswith("euler_"))
             zv = "  ".join(f"{k}={v:.4f}" for k, v in result.zero_velocity.items() if k.startswith("euler_"))

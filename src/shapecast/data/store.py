@@ -317,9 +317,10 @@ class Store:
         if _text(a.get("format", "")) != STORE_FORMAT:
             self._file.close()
             raise InputError("HDF5 file is not a shapecast store (no format attribute)", self.path)
-        if int(a.get("version", -1)) != STORE_VERSION:
+        version = a.get("version")
+        if version is None or int(version) != STORE_VERSION:
             self._file.close()
-            raise InputError(f"store version {a.get('version')} is not {STORE_VERSION}", self.path)
+            raise InputError(f"store version {version} is not {STORE_VERSION}", self.path)
         for key in ("sequences", "splits", "stats"):
             if key not in self._file:
                 self._file.close()
@@ -429,15 +430,18 @@ class Store:
         """The sequence as a Motion (smpl72) or SkeletonMotion."""
         a = self.attrs(name)
         feats = self.features(name)
-        if self.is_smpl:
-            return Motion(
-                poses=feats.reshape(-1, 24, 3), betas=self.betas(name), trans=self.trans(name), fps=self.fps,
-                gender=a.get("gender") or "neutral", subject=a.get("subject", ""), action=a.get("action", ""), source=a.get("source", ""),
+        try:
+            if self.is_smpl:
+                return Motion(
+                    poses=feats.reshape(-1, 24, 3), betas=self.betas(name), trans=self.trans(name), fps=self.fps,
+                    gender=a.get("gender") or "neutral", subject=a.get("subject", ""), action=a.get("action", ""), source=a.get("source", ""),
+                )  # fmt: skip
+            return SkeletonMotion(
+                feats, self.representation, self.fps, subject=a.get("subject", ""), action=a.get("action", ""),
+                subaction=str(a.get("subaction", "")), source=a.get("source", ""),
             )  # fmt: skip
-        return SkeletonMotion(
-            feats, self.representation, self.fps, subject=a.get("subject", ""), action=a.get("action", ""),
-            subaction=str(a.get("subaction", "")), source=a.get("source", ""),
-        )  # fmt: skip
+        except InputError as e:  # the bad values are in this store, not in the file the sequence came from
+            raise InputError(f"sequence {name!r}: {e.problem}", self.path) from None
 
     def total_frames(self, split: str | None = None) -> int:
         return sum(self.num_frames(n) for n in self.sequence_names(split))

@@ -138,7 +138,12 @@ def plot_curves(results: list[EvalResult], metric: str, path: str | Path, action
         ax.set_xlabel("prediction horizon (ms)")
     for ax in axes[:, 0]:
         ax.set_ylabel(metric)
-    axes.flat[0].legend(fontsize=7)
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    spare = axes.flat[len(actions) :]
+    if len(spare):  # an empty panel holds the legend
+        spare[0].legend(handles, labels, loc="center", fontsize=9, frameon=False)
+    else:
+        axes.flat[0].legend(fontsize=7)
     fig.suptitle(title or METRIC_TITLES.get(metric, metric))
     fig.tight_layout()
     with atomic_path(path, suffix=".png") as tmp:

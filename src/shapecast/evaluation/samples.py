@@ -54,7 +54,7 @@ def render_samples(predictors, data: EvalData, protocol: Protocol, windows: dict
                     return Motion(poses=f.reshape(len(f), 24, 3), betas=betas, fps=data.fps, action=action, predicted_from=obs)
 
                 paths[f"strip_{label}"] = render_strip(
-                    motion(gt), {m: motion(f) for m, f in preds.items()}, out / f"{label}_strip.png", observed_frames=obs, size=200, progress=False
+                    motion(gt), {m: motion(f) for m, f in preds.items()}, out / f"{label}_strip.png", observed_frames=obs, size=160, progress=False
                 )
             else:
                 parents = rep.skeleton().parents

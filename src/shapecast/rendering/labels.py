@@ -49,15 +49,23 @@ def label_panel(
     time_text: str,
 ) -> np.ndarray:
     """(H, W, 3) uint8 panel -> the same with the title (top left, with a colour swatch), frame
-    and time (top right) and the observed/predicted status (bottom left)."""
+    and time (top right) and the observed/predicted status (bottom left). Draws in place when
+    ``image`` is writable."""
     h, w = image.shape[:2]
     s = max(10, round(h / 26))
-    im = Image.fromarray(image)
-    d = ImageDraw.Draw(im)
     m = s // 2 + 2
+    # Draw on the top and bottom bands only: copying whole frames through PIL costs more than the text.
+    top_h, bottom_h = min(h, m + 2 * s + 8), min(h, 2 * s + m)
+    out = image if image.flags.writeable else np.array(image)
+    top = Image.fromarray(out[:top_h])
+    d = ImageDraw.Draw(top)
     d.rounded_rectangle((m, m + 2, m + s, m + s + 2), radius=s // 4, fill=to_rgb8(colour))
     draw_text(d, (m + s + s // 2, m), title, s, bold=True)
     draw_text(d, (w - m, m), frame_text, round(s * 0.8), anchor="ra", fill=(60, 60, 60))
     draw_text(d, (w - m, m + s + 2), time_text, round(s * 0.8), anchor="ra", fill=(60, 60, 60))
-    draw_text(d, (m + s // 4, h - m - s // 4), status, round(s * 0.85), anchor="ld", fill=(255, 255, 255), box=to_rgb8(status_colour), bold=True)
-    return np.asarray(im)
+    out[:top_h] = np.asarray(top)
+    bottom = Image.fromarray(out[h - bottom_h :])
+    d = ImageDraw.Draw(bottom)
+    draw_text(d, (m + s // 4, bottom_h - m - s // 4), status, round(s * 0.85), anchor="ld", fill=(255, 255, 255), box=to_rgb8(status_colour), bold=True)
+    out[h - bottom_h :] = np.asarray(bottom)
+    return out

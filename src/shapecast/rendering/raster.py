@@ -46,35 +46,30 @@ class Fragments:
         return m.view(self.height, self.width)
 
 
-def _edge_table(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-    """Vertex x, y (N, 3) on the screen -> edge coefficients (N, 3, 3): [A, B, C] of edge k, which
-    runs from vertex k+1 to vertex k+2; A x + B y + C is twice the signed area of (pixel, start, end)."""
-    x1, x2 = x.roll(-1, dims=1), x.roll(-2, dims=1)
-    y1, y2 = y.roll(-1, dims=1), y.roll(-2, dims=1)
-    return torch.stack([y1 - y2, x2 - x1, x1 * y2 - x2 * y1], dim=-1)
-
-
-def _box_fragments(coef: torch.Tensor, x0, y0, w, h, ox: int, oy: int):
+def _box_fragments(coef: list[torch.Tensor], x0, y0, w, h, ox: int, oy: int):
     """All pixel centres inside the triangles, tested over exactly each triangle's box.
 
-    coef: (N, 9) edge coefficients [A0, B0, C0, A1, ...] signed inside-positive; x0, y0, w, h:
-    (N,) boxes relative to the pixel (ox, oy). Returns the triangle row (M,), relative pixel x, y (M,)
-    and edge values (M, 3).
+    coef: 9 tensors (N,) of edge coefficients [A0, B0, C0, A1, ...] signed inside-positive;
+    x0, y0, w, h: (N,) boxes relative to the pixel (ox, oy). Returns the triangle row (M,),
+    relative pixel x, y (M,) and the edge values (M, 3).
     """
     counts = w * h
-    rows = torch.repeat_interleave(torch.arange(len(counts), device=coef.device), counts)
-    first = torch.cumsum(counts, 0) - counts
-    local = torch.arange(len(rows), device=coef.device) - first.index_select(0, rows)
-    wr = w.index_select(0, rows)
-    dy = torch.div(local, wr, rounding_mode="floor")
-    px = x0.index_select(0, rows) + (local - dy * wr)
-    py = y0.index_select(0, rows) + dy
-    c = coef.index_select(0, rows)
-    cx = (px + ox).to(c.dtype) + 0.5
-    cy = (py + oy).to(c.dtype) + 0.5
-    e = torch.stack([torch.addcmul(torch.addcmul(c[:, 3 * k + 2], c[:, 3 * k], cx), c[:, 3 * k + 1], cy) for k in range(3)], 1)
-    keep = (e.amin(dim=1) >= 0).nonzero(as_tuple=True)[0]
-    return rows.index_select(0, keep), px.index_select(0, keep), py.index_select(0, keep), e.index_select(0, keep)
+    dtype = coef[0].dtype
+    rows = torch.repeat_interleave(torch.arange(len(counts), device=counts.device), counts)
+    # Index within each triangle's box, in float32: exact (boxes hold < 2^24 pixels), and the
+    # division below cannot round across an integer for boxes under 4096 pixels wide.
+    first = (torch.cumsum(counts, 0) - counts).to(dtype)
+    local = torch.arange(len(rows), device=counts.device, dtype=dtype) - first.index_select(0, rows)
+    wr = w.to(dtype).index_select(0, rows)
+    dy = torch.floor(local / wr)
+    cx = (x0.to(dtype) + (ox + 0.5)).index_select(0, rows) + (local - dy * wr)
+    cy = (y0.to(dtype) + (oy + 0.5)).index_select(0, rows) + dy
+    col = [c.index_select(0, rows) for c in coef]
+    e = [torch.addcmul(torch.addcmul(col[3 * k + 2], col[3 * k], cx), col[3 * k + 1], cy) for k in range(3)]
+    keep = (torch.minimum(torch.minimum(e[0], e[1]), e[2]) >= 0).nonzero(as_tuple=True)[0]
+    px = (cx.index_select(0, keep) - (ox + 0.5)).long()
+    py = (cy.index_select(0, keep) - (oy + 0.5)).long()
+    return rows.index_select(0, keep), px, py, torch.stack([v.index_select(0, keep) for v in e], dim=1)
 
 
 def rasterize(
@@ -95,27 +90,36 @@ def rasterize(
     (no depth test; ``face`` is then arbitrary among the covering faces), e.g. for shadows.
     """
     device = verts_px.device
-    tri = verts_px.index_select(0, faces.reshape(-1)).view(-1, 3, 3)  # (F, 3 vertices, xyz)
-    x, y = tri[:, :, 0], tri[:, :, 1]
-    # Twice the signed area on the y-down screen: negative for front faces.
-    area = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0])
-    keep = (tri[:, :, 2].amin(dim=1) > near) & ((area < 0) if cull_backfaces else (area != 0))
-    ids = keep.nonzero(as_tuple=True)[0]
-    tri = tri.index_select(0, ids)
-    area = area.index_select(0, ids)
-    lo = tri[:, :, :2].amin(dim=1)
-    hi = tri[:, :, :2].amax(dim=1)
-    x0 = torch.ceil(lo[:, 0] - 0.5).clamp(min=0)
-    y0 = torch.ceil(lo[:, 1] - 0.5).clamp(min=0)
-    w = (torch.floor(hi[:, 0] - 0.5).clamp(max=width - 1) - x0 + 1).clamp(min=0).long()
-    h = (torch.floor(hi[:, 1] - 0.5).clamp(max=height - 1) - y0 + 1).clamp(min=0).long()
-    x0, y0 = x0.long(), y0.long()
-    coef = _edge_table(tri[:, :, 0], tri[:, :, 1]) * torch.sign(area)[:, None, None]  # inside-positive
-    # sum_k e_k is twice the area everywhere: fold it in, so 1/z at a fragment is sum_k e_k wz_k.
-    wz = 1.0 / (tri[:, :, 2] * area.abs()[:, None])
-
-    coef = coef.reshape(-1, 9)
     empty = torch.zeros(0, dtype=torch.long, device=device)
+    # One contiguous (F,) vector per vertex and coordinate: x[k], y[k], z[k] of vertex k.
+    cols = verts_px.t().contiguous()
+    corners = faces.t()
+    x, y, z = ([cols[c].index_select(0, corners[k]) for k in range(3)] for c in range(3))
+    # Twice the signed area on the y-down screen: negative for front faces.
+    area = (x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0])
+    keep = (torch.minimum(torch.minimum(z[0], z[1]), z[2]) > near) & ((area < 0) if cull_backfaces else (area != 0))
+    ids = keep.nonzero(as_tuple=True)[0]
+    x, y, z = ([v.index_select(0, ids) for v in vs] for vs in (x, y, z))
+    area = area.index_select(0, ids)
+    x0 = torch.ceil(torch.minimum(torch.minimum(x[0], x[1]), x[2]) - 0.5).clamp(min=0)
+    y0 = torch.ceil(torch.minimum(torch.minimum(y[0], y[1]), y[2]) - 0.5).clamp(min=0)
+    x1 = torch.floor(torch.maximum(torch.maximum(x[0], x[1]), x[2]) - 0.5).clamp(max=width - 1)
+    y1 = torch.floor(torch.maximum(torch.maximum(y[0], y[1]), y[2]) - 0.5).clamp(max=height - 1)
+    w = (x1 - x0 + 1).clamp(min=0).long()
+    h = (y1 - y0 + 1).clamp(min=0).long()
+    x0, y0 = x0.long(), y0.long()
+    # Edge k runs from vertex k+1 to vertex k+2: A x + B y + C is twice the signed area of
+    # (pixel, start, end); the sign makes inside positive for either winding. A shared edge gets
+    # exactly negated coefficients in its two triangles, so closed meshes have no cracks.
+    sign = torch.sign(area)
+    coef = []
+    for k in range(3):
+        a, b = (k + 1) % 3, (k + 2) % 3
+        coef += [(y[a] - y[b]) * sign, (x[b] - x[a]) * sign, (x[a] * y[b] - x[b] * y[a]) * sign]
+    # sum_k e_k is |twice the area| everywhere: fold it in, so 1/z at a fragment is sum_k e_k wz_k.
+    inv_area = 1.0 / area.abs()
+    wz = torch.stack([inv_area / z[k] for k in range(3)], dim=1)
+
     drawn = (w > 0) & (h > 0)
     if not bool(drawn.any()):
         none = Fragments(height, width, empty, empty)
@@ -131,13 +135,13 @@ def rasterize(
     zbuf = torch.full((rh * rw,), _EMPTY, dtype=torch.int64, device=device)
     # Chunks of whole triangles with at most _MAX_CANDIDATES box pixels (a bigger triangle alone).
     ends = torch.cumsum(w * h, 0)
-    total = int(ends[-1]) if len(ends) else 0
+    total = int(ends[-1])
     cuts = torch.searchsorted(ends, torch.arange(_MAX_CANDIDATES, max(total, _MAX_CANDIDATES), _MAX_CANDIDATES, device=device))
     bounds = torch.unique(torch.cat([torch.zeros(1, dtype=torch.long, device=device), cuts + 1, torch.tensor([len(ends)], device=device)]))
     for a, b in zip(bounds[:-1].tolist(), bounds[1:].tolist()):
         if b <= a:
             continue
-        rows, px, py, e = _box_fragments(coef[a:b], x0[a:b], y0[a:b], w[a:b], h[a:b], bx0, by0)
+        rows, px, py, e = _box_fragments([c[a:b] for c in coef], x0[a:b], y0[a:b], w[a:b], h[a:b], bx0, by0)
         rows = rows + a
         if not with_barycentrics:
             covered[py * rw + px] = True
@@ -153,10 +157,10 @@ def rasterize(
     rows = zbuf[local] & ((1 << _FACE_BITS) - 1)
 
     # Perspective-correct barycentrics of the winning face at each covered pixel centre.
-    c = coef.index_select(0, rows).view(-1, 3, 3)
-    cx = (lx + bx0).to(c.dtype) + 0.5
-    cy = (ly + by0).to(c.dtype) + 0.5
-    e = c[..., 0] * cx[:, None] + c[..., 1] * cy[:, None] + c[..., 2]
+    cx = (lx + bx0).to(verts_px.dtype) + 0.5
+    cy = (ly + by0).to(verts_px.dtype) + 0.5
+    c = [v.index_select(0, rows) for v in coef]
+    e = torch.stack([torch.addcmul(torch.addcmul(c[3 * k + 2], c[3 * k], cx), c[3 * k + 1], cy) for k in range(3)], dim=1)
     bp = e * wz.index_select(0, rows)  # e_k / (z_k |area|): sums to 1 / depth
     denom = bp.sum(dim=1, keepdim=True)
     return Fragments(height, width, pixel, ids.index_select(0, rows), bp / denom, 1.0 / denom[:, 0])

@@ -37,6 +37,14 @@ def shade_vertices(normals: torch.Tensor, albedo: torch.Tensor, light: torch.Ten
     return (albedo * (sky + 0.62 * diffuse) + spec).clamp(0, 1)
 
 
+def _floor_depth(camera: Camera, floor_y_m: float) -> np.ndarray:
+    """(H, W) camera depth of the floor plane y = floor_y_m through each pixel (inf: none)."""
+    rays = camera.pixel_rays()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (floor_y_m - camera.eye[1]) / rays[..., 1]
+    return np.where(np.isfinite(t) & (t > 0), t, np.inf)
+
+
 def _filtered_checker(p: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
     """Box-filtered checkerboard: p (N, 2) floor position in tiles, w (N, 1) pixel footprint in
     tiles -> (N, 1) share of dark tile in [0, 1] (no moire towards the horizon)."""
@@ -54,8 +62,8 @@ class Stage:
     width: int
     floor_y_m: float
     light_world: np.ndarray  # (3,) unit vector towards the key light
-    background: torch.Tensor  # (H, W, 3)
-    floor_pixels: torch.Tensor  # (N,) flat indices of the pixels that see the floor
+    background: torch.Tensor  # (H/2, W/2, 3)
+    floor_pixels: torch.Tensor  # (N,) flat indices of the half-resolution pixels that see the floor
     floor_tiles: torch.Tensor  # (N, 2) floor hit point minus the eye's x, z, in tiles
     floor_footprint: torch.Tensor  # (N, 1) pixel footprint on the floor, in tiles
     floor_base: torch.Tensor  # (N, 3) colour on a light tile (faded into the background)
@@ -68,7 +76,10 @@ class Stage:
         """``target_distance_m``: horizontal distance from the eye to the body; the floor fades
         into the background over the 6 m behind it."""
         h, w = camera.height, camera.width
-        rays = camera.pixel_rays()  # camera depth 1 per unit of ray parameter
+        # The floor's colours are computed at half resolution (see floor_image), its depth at full.
+        half = Camera(camera.rotation, camera.eye, camera.focal_px / 2, h // 2, w // 2)
+        depth = _floor_depth(camera, floor_y_m)
+        rays = half.pixel_rays()  # camera depth 1 per unit of ray parameter
         with np.errstate(divide="ignore", invalid="ignore"):
             t = (floor_y_m - camera.eye[1]) / rays[..., 1]
         hits = np.isfinite(t) & (t > 0)
@@ -78,9 +89,9 @@ class Stage:
         fade = np.clip(1.0 - (dist - target_distance_m - 1.0) / 6.0, 0.0, 1.0) ** 1.5
         # Footprint: one pixel at depth t spans t / focal metres, stretched by the grazing angle.
         grazing = np.abs(rays[..., 1]) / np.linalg.norm(rays, axis=-1)
-        footprint = np.where(hits, t / camera.focal_px / np.maximum(grazing, 0.05), 1.0) / TILE_M
-        v = np.linspace(0, 1, h)[:, None, None]
-        background = np.broadcast_to((1 - v) * BACKGROUND_TOP + v * BACKGROUND_BOTTOM, (h, w, 3)).reshape(-1, 3)
+        footprint = np.where(hits, t / half.focal_px / np.maximum(grazing, 0.05), 1.0) / TILE_M
+        v = np.linspace(0, 1, half.height)[:, None, None]
+        background = np.broadcast_to((1 - v) * BACKGROUND_TOP + v * BACKGROUND_BOTTOM, (half.height, half.width, 3)).reshape(-1, 3)
         light = KEY_LIGHT_CAMERA @ camera.rotation
         light /= np.linalg.norm(light)
         seen = (hits & (fade > 0)).reshape(-1)
@@ -89,23 +100,28 @@ class Stage:
         f32 = torch.float32
         return cls(
             h, w, float(floor_y_m), light,
-            torch.as_tensor(background.reshape(h, w, 3).copy(), dtype=f32),
+            torch.as_tensor(background.reshape(half.height, half.width, 3).copy(), dtype=f32),
             torch.as_tensor(np.flatnonzero(seen)),
             torch.as_tensor(offset.reshape(-1, 2)[seen] / TILE_M, dtype=f32),
             torch.as_tensor(np.minimum(footprint.reshape(-1, 1)[seen], 4.0), dtype=f32),
             torch.as_tensor(bg + a * (FLOOR_LIGHT - bg), dtype=f32),
             torch.as_tensor(a * (FLOOR_DARK - FLOOR_LIGHT), dtype=f32),
-            torch.as_tensor(t.reshape(-1), dtype=f32),
+            torch.as_tensor(depth.reshape(-1), dtype=f32),
         )  # fmt: skip
 
     def floor_image(self, eye: np.ndarray) -> torch.Tensor:
-        """(H, W, 3) background with the checkered floor seen from ``eye`` (a fresh tensor)."""
+        """(H, W, 3) background with the checkered floor seen from ``eye`` (a fresh tensor).
+
+        The floor is evaluated at half resolution and scaled up bilinearly: it is box-filtered
+        already, so this only softens tile edges near the camera, at a quarter of the cost."""
         key = np.asarray(eye, np.float64).tobytes()
         image = self._floors.get(key)
         if image is None:
             p = self.floor_tiles + torch.as_tensor(eye[[0, 2]] / TILE_M, dtype=torch.float32)
-            image = self.background.clone()
-            image.view(-1, 3)[self.floor_pixels] = self.floor_base + _filtered_checker(p, self.floor_footprint) * self.floor_delta
+            half = self.background.clone()
+            half.view(-1, 3)[self.floor_pixels] = self.floor_base + _filtered_checker(p, self.floor_footprint) * self.floor_delta
+            image = F.interpolate(half.permute(2, 0, 1)[None], size=(self.height, self.width), mode="bilinear", align_corners=False)
+            image = image[0].permute(1, 2, 0).contiguous()
             if len(self._floors) > 16:
                 self._floors.clear()
             self._floors[key] = image

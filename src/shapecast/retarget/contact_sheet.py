@@ -11,13 +11,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from shapecast.body.smpl import SMPL_JOINT_NAMES, SMPL_PARENTS
 from shapecast.data.formats.rig import RigMotion
 from shapecast.fileio import atomic_path
-from shapecast.geometry.rotations import rotvec_to_rotmat
 from shapecast.retarget.core import Retargeted
+from shapecast.retarget.report import fk_positions
 
 __all__ = ["contact_sheet", "view_project"]
 
@@ -63,10 +62,7 @@ def contact_sheet(clips: list[tuple[str, RigMotion, Retargeted]], path: str | Pa
     fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 2.5 * rows), squeeze=False)
     for r, (label, rig, result) in enumerate(clips):
         rt = result.retargeter
-        _, src_p = rt.source_fk(rig)
-        local = rotvec_to_rotmat(torch.as_tensor(result.motion.poses, dtype=torch.float64))
-        smpl_g, smpl_p = rt.smpl_fk(local, torch.as_tensor(result.motion.trans, dtype=torch.float64))
-        src_p, smpl_p, smpl_g = src_p.numpy(), smpl_p.numpy(), smpl_g.numpy()
+        src_p, smpl_g, smpl_p = (x.numpy() for x in fk_positions(rig, result))
         src_sides = _source_sides(rt, rig.skeleton.parents)
         picks = np.linspace(0, rig.num_frames - 1, cols + 2)[1:-1].round().astype(int)
         for c, t in enumerate(picks):

@@ -51,7 +51,7 @@ def _angles_deg(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return torch.rad2deg(torch.atan2(torch.linalg.cross(a, b).norm(dim=-1), (a * b).sum(-1)))
 
 
-def _positions(rig: RigMotion, result: Retargeted) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def fk_positions(rig: RigMotion, result: Retargeted) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Source joints (T, J, 3) in SMPL axes, converted SMPL global rotations and joints."""
     rt = result.retargeter
     _, src_p = rt.source_fk(rig)
@@ -67,9 +67,9 @@ def quality_report(rig: RigMotion, result: Retargeted) -> dict:
     of the error that is fixed rig geometry (e.g. a rig whose root sits below its hip joints)."""
     rt = result.retargeter
     motion = result.motion
-    src_p, smpl_g, smpl_p = _positions(rig, result)
+    src_p, smpl_g, smpl_p = fk_positions(rig, result)
     rest_rig = RigMotion(rig.skeleton, torch.eye(3, dtype=torch.float64).expand(1, rig.skeleton.num_joints, 3, 3), torch.zeros(1, 3, dtype=torch.float64), rig.fps, rig.up_axis)
-    rest_src_p, _, rest_smpl_p = _positions(rest_rig, rt(rest_rig, fit_ground=False))
+    rest_src_p, _, rest_smpl_p = fk_positions(rest_rig, rt(rest_rig, fit_ground=False))
     idx = rt.idx
 
     bones, limb, torso = [], [], []

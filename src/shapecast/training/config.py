@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields, is_dataclass
 from pathlib import Path
-from typing import Any, get_type_hints
+from typing import Any, get_args, get_origin, get_type_hints
 
 import yaml
 
@@ -147,18 +147,37 @@ class TrainConfig:
             bad = sorted(set(given) - known)
             if bad:
                 raise InputError(f"unknown key(s) in {name}: {', '.join(bad)} (known: {', '.join(sorted(known))})", source)
-            sections[name] = section_cls(**_coerce_floats(section_cls, given))
+            sections[name] = section_cls(**_coerce(section_cls, name, given, source))
         return cls(model=model, **sections)
 
 
-def _coerce_floats(section_cls: type, given: dict[str, Any]) -> dict[str, Any]:
-    # YAML 1.1 reads "1e-3" as a string; fields typed float take it as the number it is.
+def _coerce(section_cls: type, section: str, given: dict[str, Any], source) -> dict[str, Any]:
+    """``given`` with the number types its fields declare; a value of another type -> InputError."""
     hints = get_type_hints(section_cls)
     out = dict(given)
     for key, value in given.items():
-        if isinstance(value, str) and "float" in str(hints[key]) and _looks_like_float(value):
-            out[key] = float(value)
+        hint = hints[key]
+        # YAML 1.1 reads "1e-3" as a string; fields typed float take it as the number it is.
+        if isinstance(value, str) and "float" in str(hint) and _looks_like_float(value):
+            out[key] = value = float(value)
+        if hint is int and isinstance(value, float) and value.is_integer():
+            out[key] = value = int(value)  # --set optim.iterations=1e4
+        if not _fits(hint, value):
+            want = str(hint) if get_args(hint) else hint.__name__
+            raise InputError(f"{section}.{key} must be {want}, got {value!r}", source)
     return out
+
+
+def _fits(hint: Any, value: Any) -> bool:
+    if get_origin(hint) is list:
+        return isinstance(value, list) and all(_fits(get_args(hint)[0], v) for v in value)
+    if get_args(hint):  # X | None
+        return any(_fits(h, value) for h in get_args(hint))
+    if hint is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, hint)
 
 
 def _parse_value(text: str) -> Any:

@@ -21,7 +21,7 @@ from shapecast.data.motion import Motion
 from shapecast.data.representation import get_representation
 from shapecast.data.resample import resample
 from shapecast.errors import InputError
-from shapecast.models import build_model
+from shapecast.models import build_model, model_class
 from shapecast.models.base import MotionModel
 from shapecast.training.checkpoint import load_checkpoint
 from shapecast.training.trainer import select_device
@@ -120,6 +120,10 @@ class Predictor:
         rep = get_representation(representation)
         if past_frames is not None:
             settings["past_frames"] = past_frames
+        try:
+            model_class(name)
+        except ValueError as e:  # a name the user typed (--model)
+            raise InputError(str(e)) from None
         model = build_model(name, input_dim=rep.dim, **settings)
         mean = torch.zeros(rep.dim) if mean is None else mean
         std = torch.ones(rep.dim) if std is None else std
@@ -171,6 +175,9 @@ class Predictor:
         if kind != self.representation:
             raise InputError(f"this model predicts {self.representation} motion, the input is {kind}", motion.source or None)
         motion = resample(motion, self.fps)
+        if motion.num_frames < self.past_frames:
+            raise InputError(f"{self.model_name} needs at least {self.past_frames} observed frames at {self.fps:g} fps, "
+                             f"the motion has {motion.num_frames}", motion.source or None)  # fmt: skip
         if self.actions and action is None:
             action = motion.action or None
         if isinstance(motion, SkeletonMotion):

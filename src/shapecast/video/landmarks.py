@@ -10,7 +10,9 @@ time; frames of the other tracks count as "no person".
 
 MediaPipe also sometimes takes a body's front for its back (then every left/right label is
 swapped) or swaps the legs' labels; ``fix_front_back`` and ``fix_leg_swaps`` make a clip read one
-way throughout, keeping MediaPipe's majority reading.
+way throughout. Which of the two front/back readings is kept is decided by anatomy
+(``forwardness``): MediaPipe's depth stays right when its labels are wrong, so in the wrong reading
+the feet, knees and elbows of its 3D body point backwards.
 
 Coordinates: MediaPipe's world landmarks are metres, origin between the hips, camera-aligned axes
 (x right, y down, z away from the camera). We return them in SMPL's world (Y up; a person facing the
@@ -185,15 +187,41 @@ def _viterbi(unary: np.ndarray, pairwise: np.ndarray) -> np.ndarray:
     return states
 
 
+def _unit_np(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-9)
+
+
+def forwardness(world_m: np.ndarray) -> np.ndarray:
+    """(T, 33, 3) landmarks -> (T,) metres: how far the feet (heel to toe), the knees (off the
+    hip-ankle line) and the forearms (off the upper arm's line) point along the body's forward
+    axis (hip and shoulder lines crossed with the spine). Positive for an anatomically labelled
+    body; a body whose left/right labels are swapped (front read as back) scores negative."""
+    w = world_m
+    lateral = _unit_np(w[:, L_HIP] - w[:, R_HIP] + w[:, L_SHOULDER] - w[:, R_SHOULDER])
+    up = w[:, L_SHOULDER] + w[:, R_SHOULDER] - w[:, L_HIP] - w[:, R_HIP]
+    forward = _unit_np(np.cross(lateral, up))
+    score = np.zeros(w.shape[0])
+    for hip, knee, ankle, heel, toe in ((L_HIP, L_KNEE, L_ANKLE, L_HEEL, L_FOOT_INDEX), (R_HIP, R_KNEE, R_ANKLE, R_HEEL, R_FOOT_INDEX)):
+        score += ((w[:, toe] - w[:, heel]) * forward).sum(-1)
+        score += ((w[:, knee] - (w[:, hip] + w[:, ankle]) / 2) * forward).sum(-1)
+    for shoulder, elbow, wrist in ((L_SHOULDER, L_ELBOW, L_WRIST), (R_SHOULDER, R_ELBOW, R_WRIST)):
+        upper = _unit_np(w[:, elbow] - w[:, shoulder])
+        fore = w[:, wrist] - w[:, elbow]
+        score += ((fore - (fore * upper).sum(-1, keepdims=True) * upper) * forward).sum(-1)
+    return np.where(np.isfinite(score), score, 0.0)
+
+
 def fix_front_back(lm: Landmarks, decisive: float = 0.3) -> tuple[Landmarks, int]:
     """Undo MediaPipe taking a body's front for its back (it then swaps every left/right label).
 
     In the image, the left shoulder and hip lie on one side of the right ones while the body faces
     one way; a real turn passes through a narrow, side-on torso, a label swap jumps from one side
     to the other. So every sign change of the 2D torso width (left minus right, shoulders and
-    hips) between frames where it is wide (> ``decisive`` times its median) toggles a reading, and
-    the frames of the minority reading get their labels mirrored back. Returns (landmarks, number
-    of frames relabelled).
+    hips) between frames where it is wide (> ``decisive`` times its median) toggles a reading.
+    One reading is kept for the whole clip: the one whose 3D body is anatomically labelled
+    (largest total ``forwardness``; MediaPipe's depth is right even where its labels are not, so
+    the wrong reading's feet, knees and elbows point backwards), the majority on a tie; the other
+    reading's frames get their labels mirrored. Returns (landmarks, number of frames relabelled).
     """
     det = np.flatnonzero(lm.detected)
     if det.size < 2:
@@ -210,7 +238,11 @@ def fix_front_back(lm: Landmarks, decisive: float = 0.3) -> tuple[Landmarks, int
                 current ^= 1
             last_sign = sign
         state[i] = current
-    wrong = state != int(state.mean() > 0.5)
+    # Keeping reading 0 leaves its frames as they are and mirrors the others (which flips the sign
+    # of their forwardness): its anatomical score is the signed sum.
+    vote = float((forwardness(lm.world_m[det]) * np.where(state == 0, 1.0, -1.0)).sum())
+    keep = int(state.mean() > 0.5) if abs(vote) < 1e-6 else int(vote < 0)
+    wrong = state != keep
     return _relabel(lm, det[wrong], MIRROR), int(wrong.sum())
 
 

@@ -172,9 +172,24 @@ def _find_reader(path: str | Path) -> tuple[Path, Reader]:
     for reader in _readers():
         if reader.sniff(path, head):
             return path, reader
+    if head.startswith(_HDF5_MAGIC):
+        raise InputError(_hdf5_problem(path), path)
     width = first_line_width(path)
     hint = f" (text with {width} values per line; H3.6M has 99, CMU 117)" if width else ""
     raise InputError(f"unknown motion format{hint}", path)
+
+
+def _hdf5_problem(path: Path) -> str:
+    """Why an HDF5 file is neither a store nor the thesis layout."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            keys = sorted(f.keys())
+    except OSError as e:
+        return f"unreadable HDF5 file, truncated or corrupt ({str(e).splitlines()[0][:120]})"
+    shown = ", ".join(keys[:6]) + (", ..." if len(keys) > 6 else "") or "none"
+    return f"HDF5 file that is neither a shapecast store nor the thesis layout (top-level keys: {shown})"
 
 
 def detect_format(path: str | Path) -> str:

@@ -47,4 +47,5 @@ def read_float_table(path: str | Path, width: int) -> np.ndarray:
 
 
 def _short(e: Exception) -> str:
-    return str(e).splitlines()[0][:120]
+    # numpy appends advice about its own API after a ";" ("use `usecols` ..."): not for our users.
+    return str(e).splitlines()[0].split(";")[0][:120]
