@@ -122,7 +122,7 @@ def main() -> int:
     ap.add_argument("--observed-s", type=float, default=2.0)
     ap.add_argument("--future-s", type=float, default=1.0)
     ap.add_argument("--checkpoint", default=None)
-    ap.add_argument("--iterations", type=int, default=250)
+    ap.add_argument("--iterations", type=int, default=None, help="fit steps (default: the pipeline's)")
     ap.add_argument("--out", type=Path, default=Path("results/video_closed_loop"))
     args = ap.parse_args()
     from rich.console import Console
@@ -131,7 +131,8 @@ def main() -> int:
 
     console = Console(width=200)
     cfg = VideoConfig(seconds=args.future_s, checkpoint=args.checkpoint)
-    cfg.fit.iterations = args.iterations
+    if args.iterations is not None:
+        cfg.fit.iterations = args.iterations
     predictor, note = load_predictor(args.checkpoint)
     if note:
         console.print(f"[yellow]note:[/] {note}")

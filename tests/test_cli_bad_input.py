@@ -270,6 +270,8 @@ CASES = {
     # pack
     "pack-unknown-kind": lambda t: (["pack", "nosuchkind", str(t), "-o", _o(t, "x.h5")], None),
     "pack-missing-source": lambda t: (["pack", "amass", str(t / "nodir"), "-o", _o(t, "x.h5")], "nodir"),
+    "pack-bad-fps": lambda t: (["pack", "amass", str(t / "amass"), "-o", _o(t, "x.h5"), "--fps", "0"], (amass_npz(t / "amass" / "a.npz"), None)[1]),
+    "pack-output-is-source": lambda t: (["pack", "thesis", str(thesis_h5(t / "th.h5")), "-o", str(t / "th.h5"), "-q"], "th.h5"),
     "pack-amass-empty-folder": lambda t: ((t / "amass").mkdir(), ["pack", "amass", str(t / "amass"), "-o", _o(t, "x.h5")], "amass")[1:],
     "pack-amass-truncated": lambda t: (["pack", "amass", str(t / "amass"), "-o", _o(t, "x.h5"), "-q"],
                                        truncated(amass_npz(t / "amass" / "CMU" / "01" / "a.npz"), t / "amass" / "CMU" / "01" / "cut.npz").name),

@@ -195,6 +195,24 @@ def test_mediapipe_left_right_swaps_are_undone(clip):
     bad = Landmarks(*swapped, lm.detected, lm.confidence, lm.width, lm.height, lm.fps)
     fixed, flipped = fix_front_back(bad)
     fixed, leg_frames = fix_leg_swaps(fixed)
-    assert (flipped, leg_frames) == (8, 4)
+    assert (flipped, leg_frames) == (8, 12)  # the legs of 10..17 are fix_leg_swaps' to put back
+    np.testing.assert_array_equal(fixed.world_m, lm.world_m)
+    np.testing.assert_array_equal(fixed.image_xy, lm.image_xy)
+
+
+def test_front_back_reading_is_chosen_by_anatomy_not_majority(clip):
+    from shapecast.video.landmarks import MIRROR, MIRROR_UPPER, fix_front_back, forwardness
+
+    lm = clip[2]
+    assert (forwardness(lm.world_m) > 0).mean() > 0.9  # knees and elbows bend forwards
+    assert (forwardness(lm.world_m[:, MIRROR]) < 0).mean() > 0.9  # mirrored labels: backwards
+    # MediaPipe read 30 of the 45 frames from the back (labels swapped, depth kept): the majority
+    # reading is the wrong one, the anatomical one is right.
+    swapped = lm.world_m.copy(), lm.image_xy.copy(), lm.visibility.copy()
+    for a in swapped:
+        a[8:38] = a[8:38][:, MIRROR_UPPER]
+    bad = Landmarks(*swapped, lm.detected, lm.confidence, lm.width, lm.height, lm.fps)
+    fixed, flipped = fix_front_back(bad)
+    assert flipped == 30
     np.testing.assert_array_equal(fixed.world_m, lm.world_m)
     np.testing.assert_array_equal(fixed.image_xy, lm.image_xy)

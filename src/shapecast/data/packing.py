@@ -292,6 +292,10 @@ def pack(
         raise InputError(f"kind {kind} has no split scheme {split!r} (has: {', '.join(k.split_schemes)})")
     if stats not in ("train", "all"):
         raise InputError(f"--stats must be train or all, got {stats!r}")
+    if fps is not None and not fps > 0:
+        raise InputError(f"--fps must be > 0, got {fps}")
+    if Path(output).resolve() == source.resolve():
+        raise InputError("the output would overwrite the source; choose another --output", output)
     assign = k.split_schemes[split]
     warnings: list[str] = []
 

@@ -9,6 +9,5 @@ from shapecast.rendering.render import (
     render_strip,
 )
 
-render_motions = render_comparison  # the name in docs/architecture.md
 
-__all__ = ["render_comparison", "render_frames", "render_motions", "render_skeletons", "render_strip", "THESIS_STRIP_OFFSETS"]
+__all__ = ["render_comparison", "render_frames", "render_skeletons", "render_strip", "THESIS_STRIP_OFFSETS"]

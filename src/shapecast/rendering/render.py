@@ -45,7 +45,7 @@ MODEL_COLOURS = (
 )
 THESIS_STRIP_OFFSETS = (2, 4, 8, 10, 20, 30, 40, 50)
 BODIES = ("mannequin", "smpl", "skeleton")
-_KEEP_VERTICES_BYTES = 768 * 2**20  # keep every frame's vertices below this, else recompute
+_KEEP_VERTICES_BYTES = 256 * 2**20  # per body: keep every frame's vertices below this, else recompute
 
 
 @dataclass
@@ -215,12 +215,15 @@ def _prepare(
     size = (size[0] * antialias, size[1] * antialias)
     gt = layers[0]
     floor_y = math.inf
-    for i in range(0, len(frames), 64):
-        floor_y = min(floor_y, float(gt.vertices(frames[i : i + 64])[0][..., 1].amin()))
-    samples = []
-    for layer in layers:
-        v = layer.vertices(frames)[0]
-        samples.append(v[:, :: max(1, v.shape[1] // 3000)].cpu().numpy())
+    samples = []  # per layer (N, ~3000, 3): the points the cameras keep in view
+    for j, layer in enumerate(layers):
+        parts = []
+        for i in range(0, len(frames), 64):
+            v = layer.vertices(frames[i : i + 64])[0]
+            if j == 0:
+                floor_y = min(floor_y, float(v[..., 1].amin()))
+            parts.append(v[:, :: max(1, v.shape[1] // 3000)].cpu().numpy())
+        samples.append(np.concatenate(parts))
     panels = [[layer] for layer in layers] if layout == "side" else [layers]
     groups = [samples[j : j + 1] for j in range(len(layers))] if layout == "side" else [samples]
     cams = follow_cameras(

@@ -62,36 +62,40 @@ class Stage:
     width: int
     floor_y_m: float
     light_world: np.ndarray  # (3,) unit vector towards the key light
-    background: torch.Tensor  # (H/2, W/2, 3)
-    floor_pixels: torch.Tensor  # (N,) flat indices of the half-resolution pixels that see the floor
+    background: torch.Tensor  # (H/2, W/2, 3): colours are drawn on 2 x 2 pixel blocks
+    floor_pixels: torch.Tensor  # (N,) flat indices of the (half-resolution) pixels that see the floor
     floor_tiles: torch.Tensor  # (N, 2) floor hit point minus the eye's x, z, in tiles
     floor_footprint: torch.Tensor  # (N, 1) pixel footprint on the floor, in tiles
     floor_base: torch.Tensor  # (N, 3) colour on a light tile (faded into the background)
     floor_delta: torch.Tensor  # (N, 3) dark minus light tile (faded)
     floor_depth: torch.Tensor  # (H * W,) camera depth of the floor (inf where none)
     _floors: dict = field(default_factory=dict)  # eye bytes -> floor image, for still cameras
+    _blocks: torch.Tensor | None = None  # (H * W,) half-resolution pixel of each pixel
+
+    def __post_init__(self):
+        ys = torch.arange(self.height) // 2
+        xs = torch.arange(self.width) // 2
+        self._blocks = (ys[:, None] * (self.width // 2) + xs[None, :]).reshape(-1)
 
     @classmethod
     def build(cls, camera: Camera, floor_y_m: float, target_distance_m: float) -> "Stage":
         """``target_distance_m``: horizontal distance from the eye to the body; the floor fades
         into the background over the 6 m behind it."""
         h, w = camera.height, camera.width
-        # The floor's colours are computed at half resolution (see floor_image), its depth at full.
-        half = Camera(camera.rotation, camera.eye, camera.focal_px / 2, h // 2, w // 2)
         depth = _floor_depth(camera, floor_y_m)
-        rays = half.pixel_rays()  # camera depth 1 per unit of ray parameter
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (floor_y_m - camera.eye[1]) / rays[..., 1]
-        hits = np.isfinite(t) & (t > 0)
-        t = np.where(hits, t, np.inf)
+        # Colours on 2 x 2 blocks (see floor_image): a camera of half the resolution.
+        camera = Camera(camera.rotation, camera.eye, camera.focal_px / 2, h // 2, w // 2)
+        rays = camera.pixel_rays()  # camera depth 1 per unit of ray parameter
+        t = _floor_depth(camera, floor_y_m)
+        hits = np.isfinite(t)
         offset = np.where(hits[..., None], t[..., None] * rays[..., [0, 2]], 0.0)
         dist = np.linalg.norm(offset, axis=-1)
         fade = np.clip(1.0 - (dist - target_distance_m - 1.0) / 6.0, 0.0, 1.0) ** 1.5
         # Footprint: one pixel at depth t spans t / focal metres, stretched by the grazing angle.
         grazing = np.abs(rays[..., 1]) / np.linalg.norm(rays, axis=-1)
-        footprint = np.where(hits, t / half.focal_px / np.maximum(grazing, 0.05), 1.0) / TILE_M
-        v = np.linspace(0, 1, half.height)[:, None, None]
-        background = np.broadcast_to((1 - v) * BACKGROUND_TOP + v * BACKGROUND_BOTTOM, (half.height, half.width, 3)).reshape(-1, 3)
+        footprint = np.where(hits, t / camera.focal_px / np.maximum(grazing, 0.05), 1.0) / TILE_M
+        v = np.linspace(0, 1, camera.height)[:, None, None]
+        background = np.broadcast_to((1 - v) * BACKGROUND_TOP + v * BACKGROUND_BOTTOM, (camera.height, camera.width, 3)).reshape(-1, 3)
         light = KEY_LIGHT_CAMERA @ camera.rotation
         light /= np.linalg.norm(light)
         seen = (hits & (fade > 0)).reshape(-1)
@@ -100,7 +104,7 @@ class Stage:
         f32 = torch.float32
         return cls(
             h, w, float(floor_y_m), light,
-            torch.as_tensor(background.reshape(half.height, half.width, 3).copy(), dtype=f32),
+            torch.as_tensor(background.reshape(camera.height, camera.width, 3).copy(), dtype=f32),
             torch.as_tensor(np.flatnonzero(seen)),
             torch.as_tensor(offset.reshape(-1, 2)[seen] / TILE_M, dtype=f32),
             torch.as_tensor(np.minimum(footprint.reshape(-1, 1)[seen], 4.0), dtype=f32),
@@ -112,16 +116,15 @@ class Stage:
     def floor_image(self, eye: np.ndarray) -> torch.Tensor:
         """(H, W, 3) background with the checkered floor seen from ``eye`` (a fresh tensor).
 
-        The floor is evaluated at half resolution and scaled up bilinearly: it is box-filtered
-        already, so this only softens tile edges near the camera, at a quarter of the cost."""
+        The floor is evaluated (box-filtered) on 2 x 2 pixel blocks: a quarter of the cost, and
+        its soft tile edges hide the blocks."""
         key = np.asarray(eye, np.float64).tobytes()
         image = self._floors.get(key)
         if image is None:
             p = self.floor_tiles + torch.as_tensor(eye[[0, 2]] / TILE_M, dtype=torch.float32)
             half = self.background.clone()
             half.view(-1, 3)[self.floor_pixels] = self.floor_base + _filtered_checker(p, self.floor_footprint) * self.floor_delta
-            image = F.interpolate(half.permute(2, 0, 1)[None], size=(self.height, self.width), mode="bilinear", align_corners=False)
-            image = image[0].permute(1, 2, 0).contiguous()
+            image = half.view(-1, 3).index_select(0, self._blocks).view(self.height, self.width, 3)
             if len(self._floors) > 16:
                 self._floors.clear()
             self._floors[key] = image

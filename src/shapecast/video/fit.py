@@ -53,10 +53,10 @@ class FitConfig:
     """Weights and schedule of the fit (saved with every result)."""
 
     iterations: int = 120
-    lr: float = 0.08
+    lr: float = 0.1
     max_gap_s: float = 0.5
     w_position: float = 0.1
-    w_direction: float = 0.05
+    w_direction: float = 0.02
     w_accel: float = 2e-6  # per (m/s^2)^2 of joint acceleration
     w_rot_velocity: float = 1e-3
     w_limits: float = 10.0

@@ -10,7 +10,8 @@ time; frames of the other tracks count as "no person".
 
 MediaPipe also sometimes takes a body's front for its back (then every left/right label is
 swapped) or swaps the legs' labels; ``fix_front_back`` and ``fix_leg_swaps`` make a clip read one
-way throughout. Which of the two front/back readings is kept is decided by anatomy
+way throughout (the legs' labels are checked on their own, after the rest of the body's). Which
+of the two front/back readings is kept is decided by anatomy
 (``forwardness``): MediaPipe's depth stays right when its labels are wrong, so in the wrong reading
 the feet, knees and elbows of its 3D body point backwards.
 
@@ -164,6 +165,11 @@ MIRROR = np.arange(NUM_LANDMARKS)
 for _a, _b in ((1, 4), (2, 5), (3, 6), (7, 8), (9, 10), *((k, k + 1) for k in range(11, 33, 2))):
     MIRROR[_a], MIRROR[_b] = _b, _a
 LEGS = np.arange(L_KNEE, NUM_LANDMARKS)  # knees, ankles, heels, foot tips
+# A front/back mistake mirrors the head, arms and torso; MediaPipe's leg labels follow the legs'
+# own image evidence (on the closed loop they were right in most such frames), so they are left
+# to ``fix_leg_swaps``.
+MIRROR_UPPER = MIRROR.copy()
+MIRROR_UPPER[LEGS] = LEGS
 
 
 def _relabel(lm: Landmarks, frames: np.ndarray, perm: np.ndarray) -> Landmarks:
@@ -221,7 +227,8 @@ def fix_front_back(lm: Landmarks, decisive: float = 0.3) -> tuple[Landmarks, int
     One reading is kept for the whole clip: the one whose 3D body is anatomically labelled
     (largest total ``forwardness``; MediaPipe's depth is right even where its labels are not, so
     the wrong reading's feet, knees and elbows point backwards), the majority on a tie; the other
-    reading's frames get their labels mirrored. Returns (landmarks, number of frames relabelled).
+    reading's frames get the labels of their head, arms and torso mirrored (the legs are
+    ``fix_leg_swaps``'s: run it after this). Returns (landmarks, number of frames relabelled).
     """
     det = np.flatnonzero(lm.detected)
     if det.size < 2:
@@ -243,7 +250,7 @@ def fix_front_back(lm: Landmarks, decisive: float = 0.3) -> tuple[Landmarks, int
     vote = float((forwardness(lm.world_m[det]) * np.where(state == 0, 1.0, -1.0)).sum())
     keep = int(state.mean() > 0.5) if abs(vote) < 1e-6 else int(vote < 0)
     wrong = state != keep
-    return _relabel(lm, det[wrong], MIRROR), int(wrong.sum())
+    return _relabel(lm, det[wrong], MIRROR_UPPER), int(wrong.sum())
 
 
 def fix_leg_swaps(lm: Landmarks, swap_cost: float = 0.02) -> tuple[Landmarks, int]:
