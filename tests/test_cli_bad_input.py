@@ -9,7 +9,6 @@ from __future__ import annotations
 import hashlib
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import h5py
@@ -378,7 +377,6 @@ def test_bad_input_one_line_exit_2(case, tmp_path, capsys, monkeypatch):
         main(argv)
     err = capsys.readouterr().err
     lines = [line for line in err.splitlines() if line.strip()]
-    sys.__stdout__.write(f"\n{case}: {err.strip()}\n")
     assert exc.value.code == 2, f"exit {exc.value.code}, stderr:\n{err}"
     assert "Traceback" not in err
     assert len(lines) == 1, f"expected one line on stderr, got:\n{err}"

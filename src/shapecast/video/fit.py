@@ -60,7 +60,7 @@ class FitConfig:
     w_accel: float = 2e-6  # per (m/s^2)^2 of joint acceleration
     w_rot_velocity: float = 1e-3
     w_limits: float = 10.0
-    w_prior: float = 1e-3
+    w_prior: float = 3e-2
     w_betas: float = 1e-3
     w_reprojection: float = 5.0
     huber_m: float = 0.05
