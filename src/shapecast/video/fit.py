@@ -15,7 +15,7 @@ Stages:
    - temporal smoothness: accelerations of the absolute joints in m/s^2 (and rotation velocity),
      within each segment,
    - joint limits: anatomical boxes on each joint's local axis-angle (knees and elbows are hinges),
-   - a weak pose prior on the joints no landmark sees well (spine, collars, feet, hands).
+   - a pose prior towards rest on the joints no landmark sees well (spine, collars, feet, hands).
    Every data term is weighted by MediaPipe's visibility. Frames in bridged gaps have no data; the
    smoothness terms tie them to their neighbours, and at the end their local rotations are the
    slerp between the fitted frames on either side of the gap.
