@@ -21,7 +21,9 @@ def register(app: typer.Typer) -> None:
     @app.command("demo")
     def demo(
         out: Path = typer.Option(Path("demo"), "--out", "-o", help="Output folder."),
-        protocol: str = typer.Option("thesis1000", "--protocol", "-p", help="Evaluation protocol on the bundled test split."),
+        # Every 50 + 25-frame window at stride 5: the bundled test clips are short (walking 75-104
+        # frames), so the thesis's 50 + 50 windows would see a single walking clip.
+        protocol: str = typer.Option("all", "--protocol", "-p", help="Evaluation protocol on the bundled test split."),
         device: str = typer.Option("cpu", "--device", help="cpu, cuda, ..."),
     ) -> None:
         """Forecast the bundled test sequences with the pretrained models, print errors, write a GIF."""
@@ -41,7 +43,8 @@ def register(app: typer.Typer) -> None:
             )  # fmt: skip
         for w in caught:
             _out.print(f"[yellow]warning:[/] {w.message}", highlight=False)
-        print_summary(run)
+        print_summary(run, "euler")
+        print_summary(run, "mpjpe_mm")
         gifs = sorted(Path(out).rglob("*.gif"))
         _out.print(f"report: {run.paths['md']}")
         for g in gifs:

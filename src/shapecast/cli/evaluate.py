@@ -74,12 +74,13 @@ def _parse_horizons(text: str) -> tuple[float, ...]:
     return values
 
 
-def print_summary(run) -> None:
+def print_summary(run, metric: str | None = None) -> None:
+    """The average-over-actions table of ``metric`` (default: the protocol's primary one)."""
     from rich.table import Table
 
     from shapecast.evaluation.report import _fmt
 
-    metric, hs, results = run.primary_metric, run.horizons_ms, run.results
+    metric, hs, results = metric or run.primary_metric, run.horizons_ms, run.results
     table = Table(title=f"{run.protocol}: {metric}, average over {len(results[0].curves)} actions")
     table.add_column("model")
     for h in hs:

@@ -40,7 +40,7 @@ import torch
 import yaml
 
 from shapecast.errors import InputError
-from shapecast.fileio import atomic_write_text
+from shapecast.fileio import atomic_write_text, read_yaml
 
 __all__ = ["load_suite", "run_suite"]
 
@@ -58,12 +58,7 @@ def _merge(base: dict, over: dict) -> dict:
 def load_suite(path: str | Path) -> dict[str, Any]:
     """Read and validate a suite YAML; returns it with defaults filled in."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError("suite config not found", path)
-    try:
-        suite = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as e:
-        raise InputError(f"not valid YAML ({str(e).splitlines()[0]})", path) from None
+    suite = read_yaml(path, "suite config") or {}
     if not isinstance(suite, dict):
         raise InputError("suite must be a mapping", path)
     unknown = sorted(set(suite) - _SUITE_KEYS)

@@ -1,6 +1,6 @@
 """Sample renders of an evaluation: for the first windows of each action, the ground truth beside
 every model's prediction, through ``shapecast.rendering`` (SMPL stores: a frame strip as the
-thesis's Figures 41-44 and a GIF; skeleton stores: a GIF of the joints)."""
+thesis's Figures 41-44 per window and a GIF of the first window; skeleton stores: a GIF of the joints)."""
 
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ def render_samples(predictors, data: EvalData, protocol: Protocol, windows: dict
     """Render ``per_action`` windows of each action into ``out_dir/samples/``. Returns {label: path};
     empty, with a warning, when the rendering package is not available."""
     try:
-        from shapecast.rendering import render_skeletons, render_strip
+        from shapecast.rendering import render_comparison, render_skeletons, render_strip
     except ImportError as e:
         warnings.warn(f"sample renders skipped: shapecast.rendering is not available ({e})", stacklevel=2)
         return {}
@@ -53,9 +53,16 @@ def render_samples(predictors, data: EvalData, protocol: Protocol, windows: dict
                 def motion(f: np.ndarray) -> Motion:
                     return Motion(poses=f.reshape(len(f), 24, 3), betas=betas, fps=data.fps, action=action, predicted_from=obs)
 
+                gt_motion, pred_motions = motion(gt), {m: motion(f) for m, f in preds.items()}
                 paths[f"strip_{label}"] = render_strip(
-                    motion(gt), {m: motion(f) for m, f in preds.items()}, out / f"{label}_strip.png", observed_frames=obs, size=160, progress=False
+                    gt_motion, pred_motions, out / f"{label}_strip.png", observed_frames=obs, size=160, progress=False
                 )
+                if k == 0:
+                    # The last observed second, then the forecast: what a viewer compares.
+                    paths[f"gif_{label}"] = render_comparison(
+                        gt_motion, pred_motions, out / f"{label}.gif", size=256, observed_frames=obs,
+                        frames=slice(max(obs - round(data.fps), 0), None), progress=False,
+                    )  # fmt: skip
             else:
                 parents = rep.skeleton().parents
                 gt_m = rep.joints_m(torch.as_tensor(gt)).numpy()

@@ -96,8 +96,9 @@ def rotmat_to_euler_protocol(rotmat: torch.Tensor) -> torch.Tensor:
     locked_pos = r02 == 1
     locked = locked_neg | locked_pos
 
-    # Keep the unlocked branch finite at the locked entries so gradients stay clean.
-    safe_r02 = torch.where(locked, torch.zeros_like(r02), r02)
+    # Keep the unlocked branch finite at the locked entries so gradients stay clean, and clamp
+    # float round-off past +-1 (e.g. 1.0000001 in float32) that would make asin NaN.
+    safe_r02 = torch.where(locked, torch.zeros_like(r02), r02).clamp(-1.0, 1.0)
     e2 = -torch.asin(safe_r02)
     cos_e2 = torch.cos(e2)
     e1 = torch.atan2(rotmat[..., 1, 2] / cos_e2, rotmat[..., 2, 2] / cos_e2)

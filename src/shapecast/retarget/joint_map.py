@@ -22,10 +22,10 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
-import yaml
 
 from shapecast.body.smpl import SMPL_JOINT_NAMES
 from shapecast.errors import InputError
+from shapecast.fileio import read_yaml
 from shapecast.geometry.skeleton import Skeleton
 
 __all__ = ["JointMap", "load_joint_map", "builtin_map", "builtin_map_names", "detect_map", "REQUIRED_SMPL_JOINTS"]
@@ -108,13 +108,7 @@ def _parse(data, path: str | None) -> JointMap:
 def load_joint_map(path: str | Path) -> JointMap:
     """Read a user's YAML joint map; unreadable or malformed files raise InputError."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError("joint map file not found", path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (yaml.YAMLError, UnicodeDecodeError) as e:
-        raise InputError(f"joint map is not valid YAML ({e.__class__.__name__})", path) from None
-    return _parse(data, str(path))
+    return _parse(read_yaml(path, "joint map"), str(path))
 
 
 def builtin_map_names() -> tuple[str, ...]:

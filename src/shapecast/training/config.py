@@ -10,6 +10,7 @@ from typing import Any, get_args, get_origin, get_type_hints
 import yaml
 
 from shapecast.errors import InputError
+from shapecast.fileio import read_yaml
 
 __all__ = [
     "DataConfig",
@@ -215,12 +216,7 @@ def apply_overrides(values: dict[str, Any], overrides: list[str], source: str | 
 def load_config(path: str | Path, overrides: list[str] | None = None) -> TrainConfig:
     """Read a YAML training config, apply ``--set`` overrides, validate the keys."""
     path = Path(path)
-    try:
-        values = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as e:
-        raise InputError(f"not valid YAML ({e.__class__.__name__})", path) from None
-    except UnicodeDecodeError:
-        raise InputError("not a text file", path) from None
+    values = read_yaml(path, "training config") or {}
     apply_overrides(values, list(overrides or []), path)
     return TrainConfig.from_dict(values, path)
 
