@@ -6,7 +6,6 @@ import json
 import numpy as np
 import yaml
 
-from shapecast.cli.main import main
 from shapecast.data.store import StoreWriter
 from shapecast.evaluation.report import rank_table
 
@@ -22,17 +21,9 @@ def _smpl_store(path, rng):
         w.finish()
 
 
-def _run(args, capsys):
-    try:
-        main(args)
-        code = 0
-    except SystemExit as e:
-        code = e.code or 0
-    c = capsys.readouterr()
-    return code, c.out + c.err
 
 
-def test_benchmark_suite_end_to_end(tmp_path, capsys, monkeypatch):
+def test_benchmark_suite_end_to_end(tmp_path, run_cli, monkeypatch):
     monkeypatch.chdir(tmp_path)
     _smpl_store(tmp_path / "s.h5", np.random.default_rng(0))
     suite = {
@@ -56,7 +47,7 @@ def test_benchmark_suite_end_to_end(tmp_path, capsys, monkeypatch):
         ],
     }
     (tmp_path / "suite.yaml").write_text(yaml.safe_dump(suite))
-    code, out = _run(["benchmark", "--config", "suite.yaml"], capsys)
+    code, out = run_cli(["benchmark", "--config", "suite.yaml"])
     assert code == 0, out
     rows = json.loads((tmp_path / "report/results.json").read_text())
     assert {r["model"] for r in rows} == {"dct_mlp", "gru", "zero_velocity"}
@@ -67,7 +58,7 @@ def test_benchmark_suite_end_to_end(tmp_path, capsys, monkeypatch):
     resolved = yaml.safe_load((tmp_path / "report/suite.yaml").read_text())
     assert [m["steps"] for m in resolved["models"]] == [3, 3]
     # a second run finds the same finished runs and does not train again
-    code, out = _run(["benchmark", "--config", "suite.yaml"], capsys)
+    code, out = run_cli(["benchmark", "--config", "suite.yaml"])
     assert code == 0, out
     resolved = yaml.safe_load((tmp_path / "report/suite.yaml").read_text())
     assert all(m["source"].startswith("reused") for m in resolved["models"])

@@ -4,18 +4,9 @@ import json
 
 import numpy as np
 
-from shapecast.cli.main import main
 from shapecast.data.store import StoreWriter
 
 
-def _cli(args, capsys):
-    try:
-        main(args)
-        code = 0
-    except SystemExit as e:
-        code = e.code or 0
-    c = capsys.readouterr()
-    return code, c.out + c.err
 
 
 def _cmu_store(path):
@@ -30,10 +21,10 @@ def _cmu_store(path):
     return path
 
 
-def test_cmu_layout_all_protocol_with_stride(tmp_path, capsys):
+def test_cmu_layout_all_protocol_with_stride(tmp_path, run_cli):
     store = _cmu_store(tmp_path / "cmu.h5")
     out = tmp_path / "res"
-    code, output = _cli(["evaluate", "-m", "zero_velocity", "-m", "constant_velocity", "--data", str(store), "--protocol", "all", "--stride", "10", "-o", str(out), "--renders", "0"], capsys)
+    code, output = run_cli(["evaluate", "-m", "zero_velocity", "-m", "constant_velocity", "--data", str(store), "--protocol", "all", "--stride", "10", "-o", str(out), "--renders", "0"])
     assert code == 0, output
     rows = json.loads((out / "results.json").read_text())
     cfg = json.loads((out / "config.json").read_text())
@@ -45,7 +36,7 @@ def test_cmu_layout_all_protocol_with_stride(tmp_path, capsys):
     assert "Rank of the average" in (out / "report.md").read_text()
 
 
-def test_input_errors_are_one_line_exit_2(tmp_path, capsys):
+def test_input_errors_are_one_line_exit_2(tmp_path, run_cli):
     store = _cmu_store(tmp_path / "cmu.h5")
     base = ["evaluate", "--data", str(store), "-o", str(tmp_path / "o"), "--renders", "0"]
     cases = [
@@ -57,11 +48,11 @@ def test_input_errors_are_one_line_exit_2(tmp_path, capsys):
         (["--protocol", "all"], "at least one --checkpoint or --model"),
     ]
     for extra, message in cases:
-        code, output = _cli(base + extra, capsys)
+        code, output = run_cli(base + extra)
         assert code == 2 and message in output and "Traceback" not in output, (extra, output)
 
 
-def test_sample_renders_are_written_and_linked(tmp_path, capsys):
+def test_sample_renders_are_written_and_linked(tmp_path, run_cli):
     rng = np.random.default_rng(2)
     store = tmp_path / "smpl.h5"
     with StoreWriter(store, kind="thesis", representation="smpl72", fps=25, compression=None) as w:
@@ -71,7 +62,7 @@ def test_sample_renders_are_written_and_linked(tmp_path, capsys):
             w.add(f"{split}.walk", poses.astype(np.float32), betas=rng.normal(0, 1, 10), split=split, action="walk")
         w.finish()
     out = tmp_path / "res"
-    code, output = _cli(["evaluate", "-m", "zero_velocity", "--data", str(store), "--protocol", "thesis1000", "-o", str(out), "--renders", "1"], capsys)
+    code, output = run_cli(["evaluate", "-m", "zero_velocity", "--data", str(store), "--protocol", "thesis1000", "-o", str(out), "--renders", "1"])
     assert code == 0, output
     strip = out / "samples" / "walk_0_strip.png"
     import imageio.v3 as iio

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from shapecast.cli.main import main
 from shapecast.data.store import StoreWriter
 
 ACTIONS = ("walking", "eating")
@@ -106,26 +105,15 @@ def _pack_with_store_writer(data, path: Path, skip=()) -> Path:
     return path
 
 
-def _cli(args: list[str], capsys) -> tuple[int, str]:
-    """Run the shapecast command line as a user would: exit code and everything it printed."""
-    try:
-        main(args)
-        code = 0
-    except SystemExit as e:
-        code = e.code or 0
-    captured = capsys.readouterr()
-    return code, captured.out + captured.err
-
-
 def _rows(out: Path) -> list[dict]:
     return json.loads((out / "results.json").read_text())
 
 
-def test_zero_velocity_martinez8_matches_literal_recipe(tmp_path, capsys):
+def test_zero_velocity_martinez8_matches_literal_recipe(tmp_path, run_cli):
     data = _write_h36m_tree(tmp_path / "h36m")
     store = _pack_with_store_writer(data, tmp_path / "h36m.h5")
     out = tmp_path / "res"
-    code, output = _cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "martinez8", "-o", str(out), "--renders", "0"], capsys)
+    code, output = run_cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "martinez8", "-o", str(out), "--renders", "0"])
     assert code == 0, output
     rows = _rows(out)
     ref = _reference_zero_velocity(data)
@@ -141,7 +129,7 @@ def test_zero_velocity_martinez8_matches_literal_recipe(tmp_path, capsys):
     assert cfg["windows_per_action"] == {"eating": 8, "walking": 8}
 
 
-def test_mao256_zero_velocity_mpjpe_against_direct_fk(tmp_path, capsys):
+def test_mao256_zero_velocity_mpjpe_against_direct_fk(tmp_path, run_cli):
     from scipy.spatial.transform import Rotation
 
     from shapecast.body.skeletons import h36m_skeleton
@@ -149,7 +137,7 @@ def test_mao256_zero_velocity_mpjpe_against_direct_fk(tmp_path, capsys):
     data = _write_h36m_tree(tmp_path / "h36m")
     store = _pack_with_store_writer(data, tmp_path / "h36m.h5")
     out = tmp_path / "res"
-    code, output = _cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "mao256", "-o", str(out), "--renders", "0"], capsys)
+    code, output = run_cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "mao256", "-o", str(out), "--renders", "0"])
     assert code == 0, output
     rows = _rows(out)
     # Reference: the row-vector FK of the H3.6M files in mm, global rotation and translation zeroed.
@@ -186,28 +174,28 @@ def test_mao256_zero_velocity_mpjpe_against_direct_fk(tmp_path, capsys):
     assert math.isfinite(got[0]) and got[0] < got[-1]
 
 
-def test_partial_copy_skips_action_with_warning(tmp_path, capsys):
+def test_partial_copy_skips_action_with_warning(tmp_path, run_cli):
     data = _write_h36m_tree(tmp_path / "h36m")
     store = _pack_with_store_writer(data, tmp_path / "h36m.h5", skip=("S5/eating_2",))
     out = tmp_path / "res"
-    code, output = _cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "martinez8", "-o", str(out), "--renders", "0"], capsys)
+    code, output = run_cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "martinez8", "-o", str(out), "--renders", "0"])
     assert code == 0, output
     assert "skipping 'eating'" in output and "sub-action 2" in output
     assert {x["action"] for x in _rows(out)} == {"walking", "average"}
 
 
-def test_pack_then_evaluate_end_to_end(tmp_path, capsys):
+def test_pack_then_evaluate_end_to_end(tmp_path, run_cli):
     """``shapecast pack h36m`` on a partial file tree, then evaluate: pack warns about the missing
     files, the protocol skips the action that lost a test sub-action, the rest equals the recipe."""
     data = _write_h36m_tree(tmp_path / "h36m", skip=("S6/eating_1", "S5/eating_2"))
     for key in (("S6", "eating", "1"), ("S5", "eating", "2")):
         del data[key]
     store = tmp_path / "h36m.h5"
-    code, output = _cli(["pack", "h36m", str(tmp_path / "h36m"), "-o", str(store)], capsys)
+    code, output = run_cli(["pack", "h36m", str(tmp_path / "h36m"), "-o", str(store)])
     assert code == 0, output
     assert "partial Human3.6M copy" in output and "missing" in output  # (this tree has 2 of the 15 actions)
     out = tmp_path / "res"
-    code, output = _cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "martinez8", "-o", str(out), "--renders", "0"], capsys)
+    code, output = run_cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "martinez8", "-o", str(out), "--renders", "0"])
     assert code == 0, output
     assert "skipping 'eating'" in output
     rows = _rows(out)
@@ -217,14 +205,14 @@ def test_pack_then_evaluate_end_to_end(tmp_path, capsys):
     np.testing.assert_allclose(got, ref["walking"], rtol=1e-4, atol=1e-5)
 
 
-def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
+def test_bad_inputs_exit_2_with_one_line(tmp_path, run_cli):
     bogus = tmp_path / "x.h5"
     bogus.write_bytes(b"not hdf5")
-    code, output = _cli(["evaluate", "--model", "zero_velocity", "--data", str(bogus), "-o", str(tmp_path / "o")], capsys)
+    code, output = run_cli(["evaluate", "--model", "zero_velocity", "--data", str(bogus), "-o", str(tmp_path / "o")])
     assert code == 2 and "x.h5" in output and "Traceback" not in output
     data = _write_h36m_tree(tmp_path / "h36m")
     store = _pack_with_store_writer(data, tmp_path / "h36m.h5")
-    code, output = _cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "nope", "-o", str(tmp_path / "o")], capsys)
+    code, output = run_cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "nope", "-o", str(tmp_path / "o")])
     assert code == 2 and "unknown protocol" in output
 
 
