@@ -44,11 +44,6 @@ def atomic_write_text(path: str | Path, text: str) -> None:
         tmp.write_text(text)
 
 
-def atomic_write_bytes(path: str | Path, data: bytes) -> None:
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(data)
-
-
 def read_yaml(path: str | Path, what: str = "YAML file") -> Any:
     """Parse a YAML file; a missing, binary or malformed file raises InputError naming ``what``."""
     import yaml

@@ -49,20 +49,20 @@ command: shapecast benchmark --config benchmarks/suite_cmu_smpl.yaml
 argv: [.venv/bin/shapecast, benchmark, --config, benchmarks/suite_cmu_smpl.yaml, --retrain]
 models:
 - {label: martinez, source: trained into runs/benchmark_cmu_smpl/martinez, steps: 300,
-  train_s: 49.06831539800078, params: 271944, checkpoint: runs/benchmark_cmu_smpl/martinez/last.pt}
+  train_s: 39.390435305999745, params: 271944, checkpoint: runs/benchmark_cmu_smpl/martinez/last.pt}
 - {label: srivastava, source: trained into runs/benchmark_cmu_smpl/srivastava, steps: 300,
-  train_s: 56.037628647999554, params: 725136, checkpoint: runs/benchmark_cmu_smpl/srivastava/last.pt}
+  train_s: 53.30928013100038, params: 725136, checkpoint: runs/benchmark_cmu_smpl/srivastava/last.pt}
 - {label: erd_residual, source: trained into runs/benchmark_cmu_smpl/erd_residual,
-  steps: 300, train_s: 35.910731234000195, params: 249800, checkpoint: runs/benchmark_cmu_smpl/erd_residual/last.pt}
-- {label: erd, source: trained into runs/benchmark_cmu_smpl/erd, steps: 300, train_s: 39.45837266500075,
+  steps: 300, train_s: 33.97790736600018, params: 249800, checkpoint: runs/benchmark_cmu_smpl/erd_residual/last.pt}
+- {label: erd, source: trained into runs/benchmark_cmu_smpl/erd, steps: 300, train_s: 32.534994143000404,
   params: 249800, checkpoint: runs/benchmark_cmu_smpl/erd/last.pt}
 - {label: simple_residual, source: trained into runs/benchmark_cmu_smpl/simple_residual,
-  steps: 300, train_s: 26.097285779999766, params: 244808, checkpoint: runs/benchmark_cmu_smpl/simple_residual/last.pt}
+  steps: 300, train_s: 27.18682272300066, params: 244808, checkpoint: runs/benchmark_cmu_smpl/simple_residual/last.pt}
 - {label: dct_mlp, source: trained into runs/benchmark_cmu_smpl/dct_mlp, steps: 300,
-  train_s: 54.41355873700013, params: 139824, checkpoint: runs/benchmark_cmu_smpl/dct_mlp/last.pt}
+  train_s: 59.2793368370003, params: 139824, checkpoint: runs/benchmark_cmu_smpl/dct_mlp/last.pt}
 - {label: dct_mlp_bundled, source: loaded src/shapecast/checkpoints/dct_mlp_cmu_smpl.pt,
   steps: 1200, train_s: 0.0, params: 139824, checkpoint: src/shapecast/checkpoints/dct_mlp_cmu_smpl.pt}
 - {label: martinez_bundled, source: loaded src/shapecast/checkpoints/martinez_cmu_smpl.pt,
   steps: 1500, train_s: 0.0, params: 278088, checkpoint: src/shapecast/checkpoints/martinez_cmu_smpl.pt}
-train_s: 261.3
-total_s: 309.5
+train_s: 246.1
+total_s: 394.5
