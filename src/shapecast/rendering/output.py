@@ -41,8 +41,6 @@ def _write_gif(frames: np.ndarray, path: Path, fps: float) -> None:
 
 def write_frames(frames: np.ndarray, path: str | Path, fps: float) -> Path:
     """frames: (T, H, W, 3) uint8 -> a looping GIF or an H.264 MP4 at ``fps``."""
-    import imageio.v3 as iio
-
     path = check_output_path(path, VIDEO_SUFFIXES)
     frames = np.ascontiguousarray(frames)
     with atomic_path(path) as tmp:
