@@ -216,3 +216,19 @@ def test_front_back_reading_is_chosen_by_anatomy_not_majority(clip):
     assert flipped == 30
     np.testing.assert_array_equal(fixed.world_m, lm.world_m)
     np.testing.assert_array_equal(fixed.image_xy, lm.image_xy)
+
+
+def test_widened_hips_map_smpl_hips_onto_wider_landmarks():
+    """SMPL's hip joints, widened by the clip's width ratio, land on landmarks 1.8x as wide about the
+    same centre (and the other rows are untouched)."""
+    from shapecast.video.fit import _POSITIONS, _matrices, _widened_hips
+
+    rest = smpl_rest_joints_m(torch.zeros(10, dtype=torch.float64))
+    centre, half = (rest[1] + rest[2]) / 2, (rest[1] - rest[2]) / 2
+    world = torch.zeros(3, 33, 3, dtype=torch.float64)
+    world[:, L.L_HIP], world[:, L.R_HIP] = centre + 1.8 * half, centre - 1.8 * half
+    pos_s = _matrices([p[0] for p in _POSITIONS], 24, "cpu", torch.float64)
+    out = _widened_hips(pos_s, world, rest)
+    torch.testing.assert_close(out[-2] @ rest, world[0, L.L_HIP])
+    torch.testing.assert_close(out[-1] @ rest, world[0, L.R_HIP])
+    torch.testing.assert_close(out[:-2], pos_s[:-2])

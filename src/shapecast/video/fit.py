@@ -12,10 +12,13 @@ Stages:
      2D landmarks, which are much sharper than MediaPipe's 3D guesses (the main data term),
    - bone directions: unit-vector distance of limb, spine, neck, hand and foot directions, plus the
      head's ear axis and nose direction (the head joint has no child, so only these orient it),
-   - temporal smoothness: accelerations of the absolute joints in m/s^2 (and rotation velocity),
-     within each segment,
+   - depth order: only the sign of MediaPipe's depth difference along each bone (where it exceeds
+     ``depth_margin_m``), whose sizes are poor but signs mostly right,
+   - temporal smoothness: accelerations of the absolute joints in m/s^2, rotation velocity and the
+     root orientation's change, within each segment,
    - joint limits: anatomical boxes on each joint's local axis-angle (knees and elbows are hinges),
-   - a pose prior towards rest on the joints no landmark sees well (spine, collars, feet, hands).
+   - a pose prior towards rest on the joints no landmark sees well (spine, collars, feet, hands),
+     and against spine and hip rotation about the vertical (the pelvis carries the body's yaw).
    Every data term is weighted by MediaPipe's visibility. Frames in bridged gaps have no data; the
    smoothness terms tie them to their neighbours, and at the end their local rotations are the
    slerp between the fitted frames on either side of the gap.
@@ -61,6 +64,10 @@ class FitConfig:
     w_rot_velocity: float = 1e-3
     w_limits: float = 10.0
     w_prior: float = 3e-2
+    w_twist: float = 10.0  # spine and hip rotation about the vertical: keeps the pelvis's yaw in the pelvis
+    w_root_velocity: float = 0.3
+    w_depth_order: float = 10.0
+    depth_margin_m: float = 0.05
     w_betas: float = 1e-3
     w_reprojection: float = 5.0
     huber_m: float = 0.05
@@ -105,11 +112,12 @@ _POSITIONS = [
     ((20,), (L.L_WRIST,), 1.0), ((21,), (L.R_WRIST,), 1.0),
     ((4,), (L.L_KNEE,), 1.0), ((5,), (L.R_KNEE,), 1.0),
     ((7,), (L.L_ANKLE,), 1.0), ((8,), (L.R_ANKLE,), 1.0),
-    ((1,), (L.L_HIP,), 0.3), ((2,), (L.R_HIP,), 0.3),  # MediaPipe's hips sit wider than SMPL's joints
+    ((1,), (L.L_HIP,), 1.0), ((2,), (L.R_HIP,), 1.0),  # compared with SMPL's hip line widened (_widened_hips)
 ]  # fmt: skip
 # (SMPL from, SMPL to, landmarks from, landmarks to, weight)
+# No hip line: MediaPipe's 3D hip line turns the pelvis towards the camera; the hips' 2D positions
+# (reprojection) orient it better.
 _DIRECTIONS = [
-    ((2,), (1,), (L.R_HIP,), (L.L_HIP,), 1.0),
     ((17,), (16,), (L.R_SHOULDER,), (L.L_SHOULDER,), 1.0),
     ((1, 2), (16, 17), (L.L_HIP, L.R_HIP), (L.L_SHOULDER, L.R_SHOULDER), 1.0),
     ((16, 17), (15,), (L.L_SHOULDER, L.R_SHOULDER), (L.L_EAR, L.R_EAR), 0.5),
@@ -127,7 +135,7 @@ _HEAD_VECTORS = [
 ]
 HEAD = 15
 # Bones whose observed lengths fix the betas: (SMPL from, SMPL to, landmarks from, landmarks to).
-_BONES = [d[:4] for d in _DIRECTIONS[1:3] + _DIRECTIONS[4:8] + _DIRECTIONS[10:14]]
+_BONES = [d[:4] for d in _DIRECTIONS[0:2] + _DIRECTIONS[3:7] + _DIRECTIONS[9:13]]
 # Anatomical ranges of each joint's local axis-angle components (radians), SMPL axes (x left,
 # y up, z forward): knees flex about +x, the left elbow about -y and the right about +y.
 _WIDE = (-np.pi, np.pi)
@@ -146,6 +154,7 @@ _LIMITS = {
     22: ((-0.3, 0.3), (-0.3, 0.3), (-0.3, 0.3)), 23: ((-0.3, 0.3), (-0.3, 0.3), (-0.3, 0.3)),
 }  # fmt: skip
 _PRIOR_JOINTS = (3, 6, 9, 10, 11, 13, 14, 22, 23)
+_TWIST_JOINTS = (1, 2, 3, 6, 9)
 
 
 def joint_limit_box() -> tuple[np.ndarray, np.ndarray]:
@@ -275,6 +284,19 @@ def _matrices(rows, n: int, device, dtype) -> torch.Tensor:
     return torch.tensor(np.stack([_combo(n, *r) for r in rows]), device=device, dtype=dtype)
 
 
+def _widened_hips(pos_s: torch.Tensor, world_m: torch.Tensor, rest: torch.Tensor) -> torch.Tensor:
+    """pos_s (K, 24) with the hip rows last -> the same with SMPL's hip joints pushed apart about
+    their centre by the clip's median ratio of MediaPipe's hip width (world_m (N, 33, 3)) to SMPL's
+    (rest (24, 3)): MediaPipe's hips sit wider, and matching them unwidened in 2D pulls the pelvis
+    frontal to the camera."""
+    ratio = (world_m[:, L.L_HIP] - world_m[:, L.R_HIP]).norm(dim=-1).median() / (rest[1] - rest[2]).norm()
+    r = float(ratio.clamp(0.5, 3.0)) if torch.isfinite(ratio) else 1.0
+    out = pos_s.clone()
+    out[-2, 1], out[-2, 2] = (1 + r) / 2, (1 - r) / 2
+    out[-1, 2], out[-1, 1] = (1 + r) / 2, (1 - r) / 2
+    return out
+
+
 def fit_betas(world_m: torch.Tensor, vis: torch.Tensor, cfg: FitConfig) -> torch.Tensor:
     """Betas (10,) whose rest bone lengths match the clip's visibility-weighted median bone lengths."""
     dev, dt = world_m.device, world_m.dtype
@@ -339,6 +361,7 @@ def fit_landmarks(
     rotvec = rotmat_to_rotvec(init).clone().requires_grad_(True)
 
     pos_s, pos_l = _matrices([p[0] for p in _POSITIONS], 24, dev, dt), _matrices([p[1] for p in _POSITIONS], 33, dev, dt)
+    pos_s = _widened_hips(pos_s, world[observed], rest)
     pos_w = torch.tensor([p[2] for p in _POSITIONS], device=dev, dtype=dt)
     da_s, db_s, da_l, db_l = (_matrices([d[k] for d in _DIRECTIONS], 24 if k < 2 else 33, dev, dt) for k in range(4))
     dir_w = torch.tensor([d[4] for d in _DIRECTIONS], device=dev, dtype=dt)
@@ -350,6 +373,11 @@ def fit_landmarks(
     w_pos = (pos_l @ vis.T).T * pos_w
     target_dir = _unit(db_l @ world - da_l @ world)
     w_dir = torch.minimum(da_l @ vis.T, db_l @ vis.T).T * dir_w
+    # Depth order: MediaPipe's depth differences along each bone are unreliable in size but mostly
+    # right in sign; only a fitted bone pointing the other way (beyond a margin) is penalised.
+    dz_mp = (db_l @ world - da_l @ world)[..., 2]
+    sign_dz = torch.sign(dz_mp)
+    w_dz = w_dir * (dz_mp.abs() > cfg.depth_margin_m)
     target_head = _unit(hb_l @ world - ha_l @ world)
     w_head = torch.minimum(ha_l @ vis.T, hb_l @ vis.T).T * head_w
     norm = vis.amax(dim=1).sum().clamp(min=1.0)  # number of observed frames
@@ -395,6 +423,8 @@ def fit_landmarks(
         terms["reprojection"] = cfg.w_reprojection * (w_px * huber2d).sum() / norm
         d = _unit(db_s @ joints - da_s @ joints)
         terms["direction"] = cfg.w_direction * (w_dir * ((d - target_dir) ** 2).sum(-1)).sum() / norm
+        dz = (db_s @ joints - da_s @ joints)[..., 2]
+        terms["depth_order"] = cfg.w_depth_order * (w_dz * torch.relu(-dz * sign_dz) ** 2).sum() / norm
         head = (glob[:, HEAD] @ hv.T).transpose(-1, -2)  # (N, K, 3) unit vectors
         terms["head"] = cfg.w_direction * (w_head * ((head - target_head) ** 2).sum(-1)).sum() / norm
         if n >= 3:
@@ -404,9 +434,12 @@ def fit_landmarks(
         if n >= 2:
             vel = rotvec[1:] - rotvec[:-1]
             terms["rot_velocity"] = cfg.w_rot_velocity * ((vel**2).sum((-1, -2)) * same1).sum() / norm
+            root_vel = ((rotmats[1:, 0] - rotmats[:-1, 0]) ** 2).sum((-1, -2))
+            terms["root_velocity"] = cfg.w_root_velocity * (root_vel * same1).sum() / norm
         excess = torch.relu(lo - rotvec) + torch.relu(rotvec - hi)
         terms["limits"] = cfg.w_limits * (excess**2 * finite).sum() / n
         terms["prior"] = cfg.w_prior * ((rotvec**2) * prior_mask).sum() / n
+        terms["twist"] = cfg.w_twist * (rotvec[:, list(_TWIST_JOINTS), 1] ** 2).sum() / n
         loss = sum(terms.values())
         opt.zero_grad()
         loss.backward()
