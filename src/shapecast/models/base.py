@@ -15,7 +15,7 @@ from typing import Any, ClassVar
 import torch
 from torch import nn
 
-__all__ = ["ModelConfig", "MotionModel", "weighted_mse", "rnn_class"]
+__all__ = ["ModelConfig", "MotionModel", "weighted_mse", "make_rnn"]
 
 
 @dataclass
@@ -56,12 +56,14 @@ def weighted_mse(pred: torch.Tensor, target: torch.Tensor, dim_weights: torch.Te
     return (sq * w).sum() / (w.sum() * sq.shape[0] * sq.shape[1]).clamp_min(1e-12)
 
 
-def rnn_class(cell: str) -> type[nn.RNNBase]:
-    """"gru" -> nn.GRU, "lstm" -> nn.LSTM."""
+def make_rnn(cell: str, input_size: int, hidden_size: int, num_layers: int, dropout: float = 0.0) -> nn.RNNBase:
+    """A batch-first ``"gru"`` or ``"lstm"`` stack; dropout only between layers, so one layer gets none
+    (torch warns on dropout with a single layer)."""
     try:
-        return {"gru": nn.GRU, "lstm": nn.LSTM}[cell.lower()]
+        rnn = {"gru": nn.GRU, "lstm": nn.LSTM}[cell.lower()]
     except KeyError:
         raise ValueError(f"rnn cell must be 'gru' or 'lstm', got {cell!r}") from None
+    return rnn(input_size, hidden_size, num_layers, batch_first=True, dropout=dropout if num_layers > 1 else 0.0)
 
 
 class MotionModel(nn.Module):

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 from torch import nn
 
-from shapecast.models.base import rnn_class
+from shapecast.models.base import make_rnn
 from shapecast.models.full_sequence import FullSequenceConfig, FullSequenceModel
 from shapecast.models.registry import register_model
 
@@ -28,8 +28,7 @@ class ERD(FullSequenceModel):
         super().__init__(config)
         h = config.hidden_size
         self.encoder = nn.Sequential(nn.Linear(self.in_size, h), nn.LeakyReLU(config.negative_slope), nn.Linear(h, h))
-        drop = config.dropout if config.num_layers > 1 else 0.0
-        self.rnn = rnn_class(config.cell)(h, h, config.num_layers, batch_first=True, dropout=drop)
+        self.rnn = make_rnn(config.cell, h, h, config.num_layers, config.dropout)
         self.decoder = nn.Sequential(nn.Linear(h, h), nn.LeakyReLU(config.negative_slope), nn.Linear(h, config.input_dim))
 
     def sequence(self, full, past, one_hot):

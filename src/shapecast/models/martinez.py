@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from shapecast.models.base import ModelConfig, MotionModel, rnn_class
+from shapecast.models.base import ModelConfig, MotionModel, make_rnn
 from shapecast.models.registry import register_model
 
 
@@ -40,11 +40,13 @@ class Martinez(MotionModel):
         super().__init__(config)
         if config.past_frames < 2:
             raise ValueError("martinez needs past_frames >= 2 (encoder frames + the decoder's first input)")
-        rnn = rnn_class(config.cell)
         in_size = config.input_dim + config.num_actions
-        drop = config.dropout if config.num_layers > 1 else 0.0
-        self.encoder = rnn(in_size, config.hidden_size, config.num_layers, batch_first=True, dropout=drop)
-        self.decoder = self.encoder if config.tied else rnn(in_size, config.hidden_size, config.num_layers, batch_first=True, dropout=drop)
+
+        def make():
+            return make_rnn(config.cell, in_size, config.hidden_size, config.num_layers, config.dropout)
+
+        self.encoder = make()
+        self.decoder = self.encoder if config.tied else make()
         self.readout = nn.Linear(config.hidden_size, config.input_dim)
         nn.init.uniform_(self.readout.weight, -config.init_scale, config.init_scale)
         nn.init.uniform_(self.readout.bias, -config.init_scale, config.init_scale)

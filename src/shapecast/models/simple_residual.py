@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from torch import nn
 
-from shapecast.models.base import rnn_class
+from shapecast.models.base import make_rnn
 from shapecast.models.full_sequence import FullSequenceConfig, FullSequenceModel
 from shapecast.models.registry import register_model
 
@@ -16,8 +16,7 @@ class SimpleResidual(FullSequenceModel):
 
     def __init__(self, config: FullSequenceConfig):
         super().__init__(config)
-        drop = config.dropout if config.num_layers > 1 else 0.0
-        self.rnn = rnn_class(config.cell)(self.in_size, config.hidden_size, config.num_layers, batch_first=True, dropout=drop)
+        self.rnn = make_rnn(config.cell, self.in_size, config.hidden_size, config.num_layers, config.dropout)
         self.readout = nn.Linear(config.hidden_size, config.input_dim)
 
     def sequence(self, full, past, one_hot):

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from shapecast.models.base import rnn_class, weighted_mse
+from shapecast.models.base import make_rnn, weighted_mse
 from shapecast.models.full_sequence import FullSequenceConfig, FullSequenceModel
 from shapecast.models.registry import register_model
 
@@ -32,11 +32,8 @@ class Srivastava(FullSequenceModel):
 
     def __init__(self, config: SrivastavaConfig):
         super().__init__(config)
-        rnn = rnn_class(config.cell)
-        drop = config.dropout if config.num_layers > 1 else 0.0
-
         def make():
-            return rnn(self.in_size, config.hidden_size, config.num_layers, batch_first=True, dropout=drop)
+            return make_rnn(config.cell, self.in_size, config.hidden_size, config.num_layers, config.dropout)
 
         self.encoder, self.predictor, self.reconstructor = make(), make(), make()
         self.predict_out = nn.Linear(config.hidden_size, config.input_dim)
