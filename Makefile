@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test install sample-data pretrained results clean
+.PHONY: demo test install sample-data pretrained pose-prior results clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,10 @@ test: $(STAMP)
 
 sample-data: $(STAMP)
 	$(VENV)/bin/shapecast build-sample --source ../shared/data/cmu-li2018 -o src/shapecast/sample_data/cmu_smpl.h5
+
+# The bundled pose prior of the video fit: a Gaussian mixture on the sample's train poses.
+pose-prior: $(STAMP)
+	$(VENV)/bin/shapecast build-pose-prior
 
 # The bundled checkpoints: train on the bundled sample, ship the last checkpoint (see docs/models.md).
 pretrained: $(STAMP)

@@ -1,7 +1,7 @@
 """Closed-loop accuracy of ``shapecast video``: render the mannequin performing bundled test
 sequences, run the whole pipeline on the rendered videos, compare with the truth.
 
-    .venv/bin/python benchmarks/bench_video_closed_loop.py [--sequences 8] [--size 448] [--out DIR]
+    .venv/bin/python benchmarks/bench_video_closed_loop.py [--sequences 8] [--size 448] [--single-view] [--pose-prior-weight W] [--out DIR]
 
 Per sequence (the bundled CMU->SMPL sample store, test split, one clip per action):
 - the observed part (``--observed-s``) is rendered by the rendering layer (mannequin, its follow
@@ -123,6 +123,8 @@ def main() -> int:
     ap.add_argument("--future-s", type=float, default=1.0)
     ap.add_argument("--checkpoint", default=None)
     ap.add_argument("--iterations", type=int, default=None, help="fit steps (default: the pipeline's)")
+    ap.add_argument("--single-view", action="store_true", help="MediaPipe on the frames only (no mirror view)")
+    ap.add_argument("--pose-prior-weight", type=float, default=None, help="fit's pose-prior weight (default: the pipeline's; 0: off)")
     ap.add_argument("--out", type=Path, default=Path("results/video_closed_loop"))
     args = ap.parse_args()
     from rich.console import Console
@@ -133,6 +135,9 @@ def main() -> int:
     cfg = VideoConfig(seconds=args.future_s, checkpoint=args.checkpoint)
     if args.iterations is not None:
         cfg.fit.iterations = args.iterations
+    if args.pose_prior_weight is not None:
+        cfg.fit.w_pose_prior = args.pose_prior_weight
+    cfg.mirror_view = not args.single_view
     predictor, note = load_predictor(args.checkpoint)
     if note:
         console.print(f"[yellow]note:[/] {note}")

@@ -355,6 +355,13 @@ CASES = {
     "render-missing": lambda t: (["render", str(t / "nope.npz"), "-o", _o(t, "r.png")], "nope.npz"),
     "render-nan": lambda t: (["render", str(nan_npz(t / "nan.npz")), "-o", _o(t, "r.png")], "nan.npz"),
     "render-bad-compare": lambda t: (["render", str(good_npz(t / "m.npz")), "-c", str(garbage(t / "pred.npz", b"PK\x03\x04broken")), "-o", _o(t, "r.png")], "pred.npz"),
+    # build-pose-prior
+    "prior-missing-store": lambda t: (["build-pose-prior", "--store", str(t / "nope.h5"), "-o", _o(t, "p.npz")], "nope.h5"),
+    "prior-not-a-store": lambda t: (["build-pose-prior", "--store", str(garbage(t / "g.h5")), "-o", _o(t, "p.npz")], "g.h5"),
+    "prior-empty-split": lambda t: (["build-pose-prior", "--store", str(store_h5(t / "s.h5")), "--split", "val", "-o", _o(t, "p.npz")], "s.h5"),
+    "prior-too-few-frames": lambda t: (["build-pose-prior", "--store", str(store_h5(t / "s.h5")), "-o", _o(t, "p.npz")], "s.h5"),
+    "prior-nan-poses": lambda t: (["build-pose-prior", "--store", str(store_with(t / "s.h5", _nan_first_sequence)), "--components", "1", "-o", _o(t, "p.npz")], "s.h5"),
+    "prior-bad-suffix": lambda t: (["build-pose-prior", "--store", str(store_h5(t / "s.h5")), "-o", _o(t, "p.txt")], "p.txt"),
     # video
     "video-missing": lambda t: (["video", str(t / "nope.mp4"), "-o", _o(t, "v.mp4")], "nope.mp4"),
     "video-not-a-video": lambda t: (["video", str(garbage(t / "clip.mp4")), "-o", _o(t, "v.mp4")], "clip.mp4"),

@@ -232,3 +232,84 @@ def test_widened_hips_map_smpl_hips_onto_wider_landmarks():
     torch.testing.assert_close(out[-2] @ rest, world[0, L.L_HIP])
     torch.testing.assert_close(out[-1] @ rest, world[0, L.R_HIP])
     torch.testing.assert_close(out[:-2], pos_s[:-2])
+
+
+def test_unmirror_maps_a_mirror_image_reading_back():
+    """Hand-derived: a person facing the camera has the left wrist on the image's right (x = 0.7)
+    and on SMPL's +x (0.3 m). In the mirror image it shows at x = 0.3, on the person's right side,
+    so MediaPipe reports it as the RIGHT wrist at world x = -0.3."""
+    from shapecast.video.landmarks import unmirror
+
+    world, image, vis = np.zeros((1, 33, 3)), np.zeros((1, 33, 2)), np.zeros((1, 33))
+    world[0, L.R_WRIST] = (-0.3, 0.1, 0.2)
+    image[0, L.R_WRIST] = (0.3, 0.4)
+    vis[0, L.R_WRIST] = 0.9
+    back = unmirror(Landmarks(world, image, vis, np.ones(1, bool), np.ones(1), 640, 480, FPS))
+    np.testing.assert_allclose(back.world_m[0, L.L_WRIST], (0.3, 0.1, 0.2))
+    np.testing.assert_allclose(back.image_xy[0, L.L_WRIST], (0.7, 0.4))
+    assert back.visibility[0, L.L_WRIST] == 0.9 and back.visibility[0, L.R_WRIST] == 0.0
+
+
+def _other_view(lm: Landmarks, seed: int) -> Landmarks:
+    rng = np.random.default_rng(seed)
+    return Landmarks(lm.world_m + rng.normal(0, 0.01, lm.world_m.shape), lm.image_xy + rng.normal(0, 0.002, lm.image_xy.shape),
+                     lm.visibility * 0.8, lm.detected.copy(), lm.confidence.copy(), lm.width, lm.height, lm.fps)  # fmt: skip
+
+
+def test_views_that_agree_are_averaged(clip):
+    from shapecast.video.landmarks import combine_views
+
+    lm = clip[2]
+    other = _other_view(lm, 1)
+    combined, disagreed = combine_views(lm, other)
+    assert disagreed == 0
+    np.testing.assert_allclose(combined.world_m, (lm.world_m + other.world_m) / 2)
+    np.testing.assert_allclose(combined.image_xy, (lm.image_xy + other.image_xy) / 2)
+    np.testing.assert_allclose(combined.visibility, 0.9 * lm.visibility)
+
+
+def test_where_views_disagree_the_steadier_one_is_kept(clip):
+    """The direct view reads the body from the back in two runs of frames (its torso's left and
+    right jump 4 times), the mirror view never: there, only the mirror view counts; its leg labels
+    also decide where the direct view swapped only the legs. A frame that one view missed keeps the
+    other, and where the views found different people only the steadier one is kept."""
+    from shapecast.video.landmarks import MIRROR_LEGS, MIRROR_UPPER, combine_views, label_flips
+
+    good = clip[2]
+    direct = _other_view(good, 2)
+    mirrored = _other_view(good, 3)
+    world, image, vis = direct.world_m.copy(), direct.image_xy.copy(), direct.visibility.copy()
+    for a in (world, image, vis):
+        a[5:12] = a[5:12][:, MIRROR_UPPER]
+        a[20:26] = a[20:26][:, MIRROR_UPPER]
+        a[30:34] = a[30:34][:, MIRROR_LEGS]
+    detected = direct.detected.copy()
+    detected[40] = False
+    mirror_image = mirrored.image_xy.copy()
+    mirror_image[36:38] += 0.4  # someone else
+    direct = Landmarks(world, image, vis, detected, direct.confidence, good.width, good.height, good.fps)
+    mirrored = Landmarks(mirrored.world_m, mirror_image, mirrored.visibility, mirrored.detected, mirrored.confidence, good.width, good.height, good.fps)
+    assert label_flips(direct) == 4 and label_flips(mirrored) == 0
+    combined, disagreed = combine_views(direct, mirrored)
+    assert disagreed == 13
+    only_mirror = np.r_[5:12, 20:26, 36:38, 40]
+    np.testing.assert_allclose(combined.world_m[only_mirror], mirrored.world_m[only_mirror])
+    np.testing.assert_allclose(combined.image_xy[only_mirror], mirrored.image_xy[only_mirror])
+    both = np.setdiff1d(np.arange(good.num_frames), only_mirror)
+    unswapped = direct.world_m.copy()
+    unswapped[30:34] = unswapped[30:34][:, MIRROR_LEGS]
+    np.testing.assert_allclose(combined.world_m[both], (unswapped[both] + mirrored.world_m[both]) / 2)
+    assert combined.detected.all()
+    # The views swapped: the same result.
+    again, _ = combine_views(mirrored, direct)
+    np.testing.assert_allclose(again.world_m, combined.world_m)
+
+
+def test_pose_prior_term_pulls_the_fit_towards_common_poses(clip):
+    from shapecast.body.pose_prior import PosePrior
+
+    lm = clip[2]
+    nll = PosePrior.load().nll
+    free, held = (fit_landmarks(lm, FitConfig(iterations=40, w_pose_prior=w)) for w in (0.0, 0.05))
+    assert "pose_prior" in held.loss and "pose_prior" not in free.loss
+    assert float(nll(torch.as_tensor(held.poses)).mean()) < float(nll(torch.as_tensor(free.poses)).mean()) - 5

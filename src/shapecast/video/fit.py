@@ -17,7 +17,9 @@ Stages:
    - temporal smoothness: accelerations of the absolute joints in m/s^2, rotation velocity and the
      root orientation's change, within each segment,
    - joint limits: anatomical boxes on each joint's local axis-angle (knees and elbows are hinges),
-   - a pose prior towards rest on the joints no landmark sees well (spine, collars, feet, hands),
+   - a learned pose prior (``body.pose_prior``: Gaussian mixture on the body joints' rotations, as
+     SMPLify): where 2D and MediaPipe's depth leave a limb's depth open, the common pose wins,
+   - a pull towards rest on the joints no landmark sees well (spine, collars, feet, hands),
      and against spine and hip rotation about the vertical (the pelvis carries the body's yaw).
    Every data term is weighted by MediaPipe's visibility. Frames in bridged gaps have no data; the
    smoothness terms tie them to their neighbours, and at the end their local rotations are the
@@ -43,6 +45,7 @@ import scipy.sparse
 import scipy.sparse.linalg
 import torch
 
+from shapecast.body.pose_prior import PosePrior
 from shapecast.body.smpl import SMPL_PARENTS, smpl_rest_joints_m
 from shapecast.errors import InputError
 from shapecast.geometry.rotations import rotmat_to_rotvec, rotvec_slerp, rotvec_to_rotmat
@@ -68,6 +71,8 @@ class FitConfig:
     w_root_velocity: float = 0.3
     w_depth_order: float = 10.0
     depth_margin_m: float = 0.05
+    w_pose_prior: float = 2e-3  # per nat of the pose prior's negative log-likelihood; 0: off
+    pose_prior: str = ""  # .npz of ``shapecast build-pose-prior``; "": the bundled one
     w_betas: float = 1e-3
     w_reprojection: float = 5.0
     huber_m: float = 0.05
@@ -111,6 +116,7 @@ _POSITIONS = [
     ((18,), (L.L_ELBOW,), 1.0), ((19,), (L.R_ELBOW,), 1.0),
     ((20,), (L.L_WRIST,), 1.0), ((21,), (L.R_WRIST,), 1.0),
     ((4,), (L.L_KNEE,), 1.0), ((5,), (L.R_KNEE,), 1.0),
+    ((15,), (L.L_EAR, L.R_EAR), 1.0),  # SMPL's head joint sits about between the ears
     ((7,), (L.L_ANKLE,), 1.0), ((8,), (L.R_ANKLE,), 1.0),
     ((1,), (L.L_HIP,), 1.0), ((2,), (L.R_HIP,), 1.0),  # compared with SMPL's hip line widened (_widened_hips)
 ]  # fmt: skip
@@ -405,6 +411,7 @@ def fit_landmarks(
     prior_mask = torch.zeros(24, 1, device=dev, dtype=dt)
     prior_mask[list(_PRIOR_JOINTS)] = 1.0
     fps2 = float(lm.fps) ** 2
+    prior_nll = PosePrior.load(cfg.pose_prior or None).nll_function(dev, dt) if cfg.w_pose_prior > 0 else None
 
     opt = torch.optim.Adam([{"params": [rotvec]}, {"params": [hip_cam], "lr": cfg.lr * 0.2}], lr=cfg.lr)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, cfg.iterations, eta_min=cfg.lr * 0.05)
@@ -440,6 +447,8 @@ def fit_landmarks(
         terms["limits"] = cfg.w_limits * (excess**2 * finite).sum() / n
         terms["prior"] = cfg.w_prior * ((rotvec**2) * prior_mask).sum() / n
         terms["twist"] = cfg.w_twist * (rotvec[:, list(_TWIST_JOINTS), 1] ** 2).sum() / n
+        if prior_nll is not None:
+            terms["pose_prior"] = cfg.w_pose_prior * prior_nll(rotvec).sum() / n
         loss = sum(terms.values())
         opt.zero_grad()
         loss.backward()

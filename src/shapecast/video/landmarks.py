@@ -8,6 +8,9 @@ may come back on someone else. ``split_tracks`` cuts the sequence where the 2D b
 (position or size), and ``select_track`` keeps the track with the largest, most central body over
 time; frames of the other tracks count as "no person".
 
+MediaPipe errs differently on a frame and on its mirror image, so ``detect_landmarks_two_views``
+runs it on both (a flip test) and ``combine_views`` joins the two readings.
+
 MediaPipe also sometimes takes a body's front for its back (then every left/right label is
 swapped) or swaps the legs' labels; ``fix_front_back`` and ``fix_leg_swaps`` make a clip read one
 way throughout (the legs' labels are checked on their own, after the rest of the body's). Which
@@ -24,7 +27,9 @@ from __future__ import annotations
 
 import contextlib
 import os
+import queue
 import sys
+import threading
 from dataclasses import dataclass, replace
 from typing import Callable, Iterable, Iterator
 
@@ -116,48 +121,84 @@ def make_pose_estimator(min_detection_confidence: float = 0.5, min_tracking_conf
         )
 
 
-def detect_landmarks(
-    frames: Iterable[np.ndarray], width: int, height: int, fps: float, on_frame: Callable[[], None] | None = None, estimator=None
-) -> Landmarks:
-    """Run MediaPipe Pose over RGB frames (H, W, 3) uint8 -> ``Landmarks`` (all frames, one person)."""
-    pose = estimator or make_pose_estimator()
-    world, image, vis, det = [], [], [], []
+def _read(result) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """One MediaPipe result -> (world (33, 3) in SMPL axes, image (33, 2), visibility (33,)), None if no body."""
+    if result.pose_world_landmarks is None or result.pose_landmarks is None:
+        return None
+    w = result.pose_world_landmarks.landmark
+    i = result.pose_landmarks.landmark
+    return np.array([(p.x, p.y, p.z) for p in w]) * MEDIAPIPE_TO_WORLD, np.array([(p.x, p.y) for p in i]), np.array([p.visibility for p in i])
+
+
+def _to_landmarks(rows: list, width: int, height: int, fps: float) -> Landmarks:
+    t = len(rows)
+    empty = (np.zeros((NUM_LANDMARKS, 3)), np.zeros((NUM_LANDMARKS, 2)), np.zeros(NUM_LANDMARKS))
+    world, image, vis = (np.asarray([(r or empty)[k] for r in rows], np.float64).reshape(t, NUM_LANDMARKS, -1) for k in range(3))
+    vis = vis.reshape(t, NUM_LANDMARKS)
+    detected = np.array([r is not None for r in rows], bool)
+    conf = np.where(detected, vis[:, list(BODY_LANDMARKS)].mean(axis=1) if t else 0.0, 0.0)
+    return Landmarks(world_m=world, image_xy=image, visibility=vis, detected=detected, confidence=conf, width=width, height=height, fps=fps)
+
+
+def _detect(frames: Iterable[np.ndarray], width: int, height: int, fps: float, on_frame, mirror: bool) -> list[Landmarks]:
+    poses = [make_pose_estimator() for _ in range(2 if mirror else 1)]
+    rows: list[list] = [[] for _ in poses]
+    # The mirror view runs on its own thread, fed by a short queue: MediaPipe's graph keeps to
+    # about one core and releases the GIL, so on two cores the second view costs little wall time.
+    todo: queue.Queue = queue.Queue(maxsize=8)
+    warmed, failed = threading.Event(), []
+
+    def mirror_worker() -> None:
+        try:
+            while (frame := todo.get()) is not None:
+                rows[1].append(_read(poses[1].process(np.ascontiguousarray(frame[:, ::-1]))))
+                if len(rows[1]) == 3:
+                    warmed.set()
+        except BaseException as e:  # noqa: BLE001 - re-raised in the caller's thread
+            failed.append(e)
+            while todo.get() is not None:  # keep draining so that the caller never blocks
+                pass
+        finally:
+            warmed.set()
+
+    worker = threading.Thread(target=mirror_worker, daemon=True) if mirror else None
     try:
+        if worker is not None:
+            worker.start()
         for index, frame in enumerate(frames):
-            # The C++ graph logs its model set-up during the first frames.
+            # The C++ graphs log their model set-up during the first frames.
             with _native_stderr_silenced() if index < 3 else contextlib.nullcontext():
-                result = pose.process(frame)
-            if result.pose_world_landmarks is None or result.pose_landmarks is None:
-                world.append(np.zeros((NUM_LANDMARKS, 3)))
-                image.append(np.zeros((NUM_LANDMARKS, 2)))
-                vis.append(np.zeros(NUM_LANDMARKS))
-                det.append(False)
-            else:
-                w = result.pose_world_landmarks.landmark
-                i = result.pose_landmarks.landmark
-                world.append(np.array([(p.x, p.y, p.z) for p in w]) * MEDIAPIPE_TO_WORLD)
-                image.append(np.array([(p.x, p.y) for p in i]))
-                vis.append(np.array([p.visibility for p in i]))
-                det.append(True)
+                if worker is not None:
+                    todo.put(frame)
+                rows[0].append(_read(poses[0].process(frame)))
+                if index == 2 and worker is not None:
+                    warmed.wait()
             if on_frame is not None:
                 on_frame()
     finally:
-        if estimator is None:
+        if worker is not None:
+            todo.put(None)
+            with _native_stderr_silenced() if len(rows[0]) < 3 else contextlib.nullcontext():
+                worker.join()
+        for pose in poses:
             pose.close()
-    t = len(det)
-    vis_a = np.asarray(vis, np.float64).reshape(t, NUM_LANDMARKS)
-    detected = np.asarray(det, bool)
-    conf = np.where(detected, vis_a[:, list(BODY_LANDMARKS)].mean(axis=1) if t else 0.0, 0.0)
-    return Landmarks(
-        world_m=np.asarray(world, np.float64).reshape(t, NUM_LANDMARKS, 3),
-        image_xy=np.asarray(image, np.float64).reshape(t, NUM_LANDMARKS, 2),
-        visibility=vis_a,
-        detected=detected,
-        confidence=conf,
-        width=width,
-        height=height,
-        fps=fps,
-    )
+    if failed:
+        raise failed[0]
+    return [_to_landmarks(r, width, height, fps) for r in rows]
+
+
+def detect_landmarks(frames: Iterable[np.ndarray], width: int, height: int, fps: float, on_frame: Callable[[], None] | None = None) -> Landmarks:
+    """Run MediaPipe Pose over RGB frames (H, W, 3) uint8 -> ``Landmarks`` (all frames, one person)."""
+    return _detect(frames, width, height, fps, on_frame, mirror=False)[0]
+
+
+def detect_landmarks_two_views(
+    frames: Iterable[np.ndarray], width: int, height: int, fps: float, on_frame: Callable[[], None] | None = None
+) -> tuple[Landmarks, Landmarks]:
+    """MediaPipe Pose on every frame and on its mirror image -> (direct, mirrored) landmarks, the
+    mirrored view's already mapped back onto the frame (``unmirror``); ``combine_views`` joins them."""
+    direct, mirrored = _detect(frames, width, height, fps, on_frame, mirror=True)
+    return direct, unmirror(mirrored)
 
 
 # Each landmark's mirror image (left <-> right).
@@ -170,6 +211,8 @@ LEGS = np.arange(L_KNEE, NUM_LANDMARKS)  # knees, ankles, heels, foot tips
 # to ``fix_leg_swaps``.
 MIRROR_UPPER = MIRROR.copy()
 MIRROR_UPPER[LEGS] = LEGS
+MIRROR_LEGS = np.arange(NUM_LANDMARKS)
+MIRROR_LEGS[LEGS] = MIRROR[LEGS]
 
 
 def _relabel(lm: Landmarks, frames: np.ndarray, perm: np.ndarray) -> Landmarks:
@@ -217,6 +260,25 @@ def forwardness(world_m: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(score), score, 0.0)
 
 
+def _torso_width(lm: Landmarks, frames: np.ndarray, decisive: float) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) signed 2D torso width (left minus right shoulder and hip, pixels) of ``frames`` and
+    (N,) whether it is wide (> ``decisive`` times its median): where its sign is meaningful."""
+    x = lm.image_xy[frames, :, 0] * lm.width
+    width = (x[:, L_SHOULDER] - x[:, R_SHOULDER] + x[:, L_HIP] - x[:, R_HIP]) / 2
+    return width, np.abs(width) > decisive * np.median(np.abs(width))
+
+
+def label_flips(lm: Landmarks, decisive: float = 0.3) -> int:
+    """How often the 2D torso's left and right jump across each other over the clip (between
+    frames where it is wide): each jump is a front/back reading changing (or a fast turn)."""
+    det = np.flatnonzero(lm.detected)
+    if det.size < 2:
+        return 0
+    width, wide = _torso_width(lm, det, decisive)
+    sign = np.sign(width[wide])
+    return int((sign[1:] != sign[:-1]).sum())
+
+
 def fix_front_back(lm: Landmarks, decisive: float = 0.3) -> tuple[Landmarks, int]:
     """Undo MediaPipe taking a body's front for its back (it then swaps every left/right label).
 
@@ -233,9 +295,7 @@ def fix_front_back(lm: Landmarks, decisive: float = 0.3) -> tuple[Landmarks, int
     det = np.flatnonzero(lm.detected)
     if det.size < 2:
         return lm, 0
-    x = lm.image_xy[det, :, 0] * lm.width
-    width = (x[:, L_SHOULDER] - x[:, R_SHOULDER] + x[:, L_HIP] - x[:, R_HIP]) / 2
-    wide = np.abs(width) > decisive * np.median(np.abs(width))
+    width, wide = _torso_width(lm, det, decisive)
     state = np.zeros(det.size, int)
     current, last_sign = 0, 0.0
     for i in range(det.size):
@@ -266,9 +326,66 @@ def fix_leg_swaps(lm: Landmarks, swap_cost: float = 0.02) -> tuple[Landmarks, in
     move = np.linalg.norm(readings[:-1, :, None] - readings[1:, None, :], axis=-1).mean(-1)  # (N-1, 2, 2)
     state = _viterbi(np.tile([0.0, swap_cost], (det.size, 1)), move)
     wrong = state != int(state.mean() > 0.5)
-    perm = np.arange(NUM_LANDMARKS)
-    perm[LEGS] = MIRROR[LEGS]
-    return _relabel(lm, det[wrong], perm), int(wrong.sum())
+    return _relabel(lm, det[wrong], MIRROR_LEGS), int(wrong.sum())
+
+
+def unmirror(lm: Landmarks) -> Landmarks:
+    """Landmarks found in the mirror images of the frames -> the same body in the frames' own terms:
+    x mirrored back (image and world) and each left label swapped with its right one."""
+    image = lm.image_xy[:, MIRROR] * [-1.0, 1.0] + [1.0, 0.0]
+    return replace(
+        lm,
+        world_m=lm.world_m[:, MIRROR] * [-1.0, 1.0, 1.0],
+        image_xy=np.where(lm.detected[:, None, None], image, 0.0),
+        visibility=lm.visibility[:, MIRROR],
+    )
+
+
+def combine_views(direct: Landmarks, mirrored: Landmarks, same_person: float = 0.5) -> tuple[Landmarks, int]:
+    """One landmark set from two views of each frame: the frame itself and its mirror image (mapped
+    back, ``unmirror``), a flip test as in 2D pose estimation.
+
+    MediaPipe errs differently on a view and its mirror image (on the closed loop, one view of the
+    faceless mannequin had its front read as its back in about half the frames, the mirror view in
+    none). Per frame where both views found the same person (2D body landmarks within
+    ``same_person`` torso lengths): if they read front and back alike, their landmarks are averaged
+    (the legs' labels taken from the primary view); if not, only the primary view is kept. The
+    primary view is the one whose left and right jump across each other less often over the clip
+    (``label_flips``; the direct one on a tie). Frames that one view alone found keep that view.
+    Returns (landmarks, frames where the views read front and back differently).
+    """
+    a, b = (direct, mirrored) if label_flips(direct) <= label_flips(mirrored) else (mirrored, direct)
+    both = a.detected & b.detected
+    upper = np.setdiff1d(np.arange(NUM_LANDMARKS), LEGS)
+    xy_a, xy_b = a.image_xy * [a.width, a.height], b.image_xy * [b.width, b.height]
+
+    def gap(part: np.ndarray, other: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(xy_a[:, part] - xy_b[:, other], axis=-1).mean(-1)
+
+    disagree = both & (gap(upper, MIRROR[upper]) < gap(upper, upper))
+    b = _relabel(b, np.flatnonzero(both & (gap(LEGS, MIRROR[LEGS]) < gap(LEGS, LEGS))), MIRROR_LEGS)
+    xy_b = b.image_xy * [b.width, b.height]
+    torso = np.linalg.norm((xy_a[:, L_SHOULDER] + xy_a[:, R_SHOULDER] - xy_a[:, L_HIP] - xy_a[:, R_HIP]) / 2, axis=-1)
+    body = list(BODY_LANDMARKS)
+    same = np.linalg.norm(xy_a[:, body] - xy_b[:, body], axis=-1).mean(-1) < same_person * np.maximum(torso, 1.0)
+    w_a = a.detected.astype(float)
+    w_b = b.detected * ~(both & (disagree | ~same)) * 1.0
+    total = np.maximum(w_a + w_b, 1e-12)
+
+    def mix(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        shape = (-1,) + (1,) * (x.ndim - 1)
+        return (x * w_a.reshape(shape) + y * w_b.reshape(shape)) / total.reshape(shape)
+
+    detected = a.detected | b.detected
+    combined = replace(
+        a,
+        world_m=mix(a.world_m, b.world_m),
+        image_xy=mix(a.image_xy, b.image_xy),
+        visibility=mix(a.visibility, b.visibility),
+        detected=detected,
+        confidence=np.where(detected, mix(a.confidence, b.confidence), 0.0),
+    )
+    return combined, int(disagree.sum())
 
 
 def body_boxes(lm: Landmarks) -> np.ndarray:

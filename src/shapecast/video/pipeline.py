@@ -24,7 +24,15 @@ from shapecast.fileio import atomic_path
 from shapecast.video import panel
 from shapecast.video.fit import FitConfig, FitResult, fit_landmarks
 from shapecast.video.frames import iter_frames, probe_video
-from shapecast.video.landmarks import Landmarks, detect_landmarks, fix_front_back, fix_leg_swaps, select_track
+from shapecast.video.landmarks import (
+    Landmarks,
+    combine_views,
+    detect_landmarks,
+    detect_landmarks_two_views,
+    fix_front_back,
+    fix_leg_swaps,
+    select_track,
+)
 
 
 @dataclass
@@ -35,6 +43,7 @@ class VideoConfig:
     checkpoint: str | None = None  # None: the bundled checkpoint
     sliding: bool = False
     body: str = "skeleton"  # right panel: "skeleton" (fast) or "mannequin" (shaded mesh)
+    mirror_view: bool = True  # also run MediaPipe on the mirrored frames and combine (combine_views)
     max_height: int = 720  # output video height cap (pixels)
     seed: int = 0
     fit: FitConfig = field(default_factory=FitConfig)
@@ -329,7 +338,7 @@ def save_npz(result: VideoResult, path: Path, cfg: VideoConfig) -> None:
     )
 
 
-def run_video(input_path: str | Path, out_path: str | Path | None, cfg: VideoConfig | None = None, progress=None, estimator=None) -> VideoResult:
+def run_video(input_path: str | Path, out_path: str | Path | None, cfg: VideoConfig | None = None, progress=None) -> VideoResult:
     """The whole pipeline. ``out_path`` (.mp4) also gets ``<stem>.npz`` beside it; None writes nothing."""
     cfg = cfg or VideoConfig()
     if not cfg.seconds > 0:
@@ -341,7 +350,12 @@ def run_video(input_path: str | Path, out_path: str | Path | None, cfg: VideoCon
     notes = [note] if note else []
     info, frames = iter_frames(input_path)
     with stages.stage("landmarks (MediaPipe)", info.num_frames_estimate or None) as advance:
-        lm_all = detect_landmarks(frames, info.width, info.height, info.fps, on_frame=advance, estimator=estimator)
+        if cfg.mirror_view:
+            lm_all, disagreed = combine_views(*detect_landmarks_two_views(frames, info.width, info.height, info.fps, on_frame=advance))
+            if disagreed:
+                notes.append(f"MediaPipe read front and back differently in the frame and its mirror image in {disagreed} frames: kept the steadier view there")
+        else:
+            lm_all = detect_landmarks(frames, info.width, info.height, info.fps, on_frame=advance)
     if lm_all.num_frames == 0:
         raise InputError("video has no frames", input_path)
     if not lm_all.detected.any():
