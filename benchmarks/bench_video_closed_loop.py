@@ -1,7 +1,7 @@
 """Closed-loop accuracy of ``shapecast video``: render the mannequin performing bundled test
 sequences, run the whole pipeline on the rendered videos, compare with the truth.
 
-    .venv/bin/python benchmarks/bench_video_closed_loop.py [--sequences 8] [--size 448] [--single-view] [--pose-prior-weight W] [--out DIR]
+    .venv/bin/python benchmarks/bench_video_closed_loop.py [--sequences 8] [--size 448] [--azimuth-deg 30] [--single-view] [--pose-prior-weight W] [--out DIR]
 
 Per sequence (the bundled CMU->SMPL sample store, test split, one clip per action):
 - the observed part (``--observed-s``) is rendered by the rendering layer (mannequin, its follow
@@ -52,13 +52,13 @@ def write_mp4(path: Path, frames: np.ndarray, fps: float) -> None:
     writer.close()
 
 
-def camera_to_world(motion) -> np.ndarray | None:
+def camera_to_world(motion, azimuth_deg: float = 30.0) -> np.ndarray | None:
     """(3, 3) turning the fit's axes (camera x right, y up, z towards the camera) into the world,
     for the camera ``render_frames`` uses for ``motion`` (one orientation per clip, which depends
     only on the body's facing). None if the rendering layer's camera API is not the one expected."""
     facing = facing_direction(rotvec_to_rotmat(torch.as_tensor(motion.poses[:, 0], dtype=torch.float64)).numpy())
     try:
-        cams = follow_cameras([np.zeros((2, 3))], [np.zeros((2, 1, 3))], facing, 0.0, (64, 64), motion.fps)
+        cams = follow_cameras([np.zeros((2, 3))], [np.zeros((2, 1, 3))], facing, 0.0, (64, 64), motion.fps, azimuth_deg=azimuth_deg)
         return cams[0][0].rotation.T @ np.diag([1.0, 1.0, -1.0])
     except (TypeError, IndexError, ValueError):
         return None
@@ -123,6 +123,7 @@ def main() -> int:
     ap.add_argument("--future-s", type=float, default=1.0)
     ap.add_argument("--checkpoint", default=None)
     ap.add_argument("--iterations", type=int, default=None, help="fit steps (default: the pipeline's)")
+    ap.add_argument("--azimuth-deg", type=float, default=30.0, help="camera position, degrees to the body's left of its facing (negative: its right)")
     ap.add_argument("--single-view", action="store_true", help="MediaPipe on the frames only (no mirror view)")
     ap.add_argument("--pose-prior-weight", type=float, default=None, help="fit's pose-prior weight (default: the pipeline's; 0: off)")
     ap.add_argument("--out", type=Path, default=Path("results/video_closed_loop"))
@@ -152,7 +153,7 @@ def main() -> int:
             obs = full.slice(start, start + n_obs)
             future = full.slice(start + n_obs, start + n_obs + n_fut)
             t0 = time.perf_counter()
-            frames = render_frames(obs, None, size=args.size, body="mannequin", labels=False)
+            frames = render_frames(obs, None, size=args.size, body="mannequin", labels=False, azimuth_deg=args.azimuth_deg)
             render_s = time.perf_counter() - t0
             clip = Path(tmp) / f"{name}.mp4"
             write_mp4(clip, frames, obs.fps)
@@ -160,7 +161,7 @@ def main() -> int:
             ok = res.fitted
             raw = joints(res.motion.poses, res.motion.betas)
             true = joints(obs.poses, obs.betas)
-            cam_rot = camera_to_world(obs)
+            cam_rot = camera_to_world(obs, args.azimuth_deg)
             rot = clip_rotation(raw[ok], true[ok])
             fitted = raw @ rot.T
             fit_mm = root_aligned_mm(fitted[ok], true[ok])

@@ -207,6 +207,7 @@ def _prepare(
     size: tuple[int, int],
     smooth_s: float = 0.5,
     antialias: int = 1,
+    azimuth_deg: float = 30.0,
 ) -> _Clip:
     if layout not in ("side", "overlay"):
         raise InputError(f"layout must be 'side' or 'overlay', got {layout!r}")
@@ -227,7 +228,7 @@ def _prepare(
     panels = [[layer] for layer in layers] if layout == "side" else [layers]
     groups = [samples[j : j + 1] for j in range(len(layers))] if layout == "side" else [samples]
     cams = follow_cameras(
-        [g[0].mean(axis=1) for g in groups], [np.concatenate(g, axis=1) for g in groups], gt.facing, floor_y, size, fps, smooth_s=smooth_s
+        [g[0].mean(axis=1) for g in groups], [np.concatenate(g, axis=1) for g in groups], gt.facing, floor_y, size, fps, azimuth_deg=azimuth_deg, smooth_s=smooth_s
     )
     target_dist = float(np.linalg.norm((cams[0][0].eye - groups[0][0][0].mean(axis=0))[[0, 2]]))
     stage = Stage.build(cams[0][0], floor_y, target_dist)
@@ -397,6 +398,7 @@ def render_frames(
     ground_truth_label: str = "ground truth",
     progress: bool = False,
     device: str | torch.device = "cpu",
+    azimuth_deg: float = 30.0,
 ) -> np.ndarray:
     """Render ground truth and predictions to an array (N, size, P * size, 3) uint8.
 
@@ -410,12 +412,13 @@ def render_frames(
     antialias: draw each panel 2-4 times larger and average it down (smooth edges, ~a^2 slower).
     ground_truth_label: the first panel's name; anything but "ground truth" marks the reference
     as a forecast itself (its frames after ``predicted_from`` are "predicted", in a model colour).
+    azimuth_deg: where the camera stands, in degrees to the left of the ground truth's facing.
     """
     if size < 32 or size % 2:
         raise InputError(f"size must be an even number >= 32, got {size}")
     layers, n_obs = _motion_layers(ground_truth, predictions, body, smpl_model, observed_frames, device, ground_truth_label)
     idx, _ = _output_frames(ground_truth.num_frames, ground_truth.fps, fps, frames, None)
-    clip = _prepare(layers, layout, idx, ground_truth.fps, n_obs, (size, size), antialias=antialias)
+    clip = _prepare(layers, layout, idx, ground_truth.fps, n_obs, (size, size), antialias=antialias, azimuth_deg=azimuth_deg)
     return _render_clip(clip, labels, progress)
 
 
