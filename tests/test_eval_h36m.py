@@ -109,16 +109,25 @@ def _rows(out: Path) -> list[dict]:
     return json.loads((out / "results.json").read_text())
 
 
+def _evaluate_zero_velocity(run_cli, store: Path, out: Path, protocol: str = "martinez8") -> tuple[list[dict], str]:
+    """``shapecast evaluate`` of zero-velocity on ``store`` -> (rows of results.json, console output)."""
+    code, output = run_cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", protocol, "-o", str(out), "--renders", "0"])
+    assert code == 0, output
+    return _rows(out), output
+
+
+def _euler_curve(rows: list[dict], action: str) -> list[float]:
+    return [next(x["value"] for x in rows if x["action"] == action and x["metric"] == "euler" and x["horizon_ms"] == h) for h in (80, 160, 320, 400, 560, 1000)]
+
+
 def test_zero_velocity_martinez8_matches_literal_recipe(tmp_path, run_cli):
     data = _write_h36m_tree(tmp_path / "h36m")
     store = _pack_with_store_writer(data, tmp_path / "h36m.h5")
     out = tmp_path / "res"
-    code, output = run_cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "martinez8", "-o", str(out), "--renders", "0"])
-    assert code == 0, output
-    rows = _rows(out)
+    rows, output = _evaluate_zero_velocity(run_cli, store, out)
     ref = _reference_zero_velocity(data)
     for action in ACTIONS:
-        got = [next(x["value"] for x in rows if x["action"] == action and x["metric"] == "euler" and x["horizon_ms"] == h) for h in (80, 160, 320, 400, 560, 1000)]
+        got = _euler_curve(rows, action)
         np.testing.assert_allclose(got, ref[action], rtol=1e-5, atol=1e-6)
     avg = [x for x in rows if x["action"] == "average" and x["metric"] == "euler" and x["horizon_ms"] == 1000]
     assert avg[0]["value"] == pytest.approx(np.mean([ref[a][-1] for a in ACTIONS]), rel=1e-5)
@@ -137,9 +146,7 @@ def test_mao256_zero_velocity_mpjpe_against_direct_fk(tmp_path, run_cli):
     data = _write_h36m_tree(tmp_path / "h36m")
     store = _pack_with_store_writer(data, tmp_path / "h36m.h5")
     out = tmp_path / "res"
-    code, output = run_cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "mao256", "-o", str(out), "--renders", "0"])
-    assert code == 0, output
-    rows = _rows(out)
+    rows, output = _evaluate_zero_velocity(run_cli, store, out, "mao256")
     # Reference: the row-vector FK of the H3.6M files in mm, global rotation and translation zeroed.
     skel = h36m_skeleton()
     offsets_mm = skel.offsets_m * 1000
@@ -178,10 +185,9 @@ def test_partial_copy_skips_action_with_warning(tmp_path, run_cli):
     data = _write_h36m_tree(tmp_path / "h36m")
     store = _pack_with_store_writer(data, tmp_path / "h36m.h5", skip=("S5/eating_2",))
     out = tmp_path / "res"
-    code, output = run_cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "martinez8", "-o", str(out), "--renders", "0"])
-    assert code == 0, output
+    rows, output = _evaluate_zero_velocity(run_cli, store, out)
     assert "skipping 'eating'" in output and "sub-action 2" in output
-    assert {x["action"] for x in _rows(out)} == {"walking", "average"}
+    assert {x["action"] for x in rows} == {"walking", "average"}
 
 
 def test_pack_then_evaluate_end_to_end(tmp_path, run_cli):
@@ -195,13 +201,11 @@ def test_pack_then_evaluate_end_to_end(tmp_path, run_cli):
     assert code == 0, output
     assert "partial Human3.6M copy" in output and "missing" in output  # (this tree has 2 of the 15 actions)
     out = tmp_path / "res"
-    code, output = run_cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "martinez8", "-o", str(out), "--renders", "0"])
-    assert code == 0, output
+    rows, output = _evaluate_zero_velocity(run_cli, store, out)
     assert "skipping 'eating'" in output
-    rows = _rows(out)
     assert {x["action"] for x in rows} == {"walking", "average"}
     ref = _reference_zero_velocity({k: v for k, v in data.items() if k[1] == "walking" or k[0] != "S5"}, actions=("walking",))
-    got = [next(x["value"] for x in rows if x["action"] == "walking" and x["metric"] == "euler" and x["horizon_ms"] == h) for h in (80, 160, 320, 400, 560, 1000)]
+    got = _euler_curve(rows, "walking")
     np.testing.assert_allclose(got, ref["walking"], rtol=1e-4, atol=1e-5)
 
 

@@ -382,6 +382,17 @@ def _output_frames(num_frames: int, src_fps: float, fps: float | None, frames, m
     return idx[::step], src_fps / step
 
 
+def _square_clip(
+    ground_truth, predictions, size, fps, max_fps, body, smpl_model, layout, frames, observed_frames, antialias, ground_truth_label, device, azimuth_deg=30.0
+) -> tuple[_Clip, float]:
+    """The clip of ``size`` x ``size`` panels that render_frames and render_comparison draw, and its output fps."""
+    if size < 32 or size % 2:
+        raise InputError(f"size must be an even number >= 32, got {size}")
+    layers, n_obs = _motion_layers(ground_truth, predictions, body, smpl_model, observed_frames, device, ground_truth_label)
+    idx, out_fps = _output_frames(ground_truth.num_frames, ground_truth.fps, fps, frames, max_fps)
+    return _prepare(layers, layout, idx, ground_truth.fps, n_obs, (size, size), antialias=antialias, azimuth_deg=azimuth_deg), out_fps
+
+
 def render_frames(
     ground_truth: Motion,
     predictions: Mapping[str, Motion] | None = None,
@@ -414,11 +425,9 @@ def render_frames(
     as a forecast itself (its frames after ``predicted_from`` are "predicted", in a model colour).
     azimuth_deg: where the camera stands, in degrees to the left of the ground truth's facing.
     """
-    if size < 32 or size % 2:
-        raise InputError(f"size must be an even number >= 32, got {size}")
-    layers, n_obs = _motion_layers(ground_truth, predictions, body, smpl_model, observed_frames, device, ground_truth_label)
-    idx, _ = _output_frames(ground_truth.num_frames, ground_truth.fps, fps, frames, None)
-    clip = _prepare(layers, layout, idx, ground_truth.fps, n_obs, (size, size), antialias=antialias, azimuth_deg=azimuth_deg)
+    clip, _ = _square_clip(
+        ground_truth, predictions, size, fps, None, body, smpl_model, layout, frames, observed_frames, antialias, ground_truth_label, device, azimuth_deg
+    )
     return _render_clip(clip, labels, progress)
 
 
@@ -449,11 +458,9 @@ def render_comparison(
             ground_truth_label=ground_truth_label, progress=progress, device=device,
         )  # fmt: skip
     max_fps = GIF_MAX_FPS if out_path.suffix.lower() == ".gif" else None
-    if size < 32 or size % 2:
-        raise InputError(f"size must be an even number >= 32, got {size}")
-    layers, n_obs = _motion_layers(ground_truth, predictions, body, smpl_model, observed_frames, device, ground_truth_label)
-    idx, out_fps = _output_frames(ground_truth.num_frames, ground_truth.fps, fps, frames, max_fps)
-    clip = _prepare(layers, layout, idx, ground_truth.fps, n_obs, (size, size), antialias=antialias)
+    clip, out_fps = _square_clip(
+        ground_truth, predictions, size, fps, max_fps, body, smpl_model, layout, frames, observed_frames, antialias, ground_truth_label, device
+    )
     images = _render_clip(clip, True, progress)
     return write_frames(images, out_path, out_fps)
 
