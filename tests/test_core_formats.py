@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import torch
 from core_fixtures import SHARED, write_amass_npz, write_text_table, write_thesis_h5
 
 from shapecast.data.formats import (
@@ -12,15 +13,19 @@ from shapecast.data.formats import (
     read_any,
     read_motion,
 )
+from shapecast.body.smpl import smpl_joints_m
+from shapecast.data.formats.amass import save_amass
 from shapecast.data.formats.thesis import thesis_key_info
 from shapecast.data.motion import Motion
+from shapecast.data.world import UP_AXES, change_world_frame, rotation_to_y_up
 from shapecast.errors import InputError
 
 
 @pytest.mark.parametrize("width,model", [(72, "smpl"), (156, "smplh"), (165, "smplx")])
 def test_amass_pose_widths_map_to_smpl24(tmp_path, width, model):
     data = write_amass_npz(tmp_path / "a.npz", frames=50, width=width)
-    m = read_amass_npz(tmp_path / "a.npz")
+    # up="y": the pose mapping alone, no change of world frame (the default turns Z up to Y up)
+    m = read_amass_npz(tmp_path / "a.npz", up="y")
     assert isinstance(m, Motion) and m.poses.shape == (50, 24, 3) and m.fps == 120
     # root + 21 body joints exact in every model
     np.testing.assert_allclose(m.poses[:, :22].reshape(50, 66), data["poses"][:, :66], rtol=1e-6)
@@ -31,6 +36,11 @@ def test_amass_pose_widths_map_to_smpl24(tmp_path, width, model):
     np.testing.assert_allclose(m.betas, data["betas"][:10], rtol=1e-6)
     assert m.gender == "female"
     np.testing.assert_allclose(m.trans, data["trans"], rtol=1e-6)
+    y_up = read_amass_npz(tmp_path / "a.npz")
+    poses, trans = change_world_frame(m.poses, m.trans, m.betas, UP_AXES["z"], m.gender)
+    np.testing.assert_allclose(y_up.poses, poses, atol=1e-6)
+    np.testing.assert_allclose(y_up.trans, trans, atol=1e-6)
+    np.testing.assert_array_equal(y_up.poses[:, 1:], m.poses[:, 1:])  # only the root turns
 
 
 def test_amass_frame_rate_key_variants_and_str_gender(tmp_path):
@@ -44,7 +54,8 @@ def test_amass_split_root_orient_pose_body_layout(tmp_path):
     rng = np.random.default_rng(4)
     root, body = rng.normal(0, 0.3, (9, 3)), rng.normal(0, 0.3, (9, 63))
     np.savez(tmp_path / "s.npz", root_orient=root, pose_body=body, trans=np.zeros((9, 3)), betas=np.zeros(16), mocap_frame_rate=30.0, gender="neutral")
-    m = read_any(tmp_path / "s.npz")
+    assert detect_format(tmp_path / "s.npz") == "amass"
+    m = read_amass_npz(tmp_path / "s.npz", up="y")  # the layout alone, without the Z-up -> Y-up turn
     np.testing.assert_allclose(m.poses[:, 0], root, rtol=1e-6)
     np.testing.assert_allclose(m.poses[:, 1:22].reshape(9, 63), body, rtol=1e-6)
     assert not m.poses[:, 22:].any() and m.fps == 30
@@ -58,9 +69,106 @@ def test_own_motion_npz_round_trip(tmp_path):
     np.testing.assert_array_equal(back.poses, m.poses)
     np.testing.assert_array_equal(back.trans, m.trans)
     assert (back.fps, back.gender, back.subject, back.action, back.predicted_from) == (25, "female", "S9", "walking", 10)
-    # AMASS-style keys: other tools read our files
+    # AMASS-style keys: other tools read our files; up_axis "y" keeps ours from being turned as AMASS
     with np.load(tmp_path / "m.npz") as z:
-        assert z["poses"].shape == (20, 72) and float(z["mocap_framerate"]) == 25
+        assert z["poses"].shape == (20, 72) and float(z["mocap_framerate"]) == 25 and str(z["up_axis"]) == "y"
+    # files saved before the marker: predicted_from (always written by Motion.save) says Y up
+    with np.load(tmp_path / "m.npz") as z:
+        np.savez(tmp_path / "old.npz", **{k: z[k] for k in z.files if k != "up_axis"})
+    old = read_motion(tmp_path / "old.npz")
+    np.testing.assert_array_equal(old.poses, m.poses)
+    np.testing.assert_array_equal(old.trans, m.trans)
+
+
+def _upright_amass(path, frames=6):
+    """An AMASS-layout file (Z up): root +90 deg about x stands the body up along +z, pelvis 0.9 m up."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    poses = np.zeros((frames, 156))
+    poses[:, 0] = np.pi / 2
+    poses[:, 3:66] = np.random.default_rng(3).normal(0, 0.05, (frames, 63))
+    trans = np.stack([np.linspace(0, 0.5, frames), np.full(frames, 0.2), np.full(frames, 0.9)], 1)
+    np.savez(path, poses=poses, trans=trans, betas=np.zeros(16), mocap_framerate=np.float64(120), gender=np.str_("male"))
+    return poses, trans
+
+
+def _joints(m: Motion) -> np.ndarray:
+    return smpl_joints_m(torch.as_tensor(m.poses), torch.as_tensor(m.betas), torch.as_tensor(m.trans), gender=m.gender).numpy()
+
+
+def test_amass_z_up_is_read_standing_along_y(tmp_path):
+    _, trans = _upright_amass(tmp_path / "walk_poses.npz")
+    m = read_any(tmp_path / "walk_poses.npz")
+    joints = _joints(m)  # (T, 24, 3)
+    pelvis, head, feet = joints[:, 0], joints[:, 15], joints[:, [10, 11]]
+    assert (head[:, 1] - pelvis[:, 1] > 0.4).all()
+    np.testing.assert_allclose(pelvis[:, 1], 0.9, atol=0.05)
+    assert (np.abs(feet[..., 1]) < 0.1).all()
+    # facing +z with zero root rotation; AMASS's x is kept, its y (horizontal) becomes -z
+    np.testing.assert_allclose(m.poses[:, 0], 0, atol=1e-6)
+    np.testing.assert_allclose(pelvis[:, 0] - pelvis[0, 0], trans[:, 0] - trans[0, 0], atol=1e-6)
+    np.testing.assert_allclose(pelvis[:, 2], pelvis[0, 2], atol=1e-6)
+    # read as if Y up (the old behaviour), the same file lies on the floor
+    flat = _joints(read_amass_npz(tmp_path / "walk_poses.npz", up="y"))
+    assert abs(flat[0, 15, 1] - flat[0, 0, 1]) < 0.1
+    with pytest.raises(InputError, match="up axis"):
+        read_amass_npz(tmp_path / "walk_poses.npz", up="x")
+
+
+def test_save_amass_writes_z_up_and_round_trips(tmp_path):
+    poses, trans = _upright_amass(tmp_path / "src.npz")
+    m = read_any(tmp_path / "src.npz")
+    save_amass(m, tmp_path / "out.npz")
+    with np.load(tmp_path / "out.npz") as z:
+        assert set(z.files) == {"poses", "trans", "betas", "mocap_framerate", "gender"}
+        assert z["poses"].shape == (6, 156) and z["betas"].shape == (16,) and float(z["mocap_framerate"]) == 120
+        assert str(z["gender"]) == "male"
+        # other tools' frame: the source file's values back
+        np.testing.assert_allclose(z["trans"], trans, atol=1e-6)
+        np.testing.assert_allclose(z["poses"][:, :66], poses[:, :66], atol=1e-6)
+        assert not z["poses"][:, 66:].any()
+    back = read_any(tmp_path / "out.npz")
+    np.testing.assert_allclose(back.poses, m.poses, atol=1e-6)
+    np.testing.assert_allclose(back.trans, m.trans, atol=1e-6)
+    assert (back.fps, back.gender) == (m.fps, m.gender)
+    # a shapecast motion with every joint set: "smpl" keeps all 72 values
+    rng = np.random.default_rng(5)
+    own = Motion(rng.normal(0, 0.4, (7, 24, 3)), rng.normal(0, 1, 10), rng.normal(0, 1, (7, 3)), fps=30)
+    save_amass(own, tmp_path / "own.npz", body_model="smpl")
+    with np.load(tmp_path / "own.npz") as z:
+        assert z["poses"].shape == (7, 72) and z["betas"].shape == (10,)
+    again = read_amass_npz(tmp_path / "own.npz")
+    np.testing.assert_allclose(again.poses, own.poses, atol=1e-5)
+    np.testing.assert_allclose(again.trans, own.trans, atol=1e-5)
+    np.testing.assert_allclose(_joints(again), _joints(own), atol=1e-5)
+    with pytest.raises(InputError, match="body model"):
+        save_amass(own, tmp_path / "x.npz", body_model="smplx")
+    assert not (tmp_path / "x.npz").exists()
+
+
+def test_packed_amass_store_is_y_up(tmp_path):
+    from shapecast.data.packing import pack
+    from shapecast.data.store import Store
+
+    _upright_amass(tmp_path / "amass" / "ACCAD" / "Male1" / "walk_poses.npz", frames=12)
+    pack("amass", tmp_path / "amass", tmp_path / "a.h5", fps=30, progress=False)
+    with Store(tmp_path / "a.h5") as store:
+        m = store.motion("ACCAD.Male1.walk_poses")
+    joints = _joints(m)
+    np.testing.assert_allclose(m.poses[:, 0], 0, atol=1e-6)  # smpl72 root orientation: upright
+    np.testing.assert_allclose(joints[:, 0, 1], 0.9, atol=0.05)
+    assert (joints[:, 15, 1] - joints[:, 0, 1] > 0.4).all()
+
+
+def test_change_world_frame_turns_the_joints_rigidly():
+    rng = np.random.default_rng(6)
+    poses, trans, betas = rng.normal(0, 0.5, (5, 24, 3)), rng.normal(0, 1, (5, 3)), rng.normal(0, 1, 10)
+    f = rotation_to_y_up("z")
+    new_poses, new_trans = change_world_frame(poses, trans, betas, f)
+    before = smpl_joints_m(torch.as_tensor(poses), torch.as_tensor(betas), torch.as_tensor(trans)).numpy()
+    after = smpl_joints_m(torch.as_tensor(new_poses), torch.as_tensor(betas), torch.as_tensor(new_trans)).numpy()
+    np.testing.assert_allclose(after, before @ f.T, atol=1e-9)
+    np.testing.assert_allclose(f @ [0, 0, 1], [0, 1, 0])
+    np.testing.assert_allclose(f @ [1, 0, 0], [1, 0, 0])
 
 
 def test_h36m_text_reader_and_detection(tmp_path):

@@ -1,4 +1,4 @@
-"""Retargeting math: exactness on known cases and the SMPL -> rig -> SMPL round trip."""
+"""Retargeting math: exactness on known cases, canonical poses whatever the rig, and the SMPL -> rig -> SMPL round trip."""
 
 import numpy as np
 import pytest
@@ -12,7 +12,7 @@ from shapecast.data.motion import Motion
 from shapecast.geometry.rotations import rotvec_to_rotmat
 from shapecast.geometry.skeleton import Skeleton
 from shapecast.retarget.align import rest_alignment, shortest_arc, up_axis_matrix
-from shapecast.retarget.core import Retargeter, globals_to_locals, locals_to_globals, retarget
+from shapecast.retarget.core import Retargeter, canonical_smpl_poses, globals_to_locals, locals_to_globals, retarget
 from shapecast.retarget.joint_map import JointMap, builtin_map
 from shapecast.retarget.report import quality_report
 
@@ -30,10 +30,16 @@ def _random_poses(t: int, seed: int, scale: float = 0.6) -> np.ndarray:
     return (rng.normal(size=(t, 24, 3)) * scale).astype(np.float32)
 
 
+def _canonical_poses(t: int, seed: int, scale: float = 0.6) -> np.ndarray:
+    """Random SMPL poses in canonical form (hinged knees and elbows, the spine's bend shared evenly,
+    no hand roll, leaf joints at rest)."""
+    return canonical_smpl_poses(_random_poses(t, seed, scale))
+
+
 def _smpl_rig(rotation: np.ndarray | None = None, up: str = "y", t: int = 6) -> tuple[RigMotion, np.ndarray]:
     """SMPL's own skeleton as a source rig (optionally with its world turned by ``rotation``)."""
     sk = smpl_skeleton()
-    poses = _random_poses(t, 1)
+    poses = _canonical_poses(t, 1)
     local = rotvec_to_rotmat(torch.as_tensor(poses, dtype=torch.float64))
     rng = np.random.default_rng(2)
     root = torch.as_tensor(rng.normal(size=(t, 3)) * 0.3, dtype=torch.float64)
@@ -76,7 +82,7 @@ def test_globals_locals_inverse():
 
 
 def test_smpl_rig_to_smpl_is_exact():
-    """SMPL's own skeleton as the source: the alignment is the identity and poses come back unchanged."""
+    """SMPL's own skeleton as the source: the alignment is the identity and canonical poses come back unchanged."""
     rig, poses = _smpl_rig()
     rt = Retargeter(rig.skeleton, IDENTITY_MAP)
     assert np.allclose(rt.align, np.eye(3), atol=1e-9)
@@ -104,7 +110,7 @@ def test_rig_with_a_turned_rest_pose_keeps_twist():
     sk = smpl_skeleton()
     turn = Rotation.from_euler("y", 180, degrees=True).as_matrix()
     rig_sk = Skeleton("turned", sk.joint_names, sk.parents, sk.offsets_m @ turn.T)
-    poses = _random_poses(4, 3, 0.4)
+    poses = _canonical_poses(4, 3, 0.4)
     smpl_local = rotvec_to_rotmat(torch.as_tensor(poses, dtype=torch.float64))
     t = torch.as_tensor(turn)
     # The turned rig performs the same world motion: G_rig = G_smpl @ turn^T (rest turned by turn).
@@ -132,7 +138,7 @@ def test_round_trip_smpl_rig_smpl_is_identity(map_name):
         skeleton = Skeleton("b", tuple(to_source[n] for n in sk.joint_names), sk.parents, offsets)
     jm = builtin_map(map_name)
     rt = Retargeter(skeleton, jm)
-    poses = _random_poses(8, 4, 0.5)
+    poses = _canonical_poses(8, 4, 0.5)
     trans = np.random.default_rng(9).normal(size=(8, 3)).astype(np.float32)
     motion = Motion(poses=poses, trans=trans, fps=30.0)
     rig = rt.to_rig(motion)
@@ -225,3 +231,71 @@ def test_retarget_with_fitted_betas_scales_legs_about_one():
     assert fit.motion.betas[0] > 1.0
     with pytest.raises(Exception, match="fit"):
         retarget(rig, IDENTITY_MAP, betas="tall")
+
+
+def _rig_with_other_rest_and_roll(seed: int) -> tuple[Skeleton, dict[int, np.ndarray]]:
+    """SMPL's skeleton with every limb bone rolled about itself by a random angle and the arms
+    hanging down / legs splayed at rest (as other rigs have them); the trunk stands as SMPL's.
+    Returns the skeleton and, per joint, the rotation Q that turned its children's rest offsets."""
+    sk = smpl_skeleton()
+    rng = np.random.default_rng(seed)
+    offsets = sk.offsets_m.copy()
+    turns: dict[int, np.ndarray] = {}
+    for k in range(24):
+        kids = [c for c, p in enumerate(SMPL_PARENTS) if p == k]
+        if len(kids) != 1 or k in (3, 6, 12):  # trunk segments keep their upright rest
+            continue
+        name = SMPL_JOINT_NAMES[k]
+        side = 1.0 if name.startswith("left") else -1.0
+        rest_turn = np.eye(3)
+        if "shoulder" in name:
+            rest_turn = Rotation.from_euler("z", -side * 70, degrees=True).as_matrix()
+        elif name.endswith("_hip"):
+            rest_turn = Rotation.from_euler("z", side * 15, degrees=True).as_matrix()
+        axis = offsets[kids[0]] / np.linalg.norm(offsets[kids[0]])
+        roll = Rotation.from_rotvec(axis * rng.uniform(-np.pi, np.pi)).as_matrix()
+        turns[k] = rest_turn @ roll
+    # Turn each chain's rest from the top down so lower turns act on already-turned offsets.
+    world = [np.eye(3)] * 24
+    for k in range(24):
+        p = SMPL_PARENTS[k]
+        world[k] = world[p] @ turns.get(p, np.eye(3)) if p >= 0 else np.eye(3)
+        offsets[k] = world[k] @ sk.offsets_m[k] if p >= 0 else sk.offsets_m[k]
+    return Skeleton("rolled", sk.joint_names, sk.parents, offsets), {k: world[k] for k in range(24)}
+
+
+def test_same_body_through_rigs_with_other_bone_roll_and_rest_pose():
+    """The same world motion (same joint positions every frame) performed by SMPL's skeleton and by
+    a rig with rolled bones and another rest pose gives the same SMPL pose: the canonical pose
+    depends on the body, not on the rig."""
+    sk = smpl_skeleton()
+    other, world = _rig_with_other_rest_and_roll(5)
+    poses = _random_poses(12, 6, 0.6)
+    g_a = locals_to_globals(rotvec_to_rotmat(torch.as_tensor(poses, dtype=torch.float64)), SMPL_PARENTS)
+    # G_B[j] @ rest_B[c] = G_A[j] @ rest_A[c] for every child c: G_B[j] = G_A[j] @ W[c]^T, W the rest turn of j's children.
+    turn_of_children = torch.stack([torch.as_tensor(world[c]) for c in [next((c for c, p in enumerate(SMPL_PARENTS) if p == k), k) for k in range(24)]])
+    g_b = g_a @ turn_of_children.transpose(-1, -2)
+    root = torch.as_tensor(np.random.default_rng(7).normal(size=(12, 3)) * 0.2)
+    rig_a = RigMotion(sk, globals_to_locals(g_a, SMPL_PARENTS), root, 30.0)
+    rig_b = RigMotion(other, globals_to_locals(g_b, SMPL_PARENTS), root, 30.0)
+    _, pa = rig_a.forward()
+    _, pb = rig_b.forward()
+    assert torch.allclose(pa, pb, atol=1e-9)  # the construction: one body, two rigs
+    a = Retargeter(sk, IDENTITY_MAP)(rig_a, fit_ground=False).motion
+    b = Retargeter(other, IDENTITY_MAP)(rig_b, fit_ground=False).motion
+    err = _geodesic(rotvec_to_rotmat(torch.as_tensor(a.poses, dtype=torch.float64)), rotvec_to_rotmat(torch.as_tensor(b.poses, dtype=torch.float64)))
+    assert err.max() < 1e-4
+    assert np.abs(a.trans - b.trans).max() < 1e-5
+
+
+@pytest.mark.parametrize("rig", ["cmu38", "rolled"])
+def test_a_neutral_stance_has_zero_spine_rotations(rig):
+    """A rig standing in its rest pose converts to a straight SMPL spine and neck, as real SMPL fits
+    of a standing person have them."""
+    skeleton, jm = (cmu_skeleton(), builtin_map("cmu38")) if rig == "cmu38" else (_rig_with_other_rest_and_roll(1)[0], IDENTITY_MAP)
+    n = skeleton.num_joints
+    rest = RigMotion(skeleton, torch.eye(3, dtype=torch.float64).expand(3, n, 3, 3).clone(), torch.zeros(3, 3, dtype=torch.float64), 30.0)
+    poses = Retargeter(skeleton, jm)(rest, fit_ground=False).motion.poses
+    trunk = [SMPL_JOINT_NAMES.index(j) for j in ("spine1", "spine2", "spine3", "neck", "head")]
+    assert np.abs(poses[:, trunk]).max() < 1e-5
+    assert np.abs(poses[:, 0, [0, 2]]).max() < 1e-5  # upright: the pelvis only turns to the rig's facing

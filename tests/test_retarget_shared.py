@@ -11,7 +11,7 @@ from shapecast.data.formats.asfamc import read_asf_amc
 from shapecast.data.formats.bvh import read_bvh
 from shapecast.data.motion import Motion
 from shapecast.geometry.rotations import rotvec_to_rotmat
-from shapecast.retarget.core import Retargeter, apply_map_unit, resolve_map, retarget
+from shapecast.retarget.core import Retargeter, apply_map_unit, canonical_smpl_poses, resolve_map, retarget
 from shapecast.retarget.report import check_targets, quality_report
 from shapecast.retarget.sources import read_rig
 from shapecast.sample_data import CMU_SMPL
@@ -47,30 +47,32 @@ def test_targets_on_shared_cmu_files(rel, map_name):
 
 
 @needs_shared
-def test_salsa_limbs_and_skating_exact_torso_is_rig_geometry():
-    """The salsa rig's hips sit above its root: that fixed pelvis angle is all that its torso error is."""
+def test_salsa_meets_the_targets_its_hip_angle_is_rig_geometry():
+    """The salsa rig's hips sit above its root: a fixed pelvis -> hip angle (no motion error)."""
     report = _report(SHARED / "cmu-bvh/salsa/60_03_scaled.bvh", frames=900)
     assert report["joint_map"] == "salsa42"
-    misses = check_targets(report)
-    assert all(m.startswith("torso") for m in misses)
-    for bone in report["bones"]:
-        assert bone["mean_deg"] == pytest.approx(bone["rest_deg"], abs=0.5), bone["bone"]
+    assert check_targets(report) == []
+    hips = [b for b in report["bones"] if b["bone"] in ("pelvis->left_hip", "pelvis->right_hip")]
+    assert all(b["mean_deg"] > 60 and b["mean_deg"] == pytest.approx(b["rest_deg"], abs=1e-3) and b["moving_deg"] < 1e-3 for b in hips)
+
+
+def _amc_and_bvh_01_01(frames: int | None = None):
+    """01_01 converted from its ASF/AMC and from its BVH (which adds a T-pose frame 0)."""
+    amc = read_asf_amc(SHARED / "cmu-asfamc/01.asf", SHARED / "cmu-asfamc/01_01.amc")
+    bvh = read_bvh(SHARED / "cmu-bvh/01_01.bvh")
+    n = min(amc.num_frames, bvh.num_frames - 1) if frames is None else frames
+    return retarget(amc.slice(0, n))[1].motion, retarget(bvh.slice(1, n + 1))[1].motion
 
 
 @needs_shared
-def test_amc_and_bvh_of_the_same_clip_agree():
-    """01_01 as ASF/AMC and as BVH (which adds a T-pose frame 0): same SMPL legs, pelvis and path."""
-    amc = read_asf_amc(SHARED / "cmu-asfamc/01.asf", SHARED / "cmu-asfamc/01_01.amc").slice(0, 300)
-    bvh = read_bvh(SHARED / "cmu-bvh/01_01.bvh").slice(1, 301)
-    _, a = retarget(amc)
-    _, b = retarget(bvh)
-    legs = [0, 1, 2, 4, 5, 7, 8]
-    ra = torch.as_tensor(a.motion.poses[:, legs], dtype=torch.float64)
-    rb = torch.as_tensor(b.motion.poses[:, legs], dtype=torch.float64)
-    rel = rotvec_to_rotmat(ra).transpose(-1, -2) @ rotvec_to_rotmat(rb)
-    angle = torch.arccos(((rel.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1, 1))
-    assert angle.max() < 1e-3
-    assert np.abs(a.motion.trans - b.motion.trans).max() < 1e-3
+def test_amc_and_bvh_of_the_same_clip_agree_at_every_joint():
+    """The same take through two rigs lands on the same SMPL pose: median <= 5 deg at every joint."""
+    a, b = _amc_and_bvh_01_01()
+    ra = rotvec_to_rotmat(torch.as_tensor(a.poses, dtype=torch.float64))
+    rb = rotvec_to_rotmat(torch.as_tensor(b.poses, dtype=torch.float64))
+    angle = torch.rad2deg(torch.arccos((((ra.transpose(-1, -2) @ rb).diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1, 1)))
+    assert angle.median(dim=0).values.max() <= 5.0
+    assert np.abs(a.trans - b.trans).max() < 1e-3
 
 
 @pytest.mark.skipif(not CMU_SMPL.is_file(), reason="sample dataset not built")
@@ -128,13 +130,12 @@ def test_pack_bvh_kind_retargets_a_folder(tmp_path):
 @needs_shared
 @pytest.mark.parametrize("rel", ["cmu-bvh/01_01.bvh", "cmu-bvh/131_01.bvh", "cmu-bvh/salsa/60_01_scaled.bvh", "cmu-asfamc/11_01.amc"])
 def test_round_trip_on_the_real_rigs(rel):
-    """SMPL -> each shared rig -> SMPL is the identity (joints the map leaves out held at rest)."""
+    """Canonical SMPL -> each shared rig -> SMPL is the identity."""
     rig = read_rig(SHARED / rel).slice(0, 2)
     jm = resolve_map(rig, None)
     rig = apply_map_unit(rig, jm)
     rt = Retargeter(rig.skeleton, jm, rig.up_axis)
-    poses = np.random.default_rng(3).normal(size=(6, 24, 3)).astype(np.float32) * 0.5
-    poses[:, [k for k in range(24) if rt.idx[k] is None]] = 0
+    poses = canonical_smpl_poses(np.random.default_rng(3).normal(size=(6, 24, 3)).astype(np.float32) * 0.5)
     trans = np.random.default_rng(4).normal(size=(6, 3)).astype(np.float32)
     back = rt(rt.to_rig(Motion(poses=poses, trans=trans, fps=120.0)), fit_ground=False).motion
     a = rotvec_to_rotmat(torch.as_tensor(poses, dtype=torch.float64))

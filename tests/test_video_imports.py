@@ -188,11 +188,14 @@ def test_phalp_tracklets_rotation_matrices(tmp_path):
 
 def test_wham_pkl_world_frame_and_npz(tmp_path):
     poses, trans, betas = _world_motion(8)
+    # WHAM's world is Y up (its demo's return_y_up) and trans_world is where its SMPL layer puts
+    # the hip centre, not SMPL's trans: the reader must undo that offset
+    hip_centre = _joints(poses, betas, trans)[:, 1:3].mean(axis=1)
     track = {
         "pose": np.zeros((8, 72)),
         "trans": np.zeros((8, 3)),
         "pose_world": poses.reshape(8, 72),
-        "trans_world": trans,
+        "trans_world": hip_centre,
         "betas": np.tile(betas, (8, 1)),
         "verts": np.zeros((8, 4, 3)),
         "frame_ids": np.arange(8),

@@ -31,11 +31,12 @@ def report_table(report: dict, title: str | None = None) -> Table:
     table.add_column("mean deg", justify="right")
     table.add_column("p99 deg", justify="right")
     table.add_column("at rest", justify="right")
+    table.add_column("moving", justify="right")
     for b in report["bones"]:
-        table.add_row(b["bone"], b["source"], b["group"], f"{b['mean_deg']:.2f}", f"{b['p99_deg']:.2f}", f"{b['rest_deg']:.2f}")
+        table.add_row(b["bone"], b["source"], b["group"], f"{b['mean_deg']:.2f}", f"{b['p99_deg']:.2f}", f"{b['rest_deg']:.2f}", f"{b['moving_deg']:.2f}")
     table.add_section()
     table.add_row("limbs", "", "", f"{report['limb_mean_deg']:.2f}", f"{report['limb_p99_deg']:.2f}")
-    table.add_row("torso/neck", "", "", f"{report['torso_mean_deg']:.2f}", f"{report['torso_p99_deg']:.2f}")
+    table.add_row("torso/neck", "", "", f"{report['torso_mean_deg']:.2f}", f"{report['torso_p99_deg']:.2f}", "", f"{report['torso_moving_deg']:.2f}")
     table.add_section()
     table.add_row("skating cm/s (planted)", f"source {report['skate_source_cm_s']:.2f}", "", f"conv {report['skate_converted_cm_s']:.2f}", "")
     table.add_row("lowest sole cm", f"source {report['lowest_sole_source_cm']:.2f}", "", f"conv {report['lowest_sole_converted_cm']:.2f}", "")
@@ -97,6 +98,7 @@ SUMMARY_COLUMNS = (
     ("limb_mean_deg", "limb mean deg", "{:.2g}"),
     ("limb_p99_deg", "limb p99 deg", "{:.2g}"),
     ("torso_mean_deg", "torso mean deg", "{:.1f}"),
+    ("torso_moving_deg", "torso moving deg", "{:.1f}"),
     ("skate_source_cm_s", "skate source cm/s", "{:.1f}"),
     ("skate_source_at_smpl_size_cm_s", "(at SMPL size)", "{:.1f}"),
     ("skate_converted_cm_s", "skate converted cm/s", "{:.1f}"),
@@ -118,14 +120,14 @@ def retarget_report_command(
     from rich.progress import track
 
     from shapecast.retarget.core import retarget
-    from shapecast.retarget.report import check_targets, quality_report
+    from shapecast.retarget.report import TARGETS, check_targets, quality_report
     from shapecast.retarget.sources import read_rig
 
     rows = []
     for f in track(files, description="retarget", transient=True):
         rig, result = retarget(read_rig(f))
         rows.append(quality_report(rig, result))
-    table = Table(title="retarget quality (targets: limbs mean <= 2, p99 <= 5 deg; torso <= 20 deg; skating <= 1.2 x source at SMPL size + 1; penetration <= 2 cm)")
+    table = Table(title=f"retarget quality (targets: {TARGETS})")
     heads = ["file", "map", "frames"] + [h for _, h, _ in SUMMARY_COLUMNS] + ["misses"]
     for h in heads:
         table.add_column(h, overflow="fold")
@@ -161,7 +163,7 @@ def build_sample_command(
     q = summary["quality_mean"]
     print(
         f"wrote {output}: {summary['sequences']} sequences ({frames} frames at {fps:g} fps); mean over clips: "
-        f"limbs {q['limb_mean_deg']:.2g} deg, torso {q['torso_mean_deg']:.1f} deg, skating source {q['skate_source_cm_s']:.1f} "
+        f"limbs {q['limb_mean_deg']:.2g} deg, torso {q['torso_mean_deg']:.1f} deg (moving {q['torso_moving_deg']:.1f}), skating source {q['skate_source_cm_s']:.1f} "
         f"/ converted {q['skate_converted_cm_s']:.1f} cm/s, penetration {q['penetration_cm']:.1f} cm"
     )
     if sheet is not None:

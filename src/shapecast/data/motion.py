@@ -95,7 +95,11 @@ class Motion:
         return replace(self, poses=self.poses[start:stop], trans=self.trans[start:stop], predicted_from=pf)
 
     def to_npz_dict(self) -> dict[str, np.ndarray]:
-        """AMASS-style keys (poses (T, 72), betas, trans, mocap_framerate, gender) plus ours."""
+        """AMASS-style keys (poses (T, 72), betas, trans, mocap_framerate, gender) plus ours.
+
+        ``up_axis`` "y" marks the file as shapecast's (Y up), so readers do not take it for a Z-up
+        AMASS file (``shapecast.data.formats.amass``); ``shapecast.data.formats.amass.save_amass``
+        writes the Z-up files other tools read."""
         return {
             "poses": self.poses.reshape(self.num_frames, NUM_JOINTS * 3),
             "betas": self.betas,
@@ -106,6 +110,7 @@ class Motion:
             "action": np.str_(self.action),
             "source": np.str_(self.source),
             "predicted_from": np.int64(-1 if self.predicted_from is None else self.predicted_from),
+            "up_axis": np.str_("y"),
         }
 
     def save(self, path: str | Path, **extra: np.ndarray) -> None:

@@ -1,9 +1,9 @@
-"""Rotation-based retargeting of any rig with per-frame joint rotations to SMPL-24.
+"""Retargeting of any rig with per-frame joint rotations to canonical SMPL-24.
 
-For each mapped SMPL joint k, its global rotation is the source joint's global rotation times a
-constant rest alignment (``retarget.align``): ``G_smpl[k] = G_src[map[k]] @ A[k]``; local
-rotations follow as ``L[k] = G_smpl[parent]^T @ G_smpl[k]``. Working on global rotations keeps
-bone twist and lets a rig have more (or fewer) joints along a chain than SMPL.
+The SMPL pose depends only on the captured body, not on the rig it came through
+(``retarget.canonical``): trunk rotations from the rig's segments relative to its upright rest,
+spread evenly along SMPL's spine; limb directions from the source's joint positions, their twist
+from the knee's and elbow's hinge axes. Limbs point exactly where the source's do.
 
 The root follows the source's hip centre, scaled by SMPL leg length / source leg length so that
 planted feet stay planted on the smaller or larger body; a constant vertical offset then puts
@@ -25,24 +25,15 @@ from shapecast.errors import InputError
 from shapecast.geometry.rotations import rotmat_to_rotvec, rotvec_to_rotmat
 from shapecast.geometry.skeleton import Skeleton
 from shapecast.retarget.align import rest_alignment, up_axis_matrix
+from shapecast.retarget.canonical import HINGE_REST_AXES, TRUNK_JOINTS, body_alignment, canonical_globals
 from shapecast.retarget.contact import FOOT_JOINTS, ground_lift_m, lowest_sole_m, planted_mask
 from shapecast.retarget.joint_map import JointMap, builtin_map, detect_map
 
-__all__ = ["Retargeter", "Retargeted", "retarget", "smpl_globals", "globals_to_locals", "locals_to_globals"]
+__all__ = ["Retargeter", "Retargeted", "retarget", "canonical_smpl_poses", "globals_to_locals", "locals_to_globals"]
 
 _J = {n: i for i, n in enumerate(SMPL_JOINT_NAMES)}
 GROUND_QUANTILE = 0.05
 _LEGS = (("left_hip", "left_knee", "left_ankle"), ("right_hip", "right_knee", "right_ankle"))
-
-
-def smpl_globals(src_globals: torch.Tensor, idx: list[int | None], align: torch.Tensor) -> torch.Tensor:
-    """src_globals: (..., J, 3, 3) source global rotations in SMPL axes; idx: (24,) source joint per
-    SMPL joint (None: keeps its rest orientation relative to its parent); align: (24, 3, 3).
-    Returns SMPL global rotations (..., 24, 3, 3)."""
-    out: list[torch.Tensor] = []
-    for k, parent in enumerate(SMPL_PARENTS):
-        out.append(out[parent] if idx[k] is None else src_globals[..., idx[k], :, :] @ align[k])
-    return torch.stack(out, dim=-3)
 
 
 def globals_to_locals(globals_: torch.Tensor, parents: tuple[int, ...]) -> torch.Tensor:
@@ -94,6 +85,9 @@ class Retargeter:
         self.smpl_rest_m = self.smpl_skeleton.rest_positions_m()
         self._check_source_ancestry(source)
         self.align = rest_alignment(self.smpl_rest_m, self.src_rest_m, self.idx)
+        self.body_align = body_alignment(self.src_rest_m, self.smpl_rest_m, self.idx)
+        # The rig's own rest convention for a hinge, for clips that never bend that limb.
+        self.hinge_fallback = {_J[n]: self.align[_J[n]] @ np.asarray(a) for n, a in HINGE_REST_AXES.items()}
         src_leg = _leg_length_m(self.src_rest_m, self.idx)
         if src_leg < 1e-3:
             raise InputError("the mapped hip, knee and ankle joints of the source coincide: cannot scale the legs", source)
@@ -138,8 +132,12 @@ class Retargeter:
             raise InputError(f"motion's up axis {rig.up_axis!r} is not this retargeter's {self.up_axis!r}", rig.source or None)
         src_g, src_p = self.source_fk(rig)
         dev, dt = src_g.device, src_g.dtype
-        align = torch.as_tensor(self.align, dtype=dt, device=dev)
-        g = smpl_globals(src_g, self.idx, align)
+        g = canonical_globals(
+            src_g, src_p, self.idx,
+            torch.as_tensor(self.smpl_rest_m, dtype=dt, device=dev), torch.as_tensor(self.src_rest_m, dtype=dt, device=dev),
+            torch.as_tensor(self.body_align, dtype=dt, device=dev),
+            {k: torch.as_tensor(v, dtype=dt, device=dev) for k, v in self.hinge_fallback.items()},
+        )  # fmt: skip
         local = globals_to_locals(g, SMPL_PARENTS)
         hips = [self.idx[_J["left_hip"]], self.idx[_J["right_hip"]]]
         hip_centre = self.scale * src_p[:, hips].mean(1)
@@ -186,13 +184,15 @@ class Retargeter:
         return float(-torch.quantile(lowest_sole_m(g, pos, self.betas)[planted], GROUND_QUANTILE))
 
     def to_rig(self, motion: Motion, fps: float | None = None) -> RigMotion:
-        """The inverse map: SMPL motion on this SMPL shape -> motion of the source rig (unmapped
-        source joints keep their rest orientation relative to their parent). Used to check that
-        retargeting is exact: rig -> SMPL -> rig -> SMPL returns the same SMPL rotations."""
+        """The inverse map: SMPL motion on this SMPL shape -> motion of the source rig whose
+        retargeting gives that SMPL motion back when it is canonical (what ``__call__`` returns).
+        Trunk segments turn as SMPL's (``body_align``), the rest carry their rest alignment, so the
+        rig's limbs point along SMPL's bones; unmapped source joints keep their rest orientation
+        relative to their parent."""
         dt = torch.float64
         local = rotvec_to_rotmat(torch.as_tensor(motion.poses, dtype=dt))
         g = locals_to_globals(local, SMPL_PARENTS)
-        align = torch.as_tensor(self.align, dtype=dt)
+        align = torch.as_tensor(np.stack([self.body_align if k in TRUNK_JOINTS else a for k, a in enumerate(self.align)]), dtype=dt)
         by_source = {j: k for k, j in enumerate(self.idx) if j is not None}
         parents = self.source_skeleton.parents
         m = torch.as_tensor(self.rig_to_smpl, dtype=dt)
@@ -217,6 +217,18 @@ class Retargeter:
         root_pos_smpl = hip_centre - hip_rel
         root_position = root_pos_smpl @ m - torch.as_tensor(self.source_skeleton.offsets_m[0], dtype=dt)
         return RigMotion(self.source_skeleton, src_local, root_position, fps or motion.fps, self.up_axis, motion.source)
+
+
+def canonical_smpl_poses(poses: np.ndarray, betas=None, fps: float = 30.0) -> np.ndarray:
+    """(T, 24, 3) SMPL axis-angle of any origin (an AMASS fit, a model's forecast) -> the same body's
+    canonical pose, as retargeting gives it: SMPL's skeleton of ``betas`` taken as the source rig.
+    Joint positions stay, except where the spine's bend is shared out anew; the hinge axes are
+    measured over the T frames, so pass a whole clip."""
+    skeleton = smpl_skeleton(betas)
+    identity = JointMap("smpl", {n: n for n in SMPL_JOINT_NAMES})
+    local = rotvec_to_rotmat(torch.as_tensor(np.asarray(poses), dtype=torch.float64))
+    rig = RigMotion(skeleton, local, torch.zeros(local.shape[0], 3, dtype=torch.float64), fps)
+    return Retargeter(skeleton, identity, betas=betas)(rig, fit_ground=False).motion.poses
 
 
 def resolve_map(rig: RigMotion, joint_map: JointMap | None) -> JointMap:

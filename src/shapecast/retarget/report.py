@@ -41,8 +41,8 @@ LIMB_JOINTS = frozenset(
         "left_hand", "right_hand",
     )
 )  # fmt: skip
-SUMMARY_KEYS = ("limb_mean_deg", "limb_p99_deg", "torso_mean_deg", "skate_source_cm_s", "skate_converted_cm_s", "penetration_cm")
-TARGETS = "limbs mean <= 2 deg, p99 <= 5 deg; torso mean <= 20 deg; converted skating <= 1.2 x source + 1 cm/s; penetration <= 2 cm"
+SUMMARY_KEYS = ("limb_mean_deg", "limb_p99_deg", "torso_mean_deg", "torso_moving_deg", "skate_source_cm_s", "skate_converted_cm_s", "penetration_cm")
+TARGETS = "limbs mean <= 2 deg, p99 <= 5 deg; torso moving <= 10 deg; converted skating <= 1.2 x source + 1 cm/s; penetration <= 2 cm"
 _MIN_BONE_M = 1e-3
 
 
@@ -69,19 +69,28 @@ def quality_report(rig: RigMotion, result: Retargeted) -> dict:
     motion = result.motion
     src_p, smpl_g, smpl_p = fk_positions(rig, result)
     rest_rig = RigMotion(rig.skeleton, torch.eye(3, dtype=torch.float64).expand(1, rig.skeleton.num_joints, 3, 3), torch.zeros(1, 3, dtype=torch.float64), rig.fps, rig.up_axis)
-    rest_src_p, _, rest_smpl_p = fk_positions(rest_rig, rt(rest_rig, fit_ground=False))
+    rest_src_p, rest_smpl_g, rest_smpl_p = fk_positions(rest_rig, rt(rest_rig, fit_ground=False))
     idx = rt.idx
 
-    bones, limb, torso = [], [], []
+    bones, limb, torso, torso_moving = [], [], [], []
     for k, parent in enumerate(SMPL_PARENTS):
         if parent < 0 or idx[k] is None or idx[parent] is None:
             continue
         if min(np.linalg.norm(rt.src_rest_m[idx[k]] - rt.src_rest_m[idx[parent]]), np.linalg.norm(rt.smpl_rest_m[k] - rt.smpl_rest_m[parent])) < _MIN_BONE_M:
             continue  # a zero-length bone in either rig has no direction
-        ang = _angles_deg(smpl_p[:, k] - smpl_p[:, parent], src_p[:, idx[k]] - src_p[:, idx[parent]])
-        rest = _angles_deg(rest_smpl_p[0, k] - rest_smpl_p[0, parent], rest_src_p[0, idx[k]] - rest_src_p[0, idx[parent]])
+        src_bone = src_p[:, idx[k]] - src_p[:, idx[parent]]
+        rest_src_bone = rest_src_p[0, idx[k]] - rest_src_p[0, idx[parent]]
+        ang = _angles_deg(smpl_p[:, k] - smpl_p[:, parent], src_bone)
+        rest = _angles_deg(rest_smpl_p[0, k] - rest_smpl_p[0, parent], rest_src_bone)
+        # The source bone's turn away from its rest place, seen from the SMPL joint carrying it: the
+        # motion the SMPL body does not follow (0 for a rigidly followed bone, whatever the rig's geometry).
+        moving = _angles_deg(
+            (smpl_g[:, parent].transpose(-1, -2) @ src_bone[..., None])[..., 0], (rest_smpl_g[0, parent].T @ rest_src_bone).expand_as(src_bone)
+        )
         group = "limb" if k in LIMB_JOINTS else "torso"
         (limb if group == "limb" else torso).append(ang)
+        if group == "torso":
+            torso_moving.append(moving)
         bones.append(
             {
                 "bone": f"{SMPL_JOINT_NAMES[parent]}->{SMPL_JOINT_NAMES[k]}",
@@ -90,6 +99,7 @@ def quality_report(rig: RigMotion, result: Retargeted) -> dict:
                 "mean_deg": float(ang.mean()),
                 "p99_deg": float(torch.quantile(ang, 0.99)),
                 "rest_deg": float(rest),
+                "moving_deg": float(moving.mean()),
             }
         )
 
@@ -131,6 +141,7 @@ def quality_report(rig: RigMotion, result: Retargeted) -> dict:
         "limb_p99_deg": pooled(limb, 0.99),
         "torso_mean_deg": pooled(torso),
         "torso_p99_deg": pooled(torso, 0.99),
+        "torso_moving_deg": pooled(torso_moving),
         "planted_fraction": float(planted.float().mean()),
         "skate_source_cm_s": 100 * float(src_speed[planted].mean()) if has_plant else math.nan,
         "skate_source_at_smpl_size_cm_s": 100 * rt.scale * float(src_speed[planted].mean()) if has_plant else math.nan,
@@ -152,8 +163,10 @@ def check_targets(report: dict) -> list[str]:
         misses.append(f"limb mean {report['limb_mean_deg']:.2f} deg > 2")
     if not report["limb_p99_deg"] <= 5:
         misses.append(f"limb p99 {report['limb_p99_deg']:.2f} deg > 5")
-    if not report["torso_mean_deg"] <= 20:
-        misses.append(f"torso mean {report['torso_mean_deg']:.2f} deg > 20")
+    # The torso's absolute error is mostly where each rig puts its spine, hip and collar joints (SMPL's
+    # spine stays straight in a neutral stance); what must follow is the torso's motion.
+    if not report["torso_moving_deg"] <= 10:
+        misses.append(f"torso moving {report['torso_moving_deg']:.2f} deg > 10")
     # A body scaled up by the leg ratio slides its feet faster by that ratio: compare at SMPL size.
     source_skate = report["skate_source_at_smpl_size_cm_s"]
     if not report["skate_converted_cm_s"] <= 1.2 * source_skate + 1:

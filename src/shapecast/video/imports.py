@@ -12,7 +12,12 @@ SMPL world: Y up, facing +Z. Layouts (as those tools write them; see docs/video.
   ``tid``; rotations are matrices in the camera frame, ``camera`` the camera-frame translation.
 - WHAM ``wham_output.pkl`` (joblib) ``{subject_id: {"pose", "trans", "pose_world", "trans_world",
   "betas", "verts", "frame_ids"}}``, or one such track as ``.npz`` with those keys. The world-frame
-  pair (gravity-aligned, Y up) is used when present, else the camera-frame pair.
+  pair is used when present, else the camera-frame pair. WHAM's world is gravity-aligned, Y down;
+  its demo asks for ``return_y_up``, which turns it 180 degrees about x, so ``pose_world`` is
+  already Y up (heading and origin: the first frame's). ``trans_world`` is not SMPL's trans but
+  the hip centre's position (WHAM's SMPL layer puts the mean of its two hip keypoints at
+  ``transl``); it is turned into SMPL's trans with the mean of SMPL's hip joints as that centre.
+  The camera ``trans`` is SMPL's (``trans_cam`` minus that offset).
 
 Per-frame betas are reduced to one shape by the median over the track. Frames missing inside a
 track (``frame_ids`` with holes) are filled by slerp / linear interpolation. None of these files
@@ -28,6 +33,7 @@ import torch
 
 from shapecast.body.smpl import smpl_rest_joints_m
 from shapecast.data.motion import Motion
+from shapecast.data.world import change_world_frame
 from shapecast.errors import InputError
 from shapecast.geometry.rotations import rotmat_to_rotvec, rotvec_slerp, rotvec_to_rotmat
 from shapecast.video.safe_pickle import safe_load_pickle
@@ -52,16 +58,22 @@ def _poses_from_any(pose, source) -> np.ndarray:
 def camera_to_world(poses: np.ndarray, trans_m: np.ndarray, betas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Turn a camera-frame SMPL body (Y down) into the Y-up world: rotate the body about the origin.
 
-    poses: (T, 24, 3); trans_m: (T, 3); betas: (10,). SMPL rotates the root about its rest joint
-    ``J0``, so a rotation ``F`` of the whole posed body gives root ``F @ R`` and trans
-    ``F @ (J0 + t) - J0``.
+    poses: (T, 24, 3); trans_m: (T, 3); betas: (10,) -> (poses, trans); the estimators fit the
+    neutral body, so J0 is the neutral one (``shapecast.data.world.change_world_frame``).
     """
-    flip = torch.as_tensor(CAMERA_TO_WORLD)
-    root = flip @ rotvec_to_rotmat(torch.as_tensor(poses[:, 0]))
-    out = poses.copy()
-    out[:, 0] = rotmat_to_rotvec(root).numpy()
-    j0 = smpl_rest_joints_m(torch.as_tensor(betas, dtype=torch.float64))[0].numpy()
-    return out, (j0 + trans_m) @ CAMERA_TO_WORLD.T - j0
+    return change_world_frame(poses, trans_m, betas, CAMERA_TO_WORLD)
+
+
+def hip_centre_to_trans(poses: np.ndarray, hips_m: np.ndarray, betas: np.ndarray) -> np.ndarray:
+    """(T, 3) positions of the hip centre -> (T, 3) SMPL trans placing the body there.
+
+    poses: (T, 24, 3); betas: (10,). The hips hang off the root only, so without trans the posed
+    hip centre is ``J0 + R_root @ (H - J0)``, H the rest mean of SMPL's hip joints 1 and 2.
+    """
+    rest = smpl_rest_joints_m(torch.as_tensor(betas, dtype=torch.float64)).numpy()
+    j0, hips = rest[0], rest[1:3].mean(axis=0)
+    root = rotvec_to_rotmat(torch.as_tensor(poses[:, 0])).numpy()
+    return hips_m - j0 - root @ (hips - j0)
 
 
 def fill_missing_frames(frame_ids, poses: np.ndarray, trans_m: np.ndarray, source=None) -> tuple[np.ndarray, np.ndarray]:
@@ -87,7 +99,7 @@ def fill_missing_frames(frame_ids, poses: np.ndarray, trans_m: np.ndarray, sourc
     return p.numpy(), t
 
 
-def _motion(poses, betas_per_frame, trans_m, frame_ids, fps, source, action, camera_frame: bool) -> Motion:
+def _motion(poses, betas_per_frame, trans_m, frame_ids, fps, source, action, camera_frame: bool, hip_centre: bool = False) -> Motion:
     poses = _poses_from_any(poses, source)
     t = poses.shape[0]
     betas_per_frame = np.asarray(betas_per_frame, np.float64).reshape(-1, np.shape(betas_per_frame)[-1])
@@ -96,6 +108,8 @@ def _motion(poses, betas_per_frame, trans_m, frame_ids, fps, source, action, cam
     trans_m = np.zeros((t, 3)) if trans_m is None else np.asarray(trans_m, np.float64).reshape(t, 3)
     if not (np.isfinite(poses).all() and np.isfinite(trans_m).all() and np.isfinite(betas).all()):
         raise InputError("SMPL estimate contains NaN or Inf", source)
+    if hip_centre:
+        trans_m = hip_centre_to_trans(poses, trans_m, betas)
     if camera_frame:
         poses, trans_m = camera_to_world(poses, trans_m, betas)
     if frame_ids is not None:
@@ -137,7 +151,8 @@ def wham_to_motion(data: dict, track=None, fps: float = 30.0, source="") -> Moti
     world = "pose_world" in d
     pose_key, trans_key = ("pose_world", "trans_world") if world else ("pose", "trans")
     _need(d, (pose_key, "betas"), source, f"track {key}")
-    return _motion(d[pose_key], d["betas"], d.get(trans_key), d.get("frame_ids"), fps, source, f"wham track {key}", camera_frame=not world)
+    trans = d.get(trans_key)
+    return _motion(d[pose_key], d["betas"], trans, d.get("frame_ids"), fps, source, f"wham track {key}", camera_frame=not world, hip_centre=world and trans is not None)
 
 
 def _rotmats(x, n: int, source) -> np.ndarray:

@@ -14,6 +14,14 @@ index finger's two joints into SMPL's hand joints.)
 
 Betas: AMASS stores 16 (SMPL-H/X); SMPL uses the first 10. SMPL-X betas are SMPL-X's shape space
 (as mannequin-x's); ``meta['body_model']`` records which model the file was fitted with.
+
+World frame: AMASS (MoSh) is Z up (``trans`` holds the pelvis ~0.9 m up along z and the root
+rotation is in that world), shapecast is Y up (``shapecast.data.world``). A file's up axis, unless
+the caller gives ``up``, is: its ``up_axis`` key (``Motion.save`` writes "y"); else "y" if it has
+a ``predicted_from`` key (every shapecast Motion file has written one, AMASS never does); else
+"z". Z-up files are turned into Y up on read (root ``F @ R``, trans ``F @ (trans + J0) - J0``
+with F = (x, y, z) -> (x, z, -y)); ``save_amass`` writes the inverse, an AMASS file other tools
+read, so read -> save_amass -> read gives the same motion.
 """
 
 from __future__ import annotations
@@ -24,7 +32,9 @@ from pathlib import Path
 import numpy as np
 
 from shapecast.data.motion import Motion
+from shapecast.data.world import change_world_frame, motion_to_y_up, rotation_to_y_up
 from shapecast.errors import InputError
+from shapecast.fileio import atomic_path
 
 POSE_WIDTHS = {72: "smpl", 156: "smplh", 165: "smplx"}
 
@@ -51,7 +61,7 @@ def smpl_poses_from_amass(poses: np.ndarray, source=None) -> tuple[np.ndarray, s
     return out, model
 
 
-_KEYS = ("poses", "root_orient", "pose_body", "trans", "betas", "mocap_framerate", "mocap_frame_rate", "fps", "gender", "subject", "action", "source", "predicted_from", "surface_model_type")
+_KEYS = ("poses", "root_orient", "pose_body", "trans", "betas", "mocap_framerate", "mocap_frame_rate", "fps", "gender", "subject", "action", "source", "predicted_from", "surface_model_type", "up_axis")
 
 
 def _load_npz(path: Path, keys: tuple[str, ...] | None = _KEYS) -> dict[str, np.ndarray]:
@@ -66,15 +76,28 @@ def _load_npz(path: Path, keys: tuple[str, ...] | None = _KEYS) -> dict[str, np.
         raise InputError(f"unreadable npz: {msg}", path) from None
 
 
-def read_amass_npz(path: str | Path) -> Motion:
-    """AMASS / shapecast ``.npz`` -> Motion (see the module docstring for the pose mapping)."""
-    return read_amass_npz_with_model(path)[0]
+def read_amass_npz(path: str | Path, up: str | None = None) -> Motion:
+    """AMASS / shapecast ``.npz`` -> Motion in shapecast's Y-up world (see the module docstring for
+    the pose mapping and, with ``up`` None, which up axis the file is taken to have)."""
+    return read_amass_npz_with_model(path, up)[0]
 
 
-def read_amass_npz_with_model(path: str | Path) -> tuple[Motion, str]:
-    """(Motion, body model "smpl" | "smplh" | "smplx") of an AMASS / shapecast ``.npz``."""
+def file_up_axis(data: dict[str, np.ndarray], path=None) -> str:
+    """The up axis of an npz's motion when the caller does not say (rule in the module docstring)."""
+    if "up_axis" in data:
+        try:
+            return str(_scalar(data["up_axis"]))
+        except ValueError as e:
+            raise InputError(f"up_axis: {e}", path) from None
+    return "y" if "predicted_from" in data else "z"
+
+
+def read_amass_npz_with_model(path: str | Path, up: str | None = None) -> tuple[Motion, str]:
+    """(Motion in the Y-up world, body model "smpl" | "smplh" | "smplx") of an AMASS / shapecast
+    ``.npz``; ``up``: the file's up axis ("y" or "z"; None: by the rule of the module docstring)."""
     path = Path(path)
     data = _load_npz(path)
+    up = file_up_axis(data, path) if up is None else up
     if "poses" not in data and {"root_orient", "pose_body"} <= set(data):
         # split layout of newer AMASS SMPL-X files / processed sets: root (T, 3) + body (T, 63)
         data["poses"] = np.concatenate([np.asarray(data["root_orient"]), np.asarray(data["pose_body"])], axis=-1)
@@ -135,6 +158,34 @@ def read_amass_npz_with_model(path: str | Path) -> tuple[Motion, str]:
             source=str(text["source"]) or str(path),
             predicted_from=predicted_from,
         )
+        motion = motion_to_y_up(motion, up)  # after validation: no NaN reaches the rotation
     except InputError as e:  # name this file, not the original source it records
         raise InputError(e.problem, path) from None
     return motion, model
+
+
+# body model -> (pose width, SMPL values kept: all 24 joints or root + 21 body joints, betas)
+_SAVE_LAYOUTS = {"smpl": (72, 72, 10), "smplh": (156, 66, 16)}
+
+
+def save_amass(motion: Motion, path: str | Path, body_model: str = "smplh") -> None:
+    """Write ``motion`` atomically as an AMASS ``.npz`` for other tools, Z up as AMASS is.
+
+    Keys: ``poses`` (T, 156) in SMPL-H's layout (``body_model`` "smplh": root + 21 body joints,
+    fingers zero; SMPL's hand joints 22/23 have no SMPL-H joint and are dropped) or (T, 72)
+    ("smpl": every joint), ``trans`` (T, 3) metres, ``betas`` (16 for SMPL-H, zero after the 10
+    shapecast keeps; 10 for SMPL), ``mocap_framerate``, ``gender``; float64 as AMASS. Reading the
+    file gives ``motion`` back (hand joints 22/23 zero for "smplh").
+    """
+    if body_model not in _SAVE_LAYOUTS:
+        raise InputError(f"body model must be one of {', '.join(_SAVE_LAYOUTS)}, got {body_model!r}", path)
+    width, kept, num_betas = _SAVE_LAYOUTS[body_model]
+    poses, trans = change_world_frame(motion.poses, motion.trans, motion.betas, rotation_to_y_up("z").T, motion.gender)
+    flat = np.zeros((motion.num_frames, width))
+    flat[:, :kept] = poses.reshape(motion.num_frames, 72)[:, :kept]
+    betas = np.zeros(num_betas)
+    betas[:10] = motion.betas
+    with atomic_path(path, suffix=".npz") as tmp:
+        np.savez_compressed(
+            tmp, poses=flat, trans=trans, betas=betas, mocap_framerate=np.float64(motion.fps), gender=np.str_(motion.gender)
+        )

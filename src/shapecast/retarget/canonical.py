@@ -1,0 +1,198 @@
+"""Canonical SMPL-24 rotations from a rig's motion: decided by the body's geometry, not the rig's.
+
+Two rigs that capture the same body must give the same SMPL pose, so nothing here depends on how a
+rig rolls its bones or on the pose its zero rotations stand in. Every SMPL joint's global rotation
+maps its rest frame in SMPL's convention (T-pose, identity rest frames, SMPL's rest joints) to a
+frame measured on the source body:
+
+- trunk (pelvis, chest, head): the source segment's rotation away from its rest pose, which every
+  rig defines as standing upright facing forward (``body_alignment`` turns SMPL's facing onto the
+  rig's); the chest's rotation relative to the pelvis is spread evenly over spine1-3 and the head's
+  relative to the chest over neck and head, so a neutral stance has zero spine rotations;
+- collars: the shortest turn, in the chest's frame, of SMPL's collar bone onto the source's;
+- upper and lower limbs: the bone direction between the source's joint positions, with the twist
+  set by the knee's / elbow's hinge axis. The hinge axis is fixed in the thigh / upper arm, so it
+  is measured once per clip where the joint bends (``hinge_axis``) and carried by the source's
+  thigh / upper-arm rotation through the frames where the limb is straight;
+- foot: the ankle -> toe direction, twisted so the shin stays in the foot's sagittal plane; the
+  wrist turns the forearm onto the wrist -> hand direction with no twist (hand roll is not
+  measurable from joint positions); the leaf joints (toes, hands) keep their rest rotation.
+
+All functions are pure tensor code: ``(..., 3, 3)`` rotations act on column vectors.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from shapecast.body.smpl import SMPL_JOINT_NAMES, SMPL_PARENTS
+from shapecast.retarget.align import body_frame
+
+__all__ = ["frame_rotation", "shortest_arc_batch", "hinge_axis", "body_alignment", "canonical_globals", "HINGE_REST_AXES", "LIMBS", "TRUNK_JOINTS"]
+
+_J = {n: i for i, n in enumerate(SMPL_JOINT_NAMES)}
+_EPS = 1e-9
+_MIN_BONE_M = 1e-3
+# A hinge is measured on frames bent by more than this; fewer than HINGE_MIN_WEIGHT frames' worth of
+# sin^2(bend) and the rig's rest convention is used instead.
+HINGE_MIN_BEND_DEG = 10.0
+HINGE_MIN_WEIGHT = 2.0
+
+# The rest hinge axis of each limb in SMPL's T-pose (a bent knee swings the shin backwards: +x; a bent
+# elbow swings the forearm forwards, palms down: -y on the left arm, +y on the right).
+HINGE_REST_AXES = {
+    "left_hip": (1.0, 0.0, 0.0), "right_hip": (1.0, 0.0, 0.0),
+    "left_shoulder": (0.0, -1.0, 0.0), "right_shoulder": (0.0, 1.0, 0.0),
+}  # fmt: skip
+# Joints whose rotation is the rig segment's own turn from its upright rest (``G_smpl = G_src @ B``).
+TRUNK_JOINTS = frozenset(_J[n] for n in ("pelvis", "spine1", "spine2", "spine3", "neck", "head"))
+# (upper joint, middle joint, end joint, distal joint): thigh/shin/foot and upper arm/forearm/hand.
+LIMBS = tuple(
+    tuple(_J[f"{side}_{j}"] for j in joints)
+    for side in ("left", "right")
+    for joints in (("hip", "knee", "ankle", "foot"), ("shoulder", "elbow", "wrist", "hand"))
+)
+
+
+def _unit(v: torch.Tensor) -> torch.Tensor:
+    return v / v.norm(dim=-1, keepdim=True).clamp_min(_EPS)
+
+
+def _frame(primary: torch.Tensor, secondary: torch.Tensor) -> torch.Tensor:
+    """(..., 3) directions -> (..., 3, 3) orthonormal columns (primary, secondary made orthogonal, their cross)."""
+    x = _unit(primary)
+    y = _unit(secondary - (secondary * x).sum(-1, keepdim=True) * x)
+    return torch.stack([x, y, torch.linalg.cross(x, y)], dim=-1)
+
+
+def frame_rotation(d0: torch.Tensor, s0: torch.Tensor, d: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+    """The rotation taking rest direction d0 exactly onto d, with the rest secondary direction s0
+    turned as close as it can be onto s. (..., 3) each -> (..., 3, 3)."""
+    return _frame(d, s) @ _frame(d0, s0).transpose(-1, -2)
+
+
+def shortest_arc_batch(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """(..., 3), (..., 3) -> (..., 3, 3) the smallest rotation taking direction a onto b (a, b not
+    opposite: a body's bones never turn by 180 deg away from their rest direction in one step here)."""
+    a, b = _unit(a), _unit(b)
+    v = torch.linalg.cross(a, b)
+    c = (a * b).sum(-1)[..., None, None]
+    k = torch.zeros(*v.shape[:-1], 3, 3, dtype=v.dtype, device=v.device)
+    k[..., 0, 1], k[..., 0, 2], k[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    k = k - k.transpose(-1, -2)
+    eye = torch.eye(3, dtype=v.dtype, device=v.device)
+    return eye + k + (k @ k) / (1 + c).clamp_min(1e-6)
+
+
+def _fraction(rot: torch.Tensor, f: float) -> torch.Tensor:
+    """(..., 3, 3) -> the same rotation about the same axis by ``f`` times its angle."""
+    import roma
+
+    return roma.rotvec_to_rotmat(f * roma.rotmat_to_rotvec(rot))
+
+
+def hinge_axis(upper_g: torch.Tensor, upper: torch.Tensor, lower: torch.Tensor) -> torch.Tensor | None:
+    """The hinge axis of a knee or elbow, fixed in the upper segment's frame, from the frames where
+    the joint bends: upper_g (T, 3, 3) the source's upper-segment rotations; upper, lower (T, 3) the
+    two bone vectors. Returns (3,) the axis in the upper segment's frame, or None when the clip
+    bends the joint too little to tell."""
+    n = torch.linalg.cross(_unit(upper), _unit(lower))
+    sin = n.norm(dim=-1)
+    bent = sin > np.sin(np.deg2rad(HINGE_MIN_BEND_DEG))
+    w = torch.where(bent, sin**2, torch.zeros_like(sin))
+    if float(w.sum()) < HINGE_MIN_WEIGHT:
+        return None
+    local = (upper_g.transpose(-1, -2) @ _unit(n)[..., None])[..., 0]
+    return _unit((w[:, None] * local).sum(0))
+
+
+def body_alignment(src_rest_m: np.ndarray, smpl_rest_m: np.ndarray, idx: list[int | None]) -> np.ndarray:
+    """(3, 3) the turn about the vertical taking SMPL's rest facing onto the rig's (both stand upright,
+    y up): trunk segments of the rig map to SMPL by ``G_smpl = G_src @ B``."""
+    lh, rh = _J["left_hip"], _J["right_hip"]
+    up = np.array([0.0, 1.0, 0.0])
+    src = body_frame(src_rest_m[idx[lh]] - src_rest_m[idx[rh]], up)
+    smpl = body_frame(smpl_rest_m[lh] - smpl_rest_m[rh], up)
+    return src @ smpl.T
+
+
+def _top(idx: list[int | None], names: tuple[str, ...]) -> int | None:
+    return next((idx[_J[n]] for n in names if idx[_J[n]] is not None), None)
+
+
+def canonical_globals(
+    src_g: torch.Tensor,
+    src_p: torch.Tensor,
+    idx: list[int | None],
+    smpl_rest_m: torch.Tensor,
+    src_rest_m: torch.Tensor,
+    body_align: torch.Tensor,
+    hinge_fallback: dict[int, torch.Tensor],
+) -> torch.Tensor:
+    """SMPL-24 global rotations (T, 24, 3, 3) of a source motion.
+
+    src_g: (T, J, 3, 3) source global rotations, src_p: (T, J, 3) source joints, both in SMPL axes;
+    idx: (24,) source joint per SMPL joint (None: unmapped); smpl_rest_m: (24, 3) SMPL rest joints;
+    src_rest_m: (J, 3) the source's rest joints in SMPL axes; body_align: (3, 3) ``body_alignment``;
+    hinge_fallback: {upper SMPL joint: (3,) hinge axis in the source segment's frame} used when a
+    clip does not bend that limb enough to measure it (the rig's rest convention).
+    """
+    t = src_g.shape[0]
+    eye = torch.eye(3, dtype=src_g.dtype, device=src_g.device).expand(t, 3, 3)
+    out: list[torch.Tensor | None] = [None] * 24
+
+    def seg(name: str) -> torch.Tensor:
+        return src_g[:, idx[_J[name]]] @ body_align
+
+    def pos(k: int) -> torch.Tensor:
+        return src_p[:, idx[k]]
+
+    def rest(k: int, c: int) -> torch.Tensor:
+        return (smpl_rest_m[c] - smpl_rest_m[k]).expand(t, 3)
+
+    # Trunk: pelvis, chest and head from their segments, the turns between them shared evenly.
+    out[0] = seg("pelvis")
+    chest = _top(idx, ("spine3", "spine2", "spine1"))
+    step = _fraction(out[0].transpose(-1, -2) @ (src_g[:, chest] @ body_align), 1 / 3) if chest is not None else eye
+    for name in ("spine1", "spine2", "spine3"):
+        out[_J[name]] = out[SMPL_PARENTS[_J[name]]] @ step
+    head = _top(idx, ("head", "neck"))
+    step = _fraction(out[_J["spine3"]].transpose(-1, -2) @ (src_g[:, head] @ body_align), 1 / 2) if head is not None else eye
+    out[_J["neck"]] = out[_J["spine3"]] @ step
+    out[_J["head"]] = out[_J["neck"]] @ step
+
+    # Collars: turn SMPL's collar bone onto the source's collar -> shoulder direction, in the chest's frame.
+    for side in ("left", "right"):
+        k, sh = _J[f"{side}_collar"], _J[f"{side}_shoulder"]
+        chest_g = out[SMPL_PARENTS[k]]
+        local = eye
+        if idx[k] is not None and idx[sh] is not None and float((src_rest_m[idx[sh]] - src_rest_m[idx[k]]).norm()) > _MIN_BONE_M:
+            now = (chest_g.transpose(-1, -2) @ (pos(sh) - pos(k))[..., None])[..., 0]
+            local = shortest_arc_batch(rest(k, sh), now)
+        out[k] = chest_g @ local
+
+    # Limbs: bone directions from positions, twist from the hinge.
+    for upper, middle, end, distal in LIMBS:
+        parent_g = out[SMPL_PARENTS[upper]]
+        if any(idx[j] is None for j in (upper, middle, end)):
+            for j in (upper, middle, end, distal):  # an unmapped limb keeps its rest pose
+                out[j] = out[SMPL_PARENTS[j]]
+            continue
+        a, b = pos(middle) - pos(upper), pos(end) - pos(middle)
+        axis_local = hinge_axis(src_g[:, idx[upper]], a, b)
+        if axis_local is None:
+            axis_local = hinge_fallback[upper]
+        n = (src_g[:, idx[upper]] @ axis_local[:, None])[..., 0]
+        n0 = torch.as_tensor(HINGE_REST_AXES[SMPL_JOINT_NAMES[upper]], dtype=src_g.dtype, device=src_g.device).expand(t, 3)
+        out[upper] = frame_rotation(rest(upper, middle), n0, a, n)
+        out[middle] = frame_rotation(rest(middle, end), n0, b, n)
+        mid_g = out[middle]
+        if idx[distal] is None or float((src_rest_m[idx[distal]] - src_rest_m[idx[end]]).norm()) < _MIN_BONE_M:
+            out[end] = mid_g
+        elif distal in (_J["left_foot"], _J["right_foot"]):  # the shin stays in the foot's sagittal plane
+            out[end] = frame_rotation(rest(end, distal), rest(end, middle), pos(distal) - pos(end), pos(middle) - pos(end))
+        else:
+            out[end] = shortest_arc_batch((mid_g @ rest(end, distal)[..., None])[..., 0], pos(distal) - pos(end)) @ mid_g
+        out[distal] = out[end]
+    return torch.stack(out, dim=1)
