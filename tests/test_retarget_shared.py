@@ -83,7 +83,15 @@ def test_sample_dataset_contract():
         assert "mocap.cs.cmu.edu" in a["acknowledgement"] and "NSF EIA-0196217" in a["acknowledgement"]
         assert set(f["splits"]) == {"train", "test"}
         actions = {f["sequences"][n].attrs["action"] for n in f["sequences"]}
-        assert actions == {"basketball", "basketball_signal", "directing_traffic", "jumping", "running", "soccer", "walking", "washwindow"}
+        assert actions == {"basketball", "basketball_signal", "directing_traffic", "jumping", "running", "salsa", "soccer", "walking", "washwindow"}
+        groups = {f["sequences"][n].attrs["source_group"] for n in f["sequences"]}
+        assert groups == {"li2018", "asfamc", "bvh131", "salsa"}
+        test = set(f["splits"]["test"].asstr())
+        assert test and all(f["sequences"][n].attrs["source_group"] == "li2018" for n in test)  # li2018 test kept for evaluation
+        walking = [n for n in f["sequences"] if f["sequences"][n].attrs["action"] == "walking"]
+        poses = np.concatenate([f["sequences"][n]["features"][()] for n in walking]).reshape(-1, 24, 3)
+        for joint in (3, 6, 9):  # spine1-3 stay near zero while walking, as in real SMPL fits (the rig zig-zag gave -0.52 / +0.75 rad)
+            assert np.abs(poses[:, joint].mean(0)).max() < 0.05
         for name in list(f["sequences"])[:10]:
             g = f["sequences"][name]
             assert g["features"].shape[1] == 72 and g["trans"].shape == (g["features"].shape[0], 3) and g["betas"].shape == (10,)

@@ -151,18 +151,20 @@ def build_sample_command(
     output: Path = typer.Option(CMU_SMPL, "-o", "--output", help="Store to write (default: the bundled one)."),
     fps: float = typer.Option(25.0, "--fps", help="Frame rate of the store."),
     sheet: Optional[Path] = typer.Option(None, "--contact-sheet", help="Also draw the contact sheet PNG (source beside SMPL)."),
+    extras: bool = typer.Option(True, "--extras/--no-extras", help="Also the ASF/AMC, BVH 131 and salsa takes beside the source folder (train)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
-    """Build the bundled sample dataset: every CMU clip retargeted to SMPL, packed as a store."""
+    """Build the bundled sample dataset: every free CMU capture retargeted to canonical SMPL, packed as a store."""
     from shapecast.retarget.sample import build_sample, draw_sample_sheet
 
     if not source.is_dir():
         raise InputError("source folder not found", source)
-    summary = build_sample(source, output, fps=fps, progress=not quiet)
+    summary = build_sample(source, output, fps=fps, progress=not quiet, extras=extras)
     frames = ", ".join(f"{k} {v}" for k, v in summary["frames"].items())
+    groups = ", ".join(f"{k} {v}" for k, v in summary["groups"].items())
     q = summary["quality_mean"]
     print(
-        f"wrote {output}: {summary['sequences']} sequences ({frames} frames at {fps:g} fps); mean over clips: "
+        f"wrote {output}: {summary['sequences']} sequences ({frames} frames at {fps:g} fps; by source {groups}); mean over clips: "
         f"limbs {q['limb_mean_deg']:.2g} deg, torso {q['torso_mean_deg']:.1f} deg (moving {q['torso_moving_deg']:.1f}), skating source {q['skate_source_cm_s']:.1f} "
         f"/ converted {q['skate_converted_cm_s']:.1f} cm/s, penetration {q['penetration_cm']:.1f} cm"
     )

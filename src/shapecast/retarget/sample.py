@@ -1,5 +1,13 @@
-"""The bundled sample dataset: all of the CMU exponential-map clips (Li et al. 2018 layout)
-retargeted to SMPL-24 and packed as a store (``smpl72``, 25 fps, the clips' train/test split).
+"""The bundled sample dataset: every free motion capture source beside the CMU exponential-map clips
+(Li et al. 2018 layout) retargeted to canonical SMPL-24 and packed as one store (``smpl72``, 25 fps).
+
+Sources (``source_group`` attribute of each sequence), all CMU captures:
+- ``li2018``: the 96 exponential-map clips, their own train/test split (test is the evaluation set);
+- ``asfamc``: the raw ASF/AMC takes 01_01 (playground jumps) and 11_01 (soccer kick), train;
+- ``bvh131``: subject 131's start-walk-stop takes on the 30-joint BVH rig, train;
+- ``salsa``: subject 60's 14 salsa dances on the 42-joint rig, train.
+``cmu-bvh/01_01.bvh`` is the same take as ``cmu-asfamc/01_01.amc`` (it converts to the same SMPL
+poses, a test checks it) and is left out so the take counts once.
 
 Choices, all recorded in the store's attributes:
 - betas are zero (SMPL's mean shape): the root translation is scaled to its leg length instead;
@@ -33,10 +41,18 @@ from shapecast.retarget.core import Retargeter
 from shapecast.retarget.joint_map import builtin_map
 from shapecast.retarget.report import SUMMARY_KEYS, quality_report
 
-__all__ = ["build_sample", "draw_sample_sheet", "list_cmu_files", "cmu_rig_motion", "SAMPLE_FPS", "SAMPLE_ACTIONS"]
+__all__ = ["build_sample", "draw_sample_sheet", "list_cmu_files", "list_extra_files", "cmu_rig_motion", "SAMPLE_FPS", "SAMPLE_ACTIONS", "SAMPLE_EXTRAS", "SOURCE_GROUPS"]
 
 SAMPLE_FPS = 25.0
-SAMPLE_ACTIONS = ("basketball", "basketball_signal", "directing_traffic", "jumping", "running", "soccer", "walking", "washwindow")
+SAMPLE_ACTIONS = ("basketball", "basketball_signal", "directing_traffic", "jumping", "running", "salsa", "soccer", "walking", "washwindow")
+# Beside the li2018 folder: (glob under the shared data root, action, source group), all train.
+SAMPLE_EXTRAS = (
+    ("cmu-asfamc/01_01.amc", "jumping", "asfamc"),
+    ("cmu-asfamc/11_01.amc", "soccer", "asfamc"),
+    ("cmu-bvh/131_*.bvh", "walking", "bvh131"),
+    ("cmu-bvh/salsa/*.bvh", "salsa", "salsa"),
+)
+SOURCE_GROUPS = ("li2018", "asfamc", "bvh131", "salsa")
 
 
 def list_cmu_files(source: str | Path) -> list[Path]:
@@ -66,6 +82,12 @@ def cmu_rig_motion(path: str | Path, drop_rest_frame: bool = True) -> tuple[RigM
     return rig, info
 
 
+def list_extra_files(data_root: str | Path) -> list[tuple[Path, str, str]]:
+    """(file, action, source group) of the ``SAMPLE_EXTRAS`` present under ``data_root``, in a fixed order."""
+    root = Path(data_root)
+    return [(p, action, group) for pattern, action, group in SAMPLE_EXTRAS for p in sorted(root.glob(pattern))]
+
+
 ROOT_JUMP_DEG = 20.0
 """A root turning more than this between two 120 Hz frames (2400 deg/s) is a glitch of the source."""
 
@@ -78,57 +100,69 @@ def root_jumps(rig: RigMotion, limit_deg: float = ROOT_JUMP_DEG) -> int:
     return int((torch.rad2deg(torch.arccos(cos)) > limit_deg).sum())
 
 
-def build_sample(source: str | Path, output: str | Path, fps: float = SAMPLE_FPS, progress: bool = True) -> dict:
-    """Retarget every clip under ``source`` and write the store ``output``; returns a summary
-    (sequences, frames per split, mean quality figures)."""
+def build_sample(source: str | Path, output: str | Path, fps: float = SAMPLE_FPS, progress: bool = True, extras: bool = True) -> dict:
+    """Retarget every li2018 clip under ``source`` and, with ``extras``, the ``SAMPLE_EXTRAS`` found
+    beside it (``source``'s parent folder), and write the store ``output``; returns a summary
+    (sequences, frames per split and per source group, mean quality figures)."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from shapecast.retarget.core import retarget
+    from shapecast.retarget.sources import read_rig
 
     source = Path(source)
     files = list_cmu_files(source)
+    extra_files = list_extra_files(source.parent) if extras else []
     retargeter = Retargeter(cmu_skeleton(), builtin_map("cmu38"))
     attrs = {
-        "source_dataset": "CMU motion capture, exponential-map text of Li et al. 2018 (train/test folders)",
+        "source_dataset": "CMU motion capture: the exponential-map text of Li et al. 2018 (train/test folders), "
+        "and beside it the ASF/AMC takes 01_01, 11_01 and the BVH takes 131_*, salsa 60_* (train)",
+        "source_groups": ", ".join(SOURCE_GROUPS),
         "source_fps": CMU_FPS,
-        "retarget_map": "cmu38",
+        "retarget": "canonical (shapecast.retarget.canonical): trunk from the rig's upright rest, spread along the spine; "
+        "limbs from joint positions, twist from the hinge axes",
+        "retarget_map": "cmu38 (li2018); the shipped map that fits (others)",
         "retarget_betas": "zero (SMPL mean shape); root translation scaled by SMPL/source leg length",
         "retarget_leg_scale": retargeter.scale,
-        "retarget_notes": "first line of each file (a rest placeholder) dropped; 120 Hz retargeted, then slerp to fps",
+        "retarget_notes": "first line of each li2018 file (a rest placeholder) dropped; 120 Hz retargeted, then slerp to fps",
         "build_command": "shapecast build-sample --source ../shared/data/cmu-li2018 -o src/shapecast/sample_data/cmu_smpl.h5",
     }
     quality: dict[str, list[float]] = {k: [] for k in SUMMARY_KEYS}
     frames: dict[str, int] = {}
+    groups: dict[str, int] = {}
     columns = (TextColumn("retarget CMU -> SMPL"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
     with StoreWriter(
         output, kind="cmu", representation="smpl72", fps=fps, acknowledgement=CMU_ACKNOWLEDGEMENT, actions=SAMPLE_ACTIONS, attrs=attrs
     ) as writer, Progress(*columns, disable=not progress) as bar:
-        task = bar.add_task("clips", total=len(files))
-        for path in files:
-            rig, info = cmu_rig_motion(path)
-            result = retargeter(rig)
+        task = bar.add_task("clips", total=len(files) + len(extra_files))
+
+        def add(name: str, rig: RigMotion, result, split: str, group: str, rel: Path, action: str, **more) -> None:
             report = quality_report(rig, result)
-            rel = path.relative_to(source.parent) if source.parent != path else path
-            motion = resample(result.motion.replace(action=info["action"], source=str(rel)), fps)
-            name = f"{info['split']}.{path.stem}"
+            motion = resample(result.motion.replace(action=action, source=str(rel)), fps)
             writer.add_motion(
-                name,
-                motion,
-                split=info["split"],
-                subaction=info["subaction"],
-                folder=info["folder"],
-                source_fps=rig.fps,
-                dropped_frames=info["dropped_frames"],
-                source_root_jumps=root_jumps(rig),
-                **{f"retarget_{k}": float(report[k]) for k in SUMMARY_KEYS},
-            )
+                name, motion, split=split, source_group=group, source_fps=rig.fps, source_root_jumps=root_jumps(rig),
+                joint_map=result.retargeter.joint_map.name, **more, **{f"retarget_{k}": float(report[k]) for k in SUMMARY_KEYS},
+            )  # fmt: skip
             for k in SUMMARY_KEYS:
                 quality[k].append(float(report[k]))
-            frames[info["split"]] = frames.get(info["split"], 0) + motion.num_frames
+            frames[split] = frames.get(split, 0) + motion.num_frames
+            groups[group] = groups.get(group, 0) + motion.num_frames
             bar.advance(task)
+
+        for path in files:
+            rig, info = cmu_rig_motion(path)
+            add(
+                f"{info['split']}.{path.stem}", rig, retargeter(rig), info["split"], "li2018", path.relative_to(source.parent), info["action"],
+                subaction=info["subaction"], folder=info["folder"], dropped_frames=info["dropped_frames"],
+            )  # fmt: skip
+        for path, action, group in extra_files:
+            rig, result = retarget(read_rig(path))
+            add(f"train.{group}.{path.stem}", rig, result, "train", group, path.relative_to(source.parent), action, subject=path.stem.split("_")[0])
         writer.finish(stats_over="train")
     return {
         "output": str(output),
-        "sequences": len(files),
+        "sequences": len(files) + len(extra_files),
         "frames": frames,
+        "groups": groups,
         "quality_mean": {k: float(np.nanmean(v)) for k, v in quality.items()},
         "quality_max": {k: float(np.nanmax(v)) for k, v in quality.items()},
     }

@@ -1,0 +1,119 @@
+"""Cross-source generalization: train on every source of the bundled sample but one, test on the one
+left out, for each source; zero-velocity, constant-velocity and the trained models per horizon,
+plus the bundled checkpoints on every source (in their training data except li2018's test split).
+
+The sources are the bundled store's ``source_group``s (``shapecast.retarget.sample.SOURCE_GROUPS``):
+li2018 (CMU exponential-map clips: the left-out test is its test split), asfamc, bvh131, salsa
+(each left out whole). Each fold trains every model with its ``configs/cmu_smpl/<model>.yaml`` under
+the same wall-clock budget (``optim.minutes``), validating on nothing (the left-out source must
+not choose the checkpoint: ``last.pt`` is scored). Protocol ``all`` (50 observed + 25 predicted
+frames at 25 fps, every window 5 frames apart), MPJPE in mm (root zeroed), mean over actions.
+
+    .venv/bin/python benchmarks/bench_generalization.py --minutes 3 --out runs/generalization
+
+Prints one table per left-out source and writes ``results.md`` / ``results.json`` / ``config.yaml``
+(the resolved settings) into ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import torch
+import yaml
+
+from shapecast.data.store import Store, StoreWriter
+from shapecast.evaluation.evaluate import evaluate_predictors, load_eval_data
+from shapecast.evaluation.protocols import get_protocol
+from shapecast.evaluation.run import baseline_predictor
+from shapecast.fileio import atomic_write_text
+from shapecast.retarget.sample import SOURCE_GROUPS
+from shapecast.sample_data import CMU_SMPL
+from shapecast.training.config import load_config
+from shapecast.training.predictor import Predictor, bundled_checkpoint
+from shapecast.training.trainer import train
+
+ROOT = Path(__file__).resolve().parents[1]
+HORIZONS_MS = (80, 160, 320, 400, 560, 1000)
+
+
+def fold_store(bundled: Path, left_out: str, path: Path) -> Path:
+    """A store whose train split is every bundled train sequence of the other sources and whose test
+    split is the left-out source (li2018: its test split)."""
+    with Store(bundled) as src:
+        group = {n: str(src.attrs(n).get("source_group", "li2018")) for n in src.sequence_names()}
+        train_names = [n for n in src.split("train") if group[n] != left_out]
+        test_names = src.split("test") if left_out == "li2018" else [n for n in src.split("train") if group[n] == left_out]
+        with StoreWriter(path, kind=src.kind, representation=src.representation, fps=src.fps, acknowledgement=src.acknowledgement, actions=src.actions) as w:
+            for split, names in (("train", train_names), ("test", test_names)):
+                for n in names:
+                    a = {k: v for k, v in src.attrs(n).items() if k != "fps"}
+                    w.add(n, src.features(n), trans=src.trans(n), betas=src.betas(n), split=split, fps=src.fps, **a)
+            w.finish(stats_over="train")
+    return path
+
+
+def train_model(model: str, store: Path, out_dir: Path, minutes: float, seed: int) -> Path:
+    overrides = [f"data.store={store}", f"optim.minutes={minutes}", "data.val_split=none", f"run.out_dir={out_dir}", f"run.seed={seed}", "run.progress=false"]
+    config = load_config(ROOT / "configs" / "cmu_smpl" / f"{model}.yaml", overrides)
+    train(config)
+    return out_dir / "last.pt"
+
+
+def score(predictors: dict[str, object], store: Path) -> dict[str, dict[int, float]]:
+    data = load_eval_data(store, "test")
+    protocol = get_protocol("all")
+    results = evaluate_predictors(list(predictors.values()), data, protocol)
+    return {label: {h: r.value("average", "mpjpe_mm", h) for h in HORIZONS_MS} for label, r in zip(predictors, results)}
+
+
+def table(title: str, rows: dict[str, dict[int, float]]) -> str:
+    zero = rows["zero_velocity"]
+    lines = [f"**{title}** (MPJPE mm, mean over actions)", "", "| model | " + " | ".join(f"{h} ms" for h in HORIZONS_MS) + " | beats zero-velocity |", "|---" * (len(HORIZONS_MS) + 2) + "|"]
+    for label, row in rows.items():
+        beats = "-" if label == "zero_velocity" else ("every horizon" if all(row[h] < zero[h] for h in HORIZONS_MS) else "no: " + ", ".join(str(h) for h in HORIZONS_MS if row[h] >= zero[h]))
+        lines.append(f"| {label} | " + " | ".join(f"{row[h]:.1f}" for h in HORIZONS_MS) + f" | {beats} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--minutes", type=float, default=3.0, help="training budget per model and fold")
+    ap.add_argument("--models", default="dct_mlp,martinez")
+    ap.add_argument("--sources", default=",".join(SOURCE_GROUPS), help="which sources to leave out in turn")
+    ap.add_argument("--store", type=Path, default=CMU_SMPL)
+    ap.add_argument("--out", type=Path, default=ROOT / "runs" / "generalization")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=2)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    args.out.mkdir(parents=True, exist_ok=True)
+    models = [m for m in args.models.split(",") if m]
+    settings = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}
+    atomic_write_text(args.out / "config.yaml", yaml.safe_dump(settings, sort_keys=False))
+    results: dict[str, dict] = {}
+    md = [f"`benchmarks/bench_generalization.py --minutes {args.minutes:g}` ({time.strftime('%Y-%m-%d')}, {torch.get_num_threads()} threads)", ""]
+    for left_out in [s for s in args.sources.split(",") if s]:
+        t0 = time.perf_counter()
+        store = fold_store(args.store, left_out, args.out / f"fold_{left_out}.h5")
+        data = load_eval_data(store, "test")
+        predictors = {b: baseline_predictor(b, data) for b in ("zero_velocity", "constant_velocity")}
+        for m in models:
+            predictors[f"{m} (without {left_out})"] = Predictor.load(train_model(m, store, args.out / left_out / m, args.minutes, args.seed), device="cpu")
+        for m in ("dct_mlp", "martinez"):
+            predictors[f"bundled {m}"] = Predictor.load(bundled_checkpoint(m), device="cpu")
+        rows = score(predictors, store)
+        results[left_out] = rows
+        block = table(f"left out: {left_out} ({len(data.sequences)} sequences, {time.perf_counter() - t0:.0f} s)", rows)
+        print(block + "\n", flush=True)
+        md += [block, ""]
+        atomic_write_text(args.out / "results.json", json.dumps(results, indent=1) + "\n")
+    atomic_write_text(args.out / "results.md", "\n".join(md) + "\n")
+    print(f"wrote {args.out / 'results.md'}")
+
+
+if __name__ == "__main__":
+    main()
