@@ -25,8 +25,12 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -n 2 -q
 
+# The bundled stores: the CMU sample, the pose prior fitted to it (the video fit uses it), then the
+# video sample (SMPL fitted to the real videos: motion outside the training data, for the demo).
 sample-data: $(STAMP)
 	$(VENV)/bin/shapecast build-sample --source ../shared/data/cmu-li2018 -o src/shapecast/sample_data/cmu_smpl.h5
+	$(VENV)/bin/shapecast build-pose-prior
+	$(VENV)/bin/shapecast build-video-sample --videos ../shared/data/video -o src/shapecast/sample_data/video_smpl.h5
 
 # The bundled pose prior of the video fit: a Gaussian mixture on the sample's train poses.
 pose-prior: $(STAMP)

@@ -2,7 +2,9 @@
 
 Forecasts the bundled CMU-SMPL test sequences with the pretrained checkpoints, prints their error
 table beside zero-velocity and writes a GIF (ground truth beside the predictions) into the output
-folder, with the full report (Markdown, CSV, JSON, curves) next to it.
+folder, with the full report (Markdown, CSV, JSON, curves) next to it. Then the same models on motion
+from a source outside their training data: the bundled video sample (SMPL fitted to two real videos
+by shapecast's video pipeline), its MPJPE table printed and its report and GIFs in ``<out>/outside``.
 """
 
 from __future__ import annotations
@@ -28,25 +30,49 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Forecast the bundled test sequences with the pretrained models, print errors, write a GIF."""
         from shapecast.cli.evaluate import print_summary
-        from shapecast.evaluation.run import run_evaluation
-        from shapecast.sample_data import CMU_SMPL
+        from shapecast.evaluation.run import load_predictor
+        from shapecast.sample_data import CMU_SMPL, VIDEO_SMPL
         from shapecast.training.predictor import BUNDLED, bundled_checkpoint
 
         started = time.perf_counter()
-        checkpoints = [bundled_checkpoint(name) for name in BUNDLED]
+        predictors = [load_predictor(bundled_checkpoint(name), device) for name in BUNDLED]
         _out.print(f"data: {CMU_SMPL.name} (CMU motion capture retargeted to SMPL), models: {', '.join(BUNDLED)} + zero_velocity")
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            run = run_evaluation(
-                CMU_SMPL, checkpoints, ["zero_velocity"], protocol, out, renders=1, device=device,
-                title=f"shapecast demo: {protocol} on the bundled CMU-SMPL test split",
-            )  # fmt: skip
-        for w in caught:
-            _out.print(f"[yellow]warning:[/] {w.message}", highlight=False)
+        run = _evaluate(CMU_SMPL, predictors, protocol, out, device, f"shapecast demo: {protocol} on the bundled CMU-SMPL test split")
         print_summary(run, "euler")
         print_summary(run, "mpjpe_mm")
+        _out.print(
+            f"\n[bold]Outside the training data:[/] {VIDEO_SMPL.name}, motion from real videos (SMPL fitted by shapecast's "
+            "video pipeline), a source none of the models was trained on"
+        )  # fmt: skip
+        # An action-conditioned model needs one of its training actions; video motion has none.
+        left_out = [f"{p.model_name} ({Path(p.source).name})" for p in predictors if p.actions]
+        intro = (
+            f"Motion from a source outside the models' training data: SMPL fitted by shapecast's video pipeline to real videos "
+            f"({VIDEO_SMPL.name}; pose_squats is a 5 fps video, upsampled to 25 fps by slerp)."
+        )  # fmt: skip
+        if left_out:
+            note = f"{', '.join(left_out)}: conditioned on the CMU action labels, which video motion lacks: left out here"
+            _out.print(f"[yellow]note:[/] {note}", highlight=False)
+            intro += f" {note}."
+        outside = _evaluate(
+            VIDEO_SMPL, [p for p in predictors if not p.actions], protocol, Path(out) / "outside", device,
+            f"shapecast demo: {protocol} on the bundled video sample (real videos, outside the training data)", intro=intro,
+        )  # fmt: skip
+        print_summary(outside, "mpjpe_mm")
         gifs = sorted(Path(out).rglob("*.gif"))
-        _out.print(f"report: {run.paths['md']}")
+        _out.print(f"report: {run.paths['md']}, outside the training data: {outside.paths['md']}")
         for g in gifs:
             _out.print(f"animation: {g}")
         _out.print(f"done in {time.perf_counter() - started:.0f} s")
+
+
+def _evaluate(data: Path, predictors: list, protocol: str, out: Path, device: str, title: str, intro: str = ""):
+    """One ``run_evaluation`` of ``predictors`` beside zero-velocity, one GIF per action; its warnings printed."""
+    from shapecast.evaluation.run import run_evaluation
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        run = run_evaluation(data, [], ["zero_velocity"], protocol, out, renders=1, device=device, predictors=predictors, title=title, intro=intro)
+    for w in caught:
+        _out.print(f"[yellow]warning:[/] {w.message}", highlight=False)
+    return run
