@@ -51,8 +51,10 @@ def _state(path: Path) -> dict:
     ],
 )
 def test_resume_equals_uninterrupted_run(store, tmp_path, model):
-    full = train(config(store, tmp_path / "full", model=model, data={"time_reversal": True}))
-    cfg = config(store, tmp_path / "split", model=model, data={"time_reversal": True})
+    # Every augmentation on: their draws come from the per-step generator, so resuming is exact.
+    data = {"time_reversal": True, "mirror": 0.5, "speed": [0.8, 1.25], "canonical_yaw": True, "std_floor": 0.1}
+    full = train(config(store, tmp_path / "full", model=model, data=data))
+    cfg = config(store, tmp_path / "split", model=model, data=data)
     part = train(cfg, max_steps=3)  # interrupted after step 3 (not a checkpoint step)
     assert part.step == 3 and _state(tmp_path / "split" / "last.pt")["step"] == 3
     resumed = train(cfg, resume=True)
@@ -178,7 +180,7 @@ def test_ddp_two_processes_on_gloo(store, tmp_path):
     model = build_model("dct_mlp", {k: v for k, v in resolved.items() if k != "name"})
     opt = torch.optim.SGD(model.parameters(), lr=0.05)
     for step in range(4):
-        parts = [draw_batch(dataset, cfg.run.seed, r, step, 4, False)[0] for r in (0, 1)]
+        parts = [draw_batch(dataset, cfg.run.seed, r, step, 4)[0] for r in (0, 1)]
         w = torch.cat(parts)
         loss, _ = model.loss(w[:, :10], w[:, 10:], None, weights)
         opt.zero_grad()

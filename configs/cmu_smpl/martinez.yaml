@@ -16,6 +16,13 @@ data:
   future_frames: 10
   weighting: sequence
   use_actions: true
+  # Robust inputs and augmentation (docs/models.md): one scale per joint, >= 0.1 rad, so columns
+  # the sample's training clips barely move cannot blow other motion up; heading-canonical
+  # windows; left/right mirror images; playback at 0.8-1.25x.
+  std_floor: 0.1
+  canonical_yaw: true
+  mirror: 0.5
+  speed: [0.8, 1.25]
 optim:
   optimizer: adam
   lr: 1.0e-3

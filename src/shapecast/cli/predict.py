@@ -22,8 +22,13 @@ def register(app: typer.Typer) -> None:
         sequence: str = typer.Option(None, "--sequence", help="Sequence name, for files that hold several (stores, thesis HDF5)."),
         render: Path = typer.Option(None, "--render", help="Also render the result (.gif / .mp4 / .png)."),
         device: str = typer.Option("cpu", "--device", help="cpu, cuda, cuda:1, mps or auto."),
+        range_check: bool = typer.Option(True, "--range-check/--no-range-check",
+                                         help="Score the observed SMPL poses with the bundled pose prior; out of range, blend the "
+                                              "checkpoint's forecast towards zero-velocity (baselines are not checked)."),
     ) -> None:
         """Predict FRAMES frames after the end of the input and save observed + predicted frames."""
+        import warnings
+
         import numpy as np
 
         from shapecast.data.formats import read_any
@@ -44,8 +49,14 @@ def register(app: typer.Typer) -> None:
             kind = "smpl72" if isinstance(motion, Motion) else motion.representation
             predictor = Predictor.from_model(model, representation=kind, fps=motion.fps, device=device)
         else:
-            predictor = Predictor.load(checkpoint, device=device)
-        result = predictor.predict(motion, frames=frames, action=action)
+            predictor = Predictor.load(checkpoint, device=device, range_check=range_check)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            result = predictor.predict(motion, frames=frames, action=action)
+        note = predictor.last_range_check.note() if predictor.last_range_check is not None else ""
+        for w in caught:
+            if str(w.message) != note:
+                _out.print(f"[yellow]warning:[/] {w.message}", highlight=False)
         if isinstance(result, Motion):
             result.save(output)
         else:
@@ -56,6 +67,8 @@ def register(app: typer.Typer) -> None:
                                     fps=np.float64(result.fps), predicted_from=np.int64(result.meta["predicted_from"]))
         observed = result.predicted_from if isinstance(result, Motion) else result.meta["predicted_from"]
         _out.print(f"{predictor.model_name}: {observed} observed + {frames} predicted frames at {result.fps:g} fps -> {output}")
+        if note:
+            _out.print(f"[yellow]note:[/] {note}", highlight=False)
         if render is not None:
             _render(result, render)
             _out.print(f"rendered {render}")

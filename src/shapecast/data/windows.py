@@ -13,10 +13,16 @@ Two ways to draw windows, both deterministic given the seed:
   windows at ``stride``; ``random_crop=True``: a random window drawn from ``(seed, epoch, i)``);
 - ``WindowBatchSampler``: whole batches in a few vectorised tensor ops; ``batch(step)`` depends only
   on ``(seed, step)``, so a resumed run sees the same data.
+
+Robust inputs (docs/models.md, "Robust inputs and augmentation"): ``std_floor`` bounds the
+normalised values (``floored_std``); ``canonical_yaw`` turns each window so that its last observed
+frame faces heading 0; ``augment`` (``shapecast.data.augment.Augmentation``) time-reverses, mirrors
+and changes the speed of windows with draws from the same generator as the window itself.
 """
 
 from __future__ import annotations
 
+import math
 import re
 import warnings
 from pathlib import Path
@@ -26,6 +32,8 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from shapecast.data.augment import Augmentation, canonical_yaw, mirror_features, sample_frames
+from shapecast.data.representation import Representation
 from shapecast.data.store import Store
 from shapecast.errors import InputError
 
@@ -34,6 +42,8 @@ __all__ = [
     "make_full_input",
     "normalise",
     "denormalise",
+    "floored_std",
+    "TRANSLATION_STD_FLOOR_M",
     "parse_subsample",
     "window_span",
     "WindowDataset",
@@ -67,6 +77,34 @@ def normalise(x: torch.Tensor, mean: torch.Tensor, std: torch.Tensor) -> torch.T
 def denormalise(x: torch.Tensor, mean: torch.Tensor, std: torch.Tensor) -> torch.Tensor:
     """(..., D) -> x * std + mean."""
     return x * std + mean
+
+
+TRANSLATION_STD_FLOOR_M = 0.1
+"""Floor of the root-translation columns' scale (h36m99 / cmu117), in metres: 100 mm, 1.77 CMU units."""
+
+
+def floored_std(std: torch.Tensor, rep: Representation, floor: float, constant: torch.Tensor | None = None) -> torch.Tensor:
+    """(D,) store std -> (D,) normalisation scale with a variance floor (``floor`` <= 0: ``std`` itself).
+
+    Each joint's 3 exponential-map values share one scale, the larger of ``floor`` (radians) and
+    the root mean square of their stds, so a rotation is scaled the same whichever way its axis
+    points; each translation column is at least ``TRANSLATION_STD_FLOOR_M`` in its own units.
+    ``constant`` (D,) bool: columns the store marks constant (their stored std of 1 is a
+    placeholder) count as std 0. Why: a column that barely moves in training would turn any real
+    motion into huge inputs; floored, |(x - mean) / scale| <= (pi + |mean|) / floor for any
+    rotation within pi."""
+    std = torch.as_tensor(std, dtype=torch.float32)
+    if floor <= 0:
+        return std
+    moving = std if constant is None else torch.where(torch.as_tensor(constant, dtype=torch.bool), 0.0, std)
+    out = moving.clone()
+    rot = list(rep.rotation_dims)
+    per_joint = moving[rot].reshape(rep.num_joints, 3).square().mean(-1).sqrt().clamp(min=floor)
+    out[rot] = per_joint.repeat_interleave(3)
+    if rep.translation_dims:
+        dims = list(rep.translation_dims)
+        out[dims] = moving[dims].clamp(min=TRANSLATION_STD_FLOOR_M / rep.translation_unit_m)
+    return out
 
 
 def parse_subsample(mode: str) -> tuple[str, int]:
@@ -105,6 +143,12 @@ class WindowDataset(Dataset):
     Sequences shorter than one window are skipped with a warning. With ``random_crop`` an epoch
     (``len``) is ``samples_per_epoch``, else the number of windows (``windows`` weighting) or of
     sequences (``sequence`` weighting, the thesis's one random crop per sequence).
+
+    std_floor: normalise by ``floored_std`` (``mean`` / ``std`` are then the values used);
+    canonical_yaw: turn each window about +Y so that its last observed frame has heading 0
+    (smpl72); augment: random time reversal / mirror / speed per window (``Augmentation``). A
+    window sped up past the end of its sequence starts earlier; a sequence too short for the
+    drawn speed plays at the fastest it allows.
     """
 
     def __init__(
@@ -122,6 +166,9 @@ class WindowDataset(Dataset):
         normalise: bool = True,
         zero_root: bool = False,
         zero_translation: bool = False,
+        std_floor: float = 0.0,
+        canonical_yaw: bool = False,
+        augment: Augmentation | None = None,
         seed: int = 0,
         device: str | torch.device = "cpu",
     ):
@@ -132,7 +179,7 @@ class WindowDataset(Dataset):
         own = not isinstance(store, Store)
         store = Store(store) if own else store
         try:
-            self._load(store, split, normalise, zero_root, zero_translation)
+            self._load(store, split, zero_root, zero_translation, std_floor)
         finally:
             if own:
                 store.close()
@@ -145,12 +192,21 @@ class WindowDataset(Dataset):
         self.random_crop, self.stride = random_crop, max(int(stride), 1)
         self.weighting, self.seed, self.epoch = weighting, int(seed), 0
         self.normalised = normalise
+        if canonical_yaw and self.rep.name != "smpl72":
+            raise InputError(f"canonical yaw is implemented for smpl72 only, this store is {self.rep.name}", self.store_path)
+        self.canonical_yaw = canonical_yaw
+        self.augment = augment or Augmentation()
+        # Mirroring, speed and yaw act on rotations: then batches are normalised after them. Else
+        # the frames are normalised once, in place (large splits are held once; batches stay cheap).
+        self._normalise_batches = normalise and (canonical_yaw or self.augment.mirror > 0 or self.augment.speed is not None)
+        if normalise and not self._normalise_batches:
+            self.data.sub_(self.mean).div_(self.std)
         self._select_sequences()
         self.samples_per_epoch = samples_per_epoch
         self.to(device)
 
     # --- loading ----------------------------------------------------------------------------
-    def _load(self, store: Store, split: str, normalise: bool, zero_root: bool, zero_translation: bool) -> None:
+    def _load(self, store: Store, split: str, zero_root: bool, zero_translation: bool, std_floor: float) -> None:
         names = store.split(split)
         if not names:
             raise InputError(f"split {split!r} is empty", store.path)
@@ -160,7 +216,7 @@ class WindowDataset(Dataset):
         self.rep = store.rep
         self.actions = list(store.actions)
         self.mean = torch.as_tensor(store.mean)
-        self.std = torch.as_tensor(store.std)
+        self.std = floored_std(store.std, self.rep, std_floor, torch.as_tensor(store.constant_dims))
         self.all_names = names
         lengths = np.array([store.num_frames(n) for n in names], np.int64)
         flat = np.empty((int(lengths.sum()), store.feature_dim), np.float32)  # one copy of the split
@@ -170,8 +226,6 @@ class WindowDataset(Dataset):
         dims = (list(self.rep.root_orientation_dims) if zero_root else []) + (list(self.rep.translation_dims) if zero_translation else [])
         if dims:
             data[:, dims] = 0
-        if normalise:
-            data.sub_(self.mean).div_(self.std)  # in place: large splits are held once
         self.data = data
         self._all_lengths = lengths
         self._all_offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
@@ -205,6 +259,8 @@ class WindowDataset(Dataset):
         self.data = self.data.to(self.device)
         t = lambda a: torch.as_tensor(a, device=self.device)  # noqa: E731
         self._t_offsets, self._t_nvalid, self._t_cum = t(self.offsets), t(self.nvalid), t(self._cum)
+        self._t_lengths = t(self.lengths)
+        self._t_mean, self._t_std = self.mean.to(self.device), self.std.to(self.device)
         self._t_actions = t(self.seq_actions)
         self._t_betas = None if self.betas is None else t(self.betas)
         self._t_seqids = t(self.sequence_ids)
@@ -227,7 +283,8 @@ class WindowDataset(Dataset):
 
     # --- drawing ----------------------------------------------------------------------------
     def _starts_to_index(self, seq: torch.Tensor, k: torch.Tensor, gen: torch.Generator | None) -> tuple[torch.Tensor, torch.Tensor]:
-        """seq (B,), k-th valid start (B,) -> first store frame (B,), gather index (B, frames)."""
+        """seq (B,), k-th valid start (B,) -> first store frame (B,), gather index (B, frames):
+        int64 rows of ``data``, or float64 fractional rows when ``augment.speed`` is set."""
         if self.kind in ("even", "odd"):
             start = 2 * k + (0 if self.kind == "even" else 1)
             offs = 2 * self._arange
@@ -237,11 +294,18 @@ class WindowDataset(Dataset):
             offs = self.n * self._arange + pick
         else:
             start, offs = k, self._arange
-        index = self._t_offsets[seq, None] + start[:, None] + offs
-        return start, index
+        if self.augment.speed is None:
+            return start, self._t_offsets[seq, None] + start[:, None] + offs
+        lo, hi = (math.log(v) for v in self.augment.speed)
+        factor = torch.exp(lo + (hi - lo) * torch.rand(len(seq), generator=gen, device=self.device, dtype=torch.float64))
+        reach = torch.as_tensor(offs, device=self.device).expand(len(seq), self.frames)[:, -1].double()  # store frames after the first
+        last = (self._t_lengths[seq] - 1).double()
+        factor = torch.minimum(factor, last / reach)
+        first = torch.clamp(torch.minimum(start.double(), last - factor * reach), min=0.0)
+        return first.long(), self._t_offsets[seq, None] + first[:, None] + factor[:, None] * offs
 
-    def _pack(self, seq: torch.Tensor, start: torch.Tensor, index: torch.Tensor) -> dict[str, torch.Tensor]:
-        window = self.data[index]  # (B, frames, D)
+    def _pack(self, seq: torch.Tensor, start: torch.Tensor, index: torch.Tensor, gen: torch.Generator | None) -> dict[str, torch.Tensor]:
+        window = self._transform(sample_frames(self.data, index, self.rep) if index.is_floating_point() else self.data[index], gen)
         out = {
             "past": window[:, : self.past_frames],
             "future": window[:, self.past_frames :],
@@ -252,6 +316,20 @@ class WindowDataset(Dataset):
         if self._t_betas is not None:
             out["betas"] = self._t_betas[seq]
         return out
+
+    def _transform(self, window: torch.Tensor, gen: torch.Generator | None) -> torch.Tensor:
+        """(B, frames, D) gathered windows -> time-reversed, mirrored, canonicalised, normalised (in
+        that order: the heading is that of the last observed frame of the window the model sees)."""
+        a, batch = self.augment, window.shape[0]
+        if a.time_reversal:
+            flip = torch.rand(batch, generator=gen, device=self.device) < 0.5
+            window = torch.where(flip[:, None, None], window.flip(1), window)
+        if a.mirror > 0:
+            mirror = torch.rand(batch, generator=gen, device=self.device) < a.mirror
+            window = torch.where(mirror[:, None, None], mirror_features(window, self.rep), window)
+        if self.canonical_yaw:
+            window = canonical_yaw(window, self.rep, frame=self.past_frames - 1)[0]
+        return normalise(window, self._t_mean, self._t_std) if self._normalise_batches else window
 
     def draw(self, batch_size: int, gen: torch.Generator) -> dict[str, torch.Tensor]:
         """A random batch (B, ...) from generator ``gen`` (on this dataset's device)."""
@@ -264,7 +342,7 @@ class WindowDataset(Dataset):
             u = torch.rand(batch_size, generator=gen, device=self.device, dtype=torch.float64)
             k = torch.minimum((u * self._t_nvalid[seq]).long(), self._t_nvalid[seq] - 1)
         start, index = self._starts_to_index(seq, k, gen)
-        return self._pack(seq, start, index)
+        return self._pack(seq, start, index, gen)
 
     def _generator(self, *key: int) -> torch.Generator:
         g = torch.Generator(device=self.device)
@@ -284,7 +362,7 @@ class WindowDataset(Dataset):
         seq = torch.tensor([s], device=self.device)
         k = torch.tensor([(i - cum[s]) * self.stride], device=self.device)
         start, index = self._starts_to_index(seq, k, gen)
-        return self._pack(seq, start, index)
+        return self._pack(seq, start, index, gen)
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         return {k: v[0] for k, v in self.window(int(i)).items()}

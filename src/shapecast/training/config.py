@@ -31,7 +31,15 @@ class DataConfig:
     window (observed + supervised frames). subsample: none | even | odd | window-N (thesis 4.3.1.2),
     applied when windows are cut. weighting: windows (every window equally likely) | sequence (a
     sequence uniformly, then a window in it: Martinez, the thesis). time_reversal: flip half of the
-    training windows in time (siMLPe). use_actions: feed the action one-hot (MA)."""
+    training windows in time (siMLPe). use_actions: feed the action one-hot (MA).
+
+    Robust inputs and augmentation (docs/models.md); the defaults keep the published recipes as
+    they are: std_floor: > 0 normalises each joint by one scale, at least this many radians (root
+    translation columns: at least 0.1 m), stored in the checkpoint; 0 is the store's per-column
+    std. canonical_yaw: turn every window (and, in ``Predictor``, every input) about the vertical
+    so that the last observed frame faces heading 0 (smpl72). mirror: probability of training on a
+    window's left/right mirror image. speed: [slowest, fastest] playback factor of training
+    windows (log-uniform, slerp), or null."""
 
     store: str = ""
     train_split: str = "train"
@@ -42,6 +50,10 @@ class DataConfig:
     weighting: str = "windows"
     time_reversal: bool = False
     use_actions: bool = False
+    std_floor: float = 0.0
+    canonical_yaw: bool = False
+    mirror: float = 0.0
+    speed: list[float] | None = None
 
 
 @dataclass

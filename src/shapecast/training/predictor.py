@@ -6,30 +6,88 @@
 
 Columns the model was trained without (``loss_dims_ignored``: root orientation in the thesis's loss,
 constant columns) are not predictions of anything; they are held at their last observed value.
+
+Robust inputs (docs/models.md): a model trained with ``data.canonical_yaw`` sees each input turned
+about the vertical so that its last observed frame faces heading 0, and its forecast is turned
+back. The range check (smpl72, ``range_check=True``) scores the observed poses with the bundled
+pose prior and blends the forecast towards zero-velocity where they are out of the range of
+real poses (``RangeCheck``).
 """
 
 from __future__ import annotations
 
+import warnings
+from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import torch
 
+from shapecast.body.pose_prior import PosePrior
+from shapecast.data.augment import canonical_yaw, rotate_yaw
 from shapecast.data.formats.skeleton_motion import SkeletonMotion
 from shapecast.data.motion import Motion
 from shapecast.data.representation import get_representation
 from shapecast.data.resample import resample
 from shapecast.errors import InputError
+from shapecast.geometry.rotations import rotvec_slerp
 from shapecast.models import build_model, model_class
 from shapecast.models.base import MotionModel
 from shapecast.training.checkpoint import load_checkpoint
 from shapecast.training.trainer import select_device
 
-__all__ = ["Predictor", "bundled_checkpoint", "BUNDLED"]
+__all__ = ["Predictor", "RangeCheck", "bundled_checkpoint", "BUNDLED", "RANGE_NLL_THRESHOLD", "RANGE_NLL_RAMP"]
 
 _CHECKPOINT_DIR = Path(__file__).resolve().parents[1] / "checkpoints"
 BUNDLED = {"dct_mlp": "dct_mlp_cmu_smpl.pt", "martinez": "martinez_cmu_smpl.pt"}
+
+
+# The out-of-range check: an input is flagged where the median per-frame nll (nats) of its observed
+# poses under the bundled pose prior exceeds RANGE_NLL_THRESHOLD. Calibration: the 99.9th
+# percentile of the per-frame nll of the prior's own training poses (the bundled store's train
+# split), measured by
+#   .venv/bin/python -c "import numpy as np, torch; from shapecast.body.pose_prior import PosePrior;
+#   from shapecast.data.store import Store; s = Store('src/shapecast/sample_data/cmu_smpl.h5');
+#   x = torch.as_tensor(np.concatenate([s.features(n) for n in s.split('train')])).reshape(-1, 24, 3);
+#   print(PosePrior.load().nll(x).quantile(0.999))"
+# is -10.2 on the first sample store (11214 train frames) with its prior and -1.7 on the rebuilt
+# store (18110 frames) with the prior refitted to it: a margin of 10-20 nats (chi-square of 63 dof:
+# 20-40 = 1.8-3.6 sd) above it. Medians over windows of 50 frames, first / rebuilt store: train
+# <= -14.5 / -10.7, test <= 8.0 / -5.1, test motion with joints 1-21 shuffled >= 40.7 / 27.6;
+# 10 separates both. The forecast is blended towards zero-velocity with
+# weight clamp((median - threshold) / RANGE_NLL_RAMP, 0, 1): continuous at the threshold, all
+# zero-velocity 30 nats above it. Re-measure when the bundled prior is refitted.
+RANGE_NLL_THRESHOLD = 10.0
+RANGE_NLL_RAMP = 30.0
+
+
+@dataclass(frozen=True)
+class RangeCheck:
+    """The range check of one ``predict_features`` call: median_nll (B,) nats of each input's
+    observed poses, weight (B,) of zero-velocity in the forecast (0: the model's forecast as is)."""
+
+    median_nll: np.ndarray
+    weight: np.ndarray
+    threshold: float = RANGE_NLL_THRESHOLD
+
+    @property
+    def flagged(self) -> np.ndarray:
+        return self.median_nll > self.threshold
+
+    def note(self) -> str:
+        """One line for the user ("" if no input is out of range)."""
+        n = int(self.flagged.sum())
+        if not n:
+            return ""
+        return (f"{n} of {len(self.weight)} input(s) outside the pose prior's range (median nll {float(self.median_nll.max()):.1f} > "
+                f"{self.threshold:.1f} nats): forecast blended towards zero-velocity, weight up to {float(self.weight.max()):.2f}")
+
+
+@lru_cache(maxsize=4)
+def _bundled_prior_nll(device: torch.device) -> Callable[[torch.Tensor], torch.Tensor]:
+    return PosePrior.load().nll_function(device)
 
 
 def bundled_checkpoint(name: str = "dct_mlp") -> Path:
@@ -45,7 +103,10 @@ def bundled_checkpoint(name: str = "dct_mlp") -> Path:
 class Predictor:
     """model: a MotionModel on normalised features; mean, std: (D,) the normalisation;
     representation: feature layout name; fps: frame rate the model runs at; actions: one-hot names
-    (MA models); hold_dims: columns copied from the last observed frame instead of predicted."""
+    (MA models); hold_dims: columns copied from the last observed frame instead of predicted;
+    canonical_yaw: the model was trained on heading-canonical windows (``data.canonical_yaw``);
+    range_check: score smpl72 inputs with the bundled pose prior and fall back towards
+    zero-velocity where they are out of range (``last_range_check`` holds the last result)."""
 
     def __init__(
         self,
@@ -59,6 +120,8 @@ class Predictor:
         device: str | torch.device = "auto",
         source: str = "",
         train_config: dict[str, Any] | None = None,
+        canonical_yaw: bool = False,
+        range_check: bool = True,
     ):
         self.rep = get_representation(representation)
         self.device = select_device(device) if isinstance(device, str) else device
@@ -72,6 +135,11 @@ class Predictor:
         self.hold_dims = list(hold_dims)
         self.source = source
         self.train_config = train_config or {}
+        if canonical_yaw and self.rep.name != "smpl72":
+            raise InputError(f"canonical yaw is implemented for smpl72 only, not {representation}", source or None)
+        self.canonical_yaw = canonical_yaw
+        self.range_check = range_check and self.rep.name == "smpl72"  # the prior is on SMPL poses
+        self.last_range_check: RangeCheck | None = None
 
     @property
     def representation(self) -> str:
@@ -89,7 +157,7 @@ class Predictor:
         return f"Predictor({self.model_name}, {self.representation}, {self.fps:g} fps, past_frames={self.past_frames})"
 
     @classmethod
-    def load(cls, path: str | Path | None = None, device: str | torch.device = "auto") -> "Predictor":
+    def load(cls, path: str | Path | None = None, device: str | torch.device = "auto", range_check: bool = True) -> "Predictor":
         """A trained checkpoint (``None``: the bundled dct_mlp)."""
         path = bundled_checkpoint("dct_mlp") if path is None else Path(path)
         ckpt = load_checkpoint(path)
@@ -99,9 +167,11 @@ class Predictor:
             model.load_state_dict(m["state"])
         except (ValueError, KeyError, RuntimeError, TypeError) as e:
             raise InputError(f"checkpoint model does not load: {str(e).splitlines()[0]}", path) from None
+        data = ckpt["train_config"].get("data", {})
         return cls(
             model, ckpt["stats"]["mean"], ckpt["stats"]["std"], ckpt["representation"], ckpt["fps"],
             ckpt.get("actions", []), ckpt.get("loss_dims_ignored", []), device, str(path), ckpt["train_config"],
+            bool(data.get("canonical_yaw", False)), range_check,  # checkpoints from before the option: False
         )
 
     @classmethod
@@ -114,9 +184,11 @@ class Predictor:
         mean: Any = None,
         std: Any = None,
         device: str | torch.device = "cpu",
+        range_check: bool = False,
         **settings: Any,
     ) -> "Predictor":
-        """A model made from settings, not trained (the baselines; or any model for tests)."""
+        """A model made from settings, not trained (the baselines; or any model for tests). No
+        range check by default: an untrained model has no training range to leave."""
         rep = get_representation(representation)
         if past_frames is not None:
             settings["past_frames"] = past_frames
@@ -127,7 +199,7 @@ class Predictor:
         model = build_model(name, input_dim=rep.dim, **settings)
         mean = torch.zeros(rep.dim) if mean is None else mean
         std = torch.ones(rep.dim) if std is None else std
-        return cls(model, mean, std, representation, fps, device=device, source=f"<{name}>")
+        return cls(model, mean, std, representation, fps, device=device, source=f"<{name}>", range_check=range_check)
 
     def _action_ids(self, action, batch: int) -> torch.Tensor | None:
         if not self.actions:
@@ -158,14 +230,37 @@ class Predictor:
         x = x[:, -self.past_frames :].to(self.device, torch.float32)
         if not torch.isfinite(x).all():
             raise InputError("past contains NaN or Inf", self.source or None)
-        norm = (x - self.mean) / self.std
+        seen, yaw = canonical_yaw(x, self.rep) if self.canonical_yaw else (x, None)
+        norm = (seen - self.mean) / self.std
         pred = self.model(norm, frames, self._action_ids(action, x.shape[0])) * self.std + self.mean
+        if yaw is not None:
+            pred = rotate_yaw(pred, yaw, self.rep)
+        self.last_range_check = self._check_range(x) if self.range_check else None
+        if self.last_range_check is not None and self.last_range_check.flagged.any():
+            warnings.warn(self.last_range_check.note(), stacklevel=3)  # past torch.no_grad to the caller
+            pred = self._towards_zero_velocity(pred, x[:, -1], torch.as_tensor(self.last_range_check.weight, device=self.device))
         if self.hold_dims:
             pred[..., self.hold_dims] = x[:, -1:, self.hold_dims]
         pred = pred[0] if single else pred
         dtype = out_dtype if out_dtype.is_floating_point else torch.float32
         pred = pred.to(out_device, dtype)
         return pred.numpy() if is_numpy else pred
+
+    def _check_range(self, x: torch.Tensor) -> RangeCheck:
+        """x (B, T, 72) observed smpl72 features -> the range check of each of the B inputs."""
+        nll = _bundled_prior_nll(self.device)(x.reshape(*x.shape[:2], 24, 3)).median(dim=1).values
+        weight = ((nll - RANGE_NLL_THRESHOLD) / RANGE_NLL_RAMP).clamp(0.0, 1.0)
+        return RangeCheck(nll.cpu().numpy(), weight.cpu().numpy())
+
+    def _towards_zero_velocity(self, pred: torch.Tensor, last: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+        """pred (B, F, 72), last observed frame (B, 72), weight (B,) -> per joint slerp(pred, last, weight)
+        (smpl72: every column is a rotation)."""
+        j = self.rep.num_joints
+        a = self.rep.features_to_rotvecs(pred)
+        b = self.rep.features_to_rotvecs(last)[:, None].expand_as(a)
+        w = weight[:, None, None].expand(a.shape[:-1]).to(a.dtype)
+        blended = torch.where((w > 0)[..., None], rotvec_slerp(a, b, w), a)  # weight 0 keeps the model's numbers exactly
+        return blended.reshape(*pred.shape[:-1], 3 * j)
 
     def predict(self, motion: Motion | SkeletonMotion, frames: int = 25, action: str | None = None):
         """The motion (resampled to the model's fps if needed) with ``frames`` predicted frames

@@ -22,6 +22,7 @@ import torch
 import torch.distributed as dist
 from torch import nn
 
+from shapecast.data.augment import Augmentation
 from shapecast.data.store import Store
 from shapecast.data.windows import WindowDataset, parse_subsample
 from shapecast.errors import InputError
@@ -159,17 +160,14 @@ def _step_seed(seed: int, rank: int, step: int) -> int:
     return int(np.random.SeedSequence([seed, rank, step]).generate_state(1, np.uint64)[0] >> 1)
 
 
-def draw_batch(dataset: WindowDataset, seed: int, rank: int, step: int, batch: int, time_reversal: bool) -> tuple[torch.Tensor, torch.Tensor]:
+def draw_batch(dataset: WindowDataset, seed: int, rank: int, step: int, batch: int) -> tuple[torch.Tensor, torch.Tensor]:
     """The training batch of ``step`` on ``rank``: windows (B, T_in + T_out, D), action ids (B,).
 
-    A function of (seed, rank, step) only; time reversal (siMLPe) flips half the windows."""
+    A function of (seed, rank, step) only: the dataset's augmentation (time reversal, mirror,
+    speed) draws from the same per-step generator as the windows."""
     generator = torch.Generator(device=dataset.device).manual_seed(_step_seed(seed, rank, step))
     drawn = dataset.draw(batch, generator)
-    windows = torch.cat([drawn["past"], drawn["future"]], dim=1)
-    if time_reversal:
-        flip = torch.rand(batch, generator=generator, device=dataset.device) < 0.5
-        windows = torch.where(flip[:, None, None], windows.flip(1), windows)
-    return windows, drawn["action"]
+    return torch.cat([drawn["past"], drawn["future"]], dim=1), drawn["action"]
 
 
 def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -211,7 +209,8 @@ def _validate(model, windows, actions, use_actions, past, weights, mean, std, re
 @dataclass
 class _Data:
     """train: the training windows; val_windows (N, T_in + F, D) / val_actions (N,): the fixed
-    validation windows (normalised); the store's metadata and statistics."""
+    validation windows (normalised); the store's metadata; mean / std: the normalisation used
+    (the store's statistics, std floored by ``data.std_floor``)."""
 
     train: WindowDataset
     val_windows: torch.Tensor
@@ -230,15 +229,21 @@ def _load_data(config: TrainConfig, device: torch.device) -> _Data:
         stride = parse_subsample(d.subsample)[1]
     except ValueError as e:
         raise InputError(str(e)) from None
+    try:
+        augment = Augmentation(d.time_reversal, d.mirror, None if d.speed is None else tuple(d.speed))
+    except ValueError as e:
+        raise InputError(f"data: {e}") from None
+    inputs = {"std_floor": d.std_floor, "canonical_yaw": d.canonical_yaw}
     with Store(d.store) as store:
         train = WindowDataset(store, d.train_split, d.past_frames, d.future_frames, subsample=d.subsample,
-                              weighting=d.weighting, seed=config.run.seed, device=device)
-        # Validation windows do not depend on how training samples: every window equally likely.
-        val = WindowDataset(store, d.val_split, d.past_frames, config.eval.future_frames, subsample=d.subsample)
+                              weighting=d.weighting, augment=augment, seed=config.run.seed, device=device, **inputs)
+        # Validation windows do not depend on how training samples: every window equally likely,
+        # not augmented, but normalised and canonicalised as the model's inputs are.
+        val = WindowDataset(store, d.val_split, d.past_frames, config.eval.future_frames, subsample=d.subsample, **inputs)
         batch = val.draw(config.eval.windows, torch.Generator().manual_seed(config.eval.seed))
         return _Data(
             train, torch.cat([batch["past"], batch["future"]], dim=1), batch["action"], store.rep, store.fps / stride,
-            torch.as_tensor(store.mean), torch.as_tensor(store.std), torch.as_tensor(store.constant_dims), list(store.actions),
+            train.mean, train.std, torch.as_tensor(store.constant_dims), list(store.actions),
         )
 
 
@@ -370,7 +375,7 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
     model.train()
     try:
         while step < stop_at:
-            windows, action_ids = draw_batch(data.train, config.run.seed, rank, step, per_rank_batch, config.data.time_reversal)
+            windows, action_ids = draw_batch(data.train, config.run.seed, rank, step, per_rank_batch)
             action = action_ids if config.data.use_actions else None
             loss, terms = net(windows[:, :past], windows[:, past:], action, weights_dev)
             optimizer.zero_grad(set_to_none=True)
