@@ -314,3 +314,48 @@ def test_predict_cli_prints_the_range_note(tmp_path, run_cli):
     code, out = run_cli(["predict", "-i", tmp_path / "in.npz", "-o", tmp_path / "out2.npz", "-n", "5", "--no-range-check"])
     assert code == 0 and "note:" not in out
 
+
+
+# --- canonical inputs ---------------------------------------------------------------------------
+def _twisted(poses: np.ndarray, seed: int) -> np.ndarray:
+    """(T, 24, 3) poses with every limb joint turned about its own bone (hips, knees, shoulders,
+    elbows): other local rotations, the same joint positions, as another rig or fit would give."""
+    from shapecast.body.smpl import SMPL_JOINT_NAMES, SMPL_PARENTS, smpl_skeleton
+
+    sk = smpl_skeleton()
+    rng = np.random.default_rng(seed)
+    local = Rotation.from_rotvec(poses.reshape(-1, 3)).as_matrix().reshape(*poses.shape[:2], 3, 3)
+    for name in ("left_hip", "right_hip", "left_knee", "right_knee", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow"):
+        k = SMPL_JOINT_NAMES.index(name)
+        child = SMPL_PARENTS.index(k)
+        axis = sk.offsets_m[child] / np.linalg.norm(sk.offsets_m[child])
+        twist = Rotation.from_rotvec(axis * rng.uniform(-1.0, 1.0)).as_matrix()
+        local[:, k] = local[:, k] @ twist  # turns the bone about itself: the child stays put...
+        for c in [c for c, p in enumerate(SMPL_PARENTS) if p == k]:
+            local[:, c] = twist.T @ local[:, c]  # ...and the child's own rotation is undone in its frame
+    return Rotation.from_matrix(local.reshape(-1, 3, 3)).as_rotvec().reshape(poses.shape).astype(np.float32)
+
+
+def test_canonical_inputs_make_the_forecast_independent_of_bone_twist():
+    """A model trained on canonical poses forecasts the same joint positions from a motion whose
+    limbs carry other twists (another rig's, a fit's), and its forecast starts where that input ends."""
+    from shapecast.body.smpl import smpl_joints_m
+    from shapecast.models import build_model
+    from shapecast.retarget.core import canonical_smpl_poses
+
+    with Store(CMU_SMPL) as s:
+        name = s.split("test")[0]
+        poses = canonical_smpl_poses(s.features(name)[:50].reshape(50, 24, 3))
+    torch.manual_seed(0)
+    model = build_model("martinez", input_dim=72, past_frames=50, hidden_size=32)  # random weights: a non-trivial forecaster
+    predictor = Predictor(model, torch.zeros(72), torch.ones(72), canonical_smpl=True, range_check=False, device="cpu")
+    twisted = _twisted(poses, 4)
+    a = predictor.predict_features(poses.reshape(50, 72), 10)
+    b = predictor.predict_features(twisted.reshape(50, 72), 10)
+    ja = smpl_joints_m(torch.as_tensor(a.reshape(1, 10, 24, 3)))
+    jb = smpl_joints_m(torch.as_tensor(b.reshape(1, 10, 24, 3)))
+    assert float((ja - jb).norm(dim=-1).max()) < 1e-4
+    assert not np.allclose(a, b, atol=1e-3)  # ... in the twisted input's own rotations
+    plain = Predictor(model, torch.zeros(72), torch.ones(72), range_check=False, device="cpu")
+    jc = smpl_joints_m(torch.as_tensor(plain.predict_features(twisted.reshape(50, 72), 10).reshape(1, 10, 24, 3)))
+    assert float((ja - jc).norm(dim=-1).max()) > 1e-2  # without canonical inputs the twist changes the forecast

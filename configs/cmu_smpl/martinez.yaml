@@ -1,6 +1,7 @@
 # Martinez residual seq2seq sized for the bundled CMU sample on a CPU: one GRU layer of 256 (the
 # published 1024 runs ~8x slower and overfits 11k training frames), residual velocities, decoder
-# fed its own predictions, action one-hot (MA), Adam instead of the paper's SGD for a short run.
+# fed its own predictions, no action one-hot (motion from other sources has no CMU action label),
+# Adam instead of the paper's SGD for a short run.
 # As the paper's short-term model it is trained on 10 predicted frames (validation rolls out 25) and
 # the best checkpoint is chosen on the 80-400 ms errors; longer runs overfit the 11k training frames.
 model:
@@ -15,7 +16,7 @@ data:
   past_frames: 50
   future_frames: 10
   weighting: sequence
-  use_actions: true
+  use_actions: false
   # Robust inputs and augmentation (docs/models.md): one scale per joint, >= 0.1 rad, so columns
   # the sample's training clips barely move cannot blow other motion up; heading-canonical
   # windows; left/right mirror images; playback at 0.8-1.25x.

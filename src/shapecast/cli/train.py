@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
+from typing import Optional
 
 import typer
 from rich.console import Console
@@ -17,6 +18,7 @@ def register(app: typer.Typer) -> None:
         config: Path = typer.Option(..., "--config", "-c", help="Training config YAML (see configs/)."),
         overrides: list[str] = typer.Option([], "--set", help="Override one setting: section.key=value (repeatable), e.g. optim.lr=1e-4."),
         resume: bool = typer.Option(False, "--resume", help="Continue exactly from run.out_dir/last.pt."),
+        minutes: Optional[float] = typer.Option(None, "--minutes", help="Wall-clock budget: stop after M minutes, the lr schedule laid over them (optim.minutes)."),
     ) -> None:
         """Train a model; writes best.pt, last.pt, config.yaml, train/val CSV and TensorBoard logs to run.out_dir.
 
@@ -28,7 +30,7 @@ def register(app: typer.Typer) -> None:
 
         if not config.is_file():
             raise FileNotFoundError(2, "file not found", str(config))
-        cfg = load_config(config, overrides)
+        cfg = load_config(config, overrides + ([f"optim.minutes={minutes}"] if minutes is not None else []))
         with warnings.catch_warnings():
             # Data warnings (short sequences skipped, ...) as one line each, not with source lines.
             warnings.showwarning = lambda message, *_: _out.print(f"[yellow]warning:[/] {message}", highlight=False)

@@ -45,7 +45,9 @@ class PackKind:
 
     list_sources(source) -> files to read (in order; the progress bar counts them);
     read(path, source, warn) -> PackItems of one file; split_schemes: {name: item -> split or None},
-    must contain ``default``; default_fps: None keeps the source rate.
+    must contain ``default``; default_fps: None keeps the source rate; canonical_smpl: its SMPL
+    poses are canonical (``shapecast.retarget.canonical``), so models trained on it canonicalise
+    their inputs.
     """
 
     name: str
@@ -57,6 +59,7 @@ class PackKind:
     default_fps: float | None = None
     acknowledgement: str = ""
     actions: tuple[str, ...] | None = None
+    canonical_smpl: bool = False
 
 
 _KINDS: dict[str, PackKind] = {}
@@ -325,7 +328,7 @@ def pack(
                         writer = StoreWriter(
                             output, kind=kind, representation=k.representation, fps=motion.fps,
                             acknowledgement=k.acknowledgement, compression=compression, actions=k.actions,
-                            attrs={"split_scheme": split, "source_root": str(source)},
+                            attrs={"split_scheme": split, "source_root": str(source), "canonical_smpl": k.canonical_smpl},
                         )  # fmt: skip
                     elif abs(motion.fps - writer.fps) > 1e-6:
                         raise InputError(f"frame rate {motion.fps} differs from the store's {writer.fps}; pass --fps", path)

@@ -302,7 +302,7 @@ class Store:
 
     Properties: fps, kind, representation (name), rep (Representation), feature_dim, skeleton_name,
     skeleton (Skeleton; SMPL: the mean shape), stats_over, acknowledgement, actions, splits
-    ({split: [names]}), mean / std / constant_dims (D,).
+    ({split: [names]}), mean / std / constant_dims (D,), canonical_smpl.
     """
 
     def __init__(self, path: str | Path):
@@ -341,6 +341,8 @@ class Store:
         self.stats_over = _text(a.get("stats_over", ""))
         self.acknowledgement = _text(a.get("acknowledgement", ""))
         self.created_by = _text(a.get("created_by", ""))
+        # SMPL poses in the canonical form of ``shapecast.retarget.canonical`` (retargeted mocap).
+        self.canonical_smpl = bool(a.get("canonical_smpl", False))
         self.actions = [_text(x) for x in a.get("actions", [])]
         self._seq = self._file["sequences"]
         self._names = sorted(self._seq.keys())

@@ -92,19 +92,19 @@ def _fraction(rot: torch.Tensor, f: float) -> torch.Tensor:
     return roma.rotvec_to_rotmat(f * roma.rotmat_to_rotvec(rot))
 
 
-def hinge_axis(upper_g: torch.Tensor, upper: torch.Tensor, lower: torch.Tensor) -> torch.Tensor | None:
+def hinge_axis(upper_g: torch.Tensor, upper: torch.Tensor, lower: torch.Tensor, fallback: torch.Tensor) -> torch.Tensor:
     """The hinge axis of a knee or elbow, fixed in the upper segment's frame, from the frames where
-    the joint bends: upper_g (T, 3, 3) the source's upper-segment rotations; upper, lower (T, 3) the
-    two bone vectors. Returns (3,) the axis in the upper segment's frame, or None when the clip
-    bends the joint too little to tell."""
+    the joint bends: upper_g (..., T, 3, 3) the source's upper-segment rotations; upper, lower
+    (..., T, 3) the two bone vectors; fallback (3,) the axis to use where the clip bends the joint
+    too little to tell. Returns (..., 3) the axis in the upper segment's frame."""
     n = torch.linalg.cross(_unit(upper), _unit(lower))
     sin = n.norm(dim=-1)
     bent = sin > np.sin(np.deg2rad(HINGE_MIN_BEND_DEG))
     w = torch.where(bent, sin**2, torch.zeros_like(sin))
-    if float(w.sum()) < HINGE_MIN_WEIGHT:
-        return None
     local = (upper_g.transpose(-1, -2) @ _unit(n)[..., None])[..., 0]
-    return _unit((w[:, None] * local).sum(0))
+    measured = _unit((w[..., None] * local).sum(-2))
+    enough = (w.sum(-1) >= HINGE_MIN_WEIGHT)[..., None]
+    return torch.where(enough, measured, fallback.to(measured).expand_as(measured))
 
 
 def body_alignment(src_rest_m: np.ndarray, smpl_rest_m: np.ndarray, idx: list[int | None]) -> np.ndarray:
@@ -130,35 +130,35 @@ def canonical_globals(
     body_align: torch.Tensor,
     hinge_fallback: dict[int, torch.Tensor],
 ) -> torch.Tensor:
-    """SMPL-24 global rotations (T, 24, 3, 3) of a source motion.
+    """SMPL-24 global rotations (..., T, 24, 3, 3) of a source motion (leading dims: clips).
 
-    src_g: (T, J, 3, 3) source global rotations, src_p: (T, J, 3) source joints, both in SMPL axes;
+    src_g: (..., T, J, 3, 3) source global rotations, src_p: (..., T, J, 3) source joints, both in SMPL axes;
     idx: (24,) source joint per SMPL joint (None: unmapped); smpl_rest_m: (24, 3) SMPL rest joints;
     src_rest_m: (J, 3) the source's rest joints in SMPL axes; body_align: (3, 3) ``body_alignment``;
     hinge_fallback: {upper SMPL joint: (3,) hinge axis in the source segment's frame} used when a
     clip does not bend that limb enough to measure it (the rig's rest convention).
     """
-    t = src_g.shape[0]
-    eye = torch.eye(3, dtype=src_g.dtype, device=src_g.device).expand(t, 3, 3)
+    lead = src_g.shape[:-3]
+    eye = torch.eye(3, dtype=src_g.dtype, device=src_g.device).expand(*lead, 3, 3)
     out: list[torch.Tensor | None] = [None] * 24
 
-    def seg(name: str) -> torch.Tensor:
-        return src_g[:, idx[_J[name]]] @ body_align
+    def seg(j: int) -> torch.Tensor:
+        return src_g[..., j, :, :] @ body_align
 
     def pos(k: int) -> torch.Tensor:
-        return src_p[:, idx[k]]
+        return src_p[..., idx[k], :]
 
     def rest(k: int, c: int) -> torch.Tensor:
-        return (smpl_rest_m[c] - smpl_rest_m[k]).expand(t, 3)
+        return (smpl_rest_m[c] - smpl_rest_m[k]).expand(*lead, 3)
 
     # Trunk: pelvis, chest and head from their segments, the turns between them shared evenly.
-    out[0] = seg("pelvis")
+    out[0] = seg(idx[0])
     chest = _top(idx, ("spine3", "spine2", "spine1"))
-    step = _fraction(out[0].transpose(-1, -2) @ (src_g[:, chest] @ body_align), 1 / 3) if chest is not None else eye
+    step = _fraction(out[0].transpose(-1, -2) @ seg(chest), 1 / 3) if chest is not None else eye
     for name in ("spine1", "spine2", "spine3"):
         out[_J[name]] = out[SMPL_PARENTS[_J[name]]] @ step
     head = _top(idx, ("head", "neck"))
-    step = _fraction(out[_J["spine3"]].transpose(-1, -2) @ (src_g[:, head] @ body_align), 1 / 2) if head is not None else eye
+    step = _fraction(out[_J["spine3"]].transpose(-1, -2) @ seg(head), 1 / 2) if head is not None else eye
     out[_J["neck"]] = out[_J["spine3"]] @ step
     out[_J["head"]] = out[_J["neck"]] @ step
 
@@ -180,11 +180,10 @@ def canonical_globals(
                 out[j] = out[SMPL_PARENTS[j]]
             continue
         a, b = pos(middle) - pos(upper), pos(end) - pos(middle)
-        axis_local = hinge_axis(src_g[:, idx[upper]], a, b)
-        if axis_local is None:
-            axis_local = hinge_fallback[upper]
-        n = (src_g[:, idx[upper]] @ axis_local[:, None])[..., 0]
-        n0 = torch.as_tensor(HINGE_REST_AXES[SMPL_JOINT_NAMES[upper]], dtype=src_g.dtype, device=src_g.device).expand(t, 3)
+        upper_g = src_g[..., idx[upper], :, :]
+        axis_local = hinge_axis(upper_g, a, b, hinge_fallback[upper])
+        n = (upper_g @ axis_local[..., None, :, None])[..., 0]
+        n0 = torch.as_tensor(HINGE_REST_AXES[SMPL_JOINT_NAMES[upper]], dtype=src_g.dtype, device=src_g.device).expand(*lead, 3)
         out[upper] = frame_rotation(rest(upper, middle), n0, a, n)
         out[middle] = frame_rotation(rest(middle, end), n0, b, n)
         mid_g = out[middle]
@@ -195,4 +194,4 @@ def canonical_globals(
         else:
             out[end] = shortest_arc_batch((mid_g @ rest(end, distal)[..., None])[..., 0], pos(distal) - pos(end)) @ mid_g
         out[distal] = out[end]
-    return torch.stack(out, dim=1)
+    return torch.stack(out, dim=-3)

@@ -219,16 +219,22 @@ class Retargeter:
         return RigMotion(self.source_skeleton, src_local, root_position, fps or motion.fps, self.up_axis, motion.source)
 
 
-def canonical_smpl_poses(poses: np.ndarray, betas=None, fps: float = 30.0) -> np.ndarray:
-    """(T, 24, 3) SMPL axis-angle of any origin (an AMASS fit, a model's forecast) -> the same body's
-    canonical pose, as retargeting gives it: SMPL's skeleton of ``betas`` taken as the source rig.
-    Joint positions stay, except where the spine's bend is shared out anew; the hinge axes are
-    measured over the T frames, so pass a whole clip."""
+def canonical_smpl_poses(poses, betas=None):
+    """(..., T, 24, 3) SMPL axis-angle of any origin (an AMASS fit, a video fit, a forecast) -> the
+    same body's canonical pose, as retargeting gives it: SMPL's skeleton of ``betas`` taken as the
+    source rig. Joint positions stay, except where the spine's bend is shared out anew; hinge axes
+    are measured over each clip's T frames. Numpy in, numpy out; torch in, torch out (same dtype)."""
+    is_numpy = not torch.is_tensor(poses)
+    x = torch.as_tensor(np.asarray(poses) if is_numpy else poses)
+    local = rotvec_to_rotmat(x.to(torch.float64))
     skeleton = smpl_skeleton(betas)
-    identity = JointMap("smpl", {n: n for n in SMPL_JOINT_NAMES})
-    local = rotvec_to_rotmat(torch.as_tensor(np.asarray(poses), dtype=torch.float64))
-    rig = RigMotion(skeleton, local, torch.zeros(local.shape[0], 3, dtype=torch.float64), fps)
-    return Retargeter(skeleton, identity, betas=betas)(rig, fit_ground=False).motion.poses
+    g, p = skeleton.forward(local, None)
+    rest = torch.as_tensor(skeleton.rest_positions_m(), dtype=torch.float64, device=x.device)
+    eye = torch.eye(3, dtype=torch.float64, device=x.device)
+    fallback = {_J[n]: torch.as_tensor(a, dtype=torch.float64, device=x.device) for n, a in HINGE_REST_AXES.items()}
+    canon = canonical_globals(g, p, list(range(24)), rest, rest, eye, fallback)
+    out = rotmat_to_rotvec(globals_to_locals(canon, SMPL_PARENTS)).to(x.dtype if x.dtype.is_floating_point else torch.float32)
+    return out.cpu().numpy() if is_numpy else out
 
 
 def resolve_map(rig: RigMotion, joint_map: JointMap | None) -> JointMap:

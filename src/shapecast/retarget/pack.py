@@ -57,5 +57,6 @@ register_pack_kind(
         list_mocap_files,
         read_mocap_items,
         {"default": lambda item: item.attrs["split_folder"]},
+        canonical_smpl=True,
     )
 )

@@ -117,6 +117,7 @@ def build_sample(source: str | Path, output: str | Path, fps: float = SAMPLE_FPS
         "source_dataset": "CMU motion capture: the exponential-map text of Li et al. 2018 (train/test folders), "
         "and beside it the ASF/AMC takes 01_01, 11_01 and the BVH takes 131_*, salsa 60_* (train)",
         "source_groups": ", ".join(SOURCE_GROUPS),
+        "canonical_smpl": True,
         "source_fps": CMU_FPS,
         "retarget": "canonical (shapecast.retarget.canonical): trunk from the rig's upright rest, spread along the spine; "
         "limbs from joint positions, twist from the hinge axes",

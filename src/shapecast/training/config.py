@@ -43,7 +43,7 @@ class DataConfig:
 
     store: str = ""
     train_split: str = "train"
-    val_split: str = "test"
+    val_split: str = "test"  # "none": no validation (only last.pt is written)
     past_frames: int = 50
     future_frames: int = 25
     subsample: str = "none"
@@ -66,6 +66,9 @@ class OptimConfig:
     clip_grad_norm: float | None = None
     batch_size: int = 16
     iterations: int = 1000
+    # A wall-clock budget: training stops when it is spent and the schedule (its milestones and
+    # decay in steps of ``iterations``) is laid over the budget instead of the step count.
+    minutes: float | None = None
 
 
 @dataclass

@@ -7,7 +7,11 @@
 Columns the model was trained without (``loss_dims_ignored``: root orientation in the thesis's loss,
 constant columns) are not predictions of anything; they are held at their last observed value.
 
-Robust inputs (docs/models.md): a model trained with ``data.canonical_yaw`` sees each input turned
+Robust inputs (docs/models.md): a model trained on canonical SMPL poses (retargeted mocap, the
+bundled sample) sees every input brought to that form first (``canonical_smpl_poses``: an AMASS
+or video fit's own bone twists and spine split become the retargeter's), and its forecast is put
+back onto the input's own form: each joint keeps the offset it had from canonical at the last
+observed frame, so the forecast starts exactly where the input ends. A model trained with ``data.canonical_yaw`` sees each input turned
 about the vertical so that its last observed frame faces heading 0, and its forecast is turned
 back. The range check (smpl72, ``range_check=True``) scores the observed poses with the bundled
 pose prior and blends the forecast towards zero-velocity where they are out of the range of
@@ -26,15 +30,17 @@ import numpy as np
 import torch
 
 from shapecast.body.pose_prior import PosePrior
+from shapecast.body.smpl import SMPL_PARENTS
 from shapecast.data.augment import canonical_yaw, rotate_yaw
 from shapecast.data.formats.skeleton_motion import SkeletonMotion
 from shapecast.data.motion import Motion
 from shapecast.data.representation import get_representation
 from shapecast.data.resample import resample
 from shapecast.errors import InputError
-from shapecast.geometry.rotations import rotvec_slerp
+from shapecast.geometry.rotations import rotmat_to_rotvec, rotvec_slerp, rotvec_to_rotmat
 from shapecast.models import build_model, model_class
 from shapecast.models.base import MotionModel
+from shapecast.retarget.core import canonical_smpl_poses, globals_to_locals, locals_to_globals
 from shapecast.training.checkpoint import load_checkpoint
 from shapecast.training.trainer import select_device
 
@@ -90,6 +96,15 @@ def _bundled_prior_nll(device: torch.device) -> Callable[[torch.Tensor], torch.T
     return PosePrior.load().nll_function(device)
 
 
+def _onto_input_form(pred: torch.Tensor, canon_last: torch.Tensor, input_last: torch.Tensor) -> torch.Tensor:
+    """A forecast in canonical form (B, F, 72) -> the input's form: each joint's global rotation
+    times the constant offset G_canonical^T G_input of the last observed frame (B, 72 each)."""
+    glob = lambda f: locals_to_globals(rotvec_to_rotmat(f.reshape(*f.shape[:-1], 24, 3)), SMPL_PARENTS)
+    offset = glob(canon_last).transpose(-1, -2) @ glob(input_last)  # (B, 24, 3, 3)
+    local = globals_to_locals(glob(pred) @ offset[:, None], SMPL_PARENTS)
+    return rotmat_to_rotvec(local).reshape(pred.shape).to(pred.dtype)
+
+
 def bundled_checkpoint(name: str = "dct_mlp") -> Path:
     """Path of a pretrained checkpoint shipped in the package (trained on the bundled CMU sample)."""
     if name not in BUNDLED:
@@ -105,6 +120,7 @@ class Predictor:
     representation: feature layout name; fps: frame rate the model runs at; actions: one-hot names
     (MA models); hold_dims: columns copied from the last observed frame instead of predicted;
     canonical_yaw: the model was trained on heading-canonical windows (``data.canonical_yaw``);
+    canonical_smpl: it was trained on canonical SMPL poses (smpl72: inputs are canonicalised);
     range_check: score smpl72 inputs with the bundled pose prior and fall back towards
     zero-velocity where they are out of range (``last_range_check`` holds the last result)."""
 
@@ -122,6 +138,7 @@ class Predictor:
         train_config: dict[str, Any] | None = None,
         canonical_yaw: bool = False,
         range_check: bool = True,
+        canonical_smpl: bool = False,
     ):
         self.rep = get_representation(representation)
         self.device = select_device(device) if isinstance(device, str) else device
@@ -138,6 +155,7 @@ class Predictor:
         if canonical_yaw and self.rep.name != "smpl72":
             raise InputError(f"canonical yaw is implemented for smpl72 only, not {representation}", source or None)
         self.canonical_yaw = canonical_yaw
+        self.canonical_smpl = canonical_smpl and self.rep.name == "smpl72"
         self.range_check = range_check and self.rep.name == "smpl72"  # the prior is on SMPL poses
         self.last_range_check: RangeCheck | None = None
 
@@ -172,6 +190,7 @@ class Predictor:
             model, ckpt["stats"]["mean"], ckpt["stats"]["std"], ckpt["representation"], ckpt["fps"],
             ckpt.get("actions", []), ckpt.get("loss_dims_ignored", []), device, str(path), ckpt["train_config"],
             bool(data.get("canonical_yaw", False)), range_check,  # checkpoints from before the option: False
+            bool(ckpt.get("canonical_smpl", False)),
         )
 
     @classmethod
@@ -230,15 +249,18 @@ class Predictor:
         x = x[:, -self.past_frames :].to(self.device, torch.float32)
         if not torch.isfinite(x).all():
             raise InputError("past contains NaN or Inf", self.source or None)
-        seen, yaw = canonical_yaw(x, self.rep) if self.canonical_yaw else (x, None)
+        canon = canonical_smpl_poses(x.reshape(*x.shape[:2], 24, 3)).reshape(x.shape) if self.canonical_smpl else x
+        seen, yaw = canonical_yaw(canon, self.rep) if self.canonical_yaw else (canon, None)
         norm = (seen - self.mean) / self.std
         pred = self.model(norm, frames, self._action_ids(action, x.shape[0])) * self.std + self.mean
         if yaw is not None:
             pred = rotate_yaw(pred, yaw, self.rep)
-        self.last_range_check = self._check_range(x) if self.range_check else None
+        self.last_range_check = self._check_range(canon) if self.range_check else None
         if self.last_range_check is not None and self.last_range_check.flagged.any():
             warnings.warn(self.last_range_check.note(), stacklevel=3)  # past torch.no_grad to the caller
-            pred = self._towards_zero_velocity(pred, x[:, -1], torch.as_tensor(self.last_range_check.weight, device=self.device))
+            pred = self._towards_zero_velocity(pred, canon[:, -1], torch.as_tensor(self.last_range_check.weight, device=self.device))
+        if self.canonical_smpl:
+            pred = _onto_input_form(pred, canon[:, -1], x[:, -1])
         if self.hold_dims:
             pred[..., self.hold_dims] = x[:, -1:, self.hold_dims]
         pred = pred[0] if single else pred

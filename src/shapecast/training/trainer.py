@@ -37,7 +37,7 @@ from shapecast.training.logs import RunLogs, TrainProgress
 __all__ = ["train", "TrainResult", "select_device", "lr_factor", "loss_dim_weights", "horizon_frames"]
 
 # Settings that may change between a run and its --resume without breaking exactness.
-_RESUMABLE_CHANGES = {"optim.iterations", "eval.every", "run.log_every", "run.progress", "run.device", "run.num_threads"}
+_RESUMABLE_CHANGES = {"optim.iterations", "optim.minutes", "eval.every", "run.log_every", "run.progress", "run.device", "run.num_threads"}
 
 
 @dataclass
@@ -114,6 +114,10 @@ def loss_dim_weights(representation, constant_dims: torch.Tensor, loss_config) -
     if loss_config.ignore_constant_dims:
         w[constant_dims] = 0
     return w
+
+
+def no_validation(split: str) -> bool:
+    return split.strip().lower() in ("", "none")
 
 
 def horizon_frames(horizons_ms: list[int], fps: float, frames: int) -> dict[int, int]:
@@ -221,6 +225,7 @@ class _Data:
     std: torch.Tensor
     constant_dims: torch.Tensor
     actions: list[str]
+    canonical_smpl: bool
 
 
 def _load_data(config: TrainConfig, device: torch.device) -> _Data:
@@ -237,13 +242,17 @@ def _load_data(config: TrainConfig, device: torch.device) -> _Data:
     with Store(d.store) as store:
         train = WindowDataset(store, d.train_split, d.past_frames, d.future_frames, subsample=d.subsample,
                               weighting=d.weighting, augment=augment, seed=config.run.seed, device=device, **inputs)
-        # Validation windows do not depend on how training samples: every window equally likely,
-        # not augmented, but normalised and canonicalised as the model's inputs are.
-        val = WindowDataset(store, d.val_split, d.past_frames, config.eval.future_frames, subsample=d.subsample, **inputs)
-        batch = val.draw(config.eval.windows, torch.Generator().manual_seed(config.eval.seed))
+        if no_validation(d.val_split):
+            windows, val_actions = torch.zeros(0, d.past_frames + config.eval.future_frames, store.rep.dim), torch.zeros(0, dtype=torch.long)
+        else:
+            # Validation windows do not depend on how training samples: every window equally likely,
+            # not augmented, but normalised and canonicalised as the model's inputs are.
+            val = WindowDataset(store, d.val_split, d.past_frames, config.eval.future_frames, subsample=d.subsample, **inputs)
+            batch = val.draw(config.eval.windows, torch.Generator().manual_seed(config.eval.seed))
+            windows, val_actions = torch.cat([batch["past"], batch["future"]], dim=1), batch["action"]
         return _Data(
-            train, torch.cat([batch["past"], batch["future"]], dim=1), batch["action"], store.rep, store.fps / stride,
-            train.mean, train.std, torch.as_tensor(store.constant_dims), list(store.actions),
+            train, windows, val_actions, store.rep, store.fps / stride,
+            train.mean, train.std, torch.as_tensor(store.constant_dims), list(store.actions), store.canonical_smpl,
         )
 
 
@@ -259,7 +268,11 @@ def _init_distributed() -> tuple[int, int, int]:
 
 def train(config: TrainConfig, resume: bool = False, max_steps: int | None = None) -> TrainResult:
     """Train ``config``; ``resume`` continues from ``run.out_dir/last.pt``; ``max_steps`` stops
-    after that many completed steps (the schedule still spans ``optim.iterations``)."""
+    after that many completed steps (the schedule still spans ``optim.iterations``).
+
+    With ``optim.minutes`` the run stops when that much wall-clock time has passed (validation
+    included; a resumed run counts the time spent before) and the lr of each step is the schedule's
+    at ``iterations * elapsed / budget``: warm-up, milestones and decay spread over the budget."""
     t0 = time.perf_counter()
     rank, world, local_rank = _init_distributed()
     device = select_device(config.run.device, local_rank)
@@ -289,9 +302,16 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
     weights = loss_dim_weights(rep, data.constant_dims, config.loss)
     weights_dev = weights.to(device)
     optimizer = _optimizer(model, config.optim)
-    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lr_factor(config.schedule, config.optim.iterations))
+    factor = lr_factor(config.schedule, config.optim.iterations)
+    budget_s = None if config.optim.minutes is None else 60.0 * config.optim.minutes
+    if budget_s is not None and not budget_s > 0:
+        raise InputError(f"optim.minutes must be > 0, got {config.optim.minutes}")
+    # Under a budget the schedule runs on the budget's fraction spent, not on the step count.
+    position = {"step": 0}
+    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, factor if budget_s is None else lambda _: factor(position["step"]))
+    validating = not no_validation(config.data.val_split)
 
-    start_step, best = 0, math.inf
+    start_step, best, spent_before_s = 0, math.inf, 0.0
     log_window: dict[str, Any] = {"steps": 0, "sums": {}}
     if resume:
         ckpt = load_checkpoint(out_dir / "last.pt")
@@ -302,6 +322,7 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
         optimizer.load_state_dict(ckpt["optimizer"])
         scheduler.load_state_dict(ckpt["scheduler"])
         start_step, best = int(ckpt["step"]), float(ckpt["best_metric"])
+        spent_before_s = float(ckpt.get("elapsed_s", 0.0))
         set_rng_state(ckpt["rng"])
         log_window = ckpt.get("log_window", {"steps": 0, "sums": {}})
 
@@ -314,7 +335,7 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
                          config.eval.horizons_ms, config.eval.batch_size, device)
 
     zero_velocity: dict[str, float] = {}
-    if main:
+    if main and validating:
         zv = build_model("zero_velocity", input_dim=rep.dim)
         zero_velocity = _validate(zv, val_windows, val_actions, False, past, weights, mean, std, rep, fps,
                                   config.eval.horizons_ms, config.eval.batch_size, torch.device("cpu"))
@@ -331,6 +352,7 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
             "optimizer": optimizer.state_dict(),
             "scheduler": scheduler.state_dict(),
             "step": step,
+            "elapsed_s": elapsed_s(),
             "best_metric": best,
             "val": val or {},
             "rng": rng_state(),
@@ -339,6 +361,8 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
             "representation": rep.name,
             "fps": fps,
             "actions": actions if config.data.use_actions else [],
+            # Trained on canonical SMPL poses: the Predictor brings any input to that form.
+            "canonical_smpl": data.canonical_smpl,
             "loss_dims_ignored": [int(i) for i in torch.nonzero(weights == 0).flatten()],
             # The loss sums of a log window cut by an interruption, so the resumed logs match.
             "log_window": {"steps": window_steps, "sums": {k: float(v) for k, v in running.items()}},
@@ -349,8 +373,20 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
         logs.flush()
 
     logs = RunLogs(out_dir, start_step, main, zero_velocity)
-    stop_at = config.optim.iterations if max_steps is None else min(max_steps, config.optim.iterations)
+    stop_at = config.optim.iterations if budget_s is None else math.inf
+    stop_at = stop_at if max_steps is None else min(max_steps, stop_at)
     progress = TrainProgress(main and config.run.progress, config.optim.iterations, start_step)
+    loop_t0 = time.perf_counter()
+
+    def elapsed_s() -> float:
+        return spent_before_s + time.perf_counter() - loop_t0
+
+    def budget_fraction() -> float:
+        """Rank 0's share of the budget spent, the same on every rank."""
+        spent = torch.tensor([elapsed_s() / budget_s])
+        if world > 1:
+            dist.broadcast(spent, 0)
+        return float(spent)
     if main and zero_velocity:
         progress.log("zero-velocity on val: " + "  ".join(f"{k}={v:.3f}" for k, v in zero_velocity.items() if k.startswith("euler_")))
     interrupted = {"flag": False}
@@ -375,6 +411,11 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
     model.train()
     try:
         while step < stop_at:
+            if budget_s is not None:
+                spent = budget_fraction()
+                if spent >= 1.0 and step > start_step:
+                    break
+                position["step"] = min(round(spent * config.optim.iterations), config.optim.iterations)
             windows, action_ids = draw_batch(data.train, config.run.seed, rank, step, per_rank_batch)
             action = action_ids if config.data.use_actions else None
             loss, terms = net(windows[:, :past], windows[:, past:], action, weights_dev)
@@ -395,21 +436,23 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
                 values = {k: float(v) / window_steps for k, v in running.items()}
                 values.update(lr=optimizer.param_groups[0]["lr"], it_per_s=speed)
                 logs.add("train", step, values)
-                progress.update(step, values["loss"], values["lr"], speed)
+                progress.update(position["step"] if budget_s is not None else step, values["loss"], values["lr"], speed)
                 running, window_t, window_steps = {}, now, 0
                 if not math.isfinite(values["loss"]):
                     raise RuntimeError(f"training loss became {values['loss']} at step {step}; lower optim.lr or set optim.clip_grad_norm")
             else:
-                progress.update(step)
+                progress.update(position["step"] if budget_s is not None else step)
 
-            final = step == stop_at
-            if step % config.eval.every == 0 or step == config.optim.iterations:
+            # Under a budget the last step is the one after which the budget is spent.
+            budget_spent = budget_s is not None and budget_fraction() >= 1.0
+            final = step == stop_at or budget_spent
+            if validating and (step % config.eval.every == 0 or (budget_s is None and step == config.optim.iterations) or budget_spent):
                 if main:
                     val = validate()
                     logs.add("val", step, val)
                     progress.log(f"step {step}: val " + "  ".join(f"{k}={v:.4f}" for k, v in val.items()))
                 save(step, val)
-            elif final:
+            elif final or (not validating and step % config.eval.every == 0):
                 save(step, None)
             if world > 1:
                 flag = torch.tensor([float(interrupted["flag"])])
@@ -418,6 +461,8 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
             if interrupted["flag"] and not final:
                 save(step, None)
                 progress.log(f"interrupted: saved {out_dir / 'last.pt'} at step {step}; continue with --resume")
+                break
+            if final:
                 break
     finally:
         progress.close()
