@@ -47,7 +47,10 @@ def fold_store(bundled: Path, left_out: str, path: Path) -> Path:
         group = {n: str(src.attrs(n).get("source_group", "li2018")) for n in src.sequence_names()}
         train_names = [n for n in src.split("train") if group[n] != left_out]
         test_names = src.split("test") if left_out == "li2018" else [n for n in src.split("train") if group[n] == left_out]
-        with StoreWriter(path, kind=src.kind, representation=src.representation, fps=src.fps, acknowledgement=src.acknowledgement, actions=src.actions) as w:
+        with StoreWriter(
+            path, kind=src.kind, representation=src.representation, fps=src.fps, acknowledgement=src.acknowledgement, actions=src.actions,
+            attrs={"canonical_smpl": src.canonical_smpl, "left_out": left_out},
+        ) as w:
             for split, names in (("train", train_names), ("test", test_names)):
                 for n in names:
                     a = {k: v for k, v in src.attrs(n).items() if k != "fps"}
@@ -56,8 +59,8 @@ def fold_store(bundled: Path, left_out: str, path: Path) -> Path:
     return path
 
 
-def train_model(model: str, store: Path, out_dir: Path, minutes: float, seed: int) -> Path:
-    overrides = [f"data.store={store}", f"optim.minutes={minutes}", "data.val_split=none", f"run.out_dir={out_dir}", f"run.seed={seed}", "run.progress=false"]
+def train_model(model: str, store: Path, out_dir: Path, minutes: float, seed: int, extra: list[str]) -> Path:
+    overrides = [f"data.store={store}", f"optim.minutes={minutes}", "data.val_split=none", f"run.out_dir={out_dir}", f"run.seed={seed}", "run.progress=false", *extra]
     config = load_config(ROOT / "configs" / "cmu_smpl" / f"{model}.yaml", overrides)
     train(config)
     return out_dir / "last.pt"
@@ -88,6 +91,8 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "generalization")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting of every model's config (repeatable)")
+    ap.add_argument("--no-bundled", action="store_true", help="skip the bundled checkpoints")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -102,8 +107,8 @@ def main() -> None:
         data = load_eval_data(store, "test")
         predictors = {b: baseline_predictor(b, data) for b in ("zero_velocity", "constant_velocity")}
         for m in models:
-            predictors[f"{m} (without {left_out})"] = Predictor.load(train_model(m, store, args.out / left_out / m, args.minutes, args.seed), device="cpu")
-        for m in ("dct_mlp", "martinez"):
+            predictors[f"{m} (without {left_out})"] = Predictor.load(train_model(m, store, args.out / left_out / m, args.minutes, args.seed, args.set), device="cpu")
+        for m in () if args.no_bundled else ("dct_mlp", "martinez"):
             predictors[f"bundled {m}"] = Predictor.load(bundled_checkpoint(m), device="cpu")
         rows = score(predictors, store)
         results[left_out] = rows

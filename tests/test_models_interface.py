@@ -184,3 +184,21 @@ def test_every_trainable_model_overfits_one_small_batch(name):
     zero_velocity = float(((past[:, -1:] - future) ** 2).mean())
     assert float(loss.detach()) < 0.1 * first
     assert err < 0.1 * zero_velocity
+
+
+@pytest.mark.parametrize("name", TRAINABLE)
+def test_relative_input_sees_motion_not_posture(name):
+    """relative_input: shifting every observed frame by the same offset shifts the forecast by it
+    (the network reads frames relative to the last one); without it the forecast changes otherwise.
+    The training loss is shift-invariant too (the full-sequence losses included)."""
+    torch.manual_seed(0)
+    settings = {**TINY[name], **({"init_gain": 1.0} if name == "dct_mlp" else {})}  # siMLPe's near-zero init is zero-velocity
+    model = build_model(name, input_dim=72, past_frames=8, relative_input=True, **settings).eval()
+    past, future = torch.randn(3, 8, 72), torch.randn(3, 4, 72)
+    shift = torch.randn(1, 1, 72)
+    with torch.no_grad():
+        assert torch.allclose(model(past + shift, 11), model(past, 11) + shift, atol=1e-5)
+        assert torch.allclose(model.loss(past + shift, future + shift)[0], model.loss(past, future)[0], atol=1e-5)
+        plain = build_model(name, input_dim=72, past_frames=8, **settings).eval()
+        plain.load_state_dict(model.state_dict())
+        assert not torch.allclose(plain(past + shift, 4), plain(past, 4) + shift, atol=1e-3)

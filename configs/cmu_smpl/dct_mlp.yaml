@@ -7,6 +7,9 @@ model:
   name: dct_mlp
   output_frames: 25
   num_blocks: 48
+  # Frames relative to the last observed one: motion, not posture (the cross-source benchmark,
+  # docs/performance.md: on held-out salsa it turns a loss to zero-velocity at 400-1000 ms into a win).
+  relative_input: true
 data:
   store: src/shapecast/sample_data/cmu_smpl.h5
   train_split: train

@@ -2,19 +2,22 @@
 # published 1024 runs ~8x slower and overfits 11k training frames), residual velocities, decoder
 # fed its own predictions, no action one-hot (motion from other sources has no CMU action label),
 # Adam instead of the paper's SGD for a short run.
-# As the paper's short-term model it is trained on 10 predicted frames (validation rolls out 25) and
-# the best checkpoint is chosen on the 80-400 ms errors; longer runs overfit the 11k training frames.
+# Trained on the full 25 predicted frames (the paper's short-term model saw 10; rolled out to 25
+# on motion from a held-out source it drifted to 1.3x zero-velocity's error at 1 s) and on frames
+# relative to the last observed one (motion, not posture: 80 ms error on held-out BVH 131 from
+# 47.9 to 39.2 mm, docs/performance.md).
 model:
   name: martinez
   cell: gru
   hidden_size: 256
   num_layers: 1
+  relative_input: true
 data:
   store: src/shapecast/sample_data/cmu_smpl.h5
   train_split: train
   val_split: test
   past_frames: 50
-  future_frames: 10
+  future_frames: 25
   weighting: sequence
   use_actions: false
   # Robust inputs and augmentation (docs/models.md): one scale per joint, >= 0.1 rad, so columns
@@ -40,7 +43,7 @@ eval:
   every: 250
   windows: 512
   future_frames: 25
-  horizons_ms: [80, 160, 320, 400]
+  horizons_ms: [80, 160, 320, 400, 560, 1000]
 run:
   out_dir: runs/cmu_smpl/martinez
   seed: 0

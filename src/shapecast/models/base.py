@@ -25,11 +25,16 @@ class ModelConfig:
     input_dim: D, the feature dimension of the store's representation (72, 99, 117, ...).
     past_frames: T_in, observed frames the model reads (longer inputs are cropped to the last T_in).
     num_actions: size of the action one-hot (0: the model ignores actions).
+    relative_input: the model reads its observed frames, and writes its forecast, relative to the
+    last observed frame: it sees motion, not posture, so an unfamiliar posture (another subject,
+    rig or source) cannot throw its first steps (``forward``; losses over the observed frames of the
+    full-sequence models see the same relative frames).
     """
 
     input_dim: int = 72
     past_frames: int = 50
     num_actions: int = 0
+    relative_input: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -109,11 +114,18 @@ class MotionModel(nn.Module):
             raise ValueError(f"action must be (B,) or (B, {self.config.num_actions}), got {tuple(action.shape)}")
         return action.to(like.dtype)
 
+    def relative(self, past: torch.Tensor) -> torch.Tensor:
+        """(B, T, D) -> the frames as the network reads them: relative to the last one with
+        ``relative_input``, else as they are."""
+        return past - past[:, -1:] if self.config.relative_input else past
+
     def forward(self, past: torch.Tensor, frames: int, action: torch.Tensor | None = None) -> torch.Tensor:
         """past: (B, T_in >= past_frames, D) normalised -> (B, frames, D) normalised predictions."""
         context = self._check_past(past)
         if frames < 1:
             raise ValueError(f"frames must be >= 1, got {frames}")
+        anchor = context[:, -1:] if self.config.relative_input else None
+        context = self.relative(context)
         chunk = self.native_frames or frames
         outputs: list[torch.Tensor] = []
         produced = 0
@@ -124,7 +136,8 @@ class MotionModel(nn.Module):
             produced += n
             if produced < frames:
                 context = torch.cat([context, out], dim=1)[:, -self.config.past_frames :]
-        return torch.cat(outputs, dim=1)
+        pred = torch.cat(outputs, dim=1)
+        return pred if anchor is None else pred + anchor
 
     def loss(
         self,

@@ -70,7 +70,9 @@ class FullSequenceModel(MotionModel):
         frames = future.shape[1]
         if frames > self.native_frames or not self.config.loss_on_observed:
             return super().loss(past, future, action, dim_weights)
-        out = self.full_output(past, frames, action)
+        out = self.full_output(self.relative(past), frames, action)
         target = torch.cat([past, future], dim=1)
+        if self.config.relative_input:  # the network's window is relative to the last observed frame
+            target = target - past[:, -1:]
         total = weighted_mse(out, target, dim_weights)
         return total, {"mse": total.detach(), "mse_future": weighted_mse(out[:, -frames:], future, dim_weights).detach()}

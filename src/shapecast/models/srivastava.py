@@ -61,6 +61,7 @@ class Srivastava(FullSequenceModel):
         past = self._check_past(past)
         predict_loss, terms = super().loss(past, future, action, dim_weights)
         one_hot = self.action_one_hot(action, past.shape[0], past)
-        recon = weighted_mse(self.reconstruct(past, one_hot), past.flip(1), dim_weights)
+        seen = self.relative(past)
+        recon = weighted_mse(self.reconstruct(seen, one_hot), seen.flip(1), dim_weights)
         total = predict_loss + self.config.reconstruction_weight * recon
         return total, {**terms, "mse_reconstruction": recon.detach()}
