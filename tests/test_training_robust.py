@@ -75,20 +75,25 @@ def test_a_column_constant_in_training_gives_bounded_inputs(store, robust_checkp
     assert torch.equal(floored_std(raw_std, SMPL, 0.0), raw_std)  # no floor: the store's per-column std
 
 
-def test_old_checkpoints_keep_their_statistics():
-    from shapecast.training.checkpoint import load_checkpoint
+def test_old_checkpoints_keep_their_statistics(tmp_path):
+    """A checkpoint from before the options (no canonical_yaw in its config, no canonical_smpl key)
+    is used as it was: its own statistics, inputs as they come, the raw model's forecast."""
+    from shapecast.training.checkpoint import load_checkpoint, save_checkpoint
     from shapecast.training.predictor import bundled_checkpoint
 
     ckpt = load_checkpoint(bundled_checkpoint("dct_mlp"))
-    p = Predictor.load(device="cpu", range_check=False)
+    ckpt.pop("canonical_smpl")
+    ckpt["train_config"]["data"].pop("canonical_yaw")
+    save_checkpoint(tmp_path / "old.pt", ckpt)
+    p = Predictor.load(tmp_path / "old.pt", device="cpu", range_check=False)
     mean, std = torch.as_tensor(ckpt["stats"]["mean"]), torch.as_tensor(ckpt["stats"]["std"])
-    assert torch.equal(p.std, std) and not p.canonical_yaw  # trained before the options: inputs used as they come
-    # The forecast is the one the Predictor gave before the options existed.
+    assert torch.equal(p.std, std) and not p.canonical_yaw and not p.canonical_smpl
     past = _real_test_windows(p.past_frames)[:4]
     with torch.no_grad():
         before = p.model((past - mean) / std, 10) * std + mean
     before[..., p.hold_dims] = past[:, -1:, p.hold_dims]
     assert torch.equal(p.predict_features(past, 10), before)
+    assert Predictor.load(device="cpu").canonical_smpl  # the bundled one is trained on canonical poses
 
 
 @pytest.mark.parametrize("data, problem", [({"mirror": 1.5}, "mirror"), ({"speed": [1.25, 0.8]}, "speed"), ({"speed": [1.0]}, "speed")])

@@ -3,6 +3,7 @@ model:
   input_dim: 72
   past_frames: 50
   num_actions: 0
+  relative_input: true
   output_frames: 25
   num_blocks: 48
   layer_norm: true
@@ -18,6 +19,12 @@ data:
   weighting: windows
   time_reversal: true
   use_actions: false
+  std_floor: 0.1
+  canonical_yaw: true
+  mirror: 0.5
+  speed:
+  - 0.8
+  - 1.25
 optim:
   optimizer: adamw
   lr: 0.001
@@ -29,6 +36,7 @@ optim:
   clip_grad_norm: null
   batch_size: 64
   iterations: 1200
+  minutes: null
 schedule:
   kind: constant_then_linear
   constant_steps: 600

@@ -2,7 +2,8 @@ model:
   name: martinez
   input_dim: 72
   past_frames: 50
-  num_actions: 8
+  num_actions: 0
+  relative_input: true
   cell: gru
   hidden_size: 256
   num_layers: 1
@@ -15,11 +16,17 @@ data:
   train_split: train
   val_split: test
   past_frames: 50
-  future_frames: 10
+  future_frames: 25
   subsample: none
   weighting: sequence
   time_reversal: false
-  use_actions: true
+  use_actions: false
+  std_floor: 0.1
+  canonical_yaw: true
+  mirror: 0.5
+  speed:
+  - 0.8
+  - 1.25
 optim:
   optimizer: adam
   lr: 0.001
@@ -31,6 +38,7 @@ optim:
   clip_grad_norm: 5.0
   batch_size: 32
   iterations: 1500
+  minutes: null
 schedule:
   kind: constant_then_linear
   constant_steps: 750
@@ -53,6 +61,8 @@ eval:
   - 160
   - 320
   - 400
+  - 560
+  - 1000
 run:
   out_dir: runs/cmu_smpl/martinez
   seed: 0
