@@ -226,12 +226,13 @@ def canonical_smpl_poses(poses, betas=None):
     are measured over each clip's T frames. Numpy in, numpy out; torch in, torch out (same dtype)."""
     is_numpy = not torch.is_tensor(poses)
     x = torch.as_tensor(np.asarray(poses) if is_numpy else poses)
-    local = rotvec_to_rotmat(x.to(torch.float64))
+    work = torch.float32 if x.device.type == "mps" else torch.float64  # MPS has no float64
+    local = rotvec_to_rotmat(x.to(work))
     skeleton = smpl_skeleton(betas)
     g, p = skeleton.forward(local, None)
-    rest = torch.as_tensor(skeleton.rest_positions_m(), dtype=torch.float64, device=x.device)
-    eye = torch.eye(3, dtype=torch.float64, device=x.device)
-    fallback = {_J[n]: torch.as_tensor(a, dtype=torch.float64, device=x.device) for n, a in HINGE_REST_AXES.items()}
+    rest = torch.as_tensor(skeleton.rest_positions_m(), dtype=work, device=x.device)
+    eye = torch.eye(3, dtype=work, device=x.device)
+    fallback = {_J[n]: torch.as_tensor(a, dtype=work, device=x.device) for n, a in HINGE_REST_AXES.items()}
     canon = canonical_globals(g, p, list(range(24)), rest, rest, eye, fallback)
     out = rotmat_to_rotvec(globals_to_locals(canon, SMPL_PARENTS)).to(x.dtype if x.dtype.is_floating_point else torch.float32)
     return out.cpu().numpy() if is_numpy else out
