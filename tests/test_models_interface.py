@@ -110,6 +110,19 @@ def test_martinez_residual_with_zero_readout_is_zero_velocity_and_uses_actions()
     assert not torch.allclose(a, b)
 
 
+@pytest.mark.parametrize("carry", [1.0, 0.5])
+def test_martinez_velocity_carry_with_zero_readout_decays_the_last_velocity(carry):
+    """With the readout at zero the forecast is the velocity prior alone: constant velocity for
+    carry 1, a velocity halving every frame for 0.5 (hand-derived: step k moves v * carry^k)."""
+    model = build_model("martinez", input_dim=6, past_frames=5, hidden_size=8, velocity_carry=carry)
+    torch.nn.init.zeros_(model.readout.weight)
+    torch.nn.init.zeros_(model.readout.bias)
+    past = torch.randn(2, 5, 6)
+    v = past[:, -1] - past[:, -2]
+    expected = torch.stack([past[:, -1] + v * sum(carry**j for j in range(1, k + 1)) for k in range(1, 5)], dim=1)
+    torch.testing.assert_close(model(past, 4), expected)
+
+
 def test_martinez_published_size():
     # 1 GRU layer of 1024 on H3.6M's 99 values (+ 15 action one-hot, MA).
     model = build_model("martinez", input_dim=99, past_frames=50, num_actions=15)

@@ -12,6 +12,10 @@ model:
   hidden_size: 256
   num_layers: 1
   relative_input: true
+  # Each step carries half of the last one (a decaying-velocity prior the GRU corrects): 80 ms on
+  # held-out salsa / BVH 131 from 62.2 / 41.0 to 53.0 / 33.3 mm (constant velocity, 1.0, overshot
+  # later horizons: 160 ms 111.9 vs 99.6).
+  velocity_carry: 0.5
 data:
   store: src/shapecast/sample_data/cmu_smpl.h5
   train_split: train

@@ -8,6 +8,7 @@ model:
   hidden_size: 256
   num_layers: 1
   residual: true
+  velocity_carry: 0.5
   tied: true
   dropout: 0.0
   init_scale: 0.04

@@ -5,6 +5,8 @@ is fed its own predictions (the paper's sampling-based loss). Each decoder step 
 of the top hidden state to its input (residual connection: the RNN models velocities). With
 ``num_actions`` > 0 the action one-hot is appended to every input (the "MA" multi-action model).
 ``tied`` shares the RNN weights between encoder and decoder, as the paper's default architecture.
+``velocity_carry`` (not in the paper) adds that fraction of the previous step to each step, a
+decaying-velocity prior the network corrects; the bundled recipe uses 0.5 for motion from unseen sources.
 
 Published: 1 GRU layer of 1024 units; the thesis re-implementation: 3 layers of 512.
 """
@@ -26,6 +28,9 @@ class MartinezConfig(ModelConfig):
     hidden_size: int = 1024
     num_layers: int = 1
     residual: bool = True
+    # Each step also carries this fraction of the last step's velocity (1: a constant-velocity prior
+    # the network corrects; 0.5: a velocity that halves every frame; 0: the paper's residual).
+    velocity_carry: float = 0.0
     tied: bool = True
     dropout: float = 0.0
     # The paper initialises the linear readout in [-0.04, 0.04].
@@ -62,10 +67,14 @@ class Martinez(MotionModel):
         one_hot = self.action_one_hot(action, past.shape[0], past)
         _, state = self.encoder(self._with_action(past[:, :-1], one_hot))
         frame = past[:, -1:]
+        velocity = past[:, -1:] - past[:, -2:-1]
         outputs = []
         for _ in range(frames):
             hidden, state = self.decoder(self._with_action(frame, one_hot), state)
             step = self.readout(hidden)
-            frame = frame + step if self.config.residual else step
+            if self.config.velocity_carry:
+                step = step + self.config.velocity_carry * velocity
+            new = frame + step if self.config.residual else step
+            velocity, frame = new - frame, new
             outputs.append(frame)
         return torch.cat(outputs, dim=1)
