@@ -27,6 +27,7 @@ import numpy as np
 import torch
 
 from shapecast.body.smpl import SMPL_JOINT_NAMES, SMPL_PARENTS
+from shapecast.geometry.rotations import rotmat_to_rotvec, rotvec_to_rotmat
 from shapecast.retarget.align import body_frame
 
 __all__ = ["frame_rotation", "shortest_arc_batch", "hinge_axis", "body_alignment", "canonical_globals", "HINGE_REST_AXES", "LIMBS", "TRUNK_JOINTS"]
@@ -87,9 +88,7 @@ def shortest_arc_batch(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 
 def _fraction(rot: torch.Tensor, f: float) -> torch.Tensor:
     """(..., 3, 3) -> the same rotation about the same axis by ``f`` times its angle."""
-    import roma
-
-    return roma.rotvec_to_rotmat(f * roma.rotmat_to_rotvec(rot))
+    return rotvec_to_rotmat(f * rotmat_to_rotvec(rot))
 
 
 def hinge_axis(upper_g: torch.Tensor, upper: torch.Tensor, lower: torch.Tensor, fallback: torch.Tensor) -> torch.Tensor:
@@ -174,7 +173,6 @@ def canonical_globals(
 
     # Limbs: bone directions from positions, twist from the hinge.
     for upper, middle, end, distal in LIMBS:
-        parent_g = out[SMPL_PARENTS[upper]]
         if any(idx[j] is None for j in (upper, middle, end)):
             for j in (upper, middle, end, distal):  # an unmapped limb keeps its rest pose
                 out[j] = out[SMPL_PARENTS[j]]
