@@ -66,8 +66,7 @@ def train_model(model: str, store: Path, out_dir: Path, minutes: float, seed: in
     return out_dir / "last.pt"
 
 
-def score(predictors: dict[str, object], store: Path) -> dict[str, dict[int, float]]:
-    data = load_eval_data(store, "test")
+def score(predictors: dict[str, object], data) -> dict[str, dict[int, float]]:
     protocol = get_protocol("all")
     results = evaluate_predictors(list(predictors.values()), data, protocol)
     return {label: {h: r.value("average", "mpjpe_mm", h) for h in HORIZONS_MS} for label, r in zip(predictors, results)}
@@ -110,7 +109,7 @@ def main() -> None:
             predictors[f"{m} (without {left_out})"] = Predictor.load(train_model(m, store, args.out / left_out / m, args.minutes, args.seed, args.set), device="cpu")
         for m in () if args.no_bundled else ("dct_mlp", "martinez"):
             predictors[f"bundled {m}"] = Predictor.load(bundled_checkpoint(m), device="cpu")
-        rows = score(predictors, store)
+        rows = score(predictors, data)
         results[left_out] = rows
         block = table(f"left out: {left_out} ({len(data.sequences)} sequences, {time.perf_counter() - t0:.0f} s)", rows)
         print(block + "\n", flush=True)
