@@ -4,18 +4,24 @@ A model maps observed frames to future frames on *normalised* features (the stor
 ``forward(past: (B, T_in, D), frames) -> (B, frames, D)``. Models with a fixed native output length
 (``native_frames``) roll out autoregressively: predict a chunk, append it to the context, predict
 again from the last ``past_frames`` frames, until ``frames`` are produced. ``loss`` returns the
-training objective; the default is the weighted mean squared error on the predicted frames.
+training objective; the default is the weighted mean squared error on the predicted frames. Every
+``loss`` also takes ``future_term``, a callable the trainer passes to add terms computed on the
+predicted frames (joint positions by forward kinematics: ``shapecast.training.objective``), so any
+model can be trained on them without a second forward pass.
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
-from typing import Any, ClassVar
+from typing import Any, Callable, ClassVar
 
 import torch
 from torch import nn
 
-__all__ = ["ModelConfig", "MotionModel", "weighted_mse", "make_rnn"]
+__all__ = ["ModelConfig", "MotionModel", "FutureTerm", "weighted_mse", "with_future_term", "make_rnn"]
+
+FutureTerm = Callable[[torch.Tensor], tuple[torch.Tensor, dict[str, torch.Tensor]]]
+"""pred: (B, T_out, D) normalised predicted frames -> (scalar loss term, {name: detached scalar})."""
 
 
 @dataclass
@@ -102,14 +108,16 @@ class MotionModel(nn.Module):
         return past[:, -self.config.past_frames :]
 
     def action_one_hot(self, action: torch.Tensor | None, batch: int, like: torch.Tensor) -> torch.Tensor | None:
-        """action: (B,) int indices or (B, A) one-hot -> (B, A) float, or None when actions are off."""
+        """action: (B,) int indices (-1: no action, an all-zero row) or (B, A) one-hot -> (B, A)
+        float, or None when actions are off."""
         if self.config.num_actions == 0:
             return None
         if action is None:
             raise ValueError(f"{self.name} was trained with action labels: pass action=")
         action = torch.as_tensor(action, device=like.device)
         if action.ndim == 1:
-            action = nn.functional.one_hot(action.long(), self.config.num_actions)
+            action = action.long()
+            action = nn.functional.one_hot(action.clamp_min(0), self.config.num_actions) * (action >= 0)[:, None]
         if action.shape != (batch, self.config.num_actions):
             raise ValueError(f"action must be (B,) or (B, {self.config.num_actions}), got {tuple(action.shape)}")
         return action.to(like.dtype)
@@ -145,8 +153,19 @@ class MotionModel(nn.Module):
         future: torch.Tensor,
         action: torch.Tensor | None = None,
         dim_weights: torch.Tensor | None = None,
+        future_term: FutureTerm | None = None,
     ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """past: (B, T_in, D), future: (B, T_out, D) -> (scalar loss, {term: detached scalar} for logs)."""
         pred = self(past, future.shape[1], action)
         mse = weighted_mse(pred, future, dim_weights)
-        return mse, {"mse": mse.detach()}
+        return with_future_term(mse, {"mse": mse.detach()}, pred, future_term)
+
+
+def with_future_term(
+    loss: torch.Tensor, terms: dict[str, torch.Tensor], pred: torch.Tensor, future_term: FutureTerm | None
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """``loss`` plus ``future_term(pred)`` (pred: (B, T_out, D) normalised), its parts added to ``terms``."""
+    if future_term is None:
+        return loss, terms
+    extra, extra_terms = future_term(pred)
+    return loss + extra, {**terms, **extra_terms}

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from shapecast.models.base import ModelConfig, MotionModel
+from shapecast.models.base import ModelConfig, MotionModel, with_future_term
 from shapecast.models.registry import register_model
 
 __all__ = ["DCTMLPConfig", "DCTMLP", "dct_matrix", "grouped_l2"]
@@ -108,10 +108,10 @@ class DCTMLP(MotionModel):
         y = dct.T @ self.fc_out(y)  # back to frames
         return y[:, :frames] + past[:, -1:]
 
-    def loss(self, past, future, action=None, dim_weights=None):
+    def loss(self, past, future, action=None, dim_weights=None, future_term=None):
         pred = self(past, future.shape[1], action)
         last = self._check_past(past)[:, -1:]
         value = grouped_l2(pred - future, dim_weights)
         velocity = grouped_l2(torch.diff(pred, dim=1, prepend=last) - torch.diff(future, dim=1, prepend=last), dim_weights)
         total = value + self.config.velocity_weight * velocity
-        return total, {"l2": value.detach(), "l2_velocity": velocity.detach()}
+        return with_future_term(total, {"l2": value.detach(), "l2_velocity": velocity.detach()}, pred, future_term)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import torch
 
 from shapecast.data.windows import INPUT_TYPES, make_full_input
-from shapecast.models.base import ModelConfig, MotionModel, weighted_mse
+from shapecast.models.base import ModelConfig, MotionModel, weighted_mse, with_future_term
 
 __all__ = ["FullSequenceConfig", "FullSequenceModel"]
 
@@ -65,14 +65,16 @@ class FullSequenceModel(MotionModel):
     def predict_native(self, past: torch.Tensor, frames: int, action=None) -> torch.Tensor:
         return self.full_output(past, frames, action)[:, -frames:]
 
-    def loss(self, past, future, action=None, dim_weights=None):
+    def loss(self, past, future, action=None, dim_weights=None, future_term=None):
         past = self._check_past(past)
         frames = future.shape[1]
         if frames > self.native_frames or not self.config.loss_on_observed:
-            return super().loss(past, future, action, dim_weights)
+            return super().loss(past, future, action, dim_weights, future_term)
         out = self.full_output(self.relative(past), frames, action)
         target = torch.cat([past, future], dim=1)
         if self.config.relative_input:  # the network's window is relative to the last observed frame
             target = target - past[:, -1:]
         total = weighted_mse(out, target, dim_weights)
-        return total, {"mse": total.detach(), "mse_future": weighted_mse(out[:, -frames:], future, dim_weights).detach()}
+        pred = out[:, -frames:] + past[:, -1:] if self.config.relative_input else out[:, -frames:]
+        terms = {"mse": total.detach(), "mse_future": weighted_mse(pred, future, dim_weights).detach()}
+        return with_future_term(total, terms, pred, future_term)

@@ -57,9 +57,9 @@ class Srivastava(FullSequenceModel):
         hidden, _ = self.reconstructor(self.with_action(shifted, one_hot), state)
         return self.reconstruct_out(hidden)
 
-    def loss(self, past, future, action=None, dim_weights=None):
+    def loss(self, past, future, action=None, dim_weights=None, future_term=None):
         past = self._check_past(past)
-        predict_loss, terms = super().loss(past, future, action, dim_weights)
+        predict_loss, terms = super().loss(past, future, action, dim_weights, future_term)
         one_hot = self.action_one_hot(action, past.shape[0], past)
         seen = self.relative(past)
         recon = weighted_mse(self.reconstruct(seen, one_hot), seen.flip(1), dim_weights)

@@ -89,11 +89,17 @@ class ScheduleConfig:
 class LossConfig:
     """zero_root_orientation: leave the root orientation out of the loss (thesis 4.4.2.1).
     zero_translation: leave the root translation columns (h36m99/cmu117) out too.
-    ignore_constant_dims: leave out the columns the store marks constant."""
+    ignore_constant_dims: leave out the columns the store marks constant.
+    position_weight / position_velocity_weight: add the mean per-joint distance (metres) of the
+    predicted joints, and of their frame-to-frame velocities, by forward kinematics of the
+    representation's skeleton with the global rotation and translation zeroed
+    (``shapecast.training.objective``); 0 leaves them out. The angle terms keep their weight 1."""
 
     zero_root_orientation: bool = True
     zero_translation: bool = False
     ignore_constant_dims: bool = True
+    position_weight: float = 0.0
+    position_velocity_weight: float = 0.0
 
 
 @dataclass

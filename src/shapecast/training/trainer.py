@@ -30,6 +30,7 @@ from shapecast.evaluation.metrics import euler_error
 from shapecast.fileio import atomic_write_text
 from shapecast.models import build_model, model_class
 from shapecast.models.base import MotionModel, weighted_mse
+from shapecast.training.objective import PositionTerm
 from shapecast.training.checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from shapecast.training.config import TrainConfig, config_to_yaml
 from shapecast.training.logs import RunLogs, TrainProgress
@@ -150,28 +151,35 @@ def _resolve_model(config: TrainConfig, input_dim: int, num_actions: int) -> dic
 
 
 class _LossModule(nn.Module):
-    """Routes ``model.loss`` through ``forward`` so DistributedDataParallel sees the computation."""
+    """Routes ``model.loss`` (with the position terms, when on) through ``forward`` so
+    DistributedDataParallel sees the computation."""
 
-    def __init__(self, model: MotionModel):
+    def __init__(self, model: MotionModel, positions: PositionTerm | None):
         super().__init__()
         self.model = model
+        self.positions = positions
 
-    def forward(self, past, future, action, dim_weights):
-        return self.model.loss(past, future, action, dim_weights)
+    def forward(self, past, future, action, dim_weights, betas):
+        term = None
+        if self.positions is not None:
+            def term(pred):
+                return self.positions(pred, future, past[:, -1:], betas)
+        return self.model.loss(past, future, action, dim_weights, term)
 
 
 def _step_seed(seed: int, rank: int, step: int) -> int:
     return int(np.random.SeedSequence([seed, rank, step]).generate_state(1, np.uint64)[0] >> 1)
 
 
-def draw_batch(dataset: WindowDataset, seed: int, rank: int, step: int, batch: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """The training batch of ``step`` on ``rank``: windows (B, T_in + T_out, D), action ids (B,).
+def draw_batch(dataset: WindowDataset, seed: int, rank: int, step: int, batch: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+    """The training batch of ``step`` on ``rank``: windows (B, T_in + T_out, D), action ids (B,),
+    betas (B, 10) of SMPL stores (else None).
 
     A function of (seed, rank, step) only: the dataset's augmentation (time reversal, mirror,
     speed) draws from the same per-step generator as the windows."""
     generator = torch.Generator(device=dataset.device).manual_seed(_step_seed(seed, rank, step))
     drawn = dataset.draw(batch, generator)
-    return torch.cat([drawn["past"], drawn["future"]], dim=1), drawn["action"]
+    return torch.cat([drawn["past"], drawn["future"]], dim=1), drawn["action"], drawn.get("betas")
 
 
 def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -189,7 +197,11 @@ def _config_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
 @torch.no_grad()
 def _validate(model, windows, actions, use_actions, past, weights, mean, std, rep, fps, horizons_ms, batch, device) -> dict[str, float]:
     """Normalised MSE and Euler errors (protocol of benchmarks.md section 1, averaged over
-    actions) of ``model`` on fixed windows (N, past + F, D)."""
+    actions) of ``model`` on fixed windows (N, past + F, D). Joint-position representations (no
+    rotations) get MPJPE in mm instead (``mpjpe_mm_<ms>ms``, ``mpjpe_mm_mean``), over the joints
+    the evaluation scores; ``euler_mean``, the key best.pt is chosen by, then holds ``mpjpe_mm_mean``."""
+    from shapecast.evaluation.metrics import mpjpe_mm
+
     was_training = model.training
     model.eval()
     preds = []
@@ -200,13 +212,19 @@ def _validate(model, windows, actions, use_actions, past, weights, mean, std, re
     model.train(was_training)
     pred, gt = torch.cat(preds), windows[:, past:]
     out = {"loss": float(weighted_mse(pred, gt, weights))}
-    ignored = list(rep.translation_dims) + list(rep.root_orientation_dims)
-    err = euler_error(pred * std + mean, gt * std + mean, rep.rotation_start, ignored)  # (N, F)
+    if rep.rotation_dims:
+        metric = "euler"
+        ignored = list(rep.translation_dims) + list(rep.root_orientation_dims)
+        err = euler_error(pred * std + mean, gt * std + mean, rep.rotation_start, ignored)  # (N, F)
+    else:
+        metric = "mpjpe_mm"
+        err = mpjpe_mm(rep.full_joints_m(pred * std + mean), rep.full_joints_m(gt * std + mean))  # (N, F)
     per_action = torch.stack([err[actions == a].mean(0) for a in actions.unique()])  # (A, F)
     avg = per_action.mean(0)
     for ms, k in horizon_frames(horizons_ms, fps, gt.shape[1]).items():
-        out[f"euler_{ms}ms"] = float(avg[k])
-    out["euler_mean"] = float(np.mean([v for k, v in out.items() if k.startswith("euler_")]))
+        out[f"{metric}_{ms}ms"] = float(avg[k])
+    out[f"{metric}_mean"] = float(np.mean([v for k, v in out.items() if k.startswith(f"{metric}_")]))
+    out.setdefault("euler_mean", out[f"{metric}_mean"])
     return out
 
 
@@ -326,7 +344,12 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
         set_rng_state(ckpt["rng"])
         log_window = ckpt.get("log_window", {"steps": 0, "sums": {}})
 
-    net: nn.Module = _LossModule(model)
+    positions = None
+    if config.loss.position_weight or config.loss.position_velocity_weight:
+        if not rep.rotation_dims:
+            raise InputError(f"loss.position_weight needs a representation with rotations; {rep.name} holds joint positions already", config.data.store)
+        positions = PositionTerm(rep, mean, std, config.loss.position_weight, config.loss.position_velocity_weight).to(device)
+    net: nn.Module = _LossModule(model, positions)
     if world > 1:
         net = nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
 
@@ -416,9 +439,9 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
                 if spent >= 1.0 and step > start_step:
                     break
                 position["step"] = min(round(spent * config.optim.iterations), config.optim.iterations)
-            windows, action_ids = draw_batch(data.train, config.run.seed, rank, step, per_rank_batch)
+            windows, action_ids, betas = draw_batch(data.train, config.run.seed, rank, step, per_rank_batch)
             action = action_ids if config.data.use_actions else None
-            loss, terms = net(windows[:, :past], windows[:, past:], action, weights_dev)
+            loss, terms = net(windows[:, :past], windows[:, past:], action, weights_dev, betas)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             if config.optim.clip_grad_norm:

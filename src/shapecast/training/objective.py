@@ -1,0 +1,62 @@
+"""Position-aware training: loss terms on joint positions, through differentiable forward kinematics.
+
+The protocols score joint positions (MPJPE) while rotation models are trained on angles, and an
+angle error costs more or less position error depending on where in the chain it sits (a hip error
+moves the whole leg, a wrist error only the hand). ``PositionTerm`` un-normalises a model's
+predicted frames, zeroes the global rotation and translation as the protocols do, runs FK of the
+representation's skeleton (H3.6M-32 for h36m99, CMU-38 for cmu117, SMPL-24 with each window's betas
+for smpl72) and returns the mean per-joint distance to the ground truth's joints plus that of their
+frame-to-frame velocities, both in metres, weighted by ``loss.position_weight`` and
+``loss.position_velocity_weight``.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from shapecast.data.representation import Representation
+
+__all__ = ["PositionTerm"]
+
+
+class PositionTerm(nn.Module):
+    """Joint-position and joint-velocity loss of normalised predictions.
+
+    rep: the store's representation (with rotations); mean, std: (D,) the normalisation the model
+    reads; position_weight / velocity_weight: the terms' weights (0 leaves a term out).
+    """
+
+    def __init__(self, rep: Representation, mean: torch.Tensor, std: torch.Tensor, position_weight: float, velocity_weight: float):
+        super().__init__()
+        if not rep.rotation_dims:
+            raise ValueError(f"{rep.name} has no rotations: joint positions are its features already")
+        self.rep = rep
+        self.position_weight = float(position_weight)
+        self.velocity_weight = float(velocity_weight)
+        self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32).clone(), persistent=False)
+        self.register_buffer("std", torch.as_tensor(std, dtype=torch.float32).clone(), persistent=False)
+
+    @property
+    def active(self) -> bool:
+        return self.position_weight > 0 or self.velocity_weight > 0
+
+    def joints_m(self, normalised: torch.Tensor, betas: torch.Tensor | None = None) -> torch.Tensor:
+        """normalised: (B, T, D) -> (B, T, J, 3) metres, global rotation and translation zeroed;
+        betas: (B, 10) one shape per window (smpl72; None = mean shape)."""
+        features = normalised * self.std.to(normalised) + self.mean.to(normalised)
+        features = self.rep.zero_root(features, translation=True)
+        return self.rep.joints_m(features, betas=betas)
+
+    def forward(
+        self, pred: torch.Tensor, future: torch.Tensor, last: torch.Tensor, betas: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """pred, future: (B, T_out, D) normalised; last: (B, 1, D) the last observed frame (the
+        first velocity is taken from it); betas: (B, 10) or None -> (weighted loss, {term: metres})."""
+        with torch.no_grad():
+            truth = self.joints_m(torch.cat([last, future], dim=1), betas)  # (B, 1 + T_out, J, 3)
+        guess = torch.cat([truth[:, :1], self.joints_m(pred, betas)], dim=1)
+        position = (guess[:, 1:] - truth[:, 1:]).norm(dim=-1).mean()
+        velocity = (guess.diff(dim=1) - truth.diff(dim=1)).norm(dim=-1).mean()
+        total = self.position_weight * position + self.velocity_weight * velocity
+        return total, {"position_m": position.detach(), "position_velocity_m": velocity.detach()}
