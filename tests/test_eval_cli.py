@@ -41,7 +41,8 @@ def test_input_errors_are_one_line_exit_2(tmp_path, run_cli):
     base = ["evaluate", "--data", str(store), "-o", str(tmp_path / "o"), "--renders", "0"]
     cases = [
         (["-m", "martinez", "--protocol", "all"], "must be trained"),
-        (["-m", "zero_velocity", "--protocol", "all", "--horizons", "90"], "whole number of frames"),
+        # fixed-rate protocols need whole frames ("all" reads a horizon at its nearest frame)
+        (["-m", "zero_velocity", "--protocol", "thesis1000", "--horizons", "90"], "whole number of frames"),
         (["-m", "zero_velocity", "--protocol", "martinez8"], "found no usable action"),  # no sub-action 2
         (["-m", "zero_velocity", "--protocol", "all", "--split", "val"], "no split 'val'"),
         (["-c", str(tmp_path / "missing.pt"), "--protocol", "all"], "missing.pt"),

@@ -156,8 +156,22 @@ def test_files_gif_mp4_and_strip(tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["c.gif", "c.mp4", "s.png"]  # no temporary files left
     with pytest.raises(InputError):
         render_comparison(gt, None, tmp_path / "c.avi")
-    with pytest.raises(InputError, match="observed"):
-        render_strip(gt.replace(predicted_from=None), None, tmp_path / "t.png")
+    with pytest.raises(InputError, match="observed"):  # everything predicted: no last observed frame to count from
+        render_strip(gt.replace(predicted_from=0), None, tmp_path / "t.png")
+
+
+def test_strip_of_a_motion_without_predictions_spreads_its_frames(tmp_path):
+    """No observed/predicted split: 8 columns, frames 0 .. T-1 evenly spaced, every one observed-grey."""
+    gt = _motion(["down", "left_up"] * 10, predicted_from=None)
+    image = iio.imread(render_strip(gt, None, tmp_path / "s.png", size=64, progress=False))
+    assert image.shape[1] == 8 * 48
+    short = iio.imread(render_strip(gt.slice(0, 3), None, tmp_path / "short.png", size=64, progress=False))
+    assert short.shape[1] == 3 * 48  # no frame twice
+    assert not _saturated(image[30:, 48:]).any()  # no predicted (coloured) body; past the first cell's label
+    joints = np.zeros((20, 3, 3))
+    joints[:, 1, 1], joints[:, 2, 0] = 0.5, 0.2
+    png = render_skeletons(joints, None, (-1, 0, 0), tmp_path / "k.png", fps=25.0, size=64, progress=False)
+    assert iio.imread(png).shape[1] == 8 * 48
 
 
 def _has_pyav() -> bool:
@@ -259,8 +273,20 @@ def test_cli_render(tmp_path):
     assert e.value.code == 2
 
 
+def test_cli_renders_a_converted_motion_as_a_strip_and_names_the_file_given(tmp_path, run_cli):
+    """A plain motion (no predictions) whose source is another file: a strip of spread frames; an
+    error names the file on the command line, not the recorded source."""
+    motion = _motion(["down", "left_up", "right_up", "down"] * 4, predicted_from=None, source="/elsewhere/take.bvh")
+    motion.save(tmp_path / "m.npz")
+    code, out = run_cli(["render", tmp_path / "m.npz", "-o", tmp_path / "m.png", "--size", "64"])
+    assert code == 0, out
+    assert iio.imread(tmp_path / "m.png").shape[1] == 8 * 48
+    code, out = run_cli(["render", tmp_path / "m.npz", "-o", tmp_path / "x.png", "--observed", "0"])
+    assert code == 2 and "m.npz" in out and "take.bvh" not in out, out
+
+
 def test_cli_renders_a_cmu_text_motion_as_a_skeleton(tmp_path):
-    from core_fixtures import write_text_table
+    from fixtures_data import write_text_table
 
     from shapecast.cli.main import main
 

@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from shapecast.body.mesh import MannequinBody, SmplBody, cluster_faces, skeleton_mesh, vertex_normals
 
-from core_fixtures import uv_sphere
+from fixtures_data import uv_sphere
 
 
 def _random_motion(t: int, seed: int, scale: float = 0.4):

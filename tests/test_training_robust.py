@@ -281,9 +281,10 @@ def test_range_check_passes_real_test_motion():
 
     fitted_on = yaml.safe_load(BUNDLED_POSE_PRIOR.with_suffix(".yaml").read_text())["frames"]
     with Store(CMU_SMPL) as s:
-        if s.total_frames("train") != fitted_on:
-            pytest.skip(f"the bundled pose prior was fitted on {fitted_on} train frames, the sample store now has "
-                        f"{s.total_frames('train')}: refit it (make pose-prior) before calibrating against it")  # fmt: skip
+        train_frames = sum(s.num_frames(n) for n in s.sequence_names("train"))
+    if train_frames != fitted_on:
+        pytest.skip(f"the bundled pose prior was fitted on {fitted_on} train frames, the sample store now has "
+                    f"{train_frames}: refit it (make pose-prior) before calibrating against it")  # fmt: skip
     p = Predictor.load()
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # real motion: no warning

@@ -12,10 +12,10 @@ import torch
 from scipy.spatial.transform import Rotation, Slerp
 
 from shapecast.body.smpl import smpl_joints_m
+from shapecast.data.formats.video_estimates import CAMERA_TO_WORLD, is_video_estimate, read_video_estimate
 from shapecast.data.motion import Motion
 from shapecast.errors import InputError
-from shapecast.video.imports import CAMERA_TO_WORLD, is_video_estimate, read_video_estimate
-from shapecast.video.safe_pickle import safe_load_pickle, safe_loads
+from shapecast.safe_pickle import safe_load_pickle, safe_loads
 
 RNG = np.random.default_rng(7)
 
@@ -117,7 +117,7 @@ def _joints(poses, betas, trans):
 
 def _camera_body(poses, trans, betas):
     """The same body in the camera frame (Y down): the camera joints are the world's flipped."""
-    from shapecast.video.imports import camera_to_world
+    from shapecast.data.formats.video_estimates import camera_to_world
 
     return camera_to_world(poses, trans, betas)  # the flip is its own inverse
 

@@ -1,8 +1,7 @@
 """shapecast: forecast human motion with body shape."""
 
+from shapecast._version import __version__
 from shapecast.data.motion import Motion
-
-__version__ = "0.1.0"
 
 __all__ = ["Motion", "Predictor", "__version__"]
 

@@ -1,12 +1,17 @@
-"""Atomic writes: every output goes to a temporary file in the same folder, then is renamed."""
+"""Atomic writes: every output goes to a temporary file in the same folder, then is renamed.
+Reads that turn a damaged file into an ``InputError``: ``read_yaml``, ``read_npz``."""
 
 from __future__ import annotations
 
 import contextlib
 import os
 import tempfile
+import zipfile
+import zlib
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterable, Iterator
+
+import numpy as np
 
 from shapecast.errors import InputError
 
@@ -58,3 +63,33 @@ def read_yaml(path: str | Path, what: str = "YAML file") -> Any:
         raise InputError(f"{what} is not valid YAML ({first})", path) from None
     except UnicodeDecodeError:
         raise InputError(f"{what} is not a text file", path) from None
+
+
+# What numpy and zipfile raise for a damaged .npz: a bad zip directory (BadZipFile), corrupt deflate
+# data (zlib.error), a flipped compression method (NotImplementedError), a bad array header
+# (ValueError, KeyError), a wrong CRC (BadZipFile), a cut file (EOFError, OSError); an encrypted
+# entry (RuntimeError) or a header that asks for an impossibly large array (MemoryError).
+_NPZ_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError, NotImplementedError, RuntimeError, MemoryError)
+
+
+def read_npz(path: str | Path, keys: Iterable[str] | None = None, what: str = "npz") -> dict[str, np.ndarray]:
+    """The arrays of ``keys`` that the .npz at ``path`` holds (every array if None), read at once.
+
+    A truncated or corrupt file, or one holding Python objects, raises InputError naming ``what``."""
+    wanted = None if keys is None else set(keys)
+    try:
+        with open(path, "rb") as fh:  # ours to close: np.load leaks its own handle when the zip is bad
+            if fh.read(4) not in (b"PK\x03\x04", b"PK\x05\x06"):  # else np.load tries .npy, then pickle
+                raise ValueError("not an .npz (zip) archive")
+            fh.seek(0)
+            with np.load(fh, allow_pickle=False) as z:
+                return {k: z[k] for k in z.files if wanted is None or k in wanted}
+    except _NPZ_ERRORS as e:
+        msg = str(e).splitlines()[0][:100] if str(e) else type(e).__name__
+        if "allow_pickle" in msg or "Object arrays" in msg:
+            msg = "holds Python objects, not plain arrays"
+        elif isinstance(e, zlib.error):
+            msg = f"corrupt compressed data ({msg})"
+        elif isinstance(e, OSError) and e.strerror:
+            msg = e.strerror
+        raise InputError(f"unreadable {what}: {msg}", path) from None

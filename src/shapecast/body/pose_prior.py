@@ -70,11 +70,15 @@ class PosePrior:
     @classmethod
     def load(cls, path: str | Path | None = None) -> "PosePrior":
         """The prior saved at ``path`` (default: the bundled one)."""
+        from shapecast.fileio import read_npz
+
         path = Path(path) if path else BUNDLED_POSE_PRIOR
+        if not path.is_file():
+            raise InputError("pose prior not found", path)
+        z = read_npz(path, ("weights", "means", "covariances"), "pose prior")
         try:
-            with np.load(path) as z:
-                prior = cls(weights=z["weights"], means=z["means"], covariances=z["covariances"])
-        except (OSError, ValueError, KeyError, IndexError, TypeError, AttributeError, EOFError) as e:
+            prior = cls(weights=z["weights"], means=z["means"], covariances=z["covariances"])
+        except (ValueError, KeyError, IndexError, TypeError, AttributeError) as e:
             raise InputError(f"not a pose prior (.npz with weights, means, covariances): {e}", path) from None
         d = 3 * len(PRIOR_JOINTS)
         k = prior.num_components

@@ -5,7 +5,8 @@ rotations with ``rowvec_local_rotmats`` so that these skeletons use shapecast's 
 Rest pose of both: Y up, facing +Z, the subject's left side on +X (as SMPL).
 
 ``skeleton_by_name`` returns any built-in skeleton by its store name (``h36m32``, ``cmu38``,
-``smpl24`` (neutral shape)).
+``smpl24`` (neutral shape), and the joint subsets of the joint-position representations:
+``h36m22``, ``cmu25``).
 """
 
 from __future__ import annotations
@@ -16,7 +17,17 @@ import numpy as np
 
 from shapecast.geometry.skeleton import Skeleton
 
-__all__ = ["h36m_skeleton", "cmu_skeleton", "skeleton_by_name", "CMU_UNIT_M", "H36M_UNIT_M"]
+__all__ = [
+    "h36m_skeleton",
+    "cmu_skeleton",
+    "h36m22_skeleton",
+    "cmu25_skeleton",
+    "skeleton_by_name",
+    "CMU_UNIT_M",
+    "H36M_UNIT_M",
+    "H36M_MAO_PREDICTED",
+    "CMU_MAO_PREDICTED",
+]
 
 H36M_UNIT_M = 1e-3
 """The H3.6M files give translation and offsets in millimetres."""
@@ -79,6 +90,10 @@ _CMU_OFFSETS_UNITS = (
     (-5.02649, 0, 0), (-3.36431, 0, 0), (0, 0, 0), (-0.73041, 0, 0), (-0.58887, 0, 0), (0, 0, 0),
     (-0.59786, 0, 0.59786),
 )  # fmt: skip
+# The 25 joints Mao et al.'s CMU 3D code predicts and scores: all but the root, the hip joints and
+# lowerback (fixed once the global rotation is zeroed) and the joints at their parent's position
+# (lowerneck, clavicles, hands, thumbs).
+CMU_MAO_PREDICTED = (3, 4, 5, 6, 9, 10, 11, 12, 14, 15, 17, 18, 19, 21, 22, 23, 25, 26, 28, 30, 31, 32, 34, 35, 37)
 
 
 @lru_cache(maxsize=None)
@@ -106,14 +121,27 @@ def cmu_skeleton() -> Skeleton:
     return Skeleton("cmu38", _CMU_NAMES, _CMU_PARENTS, offsets, meta={"file_unit_m": CMU_UNIT_M})
 
 
+@lru_cache(maxsize=None)
+def h36m22_skeleton() -> Skeleton:
+    """The 22 joints of H3.6M-32 that the 3D protocols predict (``H36M_MAO_PREDICTED``), parents
+    the nearest kept ancestors: three trees (legs, and spine with arms), as joint-position stores
+    hold them."""
+    return h36m_skeleton().subset(H36M_MAO_PREDICTED, "h36m22")
+
+
+@lru_cache(maxsize=None)
+def cmu25_skeleton() -> Skeleton:
+    """The 25 joints of CMU-38 of Mao et al.'s CMU 3D code (``CMU_MAO_PREDICTED``), likewise."""
+    return cmu_skeleton().subset(CMU_MAO_PREDICTED, "cmu25")
+
+
 def skeleton_by_name(name: str) -> Skeleton:
-    """``h36m32``, ``cmu38`` or ``smpl24`` (the default neutral SMPL shape) -> Skeleton."""
-    if name == "h36m32":
-        return h36m_skeleton()
-    if name == "cmu38":
-        return cmu_skeleton()
+    """``h36m32``, ``cmu38``, ``h36m22``, ``cmu25`` or ``smpl24`` (the default neutral SMPL shape) -> Skeleton."""
+    fixed = {"h36m32": h36m_skeleton, "cmu38": cmu_skeleton, "h36m22": h36m22_skeleton, "cmu25": cmu25_skeleton}
+    if name in fixed:
+        return fixed[name]()
     if name == "smpl24":
         from shapecast.body.smpl import smpl_skeleton
 
         return smpl_skeleton()
-    raise KeyError(f"unknown skeleton {name!r}; known: h36m32, cmu38, smpl24")
+    raise KeyError(f"unknown skeleton {name!r}; known: {', '.join(fixed)}, smpl24")

@@ -17,8 +17,8 @@ Joint positions follow SMPL: the root rotates about its rest position and ``tran
 
 from __future__ import annotations
 
+import copyreg
 import os
-import pickle
 from functools import lru_cache
 from pathlib import Path
 
@@ -26,8 +26,10 @@ import numpy as np
 import torch
 
 from shapecast.errors import InputError
+from shapecast.fileio import read_npz
 from shapecast.geometry.rotations import rotvec_to_rotmat
 from shapecast.geometry.skeleton import Skeleton, forward_kinematics
+from shapecast.safe_pickle import safe_load_pickle
 
 __all__ = [
     "SMPL_JOINT_NAMES",
@@ -89,21 +91,18 @@ class _ChumpyArray:
         raise ValueError("chumpy object without an array")
 
 
-class _SmplUnpickler(pickle.Unpickler):
-    """Only numpy, scipy.sparse and chumpy leaves: a model file cannot run code."""
+def _smpl_globals(module: str, name: str) -> object:
+    """What an SMPL model pickle may name beyond numpy arrays and plain containers: chumpy leaves
+    (as ``_ChumpyArray``), scipy.sparse matrices (the J_regressor) and the Python 2 object
+    reconstructor they are built with (``shapecast.safe_pickle``)."""
+    if module.startswith("chumpy"):
+        return _ChumpyArray
+    if module.startswith("scipy.sparse"):
+        import scipy.sparse
 
-    def find_class(self, module, name):
-        if module.startswith("chumpy"):
-            return _ChumpyArray
-        if module in ("numpy", "numpy.core.multiarray", "numpy._core.multiarray", "numpy.core.numeric", "numpy._core.numeric") or module.startswith("scipy.sparse"):
-            if module.startswith("numpy.core"):
-                module = "numpy._core" + module[len("numpy.core") :]
-            return super().find_class(module, name)
-        if (module, name) in (("copy_reg", "_reconstructor"), ("copyreg", "_reconstructor"), ("__builtin__", "object"), ("builtins", "object")):
-            return super().find_class("copyreg" if "copy" in module else "builtins", name)
-        if (module, name) == ("_codecs", "encode"):  # bytes inside protocol-2 pickles
-            return super().find_class(module, name)
-        raise pickle.UnpicklingError(f"{module}.{name} is not allowed in an SMPL model file")
+        found = getattr(scipy.sparse, name, None)
+        return found if isinstance(found, type) and issubclass(found, (scipy.sparse.spmatrix, scipy.sparse.sparray)) else None
+    return {("copyreg", "_reconstructor"): copyreg._reconstructor, ("builtins", "object"): object}.get((module, name))
 
 
 def _to_array(value) -> np.ndarray:
@@ -124,14 +123,9 @@ def load_smpl_model_file(path: str | Path) -> dict[str, np.ndarray]:
     if not path.is_file():
         raise InputError("SMPL model file not found", path)
     try:
-        if path.suffix == ".npz":
-            with np.load(path, allow_pickle=False) as z:
-                raw = {k: z[k] for k in z.files}
-        else:
-            with open(path, "rb") as fh:
-                raw = _SmplUnpickler(fh, encoding="latin1").load()
-    except (pickle.UnpicklingError, EOFError, ValueError, OSError, AttributeError, ImportError, TypeError) as e:
-        raise InputError(f"not a readable SMPL model file ({e})", path) from None
+        raw = read_npz(path) if path.suffix == ".npz" else safe_load_pickle(path, _smpl_globals)
+    except InputError as e:
+        raise InputError(f"not a readable SMPL model file ({e.problem})", path) from None
     if not isinstance(raw, dict):
         raise InputError("SMPL model file does not hold a dict", path)
     model: dict[str, np.ndarray] = {}

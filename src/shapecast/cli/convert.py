@@ -147,7 +147,7 @@ def retarget_report_command(
 
 
 def build_sample_command(
-    source: Path = typer.Option(Path("../shared/data/cmu-li2018"), "--source", help="CMU Li et al. 2018 folder (train/, test/)."),
+    source: Path = typer.Option(..., "--source", help="CMU Li et al. 2018 folder (train/, test/); the ASF/AMC and BVH takes are looked for beside it."),
     output: Path = typer.Option(CMU_SMPL, "-o", "--output", help="Store to write (default: the bundled one)."),
     fps: float = typer.Option(25.0, "--fps", help="Frame rate of the store."),
     sheet: Optional[Path] = typer.Option(None, "--contact-sheet", help="Also draw the contact sheet PNG (source beside SMPL)."),

@@ -20,7 +20,7 @@ def register(app: typer.Typer) -> None:
         data: Path = typer.Option(..., "--data", "-d", help="Packed store (.h5) whose test split is scored."),
         checkpoint: list[Path] = typer.Option([], "--checkpoint", "-c", help="A trained checkpoint; repeat for several."),
         model: list[str] = typer.Option([], "--model", "-m", help="A parameter-free baseline by name (zero_velocity, constant_velocity); repeat for several."),
-        protocol: str = typer.Option("martinez8", "--protocol", "-p", help="martinez8 | mao256 | thesis1000 | all (all:STRIDE)."),
+        protocol: str = typer.Option("martinez8", "--protocol", "-p", help="martinez8 | mao256 | cmu256 | thesis1000 | all (all:STRIDE)."),
         stride: int = typer.Option(None, "--stride", help="Window stride of protocol 'all' (default 5)."),
         split: str = typer.Option("test", "--split", help="Store split to evaluate."),
         horizons: str = typer.Option(None, "--horizons", help="Comma-separated horizons in ms (default: the protocol's)."),
@@ -28,6 +28,11 @@ def register(app: typer.Typer) -> None:
         renders: int = typer.Option(1, "--renders", help="Sample renders per action (GT beside every model), 0 for none."),
         device: str = typer.Option("cpu", "--device", help="cpu, cuda, cuda:1, ..."),
         batch_size: int = typer.Option(256, "--batch-size", help="Windows per forward pass."),
+        std_filter: str = typer.Option(
+            "truth", "--std-filter",
+            help="Euler columns kept by the std over the scored frames of the ground truth (truth: the protocol as stated, "
+            "the published zero-velocity rows) or of the prediction (prediction: Martinez et al.'s translate.py, the published model rows).",
+        ),  # fmt: skip
     ) -> None:
         """Per action x horizon tables (Markdown, CSV, results.json), rank tables and error curves."""
         from shapecast.evaluation.run import run_evaluation
@@ -39,10 +44,10 @@ def register(app: typer.Typer) -> None:
             run = run_evaluation(
                 data, list(checkpoint), list(model), protocol, out, stride=stride, split=split,
                 horizons_ms=None if horizons is None else _parse_horizons(horizons), renders=renders,
-                device=device, batch_size=batch_size,
+                device=device, batch_size=batch_size, std_filter=std_filter,
             )  # fmt: skip
-        for w in caught:
-            _out.print(f"[yellow]warning:[/] {w.message}", highlight=False)
+        for message in dict.fromkeys(str(w.message) for w in caught):  # each once, however many batches raised it
+            _out.print(f"[yellow]warning:[/] {message}", highlight=False)
         print_summary(run)
         _out.print(f"wrote {run.paths['md']}, {run.paths['csv'].name}, {run.paths['json'].name} and plots in {Path(out)}")
 

@@ -64,6 +64,10 @@ def _store_rows(path: Path) -> list[tuple[str, str]]:
             ("kind", f"store ({s.kind})"),
             ("representation", f"{s.representation} (D={s.feature_dim})"),
             ("skeleton", f"{s.skeleton_name} ({s.skeleton.num_joints} joints)"),
+            *(
+                [("features", f"{s.rep.num_joints} joint positions x y z (mm), FK of {s.rep.source} with the global rotation and translation zeroed")]
+                if s.rep.is_positions else []
+            ),
             ("fps", f"{s.fps:g}"),
             ("sequences", str(len(frames))),
             ("frames", f"{total} ({total / s.fps / 60:.1f} min)"),

@@ -24,18 +24,23 @@ def pack_command(
     fps: Optional[float] = typer.Option(None, "--fps", help="Target frame rate (default: the kind's benchmark rate; h36m/amass 25, thesis/cmu keep their own)."),
     split: str = typer.Option("default", "--split", help="Split scheme: default, or mao (h36m/thesis: train S1,S6-S9, val S11, test S5)."),
     stats: str = typer.Option("train", "--stats", help="Normalisation statistics over 'train' or 'all' (the thesis)."),
+    representation: str = typer.Option(
+        "default", "--representation",
+        help="default (the files' own values), or joints for h36m / cmu: per frame the joint positions in mm by FK with the "
+        "global rotation and translation zeroed (h36m_joints66: 22 joints; cmu_joints75: 25 joints), as the 3D-joint papers.",
+    ),  # fmt: skip
     compression: str = typer.Option("none", "--compression", help="none, lzf (h5py only) or gzip / gzip:LEVEL; motion compresses only to ~0.9 of its size."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """Pack a dataset into a store (see docs/architecture.md for the schema)."""
     report = pack(
-        kind, source, output, fps=fps, split=split, stats=stats, compression=compression,
+        kind, source, output, fps=fps, split=split, stats=stats, compression=compression, representation=representation,
         progress=not quiet, warn=lambda m: _console.print(f"[yellow]warning:[/] {m}", highlight=False, soft_wrap=True),
     )  # fmt: skip
     splits = ", ".join(f"{k} {v}" for k, v in sorted(report.split_sizes.items())) or "none"
     rate = report.source_frames / max(report.seconds, 1e-9)
     print(
-        f"wrote {report.output}: {report.sequences} sequences, {report.frames} frames at {report.fps:g} fps "
+        f"wrote {report.output} ({report.representation}): {report.sequences} sequences, {report.frames} frames at {report.fps:g} fps "
         f"(splits: {splits}) in {report.seconds:.1f} s, {rate:,.0f} source frames/s"
     )
 

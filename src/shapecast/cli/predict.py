@@ -18,7 +18,7 @@ def register(app: typer.Typer) -> None:
         checkpoint: Path = typer.Option(None, "--checkpoint", "-c", help="Trained checkpoint (default: the bundled dct_mlp)."),
         model: str = typer.Option(None, "--model", "-m", help="Use a baseline instead (zero_velocity, constant_velocity)."),
         frames: int = typer.Option(25, "--frames", "-n", help="Frames to predict."),
-        action: str = typer.Option(None, "--action", help="Action label, for models trained with action one-hots."),
+        action: str = typer.Option(None, "--action", help="Action label, for models trained with action one-hots (default: the motion's own; none: the no-action input, with a warning)."),
         sequence: str = typer.Option(None, "--sequence", help="Sequence name, for files that hold several (stores, thesis HDF5)."),
         render: Path = typer.Option(None, "--render", help="Also render the result (.gif / .mp4 / .png)."),
         device: str = typer.Option("cpu", "--device", help="cpu, cuda, cuda:1, mps or auto."),
@@ -52,7 +52,12 @@ def register(app: typer.Typer) -> None:
             predictor = Predictor.load(checkpoint, device=device, range_check=range_check)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            result = predictor.predict(motion, frames=frames, action=action)
+            try:
+                result = predictor.predict(motion, frames=frames, action=action)
+            except InputError as e:  # name the file given, not the one the motion was converted from
+                if e.path is None or e.path != motion.source:
+                    raise
+                raise InputError(e.problem, input) from None
         note = predictor.last_range_check.note() if predictor.last_range_check is not None else ""
         for w in caught:
             if str(w.message) != note:

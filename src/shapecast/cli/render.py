@@ -32,6 +32,19 @@ def _frames(spec: str | None) -> slice | None:
     return slice(*parts)
 
 
+def _read(path: Path, sequence: str | None = None):
+    """The SMPL or skeleton motion in ``path``, with ``path`` as its source, so that the renderer's
+    errors name the file given here, not the one it was converted from."""
+    from shapecast.data.formats import SkeletonMotion, read_any
+    from shapecast.data.motion import Motion
+    from shapecast.errors import InputError
+
+    motion = read_any(path, sequence=sequence)
+    if not isinstance(motion, (Motion, SkeletonMotion)):
+        raise InputError(f"{type(motion).__name__} of a mocap rig: retarget it first (shapecast convert)", path)
+    return motion.replace(source=str(path))
+
+
 def register(app: typer.Typer) -> None:
     @app.command("render")
     def render(
@@ -50,18 +63,18 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Render MOTION (with --compare predictions beside it): ground truth, predictions and
         observed frames in their own colours, labelled with frame, time and status."""
-        from shapecast.data.formats import SkeletonMotion, read_any
+        from shapecast.data.formats import SkeletonMotion
         from shapecast.errors import InputError
         from shapecast.rendering import render_comparison, render_skeletons, render_strip
         from shapecast.rendering.render import hips_of
 
-        gt = read_any(motion, sequence=sequence)
+        gt = _read(motion, sequence)
         predictions = {}
         for spec in compare or []:
             name, path = _named(spec)
             if name in predictions:
                 raise InputError(f"two predictions are named {name!r}; use NAME=PATH", path)
-            predictions[name] = read_any(path)
+            predictions[name] = _read(path)
         strip = output.suffix.lower() == ".png"
         if isinstance(gt, SkeletonMotion):
             if any(not isinstance(p, SkeletonMotion) or p.representation != gt.representation for p in predictions.values()):

@@ -42,11 +42,13 @@ def register(app: typer.Typer) -> None:
                 # A problem of no particular file (unknown model, schedule, ...) is the config's.
                 raise InputError(e.problem, config) from None
         if result.out_dir is not None and _is_rank0():
-            val = "  ".join(f"{k}={v:.4f}" for k, v in result.val.items() if k.startswith("euler_"))
-            zv = "  ".join(f"{k}={v:.4f}" for k, v in result.zero_velocity.items() if k.startswith("euler_"))
+            # Joint-position stores validate by MPJPE (their "euler_mean" is only the selection key).
+            prefix, title = ("mpjpe_mm_", "val MPJPE (mm):") if "mpjpe_mm_mean" in result.val else ("euler_", "val Euler error:")
+            val = "  ".join(f"{k}={v:.4f}" for k, v in result.val.items() if k.startswith(prefix))
+            zv = "  ".join(f"{k}={v:.4f}" for k, v in result.zero_velocity.items() if k.startswith(prefix))
             _out.print(f"{'interrupted' if result.interrupted else 'done'} at step {result.step} in {result.wall_s:.1f} s; checkpoints in {result.out_dir}")
             if val:
-                _out.print(f"val Euler error:   {val}")
+                _out.print(f"{title:<18} {val}")
             if zv:
                 _out.print(f"zero-velocity:     {zv}")
 

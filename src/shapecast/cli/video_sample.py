@@ -10,7 +10,7 @@ from shapecast.sample_data import VIDEO_SMPL
 
 
 def build_video_sample_command(
-    videos: Path = typer.Option(Path("../shared/data/video"), "--videos", help="Folder of the videos (*.mp4, *.mov, ...); a LICENSE* file beside them is stored with the motion."),
+    videos: Path = typer.Option(..., "--videos", help="Folder of the videos (*.mp4, *.mov, ...); a LICENSE* file beside them is stored with the motion."),
     output: Path = typer.Option(VIDEO_SMPL, "-o", "--output", help="Store to write (default: the bundled one)."),
     fps: float = typer.Option(25.0, "--fps", help="Frame rate of the store."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),

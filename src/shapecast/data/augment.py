@@ -7,7 +7,8 @@ root-yaw canonicalisation, plus ``Augmentation``, the training-time settings tha
   pairs lie apart (x for all three built-in skeletons). Reflecting a rotation R by M = diag(-1, 1, 1)
   gives M R M, whose axis-angle is (a, -b, -c) for R's (a, b, c): M exp([w]) M = exp([-M w]) since
   -M is a rotation. The same holds for the row-vector files (their matrix is the transpose), and
-  translation columns flip their x value.
+  translation columns flip their x value; joint positions (``h36m_joints66``, ...) swap with their
+  twin joint and flip x.
 - ``change_speed`` / ``sample_frames``: a motion at fractional frame positions, rotations by slerp
   between the two neighbouring frames, translation linearly; whole positions are copied exactly.
 - ``canonical_yaw`` / ``rotate_yaw``: every frame of a sequence rotated about the vertical axis so
@@ -94,7 +95,8 @@ def mirror_columns(rep_name: str) -> tuple[torch.Tensor, torch.Tensor]:
     axis = int((rest[pairs] - rest[[twin[j] for j in pairs]]).abs().sum(0).argmax())
     source = torch.arange(rep.dim)
     sign = torch.ones(rep.dim)
-    flip = torch.tensor([-1.0 if c != axis else 1.0 for c in range(3)])
+    # A rotation keeps its component along the axis and flips the others; a position the reverse.
+    flip = torch.tensor([(-1.0 if c != axis else 1.0) * (-1.0 if rep.is_positions else 1.0) for c in range(3)])
     for j in range(rep.num_joints):
         cols = rep.rotation_start + 3 * j + torch.arange(3)
         source[cols] = rep.rotation_start + 3 * twin[j] + torch.arange(3)
@@ -122,6 +124,8 @@ def sample_frames(table: torch.Tensor, positions: torch.Tensor, rep: Representat
     weight = (positions - lower).to(table.dtype)
     a, b = table[lower], table[upper]
     out = a + weight[..., None] * (b - a)
+    if not rep.rotation_dims:  # joint positions: linear is all
+        return torch.where((weight == 0)[..., None], a, out)
     rot = slice(rep.rotation_start, rep.rotation_start + 3 * rep.num_joints)
     shape = (*positions.shape, rep.num_joints, 3)
     slerped = rotvec_slerp(a[..., rot].reshape(shape), b[..., rot].reshape(shape), weight[..., None].expand(shape[:-1]))

@@ -37,7 +37,10 @@ class Motion:
     predicted_from: int | None = None
 
     def __post_init__(self):
-        poses = np.asarray(self.poses, dtype=np.float32)
+        with np.errstate(over="ignore"):  # values beyond float32 become Inf, refused below
+            poses = np.asarray(self.poses, dtype=np.float32)
+            betas = np.asarray(self.betas, dtype=np.float32).reshape(-1)
+            trans = None if self.trans is None else np.asarray(self.trans, dtype=np.float32)
         if poses.ndim == 2 and poses.shape[1] == NUM_JOINTS * 3:
             poses = poses.reshape(-1, NUM_JOINTS, 3)
         if poses.ndim != 3 or poses.shape[1:] != (NUM_JOINTS, 3):
@@ -45,10 +48,9 @@ class Motion:
         t = poses.shape[0]
         if t < 1:
             raise InputError("motion has no frames", self.source or None)
-        betas = np.asarray(self.betas, dtype=np.float32).reshape(-1)
         if betas.shape != (NUM_BETAS,):
             raise InputError(f"betas must have 10 values, got {betas.shape[0]}", self.source or None)
-        trans = np.zeros((t, 3), np.float32) if self.trans is None else np.asarray(self.trans, dtype=np.float32)
+        trans = np.zeros((t, 3), np.float32) if trans is None else trans
         if trans.shape != (t, 3):
             raise InputError(f"trans must be ({t}, 3), got {trans.shape}", self.source or None)
         for name, arr in (("poses", poses), ("betas", betas), ("trans", trans)):

@@ -2,7 +2,9 @@
 
 Each dataset kind is a ``PackKind`` in a small registry: how to list its source files, how to
 read one file into sequences, its representation, its split schemes and its default frame rate.
-Built in: ``amass``, ``thesis``, ``h36m``, ``cmu``. Other packages add kinds with
+Built in: ``amass``, ``thesis``, ``h36m``, ``cmu``; ``h36m`` and ``cmu`` also pack as joint
+positions (``representation="joints"``: ``h36m_joints66`` / ``cmu_joints75``, computed after any
+resampling, so rotations are interpolated on SO(3) first). Other packages add kinds with
 ``register_pack_kind``; modules named in ``PLUGIN_MODULES`` are imported (if they exist) before
 the registry is listed, so e.g. ``shapecast.retarget.pack`` can register ``bvh``.
 """
@@ -21,11 +23,22 @@ from shapecast.data.formats.h36m import H36M_ACTIONS, H36M_SPLITS, H36M_SUBJECTS
 from shapecast.data.formats.skeleton_motion import SkeletonMotion
 from shapecast.data.formats.thesis import THESIS_ACTIONS, iter_thesis_h5
 from shapecast.data.motion import Motion
+from shapecast.data.representation import JOINT_REPRESENTATIONS
 from shapecast.data.resample import resample
 from shapecast.data.store import StoreWriter
 from shapecast.errors import InputError
 
-__all__ = ["PackItem", "PackKind", "PackReport", "register_pack_kind", "get_pack_kind", "pack_kinds", "pack", "AMASS_SPLITS"]
+__all__ = [
+    "PackItem",
+    "PackKind",
+    "PackReport",
+    "register_pack_kind",
+    "get_pack_kind",
+    "pack_kinds",
+    "pack",
+    "pack_representation",
+    "AMASS_SPLITS",
+]
 
 PLUGIN_MODULES = ("shapecast.retarget.pack",)
 
@@ -261,11 +274,24 @@ for _kind in (
     register_pack_kind(_kind)
 
 
+def pack_representation(kind: PackKind, representation: str | None) -> str:
+    """The store representation of ``kind`` packed as ``representation``: None / ``default`` /
+    the kind's own -> its own; ``joints`` (or the name itself) -> its joint-position layout."""
+    if representation in (None, "", "default", kind.representation):
+        return kind.representation
+    joints = JOINT_REPRESENTATIONS.get(kind.representation)
+    if joints is not None and representation in ("joints", joints):
+        return joints
+    known = ", ".join(["default", *(["joints"] if joints else [])])
+    raise InputError(f"kind {kind.name} has no representation {representation!r} (has: {known})")
+
+
 @dataclass
 class PackReport:
     output: Path
     kind: str
     fps: float
+    representation: str = ""
     sequences: int = 0
     frames: int = 0
     source_frames: int = 0
@@ -283,11 +309,14 @@ def pack(
     split: str = "default",
     stats: str = "train",
     compression: str | None = "none",
+    representation: str | None = None,
     progress: bool = True,
     warn: Callable[[str], None] | None = None,
 ) -> PackReport:
-    """Pack ``source`` of dataset ``kind`` into the store ``output``; see ``shapecast pack --help``."""
+    """Pack ``source`` of dataset ``kind`` into the store ``output``; see ``shapecast pack --help``.
+    ``representation``: None (the kind's own) or ``joints`` (h36m, cmu: joint positions in mm)."""
     k = get_pack_kind(kind)
+    rep_name = pack_representation(k, representation)
     source = Path(source)
     if not source.exists():
         raise InputError("source not found", source)
@@ -310,7 +339,7 @@ def pack(
     t0 = time.perf_counter()
     files = k.list_sources(source, _warn)
     target_fps = fps if fps is not None else k.default_fps
-    report = PackReport(Path(output), kind, 0.0, warnings=warnings)
+    report = PackReport(Path(output), kind, 0.0, rep_name, warnings=warnings)
     writer: StoreWriter | None = None
     unassigned = 0
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
@@ -323,10 +352,12 @@ def pack(
                 for item in k.read(path, source, _warn):
                     report.source_frames += item.motion.num_frames
                     motion = resample(item.motion, target_fps)
+                    if rep_name != k.representation:
+                        motion = motion.as_joint_positions(rep_name)
                     if writer is None:
                         report.fps = motion.fps
                         writer = StoreWriter(
-                            output, kind=kind, representation=k.representation, fps=motion.fps,
+                            output, kind=kind, representation=rep_name, fps=motion.fps,
                             acknowledgement=k.acknowledgement, compression=compression, actions=k.actions,
                             attrs={"split_scheme": split, "source_root": str(source), "canonical_smpl": k.canonical_smpl},
                         )  # fmt: skip

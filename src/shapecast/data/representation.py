@@ -8,19 +8,37 @@
   0.05644 m), [3:6] root orientation, then joints 1..37 likewise.
 
 For h36m99 and cmu117 the rotations of joints 0..J-1 are the columns 3 : 3+3J, joint-major.
+
+Joint positions, as the 3D-joint papers (Mao et al. 2019 and later) forecast them: per frame the
+positions by this package's FK of an exponential-map file with the global rotation and
+translation zeroed, of the joints those papers keep, x y z per joint, millimetres. They have no
+rotation, root or translation columns.
+
+- ``h36m_joints66``: from h36m99, the 22 joints of H3.6M-32 that move once the root is zeroed
+  (``H36M_MAO_PREDICTED``: the others are fixed or sit on another joint); skeleton ``h36m22``.
+- ``cmu_joints75``: from cmu117, the 25 joints of Mao et al.'s CMU code (``CMU_MAO_PREDICTED``);
+  skeleton ``cmu25``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
+import numpy as np
 import torch
 
-from shapecast.body.skeletons import CMU_UNIT_M, H36M_UNIT_M, cmu_skeleton, h36m_skeleton
+from shapecast.body.skeletons import (
+    CMU_MAO_PREDICTED,
+    CMU_UNIT_M,
+    H36M_MAO_PREDICTED,
+    H36M_UNIT_M,
+    skeleton_by_name,
+)
 from shapecast.geometry.rotations import rotvec_to_rotmat
 from shapecast.geometry.skeleton import Skeleton, rowvec_local_rotmats
 
-__all__ = ["Representation", "REPRESENTATIONS", "get_representation"]
+__all__ = ["Representation", "REPRESENTATIONS", "JOINT_REPRESENTATIONS", "get_representation"]
 
 
 @dataclass(frozen=True)
@@ -32,6 +50,10 @@ class Representation:
     root_orientation_dims: columns of the root orientation (zeroed by the thesis loss and the
     Euler protocol); rotation_start: first rotation column; rowvec: the file's convention;
     translation_unit_m: metres per unit of the translation columns.
+
+    Joint-position layouts: source: the rotation representation they are computed from;
+    source_joints: the source skeleton's joints kept, in column order (J = num_joints of them);
+    position_unit_m: metres per unit of the position columns. Their ``rotation_dims`` is empty.
     """
 
     name: str
@@ -43,24 +65,40 @@ class Representation:
     rotation_start: int
     rowvec: bool
     translation_unit_m: float = 1.0
+    source: str = ""
+    source_joints: tuple[int, ...] = ()
+    position_unit_m: float = 1.0
+
+    @property
+    def is_positions(self) -> bool:
+        """The features are joint positions (no rotations)."""
+        return bool(self.source)
 
     @property
     def rotation_dims(self) -> tuple[int, ...]:
-        """All columns that are exponential maps (root orientation included)."""
+        """All columns that are exponential maps (root orientation included); empty for positions."""
+        if self.is_positions:
+            return ()
         return tuple(range(self.rotation_start, self.rotation_start + 3 * self.num_joints))
 
     def check(self, features: torch.Tensor) -> None:
         if features.shape[-1] != self.dim:
             raise ValueError(f"{self.name} features have {self.dim} values per frame, got {features.shape[-1]}")
 
+    def _check_rotations(self) -> None:
+        if self.is_positions:
+            raise ValueError(f"{self.name} holds joint positions, not rotations")
+
     def features_to_rotvecs(self, features: torch.Tensor) -> torch.Tensor:
         """(..., D) -> (..., J, 3) exponential maps as stored (root first)."""
+        self._check_rotations()
         self.check(features)
         rot = features[..., self.rotation_start : self.rotation_start + 3 * self.num_joints]
         return rot.reshape(*features.shape[:-1], self.num_joints, 3)
 
     def features_to_local_rotmats(self, features: torch.Tensor) -> torch.Tensor:
         """(..., D) -> (..., J, 3, 3) local rotations in shapecast's column-vector convention."""
+        self._check_rotations()
         rotvecs = self.features_to_rotvecs(torch.as_tensor(features))
         return rowvec_local_rotmats(rotvecs) if self.rowvec else rotvec_to_rotmat(rotvecs)
 
@@ -82,16 +120,20 @@ class Representation:
         return out
 
     def skeleton(self, betas=None) -> Skeleton:
-        """The fixed skeleton (h36m/cmu) or the SMPL-24 skeleton of ``betas``."""
+        """The fixed skeleton (h36m/cmu, or the joint subset of a position layout) or the SMPL-24
+        skeleton of ``betas``."""
         if self.skeleton_name == "smpl24":
             from shapecast.body.smpl import smpl_skeleton
 
             return smpl_skeleton(betas)
-        return h36m_skeleton() if self.skeleton_name == "h36m32" else cmu_skeleton()
+        return skeleton_by_name(self.skeleton_name)
 
     def joints_m(self, features: torch.Tensor, trans: torch.Tensor | None = None, betas=None) -> torch.Tensor:
-        """FK: (..., D) features -> (..., J, 3) joint positions in metres."""
+        """FK: (..., D) features -> (..., J, 3) joint positions in metres (positions: as stored)."""
         features = torch.as_tensor(features)
+        if self.is_positions:
+            self.check(features)
+            return features.reshape(*features.shape[:-1], self.num_joints, 3) * self.position_unit_m
         if self.skeleton_name == "smpl24":
             from shapecast.body.smpl import smpl_joints_m
 
@@ -103,12 +145,69 @@ class Representation:
         _, pos = self.skeleton().forward(rotmats, self.root_position_m(features))
         return pos
 
+    def full_joints_m(self, features: torch.Tensor) -> torch.Tensor:
+        """Position layouts: (..., D) -> (..., J_source, 3) metres, every joint of the source
+        skeleton as the 3D protocols fill them in: the kept joints as stored, each dropped joint
+        that is the same point as a kept one (zero offset from it, or a twin sibling) copied from
+        it, the others at their rest position (with the root zeroed they do not move: the root,
+        its zero-offset children, joints below rotation-free hip joints). Other layouts: ``joints_m``
+        with the root zeroed."""
+        features = torch.as_tensor(features)
+        if not self.is_positions:
+            return self.joints_m(self.zero_root(features, translation=True))
+        kept = self.joints_m(features)
+        rest, source_of = _source_fill(self.name)
+        out = torch.as_tensor(rest, dtype=kept.dtype, device=kept.device).expand(*kept.shape[:-2], *rest.shape).clone()
+        out[..., list(self.source_joints), :] = kept
+        copied = [d for d, q in enumerate(source_of) if q >= 0]
+        out[..., copied, :] = out[..., [source_of[d] for d in copied], :]
+        return out
+
+    def from_source(self, features: torch.Tensor) -> torch.Tensor:
+        """Position layouts: (..., D_source) features of ``source`` -> (..., D) joint positions, by
+        FK with the global rotation and translation zeroed, the kept joints in position units."""
+        if not self.is_positions:
+            raise ValueError(f"{self.name} is not a joint-position representation")
+        src = get_representation(self.source)
+        features = torch.as_tensor(features)
+        joints = src.joints_m(src.zero_root(features, translation=True))[..., list(self.source_joints), :]
+        return (joints / self.position_unit_m).reshape(*features.shape[:-1], self.dim)
+
 
 REPRESENTATIONS: dict[str, Representation] = {
     "smpl72": Representation("smpl72", 72, "smpl24", 24, (), (0, 1, 2), 0, False),
     "h36m99": Representation("h36m99", 99, "h36m32", 32, (0, 1, 2), (3, 4, 5), 3, True, H36M_UNIT_M),
     "cmu117": Representation("cmu117", 117, "cmu38", 38, (0, 1, 2), (3, 4, 5), 3, True, CMU_UNIT_M),
+    "h36m_joints66": Representation(
+        "h36m_joints66", 66, "h36m22", 22, (), (), 0, False, source="h36m99", source_joints=H36M_MAO_PREDICTED, position_unit_m=1e-3
+    ),
+    "cmu_joints75": Representation(
+        "cmu_joints75", 75, "cmu25", 25, (), (), 0, False, source="cmu117", source_joints=CMU_MAO_PREDICTED, position_unit_m=1e-3
+    ),
 }
+JOINT_REPRESENTATIONS = {"h36m99": "h36m_joints66", "cmu117": "cmu_joints75"}
+"""The joint-position layout of each exponential-map layout (``shapecast pack --representation joints``)."""
+
+
+@lru_cache(maxsize=None)
+def _source_fill(name: str) -> tuple[np.ndarray, tuple[int, ...]]:
+    """For ``full_joints_m`` of position layout ``name``: the source skeleton's rest positions
+    (J_source, 3) metres and, per source joint, the kept source joint it is copied from (-1: none,
+    kept or fixed)."""
+    rep = REPRESENTATIONS[name]
+    skeleton = get_representation(rep.source).skeleton()
+    kept = set(rep.source_joints)
+    zero = [bool(np.allclose(o, 0.0)) for o in skeleton.offsets_m]
+    source_of = [-1] * skeleton.num_joints
+    for d, p in enumerate(skeleton.parents):
+        if d in kept or p < 0:
+            continue
+        if zero[d]:  # the same point as its parent, which precedes it
+            source_of[d] = p if p in kept else source_of[p]
+        else:
+            twins = [q for q in kept if skeleton.parents[q] == p and np.allclose(skeleton.offsets_m[q], skeleton.offsets_m[d])]
+            source_of[d] = twins[0] if twins else -1
+    return skeleton.rest_positions_m(), tuple(source_of)
 
 
 def get_representation(name: str) -> Representation:

@@ -68,14 +68,16 @@ def resample_linear(values: np.ndarray, src_fps: float, dst_fps: float) -> np.nd
 
 
 def resample_features(features: np.ndarray, rep: Representation, src_fps: float, dst_fps: float) -> np.ndarray:
-    """(T, D) flat features of ``rep`` -> (T', D): rotation columns on SO(3), translation linearly."""
+    """(T, D) flat features of ``rep`` -> (T', D): rotation columns on SO(3), translation (and joint
+    positions) linearly."""
     k = integer_step(src_fps, dst_fps)
     if k is not None:
         return features[::k]
     out = np.empty((sample_times(features.shape[0], src_fps, dst_fps)[0].shape[0], features.shape[1]), features.dtype)
     rot = list(rep.rotation_dims)
-    rotvecs = features[:, rot].reshape(features.shape[0], rep.num_joints, 3)
-    out[:, rot] = resample_rotvecs(rotvecs, src_fps, dst_fps).reshape(out.shape[0], -1)
+    if rot:
+        rotvecs = features[:, rot].reshape(features.shape[0], len(rot) // 3, 3)
+        out[:, rot] = resample_rotvecs(rotvecs, src_fps, dst_fps).reshape(out.shape[0], -1)
     other = [c for c in range(features.shape[1]) if c not in set(rot)]
     if other:
         out[:, other] = resample_linear(features[:, other], src_fps, dst_fps)

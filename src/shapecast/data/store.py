@@ -24,7 +24,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-import shapecast
+from shapecast._version import __version__
 from shapecast.data.formats.skeleton_motion import SkeletonMotion
 from shapecast.data.motion import Motion
 from shapecast.data.representation import Representation, get_representation
@@ -128,7 +128,7 @@ class StoreWriter:
         a["fps"] = self.fps
         a["feature_dim"] = self.rep.dim
         a["acknowledgement"] = acknowledgement
-        a["created_by"] = f"shapecast {getattr(shapecast, '__version__', '')}".strip()
+        a["created_by"] = f"shapecast {__version__}"
         for key, value in (attrs or {}).items():
             a[key] = value
         if self.rep.skeleton_name != "smpl24":
@@ -444,9 +444,6 @@ class Store:
             )  # fmt: skip
         except InputError as e:  # the bad values are in this store, not in the file the sequence came from
             raise InputError(f"sequence {name!r}: {e.problem}", self.path) from None
-
-    def total_frames(self, split: str | None = None) -> int:
-        return sum(self.num_frames(n) for n in self.sequence_names(split))
 
     def close(self) -> None:
         self._file.close()

@@ -89,6 +89,8 @@ def floored_std(std: torch.Tensor, rep: Representation, floor: float, constant: 
     Each joint's 3 exponential-map values share one scale, the larger of ``floor`` (radians) and
     the root mean square of their stds, so a rotation is scaled the same whichever way its axis
     points; each translation column is at least ``TRANSLATION_STD_FLOOR_M`` in its own units.
+    Joint-position layouts (``h36m_joints66``, ...): each joint's x y z share one scale likewise,
+    at least ``floor`` metres, so a joint's normalised error is its distance over that scale.
     ``constant`` (D,) bool: columns the store marks constant (their stored std of 1 is a
     placeholder) count as std 0. Why: a column that barely moves in training would turn any real
     motion into huge inputs; floored, |(x - mean) / scale| <= (pi + |mean|) / floor for any
@@ -98,9 +100,12 @@ def floored_std(std: torch.Tensor, rep: Representation, floor: float, constant: 
         return std
     moving = std if constant is None else torch.where(torch.as_tensor(constant, dtype=torch.bool), 0.0, std)
     out = moving.clone()
-    rot = list(rep.rotation_dims)
-    per_joint = moving[rot].reshape(rep.num_joints, 3).square().mean(-1).sqrt().clamp(min=floor)
-    out[rot] = per_joint.repeat_interleave(3)
+    if rep.is_positions:
+        cols, floor_units = list(range(rep.dim)), floor / rep.position_unit_m
+    else:
+        cols, floor_units = list(rep.rotation_dims), floor
+    per_joint = moving[cols].reshape(-1, 3).square().mean(-1).sqrt().clamp(min=floor_units)
+    out[cols] = per_joint.repeat_interleave(3)
     if rep.translation_dims:
         dims = list(rep.translation_dims)
         out[dims] = moving[dims].clamp(min=TRANSLATION_STD_FLOOR_M / rep.translation_unit_m)
@@ -277,9 +282,6 @@ class WindowDataset(Dataset):
         if self.random_crop:  # an epoch: every window once on average / every sequence once
             return self.samples_per_epoch or (self.num_windows if self.weighting == "windows" else len(self.names))
         return int(sum((nv + self.stride - 1) // self.stride for nv in self.nvalid))
-
-    def set_epoch(self, epoch: int) -> None:
-        self.epoch = int(epoch)
 
     # --- drawing ----------------------------------------------------------------------------
     def _starts_to_index(self, seq: torch.Tensor, k: torch.Tensor, gen: torch.Generator | None) -> tuple[torch.Tensor, torch.Tensor]:

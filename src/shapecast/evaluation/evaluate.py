@@ -14,6 +14,14 @@ and ground truth go through the normalise -> un-normalise round trip of the publ
 - ``mpjpe_mm``: mean joint error of each predicted frame by FK with the sequence's skeleton (SMPL:
   its betas), root orientation and translation zeroed in both (as Mao et al.'s Human3.6M protocol).
 
+The Euler filter's std is the ground truth's by default, the prediction's with
+``std_filter="prediction"`` (``shapecast.evaluation.metrics.STD_FILTERS``).
+
+Joint-position stores (``h36m_joints66``, ``cmu_joints75``) have no angles: they are scored by
+``mpjpe_mm`` alone (``POSITION_METRICS``), on the positions as stored, over the joints of the
+skeleton they come from, filled in as the 3D protocols do (``Representation.full_joints_m``), so
+the same motion scores the same on its exp-map store and its joint store.
+
 Root columns (translation and orientation) never count. Results: mean over windows per action;
 ``average`` is the mean over actions.
 """
@@ -28,15 +36,32 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from shapecast.data.representation import Representation
+from shapecast.data.representation import Representation, get_representation
 from shapecast.errors import InputError
-from shapecast.evaluation.metrics import euler_features, expmap_error, kept_columns, masked_l2, mpjpe_mm, normalised_mse
+from shapecast.evaluation.metrics import STD_FILTERS, euler_features, expmap_error, kept_columns, masked_l2, mpjpe_mm, normalised_mse
 from shapecast.evaluation.protocols import Protocol, SequenceRef, horizon_frames
 
-__all__ = ["METRICS", "EvalData", "EvalResult", "load_eval_data", "evaluate_predictor", "evaluate_predictors", "model_label"]
+__all__ = [
+    "METRICS",
+    "POSITION_METRICS",
+    "metrics_for",
+    "EvalData",
+    "EvalResult",
+    "load_eval_data",
+    "evaluate_predictor",
+    "evaluate_predictors",
+    "model_label",
+]
 
 METRICS = ("euler", "euler_all", "expmap", "expmap_all", "expmap_norm_mse", "mpjpe_mm")
+POSITION_METRICS = ("mpjpe_mm",)
+"""The metrics of joint-position stores: the others compare rotations, which they do not hold."""
 WHOLE_WINDOW = {"euler_all", "expmap_all", "expmap_norm_mse"}
+
+
+def metrics_for(rep: Representation) -> tuple[str, ...]:
+    """The metrics a store of representation ``rep`` is scored by."""
+    return POSITION_METRICS if rep.is_positions else METRICS
 
 
 @dataclass
@@ -95,6 +120,7 @@ class EvalResult:
     curves: dict[str, dict[str, np.ndarray]]
     windows: dict[str, int]
     distinct: dict[str, int] = field(default_factory=dict)
+    nearest_horizons: bool = False  # any-fps protocols: a horizon reads the nearest predicted frame
 
     def average(self) -> dict[str, np.ndarray]:
         """{metric: mean over actions of the per-action curves}."""
@@ -103,7 +129,7 @@ class EvalResult:
 
     def value(self, action: str, metric: str, horizon_ms: float) -> float:
         curve = self.average()[metric] if action == "average" else self.curves[action][metric]
-        return float(curve[horizon_frames(horizon_ms, self.fps) - 1])
+        return float(curve[horizon_frames(horizon_ms, self.fps, nearest=self.nearest_horizons) - 1])
 
 
 def model_label(predictor) -> str:
@@ -125,22 +151,32 @@ class _Truth:
 
     raw, gt: (B, O + P, D) ground truth as stored and round-tripped (constant columns -> mean);
     betas: (B, 10) or None. The angle metrics use the round trip (Martinez et al.'s code); MPJPE
-    uses the raw values, as Mao et al.'s protocol reads the files directly."""
+    uses the raw values, as Mao et al.'s protocol reads the files directly. std_filter: whose
+    Euler std picks the Euler columns (``STD_FILTERS``). Joint-position stores: MPJPE only."""
 
-    def __init__(self, raw: torch.Tensor, gt: torch.Tensor, observed: int, data: EvalData, betas: torch.Tensor | None):
+    def __init__(self, raw: torch.Tensor, gt: torch.Tensor, observed: int, data: EvalData, betas: torch.Tensor | None, std_filter: str = "truth"):
         rep = data.representation
-        self.observed, self.rep, self.betas = observed, rep, betas
+        self.observed, self.rep, self.betas, self.std_filter = observed, rep, betas, std_filter
+        self.joints_m = self._joints_m(raw[:, observed:])
+        self.angles = not rep.is_positions
+        if not self.angles:
+            return
         self.ignored = list(rep.translation_dims) + list(rep.root_orientation_dims)
         self.future = gt[:, observed:]
         euler = euler_features(gt.double(), rep.rotation_start)
-        self.euler_future = euler[:, observed:]
+        self.euler_observed, self.euler_future = euler[:, :observed], euler[:, observed:]
         self.keep_future = kept_columns(self.euler_future, self.ignored)  # the protocol: std over predicted frames
         self.keep_window = kept_columns(euler, self.ignored)  # the thesis's whole-window metric
         self.mean = torch.as_tensor(data.mean, device=gt.device)
         self.std = torch.as_tensor(data.std, device=gt.device)
-        self.joints_m = rep.joints_m(rep.zero_root(raw[:, observed:], translation=True), betas=betas)
         p = self.future.shape[1]
         self.window_frames = torch.arange(observed + 1, observed + p + 1, device=gt.device, dtype=torch.float64)
+
+    def _joints_m(self, raw: torch.Tensor) -> torch.Tensor:
+        """(B, P, D) as stored -> (B, P, J, 3) metres, root zeroed (positions: filled in to the source skeleton)."""
+        if self.rep.is_positions:
+            return self.rep.full_joints_m(raw)
+        return self.rep.joints_m(self.rep.zero_root(raw, translation=True), betas=self.betas)
 
     def window_mean(self, future_errors: torch.Tensor) -> torch.Tensor:
         """(B, P) errors of the predicted frames -> (B, P): mean over the window up to each predicted
@@ -149,17 +185,25 @@ class _Truth:
 
     def metrics(self, raw_future: torch.Tensor, future: torch.Tensor, mpjpe_joints) -> dict[str, torch.Tensor]:
         """raw_future, future: (B, P, D) prediction as returned and round-tripped -> {metric: (B, P)}."""
-        euler_sq = (euler_features(future.double(), self.rep.rotation_start) - self.euler_future) ** 2
+        mpjpe = mpjpe_mm(self._joints_m(raw_future), self.joints_m, mpjpe_joints).double()
+        if not self.angles:
+            return {"mpjpe_mm": mpjpe}
+        pred_euler = euler_features(future.double(), self.rep.rotation_start)
+        euler_sq = (pred_euler - self.euler_future) ** 2
+        if self.std_filter == "prediction":  # the std of what the model predicted (Martinez et al.'s translate.py)
+            keep_future = kept_columns(pred_euler, self.ignored)
+            keep_window = kept_columns(torch.cat([self.euler_observed, pred_euler], dim=1), self.ignored)
+        else:
+            keep_future, keep_window = self.keep_future, self.keep_window
         expmap = expmap_error(future, self.future, self.ignored)
         nmse = normalised_mse((future - self.mean) / self.std, (self.future - self.mean) / self.std, self.ignored)
-        pred_joints = self.rep.joints_m(self.rep.zero_root(raw_future, translation=True), betas=self.betas)
         return {
-            "euler": masked_l2(euler_sq, self.keep_future),
-            "euler_all": self.window_mean(masked_l2(euler_sq, self.keep_window)),
+            "euler": masked_l2(euler_sq, keep_future),
+            "euler_all": self.window_mean(masked_l2(euler_sq, keep_window)),
             "expmap": expmap.double(),
             "expmap_all": self.window_mean(expmap),
             "expmap_norm_mse": self.window_mean(nmse),
-            "mpjpe_mm": mpjpe_mm(pred_joints, self.joints_m, mpjpe_joints).double(),
+            "mpjpe_mm": mpjpe,
         }
 
 
@@ -177,12 +221,18 @@ def evaluate_predictors(
     batch_size: int = 256,
     device: str | torch.device = "cpu",
     progress=None,
+    std_filter: str = "truth",
 ) -> list[EvalResult]:
     """Run every predictor (``predict_features(past (B, T_in, D) un-normalised, frames)``,
     ``past_frames``, ``fps``) on the protocol's windows of ``data``; the ground truth side of every
-    metric is computed once per batch of windows. ``progress``: an optional rich Progress."""
+    metric is computed once per batch of windows. ``progress``: an optional rich Progress.
+    An any-fps protocol runs at the store's rate (``Protocol.at_fps``); ``windows``, if given,
+    must be of that protocol. std_filter: ``truth`` | ``prediction``, see ``STD_FILTERS``."""
     if protocol.fps is not None and abs(data.fps - protocol.fps) > 1e-6:
         raise InputError(f"protocol {protocol.name} is defined at {protocol.fps:g} fps, the store has {data.fps:g} fps", data.path)
+    if std_filter not in STD_FILTERS:
+        raise InputError(f"--std-filter must be one of {', '.join(STD_FILTERS)}, got {std_filter!r}")
+    protocol = protocol.at_fps(data.fps)
     for p in predictors:
         _check_predictor(p, data)
     if windows is None:
@@ -195,7 +245,11 @@ def evaluate_predictors(
     device = torch.device(device)
     const = torch.as_tensor(data.constant_dims, dtype=torch.bool, device=device)
     mean = torch.as_tensor(data.mean, dtype=torch.float32, device=device)
-    mpjpe_joints = protocol.mpjpe_joints.get(data.representation.skeleton_name)
+    rep = data.representation
+    # Joint stores are scored on their source skeleton (full_joints_m): its joint choice applies.
+    scored_skeleton = get_representation(rep.source).skeleton_name if rep.is_positions else rep.skeleton_name
+    mpjpe_joints = protocol.mpjpe_joints.get(scored_skeleton)
+    metrics = metrics_for(rep)
 
     def roundtrip(x: torch.Tensor) -> torch.Tensor:
         return torch.where(const, mean, x)
@@ -220,7 +274,7 @@ def evaluate_predictors(
             if data.representation.skeleton_name == "smpl24":
                 betas = torch.as_tensor(np.stack([data.betas.get(w.sequence, np.zeros(10, np.float32)) for w in chunk]), device=device)
             raw = seg[:, context - obs :]
-            truth = _Truth(raw, roundtrip(raw), obs, data, betas)
+            truth = _Truth(raw, roundtrip(raw), obs, data, betas, std_filter)
             for k, (p, ctx) in enumerate(zip(predictors, contexts)):
                 future = _predict(p, seg[:, context - ctx : context], fut, action)
                 if tuple(future.shape) != (len(chunk), fut, seg.shape[-1]):
@@ -236,8 +290,8 @@ def evaluate_predictors(
     counts = {a: len(w) for a, w in windows.items()}
     return [
         EvalResult(
-            model_label(p), protocol.name, data.fps, {a: {m: (s[a][m] / counts[a]).cpu().numpy() for m in METRICS} for a in windows},
-            counts, {a: len(d) for a, d in distinct.items()},
+            model_label(p), protocol.name, data.fps, {a: {m: (s[a][m] / counts[a]).cpu().numpy() for m in metrics} for a in windows},
+            counts, {a: len(d) for a, d in distinct.items()}, nearest_horizons=protocol.fps is None,
         )
         for p, s in zip(predictors, sums)
     ]

@@ -16,6 +16,7 @@ from shapecast.geometry.rotations import rotvec_to_euler_protocol
 
 __all__ = [
     "STD_THRESHOLD",
+    "STD_FILTERS",
     "euler_features",
     "euler_error",
     "expmap_error",
@@ -27,6 +28,11 @@ __all__ = [
 
 STD_THRESHOLD = 1e-4
 """Columns whose ground-truth std is not above this are left out of the Euler error (the protocol)."""
+
+STD_FILTERS = ("truth", "prediction")
+"""Which side's Euler std over the scored frames picks the columns of the Euler error: the ground
+truth's (the protocol as benchmarks state it, the published zero-velocity rows) or the
+prediction's (the published models' code: Martinez et al.'s translate.py)."""
 
 
 def _column_mask(dim: int, ignored: slice | list[int] | tuple[int, ...], device) -> torch.Tensor:
@@ -67,21 +73,25 @@ def euler_error(
     rotation_start: int,
     ignored: slice | list[int] | tuple[int, ...],
     threshold: float = STD_THRESHOLD,
+    std_filter: str = "truth",
 ) -> torch.Tensor:
-    """Euler-angle error of the Human3.6M protocol (benchmarks.md section 1), per frame.
+    """Euler-angle error of the Human3.6M protocol of Martinez et al. 2017, per frame.
 
     pred, gt: (B, T, D) un-normalised exp-map features of B windows over the T frames to score.
     Each triple from ``rotation_start`` is turned into Euler angles; ``ignored`` columns (root
     translation and orientation: 0:6 for H3.6M, 0:3 for smpl72) are set to zero in both; of the
-    rest, the columns whose ground-truth Euler std over the T frames of the window exceeds
-    ``threshold`` are kept; the error of a frame is the L2 norm over the kept columns.
-    Computed in float64. Returns (B, T) radians.
+    rest, the columns whose Euler std over the T frames of the window exceeds ``threshold`` are
+    kept, the std of the ground truth (``std_filter="truth"``) or of the prediction
+    (``"prediction"``, see ``STD_FILTERS``); the error of a frame is the L2 norm over the kept
+    columns. Computed in float64. Returns (B, T) radians.
     """
     if pred.shape != gt.shape or pred.ndim != 3:
         raise ValueError(f"pred {tuple(pred.shape)} and gt {tuple(gt.shape)} must be the same (B, T, D)")
+    if std_filter not in STD_FILTERS:
+        raise ValueError(f"std_filter must be one of {', '.join(STD_FILTERS)}, got {std_filter!r}")
     pred_e = euler_features(pred.double(), rotation_start)
     gt_e = euler_features(gt.double(), rotation_start)
-    keep = kept_columns(gt_e, ignored, threshold)  # zeroed columns have std 0: never kept
+    keep = kept_columns(gt_e if std_filter == "truth" else pred_e, ignored, threshold)  # ignored columns: never kept
     return masked_l2((pred_e - gt_e) ** 2, keep)
 
 

@@ -1,12 +1,25 @@
 """Evaluation protocols by name: which test windows, how many frames observed and predicted, which horizons.
 
 ``martinez8`` and ``mao256`` draw their windows exactly as the published Human3.6M protocols
-(``../shared/docs/benchmarks.md`` sections 1-2): per action, a fresh
+(Martinez et al. 2017; Mao et al. 2019): per action, a fresh
 ``numpy.random.RandomState(1234567890)`` draws alternately ``randint(16, T1 - 150)`` for
 sub-action 1 and ``randint(16, T2 - 150)`` for sub-action 2 (T: 25 fps lengths); a draw ``i``
 observes frames ``i .. i+49`` and predicts ``i+50 .. i+74``. ``thesis1000`` draws 1000 windows
 per action uniformly over all of the action's test windows (50 + 50 frames, the thesis's test),
-``all`` takes every window with a stride (AMASS style).
+``all`` takes every window with a stride (AMASS style), at any frame rate: 2 s observed and 1 s
+predicted (50 + 25 frames at 25 fps), each horizon read at the nearest predicted frame.
+
+``cmu256`` is this project's CMU protocol (the Li et al. 2018 exponential-map files, packed at
+25 fps): the draw of ``mao256`` carried over to CMU's test clips. Per action, one fresh
+``numpy.random.RandomState(1234567890)`` makes 256 draws; draw n is from the action's n-th test
+sequence in turn (sequences ordered by their number, then name; with two sequences this is
+mao256's alternation), ``i = randint(0, T - 75)`` (T: that sequence's 25 fps length); the window
+observes frames ``i .. i+49`` and predicts ``i+50 .. i+74``. The bound is Mao et al.'s CMU test
+code's (``randint(0, T - 75)``, 50 + 25 frames), not SRNN's ``randint(16, T - 150)``: most CMU test
+clips are shorter than the 167 frames that needs. Sequences with no window (T <= 75) are skipped
+with a warning. Mao et al.'s own CMU test is not this: it draws 8 windows per test file with a
+fresh generator per file, on every 2nd frame of the 120 Hz files labelled as 40 ms apart; with
+one test file per action, cmu256's first 8 draws are those 8 at the same frame rate.
 """
 
 from __future__ import annotations
@@ -25,6 +38,7 @@ __all__ = [
     "PROTOCOLS",
     "get_protocol",
     "srnn_draws",
+    "cycled_draws",
     "horizon_frames",
 ]
 
@@ -68,11 +82,29 @@ def srnn_draws(length_1: int, length_2: int, rounds: int, seed: int = SRNN_SEED)
     return draws
 
 
-def horizon_frames(horizon_ms: float, fps: float) -> int:
+def cycled_draws(lengths: list[int], count: int, window: int, seed: int = SRNN_SEED) -> list[tuple[int, int]]:
+    """The ``cmu256`` draws: one ``RandomState(seed)``, ``count`` draws; draw n is from sequence
+    ``k = n % len(lengths)``: ``randint(0, lengths[k] - window)``. Returns [(k, i), ...] in draw
+    order; every length must exceed ``window``."""
+    rng = np.random.RandomState(seed)
+    draws = []
+    for n in range(count):
+        k = n % len(lengths)
+        draws.append((k, int(rng.randint(0, lengths[k] - window))))
+    return draws
+
+
+def horizon_frames(horizon_ms: float, fps: float, nearest: bool = False) -> int:
     """A horizon in ms -> the number of predicted frames it covers (80 ms at 25 fps -> 2, i.e. the
-    predicted frame of 0-based index 1)."""
-    frames = round(horizon_ms * fps / 1000.0)
-    if frames < 1 or not math.isclose(frames, horizon_ms * fps / 1000.0, abs_tol=1e-6):
+    predicted frame of 0-based index 1). A horizon between two frames raises ValueError, or with
+    ``nearest`` gives the nearest frame (at least 1: 80 ms at 30 fps -> 2, 66.7 ms)."""
+    exact = horizon_ms * fps / 1000.0
+    frames = round(exact)
+    if nearest:
+        if not exact > 0:
+            raise ValueError(f"horizon {horizon_ms} ms must be > 0")
+        return max(frames, 1)
+    if frames < 1 or not math.isclose(frames, exact, abs_tol=1e-6):
         raise ValueError(f"horizon {horizon_ms} ms is not a whole number of frames at {fps} fps")
     return frames
 
@@ -87,9 +119,11 @@ def _group(sequences: list[SequenceRef]) -> dict[str, list[SequenceRef]]:
 @dataclass(frozen=True)
 class Protocol:
     """A named protocol. ``observed_frames`` + ``predicted_frames`` frames per window at ``fps``
-    (None: any fps), scored at ``horizons_ms``.
+    (None: any fps; the frame counts are then given at ``frames_fps``, see ``at_fps``), scored at
+    ``horizons_ms``.
 
-    kind: ``srnn`` (the seeded Human3.6M draws, ``rounds`` per action), ``random`` (``count``
+    kind: ``srnn`` (the seeded Human3.6M draws, ``rounds`` per action), ``cycled`` (``count``
+    seeded draws per action over its sequences in turn, ``cycled_draws``), ``random`` (``count``
     uniform windows per action, ``seed``) or ``strided`` (every window, ``stride`` frames apart).
     mpjpe_joints: {skeleton name: joints MPJPE averages over}; skeletons not named: all joints.
     """
@@ -104,6 +138,7 @@ class Protocol:
     count: int = 1000
     seed: int = SRNN_SEED
     stride: int = 5
+    frames_fps: float = 25.0
     mpjpe_joints: dict[str, tuple[int, ...]] = field(default_factory=dict, compare=False)
     description: str = field(default="", compare=False)
 
@@ -111,11 +146,27 @@ class Protocol:
     def window_frames(self) -> int:
         return self.observed_frames + self.predicted_frames
 
+    def at_fps(self, fps: float) -> "Protocol":
+        """The protocol as it runs on a store at ``fps``. A fixed-rate protocol is returned as it is
+        (evaluation refuses another rate); an any-fps one keeps its durations: its observed and
+        predicted frames scaled from ``frames_fps`` to ``fps`` (``all``: 50 + 25 at 25 fps ->
+        60 + 30 at 30 fps). The stride stays in the store's frames."""
+        if self.fps is not None or math.isclose(fps, self.frames_fps):
+            return self
+        if not fps > 0:
+            raise ValueError(f"fps must be > 0, got {fps}")
+        scale = fps / self.frames_fps
+        return replace(
+            self, observed_frames=max(1, round(self.observed_frames * scale)),
+            predicted_frames=max(1, round(self.predicted_frames * scale)), frames_fps=float(fps),
+        )  # fmt: skip
+
     def horizon_indices(self, fps: float) -> dict[float, int]:
-        """{horizon_ms: 0-based predicted-frame index}; every horizon must lie in the predicted window."""
+        """{horizon_ms: 0-based predicted-frame index}; every horizon must lie in the predicted window.
+        Any-fps protocols read a horizon between frames at the nearest frame."""
         out = {}
         for h in self.horizons_ms:
-            n = horizon_frames(h, fps)
+            n = horizon_frames(h, fps, nearest=self.fps is None)
             if n > self.predicted_frames:
                 raise ValueError(f"protocol {self.name}: horizon {h} ms needs {n} frames, it predicts {self.predicted_frames}")
             out[h] = n - 1
@@ -153,6 +204,18 @@ class Protocol:
                 wins.append(Window((s1 if sub == 1 else s2).name, i + 50 - self.observed_frames))
         return wins
 
+    def _windows_cycled(self, action: str, group: list[SequenceRef]) -> list[Window]:
+        order = sorted(group, key=lambda s: (int(s.subaction) if str(s.subaction).isdigit() else math.inf, s.name))
+        usable = [s for s in order if s.num_frames > self.window_frames]
+        short = [s.name for s in order if s.num_frames <= self.window_frames]
+        if not usable:
+            warnings.warn(f"{self.name}: skipping {action!r}: no sequence has more than {self.window_frames} frames", stacklevel=3)
+            return []
+        if short:
+            warnings.warn(f"{self.name}: {action!r}: {', '.join(short)} left out, not more than {self.window_frames} frames", stacklevel=3)
+        draws = cycled_draws([s.num_frames for s in usable], self.count, self.window_frames, self.seed)
+        return [Window(usable[k].name, i) for k, i in draws]
+
     def _windows_random(self, action: str, group: list[SequenceRef]) -> list[Window]:
         counts = np.array([max(s.num_frames - self.window_frames + 1, 0) for s in group])
         if counts.sum() == 0:
@@ -188,8 +251,12 @@ PROTOCOLS: dict[str, Protocol] = {
             description="the seed thesis's test: 1000 random windows per action, 50 + 50 frames",
         ),
         Protocol(
-            "all", "strided", 50, 25, stride=5, mpjpe_joints={"smpl24": tuple(range(4, 22))},
-            description="every window, stride 5 frames (AMASS style), 50 + 25 frames",
+            "cmu256", "cycled", 50, 25, horizons_ms=(80, 160, 320, 400, 560, 720, 880, 1000), count=256,
+            description="CMU (Li et al. 2018 files) 3D protocol of this project: 256 seeded windows per action, 50 + 25 frames, MPJPE",
+        ),
+        Protocol(
+            "all", "strided", 50, 25, fps=None, stride=5, mpjpe_joints={"smpl24": tuple(range(4, 22))},
+            description="every window, stride 5 frames (AMASS style), 2 s observed + 1 s predicted (50 + 25 frames at 25 fps), any fps",
         ),
     )
 }  # fmt: skip

@@ -3,6 +3,7 @@ write the report and sample renders. What ``shapecast evaluate`` and the benchma
 
 from __future__ import annotations
 
+import math
 import platform
 import time
 import warnings
@@ -12,10 +13,12 @@ from pathlib import Path
 import torch
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-import shapecast
+from shapecast._version import __version__
 from shapecast.errors import InputError
-from shapecast.evaluation.evaluate import EvalData, EvalResult, evaluate_predictors, load_eval_data, model_label
-from shapecast.evaluation.protocols import Protocol, get_protocol
+from shapecast.data.representation import Representation
+from shapecast.evaluation.evaluate import EvalData, EvalResult, evaluate_predictors, load_eval_data, metrics_for, model_label
+from shapecast.evaluation.metrics import STD_FILTERS
+from shapecast.evaluation.protocols import Protocol, get_protocol, horizon_frames
 from shapecast.evaluation.report import write_report
 
 __all__ = ["EvaluationRun", "primary_metric", "load_predictor", "baseline_predictor", "run_evaluation", "progress_bar"]
@@ -30,9 +33,12 @@ class EvaluationRun:
     horizons_ms: tuple[float, ...]
 
 
-def primary_metric(protocol: Protocol) -> str:
-    """The metric a protocol's published tables report: MPJPE for the 3D protocols, else Euler."""
-    return "mpjpe_mm" if protocol.name.startswith(("mao256", "all")) else "euler"
+def primary_metric(protocol: Protocol, representation: Representation | None = None) -> str:
+    """The metric a protocol's published tables report: MPJPE for the 3D protocols (and for any
+    protocol on joint positions, which have no angles), else Euler."""
+    if representation is not None and representation.is_positions:
+        return "mpjpe_mm"
+    return "mpjpe_mm" if protocol.name.startswith(("mao256", "cmu256", "all")) else "euler"
 
 
 def progress_bar() -> Progress:
@@ -40,7 +46,7 @@ def progress_bar() -> Progress:
 
 
 def load_predictor(path: str | Path, device: str = "cpu"):
-    """A trained checkpoint as a Predictor (the models engineer's ``shapecast.training.Predictor``)."""
+    """A trained checkpoint as a ``shapecast.training.Predictor``."""
     from shapecast.training.predictor import Predictor
 
     path = Path(path)
@@ -86,15 +92,22 @@ def run_evaluation(
     predictors: list | None = None,
     title: str | None = None,
     intro: str = "",
+    std_filter: str = "truth",
 ) -> EvaluationRun:
-    """Score every checkpoint, named baseline and given predictor object; write the report to ``out_dir``."""
+    """Score every checkpoint, named baseline and given predictor object; write the report to ``out_dir``.
+    std_filter: whose std picks the Euler columns, ``truth`` (default) or ``prediction``."""
     try:
         protocol = get_protocol(protocol_name, stride)
     except ValueError as e:
         raise InputError(str(e)) from None
+    if std_filter not in STD_FILTERS:
+        raise InputError(f"--std-filter must be one of {', '.join(STD_FILTERS)}, got {std_filter!r}")
     if horizons_ms is not None:
         protocol = replace(protocol, horizons_ms=tuple(horizons_ms))
     data = load_eval_data(data_path, split)
+    if protocol.fps is not None and abs(data.fps - protocol.fps) > 1e-6:
+        raise InputError(f"protocol {protocol.name} is defined at {protocol.fps:g} fps, the store has {data.fps:g} fps", data_path)
+    protocol = protocol.at_fps(data.fps)
     try:
         protocol.horizon_indices(data.fps)
     except ValueError as e:
@@ -127,12 +140,31 @@ def run_evaluation(
         notes.append(f"actions of the store without a sequence in split {split!r}: {', '.join(untested)}")
     if not windows:
         raise InputError(f"protocol {protocol.name} found no usable action in split {split!r}", data_path)
+    metrics = metrics_for(data.representation)
+    if data.representation.is_positions:
+        notes.append(
+            f"the store holds joint positions ({data.representation.name}): the Euler and exp-map metrics do not apply; "
+            "MPJPE is over the source skeleton's joints, filled in as the 3D protocols do"
+        )
+    elif std_filter != "truth":
+        notes.append("Euler columns are kept by the std of the prediction (--std-filter prediction), not of the ground truth")
+    if protocol.fps is None:
+        nearest = {h: horizon_frames(h, data.fps, nearest=True) for h in protocol.horizons_ms}
+        between = [f"{h:g} ms -> frame {n} ({n * 1000 / data.fps:.1f} ms)" for h, n in nearest.items() if not math.isclose(n, h * data.fps / 1000)]
+        if between:
+            notes.append(f"at {data.fps:g} fps these horizons fall between frames, each is read at the nearest predicted frame: {', '.join(between)}")
     started = time.perf_counter()
-    with progress_bar() as progress:
-        results = evaluate_predictors(preds, data, protocol, windows, batch_size=batch_size, device=device, progress=progress)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with progress_bar() as progress:
+            results = evaluate_predictors(preds, data, protocol, windows, batch_size=batch_size, device=device, progress=progress, std_filter=std_filter)
     seconds = time.perf_counter() - started
+    # A predictor warns once per batch (e.g. unlabelled windows of an action model): report each once.
+    for note in dict.fromkeys(str(w.message) for w in caught):
+        warnings.warn(note, stacklevel=2)
+        notes.append(note)
 
-    metric = primary_metric(protocol)
+    metric = primary_metric(protocol, data.representation)
     config = {
         "command": "evaluate",
         "data": str(data_path),
@@ -145,9 +177,11 @@ def run_evaluation(
         ],
         "windows_per_action": {a: len(w) for a, w in windows.items()},
         "primary_metric": metric,
+        "metrics": list(metrics),
+        "std_filter": std_filter,
         "device": device,
         "seconds": round(seconds, 2),
-        "shapecast": shapecast.__version__ if hasattr(shapecast, "__version__") else "",
+        "shapecast": __version__,
         "torch": torch.__version__,
         "python": platform.python_version(),
     }
@@ -158,7 +192,7 @@ def run_evaluation(
         samples = render_samples(preds, data, protocol, windows, out_dir, per_action=renders, device=device)
     paths = write_report(
         results, out_dir, protocol.horizons_ms, metric, config, title=title or f"shapecast evaluate: {protocol.name} on {Path(data_path).name}",
-        intro=intro, samples=samples, notes=notes,
+        metrics=metrics, intro=intro, samples=samples, notes=notes,
     )  # fmt: skip
     paths.update(samples)
     return EvaluationRun(results, paths, protocol.name, metric, protocol.horizons_ms)

@@ -11,6 +11,7 @@ import numpy as np
 import torch
 
 from shapecast.data.motion import Motion
+from shapecast.data.representation import get_representation
 from shapecast.evaluation.evaluate import EvalData, _predict
 from shapecast.evaluation.protocols import Protocol, Window
 
@@ -64,9 +65,11 @@ def render_samples(predictors, data: EvalData, protocol: Protocol, windows: dict
                         frames=slice(max(obs - round(data.fps), 0), None), progress=False,
                     )  # fmt: skip
             else:
-                parents = rep.skeleton().parents
-                gt_m = rep.joints_m(torch.as_tensor(gt)).numpy()
-                preds_m = {m: rep.joints_m(torch.as_tensor(f)).numpy() for m, f in preds.items()}
+                # Joint positions are drawn on their source skeleton, the dropped joints filled in.
+                parents = get_representation(rep.source).skeleton().parents if rep.is_positions else rep.skeleton().parents
+                to_m = rep.full_joints_m if rep.is_positions else rep.joints_m
+                gt_m = to_m(torch.as_tensor(gt)).numpy()
+                preds_m = {m: to_m(torch.as_tensor(f)).numpy() for m, f in preds.items()}
                 paths[f"gif_{label}"] = render_skeletons(
                     gt_m, preds_m, parents, out / f"{label}.gif", fps=data.fps, predicted_from=obs, size=320, progress=False
                 )

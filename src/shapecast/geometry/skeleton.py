@@ -26,8 +26,9 @@ from shapecast.geometry.rotations import rotvec_to_rotmat
 class Skeleton:
     """A kinematic tree: joint names, parents (parent index < child index, root -1) and rest offsets.
 
-    ``offsets_m`` (J, 3) is each joint's rest position relative to its parent, in metres; the
-    root's entry is its rest position in the world. Shape-dependent skeletons (SMPL) build one
+    ``offsets_m`` (J, 3) is each joint's rest position relative to its parent, in metres; a
+    root's entry is its rest position in the world. Joint 0 is a root; a joint subset
+    (``subset``) may have further roots (a forest). Shape-dependent skeletons (SMPL) build one
     Skeleton per body shape, see ``shapecast.body.smpl``.
     """
 
@@ -42,7 +43,7 @@ class Skeleton:
         if len(self.parents) != j or self.offsets_m.shape != (j, 3):
             raise ValueError(f"skeleton {self.name}: {j} names, {len(self.parents)} parents, offsets {self.offsets_m.shape}")
         for i, p in enumerate(self.parents):
-            if p >= i or (p < 0 and i != 0):
+            if p >= i or p < -1:
                 raise ValueError(f"skeleton {self.name}: joint {i} has parent {p}; parents must precede children")
 
     @property
@@ -57,6 +58,31 @@ class Skeleton:
 
     def children(self, i: int) -> list[int]:
         return [c for c, p in enumerate(self.parents) if p == i]
+
+    def subset(self, joints: tuple[int, ...] | list[int], name: str) -> "Skeleton":
+        """The skeleton of ``joints`` alone (increasing indices, in that order): each joint's parent
+        is its nearest kept ancestor (-1 where none is kept), its offset its rest position relative
+        to that ancestor (to the origin for a root), so the rest pose is unchanged. A dropped
+        ancestor that is a kept joint's twin (same parent, same offset: the same point in every
+        pose) stands for that joint. For drawing joint-position data."""
+        keep = [int(j) for j in joints]
+        if sorted(set(keep)) != keep or not keep or keep[0] < 0 or keep[-1] >= self.num_joints:
+            raise ValueError(f"skeleton {self.name}: joints of a subset must increase within 0..{self.num_joints - 1}")
+        index = {j: k for k, j in enumerate(keep)}
+        twin = {
+            d: q for d in range(self.num_joints) if d not in index for q in reversed(keep)
+            if q < d and self.parents[q] == self.parents[d] and np.allclose(self.offsets_m[q], self.offsets_m[d])
+        }  # fmt: skip
+        rest = self.rest_positions_m()
+        parents, offsets = [], []
+        for j in keep:
+            p = self.parents[j]
+            while p >= 0 and p not in index:
+                p = twin.get(p, self.parents[p])
+            parents.append(index[p] if p >= 0 else -1)
+            offsets.append(rest[j] - (rest[p] if p >= 0 else 0.0))
+        meta = {"source_skeleton": self.name, "source_joints": tuple(keep)}
+        return Skeleton(name, tuple(self.joint_names[j] for j in keep), tuple(parents), np.asarray(offsets, np.float64), meta)
 
     def rest_positions_m(self) -> np.ndarray:
         """(J, 3) joint positions at zero rotation."""

@@ -465,8 +465,9 @@ def render_comparison(
     return write_frames(images, out_path, out_fps)
 
 
-def _strip(clip: _Clip, offsets: Sequence[int], progress: bool, cell: tuple[int, int]) -> np.ndarray:
-    """Rows: panels (ground truth first); columns: the selected frames. With a header row."""
+def _strip(clip: _Clip, headers: Sequence[tuple[str, str]], progress: bool, cell: tuple[int, int]) -> np.ndarray:
+    """Rows: panels (ground truth first); columns: the selected frames, each under its header
+    (title, subtitle)."""
     from PIL import Image, ImageDraw
 
     h, w = cell
@@ -477,9 +478,9 @@ def _strip(clip: _Clip, offsets: Sequence[int], progress: bool, cell: tuple[int,
     d = ImageDraw.Draw(canvas)
     with _progress(rows * len(clip.frames), "strip", progress) as bar:
         task = bar.add_task("strip", total=rows * len(clip.frames))
-        for c, off in enumerate(offsets):
-            draw_text(d, (c * w + w // 2, 3), f"+{off}", s, bold=True, anchor="ma")
-            draw_text(d, (c * w + w // 2, 3 + s + 2), f"{off / clip.fps * 1000:.0f} ms", round(s * 0.8), anchor="ma", fill=(90, 90, 90))
+        for c, (title, subtitle) in enumerate(headers):
+            draw_text(d, (c * w + w // 2, 3), title, s, bold=True, anchor="ma")
+            draw_text(d, (c * w + w // 2, 3 + s + 2), subtitle, round(s * 0.8), anchor="ma", fill=(90, 90, 90))
             for r, panel in enumerate(clip.panels):
                 img = _draw(clip, c, r)
                 canvas.paste(Image.fromarray(img), (c * w, header + r * h))
@@ -513,19 +514,30 @@ def render_strip(
 ) -> Path:
     """A PNG like the thesis's Figures 41-44: one row per motion (ground truth first), one column
     per frame ``offsets`` after the last observed one (offset 1 = the first predicted frame).
-    Offsets beyond the ground truth's end are left out. Cells are ``size`` high, 3/4 as wide,
-    drawn ``antialias`` times larger and averaged down."""
+    Offsets beyond the ground truth's end are left out. A motion with no observed/predicted split
+    (no ``predicted_from``, ``observed_frames`` or predictions) gets ``len(offsets)`` frames spread
+    evenly from its first to its last. Cells are ``size`` high, 3/4 as wide, drawn ``antialias``
+    times larger and averaged down."""
     out_path = check_output_path(out_path, (".png",))
     layers, n_obs = _motion_layers(ground_truth, predictions, body, smpl_model, observed_frames, device, ground_truth_label)
-    if n_obs is None or n_obs < 1:
-        raise InputError("a strip needs observed frames: set predicted_from or observed_frames", ground_truth.source or None)
-    offsets = [int(o) for o in offsets if n_obs - 1 + int(o) < ground_truth.num_frames]
-    if not offsets:
-        raise InputError(f"no strip frame falls inside the {ground_truth.num_frames} frames", ground_truth.source or None)
-    idx = np.array([n_obs - 1 + o for o in offsets])
+    idx, headers = _strip_frames(ground_truth.num_frames, ground_truth.fps, n_obs, offsets, ground_truth.source or None)
     cell = (size, (size * 3 // 4) // 2 * 2)
     clip = _prepare(layers, "side", idx, ground_truth.fps, n_obs, cell, smooth_s=0.0, antialias=antialias)
-    return write_png(_strip(clip, offsets, progress, cell), out_path)
+    return write_png(_strip(clip, headers, progress, cell), out_path)
+
+
+def _strip_frames(num_frames: int, fps: float, n_obs: int | None, offsets: Sequence[int], source) -> tuple[np.ndarray, list[tuple[str, str]]]:
+    """The frames of a strip (N,) and their headers: ``offsets`` after the last observed frame, or,
+    with nothing observed (``n_obs`` None), ``len(offsets)`` frames spread evenly over the motion."""
+    if n_obs is None:
+        idx = np.unique(np.linspace(0, num_frames - 1, min(len(offsets), num_frames)).round().astype(int))
+        return idx, [(f"frame {i}", f"{i / fps:.2f} s") for i in idx]
+    if n_obs < 1:
+        raise InputError("a strip needs observed frames: predicted_from (or observed_frames) of 0 leaves none", source)
+    kept = [int(o) for o in offsets if n_obs - 1 + int(o) < num_frames]
+    if not kept:
+        raise InputError(f"no strip frame falls inside the {num_frames} frames", source)
+    return np.array([n_obs - 1 + o for o in kept]), [(f"+{o}", f"{o / fps * 1000:.0f} ms") for o in kept]
 
 
 def render_skeletons(
@@ -585,14 +597,10 @@ def render_skeletons(
 
     path = None if out_path is None else check_output_path(out_path)
     if path is not None and path.suffix.lower() == ".png":
-        if n_obs is None or n_obs < 1:
-            raise InputError("a strip needs predicted_from >= 1", path)
-        offsets = [o for o in THESIS_STRIP_OFFSETS if n_obs - 1 + o < t]
-        if not offsets:
-            raise InputError(f"no strip frame falls inside the {t} frames", path)
+        idx, headers = _strip_frames(t, fps, n_obs, THESIS_STRIP_OFFSETS, None)
         cell = (size, (size * 3 // 4) // 2 * 2)
-        clip = _prepare(layers, "side", np.array([n_obs - 1 + o for o in offsets]), fps, n_obs, cell, smooth_s=0.0, antialias=max(antialias, 2))
-        return write_png(_strip(clip, offsets, progress, cell), path)
+        clip = _prepare(layers, "side", idx, fps, n_obs, cell, smooth_s=0.0, antialias=max(antialias, 2))
+        return write_png(_strip(clip, headers, progress, cell), path)
     max_fps = GIF_MAX_FPS if path is not None and path.suffix.lower() == ".gif" else None
     idx, rate = _output_frames(t, fps, out_fps, frames, max_fps)
     clip = _prepare(layers, layout, idx, fps, n_obs, (size, size), antialias=antialias)

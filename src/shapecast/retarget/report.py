@@ -157,7 +157,7 @@ def quality_report(rig: RigMotion, result: Retargeted) -> dict:
 
 
 def check_targets(report: dict) -> list[str]:
-    """The issue's targets this report misses (empty: all met)."""
+    """The quality targets (``TARGETS``) this report misses, one line each (empty: all met)."""
     misses = []
     if not report["limb_mean_deg"] <= 2:
         misses.append(f"limb mean {report['limb_mean_deg']:.2f} deg > 2")

@@ -125,7 +125,7 @@ def build_sample(source: str | Path, output: str | Path, fps: float = SAMPLE_FPS
         "retarget_betas": "zero (SMPL mean shape); root translation scaled by SMPL/source leg length",
         "retarget_leg_scale": retargeter.scale,
         "retarget_notes": "first line of each li2018 file (a rest placeholder) dropped; 120 Hz retargeted, then slerp to fps",
-        "build_command": "shapecast build-sample --source ../shared/data/cmu-li2018 -o src/shapecast/sample_data/cmu_smpl.h5",
+        "build_command": f"shapecast build-sample --source {source} -o {output}",
     }
     quality: dict[str, list[float]] = {k: [] for k in SUMMARY_KEYS}
     frames: dict[str, int] = {}

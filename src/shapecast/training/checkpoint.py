@@ -1,5 +1,7 @@
 """Checkpoints are data, not code: a dict of tensors and plain Python values, written atomically,
-read with ``torch.load(weights_only=True)`` so a file from anywhere cannot run code on load.
+read with ``torch.load(weights_only=True)`` so a file from anywhere cannot run code on load, after
+a check of its zip records' CRCs (which torch.load skips) so a damaged file is refused, not loaded
+as wrong weights.
 
 Layout (format "shapecast-checkpoint", version 1):
   model: {name, config (dict), state (state_dict)}; optimizer, scheduler: state dicts; step;
@@ -11,12 +13,15 @@ Layout (format "shapecast-checkpoint", version 1):
 from __future__ import annotations
 
 import random
+import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from shapecast._version import __version__
 from shapecast.errors import InputError
 from shapecast.fileio import atomic_path
 
@@ -29,8 +34,6 @@ _REQUIRED = ("model", "step", "stats", "representation", "fps", "train_config")
 
 def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
     """Write ``payload`` (plus format and version) to ``path`` atomically."""
-    from shapecast import __version__
-
     payload = {"format": FORMAT, "version": VERSION, "package_version": __version__, **payload}
     with atomic_path(path, suffix=".pt") as tmp:
         torch.save(payload, tmp)
@@ -41,6 +44,9 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
     path = Path(path)
     if not path.is_file():
         raise InputError("checkpoint not found", path)
+    damaged = _damaged_record(path)
+    if damaged is not None:
+        raise InputError(f"damaged checkpoint ({damaged} fails its check)", path)
     try:
         payload = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as e:  # torch raises UnpicklingError, RuntimeError, EOFError, ... for bad files
@@ -55,6 +61,22 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
     if missing:
         raise InputError(f"checkpoint lacks {', '.join(missing)}", path)
     return payload
+
+
+def _damaged_record(path: Path) -> str | None:
+    """The first record of a zip-format torch file whose bytes fail their CRC (torch.load does not
+    check them: flipped bytes in a tensor would load as wrong weights), named without the archive's
+    folder; None if all pass or the file is no zip (torch.load then judges it)."""
+    try:
+        z = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError, ValueError):
+        return None
+    try:
+        with z:
+            bad = z.testzip()
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, NotImplementedError) as e:
+        return f"a record ({type(e).__name__})"
+    return None if bad is None else f"record {bad.split('/', 1)[-1]}"
 
 
 def rng_state() -> dict[str, Any]:

@@ -221,15 +221,19 @@ class Predictor:
         return cls(model, mean, std, representation, fps, device=device, source=f"<{name}>", range_check=range_check)
 
     def _action_ids(self, action, batch: int) -> torch.Tensor | None:
+        """(B,) indices into ``actions`` for a model trained with them, None for one without. An
+        unlabelled input (action None or "") gets -1, the model's no-action input (an all-zero
+        one-hot), with a warning."""
         if not self.actions:
             return None
-        if action is None:
-            raise InputError(f"this model needs the action (--action / action=), one of: {', '.join(self.actions)}", self.source or None)
-        names = [action] * batch if isinstance(action, str) else list(action)
-        unknown = sorted({a for a in names if a not in self.actions})
+        names = [action] * batch if action is None or isinstance(action, str) else list(action)
+        unknown = sorted({a for a in names if a and a not in self.actions})
         if unknown or len(names) != batch:
             raise InputError(f"actions must be {batch} of: {', '.join(self.actions)} (got {unknown or len(names)})", self.source or None)
-        return torch.tensor([self.actions.index(a) for a in names], device=self.device)
+        if not all(names):
+            warnings.warn(f"unlabelled motion: {self.model_name} was trained with action labels ({', '.join(self.actions)}); "
+                          "it gets the no-action input (an all-zero one-hot)", stacklevel=4)  # fmt: skip
+        return torch.tensor([self.actions.index(a) if a else -1 for a in names], device=self.device)
 
     @torch.no_grad()
     def predict_features(self, past, frames: int = 25, action: str | Sequence[str] | None = None):
@@ -289,6 +293,9 @@ class Predictor:
         appended; ``predicted_from`` marks the first. Root translation of SMPL motion continues at
         the mean velocity of the last 0.2 s (the models predict rotations only)."""
         kind = "smpl72" if isinstance(motion, Motion) else getattr(motion, "representation", None)
+        if kind is None:
+            raise InputError(f"{type(motion).__name__} of a mocap rig, not motion a model reads (retarget it first: shapecast convert)",
+                             getattr(motion, "source", "") or None)  # fmt: skip
         if kind != self.representation:
             raise InputError(f"this model predicts {self.representation} motion, the input is {kind}", motion.source or None)
         motion = resample(motion, self.fps)

@@ -196,7 +196,7 @@ def _config_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
 
 @torch.no_grad()
 def _validate(model, windows, actions, use_actions, past, weights, mean, std, rep, fps, horizons_ms, batch, device) -> dict[str, float]:
-    """Normalised MSE and Euler errors (protocol of benchmarks.md section 1, averaged over
+    """Normalised MSE and Euler errors (the Euler protocol of Martinez et al. 2017, averaged over
     actions) of ``model`` on fixed windows (N, past + F, D). Joint-position representations (no
     rotations) get MPJPE in mm instead (``mpjpe_mm_<ms>ms``, ``mpjpe_mm_mean``), over the joints
     the evaluation scores; ``euler_mean``, the key best.pt is chosen by, then holds ``mpjpe_mm_mean``."""

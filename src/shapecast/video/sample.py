@@ -96,8 +96,10 @@ def build_video_sample(
         "licence_text": _licence_text(videos),
         "resample_notes": "longest fitted segment of each clip, slerp (rotations) / linear (trans) to the store's fps; "
         "a 5 fps source has 4 of 5 frames interpolated (see source_fps)",
-        "build_command": "shapecast build-video-sample --videos ../shared/data/video -o src/shapecast/sample_data/video_smpl.h5",
     }
+    folders = {Path(v).parent for v in videos}
+    if len(folders) == 1:  # as the command lists them: the videos of one folder
+        attrs["build_command"] = f"shapecast build-video-sample --videos {folders.pop()} -o {output}"
     frames: dict[str, int] = {}
     source_fps: dict[str, float] = {}
     seconds: dict[str, float] = {}

@@ -1,10 +1,9 @@
 """Motion file readers with format detection by content (not only by file name).
 
-Built in: AMASS / shapecast ``.npz`` (SMPL, SMPL-H, SMPL-X), the thesis HDF5 layout, packed stores,
-Human3.6M (99 values per line) and CMU Li et al. 2018 (117) exponential-map text, the video
-estimators' outputs of ``shapecast.video.imports``, and mocap rigs (BVH, ASF/AMC: ``RigMotion``
-of ``formats.rig``, read by the retarget engineer's ``formats.bvh`` / ``formats.asfamc``). Other modules add formats with
-``register_reader`` (checked before the built-ins, in registration order).
+Formats: AMASS / shapecast ``.npz`` (SMPL, SMPL-H, SMPL-X), the thesis HDF5 layout, packed stores,
+Human3.6M (99 values per line) and CMU Li et al. 2018 (117) exponential-map text, the results of
+the video estimators VIBE / PARE, 4D-Humans and WHAM (``formats.video_estimates``), and mocap rigs
+(BVH, ASF/AMC: ``RigMotion`` of ``formats.rig``, read by ``formats.bvh`` / ``formats.asfamc``).
 
 - ``detect_format(path) -> str``
 - ``read_any(path, sequence=None) -> Motion | SkeletonMotion``: one motion; for files holding many
@@ -15,7 +14,6 @@ of ``formats.rig``, read by the retarget engineer's ``formats.bvh`` / ``formats.
 
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterator, Union
@@ -26,13 +24,12 @@ from shapecast.data.formats.cmu import read_cmu_txt
 from shapecast.data.formats.h36m import read_h36m_txt
 from shapecast.data.formats.skeleton_motion import SkeletonMotion
 from shapecast.data.formats.thesis import iter_thesis_h5
+from shapecast.data.formats.video_estimates import is_video_estimate, read_video_estimate
 from shapecast.data.motion import Motion
 from shapecast.errors import InputError
 
 __all__ = [
     "SkeletonMotion",
-    "Reader",
-    "register_reader",
     "detect_format",
     "read_any",
     "read_motion",
@@ -59,16 +56,6 @@ class Reader:
     iterate: Callable[[Path], Iterator[tuple[str, AnyMotion, dict]]] | None = None
 
 
-_REGISTERED: list[Reader] = []
-
-
-def register_reader(reader: Reader) -> Reader:
-    """Add a format (e.g. BVH from the retarget package). Replaces one of the same name."""
-    _REGISTERED[:] = [r for r in _REGISTERED if r.name != reader.name]
-    _REGISTERED.append(reader)
-    return reader
-
-
 def _hdf5_kind(path: Path) -> str | None:
     import h5py
 
@@ -83,24 +70,9 @@ def _hdf5_kind(path: Path) -> str | None:
         return None
 
 
-def _video_module():
-    try:
-        return importlib.import_module("shapecast.video.imports")
-    except ImportError as e:  # only a missing module is tolerated, not a broken one
-        if getattr(e, "name", None) in ("shapecast.video.imports", "shapecast.video"):
-            return None
-        raise
-
-
 def _is_video_estimate(path: Path, head: bytes) -> bool:
-    if not (path.suffix.lower() in (".pkl", ".pickle", ".joblib", ".pt") or head.startswith(_ZIP_MAGIC)):
-        return False
-    module = _video_module()
-    return module is not None and bool(module.is_video_estimate(path))
-
-
-def _read_video_estimate(path: Path) -> Motion:
-    return _video_module().read_video_estimate(path)
+    suffix_or_zip = path.suffix.lower() in (".pkl", ".pickle", ".joblib", ".pt") or head.startswith(_ZIP_MAGIC)
+    return suffix_or_zip and is_video_estimate(path)
 
 
 def _read_bvh(path: Path):
@@ -136,24 +108,20 @@ def _single(reader: Callable[[Path], AnyMotion]):
     return iterate
 
 
-_BUILTIN: tuple[Reader, ...] = (
+_READERS: tuple[Reader, ...] = (
     Reader("store", lambda p, h: h.startswith(_HDF5_MAGIC) and _hdf5_kind(p) == "store", iterate=_iter_store),
     Reader(
         "thesis",
         lambda p, h: h.startswith(_HDF5_MAGIC) and _hdf5_kind(p) == "thesis",
         iterate=lambda p: iter_thesis_h5(p),
     ),
-    Reader("video-estimate", _is_video_estimate, read=_read_video_estimate),
+    Reader("video-estimate", _is_video_estimate, read=read_video_estimate),
     Reader("amass", lambda p, h: h.startswith(_ZIP_MAGIC), read=read_amass_npz),
     Reader("bvh", lambda p, h: h.lstrip().upper().startswith(b"HIERARCHY"), read=_read_bvh),
     Reader("asf-amc", _is_amc, read=_read_amc),
     Reader("h36m", lambda p, h: first_line_width(p) == 99, read=read_h36m_txt),
     Reader("cmu", lambda p, h: first_line_width(p) == 117, read=read_cmu_txt),
 )
-
-
-def _readers() -> list[Reader]:
-    return [*_REGISTERED, *_BUILTIN]
 
 
 def _find_reader(path: str | Path) -> tuple[Path, Reader]:
@@ -169,7 +137,7 @@ def _find_reader(path: str | Path) -> tuple[Path, Reader]:
         raise InputError(f"cannot read ({e.strerror})", path) from None
     if not head:
         raise InputError("file is empty", path)
-    for reader in _readers():
+    for reader in _READERS:
         if reader.sniff(path, head):
             return path, reader
     if head.startswith(_HDF5_MAGIC):
@@ -193,8 +161,7 @@ def _hdf5_problem(path: Path) -> str:
 
 
 def detect_format(path: str | Path) -> str:
-    """Name of the format of ``path``: store, thesis, video-estimate, amass, bvh, asf-amc, h36m, cmu or a
-    registered one."""
+    """Name of the format of ``path``: store, thesis, video-estimate, amass, bvh, asf-amc, h36m or cmu."""
     return _find_reader(path)[1].name
 
 

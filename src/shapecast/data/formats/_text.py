@@ -26,8 +26,8 @@ def first_line_width(path: str | Path) -> int | None:
 def read_float_table(path: str | Path, width: int) -> np.ndarray:
     """(T, width) float64 from a text file with ``width`` comma-separated numbers per line.
 
-    A short last line (truncated file), a line of another width, text or NaN/Inf -> InputError
-    naming the line.
+    A short last line (truncated file), a line of another width, text, NaN/Inf or a number beyond
+    float32 -> InputError naming the line.
     """
     path = Path(path)
     try:
@@ -43,6 +43,9 @@ def read_float_table(path: str | Path, width: int) -> np.ndarray:
     bad = ~np.isfinite(data).all(axis=1)
     if bad.any():
         raise InputError(f"NaN or Inf on line {int(np.flatnonzero(bad)[0]) + 1}", path)
+    huge = (np.abs(data) > np.finfo(np.float32).max).any(axis=1)  # motion is kept as float32
+    if huge.any():
+        raise InputError(f"number beyond the float32 range on line {int(np.flatnonzero(huge)[0]) + 1}", path)
     return data
 
 

@@ -26,7 +26,6 @@ read, so read -> save_amass -> read gives the same motion.
 
 from __future__ import annotations
 
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +33,7 @@ import numpy as np
 from shapecast.data.motion import Motion
 from shapecast.data.world import change_world_frame, motion_to_y_up, rotation_to_y_up
 from shapecast.errors import InputError
-from shapecast.fileio import atomic_path
+from shapecast.fileio import atomic_path, read_npz
 
 POSE_WIDTHS = {72: "smpl", 156: "smplh", 165: "smplx"}
 
@@ -61,19 +60,18 @@ def smpl_poses_from_amass(poses: np.ndarray, source=None) -> tuple[np.ndarray, s
     return out, model
 
 
+# The arrays read; others (e.g. dmpls) are not.
 _KEYS = ("poses", "root_orient", "pose_body", "trans", "betas", "mocap_framerate", "mocap_frame_rate", "fps", "gender", "subject", "action", "source", "predicted_from", "surface_model_type", "up_axis")
 
 
-def _load_npz(path: Path, keys: tuple[str, ...] | None = _KEYS) -> dict[str, np.ndarray]:
-    """The arrays of ``keys`` present in the npz (all if None); others (e.g. dmpls) are not read."""
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            return {k: z[k] for k in z.files if keys is None or k in keys}
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as e:
-        msg = str(e).splitlines()[0][:100] if str(e) else type(e).__name__
-        if "allow_pickle" in msg or "Object arrays" in msg:
-            msg = "holds Python objects (not a plain AMASS/shapecast npz)"
-        raise InputError(f"unreadable npz: {msg}", path) from None
+def _float32(values, key: str, path) -> np.ndarray:
+    """An array of numbers as float32 (a value beyond float32 becomes Inf, which Motion refuses);
+    text or objects -> InputError."""
+    arr = np.asarray(values)
+    if arr.dtype.kind not in "fiu":
+        raise InputError(f"{key} are not numbers ({arr.dtype})", path)
+    with np.errstate(over="ignore"):
+        return arr.astype(np.float32)
 
 
 def read_amass_npz(path: str | Path, up: str | None = None) -> Motion:
@@ -96,7 +94,7 @@ def read_amass_npz_with_model(path: str | Path, up: str | None = None) -> tuple[
     """(Motion in the Y-up world, body model "smpl" | "smplh" | "smplx") of an AMASS / shapecast
     ``.npz``; ``up``: the file's up axis ("y" or "z"; None: by the rule of the module docstring)."""
     path = Path(path)
-    data = _load_npz(path)
+    data = read_npz(path, _KEYS)
     up = file_up_axis(data, path) if up is None else up
     if "poses" not in data and {"root_orient", "pose_body"} <= set(data):
         # split layout of newer AMASS SMPL-X files / processed sets: root (T, 3) + body (T, 63)
@@ -107,7 +105,7 @@ def read_amass_npz_with_model(path: str | Path, up: str | None = None) -> tuple[
     if "poses" not in data:
         if "betas" in data and "trans" not in data:
             raise InputError("AMASS shape file (betas and gender only, no motion)", path)
-        keys = ", ".join(sorted(_load_npz(path, None))) or "none"
+        keys = ", ".join(sorted(read_npz(path))) or "none"
         raise InputError(f"npz has no 'poses' key (keys: {keys})", path)
     poses = np.asarray(data["poses"])
     if poses.dtype.kind not in "fiu":
@@ -115,7 +113,7 @@ def read_amass_npz_with_model(path: str | Path, up: str | None = None) -> tuple[
     if poses.ndim == 3 and poses.shape[1:] == (24, 3):
         poses = poses.reshape(poses.shape[0], 72)
     poses, model = smpl_poses_from_amass(poses, path)
-    poses = poses.astype(np.float32)
+    poses = _float32(poses, "poses", path)
     t = poses.shape[0]
     fps = None
     for key in ("mocap_framerate", "mocap_frame_rate", "fps"):
@@ -127,10 +125,10 @@ def read_amass_npz_with_model(path: str | Path, up: str | None = None) -> tuple[
             break
     if fps is None:
         raise InputError("no frame rate (mocap_framerate or mocap_frame_rate)", path)
-    trans = np.asarray(data["trans"], dtype=np.float32) if "trans" in data else None
+    trans = _float32(data["trans"], "trans", path) if "trans" in data else None
     if trans is not None and trans.shape != (t, 3):
         raise InputError(f"trans must be ({t}, 3), got {trans.shape}", path)
-    betas = np.asarray(data.get("betas", np.zeros(10)), dtype=np.float32).reshape(-1)
+    betas = _float32(data.get("betas", np.zeros(10)), "betas", path).reshape(-1)
     if betas.shape[0] < 10:
         raise InputError(f"betas must have at least 10 values, got {betas.shape[0]}", path)
     text = {}
@@ -141,11 +139,17 @@ def read_amass_npz_with_model(path: str | Path, up: str | None = None) -> tuple[
             raise InputError(f"{key}: {e}", path) from None
     predicted_from = None
     if "predicted_from" in data:
-        pf = int(_scalar(data["predicted_from"]))
+        try:
+            pf = int(_scalar(data["predicted_from"]))
+        except (TypeError, ValueError, OverflowError) as e:
+            raise InputError(f"predicted_from: {e}", path) from None
         predicted_from = None if pf < 0 else pf
     gender = str(text["gender"]).strip().lower()
     if "surface_model_type" in data:
-        model = str(_scalar(data["surface_model_type"])).lower().replace("-", "").replace("+", "") or model
+        try:
+            model = str(_scalar(data["surface_model_type"])).lower().replace("-", "").replace("+", "") or model
+        except ValueError as e:
+            raise InputError(f"surface_model_type: {e}", path) from None
     try:
         motion = Motion(
             poses=poses,

@@ -115,12 +115,13 @@ def _topological(parents: list[int]) -> list[int]:
 
 def _lines(path: Path) -> list[str]:
     try:
-        text = path.read_text(encoding="utf-8", errors="strict")
+        data = path.read_bytes()
+    except OSError as e:
+        raise InputError(f"cannot read ({e.strerror})", path) from None
+    try:
+        text = data.decode("utf-8")
     except UnicodeDecodeError:
-        try:
-            text = path.read_text(encoding="latin-1")
-        except OSError as e:
-            raise InputError(f"cannot read ({e})", path) from None
+        text = data.decode("latin-1")
     # Acclaim: commas and parentheses are whitespace (the "limits (-160.0 20.0)" lines).
     text = text.replace(",", " ").replace("(", " ").replace(")", " ")
     return [ln.split("#", 1)[0].strip() for ln in text.replace("\r\n", "\n").replace("\r", "\n").split("\n")]
@@ -190,8 +191,8 @@ def read_asf(path: str | Path, unit_m: float | None = None) -> AsfSkeleton:
                     bone.name = parts[1]
                 elif key == "direction":
                     d = _floats(parts[1:], 3, f"bone {bone.name} direction", path)
-                    norm = np.linalg.norm(d)
-                    bone.direction = d / norm if norm > 0 else d
+                    scale = np.abs(d).max()  # divided out first: the norm of huge values overflows
+                    bone.direction = d / scale / np.linalg.norm(d / scale) if scale > 0 else d
                 elif key == "length":
                     bone.length = float(_floats(parts[1:], 1, f"bone {bone.name} length", path)[0])
                 elif key == "axis":
@@ -261,6 +262,8 @@ def read_amc(asf: AsfSkeleton, path: str | Path) -> tuple[np.ndarray, dict[str, 
             continue
         if not frames:
             raise InputError(f"AMC data before the first frame number: {ln[:40]!r}", path)
+        if parts[0] in frames[-1]:  # two frames run together: the number between them is lost
+            raise InputError(f"frame {len(frames)} gives {parts[0]} twice (a frame number is missing or damaged)", path)
         frames[-1][parts[0]] = parts[1:]
     if not frames:
         raise InputError("AMC file has no frames", path)

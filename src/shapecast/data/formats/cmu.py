@@ -2,8 +2,8 @@
 120 Hz, ``train|test/<action folder>/<action>_<n>.txt``), kept in its 38-joint skeleton
 (representation ``cmu117``).
 
-Checked on the files in ../shared: the root position is in ASF length units (pelvis about 1.0 m
-high) and at 120 Hz walking moves the root at about 1.3 m/s, so the raw rate is 120 Hz. Each file's
+Checked on the released files: the root position is in ASF length units (pelvis about 1.0 m high)
+and at 120 Hz walking moves the root at about 1.3 m/s, so the raw rate is 120 Hz. Each file's
 first line is a rest-like frame (root rotation exactly zero, a jump of ~20x the usual frame-to-frame
 change); it is kept, as the benchmark code keeps it, and flagged in ``meta["rest_first_frame"]``.
 """

@@ -19,6 +19,8 @@ from shapecast.geometry.skeleton import Skeleton
 __all__ = ["RigMotion", "AXES", "axis_rotmats", "euler_rotmats_deg"]
 
 AXES = {"x": 0, "y": 1, "z": 2}
+# No body part is this long in any length unit read right; past it the retargeter's geometry overflows.
+MAX_OFFSET_M = 1e3
 
 
 def axis_rotmats(axis: str, angles_rad: torch.Tensor) -> torch.Tensor:
@@ -71,6 +73,9 @@ class RigMotion:
             raise InputError("motion contains NaN or Inf", self.source or None)
         if not np.isfinite(self.skeleton.offsets_m).all():
             raise InputError("skeleton offsets contain NaN or Inf", self.source or None)
+        longest = float(np.abs(self.skeleton.offsets_m).max(initial=0.0))
+        if longest > MAX_OFFSET_M:
+            raise InputError(f"a skeleton offset of {longest:.3g} m: no body is that large (is the length unit right?)", self.source or None)
         if not (np.isfinite(self.fps) and self.fps > 0):
             raise InputError(f"frame rate must be > 0, got {self.fps}", self.source or None)
         up = self.up_axis.strip().lower()

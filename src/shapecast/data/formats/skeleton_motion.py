@@ -15,7 +15,8 @@ from shapecast.geometry.skeleton import Skeleton
 
 @dataclass(frozen=True, eq=False)
 class SkeletonMotion:
-    """features: (T, D) float32 raw per-frame vectors of ``representation`` (``h36m99``, ``cmu117``).
+    """features: (T, D) float32 raw per-frame vectors of ``representation`` (``h36m99``, ``cmu117``,
+    or the joint positions ``h36m_joints66``, ``cmu_joints75``).
 
     The representation gives the skeleton, the translation/root columns and the FK conversions;
     ``local_rotmats`` / ``root_position_m`` / ``joints_m`` are derived views.
@@ -32,7 +33,8 @@ class SkeletonMotion:
 
     def __post_init__(self):
         rep = get_representation(self.representation)
-        f = np.asarray(self.features, dtype=np.float32)
+        with np.errstate(over="ignore"):  # beyond float32 becomes Inf, refused just below
+            f = np.asarray(self.features, dtype=np.float32)
         if f.ndim != 2 or f.shape[1] != rep.dim:
             raise InputError(f"{rep.name} motion must be (T, {rep.dim}), got {tuple(np.shape(self.features))}", self.source or None)
         if f.shape[0] < 1:
@@ -76,6 +78,15 @@ class SkeletonMotion:
     def joints_m(self) -> torch.Tensor:
         """(T, J, 3) float64 joint positions in metres by FK."""
         return self.rep.joints_m(torch.as_tensor(self.features, dtype=torch.float64))
+
+    def as_joint_positions(self, representation: str) -> "SkeletonMotion":
+        """The motion in a joint-position layout computed from its own (``h36m_joints66`` from
+        h36m99, ``cmu_joints75`` from cmu117): FK with the global rotation and translation zeroed."""
+        rep = get_representation(representation)
+        if not rep.is_positions or rep.source != self.representation:
+            raise InputError(f"{self.representation} motion cannot become {representation}", self.source or None)
+        features = rep.from_source(torch.as_tensor(self.features, dtype=torch.float64)).numpy().astype(np.float32)
+        return replace(self, features=features, representation=rep.name, meta={**self.meta, "positions_from": self.representation})
 
     def replace(self, **changes) -> "SkeletonMotion":
         return replace(self, **changes)

@@ -1,4 +1,4 @@
-"""Small synthetic fixtures of every format core-data reads (documented layouts, random content)."""
+"""Small synthetic fixtures of every format shapecast.data reads (documented layouts, random content)."""
 
 from __future__ import annotations
 

@@ -7,7 +7,7 @@ import types
 import numpy as np
 import pytest
 import torch
-from core_fixtures import SHARED, synthetic_smpl_model, write_smpl_pkl
+from fixtures_data import SHARED, synthetic_smpl_model, write_smpl_pkl
 
 from shapecast.body.skeletons import CMU_UNIT_M, cmu_skeleton, h36m_skeleton, skeleton_by_name
 from shapecast.body.smpl import (

@@ -3,8 +3,8 @@
 import h5py
 import numpy as np
 import pytest
-from core_fixtures import SHARED, write_amass_npz, write_text_table, write_thesis_h5
-from test_core_formats import run_cli
+from fixtures_data import SHARED, write_amass_npz, write_text_table, write_thesis_h5
+from test_data_formats import run_cli
 
 from shapecast.data.formats.h36m import H36M_ACTIONS
 from shapecast.data.packing import pack

@@ -1,15 +1,19 @@
-"""A restricted unpickler for result files produced elsewhere (VIBE, PARE, PHALP, WHAM).
+"""One restricted unpickler for pickles made by other programs: the video estimators' result files
+(VIBE, PARE, PHALP, WHAM: ``shapecast.data.formats.video_estimates``) and SMPL model files
+(``shapecast.body.smpl``).
 
 A pickle is a program: ``pickle.load`` on a file from the internet can run any callable it names.
-``safe_load_pickle`` admits only what result files are made of: numpy arrays and scalars, and plain
-containers (dict, list, tuple, set, str, bytes, numbers, None). Anything else (a function, a class, a
-module attribute) is refused before it is looked up, with an ``InputError``.
+``safe_loads`` admits only what such files are made of: numpy arrays and scalars, and plain
+containers (dict, list, tuple, set, str, bytes, numbers, None), plus the names a caller admits with
+``allow`` (e.g. stand-ins for another tool's classes). Anything else (a function, a class, a module
+attribute) is refused before it is looked up, with an ``InputError``.
 
 It also reads joblib dumps (what those tools write with ``joblib.dump``) without importing joblib:
 joblib replaces each array by a ``NumpyArrayWrapper`` record and writes the raw array bytes right
 after it in the stream (after a one-byte padding length and that many padding bytes, since joblib
 0.12 aligned arrays to 16 bytes); the whole stream may be zlib, gzip, bz2, xz or lzma compressed.
-Object arrays (whose bytes are a nested pickle) are refused.
+Object arrays (whose bytes are a nested pickle) are refused. Python 2 pickles (the official SMPL
+files) are read with their byte strings as latin-1, as numpy's arrays in them need.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import lzma
 import pickle
 import zlib
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -79,22 +84,29 @@ _MAGIC = (
 )
 
 
+Allow = Callable[[str, str], object]
+"""(module, name) -> the object a caller admits for that global, or None to refuse it."""
+
+
 class _RestrictedUnpickler(pickle._Unpickler):
     # The pure-Python unpickler, because the C one does not let BUILD be extended (joblib arrays).
     dispatch = dict(pickle._Unpickler.dispatch)
 
-    def __init__(self, fh: io.BufferedIOBase):
-        super().__init__(fh)
+    def __init__(self, fh: io.BufferedIOBase, allow: Allow | None = None):
+        super().__init__(fh, encoding="latin1")
         self._fh = fh
+        self._allow = allow
 
     def find_class(self, module: str, name: str):
-        if self.proto < 3:  # Python 2 era names (__builtin__.set, ...)
+        if self.proto < 3:  # Python 2 era names (__builtin__.set, copy_reg._reconstructor, ...)
             module, name = _compat_pickle.NAME_MAPPING.get((module, name), (module, name))
             module = _compat_pickle.IMPORT_MAPPING.get(module, module)
-        try:
-            return _ALLOWED[(module, name)]
-        except KeyError:
-            raise pickle.UnpicklingError(f"refusing to load {module}.{name}: only numpy arrays and plain containers are allowed") from None
+        found = _ALLOWED.get((module, name))
+        if found is None and self._allow is not None:
+            found = self._allow(module, name)
+        if found is None:
+            raise pickle.UnpicklingError(f"refusing to load {module}.{name}: only numpy arrays and plain containers are allowed")
+        return found
 
     def _load_build(self):
         pickle._Unpickler.load_build(self)
@@ -124,8 +136,9 @@ class _RestrictedUnpickler(pickle._Unpickler):
         return flat.reshape(shape[::-1]).T if order == "F" else flat.reshape(shape)
 
 
-def safe_loads(data: bytes, source: str | Path | None = None):
-    """Unpickle ``data`` (plain pickle or joblib dump, maybe compressed) admitting only safe types."""
+def safe_loads(data: bytes, source: str | Path | None = None, allow: Allow | None = None):
+    """Unpickle ``data`` (plain pickle or joblib dump, maybe compressed) admitting only safe types
+    and what ``allow`` admits; anything else, or bytes that are no pickle, raises InputError."""
     for magic, decompress in _MAGIC:
         if data.startswith(magic):
             try:
@@ -134,14 +147,18 @@ def safe_loads(data: bytes, source: str | Path | None = None):
                 raise InputError(f"cannot decompress ({e})", source) from None
             break
     try:
-        return _RestrictedUnpickler(io.BytesIO(data)).load()
+        return _RestrictedUnpickler(io.BytesIO(data), allow).load()
     except pickle.UnpicklingError as e:
         raise InputError(f"unsafe or malformed pickle: {e}", source) from None
     except Exception as e:  # truncated or foreign bytes surface as many error types
         raise InputError(f"not a readable pickle ({type(e).__name__}: {e})", source) from None
 
 
-def safe_load_pickle(path: str | Path):
-    """Read a pickle / joblib file from ``path`` with the restricted unpickler."""
+def safe_load_pickle(path: str | Path, allow: Allow | None = None):
+    """Read a pickle / joblib file from ``path`` with the restricted unpickler (``allow`` as in ``safe_loads``)."""
     path = Path(path)
-    return safe_loads(path.read_bytes(), path)
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        raise InputError(f"cannot read ({e.strerror})", path) from None
+    return safe_loads(data, path, allow)

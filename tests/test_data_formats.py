@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import torch
-from core_fixtures import SHARED, write_amass_npz, write_text_table, write_thesis_h5
+from fixtures_data import SHARED, write_amass_npz, write_text_table, write_thesis_h5
 
 from shapecast.data.formats import (
     SkeletonMotion,

@@ -35,8 +35,9 @@ from shapecast.body.smpl import smpl_rest_joints_m
 from shapecast.data.motion import Motion
 from shapecast.data.world import change_world_frame
 from shapecast.errors import InputError
+from shapecast.fileio import read_npz
 from shapecast.geometry.rotations import rotmat_to_rotvec, rotvec_slerp, rotvec_to_rotmat
-from shapecast.video.safe_pickle import safe_load_pickle
+from shapecast.safe_pickle import safe_load_pickle
 
 PICKLE_SUFFIXES = (".pkl", ".pickle", ".joblib")
 # Camera frame (x right, y down, z forward) -> SMPL world (Y up, person facing the camera faces +Z).
@@ -218,7 +219,7 @@ def is_video_estimate(path: str | Path) -> bool:
         return True
     if suffix == ".npz":
         try:
-            with np.load(path, allow_pickle=False) as z:
+            with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:
                 keys = set(z.files)
         except Exception:
             return False
@@ -232,11 +233,7 @@ def read_video_estimate(path: str | Path, track=None, fps: float = 30.0, layout:
     if not path.is_file():
         raise InputError("file not found", path)
     if path.suffix.lower() == ".npz":
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                data = {k: z[k] for k in z.files}
-        except Exception as e:
-            raise InputError(f"not a readable .npz ({type(e).__name__}: {e})", path) from None
+        data = read_npz(path)
     else:
         data = safe_load_pickle(path)
     try:

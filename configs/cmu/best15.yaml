@@ -1,0 +1,44 @@
+# The 15-minute CPU recipe on CMU-Mocap (Li et al. 2018): siMLPe's network (DCT over 50 frames,
+# 48 blocks, 10 frames fed back) predicting exponential maps, so it drives a body, trained on the
+# angle terms plus joint positions and joint velocities by forward kinematics of the skeleton
+# (loss.position_*: global rotation and translation zeroed, as the MPJPE protocols score them).
+# Batch 64 and lr 1e-3 buy four times the steps of batch 256 in the same minutes; the lr holds for
+# the first half of the budget, then decays linearly to zero (optim.minutes lays the schedule over
+# the budget, not the step count).
+# Data: shapecast pack cmu <folder with train/ and test/> -o data/cmu_li2018.h5 --fps 25
+#   shapecast train -c configs/cmu/best15.yaml          (15 minutes, any machine)
+model:
+  name: dct_mlp
+  output_frames: 10
+  num_blocks: 48
+  layer_norm: true
+  velocity_weight: 1.0
+data:
+  store: data/cmu_li2018.h5
+  train_split: train
+  val_split: none
+  past_frames: 50
+  future_frames: 10
+  time_reversal: true
+optim:
+  optimizer: adam
+  lr: 1.0e-3
+  weight_decay: 1.0e-4
+  batch_size: 64
+  iterations: 20000
+  minutes: 15
+schedule:
+  kind: constant_then_linear
+  constant_steps: 10000
+loss:
+  zero_root_orientation: true
+  zero_translation: true
+  ignore_constant_dims: true
+  position_weight: 10.0
+  position_velocity_weight: 10.0
+eval:
+  every: 1000000
+  future_frames: 25
+run:
+  out_dir: runs/cmu/best15
+  seed: 0

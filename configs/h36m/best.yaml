@@ -1,0 +1,41 @@
+# The full-budget recipe on Human3.6M (Mao split: train S1, S6-S9, val S11, test S5) (a GPU: about an hour
+# on one): configs/h36m/best15.yaml's model and objective with siMLPe's published schedule, batch
+# 256, 40k Adam steps, lr 3e-4 then 1e-5 after 30k, validation every 1000 steps.
+# Data: shapecast pack h36m <folder of S*/action_subact.txt> -o data/h36m_mao.h5 --split mao
+#   shapecast train -c configs/h36m/best.yaml --set run.device=cuda
+model:
+  name: dct_mlp
+  output_frames: 10
+  num_blocks: 48
+  layer_norm: true
+  velocity_weight: 1.0
+data:
+  store: data/h36m_mao.h5
+  train_split: train
+  val_split: val
+  past_frames: 50
+  future_frames: 10
+  time_reversal: true
+optim:
+  optimizer: adam
+  lr: 3.0e-4
+  weight_decay: 1.0e-4
+  batch_size: 256
+  iterations: 40000
+schedule:
+  kind: piecewise
+  milestones: [30000]
+  factors: [0.0333333333]  # 3e-4 -> 1e-5
+loss:
+  zero_root_orientation: true
+  zero_translation: true
+  ignore_constant_dims: true
+  position_weight: 10.0
+  position_velocity_weight: 10.0
+eval:
+  every: 1000
+  windows: 256
+  future_frames: 25
+run:
+  out_dir: runs/h36m/best
+  seed: 0
