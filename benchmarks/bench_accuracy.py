@@ -28,7 +28,7 @@ import yaml
 from shapecast.data.packing import pack
 from shapecast.evaluation.evaluate import evaluate_predictors, load_eval_data
 from shapecast.evaluation.protocols import get_protocol
-from shapecast.evaluation.run import baseline_predictor
+from shapecast.training.predictor import baseline_predictor
 from shapecast.fileio import atomic_write_text
 from shapecast.training.config import load_config
 from shapecast.training.predictor import Predictor

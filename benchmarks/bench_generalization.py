@@ -28,7 +28,7 @@ import yaml
 from shapecast.data.store import Store, StoreWriter
 from shapecast.evaluation.evaluate import evaluate_predictors, load_eval_data
 from shapecast.evaluation.protocols import get_protocol
-from shapecast.evaluation.run import baseline_predictor
+from shapecast.training.predictor import baseline_predictor
 from shapecast.fileio import atomic_write_text
 from shapecast.retarget.sample import SOURCE_GROUPS
 from shapecast.sample_data import CMU_SMPL

@@ -4,6 +4,11 @@ at batch 256. Model sizes come from a config folder (default configs/cmu_smpl, t
 models; configs/thesis or configs/h36m for the published sizes).
 
     .venv/bin/python benchmarks/bench_models.py [--configs configs/cmu_smpl] [--device cpu] [--threads 1]
+
+``--step-variants`` times one training step at batch 256 (forward, backward, Adam) of each model
+three ways: as it is, under bf16 autocast, and with ``torch.compile`` (compile time excluded but
+printed), wall clock and process CPU time; the siMLPe-size setting is
+``--configs configs/h36m --dim 99 --models dct_mlp --threads 2 --step-variants``.
 """
 
 from __future__ import annotations
@@ -86,6 +91,36 @@ def bench(name: str, settings: dict, past: int, future: int, dim: int, device: t
     return row
 
 
+def step_variants(name: str, settings: dict, past: int, future: int, dim: int, device: torch.device, repeats: int) -> list[tuple[str, float, float, float]]:
+    """[(variant, median wall s/step, mean CPU s/step, first step s)] of a batch-256 training step."""
+    out = []
+    for variant in ("eager", "bf16 autocast", "torch.compile"):
+        torch.manual_seed(0)
+        model = build_model(name, **settings).to(device)
+        x = torch.randn(256, past + future, dim, device=device)
+        opt = torch.optim.Adam(model.parameters(), lr=1e-4)
+        loss_fn = torch.compile(model.loss) if variant == "torch.compile" else model.loss
+
+        def step():
+            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=variant == "bf16 autocast"):
+                loss, _ = loss_fn(x[:, :past], x[:, past:])
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            _sync(device)
+
+        t0 = time.perf_counter()
+        step()
+        first = time.perf_counter() - t0
+        walls, cpu0 = [], time.process_time()
+        for _ in range(repeats):
+            t = time.perf_counter()
+            step()
+            walls.append(time.perf_counter() - t)
+        out.append((variant, statistics.median(walls), (time.process_time() - cpu0) / repeats, first))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--configs", type=Path, default=REPO / "configs" / "cmu_smpl")
@@ -94,10 +129,22 @@ def main() -> None:
     ap.add_argument("--dim", type=int, default=72, help="feature dimension (72 smpl72, 99 h36m99, 117 cmu117)")
     ap.add_argument("--repeats", type=int, default=20)
     ap.add_argument("--models", nargs="*", default=None)
+    ap.add_argument("--step-variants", action="store_true", help="time a batch-256 training step as is, under bf16 autocast and compiled")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     device = torch.device(args.device)
     where = torch.cuda.get_device_name(device) if device.type == "cuda" else f"{platform.processor() or platform.machine()}, {args.threads} thread(s)"
+    if args.step_variants:
+        table = Table(title=f"training step at batch 256 on {device} ({where}); D={args.dim}, sizes from {args.configs.name}")
+        for col in ("model", "variant", "wall s/step", "CPU s/step", "first step s", "target"):
+            table.add_column(col, justify="left" if col in ("model", "variant") else "right")
+        for name in args.models or [n for n in available_models() if build_model(n, input_dim=args.dim).trainable]:
+            settings, past, future = settings_for(name, args.configs, args.dim)
+            for variant, wall, cpu, setup in step_variants(name, settings, past, future, args.dim, device, max(3, args.repeats // 4)):
+                target = "<= 0.25 s " + ("ok" if wall <= 0.25 else "MISSED") if name == "dct_mlp" and args.dim == 99 else ""
+                table.add_row(name, variant, f"{wall:.3f}", f"{cpu:.3f}", f"{setup:.1f}", target)
+        Console(width=160).print(table)
+        return
     table = Table(title=f"shapecast models on {device} ({where}); D={args.dim}, 50 observed -> 25 predicted frames; sizes from {args.configs.name}")
     for col in ("model", "params", "train it/s b16", "train it/s b256", "infer ms b1", "infer ms/seq b256", "target b1"):
         table.add_column(col, justify="left" if col == "model" else "right")

@@ -97,7 +97,7 @@ def main() -> None:
         os.environ["SHAPECAST_RENDER_THREADS"] = str(args.threads)
     from shapecast.rendering import render_frames
     from shapecast.rendering.output import write_frames
-    from shapecast.rendering.render import _workers
+    from shapecast.rendering.loop import render_threads
 
     gt, source = _motion(args.frames)
     preds = {"zero velocity": _held(gt)}
@@ -128,7 +128,7 @@ def main() -> None:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     console.print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, no GPU; torch {torch.__version__}, "
-        f"{torch.get_num_threads()} intra-op threads, {_workers()} render threads; load average at the end {load:.1f}"
+        f"{torch.get_num_threads()} intra-op threads, {render_threads()} render threads; load average at the end {load:.1f}"
     )
 
 

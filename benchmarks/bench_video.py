@@ -20,7 +20,7 @@ from pathlib import Path
 import torch
 
 from shapecast.video.frames import probe_video
-from shapecast.video.pipeline import VideoConfig, run_video
+from shapecast.tasks.video import VideoConfig, run_video
 
 DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "data" / "video" / "pose_1.mp4"
 

@@ -34,7 +34,8 @@ from shapecast.data.store import Store
 from shapecast.geometry.rotations import rotvec_to_rotmat
 from shapecast.rendering import render_frames
 from shapecast.rendering.camera import facing_direction, follow_cameras
-from shapecast.video.pipeline import VideoConfig, load_predictor, run_video
+from shapecast.tasks.video import VideoConfig, run_video
+from shapecast.tasks.video.forecast import video_predictor
 
 SAMPLE = Path(__file__).resolve().parents[1] / "src" / "shapecast" / "sample_data" / "cmu_smpl.h5"
 BODY = list(range(22))
@@ -139,7 +140,7 @@ def main() -> int:
     if args.pose_prior_weight is not None:
         cfg.fit.w_pose_prior = args.pose_prior_weight
     cfg.mirror_view = not args.single_view
-    predictor, note = load_predictor(args.checkpoint)
+    predictor, note = video_predictor(args.checkpoint)
     if note:
         console.print(f"[yellow]note:[/] {note}")
     rows = []

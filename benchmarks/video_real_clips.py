@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from shapecast.fileio import atomic_path
-from shapecast.video.pipeline import VideoConfig, run_video
+from shapecast.tasks.video import VideoConfig, run_video
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "video"
 

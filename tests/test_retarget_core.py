@@ -7,8 +7,7 @@ from scipy.spatial.transform import Rotation
 
 from shapecast.body.skeletons import cmu_skeleton
 from shapecast.body.smpl import SMPL_JOINT_NAMES, SMPL_PARENTS, smpl_skeleton
-from shapecast.data.formats.rig import RigMotion
-from shapecast.data.motion import Motion
+from shapecast.data.motion import Motion, RigMotion
 from shapecast.geometry.rotations import rotvec_to_rotmat
 from shapecast.geometry.skeleton import Skeleton
 from shapecast.retarget.align import rest_alignment, shortest_arc, up_axis_matrix

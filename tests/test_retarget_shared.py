@@ -120,6 +120,7 @@ def test_sample_dataset_rebuilds_identically(tmp_path):
 def test_pack_bvh_kind_retargets_a_folder(tmp_path):
     import shutil
 
+    import shapecast.retarget.pack  # noqa: F401  (registers the bvh kind)
     from shapecast.data.packing import pack
     from shapecast.data.store import Store
 

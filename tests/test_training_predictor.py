@@ -12,7 +12,7 @@ import torch
 
 from models_synthetic import write_synthetic_store
 from shapecast import Motion, Predictor
-from shapecast.data.formats.skeleton_motion import SkeletonMotion
+from shapecast.data.motion import SkeletonMotion
 from shapecast.errors import InputError
 from shapecast.training.checkpoint import load_checkpoint
 from shapecast.training.config import TrainConfig
@@ -98,7 +98,7 @@ def test_baselines_from_model():
     feats = np.cumsum(np.full((5, 117), 0.01, np.float32), 0)
     s = SkeletonMotion(feats, "cmu117", 30.0)
     pred = cmu.predict(s, 3)
-    assert pred.meta["predicted_from"] == 5 and pred.num_frames == 8
+    assert pred.predicted_from == 5 and pred.num_frames == 8
     np.testing.assert_allclose(pred.features[5:, 10], [0.06, 0.07, 0.08], atol=1e-6)
     with pytest.raises(InputError, match="predicts cmu117"):
         cmu.predict(m, 3)

@@ -14,7 +14,8 @@ import yaml
 from models_synthetic import write_synthetic_store
 from shapecast.errors import InputError
 from shapecast.training.config import ScheduleConfig, TrainConfig, load_config
-from shapecast.training.trainer import horizon_frames, lr_factor, train
+from shapecast.training.optim import lr_factor
+from shapecast.training.trainer import train
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -110,9 +111,21 @@ def test_schedules():
     assert simlpe(29999) == 1.0 and 3e-4 * simlpe(30000) == pytest.approx(1e-5)
 
 
-def test_horizons_in_frames():
-    assert horizon_frames([80, 160, 320, 400, 560, 1000], 25.0, 25) == {80: 1, 160: 3, 320: 7, 400: 9, 560: 13, 1000: 24}
-    assert horizon_frames([80, 1000], 25.0, 10) == {80: 1}
+def test_validation_reads_each_horizon_at_its_frame():
+    from shapecast.data.representation import get_representation
+    from shapecast.evaluation.metrics import euler_error
+    from shapecast.evaluation.validation import validation_scores
+
+    rep = get_representation("smpl72")
+    gt = torch.zeros(2, 25, rep.dim)
+    pred = gt.clone()
+    pred[:, :, 3] = torch.arange(1, 26) * 0.01  # the error grows with the frame
+    actions, mean, std = torch.tensor([0, 1]), torch.zeros(rep.dim), torch.ones(rep.dim)
+    per_frame = euler_error(pred, gt, rep.rotation_start, list(rep.root_orientation_dims)).mean(0)  # (25,)
+    at = validation_scores(pred, gt, actions, rep, mean, std, 25.0, [80, 160, 320, 400, 560, 1000])
+    assert [at[f"euler_{ms}ms"] for ms in (80, 160, 320, 400, 560, 1000)] == pytest.approx([float(per_frame[k]) for k in (1, 3, 7, 9, 13, 24)])
+    short = validation_scores(pred[:, :10], gt[:, :10], actions, rep, mean, std, 25.0, [80, 1000])
+    assert set(short) == {"euler_80ms", "euler_mean"} and short["euler_mean"] == short["euler_80ms"]
 
 
 def test_config_file_overrides_and_errors(tmp_path):
@@ -170,7 +183,9 @@ def test_ddp_two_processes_on_gloo(store, tmp_path):
     from shapecast.data.store import Store
     from shapecast.data.windows import WindowDataset
     from shapecast.models import build_model
-    from shapecast.training.trainer import _resolve_model, draw_batch, loss_dim_weights
+    from shapecast.data.windows import WindowBatchSampler
+    from shapecast.training.objective import loss_dim_weights
+    from shapecast.training.trainer import _resolve_model
 
     with Store(store) as s:
         dataset = WindowDataset(s, "train", 10, 5, seed=cfg.run.seed)
@@ -180,8 +195,8 @@ def test_ddp_two_processes_on_gloo(store, tmp_path):
     model = build_model("dct_mlp", {k: v for k, v in resolved.items() if k != "name"})
     opt = torch.optim.SGD(model.parameters(), lr=0.05)
     for step in range(4):
-        parts = [draw_batch(dataset, cfg.run.seed, r, step, 4)[0] for r in (0, 1)]
-        w = torch.cat(parts)
+        batches = [WindowBatchSampler(dataset, 4, cfg.run.seed, r).batch(step) for r in (0, 1)]
+        w = torch.cat([torch.cat([b["past"], b["future"]], 1) for b in batches])
         loss, _ = model.loss(w[:, :10], w[:, 10:], None, weights)
         opt.zero_grad()
         loss.backward()

@@ -12,7 +12,8 @@ from shapecast.geometry.rotations import rotvec_to_rotmat
 from shapecast.geometry.skeleton import forward_kinematics
 from shapecast.video import landmarks as L
 from shapecast.video.fit import FitConfig, find_segments, fit_landmarks, hip_centre_in_camera, smooth_along_time
-from shapecast.video.landmarks import MEDIAPIPE_TO_WORLD, Landmarks, select_track
+from shapecast.video.landmarks import MEDIAPIPE_TO_WORLD, Landmarks
+from shapecast.video.tracking import select_track
 
 FPS = 30.0
 # SMPL joint standing in for each MediaPipe landmark of the synthetic "detector".
@@ -162,7 +163,7 @@ def test_forecast_holds_axes_the_model_never_saw_move():
     from shapecast.data.motion import Motion
     from shapecast.training.predictor import Predictor
     from shapecast.video.fit import FitResult
-    from shapecast.video.pipeline import forecast_latest
+    from shapecast.tasks.video import forecast_latest
 
     std = np.full(72, 0.5, np.float32)
     std[54] = 1e-3  # an axis the training data kept still (as the elbow twist of retargeted CMU)
@@ -181,7 +182,8 @@ def test_forecast_holds_axes_the_model_never_saw_move():
 
 
 def test_mediapipe_left_right_swaps_are_undone(clip):
-    from shapecast.video.landmarks import LEGS, MIRROR, fix_front_back, fix_leg_swaps
+    from shapecast.video.label_repair import fix_front_back, fix_leg_swaps
+    from shapecast.video.landmarks import LEGS, MIRROR
 
     lm = clip[2]
     assert fix_front_back(lm)[1] == 0 and fix_leg_swaps(lm)[1] == 0  # nothing to undo: untouched
@@ -201,7 +203,8 @@ def test_mediapipe_left_right_swaps_are_undone(clip):
 
 
 def test_front_back_reading_is_chosen_by_anatomy_not_majority(clip):
-    from shapecast.video.landmarks import MIRROR, MIRROR_UPPER, fix_front_back, forwardness
+    from shapecast.video.label_repair import MIRROR_UPPER, fix_front_back, forwardness
+    from shapecast.video.landmarks import MIRROR
 
     lm = clip[2]
     assert (forwardness(lm.world_m) > 0).mean() > 0.9  # knees and elbows bend forwards
@@ -238,7 +241,7 @@ def test_unmirror_maps_a_mirror_image_reading_back():
     """Hand-derived: a person facing the camera has the left wrist on the image's right (x = 0.7)
     and on SMPL's +x (0.3 m). In the mirror image it shows at x = 0.3, on the person's right side,
     so MediaPipe reports it as the RIGHT wrist at world x = -0.3."""
-    from shapecast.video.landmarks import unmirror
+    from shapecast.video.label_repair import unmirror
 
     world, image, vis = np.zeros((1, 33, 3)), np.zeros((1, 33, 2)), np.zeros((1, 33))
     world[0, L.R_WRIST] = (-0.3, 0.1, 0.2)
@@ -257,7 +260,7 @@ def _other_view(lm: Landmarks, seed: int) -> Landmarks:
 
 
 def test_views_that_agree_are_averaged(clip):
-    from shapecast.video.landmarks import combine_views
+    from shapecast.video.label_repair import combine_views
 
     lm = clip[2]
     other = _other_view(lm, 1)
@@ -273,7 +276,7 @@ def test_where_views_disagree_the_steadier_one_is_kept(clip):
     right jump 4 times), the mirror view never: there, only the mirror view counts; its leg labels
     also decide where the direct view swapped only the legs. A frame that one view missed keeps the
     other, and where the views found different people only the steadier one is kept."""
-    from shapecast.video.landmarks import MIRROR_LEGS, MIRROR_UPPER, combine_views, label_flips
+    from shapecast.video.label_repair import MIRROR_LEGS, MIRROR_UPPER, combine_views, label_flips
 
     good = clip[2]
     direct = _other_view(good, 2)

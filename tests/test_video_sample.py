@@ -44,7 +44,7 @@ def test_bundled_video_store_contract():
 @pytest.mark.skipif(not (VIDEOS / "pose_1.mp4").is_file(), reason="../shared videos not present")
 def test_rebuild_of_pose_1_equals_the_bundled_arrays(tmp_path):
     pytest.importorskip("mediapipe")
-    from shapecast.video.sample import build_video_sample
+    from shapecast.tasks.video.sample import build_video_sample
 
     with Store(VIDEO_SMPL) as s:
         stored_prior = h5py.File(VIDEO_SMPL, "r").attrs["pose_prior_sha256"]

@@ -30,9 +30,8 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Forecast the bundled test sequences with the pretrained models, print errors, write a GIF."""
         from shapecast.cli.evaluate import print_summary
-        from shapecast.evaluation.run import load_predictor
         from shapecast.sample_data import CMU_SMPL, VIDEO_SMPL
-        from shapecast.training.predictor import BUNDLED, bundled_checkpoint
+        from shapecast.training.predictor import BUNDLED, bundled_checkpoint, load_predictor
 
         started = time.perf_counter()
         predictors = [load_predictor(bundled_checkpoint(name), device) for name in BUNDLED]
@@ -68,7 +67,7 @@ def register(app: typer.Typer) -> None:
 
 def _evaluate(data: Path, predictors: list, protocol: str, out: Path, device: str, title: str, intro: str = ""):
     """One ``run_evaluation`` of ``predictors`` beside zero-velocity, one GIF per action; its warnings printed."""
-    from shapecast.evaluation.run import run_evaluation
+    from shapecast.tasks.evaluate import run_evaluation
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -35,7 +35,7 @@ def register(app: typer.Typer) -> None:
         ),  # fmt: skip
     ) -> None:
         """Per action x horizon tables (Markdown, CSV, results.json), rank tables and error curves."""
-        from shapecast.evaluation.run import run_evaluation
+        from shapecast.tasks.evaluate import run_evaluation
 
         if not checkpoint and not model:
             raise InputError("give at least one --checkpoint or --model")
@@ -59,7 +59,7 @@ def register(app: typer.Typer) -> None:
         device: str = typer.Option("cpu", "--device"),
     ) -> None:
         """Train or load every model of the suite, evaluate them all, write one report (thesis Tables 6-9, Figs 39-40)."""
-        from shapecast.evaluation.benchmark import run_suite
+        from shapecast.tasks.benchmark import run_suite
 
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")

@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.table import Table
 
 from shapecast.data.formats import SkeletonMotion, detect_format, iter_sequences, read_any
-from shapecast.data.motion import Motion
+from shapecast.data.motion import Motion, RigMotion
 from shapecast.data.store import Store
 
 _out = Console()
@@ -19,7 +19,7 @@ _out = Console()
 
 def _motion_rows(kind: str, motion: Motion | SkeletonMotion) -> list[tuple[str, str]]:
     rows = [("kind", kind), ("frames", str(motion.num_frames)), ("fps", f"{motion.fps:g}"), ("duration", f"{motion.duration_s:.2f} s")]
-    if isinstance(motion, Motion):
+    if motion.representation == Motion.representation:
         rows += [
             ("representation", "smpl72"),
             ("joints", "24 (SMPL)"),
@@ -40,13 +40,13 @@ def _motion_rows(kind: str, motion: Motion | SkeletonMotion) -> list[tuple[str, 
     return rows
 
 
-def _rig_rows(kind: str, rig) -> list[tuple[str, str]]:
+def _rig_rows(kind: str, rig: RigMotion) -> list[tuple[str, str]]:
     sk = rig.skeleton
     return [
         ("kind", kind),
         ("frames", str(rig.num_frames)),
         ("fps", f"{rig.fps:g}"),
-        ("duration", f"{rig.num_frames / rig.fps:.2f} s"),
+        ("duration", f"{rig.duration_s:.2f} s"),
         ("joints", f"{sk.num_joints} ({sk.name}: {', '.join(sk.joint_names[:4])}, ...)"),
         ("betas", "none (mocap rig: `shapecast convert` retargets it to SMPL)"),
         ("up axis", rig.up_axis),
@@ -98,7 +98,7 @@ def _multi_rows(kind: str, path: Path) -> list[tuple[str, str]]:
         count += 1
         frames += m.num_frames
         fps = m.fps
-        joints = "24 (SMPL)" if isinstance(m, Motion) else str(m.num_joints)
+        joints = "24 (SMPL)" if m.representation == Motion.representation else str(m.num_joints)
         subjects.add(m.subject)
         actions.add(m.action)
     return [
@@ -122,7 +122,7 @@ def info_command(path: Path = typer.Argument(..., help="Motion file or packed st
         rows = _multi_rows(kind, path)
     else:
         motion = read_any(path)
-        rows = _motion_rows(kind, motion) if isinstance(motion, (Motion, SkeletonMotion)) else _rig_rows(kind, motion)
+        rows = _rig_rows(kind, motion) if motion.representation is None else _motion_rows(kind, motion)
     table = Table(title=str(path), show_header=False, title_justify="left")
     table.add_column(style="bold")
     table.add_column(overflow="fold")

@@ -8,6 +8,7 @@ from typing import Optional
 import typer
 from rich.console import Console
 
+import shapecast.retarget.pack  # noqa: F401  (registers the bvh kind)
 from shapecast.data.packing import pack, pack_kinds
 
 _console = Console(stderr=True)

@@ -29,10 +29,7 @@ def register(app: typer.Typer) -> None:
         """Predict FRAMES frames after the end of the input and save observed + predicted frames."""
         import warnings
 
-        import numpy as np
-
         from shapecast.data.formats import read_any
-        from shapecast.data.motion import Motion
         from shapecast.errors import InputError
         from shapecast.training.predictor import Predictor
 
@@ -45,9 +42,10 @@ def register(app: typer.Typer) -> None:
 
             check_output_path(render)  # before anything is written
         motion = read_any(input, sequence=sequence)
+        if motion.representation is None:
+            raise InputError(f"{type(motion).__name__} of a mocap rig, not motion a model reads (retarget it first: shapecast convert)", input)
         if model is not None:
-            kind = "smpl72" if isinstance(motion, Motion) else motion.representation
-            predictor = Predictor.from_model(model, representation=kind, fps=motion.fps, device=device)
+            predictor = Predictor.from_model(model, representation=motion.representation, fps=motion.fps, device=device)
         else:
             predictor = Predictor.load(checkpoint, device=device, range_check=range_check)
         with warnings.catch_warnings(record=True) as caught:
@@ -62,33 +60,13 @@ def register(app: typer.Typer) -> None:
         for w in caught:
             if str(w.message) != note:
                 _out.print(f"[yellow]warning:[/] {w.message}", highlight=False)
-        if isinstance(result, Motion):
-            result.save(output)
-        else:
-            from shapecast.fileio import atomic_path
-
-            with atomic_path(output, suffix=".npz") as tmp:
-                np.savez_compressed(tmp, features=result.features, representation=np.str_(result.representation),
-                                    fps=np.float64(result.fps), predicted_from=np.int64(result.meta["predicted_from"]))
-        observed = result.predicted_from if isinstance(result, Motion) else result.meta["predicted_from"]
-        _out.print(f"{predictor.model_name}: {observed} observed + {frames} predicted frames at {result.fps:g} fps -> {output}")
+        result.save(output)
+        _out.print(f"{predictor.model_name}: {result.predicted_from} observed + {frames} predicted frames at {result.fps:g} fps -> {output}")
         if note:
             _out.print(f"[yellow]note:[/] {note}", highlight=False)
         if render is not None:
-            _render(result, render)
+            from shapecast.rendering import render_motion
+
+            # One body, observed + predicted: the renderer marks the frames after predicted_from.
+            render_motion(result, None, render)
             _out.print(f"rendered {render}")
-
-
-def _render(result, path: Path) -> None:
-    """The observed + predicted motion as one body (the renderer marks frames after predicted_from)."""
-    from shapecast.data.motion import Motion
-
-    if isinstance(result, Motion):
-        from shapecast.rendering import render_comparison
-
-        render_comparison(result, None, path)
-    else:
-        from shapecast.rendering import render_skeletons
-
-        joints = result.joints_m().numpy()
-        render_skeletons(joints, {}, result.skeleton.parents, path, fps=result.fps, predicted_from=result.meta["predicted_from"])

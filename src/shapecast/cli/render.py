@@ -33,16 +33,11 @@ def _frames(spec: str | None) -> slice | None:
 
 
 def _read(path: Path, sequence: str | None = None):
-    """The SMPL or skeleton motion in ``path``, with ``path`` as its source, so that the renderer's
-    errors name the file given here, not the one it was converted from."""
-    from shapecast.data.formats import SkeletonMotion, read_any
-    from shapecast.data.motion import Motion
-    from shapecast.errors import InputError
+    """The motion in ``path``, with ``path`` as its source, so that the renderer's errors name the
+    file given here, not the one it was converted from."""
+    from shapecast.data.formats import read_any
 
-    motion = read_any(path, sequence=sequence)
-    if not isinstance(motion, (Motion, SkeletonMotion)):
-        raise InputError(f"{type(motion).__name__} of a mocap rig: retarget it first (shapecast convert)", path)
-    return motion.replace(source=str(path))
+    return read_any(path, sequence=sequence).replace(source=str(path))
 
 
 def register(app: typer.Typer) -> None:
@@ -63,10 +58,8 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Render MOTION (with --compare predictions beside it): ground truth, predictions and
         observed frames in their own colours, labelled with frame, time and status."""
-        from shapecast.data.formats import SkeletonMotion
         from shapecast.errors import InputError
-        from shapecast.rendering import render_comparison, render_skeletons, render_strip
-        from shapecast.rendering.render import hips_of
+        from shapecast.rendering import RenderOptions, render_motion
 
         gt = _read(motion, sequence)
         predictions = {}
@@ -75,26 +68,9 @@ def register(app: typer.Typer) -> None:
             if name in predictions:
                 raise InputError(f"two predictions are named {name!r}; use NAME=PATH", path)
             predictions[name] = _read(path)
-        strip = output.suffix.lower() == ".png"
-        if isinstance(gt, SkeletonMotion):
-            if any(not isinstance(p, SkeletonMotion) or p.representation != gt.representation for p in predictions.values()):
-                raise InputError(f"predictions of a {gt.representation} motion must be {gt.representation} motions too", motion)
-            if body != "mannequin" and body != "skeleton":
-                raise InputError(f"a {gt.representation} motion can only be drawn as a skeleton", motion)
-            start = observed if observed is not None else gt.meta.get("predicted_from")
-            pred_m = {n: p.joints_m().numpy() for n, p in predictions.items()}
-            result = render_skeletons(
-                gt.joints_m().numpy(), pred_m, gt.skeleton.parents, output, fps=gt.fps, predicted_from=start,
-                hips=hips_of(gt.skeleton.joint_names), size=size or (256 if strip else 512), layout=layout, out_fps=fps,
-                frames=_frames(frames), antialias=antialias or 1,
-            )  # fmt: skip
-        elif strip:
-            result = render_strip(
-                gt, predictions, output, observed_frames=observed, size=size or 256, body=body, smpl_model=smpl_model, antialias=antialias or 2
-            )
-        else:
-            result = render_comparison(
-                gt, predictions, output, size=size or 512, fps=fps, body=body, smpl_model=smpl_model, layout=layout,
-                frames=_frames(frames), antialias=antialias or 1, observed_frames=observed,
-            )  # fmt: skip
+        options = RenderOptions(
+            size=size, fps=fps, frames=_frames(frames), body=body, smpl_model=smpl_model, layout=layout, observed_frames=observed,
+            antialias=antialias,
+        )  # fmt: skip
+        result = render_motion(gt, predictions, output, options)
         _out.print(f"wrote {result}")

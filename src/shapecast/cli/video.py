@@ -27,7 +27,8 @@ def register(app: typer.Typer) -> None:
 
         from shapecast.errors import InputError
         from shapecast.video.fit import FitConfig
-        from shapecast.video.pipeline import VideoConfig, progress_bar, run_video
+        from shapecast.progress import progress_bar
+        from shapecast.tasks.video import VideoConfig, run_video
 
         if output.suffix.lower() != ".mp4":
             raise InputError("output must be an .mp4 file", output)
@@ -44,7 +45,7 @@ def register(app: typer.Typer) -> None:
         )
         console = Console(stderr=True)
         # Bars on a terminal; logs and pipes get the summary lines only (an error stays one line).
-        with progress_bar(console) if console.is_terminal else nullcontext() as progress:
+        with progress_bar("{task.description:<22}", console=console) if console.is_terminal else nullcontext() as progress:
             result = run_video(input, output, cfg, progress=progress)
         for note in result.notes:
             console.print(f"[yellow]note:[/] {note}", highlight=False)

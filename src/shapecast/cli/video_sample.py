@@ -16,7 +16,7 @@ def build_video_sample_command(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """Fit SMPL to every video of a folder and pack the longest fitted segment of each as a test-split store."""
-    from shapecast.video.sample import build_video_sample, list_videos
+    from shapecast.tasks.video.sample import build_video_sample, list_videos
 
     summary = build_video_sample(list_videos(videos), output, fps=fps, progress=not quiet)
     clips = ", ".join(f"{name} {n} frames (from {summary['source_fps'][name]:g} fps, fit {summary['seconds'][name]:.0f} s)" for name, n in summary["frames"].items())

@@ -5,13 +5,12 @@ read one file into sequences, its representation, its split schemes and its defa
 Built in: ``amass``, ``thesis``, ``h36m``, ``cmu``; ``h36m`` and ``cmu`` also pack as joint
 positions (``representation="joints"``: ``h36m_joints66`` / ``cmu_joints75``, computed after any
 resampling, so rotations are interpolated on SO(3) first). Other packages add kinds with
-``register_pack_kind``; modules named in ``PLUGIN_MODULES`` are imported (if they exist) before
-the registry is listed, so e.g. ``shapecast.retarget.pack`` can register ``bvh``.
+``register_pack_kind``: ``bvh`` (mocap retargeted to SMPL) is registered by
+``shapecast.retarget.pack``, which the ``shapecast pack`` command imports.
 """
 
 from __future__ import annotations
 
-import importlib
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,13 +19,13 @@ from typing import Callable, Iterator
 from shapecast.data.formats.amass import read_amass_npz_with_model
 from shapecast.data.formats.cmu import CMU_ACKNOWLEDGEMENT, read_cmu_txt
 from shapecast.data.formats.h36m import H36M_ACTIONS, H36M_SPLITS, H36M_SUBJECTS, parse_h36m_name, read_h36m_txt
-from shapecast.data.formats.skeleton_motion import SkeletonMotion
+from shapecast.data.motion import Motion, SkeletonMotion
 from shapecast.data.formats.thesis import THESIS_ACTIONS, iter_thesis_h5
-from shapecast.data.motion import Motion
 from shapecast.data.representation import JOINT_REPRESENTATIONS
 from shapecast.data.resample import resample
 from shapecast.data.store import StoreWriter
 from shapecast.errors import InputError
+from shapecast.progress import progress_bar
 
 __all__ = [
     "PackItem",
@@ -39,9 +38,6 @@ __all__ = [
     "pack_representation",
     "AMASS_SPLITS",
 ]
-
-PLUGIN_MODULES = ("shapecast.retarget.pack",)
-
 
 @dataclass
 class PackItem:
@@ -76,7 +72,6 @@ class PackKind:
 
 
 _KINDS: dict[str, PackKind] = {}
-_plugins_loaded = False
 
 
 def register_pack_kind(kind: PackKind) -> PackKind:
@@ -86,21 +81,7 @@ def register_pack_kind(kind: PackKind) -> PackKind:
     return kind
 
 
-def _load_plugins() -> None:
-    global _plugins_loaded
-    if _plugins_loaded:
-        return
-    _plugins_loaded = True
-    for module in PLUGIN_MODULES:
-        try:
-            importlib.import_module(module)
-        except ModuleNotFoundError as e:
-            if e.name is None or not module.startswith(e.name):
-                raise
-
-
 def pack_kinds() -> dict[str, PackKind]:
-    _load_plugins()
     return dict(_KINDS)
 
 
@@ -342,10 +323,7 @@ def pack(
     report = PackReport(Path(output), kind, 0.0, rep_name, warnings=warnings)
     writer: StoreWriter | None = None
     unassigned = 0
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
-    columns = (TextColumn(f"pack {kind}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
-    with Progress(*columns, disable=not progress, transient=False) as bar:
+    with progress_bar(f"pack {kind}", progress) as bar:
         task = bar.add_task("files", total=len(files))
         try:
             for path in files:

@@ -11,8 +11,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from shapecast.data.formats.skeleton_motion import SkeletonMotion
-from shapecast.data.motion import Motion
+from shapecast.data.motion import Motion, SkeletonMotion
 from shapecast.data.representation import Representation
 from shapecast.errors import InputError
 from shapecast.geometry.rotations import rotvec_slerp
@@ -92,16 +91,21 @@ def resample_motion(motion: Motion, fps: float) -> Motion:
         raise InputError(f"target fps must be > 0, got {fps}", motion.source or None)
     poses = resample_rotvecs(motion.poses, motion.fps, fps)
     trans = resample_linear(motion.trans, motion.fps, fps)
-    pf = None if motion.predicted_from is None else min(int(np.ceil(motion.predicted_from * fps / motion.fps)), len(poses))
-    return motion.replace(poses=poses, trans=trans, fps=fps, predicted_from=pf)
+    return motion.replace(poses=poses, trans=trans, fps=fps, predicted_from=_resampled_index(motion.predicted_from, motion.fps, fps, len(poses)))
+
+
+def _resampled_index(predicted_from: int | None, src_fps: float, fps: float, num_frames: int) -> int | None:
+    """The first predicted frame at ``fps``: the first at or after the same time."""
+    return None if predicted_from is None else min(int(np.ceil(predicted_from * fps / src_fps)), num_frames)
 
 
 def resample(motion: Motion | SkeletonMotion, fps: float | None) -> Motion | SkeletonMotion:
     """Either kind of motion at ``fps`` (None: unchanged)."""
     if fps is None or fps == motion.fps:
         return motion
-    if isinstance(motion, Motion):
+    if motion.representation == Motion.representation:
         return resample_motion(motion, fps)
     if not fps > 0:
         raise InputError(f"target fps must be > 0, got {fps}", motion.source or None)
-    return motion.replace(features=resample_features(motion.features, motion.rep, motion.fps, fps), fps=fps)
+    features = resample_features(motion.features, motion.rep, motion.fps, fps)
+    return motion.replace(features=features, fps=fps, predicted_from=_resampled_index(motion.predicted_from, motion.fps, fps, len(features)))

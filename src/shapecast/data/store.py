@@ -25,8 +25,7 @@ import h5py
 import numpy as np
 
 from shapecast._version import __version__
-from shapecast.data.formats.skeleton_motion import SkeletonMotion
-from shapecast.data.motion import Motion
+from shapecast.data.motion import Motion, SkeletonMotion
 from shapecast.data.representation import Representation, get_representation
 from shapecast.errors import InputError
 from shapecast.fileio import atomic_path
@@ -196,18 +195,16 @@ class StoreWriter:
 
     def add_motion(self, name: str, motion: Motion | SkeletonMotion, split: str | None = None, **attrs) -> None:
         """Add a Motion (smpl72 stores) or SkeletonMotion (of the store's representation)."""
-        if isinstance(motion, Motion):
-            if self.rep.name != "smpl72":
-                raise ValueError(f"a SMPL Motion cannot go into a {self.rep.name} store")
+        if motion.representation != self.rep.name:
+            raise ValueError(f"{motion.representation} motion cannot go into a {self.rep.name} store")
+        if motion.representation == Motion.representation:
             base = dict(subject=motion.subject, action=motion.action, gender=motion.gender, source=motion.source)
-            base.update(attrs)
-            self.add(name, motion.poses.reshape(motion.num_frames, 72), trans=motion.trans, betas=motion.betas, split=split, fps=motion.fps, **base)
+            arrays = dict(trans=motion.trans, betas=motion.betas)
         else:
-            if motion.representation != self.rep.name:
-                raise ValueError(f"{motion.representation} motion cannot go into a {self.rep.name} store")
             base = dict(subject=motion.subject, action=motion.action, subaction=motion.subaction, source=motion.source)
-            base.update(attrs)
-            self.add(name, motion.features, split=split, fps=motion.fps, **base)
+            arrays = {}
+        base.update(attrs)
+        self.add(name, motion.features, split=split, fps=motion.fps, **arrays, **base)
 
     def finish(self, splits: dict[str, list[str]] | None = None, stats_over: str = "train") -> Path:
         """Write splits (given, or those collected by ``add``), stats, and move the file into place.

@@ -5,14 +5,11 @@ Subsampling modes (the thesis's 4.3.1.2), applied to the store's frames:
 - ``even`` / ``odd``: every 2nd frame, starting at an even / odd frame of the sequence;
 - ``window-n`` (``window-2``, ``window-3``...): from each block of n frames keep one, chosen at random.
 
-``make_full_input`` builds the thesis's input types for full-sequence networks (hidden: future
-frames zeroed; repeated: the last observed frame repeated). Models use it too.
-
 Two ways to draw windows, both deterministic given the seed:
 - ``WindowDataset`` (a torch Dataset): item i is window i (``random_crop=False``: the i-th of all
   windows at ``stride``; ``random_crop=True``: a random window drawn from ``(seed, epoch, i)``);
 - ``WindowBatchSampler``: whole batches in a few vectorised tensor ops; ``batch(step)`` depends only
-  on ``(seed, step)``, so a resumed run sees the same data.
+  on ``(seed, rank, step)``, so a resumed run sees the same data (the trainer's batches).
 
 Robust inputs (docs/models.md, "Robust inputs and augmentation"): ``std_floor`` bounds the
 normalised values (``floored_std``); ``canonical_yaw`` turns each window so that its last observed
@@ -38,8 +35,6 @@ from shapecast.data.store import Store
 from shapecast.errors import InputError
 
 __all__ = [
-    "INPUT_TYPES",
-    "make_full_input",
     "normalise",
     "denormalise",
     "floored_std",
@@ -49,25 +44,6 @@ __all__ = [
     "WindowDataset",
     "WindowBatchSampler",
 ]
-
-INPUT_TYPES = ("hidden", "repeated")
-
-
-def make_full_input(past: torch.Tensor, frames: int, input_type: str = "repeated") -> torch.Tensor:
-    """past: (B, T_in, D) -> (B, T_in + frames, D) with the ``frames`` future slots filled.
-
-    ``hidden``: zeros (in normalised space: the mean pose); ``repeated``: the last observed frame.
-    """
-    if frames < 0:
-        raise ValueError("frames must be >= 0")
-    if input_type == "hidden":
-        fill = past.new_zeros(*past.shape[:-2], frames, past.shape[-1])
-    elif input_type == "repeated":
-        fill = past[..., -1:, :].expand(*past.shape[:-2], frames, past.shape[-1])
-    else:
-        raise ValueError(f"input_type must be one of {INPUT_TYPES}, got {input_type!r}")
-    return torch.cat([past, fill], dim=-2)
-
 
 def normalise(x: torch.Tensor, mean: torch.Tensor, std: torch.Tensor) -> torch.Tensor:
     """(..., D) -> (x - mean) / std."""
@@ -377,20 +353,24 @@ class WindowDataset(Dataset):
 
 
 class WindowBatchSampler:
-    """Fast random batches: ``batch(step)`` is a function of (seed, step) only.
+    """Fast random batches: ``batch(step)`` is a function of (seed, rank, step) only, so a resumed
+    run sees the same data and each process of a distributed run its own. The dataset's
+    augmentation draws from the same per-step generator as the windows.
 
     >>> sampler = WindowBatchSampler(dataset, batch_size=256, seed=0)
     >>> for step, batch in zip(range(start_step, steps), sampler.iterate(start_step)): ...
     """
 
-    def __init__(self, dataset: WindowDataset, batch_size: int = 256, seed: int | None = None):
+    def __init__(self, dataset: WindowDataset, batch_size: int = 256, seed: int | None = None, rank: int = 0):
         self.dataset = dataset
         self.batch_size = int(batch_size)
         self.seed = dataset.seed if seed is None else int(seed)
+        self.rank = int(rank)
 
     def batch(self, step: int) -> dict[str, torch.Tensor]:
+        """``WindowDataset.draw``'s batch of ``step``: past (B, T_in, D), future (B, T_out, D), action (B,), ..."""
         gen = torch.Generator(device=self.dataset.device)
-        gen.manual_seed(_seed_for(self.seed, 0x5A3, step))
+        gen.manual_seed(_seed_for(self.seed, self.rank, step))
         return self.dataset.draw(self.batch_size, gen)
 
     def iterate(self, start_step: int = 0) -> Iterator[dict[str, torch.Tensor]]:

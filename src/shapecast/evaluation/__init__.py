@@ -2,8 +2,9 @@
 
     from shapecast.evaluation import euler_error, mpjpe_mm, PROTOCOLS, evaluate_predictors, load_eval_data
 
-CLI: ``shapecast evaluate`` (``shapecast.evaluation.run``) and ``shapecast benchmark``
-(``shapecast.evaluation.benchmark``).
+An evaluation run with its report and renders (``shapecast evaluate``) and the benchmark suite
+(``shapecast benchmark``) are tasks: ``shapecast.tasks.evaluate``, ``shapecast.tasks.benchmark``.
+``validation_scores`` is the trainer's validation score.
 """
 
 from shapecast.evaluation.evaluate import METRICS, EvalData, EvalResult, evaluate_predictor, evaluate_predictors, load_eval_data

@@ -10,10 +10,27 @@ from dataclasses import dataclass
 
 import torch
 
-from shapecast.data.windows import INPUT_TYPES, make_full_input
 from shapecast.models.base import ModelConfig, MotionModel, weighted_mse, with_future_term
 
-__all__ = ["FullSequenceConfig", "FullSequenceModel"]
+__all__ = ["INPUT_TYPES", "make_full_input", "FullSequenceConfig", "FullSequenceModel"]
+
+INPUT_TYPES = ("hidden", "repeated")
+
+
+def make_full_input(past: torch.Tensor, frames: int, input_type: str = "repeated") -> torch.Tensor:
+    """past: (B, T_in, D) -> (B, T_in + frames, D) with the ``frames`` future slots filled.
+
+    ``hidden``: zeros (in normalised space: the mean pose); ``repeated``: the last observed frame.
+    """
+    if frames < 0:
+        raise ValueError("frames must be >= 0")
+    if input_type == "hidden":
+        fill = past.new_zeros(*past.shape[:-2], frames, past.shape[-1])
+    elif input_type == "repeated":
+        fill = past[..., -1:, :].expand(*past.shape[:-2], frames, past.shape[-1])
+    else:
+        raise ValueError(f"input_type must be one of {INPUT_TYPES}, got {input_type!r}")
+    return torch.cat([past, fill], dim=-2)
 
 
 @dataclass

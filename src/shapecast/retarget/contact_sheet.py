@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from shapecast.body.smpl import SMPL_JOINT_NAMES, SMPL_PARENTS
-from shapecast.data.formats.rig import RigMotion
+from shapecast.data.motion import RigMotion
 from shapecast.fileio import atomic_path
 from shapecast.retarget.core import Retargeted
 from shapecast.retarget.report import fk_positions

@@ -19,8 +19,7 @@ import numpy as np
 import torch
 
 from shapecast.body.smpl import SMPL_JOINT_NAMES, SMPL_PARENTS, smpl_skeleton
-from shapecast.data.formats.rig import RigMotion
-from shapecast.data.motion import Motion
+from shapecast.data.motion import Motion, RigMotion
 from shapecast.errors import InputError
 from shapecast.geometry.rotations import rotmat_to_rotvec, rotvec_to_rotmat
 from shapecast.geometry.skeleton import Skeleton

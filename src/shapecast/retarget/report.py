@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from shapecast.body.smpl import SMPL_JOINT_NAMES, SMPL_PARENTS
-from shapecast.data.formats.rig import RigMotion
+from shapecast.data.motion import RigMotion
 from shapecast.geometry.rotations import rotvec_to_rotmat
 from shapecast.retarget.contact import FOOT_JOINTS, horizontal_speed_m_s, lowest_sole_m, planted_mask
 from shapecast.retarget.core import Retargeted

@@ -33,10 +33,11 @@ import torch
 
 from shapecast.body.skeletons import cmu_skeleton
 from shapecast.data.formats.cmu import CMU_ACKNOWLEDGEMENT, CMU_FPS, read_cmu_txt
-from shapecast.data.formats.rig import RigMotion
+from shapecast.data.motion import RigMotion
 from shapecast.data.resample import resample
 from shapecast.data.store import StoreWriter
 from shapecast.errors import InputError
+from shapecast.progress import progress_bar
 from shapecast.retarget.core import Retargeter
 from shapecast.retarget.joint_map import builtin_map
 from shapecast.retarget.report import SUMMARY_KEYS, quality_report
@@ -104,8 +105,6 @@ def build_sample(source: str | Path, output: str | Path, fps: float = SAMPLE_FPS
     """Retarget every li2018 clip under ``source`` and, with ``extras``, the ``SAMPLE_EXTRAS`` found
     beside it (``source``'s parent folder), and write the store ``output``; returns a summary
     (sequences, frames per split and per source group, mean quality figures)."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
     from shapecast.retarget.core import retarget
     from shapecast.retarget.sources import read_rig
 
@@ -130,10 +129,9 @@ def build_sample(source: str | Path, output: str | Path, fps: float = SAMPLE_FPS
     quality: dict[str, list[float]] = {k: [] for k in SUMMARY_KEYS}
     frames: dict[str, int] = {}
     groups: dict[str, int] = {}
-    columns = (TextColumn("retarget CMU -> SMPL"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
     with StoreWriter(
         output, kind="cmu", representation="smpl72", fps=fps, acknowledgement=CMU_ACKNOWLEDGEMENT, actions=SAMPLE_ACTIONS, attrs=attrs
-    ) as writer, Progress(*columns, disable=not progress) as bar:
+    ) as writer, progress_bar("retarget CMU -> SMPL", progress) as bar:
         task = bar.add_task("clips", total=len(files) + len(extra_files))
 
         def add(name: str, rig: RigMotion, result, split: str, group: str, rel: Path, action: str, **more) -> None:

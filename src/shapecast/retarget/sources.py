@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from shapecast.data.formats.rig import RigMotion
+from shapecast.data.motion import RigMotion
 from shapecast.errors import InputError
 
 __all__ = ["read_rig", "RIG_SUFFIXES"]

@@ -7,7 +7,8 @@ predicted frames, zeroes the global rotation and translation as the protocols do
 representation's skeleton (H3.6M-32 for h36m99, CMU-38 for cmu117, SMPL-24 with each window's betas
 for smpl72) and returns the mean per-joint distance to the ground truth's joints plus that of their
 frame-to-frame velocities, both in metres, weighted by ``loss.position_weight`` and
-``loss.position_velocity_weight``.
+``loss.position_velocity_weight``. ``loss_dim_weights`` picks the feature columns of the loss;
+``LossModule`` routes it all through one ``forward`` for DistributedDataParallel.
 """
 
 from __future__ import annotations
@@ -16,8 +17,9 @@ import torch
 from torch import nn
 
 from shapecast.data.representation import Representation
+from shapecast.models.base import MotionModel
 
-__all__ = ["PositionTerm"]
+__all__ = ["PositionTerm", "LossModule", "loss_dim_weights"]
 
 
 class PositionTerm(nn.Module):
@@ -60,3 +62,32 @@ class PositionTerm(nn.Module):
         velocity = (guess.diff(dim=1) - truth.diff(dim=1)).norm(dim=-1).mean()
         total = self.position_weight * position + self.velocity_weight * velocity
         return total, {"position_m": position.detach(), "position_velocity_m": velocity.detach()}
+
+
+def loss_dim_weights(representation, constant_dims: torch.Tensor, loss_config) -> torch.Tensor:
+    """(D,) 1 for columns in the loss, 0 for those the config leaves out."""
+    w = torch.ones(representation.dim)
+    if loss_config.zero_root_orientation:
+        w[list(representation.root_orientation_dims)] = 0
+    if loss_config.zero_translation and representation.translation_dims:
+        w[list(representation.translation_dims)] = 0
+    if loss_config.ignore_constant_dims:
+        w[constant_dims] = 0
+    return w
+
+
+class LossModule(nn.Module):
+    """Routes ``model.loss`` (with the position terms, when on) through ``forward`` so
+    DistributedDataParallel sees the computation."""
+
+    def __init__(self, model: MotionModel, positions: PositionTerm | None):
+        super().__init__()
+        self.model = model
+        self.positions = positions
+
+    def forward(self, past, future, action, dim_weights, betas):
+        term = None
+        if self.positions is not None:
+            def term(pred):
+                return self.positions(pred, future, past[:, -1:], betas)
+        return self.model.loss(past, future, action, dim_weights, term)

@@ -32,8 +32,7 @@ import torch
 from shapecast.body.pose_prior import PosePrior
 from shapecast.body.smpl import SMPL_PARENTS
 from shapecast.data.augment import canonical_yaw, rotate_yaw
-from shapecast.data.formats.skeleton_motion import SkeletonMotion
-from shapecast.data.motion import Motion
+from shapecast.data.motion import Motion, SkeletonMotion
 from shapecast.data.representation import get_representation
 from shapecast.data.resample import resample
 from shapecast.errors import InputError
@@ -42,10 +41,10 @@ from shapecast.models import build_model, model_class
 from shapecast.models.base import MotionModel
 from shapecast.retarget.core import canonical_smpl_poses, globals_to_locals, locals_to_globals
 from shapecast.training.checkpoint import load_checkpoint
-from shapecast.training.trainer import select_device
+from shapecast.training.device import select_device
 
 __all__ = ["Predictor", "RangeCheck", "bundled_checkpoint", "BUNDLED", "RANGE_NLL_THRESHOLD", "RANGE_NLL_RAMP"]
-
+__all__ = ["Predictor", "RangeCheck", "load_predictor", "baseline_predictor", "bundled_checkpoint", "BUNDLED", "RANGE_NLL_THRESHOLD", "RANGE_NLL_RAMP"]
 _CHECKPOINT_DIR = Path(__file__).resolve().parents[1] / "checkpoints"
 BUNDLED = {"dct_mlp": "dct_mlp_cmu_smpl.pt", "martinez": "martinez_cmu_smpl.pt"}
 
@@ -113,6 +112,23 @@ def bundled_checkpoint(name: str = "dct_mlp") -> Path:
     if not path.is_file():
         raise InputError("bundled checkpoint missing from this install", path)
     return path
+
+
+def load_predictor(path: str | Path | None = None, device: str | torch.device = "cpu") -> "Predictor":
+    """A trained checkpoint (``None``: the bundled dct_mlp) as a ``Predictor``."""
+    if path is not None and not Path(path).exists():
+        raise InputError("checkpoint not found", path)
+    return Predictor.load(path, device=device)
+
+
+def baseline_predictor(name: str, data, device: str | torch.device = "cpu") -> "Predictor":
+    """A parameter-free model by name, for the representation and fps of ``data`` (an ``EvalData``)."""
+    try:
+        if model_class(name).trainable:
+            raise InputError(f"model {name!r} must be trained: give its --checkpoint")
+        return Predictor.from_model(name, representation=data.representation.name, fps=data.fps, past_frames=2, device=device)
+    except ValueError as e:
+        raise InputError(str(e)) from None
 
 
 class Predictor:
@@ -292,10 +308,10 @@ class Predictor:
         """The motion (resampled to the model's fps if needed) with ``frames`` predicted frames
         appended; ``predicted_from`` marks the first. Root translation of SMPL motion continues at
         the mean velocity of the last 0.2 s (the models predict rotations only)."""
-        kind = "smpl72" if isinstance(motion, Motion) else getattr(motion, "representation", None)
+        kind = motion.representation
         if kind is None:
             raise InputError(f"{type(motion).__name__} of a mocap rig, not motion a model reads (retarget it first: shapecast convert)",
-                             getattr(motion, "source", "") or None)  # fmt: skip
+                             motion.source or None)  # fmt: skip
         if kind != self.representation:
             raise InputError(f"this model predicts {self.representation} motion, the input is {kind}", motion.source or None)
         motion = resample(motion, self.fps)
@@ -304,16 +320,4 @@ class Predictor:
                              f"the motion has {motion.num_frames}", motion.source or None)  # fmt: skip
         if self.actions and action is None:
             action = motion.action or None
-        if isinstance(motion, SkeletonMotion):
-            future = self.predict_features(motion.features, frames, action)
-            meta = {**motion.meta, "predicted_from": motion.num_frames}
-            return motion.replace(features=np.concatenate([motion.features, future]), meta=meta)
-        future = self.predict_features(motion.poses.reshape(motion.num_frames, -1), frames, action)
-        k = min(max(1, round(0.2 * self.fps)), motion.num_frames - 1)
-        velocity = (motion.trans[-1] - motion.trans[-1 - k]) / k if k else np.zeros(3, np.float32)
-        trans = motion.trans[-1] + velocity * np.arange(1, frames + 1, dtype=np.float32)[:, None]
-        return motion.replace(
-            poses=np.concatenate([motion.poses, future.reshape(frames, 24, 3)]),
-            trans=np.concatenate([motion.trans, trans.astype(np.float32)]),
-            predicted_from=motion.num_frames,
-        )
+        return motion.extended(self.predict_features(motion.features, frames, action))

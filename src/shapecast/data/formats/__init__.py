@@ -16,16 +16,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterator, Union
+from typing import Callable, Iterator
 
 from shapecast.data.formats._text import first_line_width
 from shapecast.data.formats.amass import read_amass_npz
 from shapecast.data.formats.cmu import read_cmu_txt
 from shapecast.data.formats.h36m import read_h36m_txt
-from shapecast.data.formats.skeleton_motion import SkeletonMotion
 from shapecast.data.formats.thesis import iter_thesis_h5
 from shapecast.data.formats.video_estimates import is_video_estimate, read_video_estimate
-from shapecast.data.motion import Motion
+from shapecast.data.motion import Motion, MotionBase, SkeletonMotion
 from shapecast.errors import InputError
 
 __all__ = [
@@ -40,7 +39,7 @@ __all__ = [
     "iter_thesis_h5",
 ]
 
-AnyMotion = Union[Motion, SkeletonMotion, "RigMotion"]  # noqa: F821 (formats.rig, read lazily)
+AnyMotion = MotionBase  # Motion, SkeletonMotion or RigMotion
 _HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 _ZIP_MAGIC = b"PK\x03\x04"
 
@@ -198,10 +197,10 @@ def read_any(path: str | Path, sequence: str | None = None) -> AnyMotion:
 def read_motion(path: str | Path, sequence: str | None = None) -> Motion:
     """SMPL motion from any known file (AMASS / shapecast npz, thesis HDF5, store, video estimates)."""
     motion = read_any(path, sequence)
-    if isinstance(motion, SkeletonMotion):
+    if motion.representation is None:
+        raise InputError(f"{type(motion).__name__} of a mocap rig, not SMPL motion (retarget it first)", path)
+    if motion.representation != Motion.representation:
         raise InputError(
             f"{motion.representation} motion of the {motion.rep.skeleton_name} skeleton, not SMPL (retarget it first)", path
         )
-    if not isinstance(motion, Motion):
-        raise InputError(f"{type(motion).__name__} of a mocap rig, not SMPL motion (retarget it first)", path)
     return motion

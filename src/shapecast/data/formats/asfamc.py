@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from shapecast.data.formats.rig import RigMotion, euler_rotmats_deg
+from shapecast.data.formats.rig import euler_rotmats_deg
+from shapecast.data.motion import RigMotion
 from shapecast.errors import InputError
 from shapecast.geometry.skeleton import Skeleton
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from shapecast.data.formats._text import read_float_table
-from shapecast.data.formats.skeleton_motion import SkeletonMotion
+from shapecast.data.motion import SkeletonMotion
 
 CMU_FPS = 120.0
 CMU_ACKNOWLEDGEMENT = (

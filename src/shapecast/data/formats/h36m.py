@@ -7,7 +7,7 @@ import re
 from pathlib import Path
 
 from shapecast.data.formats._text import read_float_table
-from shapecast.data.formats.skeleton_motion import SkeletonMotion
+from shapecast.data.motion import SkeletonMotion
 
 H36M_FPS = 50.0
 # The 15 actions in the order of the benchmark code (Martinez et al. 2017), i.e. one-hot order.

@@ -32,7 +32,8 @@ from shapecast.body.pose_prior import BUNDLED_POSE_PRIOR
 from shapecast.data.resample import resample
 from shapecast.data.store import StoreWriter
 from shapecast.errors import InputError
-from shapecast.video.pipeline import VideoConfig, run_video
+from shapecast.progress import progress_bar
+from shapecast.tasks.video import VideoConfig, run_video
 
 __all__ = ["build_video_sample", "list_videos", "longest_segment", "VIDEO_EXTENSIONS", "TFJS_ACKNOWLEDGEMENT", "SOURCE_GROUP"]
 
@@ -81,7 +82,6 @@ def build_video_sample(
     """Fit every video, keep its longest fitted segment at ``fps`` and write the store ``output``
     (one ``test.<stem>`` sequence per video, action ``<stem>``); returns a summary (sequences, frames
     per sequence at ``fps``, source fps per sequence, seconds per clip)."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     if not videos:
         raise InputError("no videos given")
@@ -103,10 +103,9 @@ def build_video_sample(
     frames: dict[str, int] = {}
     source_fps: dict[str, float] = {}
     seconds: dict[str, float] = {}
-    columns = (TextColumn("fit video -> SMPL"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     with StoreWriter(
         output, kind="video", representation="smpl72", fps=fps, acknowledgement=acknowledgement, actions=[v.stem for v in videos], attrs=attrs
-    ) as writer, Progress(*columns, disable=not progress) as bar:
+    ) as writer, progress_bar("fit video -> SMPL", progress) as bar:
         task = bar.add_task("clips", total=len(videos))
         for video in videos:
             result = run_video(video, None, cfg)

@@ -4,16 +4,15 @@ thesis's Figures 41-44 per window and a GIF of the first window; skeleton stores
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from shapecast.data.motion import Motion
-from shapecast.data.representation import get_representation
+from shapecast.data.motion import Motion, SkeletonMotion
 from shapecast.evaluation.evaluate import EvalData, _predict
 from shapecast.evaluation.protocols import Protocol, Window
+from shapecast.rendering import RenderOptions, render_motion
 
 __all__ = ["render_samples"]
 
@@ -33,13 +32,7 @@ def _window_predictions(predictors, data: EvalData, protocol: Protocol, window: 
 
 
 def render_samples(predictors, data: EvalData, protocol: Protocol, windows: dict[str, list[Window]], out_dir, per_action: int = 1, device="cpu") -> dict[str, Path]:
-    """Render ``per_action`` windows of each action into ``out_dir/samples/``. Returns {label: path};
-    empty, with a warning, when the rendering package is not available."""
-    try:
-        from shapecast.rendering import render_comparison, render_skeletons, render_strip
-    except ImportError as e:
-        warnings.warn(f"sample renders skipped: shapecast.rendering is not available ({e})", stacklevel=2)
-        return {}
+    """Render ``per_action`` windows of each action into ``out_dir/samples/``. Returns {label: path}."""
     out = Path(out_dir) / "samples"
     rep = data.representation
     obs = protocol.observed_frames
@@ -48,29 +41,23 @@ def render_samples(predictors, data: EvalData, protocol: Protocol, windows: dict
         for k, w in enumerate(wins[:per_action]):
             gt, preds = _window_predictions(predictors, data, protocol, w, action, device)
             label = f"{action}_{k}"
-            if rep.skeleton_name == "smpl24":
-                betas = data.betas.get(w.sequence, np.zeros(10, np.float32))
+            smpl = rep.name == Motion.representation
+            betas = data.betas.get(w.sequence, np.zeros(10, np.float32))
 
-                def motion(f: np.ndarray) -> Motion:
+            def motion(f: np.ndarray) -> Motion | SkeletonMotion:
+                if smpl:
                     return Motion(poses=f.reshape(len(f), 24, 3), betas=betas, fps=data.fps, action=action, predicted_from=obs)
+                return SkeletonMotion(f, rep.name, data.fps, action=action, predicted_from=obs)
 
-                gt_motion, pred_motions = motion(gt), {m: motion(f) for m, f in preds.items()}
-                paths[f"strip_{label}"] = render_strip(
-                    gt_motion, pred_motions, out / f"{label}_strip.png", observed_frames=obs, size=160, progress=False
-                )
+            gt_motion, pred_motions = motion(gt), {m: motion(f) for m, f in preds.items()}
+            options = RenderOptions(observed_frames=obs, progress=False)
+            if smpl:
+                paths[f"strip_{label}"] = render_motion(gt_motion, pred_motions, out / f"{label}_strip.png", options, size=160)
                 if k == 0:
                     # The last observed second, then the forecast: what a viewer compares.
-                    paths[f"gif_{label}"] = render_comparison(
-                        gt_motion, pred_motions, out / f"{label}.gif", size=256, observed_frames=obs,
-                        frames=slice(max(obs - round(data.fps), 0), None), progress=False,
-                    )  # fmt: skip
+                    first = max(obs - round(data.fps), 0)
+                    paths[f"gif_{label}"] = render_motion(gt_motion, pred_motions, out / f"{label}.gif", options, size=256, frames=slice(first, None))
             else:
                 # Joint positions are drawn on their source skeleton, the dropped joints filled in.
-                parents = get_representation(rep.source).skeleton().parents if rep.is_positions else rep.skeleton().parents
-                to_m = rep.full_joints_m if rep.is_positions else rep.joints_m
-                gt_m = to_m(torch.as_tensor(gt)).numpy()
-                preds_m = {m: to_m(torch.as_tensor(f)).numpy() for m, f in preds.items()}
-                paths[f"gif_{label}"] = render_skeletons(
-                    gt_m, preds_m, parents, out / f"{label}.gif", fps=data.fps, predicted_from=obs, size=320, progress=False
-                )
+                paths[f"gif_{label}"] = render_motion(gt_motion, pred_motions, out / f"{label}.gif", options, size=320)
     return paths

@@ -11,17 +11,19 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import torch
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from shapecast._version import __version__
 from shapecast.errors import InputError
 from shapecast.data.representation import Representation
-from shapecast.evaluation.evaluate import EvalData, EvalResult, evaluate_predictors, load_eval_data, metrics_for, model_label
+from shapecast.evaluation.evaluate import EvalResult, evaluate_predictors, load_eval_data, metrics_for, model_label
 from shapecast.evaluation.metrics import STD_FILTERS
 from shapecast.evaluation.protocols import Protocol, get_protocol, horizon_frames
 from shapecast.evaluation.report import write_report
+from shapecast.progress import progress_bar
+from shapecast.tasks.samples import render_samples
+from shapecast.training.predictor import baseline_predictor, load_predictor
 
-__all__ = ["EvaluationRun", "primary_metric", "load_predictor", "baseline_predictor", "run_evaluation", "progress_bar"]
+__all__ = ["EvaluationRun", "primary_metric", "run_evaluation"]
 
 
 @dataclass
@@ -39,33 +41,6 @@ def primary_metric(protocol: Protocol, representation: Representation | None = N
     if representation is not None and representation.is_positions:
         return "mpjpe_mm"
     return "mpjpe_mm" if protocol.name.startswith(("mao256", "cmu256", "all")) else "euler"
-
-
-def progress_bar() -> Progress:
-    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
-
-
-def load_predictor(path: str | Path, device: str = "cpu"):
-    """A trained checkpoint as a ``shapecast.training.Predictor``."""
-    from shapecast.training.predictor import Predictor
-
-    path = Path(path)
-    if not path.exists():
-        raise InputError("checkpoint not found", path)
-    return Predictor.load(path, device=device)
-
-
-def baseline_predictor(name: str, data: EvalData, device: str = "cpu"):
-    """A parameter-free model by name, for the store's representation and fps."""
-    from shapecast.models import model_class
-    from shapecast.training.predictor import Predictor
-
-    try:
-        if model_class(name).trainable:
-            raise InputError(f"model {name!r} must be trained: give its --checkpoint")
-        return Predictor.from_model(name, representation=data.representation.name, fps=data.fps, past_frames=2, device=device)
-    except ValueError as e:
-        raise InputError(str(e)) from None
 
 
 def _unique_names(predictors: list, sources: list[str]) -> None:
@@ -187,8 +162,6 @@ def run_evaluation(
     }
     samples: dict[str, Path] = {}
     if renders > 0:
-        from shapecast.evaluation.samples import render_samples
-
         samples = render_samples(preds, data, protocol, windows, out_dir, per_action=renders, device=device)
     paths = write_report(
         results, out_dir, protocol.horizons_ms, metric, config, title=title or f"shapecast evaluate: {protocol.name} on {Path(data_path).name}",

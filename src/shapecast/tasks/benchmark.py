@@ -41,6 +41,11 @@ import yaml
 
 from shapecast.errors import InputError
 from shapecast.fileio import atomic_write_text, read_yaml
+from shapecast.tasks.evaluate import run_evaluation
+from shapecast.training.checkpoint import load_checkpoint
+from shapecast.training.config import TrainConfig
+from shapecast.training.predictor import load_predictor
+from shapecast.training.trainer import train
 
 __all__ = ["load_suite", "run_suite"]
 
@@ -94,10 +99,6 @@ def load_suite(path: str | Path) -> dict[str, Any]:
 
 def _train_or_load(entry: dict, suite: dict, retrain: bool, device: str) -> tuple[Path, dict]:
     """-> (checkpoint path, summary row)."""
-    from shapecast.training.checkpoint import load_checkpoint
-    from shapecast.training.config import TrainConfig
-    from shapecast.training.trainer import train
-
     label = entry["label"]
     if entry.get("checkpoint"):
         ckpt = Path(entry["checkpoint"])
@@ -135,8 +136,6 @@ def _same_config(saved: dict, wanted: dict) -> bool:
 
 def run_suite(config_path: str | Path, out_dir: str | Path | None = None, retrain: bool = False, device: str = "cpu") -> Path:
     """Train/load every suite model, evaluate all with the baselines, write the report. Returns report.md."""
-    from shapecast.evaluation.run import load_predictor, run_evaluation
-
     suite = load_suite(config_path)
     out = Path(out_dir or suite["out_dir"])
     started = time.perf_counter()
