@@ -43,6 +43,11 @@ schedule:
   constant_steps: 750
 loss:
   zero_root_orientation: true
+  # Joint positions and velocities by SMPL FK (docs/models.md, "Position-aware training"): on the
+  # sample's test split every horizon improves (martinez 80.7 -> 71.3 mm at 320 ms), and on the
+  # video sample dct_mlp moves ahead of zero-velocity at every horizon.
+  position_weight: 10.0
+  position_velocity_weight: 10.0
 eval:
   every: 250
   windows: 512

@@ -48,6 +48,8 @@ loss:
   zero_root_orientation: true
   zero_translation: false
   ignore_constant_dims: true
+  position_weight: 10
+  position_velocity_weight: 10
 eval:
   every: 200
   windows: 512
@@ -62,9 +64,9 @@ eval:
   - 560
   - 1000
 run:
-  out_dir: runs/cmu_smpl/dct_mlp
+  out_dir: runs/cmu_smpl_pos/dct_mlp
   seed: 0
   device: auto
   num_threads: 1
   log_every: 10
-  progress: true
+  progress: false

@@ -51,6 +51,8 @@ loss:
   zero_root_orientation: true
   zero_translation: false
   ignore_constant_dims: true
+  position_weight: 10
+  position_velocity_weight: 10
 eval:
   every: 250
   windows: 512
@@ -65,9 +67,9 @@ eval:
   - 560
   - 1000
 run:
-  out_dir: runs/cmu_smpl/martinez
+  out_dir: runs/cmu_smpl_pos/martinez
   seed: 0
   device: auto
   num_threads: 1
   log_every: 10
-  progress: true
+  progress: false
