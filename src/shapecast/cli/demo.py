@@ -16,6 +16,8 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
+from shapecast.cli._console import warn
+
 _out = Console()
 
 
@@ -73,5 +75,5 @@ def _evaluate(data: Path, predictors: list, protocol: str, out: Path, device: st
         warnings.simplefilter("always")
         run = run_evaluation(data, [], ["zero_velocity"], protocol, out, renders=1, device=device, predictors=predictors, title=title, intro=intro)
     for w in caught:
-        _out.print(f"[yellow]warning:[/] {w.message}", highlight=False)
+        warn(w.message, _out)
     return run

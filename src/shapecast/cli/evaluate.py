@@ -9,6 +9,7 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
+from shapecast.cli._console import warn
 from shapecast.errors import InputError
 
 _out = Console()
@@ -47,7 +48,7 @@ def register(app: typer.Typer) -> None:
                 device=device, batch_size=batch_size, std_filter=std_filter,
             )  # fmt: skip
         for message in dict.fromkeys(str(w.message) for w in caught):  # each once, however many batches raised it
-            _out.print(f"[yellow]warning:[/] {message}", highlight=False)
+            warn(message, _out)
         print_summary(run)
         _out.print(f"wrote {run.paths['md']}, {run.paths['csv'].name}, {run.paths['json'].name} and plots in {Path(out)}")
 
@@ -65,7 +66,7 @@ def register(app: typer.Typer) -> None:
             warnings.simplefilter("always")
             report = run_suite(config, out_dir=out, retrain=retrain, device=device)
         for w in caught:
-            _out.print(f"[yellow]warning:[/] {w.message}", highlight=False)
+            warn(w.message, _out)
         _out.print(f"wrote {report}")
 
 

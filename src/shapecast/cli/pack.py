@@ -8,6 +8,8 @@ from typing import Optional
 import typer
 from rich.console import Console
 
+from shapecast.cli._console import warn
+
 import shapecast.retarget.pack  # noqa: F401  (registers the bvh kind)
 from shapecast.data.packing import pack, pack_kinds
 
@@ -36,7 +38,7 @@ def pack_command(
     """Pack a dataset into a store (see docs/architecture.md for the schema)."""
     report = pack(
         kind, source, output, fps=fps, split=split, stats=stats, compression=compression, representation=representation,
-        progress=not quiet, warn=lambda m: _console.print(f"[yellow]warning:[/] {m}", highlight=False, soft_wrap=True),
+        progress=not quiet, warn=lambda m: warn(m, _console),
     )  # fmt: skip
     splits = ", ".join(f"{k} {v}" for k, v in sorted(report.split_sizes.items())) or "none"
     rate = report.source_frames / max(report.seconds, 1e-9)

@@ -7,6 +7,8 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
+from shapecast.cli._console import warn
+
 _out = Console()
 
 
@@ -59,7 +61,7 @@ def register(app: typer.Typer) -> None:
         note = predictor.last_range_check.note() if predictor.last_range_check is not None else ""
         for w in caught:
             if str(w.message) != note:
-                _out.print(f"[yellow]warning:[/] {w.message}", highlight=False)
+                warn(w.message, _out)
         result.save(output)
         _out.print(f"{predictor.model_name}: {result.predicted_from} observed + {frames} predicted frames at {result.fps:g} fps -> {output}")
         if note:

@@ -9,6 +9,8 @@ from typing import Optional
 import typer
 from rich.console import Console
 
+from shapecast.cli._console import warn
+
 _out = Console()
 
 
@@ -33,7 +35,7 @@ def register(app: typer.Typer) -> None:
         cfg = load_config(config, overrides + ([f"optim.minutes={minutes}"] if minutes is not None else []))
         with warnings.catch_warnings():
             # Data warnings (short sequences skipped, ...) as one line each, not with source lines.
-            warnings.showwarning = lambda message, *_: _out.print(f"[yellow]warning:[/] {message}", highlight=False)
+            warnings.showwarning = lambda message, *_: warn(message, _out)
             try:
                 result = run_training(cfg, resume=resume)
             except InputError as e:

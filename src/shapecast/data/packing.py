@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Callable, Iterator
 
 from shapecast.data.formats.amass import read_amass_npz_with_model
-from shapecast.data.formats.cmu import CMU_ACKNOWLEDGEMENT, read_cmu_txt
+from shapecast.data.formats.cmu import CMU_ACKNOWLEDGEMENT, list_cmu_files, read_cmu_txt
 from shapecast.data.formats.h36m import H36M_ACTIONS, H36M_SPLITS, H36M_SUBJECTS, parse_h36m_name, read_h36m_txt
 from shapecast.data.motion import Motion, SkeletonMotion
 from shapecast.data.formats.thesis import THESIS_ACTIONS, iter_thesis_h5
@@ -213,9 +213,7 @@ def _h36m_read(path: Path, source: Path, warn) -> Iterator[PackItem]:
 def _cmu_list(source: Path, warn) -> list[Path]:
     if source.is_file():
         return [source]
-    files = sorted(p for split in ("train", "test") for p in (source / split).glob("*/*.txt"))
-    if not files:
-        raise InputError("no train/<action>/*.txt or test/<action>/*.txt files (CMU Li et al. 2018 layout)", source)
+    files = sorted(list_cmu_files(source))  # path order, as packed stores always had
     for split in ("train", "test"):
         for folder in sorted(p for p in (source / split).glob("*") if p.is_dir()):
             if not any(folder.glob("*.txt")):

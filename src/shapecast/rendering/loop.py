@@ -13,6 +13,7 @@ import numpy as np
 import torch
 
 from shapecast.errors import InputError
+from shapecast.progress import progress_bar
 from shapecast.rendering.camera import Camera, follow_cameras
 from shapecast.rendering.labels import draw_text, label_panel, to_rgb8
 from shapecast.rendering.layers import Layer
@@ -128,14 +129,6 @@ def _labelled(clip: Clip, k: int, panel: list[Layer], image: np.ndarray, is_gt: 
     return np.asarray(im)
 
 
-def _progress(total: int, description: str, enabled: bool):
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
-    return Progress(
-        TextColumn(description), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), disable=not enabled, transient=False
-    )
-
-
 def render_clip(clip: Clip, labels: bool, progress: bool) -> np.ndarray:
     """All output frames, panels side by side: (N, H, P * W, 3) uint8."""
 
@@ -152,7 +145,7 @@ def render_clip(clip: Clip, labels: bool, progress: bool) -> np.ndarray:
     if workers > 1:
         torch.set_num_threads(1)  # parallel over frames, not inside each small kernel
     try:
-        with _progress(len(clip.frames), "rendering", progress) as bar, ThreadPoolExecutor(workers) as pool:
+        with progress_bar("rendering", enabled=progress) as bar, ThreadPoolExecutor(workers) as pool:
             task = bar.add_task("rendering", total=len(clip.frames))
             for image in pool.map(frame, range(len(clip.frames))):
                 out.append(image)
@@ -179,7 +172,7 @@ def strip_image(clip: Clip, headers: Sequence[tuple[str, str]], progress: bool, 
     rows = len(clip.panels)
     canvas = Image.new("RGB", (w * len(clip.frames), header + h * rows), (255, 255, 255))
     d = ImageDraw.Draw(canvas)
-    with _progress(rows * len(clip.frames), "strip", progress) as bar:
+    with progress_bar("strip", enabled=progress) as bar:
         task = bar.add_task("strip", total=rows * len(clip.frames))
         for c, (title, subtitle) in enumerate(headers):
             draw_text(d, (c * w + w // 2, 3), title, s, bold=True, anchor="ma")

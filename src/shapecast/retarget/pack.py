@@ -16,7 +16,7 @@ from shapecast.data.packing import PackItem, PackKind, register_pack_kind
 from shapecast.errors import InputError
 from shapecast.retarget.core import retarget
 from shapecast.retarget.report import SUMMARY_KEYS, quality_report
-from shapecast.retarget.sources import read_rig
+from shapecast.retarget.sources import MOCAP_SUFFIXES, read_rig
 
 __all__ = ["list_mocap_files", "read_mocap_items"]
 
@@ -26,9 +26,9 @@ _SPLITS = ("train", "val", "test")
 def list_mocap_files(source: Path, warn: Callable[[str], None]) -> list[Path]:
     if source.is_file():
         return [source]
-    files = sorted(p for p in source.rglob("*") if p.suffix.lower() in (".bvh", ".amc") and p.is_file())
+    files = sorted(p for p in source.rglob("*") if p.suffix.lower() in MOCAP_SUFFIXES and p.is_file())
     if not files:
-        raise InputError("no .bvh or .amc files below this folder", source)
+        raise InputError(f"no {' or '.join(MOCAP_SUFFIXES)} files below this folder", source)
     return files
 
 

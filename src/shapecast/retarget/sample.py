@@ -32,7 +32,7 @@ import numpy as np
 import torch
 
 from shapecast.body.skeletons import cmu_skeleton
-from shapecast.data.formats.cmu import CMU_ACKNOWLEDGEMENT, CMU_FPS, read_cmu_txt
+from shapecast.data.formats.cmu import CMU_ACKNOWLEDGEMENT, CMU_FPS, list_cmu_files, read_cmu_txt
 from shapecast.data.motion import RigMotion
 from shapecast.data.resample import resample
 from shapecast.data.store import StoreWriter
@@ -54,20 +54,6 @@ SAMPLE_EXTRAS = (
     ("cmu-bvh/salsa/*.bvh", "salsa", "salsa"),
 )
 SOURCE_GROUPS = ("li2018", "asfamc", "bvh131", "salsa")
-
-
-def list_cmu_files(source: str | Path) -> list[Path]:
-    """``source/{train,test}/<folder>/*.txt`` in a fixed order (split, folder, clip number)."""
-    source = Path(source)
-    files = [p for split in ("train", "test") for p in (source / split).glob("*/*.txt")]
-    if not files:
-        raise InputError("no train/<action>/*.txt or test/<action>/*.txt files (CMU Li et al. 2018 layout)", source)
-
-    def key(p: Path):
-        stem, _, num = p.stem.rpartition("_")
-        return (("train", "test").index(p.parent.parent.name), p.parent.name, stem, int(num) if num.isdigit() else -1, p.name)
-
-    return sorted(files, key=key)
 
 
 def cmu_rig_motion(path: str | Path, drop_rest_frame: bool = True) -> tuple[RigMotion, dict]:

@@ -7,9 +7,11 @@ from pathlib import Path
 from shapecast.data.motion import RigMotion
 from shapecast.errors import InputError
 
-__all__ = ["read_rig", "RIG_SUFFIXES"]
+__all__ = ["read_rig", "RIG_SUFFIXES", "MOCAP_SUFFIXES"]
 
-RIG_SUFFIXES = (".bvh", ".amc", ".txt")
+MOCAP_SUFFIXES = (".bvh", ".amc")
+"""The rig files of a mocap folder (``shapecast pack bvh``); CMU text packs as its own kind, ``cmu``."""
+RIG_SUFFIXES = (*MOCAP_SUFFIXES, ".txt")
 
 
 def read_rig(path: str | Path, asf: str | Path | None = None) -> RigMotion:

@@ -6,7 +6,8 @@ Two ways to draw it:
 - ``"skeleton"``: shaded capsules per bone drawn with OpenCV, seen from the input camera's side
   (the fit's world is the camera's, turned Y up), about 1 ms a frame: what keeps the whole
   pipeline above 10 frames/s on two CPU cores.
-The skeleton draws predicted frames in ``PREDICTED_RGB`` (orange), fitted ones in ``FITTED_RGB``.
+The skeleton draws predicted frames in ``PREDICTED_RGB`` (orange), fitted ones in ``FITTED_RGB``
+(blue): the rendering layer's first model colour and ground-truth colour, one palette for both.
 """
 
 from __future__ import annotations
@@ -16,9 +17,11 @@ from typing import Iterator
 import numpy as np
 
 from shapecast.body.smpl import SMPL_PARENTS
+from shapecast.rendering.labels import to_rgb8
+from shapecast.rendering.options import GROUND_TRUTH_COLOUR, MODEL_COLOURS
 
-FITTED_RGB = (70, 130, 220)
-PREDICTED_RGB = (235, 120, 40)
+FITTED_RGB = to_rgb8(GROUND_TRUTH_COLOUR)
+PREDICTED_RGB = to_rgb8(MODEL_COLOURS[0])
 BACKGROUND_RGB = (238, 240, 244)
 _BONE_RADIUS_M = {12: 0.05, 15: 0.07, 3: 0.08, 6: 0.08, 9: 0.08}  # child joint -> radius; else 0.035
 

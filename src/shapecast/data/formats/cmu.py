@@ -17,6 +17,7 @@ import numpy as np
 
 from shapecast.data.formats._text import read_float_table
 from shapecast.data.motion import SkeletonMotion
+from shapecast.errors import InputError
 
 CMU_FPS = 120.0
 CMU_ACKNOWLEDGEMENT = (
@@ -38,6 +39,20 @@ def parse_cmu_name(path: str | Path) -> tuple[str, str, str]:
     action = m["action"] if m else path.stem
     split = path.parent.parent.name if path.parent.parent.name in ("train", "test", "val") else ""
     return split, action, sub
+
+
+def list_cmu_files(source: str | Path) -> list[Path]:
+    """``source/{train,test}/<folder>/*.txt`` in a fixed order (split, folder, clip number)."""
+    source = Path(source)
+    files = [p for split in ("train", "test") for p in (source / split).glob("*/*.txt")]
+    if not files:
+        raise InputError("no train/<action>/*.txt or test/<action>/*.txt files (CMU Li et al. 2018 layout)", source)
+
+    def key(p: Path):
+        stem, _, num = p.stem.rpartition("_")
+        return (("train", "test").index(p.parent.parent.name), p.parent.name, stem, int(num) if num.isdigit() else -1, p.name)
+
+    return sorted(files, key=key)
 
 
 def _rest_first_frame(data: np.ndarray) -> bool:
