@@ -1,5 +1,5 @@
 """The Human3.6M protocols end to end on synthetic files of the real layout, against a literal
-numpy port of the published zero-velocity computation (benchmarks.md section 1)."""
+numpy port of the published zero-velocity computation (Martinez et al. 2017, baselines.py)."""
 
 import json
 import math

@@ -118,7 +118,7 @@ class _Drift:
 def _reference_drift(data, std_filter: str, horizons=(1, 3, 7, 9, 13, 24)) -> dict[str, list[float]]:
     """The Euler recipe written out for ``_Drift``: un-normalise (constant columns -> training mean),
     Euler of every triple from column 3, columns 0:6 zeroed, the columns kept by the std over the 25
-    predicted frames of the ground truth (benchmarks.md) or of the prediction (translate.py)."""
+    predicted frames of the ground truth (baselines.py) or of the prediction (translate.py)."""
     even = {k: v[::2] for k, v in data.items()}
     train = np.concatenate([v for (s, _, _), v in even.items() if s != "S5"])
     mean, ignore = train.mean(0), train.std(0) < 1e-4

@@ -7,7 +7,7 @@ from shapecast.evaluation.protocols import PROTOCOLS, SequenceRef, get_protocol,
 
 
 def _recipe(t1, t2, rounds):
-    # benchmarks.md sections 1-2, written out literally.
+    # The published protocols (Martinez et al. 2017, Mao et al. 2019), written out literally.
     rng = np.random.RandomState(1234567890)
     out = []
     for _ in range(rounds):

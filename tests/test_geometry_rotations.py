@@ -87,7 +87,7 @@ def test_protocol_euler_matches_scipy_away_from_lock():
     m = r.as_matrix()
     e = rot.rotmat_to_euler_protocol(torch.tensor(m)).numpy()
     np.testing.assert_allclose(e, _protocol_euler_reference(m), atol=1e-9)
-    # and the exact formula of benchmarks.md section 1
+    # and the exact formula of the Martinez et al. 2017 protocol
     e2 = -np.arcsin(m[:, 0, 2])
     e1 = np.arctan2(m[:, 1, 2] / np.cos(e2), m[:, 2, 2] / np.cos(e2))
     e3 = np.arctan2(m[:, 0, 1] / np.cos(e2), m[:, 0, 0] / np.cos(e2))

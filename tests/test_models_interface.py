@@ -90,7 +90,7 @@ def test_dct_mlp_starts_as_zero_velocity_and_has_simlpe_size():
     with torch.no_grad():
         out = model(past, 25)
     torch.testing.assert_close(out, past[:, -1:].expand(-1, 25, -1), atol=1e-5, rtol=0)
-    # benchmarks.md: siMLPe on H3.6M (22 joints x 3) has 0.14M parameters.
+    # siMLPe (Guo et al. 2023) on H3.6M (22 joints x 3) has 0.14M parameters.
     n = sum(p.numel() for p in model.parameters())
     assert 0.13e6 < n < 0.15e6
 
