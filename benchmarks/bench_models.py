@@ -6,8 +6,8 @@ models; configs/thesis or configs/h36m for the published sizes).
     .venv/bin/python benchmarks/bench_models.py [--configs configs/cmu_smpl] [--device cpu] [--threads 1]
 
 ``--step-variants`` times one training step at batch 256 (forward, backward, Adam) of each model
-three ways: as it is, under bf16 autocast, and with ``torch.compile`` (compile time excluded but
-printed), wall clock and process CPU time; the siMLPe-size setting is
+four ways: as it is, under bf16 autocast, with ``torch.compile``, and with both (compile time
+excluded but printed), wall clock and process CPU time; the siMLPe-size setting is
 ``--configs configs/h36m --dim 99 --models dct_mlp --threads 2 --step-variants``.
 """
 
@@ -94,15 +94,15 @@ def bench(name: str, settings: dict, past: int, future: int, dim: int, device: t
 def step_variants(name: str, settings: dict, past: int, future: int, dim: int, device: torch.device, repeats: int) -> list[tuple[str, float, float, float]]:
     """[(variant, median wall s/step, mean CPU s/step, first step s)] of a batch-256 training step."""
     out = []
-    for variant in ("eager", "bf16 autocast", "torch.compile"):
+    for variant in ("eager", "bf16 autocast", "torch.compile", "torch.compile + bf16"):
         torch.manual_seed(0)
         model = build_model(name, **settings).to(device)
         x = torch.randn(256, past + future, dim, device=device)
         opt = torch.optim.Adam(model.parameters(), lr=1e-4)
-        loss_fn = torch.compile(model.loss) if variant == "torch.compile" else model.loss
+        loss_fn = torch.compile(model.loss) if variant.startswith("torch.compile") else model.loss
 
         def step():
-            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=variant == "bf16 autocast"):
+            with torch.autocast(device.type, dtype=torch.bfloat16, enabled="bf16" in variant):
                 loss, _ = loss_fn(x[:, :past], x[:, past:])
             opt.zero_grad(set_to_none=True)
             loss.backward()

@@ -5,11 +5,13 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
 from models_synthetic import write_synthetic_store
 from shapecast.body.smpl import smpl_joints_m
+from shapecast.errors import InputError
 from shapecast.data.representation import get_representation
 from shapecast.models.registry import available_models, model_class
 from shapecast.training.config import TrainConfig
@@ -121,3 +123,16 @@ def test_every_model_trains_with_the_position_terms(store, tmp_path: Path, name)
     with_terms = torch.load(tmp_path / "with" / "last.pt", weights_only=True)["model"]["state"]
     without = torch.load(tmp_path / "without" / "last.pt", weights_only=True)["model"]["state"]
     assert any(not torch.equal(with_terms[k], without[k]) for k in with_terms)
+
+
+def test_bf16_and_compiled_training_runs_and_bad_precision_is_refused(store, tmp_path: Path):
+    cfg = _config(store, tmp_path / "fast", "dct_mlp", position_weight=10.0, position_velocity_weight=5.0)
+    fast = TrainConfig.from_dict({**cfg.to_dict(), "run": {**cfg.to_dict()["run"], "precision": "bf16", "compile": True}})
+    result = train(fast)
+    rows = list(csv.DictReader((tmp_path / "fast" / "train.csv").open()))
+    assert result.step == 3 and all(np.isfinite(float(r["loss"])) for r in rows)
+    # The position terms are computed (in float32, outside the autocast) and logged.
+    assert all(0 < float(r["position_m"]) < 2 for r in rows)
+    bad = TrainConfig.from_dict({**cfg.to_dict(), "run": {**cfg.to_dict()["run"], "precision": "fp16", "out_dir": str(tmp_path / "bad")}})
+    with pytest.raises(InputError, match="run.precision"):
+        train(bad)

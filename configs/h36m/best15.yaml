@@ -40,5 +40,9 @@ eval:
   every: 1000000
   future_frames: 25
 run:
+  # bf16 autocast + torch.compile: about twice the steps per minute on a CPU with bf16 matmuls
+  # (benchmarks/bench_models.py --step-variants); set precision: fp32 where bf16 is slow.
+  precision: bf16
+  compile: true
   out_dir: runs/h36m/best15
   seed: 0

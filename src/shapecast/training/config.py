@@ -123,6 +123,11 @@ class RunConfig:
     num_threads: int = 0  # torch intra-op threads; 0 leaves torch's default
     log_every: int = 10
     progress: bool = True
+    # Faster steps: bf16 autocast of the model's matmuls (weights, optimiser and the position terms
+    # stay float32) and torch.compile of the loss; together they halve the siMLPe-size CPU step
+    # (benchmarks/bench_models.py --step-variants). Compiling takes ~30 s before the first step.
+    precision: str = "fp32"  # fp32 | bf16
+    compile: bool = False
 
 
 _SECTIONS = {

@@ -89,5 +89,8 @@ class LossModule(nn.Module):
         term = None
         if self.positions is not None:
             def term(pred):
-                return self.positions(pred, future, past[:, -1:], betas)
-        return self.model.loss(past, future, action, dim_weights, term)
+                # FK multiplies ~24 rotations down each chain: in float32 even under bf16 autocast.
+                with torch.autocast(pred.device.type, enabled=False):
+                    return self.positions(pred.float(), future.float(), past[:, -1:].float(), betas)
+        loss, terms = self.model.loss(past, future, action, dim_weights, term)
+        return loss.float(), terms

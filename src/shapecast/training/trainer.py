@@ -40,7 +40,7 @@ from shapecast.training.validation import validate
 __all__ = ["train", "TrainResult"]
 
 # Settings that may change between a run and its --resume without breaking exactness.
-_RESUMABLE_CHANGES = {"optim.iterations", "optim.minutes", "eval.every", "run.log_every", "run.progress", "run.device", "run.num_threads"}
+_RESUMABLE_CHANGES = {"optim.iterations", "optim.minutes", "eval.every", "run.log_every", "run.progress", "run.device", "run.num_threads", "run.compile"}
 
 
 @dataclass
@@ -161,6 +161,11 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
     net: nn.Module = LossModule(model, None if positions is None else positions.to(device))
     if world > 1:
         net = nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
+    if config.run.precision not in ("fp32", "bf16"):
+        raise InputError(f"run.precision must be fp32 or bf16, got {config.run.precision!r}")
+    bf16 = config.run.precision == "bf16"
+    if config.run.compile:
+        net = torch.compile(net)
 
     def run_validation(m, use_actions: bool, on: torch.device) -> dict[str, float]:
         return validate(m, data, use_actions, past, weights, config.eval.horizons_ms, config.eval.batch_size, on)
@@ -249,7 +254,8 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
                 position["step"] = min(round(spent * config.optim.iterations), config.optim.iterations)
             drawn = sampler.batch(step)
             action = drawn["action"] if config.data.use_actions else None
-            loss, terms = net(drawn["past"], drawn["future"], action, weights_dev, drawn.get("betas"))
+            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
+                loss, terms = net(drawn["past"], drawn["future"], action, weights_dev, drawn.get("betas"))
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             if config.optim.clip_grad_norm:
