@@ -40,9 +40,9 @@ eval:
   every: 1000000
   future_frames: 25
 run:
-  # bf16 autocast + torch.compile: about twice the steps per minute on a CPU with bf16 matmuls
-  # (benchmarks/bench_models.py --step-variants); set precision: fp32 where bf16 is slow.
-  precision: bf16
-  compile: true
+  # float32, not compiled: run.precision bf16 + run.compile give 2.6x the steps in 15 minutes but a
+  # worse model on CMU (cmu256 80 ms 31.2 vs 28.0 mm; docs/performance.md).
+  precision: fp32
+  compile: false
   out_dir: runs/h36m/best15
   seed: 0
