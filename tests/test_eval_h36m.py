@@ -62,9 +62,11 @@ def _rotmat2euler(m):
     return np.array([np.arctan2(m[1, 2] / c, m[2, 2] / c), e2, np.arctan2(m[0, 1] / c, m[0, 0] / c)])
 
 
-def _reference_zero_velocity(data, horizons=(1, 3, 7, 9, 13, 24), actions=ACTIONS) -> dict[str, list[float]]:
+def _reference_euler(data, predict, std_filter="truth", horizons=(1, 3, 7, 9, 13, 24), actions=ACTIONS) -> dict[str, list[float]]:
     """The published procedure written out: 25 fps, train stats, constant columns -> mean,
-    8 seeded windows, Euler of every triple from column 3, columns 0:6 zeroed, gt std filter."""
+    8 seeded windows, ``predict(window (75, 99)) -> (25, 99)``, Euler of every triple from column 3,
+    columns 0:6 zeroed, the columns kept by the std over the 25 predicted frames of the ground
+    truth (baselines.py) or of the prediction (translate.py)."""
     even = {k: v[::2] for k, v in data.items()}
     train = np.concatenate([v for (s, _, _), v in even.items() if s != "S5"])
     mean, std = train.mean(0), train.std(0)
@@ -82,17 +84,23 @@ def _reference_zero_velocity(data, horizons=(1, 3, 7, 9, 13, 24), actions=ACTION
         errors = []
         for sub, i in draws:
             sel = seqs[sub][i : i + 75]
-            gt, pred = sel[50:].copy(), np.repeat(sel[49:50], 25, axis=0)
+            gt, pred = sel[50:].copy(), predict(sel)
+            pred[:, ignore] = mean[ignore]
             for x in (gt, pred):
                 for j in range(25):
                     for k in range(3, 97, 3):
                         x[j, k : k + 3] = _rotmat2euler(_expmap2rotmat(x[j, k : k + 3]))
                 x[:, 0:6] = 0
-            use = np.where(np.std(gt, 0) > 1e-4)[0]
+            use = np.where(np.std(gt if std_filter == "truth" else pred, 0) > 1e-4)[0]
             errors.append(np.sqrt(((gt[:, use] - pred[:, use]) ** 2).sum(1)))
         mean_err = np.mean(errors, 0)
         out[action] = [float(mean_err[h]) for h in horizons]
     return out
+
+
+def _reference_zero_velocity(data, horizons=(1, 3, 7, 9, 13, 24), actions=ACTIONS) -> dict[str, list[float]]:
+    """Zero-velocity under the published procedure: the last observed frame repeated."""
+    return _reference_euler(data, lambda sel: np.repeat(sel[49:50], 25, axis=0), "truth", horizons, actions)
 
 
 def _pack_with_store_writer(data, path: Path, skip=()) -> Path:

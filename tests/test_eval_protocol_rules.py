@@ -13,7 +13,7 @@ from shapecast.data.representation import get_representation
 from shapecast.data.store import StoreWriter
 from shapecast.evaluation.evaluate import evaluate_predictors, load_eval_data
 from shapecast.evaluation.protocols import PROTOCOLS, SequenceRef, get_protocol, horizon_frames
-from test_eval_h36m import ACTIONS, _expmap2rotmat, _pack_with_store_writer, _reference_zero_velocity, _rotmat2euler, _write_h36m_tree
+from test_eval_h36m import ACTIONS, _pack_with_store_writer, _reference_euler, _reference_zero_velocity, _write_h36m_tree
 
 
 # --- cmu256 ------------------------------------------------------------------------------------
@@ -115,38 +115,9 @@ class _Drift:
         return past[:, -1:] + k * torch.as_tensor(_STEP, dtype=past.dtype)
 
 
-def _reference_drift(data, std_filter: str, horizons=(1, 3, 7, 9, 13, 24)) -> dict[str, list[float]]:
-    """The Euler recipe written out for ``_Drift``: un-normalise (constant columns -> training mean),
-    Euler of every triple from column 3, columns 0:6 zeroed, the columns kept by the std over the 25
-    predicted frames of the ground truth (baselines.py) or of the prediction (translate.py)."""
-    even = {k: v[::2] for k, v in data.items()}
-    train = np.concatenate([v for (s, _, _), v in even.items() if s != "S5"])
-    mean, ignore = train.mean(0), train.std(0) < 1e-4
-    out = {}
-    for action in ACTIONS:
-        seqs = {sub: even[("S5", action, sub)].copy() for sub in ("1", "2")}
-        for x in seqs.values():
-            x[:, ignore] = mean[ignore]
-        rng = np.random.RandomState(1234567890)
-        draws = []
-        for _ in range(4):
-            draws.append(("1", rng.randint(16, len(seqs["1"]) - 150)))
-            draws.append(("2", rng.randint(16, len(seqs["2"]) - 150)))
-        errors = []
-        for sub, i in draws:
-            sel = seqs[sub][i : i + 75]
-            gt = sel[50:].copy()
-            pred = sel[49] + np.arange(1, 26)[:, None] * _STEP
-            pred[:, ignore] = mean[ignore]
-            for x in (gt, pred):
-                for j in range(25):
-                    for k in range(3, 97, 3):
-                        x[j, k : k + 3] = _rotmat2euler(_expmap2rotmat(x[j, k : k + 3]))
-                x[:, 0:6] = 0
-            use = np.where(np.std(gt if std_filter == "truth" else pred, 0) > 1e-4)[0]
-            errors.append(np.sqrt(((gt[:, use] - pred[:, use]) ** 2).sum(1)))
-        out[action] = [float(np.mean(errors, 0)[h]) for h in horizons]
-    return out
+def _reference_drift(data, std_filter: str) -> dict[str, list[float]]:
+    """The Euler recipe written out for ``_Drift``, with either std filter."""
+    return _reference_euler(data, lambda sel: sel[49] + np.arange(1, 26)[:, None] * _STEP, std_filter)
 
 
 def test_both_std_filters_equal_their_recipes(tmp_path):
