@@ -30,6 +30,7 @@ from shapecast.evaluation.evaluate import evaluate_predictors, load_eval_data
 from shapecast.evaluation.protocols import get_protocol
 from shapecast.training.predictor import baseline_predictor
 from shapecast.fileio import atomic_write_text
+from shapecast.training.checkpoint import load_checkpoint
 from shapecast.training.config import load_config
 from shapecast.training.predictor import Predictor
 from shapecast.training.trainer import train
@@ -116,7 +117,7 @@ def main() -> None:
     predictors = {"zero_velocity": baseline_predictor("zero_velocity", data)}
     for recipe, ckpt in zip(recipes, checkpoints):
         predictor = Predictor.load(ckpt, device="cpu")
-        steps = torch.load(ckpt, weights_only=False, map_location="cpu")["step"]
+        steps = load_checkpoint(ckpt)["step"]
         predictors[f"{recipe} ({steps} steps)"] = predictor
     results = evaluate_predictors(list(predictors.values()), data, protocol)
     rows = {m: {label: {h: r.value("average", m, h) for h in horizons} for label, r in zip(predictors, results)} for m in ("mpjpe_mm", "euler")}
