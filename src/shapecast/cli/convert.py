@@ -13,6 +13,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from shapecast.cli._console import warn
 from shapecast.errors import InputError
 from shapecast.fileio import atomic_write_text
 from shapecast.sample_data import CMU_SMPL
@@ -62,12 +63,16 @@ def convert_command(
     asf: Optional[Path] = typer.Option(None, "--asf", help="ASF skeleton of an .amc file (default: <subject>.asf beside it)."),
     sheet: Optional[Path] = typer.Option(None, "--contact-sheet", help="Also draw source beside SMPL for 6 frames (PNG), to check a map by eye."),
     betas: str = typer.Option("zero", "--betas", help="SMPL shape: 'zero' (mean shape, translation scaled to its legs) or 'fit' (fitted to the source's bone lengths)."),
+    save_map: Optional[Path] = typer.Option(None, "--save-map", help="Also write the joint map used (e.g. the inferred one) as YAML, for --map."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Do not print the report table."),
 ) -> None:
-    """Retarget a mocap file to SMPL-24 and report how well it carried over."""
+    """Retarget a mocap file to SMPL-24 and report how well it carried over. Without --map, a
+    shipped map that fits the rig is used, else one inferred from its names and rest pose (printed)."""
+    import warnings
+
     from shapecast.data.resample import resample
     from shapecast.retarget.core import retarget
-    from shapecast.retarget.joint_map import load_joint_map
+    from shapecast.retarget.joint_map import load_joint_map, map_summary, save_joint_map
     from shapecast.retarget.report import quality_report
     from shapecast.retarget.sources import read_rig
 
@@ -75,14 +80,23 @@ def convert_command(
         raise InputError(f"--fps must be > 0, got {fps}")
     if output.resolve() == file.resolve():
         raise InputError("the output would overwrite the input file; choose another --output", output)
-    rig = read_rig(file, asf=asf)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rig = read_rig(file, asf=asf)
+    for w in caught:
+        warn(w.message, _console)
     jm = load_joint_map(joint_map) if joint_map is not None else None
     if betas not in ("zero", "fit"):
         raise InputError(f"--betas must be zero or fit, got {betas!r}")
     rig, result = retarget(rig, jm, betas=None if betas == "zero" else "fit")
+    used = result.retargeter.joint_map
+    print(map_summary(used))
     report = quality_report(rig, result)
     motion = resample(result.motion, fps) if fps else result.motion
     motion.save(output)
+    if save_map is not None:
+        save_joint_map(used, save_map)
+        print(f"wrote {save_map}")
     if report_path is not None:
         atomic_write_text(report_path, json.dumps(report, indent=1, default=_json_default) + "\n")
     if sheet is not None:

@@ -21,9 +21,10 @@ def register(app: typer.Typer) -> None:
         data: Path = typer.Option(..., "--data", "-d", help="Packed store (.h5) whose test split is scored."),
         checkpoint: list[Path] = typer.Option([], "--checkpoint", "-c", help="A trained checkpoint; repeat for several."),
         model: list[str] = typer.Option([], "--model", "-m", help="A parameter-free baseline by name (zero_velocity, constant_velocity); repeat for several."),
-        protocol: str = typer.Option("martinez8", "--protocol", "-p", help="martinez8 | mao256 | cmu256 | thesis1000 | all (all:STRIDE)."),
+        protocol: str = typer.Option("martinez8", "--protocol", "-p", help="martinez8 | mao256 | cmu256 | thesis1000 | all (all:STRIDE); "
+                                     "or the stochastic diverse_h36m | diverse_cmu (K futures per window: APD, ADE, FDE, MMADE, MMFDE; docs/diverse.md)."),
         stride: int = typer.Option(None, "--stride", help="Window stride of protocol 'all' (default 5)."),
-        split: str = typer.Option("test", "--split", help="Store split to evaluate."),
+        split: str = typer.Option("test", "--split", help="Store split to evaluate; all: every sequence of the store."),
         horizons: str = typer.Option(None, "--horizons", help="Comma-separated horizons in ms (default: the protocol's)."),
         out: Path = typer.Option(Path("results"), "--out", "-o", help="Output folder."),
         renders: int = typer.Option(1, "--renders", help="Sample renders per action (GT beside every model), 0 for none."),
@@ -34,12 +35,19 @@ def register(app: typer.Typer) -> None:
             help="Euler columns kept by the std over the scored frames of the ground truth (truth: the protocol as stated, "
             "the published zero-velocity rows) or of the prediction (prediction: Martinez et al.'s translate.py, the published model rows).",
         ),  # fmt: skip
+        samples: int = typer.Option(None, "--samples", help="Stochastic protocols: futures drawn per window (default: the protocol's K, 50)."),
+        seed: int = typer.Option(0, "--seed", help="Stochastic protocols: seed of the drawn futures."),
     ) -> None:
-        """Per action x horizon tables (Markdown, CSV, results.json), rank tables and error curves."""
+        """Per action x horizon tables (Markdown, CSV, results.json), rank tables and error curves;
+        for a stochastic protocol, one table of APD / ADE / FDE / MMADE / MMFDE."""
+        from shapecast.evaluation.diversity import DIVERSITY_PROTOCOLS
         from shapecast.tasks.evaluate import run_evaluation
 
         if not checkpoint and not model:
             raise InputError("give at least one --checkpoint or --model")
+        if protocol in DIVERSITY_PROTOCOLS:
+            _evaluate_diverse(data, list(checkpoint), list(model), protocol, out, split, samples, seed, device)
+            return
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             run = run_evaluation(
@@ -68,6 +76,28 @@ def register(app: typer.Typer) -> None:
         for w in caught:
             warn(w.message, _out)
         _out.print(f"wrote {report}")
+
+
+def _evaluate_diverse(data, checkpoints, models, protocol, out, split, samples, seed, device) -> None:
+    from rich.table import Table
+
+    from shapecast.evaluation.diversity import DIVERSITY_METRICS
+    from shapecast.tasks.diverse import run_diverse_evaluation
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        run = run_diverse_evaluation(data, checkpoints, models, protocol, out, split, samples, seed, device)  # batches of 32: the draws' seeds
+    for message in dict.fromkeys(str(w.message) for w in caught):
+        warn(message, _out)
+    first = run.results[0]
+    table = Table(title=f"{run.protocol}: {first.windows} windows, K = {first.samples} (metres)")
+    table.add_column("model")
+    for m in DIVERSITY_METRICS:
+        table.add_column(m.upper(), justify="right")
+    for r in run.results:
+        table.add_row(r.model, *[f"{r.metrics[m]:.3f}" for m in DIVERSITY_METRICS])
+    _out.print(table)
+    _out.print(f"wrote {run.paths['md']}, {run.paths['json'].name} and {run.paths['config'].name} in {Path(out)}")
 
 
 def _parse_horizons(text: str) -> tuple[float, ...]:

@@ -7,6 +7,10 @@ positions (``representation="joints"``: ``h36m_joints66`` / ``cmu_joints75``, co
 resampling, so rotations are interpolated on SO(3) first). Other packages add kinds with
 ``register_pack_kind``: ``bvh`` (mocap retargeted to SMPL) is registered by
 ``shapecast.retarget.pack``, which the ``shapecast pack`` command imports.
+
+Every kind also has the split scheme ``all``: every sequence in one split named ``all``. AMASS
+files in no AMASS sub-dataset's folder (a user's own fits) join ``test``; a store with no train
+sequence takes its normalisation statistics over all sequences (warned, unless the scheme is ``all``).
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ from shapecast.data.formats.cmu import CMU_ACKNOWLEDGEMENT, list_cmu_files, read
 from shapecast.data.formats.h36m import H36M_ACTIONS, H36M_SPLITS, H36M_SUBJECTS, parse_h36m_name, read_h36m_txt
 from shapecast.data.motion import Motion, SkeletonMotion
 from shapecast.data.formats.thesis import THESIS_ACTIONS, iter_thesis_h5
-from shapecast.data.representation import JOINT_REPRESENTATIONS
+from shapecast.data.representation import JOINT_REPRESENTATIONS, REPRESENTATIONS
 from shapecast.data.resample import resample
 from shapecast.data.store import StoreWriter
 from shapecast.errors import InputError
@@ -37,7 +41,13 @@ __all__ = [
     "pack",
     "pack_representation",
     "AMASS_SPLITS",
+    "AMASS_UNSPLIT",
+    "ALL_SPLIT",
 ]
+
+ALL_SPLIT = "all"
+"""The split scheme every kind has: each sequence in one split of this name (``shapecast evaluate
+--split all`` scores every sequence of any store, this split or not)."""
 
 @dataclass
 class PackItem:
@@ -110,7 +120,12 @@ _AMASS_ALIASES = {
     "biomotionlab_ntroje": "BMLrub", "posepriorss": "MPI_Limits", "poseprior": "MPI_Limits",
     "eyes_japan": "Eyes_Japan_Dataset", "tcdhands": "TCD_handMocap", "hdm05": "MPI_HDM05", "mosh": "MPI_mosh",
 }  # fmt: skip
-_AMASS_CANON = {d.lower(): d for names in AMASS_SPLITS.values() for d in names}
+# AMASS sub-datasets outside that protocol (both releases' spellings): packed, in no split.
+AMASS_UNSPLIT = (
+    "BMLhandball", "BMLmovi", "CNRS", "DanceDB", "DFaust", "DFaust_67", "GRAB", "HUMAN4D", "SOMA", "SSM",
+    "SSM_synced", "Transitions", "Transitions_mocap", "WEIZMANN",
+)  # fmt: skip
+_AMASS_CANON = {d.lower(): d for names in (*AMASS_SPLITS.values(), AMASS_UNSPLIT) for d in names}
 
 
 def amass_dataset_name(folder: str) -> str:
@@ -146,10 +161,13 @@ def _amass_read(path: Path, source: Path, warn) -> Iterator[PackItem]:
 
 
 def _amass_split(item: PackItem) -> str | None:
+    """The split of the item's AMASS sub-dataset (None for those outside the protocol); files in
+    no AMASS sub-dataset's folder (a user's own fits, the AMASS sample files) are ``test``: what
+    one does with them is score them."""
     for split, names in AMASS_SPLITS.items():
         if item.attrs["dataset"] in names:
             return split
-    return None
+    return None if item.attrs["dataset"] in AMASS_UNSPLIT else "test"
 
 
 # --- thesis HDF5 ----------------------------------------------------------------------------------
@@ -229,7 +247,7 @@ def _cmu_read(path: Path, source: Path, warn) -> Iterator[PackItem]:
 
 for _kind in (
     PackKind(
-        "amass", "smpl72", "AMASS folder (or one .npz): SMPL / SMPL-H / SMPL-X fits, splits by sub-dataset",
+        "amass", "smpl72", "AMASS folder (or one .npz): SMPL / SMPL-H / SMPL-X fits, splits by sub-dataset (files of no AMASS sub-dataset: test)",
         _amass_list, _amass_read, {"default": _amass_split}, default_fps=25.0,
     ),
     PackKind(
@@ -241,7 +259,7 @@ for _kind in (
     PackKind(
         "h36m", "h36m99", "Human3.6M exponential-map text folder S*/<action>_<subaction>.txt (50 Hz)",
         _h36m_list, _h36m_read,
-        {"default": _subject_split(H36M_SPLITS["default"]), "mao": _subject_split(H36M_SPLITS["mao"])},
+        {name: _subject_split(scheme) for name, scheme in H36M_SPLITS.items()},
         default_fps=25.0, actions=H36M_ACTIONS,
     ),
     PackKind(
@@ -259,9 +277,13 @@ def pack_representation(kind: PackKind, representation: str | None) -> str:
     if representation in (None, "", "default", kind.representation):
         return kind.representation
     joints = JOINT_REPRESENTATIONS.get(kind.representation)
-    if joints is not None and representation in ("joints", joints):
+    if joints is not None and representation == "joints":
         return joints
-    known = ", ".join(["default", *(["joints"] if joints else [])])
+    # Any joint-position layout of the kind's own by name (h36m_joints48: the stochastic protocol's).
+    named = sorted(n for n, r in REPRESENTATIONS.items() if r.source == kind.representation)
+    if representation in named:
+        return representation
+    known = ", ".join(["default", *(["joints"] if joints else []), *named])
     raise InputError(f"kind {kind.name} has no representation {representation!r} (has: {known})")
 
 
@@ -299,15 +321,15 @@ def pack(
     source = Path(source)
     if not source.exists():
         raise InputError("source not found", source)
-    if split not in k.split_schemes:
-        raise InputError(f"kind {kind} has no split scheme {split!r} (has: {', '.join(k.split_schemes)})")
+    if split not in k.split_schemes and split != ALL_SPLIT:
+        raise InputError(f"kind {kind} has no split scheme {split!r} (has: {', '.join([*k.split_schemes, ALL_SPLIT])})")
     if stats not in ("train", "all"):
         raise InputError(f"--stats must be train or all, got {stats!r}")
     if fps is not None and not fps > 0:
         raise InputError(f"--fps must be > 0, got {fps}")
     if Path(output).resolve() == source.resolve():
         raise InputError("the output would overwrite the source; choose another --output", output)
-    assign = k.split_schemes[split]
+    assign = k.split_schemes.get(split, lambda item: ALL_SPLIT)
     warnings: list[str] = []
 
     def _warn(msg: str) -> None:
@@ -352,6 +374,10 @@ def pack(
                 raise InputError("no sequences found", source)
             if unassigned:
                 _warn(f"{unassigned} sequence(s) belong to no split (stored, but not in /splits)")
+            if stats == "train" and not report.split_sizes.get("train"):
+                stats = "all"  # nothing to train on: the statistics can only be the whole store's
+                if split != ALL_SPLIT:
+                    _warn("no sequence is in the train split: normalisation statistics over all sequences")
             writer.finish(stats_over=stats)
         except BaseException as e:
             if writer is not None:

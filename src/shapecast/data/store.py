@@ -351,7 +351,10 @@ class Store:
         return {k: [_text(x) for x in v[()]] for k, v in self._file["splits"].items()}
 
     def split(self, name: str) -> list[str]:
-        """Sequence names of one split (``train``, ``test``, ``val``...)."""
+        """Sequence names of one split (``train``, ``test``, ``val``...); ``all``, where the store
+        has no split of that name, is every sequence."""
+        if name == "all" and name not in self.splits:
+            return list(self._names)
         try:
             return self.splits[name]
         except KeyError:

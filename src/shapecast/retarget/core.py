@@ -133,7 +133,7 @@ class Retargeter:
         dev, dt = src_g.device, src_g.dtype
         g = canonical_globals(
             src_g, src_p, self.idx,
-            torch.as_tensor(self.smpl_rest_m, dtype=dt, device=dev), torch.as_tensor(self.src_rest_m, dtype=dt, device=dev),
+            torch.as_tensor(self.smpl_rest_m, dtype=dt, device=dev), self.src_rest_m,
             torch.as_tensor(self.body_align, dtype=dt, device=dev),
             {k: torch.as_tensor(v, dtype=dt, device=dev) for k, v in self.hinge_fallback.items()},
         )  # fmt: skip
@@ -218,27 +218,31 @@ class Retargeter:
         return RigMotion(self.source_skeleton, src_local, root_position, fps or motion.fps, self.up_axis, motion.source)
 
 
-def canonical_smpl_poses(poses, betas=None):
+def canonical_smpl_poses(poses, betas=None, skeleton: Skeleton | None = None):
     """(..., T, 24, 3) SMPL axis-angle of any origin (an AMASS fit, a video fit, a forecast) -> the
     same body's canonical pose, as retargeting gives it: SMPL's skeleton of ``betas`` taken as the
     source rig. Joint positions stay, except where the spine's bend is shared out anew; hinge axes
-    are measured over each clip's T frames. Numpy in, numpy out; torch in, torch out (same dtype)."""
+    are measured over each clip's T frames. Numpy in, numpy out; torch in, torch out (same dtype).
+    ``skeleton``: that skeleton made beforehand (``smpl_skeleton(betas)``; tracing for ONNX cannot
+    make it, it goes through numpy)."""
     is_numpy = not torch.is_tensor(poses)
     x = torch.as_tensor(np.asarray(poses) if is_numpy else poses)
     work = torch.float32 if x.device.type == "mps" else torch.float64  # MPS has no float64
     local = rotvec_to_rotmat(x.to(work))
-    skeleton = smpl_skeleton(betas)
+    skeleton = smpl_skeleton(betas) if skeleton is None else skeleton
     g, p = skeleton.forward(local, None)
-    rest = torch.as_tensor(skeleton.rest_positions_m(), dtype=work, device=x.device)
+    rest_m = skeleton.rest_positions_m()
+    rest = torch.as_tensor(rest_m, dtype=work, device=x.device)
     eye = torch.eye(3, dtype=work, device=x.device)
     fallback = {_J[n]: torch.as_tensor(a, dtype=work, device=x.device) for n, a in HINGE_REST_AXES.items()}
-    canon = canonical_globals(g, p, list(range(24)), rest, rest, eye, fallback)
+    canon = canonical_globals(g, p, list(range(24)), rest, rest_m, eye, fallback)
     out = rotmat_to_rotvec(globals_to_locals(canon, SMPL_PARENTS)).to(x.dtype if x.dtype.is_floating_point else torch.float32)
     return out.cpu().numpy() if is_numpy else out
 
 
 def resolve_map(rig: RigMotion, joint_map: JointMap | None) -> JointMap:
-    """The given map, else the reader's suggestion, else the shipped map that fits the skeleton."""
+    """The given map, else the reader's suggestion, else the shipped map that fits the skeleton, else
+    the map inferred from its names and rest pose (``detect_map``)."""
     if joint_map is not None:
         return joint_map
     hint = rig.meta.get("joint_map")

@@ -25,10 +25,10 @@ from pathlib import Path
 
 from shapecast.body.smpl import SMPL_JOINT_NAMES
 from shapecast.errors import InputError
-from shapecast.fileio import read_yaml
+from shapecast.fileio import atomic_write_text, read_yaml
 from shapecast.geometry.skeleton import Skeleton
 
-__all__ = ["JointMap", "load_joint_map", "builtin_map", "builtin_map_names", "detect_map", "REQUIRED_SMPL_JOINTS"]
+__all__ = ["JointMap", "load_joint_map", "save_joint_map", "map_summary", "builtin_map", "builtin_map_names", "detect_map", "REQUIRED_SMPL_JOINTS"]
 
 MAPS_DIR = Path(__file__).with_name("maps")
 REQUIRED_SMPL_JOINTS = ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle")
@@ -117,7 +117,7 @@ def builtin_map_names() -> tuple[str, ...]:
 
 @lru_cache(maxsize=None)
 def builtin_map(name: str) -> JointMap:
-    """One of the shipped maps: ``cmu38``, ``cmu_asf``, ``cmu_bvh30``, ``salsa42``."""
+    """One of the shipped maps: ``cmu38``, ``cmu_asf``, ``cmu_bvh30``, ``cmu_bvh30b``, ``salsa42``, ``smpl24``."""
     path = MAPS_DIR / f"{name}.yaml"
     if not path.is_file():
         raise InputError(f"no built-in joint map {name!r}; shipped: {', '.join(builtin_map_names())}")
@@ -125,13 +125,38 @@ def builtin_map(name: str) -> JointMap:
 
 
 def detect_map(skeleton: Skeleton, path: str | None = None) -> JointMap:
-    """The shipped map whose source joints all exist in ``skeleton`` (the most specific first)."""
+    """The shipped map whose source joints all exist in ``skeleton`` (the most specific first);
+    where none fits, the map inferred from the rig's topology, rest pose and names
+    (``shapecast.retarget.infer_map``), which raises InputError where it cannot decide."""
     candidates = [builtin_map(n) for n in builtin_map_names()]
     fitting = [m for m in candidates if m.matches(skeleton)]
     if not fitting:
-        raise InputError(
-            f"no shipped joint map fits this {skeleton.num_joints}-joint rig ({', '.join(skeleton.joint_names[:6])}, ...); "
-            "pass one with --map map.yaml",
-            path,
-        )
+        from shapecast.retarget.infer_map import infer_map
+
+        return infer_map(skeleton, path)
     return max(fitting, key=lambda m: len(m.joints))
+
+
+def save_joint_map(joint_map: JointMap, path: str | Path) -> Path:
+    """Write ``joint_map`` as the YAML that ``load_joint_map`` reads back (SMPL joint order)."""
+    import yaml
+
+    data: dict = {"name": joint_map.name}
+    if joint_map.description:
+        data["description"] = joint_map.description
+    if joint_map.up is not None:
+        data["up"] = joint_map.up
+    if joint_map.length_unit_m is not None:
+        data["length_unit_m"] = joint_map.length_unit_m
+    data["joints"] = {k: joint_map.joints[k] for k in SMPL_JOINT_NAMES if k in joint_map.joints}
+    atomic_write_text(path, yaml.safe_dump(data, sort_keys=False, allow_unicode=True, width=100))
+    return Path(path)
+
+
+def map_summary(joint_map: JointMap) -> str:
+    """One line naming the map and, for an inferred one, every SMPL joint's source joint."""
+    if not joint_map.extra.get("inferred"):
+        where = "shipped" if joint_map.path and Path(joint_map.path).parent == MAPS_DIR else joint_map.path or "given"
+        return f"joint map {joint_map.name} ({where})"
+    pairs = ", ".join(f"{k}={joint_map.joints[k]}" for k in SMPL_JOINT_NAMES if k in joint_map.joints)
+    return f"joint map inferred from the rig's names and rest pose (up {joint_map.up}): {pairs}"

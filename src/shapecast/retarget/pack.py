@@ -2,19 +2,22 @@
 
 ``shapecast pack bvh FOLDER -o data.h5 [--fps 25]`` finds every ``.bvh`` and ``.amc`` below FOLDER
 (an AMC takes the ASF of its subject beside it), converts each with the shipped joint map that
-fits its rig, and stores SMPL (``smpl72``). Splits: a file below a folder named ``train``,
+fits its rig (else the map inferred from its names and rest pose, printed once per rig), and
+stores SMPL (``smpl72``). Splits: a file below a folder named ``train``,
 ``val`` or ``test`` joins that split, every other file ``train``. The retargeting quality
 summary goes into each sequence's attributes.
 """
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Callable, Iterator
 
 from shapecast.data.packing import PackItem, PackKind, register_pack_kind
 from shapecast.errors import InputError
 from shapecast.retarget.core import retarget
+from shapecast.retarget.joint_map import map_summary
 from shapecast.retarget.report import SUMMARY_KEYS, quality_report
 from shapecast.retarget.sources import MOCAP_SUFFIXES, read_rig
 
@@ -38,7 +41,14 @@ def _split(path: Path, root: Path) -> str:
 
 
 def read_mocap_items(path: Path, source: Path, warn: Callable[[str], None]) -> Iterator[PackItem]:
-    rig, result = retarget(read_rig(path))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rig = read_rig(path)
+    for w in caught:
+        warn(str(w.message))
+    rig, result = retarget(rig)
+    if result.retargeter.joint_map.extra.get("inferred"):
+        warn(map_summary(result.retargeter.joint_map))  # the same line for every file of one rig: printed once
     report = quality_report(rig, result)
     root = source if source.is_dir() else path.parent
     rel = path.relative_to(root)

@@ -5,19 +5,25 @@
 - Rotation channels compose in the order listed: ``Zrotation Yrotation Xrotation`` gives
   R = Rz @ Ry @ Rx (degrees), any subset and order allowed; joints without rotation channels
   keep the identity. Position channels of the root give the root translation (added to its
-  OFFSET); other joints' position channels must be constant (some exporters write their OFFSET
-  there) - per-frame bone stretching cannot be represented by a skeleton.
+  OFFSET). Other joints' position channels (MotionBuilder-style files write six channels on every
+  joint) give the bone's translation in place of its OFFSET, an axis without a channel keeping the
+  OFFSET's value: constant ones (within 1e-4 of the rig's size) are that bone's offset; ones that
+  change (bone stretching, which a skeleton cannot represent) warn, naming the joints and how far
+  they stretch, and the bone takes its mean translation over the frames.
 - MOTION: ``Frames:``, ``Frame Time:`` (fps = 1 / frame time, rounded to an integer when the
   file's few printed digits are all that keeps it from one), one line of numbers per frame.
 - BVH has no length unit: ``unit_m`` (metres per file unit) is given, or guessed from the rest
   skeleton's height (m, cm, mm, inches or CMU ASF units, 0.05644 m); ``meta["file_unit_m"]`` and
-  ``meta["unit_guessed"]`` record which. The up axis is taken to be +Y (the BVH convention).
+  ``meta["unit_guessed"]`` record which. The height is the rest skeleton's largest extent, whatever
+  its up axis; the up axis is taken to be +Y (the BVH convention) unless a joint map says otherwise
+  (an inferred map reads it off the rest pose, ``shapecast.retarget.infer_map``).
 Line endings LF or CRLF.
 """
 
 from __future__ import annotations
 
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -128,6 +134,11 @@ def guess_length_unit_m(height_units: float) -> float | None:
     return fits[0] if fits else None
 
 
+def _extent(skeleton: Skeleton) -> float:
+    """The rest skeleton's largest extent along an axis (its height, whichever axis is up)."""
+    return float(np.ptp(skeleton.rest_positions_m(), axis=0).max())
+
+
 def _fps(frame_time: float, path) -> float:
     if not (np.isfinite(frame_time) and frame_time > 0):
         raise InputError(f"BVH Frame Time must be > 0, got {frame_time}", path)
@@ -167,8 +178,11 @@ def read_bvh(path: str | Path, unit_m: float | None = None) -> RigMotion:
         raise InputError("BVH motion contains NaN or Inf", path)
 
     offsets = np.stack([j.offset for j in joints])
+    names, parents = tuple(j.name for j in joints), tuple(j.parent for j in joints)
+    size = _extent(Skeleton(path.stem, names, parents, offsets))
     rot = torch.eye(3, dtype=torch.float64).repeat(frames, len(joints), 1, 1)
     root_pos = torch.zeros(frames, 3, dtype=torch.float64)
+    stretching: list[str] = []
     col = 0
     for ji, j in enumerate(joints):
         lower = [c.lower() for c in j.channels]
@@ -178,26 +192,31 @@ def read_bvh(path: str | Path, unit_m: float | None = None) -> RigMotion:
             rot[:, ji] = euler_rotmats_deg(rot_axes, torch.as_tensor(data[:, [cols[f"{a}rotation"] for a in rot_axes]]))
         pos_axes = [a for a in "xyz" if f"{a}position" in cols]
         if pos_axes:
-            pos = np.zeros((frames, 3))
+            pos = np.zeros((frames, 3)) if j.parent < 0 else np.tile(offsets[ji], (frames, 1))
             for a in pos_axes:
                 pos[:, "xyz".index(a)] = data[:, cols[f"{a}position"]]
             if j.parent < 0:
                 root_pos = torch.as_tensor(pos)
-            elif np.ptp(pos, axis=0).max() > 1e-6 * max(1.0, np.abs(pos).max()):
-                raise InputError(f"BVH joint {j.name} has per-frame translation channels (bone stretching is not supported)", path)
-            else:  # a constant bone translation written as channels: it is the bone's offset
-                offsets[ji] = pos[0]
+            else:  # the bone's translation, in place of its OFFSET
+                offsets[ji] = pos.mean(axis=0)
+                spread = float(np.linalg.norm(pos - offsets[ji], axis=1).max())
+                if spread > 1e-4 * size:
+                    stretching.append(f"{j.name} ({spread:.3g})")
         col += len(j.channels)
+    if stretching:
+        warnings.warn(
+            f"{path.name}: per-frame translation channels stretch the bones of {', '.join(stretching)} (largest change from the mean, "
+            "file units); a skeleton cannot stretch: each of these bones takes its mean translation",
+            stacklevel=2,
+        )
 
-    skeleton_units = Skeleton(path.stem, tuple(j.name for j in joints), tuple(j.parent for j in joints), offsets)
+    skeleton_units = Skeleton(path.stem, names, parents, offsets)
     guessed = unit_m is None
     if guessed:
-        rest = skeleton_units.rest_positions_m()
-        unit_m = guess_length_unit_m(float(np.ptp(rest[:, 1])))
+        height = _extent(skeleton_units)
+        unit_m = guess_length_unit_m(height)
         if unit_m is None:
-            raise InputError(
-                f"cannot tell this BVH's length unit from its rest height ({np.ptp(rest[:, 1]):.3g} units); give the unit (map length_unit_m)", path
-            )
+            raise InputError(f"cannot tell this BVH's length unit from its rest height ({height:.3g} units); give the unit (map length_unit_m)", path)
     if not unit_m > 0:
         raise InputError(f"length unit must be > 0, got {unit_m}", path)
     skeleton = Skeleton(path.stem, skeleton_units.joint_names, skeleton_units.parents, offsets * unit_m, {"format": "bvh"})
