@@ -1,5 +1,5 @@
 """Rendering speed: frames/s for ground truth beside one prediction (two mannequins, each panel
-512 x 512) on this CPU, plus the other bodies and the GIF/MP4 encoders.
+512 x 512; target >= 30 frames/s) on this CPU, plus the other bodies and the GIF/MP4 encoders.
 
     .venv/bin/python benchmarks/bench_render.py [--frames 100] [--size 512] [--threads N]
 
@@ -99,6 +99,7 @@ def main() -> None:
     from shapecast.rendering.output import write_frames
     from shapecast.rendering.loop import render_threads
 
+    load_start = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     gt, source = _motion(args.frames)
     preds = {"zero velocity": _held(gt)}
     render_frames(gt, preds, size=64, frames=range(2))  # imports, caches
@@ -114,7 +115,7 @@ def main() -> None:
         table.add_row(case, str(panels), f"{dt:.2f}", f"{args.frames / dt:.1f}", f"{dc:.2f}", f"{1000 * dc / args.frames:.1f}")
         return out
 
-    frames = row("mannequin GT + 1 prediction (target >= 15 fps)", 2, lambda: render_frames(gt, preds, size=args.size))
+    frames = row("mannequin GT + 1 prediction (target >= 30 fps)", 2, lambda: render_frames(gt, preds, size=args.size))
     row("mannequin GT + 2 predictions", 3, lambda: render_frames(gt, {**preds, "again": preds["zero velocity"]}, size=args.size))
     row("mannequin overlay", 1, lambda: render_frames(gt, preds, size=args.size, layout="overlay"))
     row("skeleton (SMPL-24) GT + 1 prediction", 2, lambda: render_frames(gt, preds, size=args.size, body="skeleton"))
@@ -128,7 +129,7 @@ def main() -> None:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     console.print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, no GPU; torch {torch.__version__}, "
-        f"{torch.get_num_threads()} intra-op threads, {render_threads()} render threads; load average at the end {load:.1f}"
+        f"{torch.get_num_threads()} intra-op threads, {render_threads()} render threads; load average {load_start:.1f} at the start, {load:.1f} at the end"
     )
 
 

@@ -1,10 +1,16 @@
-"""End-to-end speed of ``shapecast video`` on a 576x576 clip, per stage, on this machine.
+"""End-to-end speed of ``shapecast video`` on a 640x480 clip, per stage, on this machine.
 
-    .venv/bin/python benchmarks/bench_video.py [--input ../shared/data/video/pose_1.mp4] [--repeats 1]
+    .venv/bin/python benchmarks/bench_video.py [--input ../shared/data/video/pose_1.mp4] [--size 640x480] [--repeats 1]
 
-Runs the whole pipeline (decode + MediaPipe, SMPL fit, forecast, right-panel drawing, encoding of
-out.mp4 and out.npz) in this process, after one warm-up run that loads the models, and prints
-frames/s = input frames / wall time for each right-panel kind. Target: >= 10 frames/s.
+Makes a ``--size`` copy of the input first (scaled to fit and padded, so the person keeps their
+proportions; ffmpeg through imageio-ffmpeg; ``--size native`` keeps the input), then runs the whole
+pipeline (decode + MediaPipe, SMPL fit, forecast, right-panel drawing, encoding of out.mp4 and
+out.npz) in this process, after one warm-up run that loads the models, and prints per stage the
+wall time and this process's CPU time (all its threads), and frames/s = input frames / wall time
+for each right-panel kind. The CPU times are what the work costs whatever else the machine runs;
+ffmpeg's own CPU time (decoding, encoding: child processes) is the last column. Lazily drawn
+panels count as "render body" in wall time and as "write video" in CPU time.
+Targets (issue 14): >= 25 frames/s with the skeleton panel, >= 15 with the mannequin.
 """
 
 from __future__ import annotations
@@ -12,6 +18,8 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import resource
+import subprocess
 import sys
 import tempfile
 import time
@@ -19,15 +27,34 @@ from pathlib import Path
 
 import torch
 
-from shapecast.video.frames import probe_video
 from shapecast.tasks.video import VideoConfig, run_video
+from shapecast.video.frames import probe_video
 
 DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "data" / "video" / "pose_1.mp4"
+STAGES = ["landmarks (MediaPipe)", "fit SMPL", "forecast", "render body", "write video"]
+
+
+def resized_copy(src: Path, size: str, folder: Path) -> Path:
+    """``src`` scaled to fit ``size`` ("WxH") keeping its aspect ratio, padded to exactly that size."""
+    import imageio_ffmpeg
+
+    w, h = (int(v) for v in size.lower().split("x"))
+    out = folder / f"{src.stem}_{w}x{h}.mp4"
+    fit = f"scale={w}:{h}:force_original_aspect_ratio=decrease,pad={w}:{h}:(ow-iw)/2:(oh-ih)/2"
+    cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-y", "-i", str(src), "-vf", fit, "-c:v", "libx264", "-crf", "18", "-pix_fmt", "yuv420p", str(out)]
+    subprocess.run(cmd, check=True)
+    return out
+
+
+def _children_cpu_s() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--input", type=Path, default=DEFAULT)
+    ap.add_argument("--size", default="640x480", help='"WxH" copy of the input to run on, or "native"')
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--bodies", default="skeleton,mannequin")
     ap.add_argument("--iterations", type=int, default=VideoConfig().fit.iterations)
@@ -38,26 +65,31 @@ def main() -> int:
     if not args.input.is_file():
         print(f"input video not found: {args.input}", file=sys.stderr)
         return 2
-    info = probe_video(args.input)
-    console = Console(width=160)
-    stages = ["landmarks (MediaPipe)", "fit SMPL", "forecast", "render body", "write video"]
-    table = Table(title=f"shapecast video on {args.input.name} ({info.width}x{info.height}, {info.fps:g} fps), {platform.machine()}, torch threads {torch.get_num_threads()}")
-    for col in ("right panel", "frames", *(f"{s} s" for s in stages), "total s", "frames/s"):
-        table.add_column(col, justify="right")
+    console = Console(width=200)
+    load_start = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
+        clip = args.input if args.size == "native" else resized_copy(args.input, args.size, Path(tmp))
+        info = probe_video(clip)
+        table = Table(title=f"shapecast video on {args.input.name} as {info.width}x{info.height} ({info.fps:g} fps), {platform.machine()}, {os.cpu_count()} CPUs")
+        for col in ("right panel", "frames", *(f"{s} s wall/CPU" for s in STAGES), "total s wall/CPU", "frames/s", "CPU ms/frame", "ffmpeg CPU s"):
+            table.add_column(col, justify="right")
         out = Path(tmp) / "out.mp4"
-        run_video(args.input, None, VideoConfig())  # warm-up: model loading, first-call costs
+        run_video(clip, None, VideoConfig())  # warm-up: model loading, first-call costs
         for body in args.bodies.split(","):
             cfg = VideoConfig(body=body)
             cfg.fit.iterations = args.iterations
             for _ in range(args.repeats):
-                t0 = time.perf_counter()
-                res = run_video(args.input, out, cfg)
-                wall = time.perf_counter() - t0
+                t0, c0, f0 = time.perf_counter(), time.process_time(), _children_cpu_s()
+                res = run_video(clip, out, cfg)
+                wall, cpu, ffmpeg = time.perf_counter() - t0, time.process_time() - c0, _children_cpu_s() - f0
                 t = res.motion.num_frames
-                table.add_row(body, str(t), *(f"{res.timings_s.get(s, 0.0):.2f}" for s in stages), f"{wall:.2f}", f"{t / wall:.1f}")
+                stages = (f"{res.timings_s.get(s, 0.0):.2f} / {res.cpu_s.get(s, 0.0):.2f}" for s in STAGES)
+                table.add_row(body, str(t), *stages, f"{wall:.2f} / {cpu:.2f}", f"{t / wall:.1f}", f"{1000 * cpu / t:.1f}", f"{ffmpeg:.2f}")
     console.print(table)
-    console.print(f"command: {' '.join(sys.argv)}; OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}; cpus {os.cpu_count()}")
+    console.print(
+        f"command: {' '.join(sys.argv)}; torch {torch.__version__}, {torch.get_num_threads()} threads; OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}; "
+        f"load average {load_start:.1f} at the start, {os.getloadavg()[0]:.1f} at the end"
+    )
     return 0
 
 

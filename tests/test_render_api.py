@@ -303,3 +303,15 @@ def test_cli_renders_a_cmu_text_motion_as_a_skeleton(tmp_path):
     with pytest.raises(SystemExit) as e:
         main(["render", str(src), "-o", str(tmp_path / "x.gif"), "--body", "smpl"])
     assert e.value.code == 2
+
+
+def test_frames_one_at_a_time_are_the_frames_at_once():
+    """``iter_motion_frames`` (for a writer that streams them) draws what ``render_frames`` returns."""
+    from shapecast.rendering import iter_motion_frames
+
+    kinds = ["down", "left_up", "right_up", "down"] * 3
+    gt = _motion(kinds, predicted_from=6)
+    pred = _motion(kinds[::-1], predicted_from=6)
+    stream = list(iter_motion_frames(gt, {"model": pred}, size=64, progress=False))
+    batch = render_frames(gt, {"model": pred}, size=64)
+    assert len(stream) == len(batch) == 12 and np.array_equal(np.stack(stream), batch)

@@ -144,3 +144,15 @@ def test_smpl_body_needs_a_model(monkeypatch, tmp_path):
     (tmp_path / "SMPL_NEUTRAL.pkl").write_bytes(b"not a pickle")
     with pytest.raises(InputError):
         SmplBody(tmp_path / "SMPL_NEUTRAL.pkl")
+
+
+def test_cpu_skinning_kernel_matches_the_dense_tensor_path():
+    """The CPU path blends each vertex's few joints in a compiled loop; other devices blend all 54
+    by a dense product: the same vertices and unit normals."""
+    body = MannequinBody(np.random.default_rng(3).normal(0, 0.8, 10).astype(np.float32))
+    poses, trans = _random_motion(4, 7)
+    verts, normals = body.vertices_and_normals(poses, trans)
+    ref_verts, ref_normals = body._skin_dense(body._affine(poses, trans), True)
+    assert verts.shape == ref_verts.shape == (4, body.num_vertices, 3) and verts.is_contiguous()
+    assert torch.allclose(verts, ref_verts, atol=1e-5) and torch.allclose(normals, ref_normals, atol=1e-5)
+    assert torch.equal(body.vertices(poses, trans), verts)

@@ -113,3 +113,49 @@ def test_deterministic_and_device_agnostic_shapes():
     assert torch.equal(a.pixel, b.pixel) and torch.equal(a.face, b.face) and torch.equal(a.bary, b.bary)
     empty = rasterize(v[:0], f[:0], H, W)
     assert empty.pixel.numel() == 0 and empty.mask.shape == (H, W)
+
+
+def _posed_mannequin_on_screen(size: int = 256):
+    """The mannequin (48k faces) posed and projected by a camera that frames it: a real workload."""
+    from shapecast.body.mesh import MannequinBody
+
+    body = MannequinBody()
+    pose = np.random.default_rng(4).normal(0, 0.3, (1, 24, 3)).astype(np.float32)
+    verts = body.vertices(pose, np.zeros((1, 3), np.float32))[0]
+    eye = np.array([0.8, 0.4, 2.6])
+    cam = Camera(look_rotation(-eye), eye, 1.2 * size, size, size)
+    return cam.project(verts), body.faces
+
+
+def test_cpu_kernel_matches_the_tensor_rasteriser():
+    """The CPU loop and the vectorised torch path (other devices) compute the same edge functions
+    and keys: the same covered pixels, the same winning faces except where two surfaces of the
+    mannequin meet at (numerically) equal depth, and the same barycentrics."""
+    from shapecast.rendering.raster import _rasterize_torch
+
+    pv, faces = _posed_mannequin_on_screen()
+    cpu = rasterize(pv, faces, 256, 256)
+    ref = _rasterize_torch(pv, faces, 256, 256, True, 1e-3, True)
+    assert cpu.pixel.numel() > 5000 and torch.equal(cpu.pixel, ref.pixel)
+    same = cpu.face == ref.face
+    assert float(same.float().mean()) > 0.999
+    assert torch.allclose(cpu.bary[same], ref.bary[same], atol=2e-3) and torch.allclose(cpu.depth[same], ref.depth[same], atol=1e-3)  # metres
+    cov = _rasterize_torch(pv, faces, 256, 256, False, 1e-3, False)
+    assert torch.equal(coverage(pv, faces, 256, 256), cov.mask)
+
+
+def test_interpolate_weights_vertex_values_by_the_barycentrics():
+    from shapecast.rendering.raster import interpolate
+
+    pv, faces = _posed_mannequin_on_screen(128)
+    frags = rasterize(pv, faces, 128, 128)
+    values = torch.as_tensor(np.random.default_rng(5).uniform(0, 1, (pv.shape[0], 3)), dtype=torch.float32)
+    corners = values[faces[frags.face]]  # (P, 3 corners, 3 channels)
+    expected = (corners * frags.bary[..., None]).sum(dim=1)
+    assert torch.allclose(interpolate(frags, faces, values), expected, atol=1e-6)
+    # Pixel x times depth (f X + c Z) and depth are linear in the camera's space, so interpolated
+    # they give back each fragment's pixel centre.
+    screen = torch.stack([pv[:, 0] * pv[:, 2], pv[:, 1] * pv[:, 2], pv[:, 2]], dim=1)
+    s = interpolate(frags, faces, screen)
+    centre = torch.stack([frags.pixel % 128, frags.pixel // 128], 1).float() + 0.5
+    assert torch.allclose(s[:, :2] / s[:, 2:], centre, atol=0.05)  # pixels; float32 edge functions near an edge

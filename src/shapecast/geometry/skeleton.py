@@ -15,6 +15,7 @@ readers with ``rowvec_local_rotmats``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import torch
@@ -110,23 +111,44 @@ def forward_kinematics(
 
     local_rotmats: (..., J, 3, 3); offsets: (J, 3) or broadcastable (..., J, 3) rest offsets;
     root_position: (..., 3) or None. Returns global_rotmats (..., J, 3, 3), positions (..., J, 3),
-    in the unit of ``offsets``.
+    in the unit of ``offsets``. All joints at one depth of the tree are composed at once (SMPL:
+    10 depths for 24 joints), so a fit's forward and backward passes take fewer than half the steps.
     """
     j = local_rotmats.shape[-3]
     batch = local_rotmats.shape[:-3]
     offsets = offsets.to(local_rotmats.dtype).expand(*batch, j, 3)
-    rots: list[torch.Tensor] = []
-    pos: list[torch.Tensor] = []
-    for i in range(j):
-        p = parents[i]
-        if p < 0:
-            rots.append(local_rotmats[..., i, :, :])
-            root = offsets[..., i, :]
-            pos.append(root if root_position is None else root + root_position.to(root.dtype))
-        else:
-            rots.append(rots[p] @ local_rotmats[..., i, :, :])
-            pos.append(pos[p] + (rots[p] @ offsets[..., i, :, None])[..., 0])
-    return torch.stack(rots, dim=-3), torch.stack(pos, dim=-2)
+    depths, order = _depth_levels(tuple(int(p) for p in parents), local_rotmats.device)
+    roots = depths[0][0]
+    rots = local_rotmats.index_select(-3, roots)
+    pos = offsets.index_select(-2, roots)
+    if root_position is not None:
+        pos = pos + root_position.to(pos.dtype)[..., None, :]
+    all_rots, all_pos = [rots], [pos]
+    for joints, parent_slot in depths[1:]:
+        parent_rots = rots.index_select(-3, parent_slot)
+        pos = pos.index_select(-2, parent_slot) + (parent_rots @ offsets.index_select(-2, joints)[..., None])[..., 0]
+        rots = parent_rots @ local_rotmats.index_select(-3, joints)
+        all_rots.append(rots)
+        all_pos.append(pos)
+    return torch.cat(all_rots, dim=-3).index_select(-3, order), torch.cat(all_pos, dim=-2).index_select(-2, order)
+
+
+@lru_cache(maxsize=64)
+def _depth_levels(parents: tuple[int, ...], device: torch.device) -> tuple[list[tuple[torch.Tensor, torch.Tensor]], torch.Tensor]:
+    """Joints grouped by depth in the tree: per depth (joints (n,), each one's parent's slot in the
+    previous depth (n,)); and the permutation (J,) from depth order back to joint order."""
+    depth = []
+    for p in parents:
+        depth.append(0 if p < 0 else depth[p] + 1)
+    levels, slot = [], {}
+    for d in range(max(depth) + 1):
+        joints = [i for i in range(len(parents)) if depth[i] == d]
+        levels.append((torch.tensor(joints, device=device), torch.tensor([slot[parents[i]] for i in joints] if d else [], dtype=torch.long, device=device)))
+        slot.update({i: k for k, i in enumerate(joints)})
+    flat = [i for joints, _ in levels for i in joints.tolist()]
+    order = torch.empty(len(flat), dtype=torch.long, device=device)
+    order[torch.tensor(flat, device=device)] = torch.arange(len(flat), device=device)
+    return levels, order
 
 
 def rowvec_local_rotmats(expmap: torch.Tensor) -> torch.Tensor:

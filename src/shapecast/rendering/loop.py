@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections import deque
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,8 +21,9 @@ from shapecast.rendering.labels import draw_text, label_panel, to_rgb8
 from shapecast.rendering.layers import Layer
 from shapecast.rendering.options import GROUND_TRUTH, OBSERVED_COLOUR
 from shapecast.rendering.scene import Stage, render_panel
+from shapecast.threads import torch_threads
 
-__all__ = ["Clip", "prepare", "render_clip", "strip_image", "render_threads"]
+__all__ = ["Clip", "prepare", "iter_clip", "render_clip", "strip_image", "render_threads"]
 
 
 @dataclass
@@ -129,30 +132,39 @@ def _labelled(clip: Clip, k: int, panel: list[Layer], image: np.ndarray, is_gt: 
     return np.asarray(im)
 
 
-def render_clip(clip: Clip, labels: bool, progress: bool) -> np.ndarray:
-    """All output frames, panels side by side: (N, H, P * W, 3) uint8."""
+def iter_clip(clip: Clip, labels: bool, progress: bool) -> Iterator[np.ndarray]:
+    """The output frames in order, panels side by side: (H, P * W, 3) uint8 each, drawn by
+    ``render_threads()`` threads a few frames ahead of the consumer (memory stays bounded)."""
 
     def frame(k: int) -> np.ndarray:
         tiles = []
         for p, panel in enumerate(clip.panels):
             img = _draw(clip, k, p)
             tiles.append(_labelled(clip, k, panel, img, p == 0) if labels else img)
-        return np.concatenate(tiles, axis=1)
+        return tiles[0] if len(tiles) == 1 else np.concatenate(tiles, axis=1)
 
-    out = []
     workers = render_threads()
-    threads = torch.get_num_threads()
-    if workers > 1:
-        torch.set_num_threads(1)  # parallel over frames, not inside each small kernel
-    try:
-        with progress_bar("rendering", enabled=progress) as bar, ThreadPoolExecutor(workers) as pool:
-            task = bar.add_task("rendering", total=len(clip.frames))
-            for image in pool.map(frame, range(len(clip.frames))):
-                out.append(image)
+    # Parallel over frames, not inside each small kernel.
+    with torch_threads(1) if workers > 1 else nullcontext(), progress_bar("rendering", enabled=progress) as bar, ThreadPoolExecutor(workers) as pool:
+        task = bar.add_task("rendering", total=len(clip.frames))
+        ahead: deque = deque()
+        for k in range(len(clip.frames)):
+            ahead.append(pool.submit(frame, k))
+            if len(ahead) > 2 * workers:
+                yield ahead.popleft().result()
                 bar.advance(task)
-    finally:
-        torch.set_num_threads(threads)
-    return np.stack(out)
+        while ahead:
+            yield ahead.popleft().result()
+            bar.advance(task)
+
+
+def render_clip(clip: Clip, labels: bool, progress: bool) -> np.ndarray:
+    """All output frames, panels side by side: (N, H, P * W, 3) uint8."""
+    h, w = clip.stage.height // clip.antialias, clip.stage.width // clip.antialias
+    out = np.empty((len(clip.frames), h, w * len(clip.panels), 3), np.uint8)
+    for k, image in enumerate(iter_clip(clip, labels, progress)):
+        out[k] = image
+    return out
 
 
 def render_threads() -> int:

@@ -1,23 +1,30 @@
-"""A vectorised z-buffer triangle rasteriser in torch: no display, no GPU, no OpenGL needed.
+"""A z-buffer triangle rasteriser: no display, no GPU, no OpenGL needed.
 
 Each triangle becomes three edge functions ``e_k(x, y) = A_k x + B_k y + C_k`` (the edge opposite
 vertex k), signed so that inside means all three >= 0; ``e_k / sum(e)`` are the screen-space
-barycentric weights. Every pixel centre of every triangle's bounding box is tested at once (the
-boxes are enumerated with ``repeat_interleave``), so the work is the boxes' area plus a little per
-triangle. The nearest fragment per pixel wins through one ``scatter_reduce`` of int64 keys packing
-(depth, face), which also makes the result deterministic (equal depths go to the lower face).
-Neighbouring triangles evaluate a shared edge with exactly negated coefficients, so meshes render
-without cracks.
+barycentric weights. Every pixel centre of each triangle's bounding box is tested, so the work is
+the boxes' area plus a little per triangle. The nearest fragment per pixel wins by int64 keys
+packing (depth, face), which also makes the result deterministic (equal depths go to the lower
+face). Neighbouring triangles evaluate a shared edge with exactly negated coefficients, so meshes
+render without cracks.
+
+Two implementations of the same arithmetic: on the CPU a compiled per-triangle loop (numba; it
+releases the GIL, so render threads run in parallel), about 5x faster than the vectorised torch
+version, which runs on other devices (all boxes' pixels enumerated at once with
+``repeat_interleave``, the winner per pixel by one ``scatter_reduce``). Tests hold them equal.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
+import numpy as np
 import torch
 
 _FACE_BITS = 24  # up to 16.7 M faces per draw
-_DEPTH_SCALE = 2.0**38 / 1000.0  # depth quantum ~4 nm over 0..1000 m
+_DEPTH_SCALE = np.float32(2.0**38 / 1000.0)  # depth quantum ~4 nm over 0..1000 m
+_MAX_DEPTH_Q = np.float32(2.0**38 - 1)
 _EMPTY = torch.iinfo(torch.int64).max
 _MAX_CANDIDATES = 2_000_000  # pixel tests per chunk; bounds memory for big triangles
 
@@ -89,6 +96,97 @@ def rasterize(
     (our cameras never need clipping). ``with_barycentrics=False`` only finds the covered pixels
     (no depth test; ``face`` is then arbitrary among the covering faces), e.g. for shadows.
     """
+    if verts_px.device.type == "cpu":
+        return _rasterize_cpu(verts_px, faces, height, width, cull_backfaces, near, with_barycentrics)
+    return _rasterize_torch(verts_px, faces, height, width, cull_backfaces, near, with_barycentrics)
+
+
+def _rasterize_cpu(verts_px, faces, height, width, cull_backfaces, near, with_barycentrics) -> Fragments:
+    v = verts_px.detach().to(torch.float32).t().contiguous().numpy()
+    f = faces.detach().to(torch.int64).contiguous().numpy()
+    zbuf = np.full(height * width, _EMPTY, np.int64)
+    _zbuffer(v[0], v[1], v[2], f, height, width, cull_backfaces, np.float32(near), with_barycentrics, zbuf)
+    pixel = np.flatnonzero(zbuf != _EMPTY)
+    face = zbuf[pixel] & ((1 << _FACE_BITS) - 1)
+    out = Fragments(height, width, torch.from_numpy(pixel), torch.from_numpy(face))
+    if with_barycentrics:
+        bary, depth = _barycentrics(v[0], v[1], v[2], f, pixel, face, width)
+        out.bary, out.depth = torch.from_numpy(bary).to(verts_px.dtype), torch.from_numpy(depth).to(verts_px.dtype)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _edges(x, y, z, tri):
+    """Edge coefficients (A, B, C) x 3, signed inside-positive, and 1 / (z_k |twice the area|) x 3
+    of triangle ``tri`` (3,) -- the torch path's formulas term for term."""
+    i0, i1, i2 = tri[0], tri[1], tri[2]
+    x0, x1, x2, y0, y1, y2 = x[i0], x[i1], x[i2], y[i0], y[i1], y[i2]
+    area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+    s = np.float32(1.0) if area > 0 else np.float32(-1.0)
+    inv_area = np.float32(1.0) / abs(area)
+    return (
+        (y1 - y2) * s, (x2 - x1) * s, (x1 * y2 - x2 * y1) * s,
+        (y2 - y0) * s, (x0 - x2) * s, (x2 * y0 - x0 * y2) * s,
+        (y0 - y1) * s, (x1 - x0) * s, (x0 * y1 - x1 * y0) * s,
+        inv_area / z[i0], inv_area / z[i1], inv_area / z[i2],
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, nogil=True)
+def _zbuffer(x, y, z, faces, height, width, cull, near, depth_test, zbuf):
+    """Fill ``zbuf`` (H * W,) int64: per pixel the least key (quantised depth << _FACE_BITS | face)
+    of the faces covering its centre, or (``depth_test`` False) just some covering face."""
+    half = np.float32(0.5)
+    for f in range(faces.shape[0]):
+        i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+        if min(z[i0], z[i1], z[i2]) <= near:
+            continue
+        area = (x[i1] - x[i0]) * (y[i2] - y[i0]) - (x[i2] - x[i0]) * (y[i1] - y[i0])
+        if (cull and not area < 0) or area == 0:
+            continue
+        bx0 = max(np.ceil(min(x[i0], x[i1], x[i2]) - half), np.float32(0))
+        by0 = max(np.ceil(min(y[i0], y[i1], y[i2]) - half), np.float32(0))
+        bx1 = min(np.floor(max(x[i0], x[i1], x[i2]) - half), np.float32(width - 1))
+        by1 = min(np.floor(max(y[i0], y[i1], y[i2]) - half), np.float32(height - 1))
+        if bx1 < bx0 or by1 < by0:
+            continue
+        a0, b0, c0, a1, b1, c1, a2, b2, c2, w0, w1, w2 = _edges(x, y, z, faces[f])
+        for py in range(int(by0), int(by1) + 1):
+            cy = np.float32(py) + half
+            for px in range(int(bx0), int(bx1) + 1):
+                cx = np.float32(px) + half
+                e0 = c0 + a0 * cx + b0 * cy
+                e1 = c1 + a1 * cx + b1 * cy
+                e2 = c2 + a2 * cx + b2 * cy
+                if e0 >= 0 and e1 >= 0 and e2 >= 0:
+                    k = py * width + px
+                    if not depth_test:
+                        zbuf[k] = f
+                        continue
+                    depth_q = min(_DEPTH_SCALE / (e0 * w0 + e1 * w1 + e2 * w2), _MAX_DEPTH_Q)
+                    key = (np.int64(depth_q) << _FACE_BITS) | f
+                    if key < zbuf[k]:
+                        zbuf[k] = key
+
+
+@numba.njit(cache=True, nogil=True)
+def _barycentrics(x, y, z, faces, pixel, face, width):
+    """Perspective-correct barycentrics (P, 3) and depth (P,) of ``face`` (P,) at ``pixel`` (P,)."""
+    bary = np.empty((pixel.shape[0], 3), np.float32)
+    depth = np.empty(pixel.shape[0], np.float32)
+    for p in range(pixel.shape[0]):
+        cx = np.float32(pixel[p] % width) + np.float32(0.5)
+        cy = np.float32(pixel[p] // width) + np.float32(0.5)
+        a0, b0, c0, a1, b1, c1, a2, b2, c2, w0, w1, w2 = _edges(x, y, z, faces[face[p]])
+        # e_k / (z_k |area|): sums to 1 / depth
+        q0, q1, q2 = (c0 + a0 * cx + b0 * cy) * w0, (c1 + a1 * cx + b1 * cy) * w1, (c2 + a2 * cx + b2 * cy) * w2
+        denom = q0 + q1 + q2
+        bary[p, 0], bary[p, 1], bary[p, 2] = q0 / denom, q1 / denom, q2 / denom
+        depth[p] = np.float32(1.0) / denom
+    return bary, depth
+
+
+def _rasterize_torch(verts_px, faces, height, width, cull_backfaces, near, with_barycentrics) -> Fragments:
     device = verts_px.device
     empty = torch.zeros(0, dtype=torch.long, device=device)
     # One contiguous (F,) vector per vertex and coordinate: x[k], y[k], z[k] of vertex k.
@@ -147,7 +245,7 @@ def rasterize(
             covered[py * rw + px] = True
             continue
         frag_inv_z = (e * wz.index_select(0, rows)).sum(dim=1)
-        depth_q = (_DEPTH_SCALE / frag_inv_z).clamp(max=2.0**38 - 1).long()
+        depth_q = (float(_DEPTH_SCALE) / frag_inv_z).clamp(max=float(_MAX_DEPTH_Q)).long()
         zbuf.scatter_reduce_(0, py * rw + px, (depth_q << _FACE_BITS) | rows, reduce="amin")
     local = (covered if not with_barycentrics else zbuf != _EMPTY).nonzero(as_tuple=True)[0]
     ly, lx = torch.div(local, rw, rounding_mode="floor"), local % rw
@@ -164,6 +262,26 @@ def rasterize(
     bp = e * wz.index_select(0, rows)  # e_k / (z_k |area|): sums to 1 / depth
     denom = bp.sum(dim=1, keepdim=True)
     return Fragments(height, width, pixel, ids.index_select(0, rows), bp / denom, 1.0 / denom[:, 0])
+
+
+def interpolate(frags: Fragments, faces: torch.Tensor, values: torch.Tensor) -> torch.Tensor:
+    """Per-vertex ``values`` (V, C) at the fragments of ``faces`` (F, 3): (P, C), weighted by the
+    fragments' barycentrics."""
+    if values.device.type == "cpu":
+        v = values.detach().to(torch.float32).contiguous().numpy()
+        return torch.from_numpy(_interpolate(frags.face.numpy(), frags.bary.numpy(), faces.to(torch.int64).numpy(), v)).to(values.dtype)
+    corners = values.index_select(0, faces.index_select(0, frags.face).reshape(-1)).view(-1, 3, values.shape[1])
+    return (corners * frags.bary[..., None]).sum(dim=1)
+
+
+@numba.njit(cache=True, nogil=True)
+def _interpolate(face, bary, faces, values):
+    out = np.empty((face.shape[0], values.shape[1]), np.float32)
+    for p in range(face.shape[0]):
+        i0, i1, i2 = faces[face[p], 0], faces[face[p], 1], faces[face[p], 2]
+        for c in range(values.shape[1]):
+            out[p, c] = values[i0, c] * bary[p, 0] + values[i1, c] * bary[p, 1] + values[i2, c] * bary[p, 2]
+    return out
 
 
 def coverage(verts_px: torch.Tensor, faces: torch.Tensor, height: int, width: int) -> torch.Tensor:

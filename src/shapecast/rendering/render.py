@@ -9,7 +9,7 @@ drifting prediction is seen drifting against the floor (``shapecast.rendering.lo
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 
@@ -19,12 +19,13 @@ import torch
 from shapecast.data.motion import Motion, MotionBase
 from shapecast.errors import InputError
 from shapecast.rendering.layers import Layer, hips_of, motion_layers, skeleton_layers
-from shapecast.rendering.loop import prepare, render_clip, strip_image
+from shapecast.rendering.loop import Clip, iter_clip, prepare, render_clip, strip_image
 from shapecast.rendering.options import GROUND_TRUTH, THESIS_STRIP_OFFSETS, RenderOptions
 from shapecast.rendering.output import GIF_MAX_FPS, check_output_path, write_frames, write_png
 from shapecast.rendering.timeline import output_frames, strip_frames
+from shapecast.threads import torch_threads
 
-__all__ = ["render_motion", "render_frames", "render_comparison", "render_strip", "render_skeletons", "hips_of", "RenderOptions", "THESIS_STRIP_OFFSETS"]
+__all__ = ["render_motion", "iter_motion_frames", "clip_layers", "render_frames", "render_comparison", "render_strip", "render_skeletons", "hips_of", "RenderOptions", "THESIS_STRIP_OFFSETS"]
 
 
 def render_motion(
@@ -48,23 +49,29 @@ def render_motion(
     """
     opts = replace(options or RenderOptions(), **changes)
     path = _checked_output(out_path, opts)
+    with torch_threads(1):  # small tensors: a second intra-op thread only spins
+        layers, n_obs = clip_layers(ground_truth, predictions, opts)
+        return _render(layers, n_obs, ground_truth.num_frames, ground_truth.fps, path, opts, ground_truth.source or None)
+
+
+def clip_layers(ground_truth: MotionBase, predictions: Mapping[str, MotionBase] | None, opts: RenderOptions) -> tuple[list[Layer], int | None]:
+    """The bodies ``render_motion`` draws (ground truth first) and the number of observed frames;
+    the browser viewer (``shapecast.rendering.web``) shows the same."""
     predictions = dict(predictions or {})
     rep = ground_truth.representation
     if rep is None:
         raise InputError(f"{type(ground_truth).__name__} of a mocap rig: retarget it first (shapecast convert)", ground_truth.source or None)
     if rep == Motion.representation:
-        layers, n_obs = motion_layers(ground_truth, predictions, opts)
-    else:
-        if any(p.representation != rep for p in predictions.values()):
-            raise InputError(f"predictions of a {rep} motion must be {rep} motions too", ground_truth.source or None)
-        if opts.body not in ("mannequin", "skeleton"):
-            raise InputError(f"a {rep} motion can only be drawn as a skeleton", ground_truth.source or None)
-        n_obs = opts.observed_frames if opts.observed_frames is not None else ground_truth.predicted_from
-        joints_m, skeleton = ground_truth.drawn_joints_m()
-        gt_m, preds_m = _positions(joints_m, {n: p.drawn_joints_m()[0] for n, p in predictions.items()}, skeleton.parents)
-        hips = opts.hips if opts.hips is not None else hips_of(skeleton.joint_names)
-        layers = skeleton_layers(gt_m, preds_m, skeleton.parents, n_obs, replace(opts, hips=hips))
-    return _render(layers, n_obs, ground_truth.num_frames, ground_truth.fps, path, opts, ground_truth.source or None)
+        return motion_layers(ground_truth, predictions, opts)
+    if any(p.representation != rep for p in predictions.values()):
+        raise InputError(f"predictions of a {rep} motion must be {rep} motions too", ground_truth.source or None)
+    if opts.body not in ("mannequin", "skeleton"):
+        raise InputError(f"a {rep} motion can only be drawn as a skeleton", ground_truth.source or None)
+    n_obs = opts.observed_frames if opts.observed_frames is not None else ground_truth.predicted_from
+    joints_m, skeleton = ground_truth.drawn_joints_m()
+    gt_m, preds_m = _positions(joints_m, {n: p.drawn_joints_m()[0] for n, p in predictions.items()}, skeleton.parents)
+    hips = opts.hips if opts.hips is not None else hips_of(skeleton.joint_names)
+    return skeleton_layers(gt_m, preds_m, skeleton.parents, n_obs, replace(opts, hips=hips)), n_obs
 
 
 def _checked_output(out_path: str | Path | None, opts: RenderOptions) -> Path | None:
@@ -85,12 +92,29 @@ def _render(layers: list[Layer], n_obs: int | None, num_frames: int, fps: float,
         # Strip cells follow their bodies exactly: no smoothing over time.
         clip = prepare(layers, "side", idx, fps, n_obs, cell, smooth_s=0.0, antialias=opts.antialias or 2, azimuth_deg=opts.azimuth_deg)
         return write_png(strip_image(clip, headers, opts.progress, cell), path)
+    clip, rate = _animation(layers, n_obs, num_frames, fps, path, opts)
+    images = render_clip(clip, opts.labels, opts.progress)
+    return images if path is None else write_frames(images, path, rate)
+
+
+def _animation(layers: list[Layer], n_obs: int | None, num_frames: int, fps: float, path: Path | None, opts: RenderOptions) -> tuple[Clip, float]:
+    """The clip of an animation (GIF, MP4 or frames) and its frame rate."""
     size = opts.size or 512
     max_fps = GIF_MAX_FPS if path is not None and path.suffix.lower() == ".gif" else None
     idx, rate = output_frames(num_frames, fps, opts.fps, opts.frames, max_fps)
-    clip = prepare(layers, opts.layout, idx, fps, n_obs, (size, size), antialias=opts.antialias or 1, azimuth_deg=opts.azimuth_deg)
-    images = render_clip(clip, opts.labels, opts.progress)
-    return images if path is None else write_frames(images, path, rate)
+    return prepare(layers, opts.layout, idx, fps, n_obs, (size, size), antialias=opts.antialias or 1, azimuth_deg=opts.azimuth_deg), rate
+
+
+def iter_motion_frames(ground_truth: MotionBase, predictions: Mapping[str, MotionBase] | None = None, options: RenderOptions | None = None, **changes) -> Iterator[np.ndarray]:
+    """``render_motion(ground_truth, predictions, None, options)``'s frames one at a time, each
+    (size, P * size, 3) uint8, drawn a few frames ahead by the render threads: for a writer that
+    streams them while they are drawn (memory stays bounded)."""
+    opts = replace(options or RenderOptions(), **changes)
+    _checked_output(None, opts)
+    with torch_threads(1):
+        layers, n_obs = clip_layers(ground_truth, predictions, opts)
+        clip = _animation(layers, n_obs, ground_truth.num_frames, ground_truth.fps, None, opts)[0]
+    return iter_clip(clip, opts.labels, opts.progress)
 
 
 def _positions(ground_truth_m, predictions_m: Mapping, parents: Sequence[int]) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:

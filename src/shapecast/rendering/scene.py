@@ -14,7 +14,7 @@ import torch.nn.functional as F
 
 from shapecast.body.mesh import vertex_normals
 from shapecast.rendering.camera import Camera
-from shapecast.rendering.raster import coverage, rasterize
+from shapecast.rendering.raster import coverage, interpolate, rasterize
 
 BACKGROUND_TOP = np.array([0.92, 0.94, 0.97])
 BACKGROUND_BOTTOM = np.array([0.78, 0.81, 0.86])
@@ -70,12 +70,6 @@ class Stage:
     floor_delta: torch.Tensor  # (N, 3) dark minus light tile (faded)
     floor_depth: torch.Tensor  # (H * W,) camera depth of the floor (inf where none)
     _floors: dict = field(default_factory=dict)  # eye bytes -> floor image, for still cameras
-    _blocks: torch.Tensor | None = None  # (H * W,) half-resolution pixel of each pixel
-
-    def __post_init__(self):
-        ys = torch.arange(self.height) // 2
-        xs = torch.arange(self.width) // 2
-        self._blocks = (ys[:, None] * (self.width // 2) + xs[None, :]).reshape(-1)
 
     @classmethod
     def build(cls, camera: Camera, floor_y_m: float, target_distance_m: float) -> "Stage":
@@ -124,7 +118,8 @@ class Stage:
             p = self.floor_tiles + torch.as_tensor(eye[[0, 2]] / TILE_M, dtype=torch.float32)
             half = self.background.clone()
             half.view(-1, 3)[self.floor_pixels] = self.floor_base + _filtered_checker(p, self.floor_footprint) * self.floor_delta
-            image = half.view(-1, 3).index_select(0, self._blocks).view(self.height, self.width, 3)
+            hh, hw = half.shape[:2]  # each colour to its 2 x 2 block: one strided copy
+            image = half.view(hh, 1, hw, 1, 3).expand(hh, 2, hw, 2, 3).reshape(2 * hh, 2 * hw, 3)
             if len(self._floors) > 16:
                 self._floors.clear()
             self._floors[key] = image
@@ -174,13 +169,11 @@ def render_panel(
         (y0, y1, x0, x1), s = shadow
         image[y0:y1, x0:x1] *= 1 - SHADOW_STRENGTH * s[..., None]
     frags = rasterize(camera.project(verts), faces, stage.height, stage.width)
-    visible = frags.depth <= stage.floor_depth.view(-1)[frags.pixel] + 0.02  # feet may dip into the floor
-    pixel, face, bary = frags.pixel[visible], frags.face[visible], frags.bary[visible]
-    if pixel.numel():
+    if frags.pixel.numel():
         normals = vertex_normals(verts, faces) if normals is None else normals
         view = torch.as_tensor(-camera.rotation[2], dtype=verts.dtype)
         light = torch.as_tensor(stage.light_world, dtype=verts.dtype)
-        colour = shade_vertices(normals, albedo, light, view)
-        corners = colour.index_select(0, faces.index_select(0, face).reshape(-1)).view(-1, 3, 3)
-        image.view(-1, 3)[pixel] = (corners * bary[..., None]).sum(dim=1)
+        colour = interpolate(frags, faces, shade_vertices(normals, albedo, light, view))
+        visible = frags.depth <= stage.floor_depth.view(-1)[frags.pixel] + 0.02  # feet may dip into the floor
+        image.view(-1, 3)[frags.pixel[visible]] = colour[visible]
     return image

@@ -2,7 +2,7 @@
 
 Two ways to draw it:
 - ``"mannequin"``: the rendering layer's shaded mesh (``shapecast.rendering.render_frames``, its
-  follow camera, observed frames grey and predicted ones blue), the nicer picture, 30-60 ms a frame;
+  follow camera, observed frames grey and predicted ones blue), the nicer picture, ~11 ms a frame;
 - ``"skeleton"``: shaded capsules per bone drawn with OpenCV, seen from the input camera's side
   (the fit's world is the camera's, turned Y up), about 1 ms a frame: what keeps the whole
   pipeline above 10 frames/s on two CPU cores.

@@ -51,3 +51,4 @@ class VideoResult:
     notes: list[str]
     timings_s: dict[str, float]
     predictor: str
+    cpu_s: dict[str, float] = field(default_factory=dict)  # per stage, this process's CPU time (all threads)

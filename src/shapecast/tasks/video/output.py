@@ -19,7 +19,7 @@ from shapecast.tasks.video.config import VideoConfig, VideoResult
 from shapecast.tasks.video.forecast import latest_segment
 from shapecast.tasks.video.stages import Stages, timed
 from shapecast.video import panel
-from shapecast.video.frames import iter_frames, probe_video
+from shapecast.video.frames import VideoInfo, iter_frames, probe_video
 
 __all__ = ["write_video", "save_npz"]
 
@@ -78,23 +78,26 @@ def _display(result: VideoResult, video_fps: float) -> _Display:
 
 
 def _right_panels(result: VideoResult, disp: _Display, cfg: VideoConfig, size: int) -> Iterator[np.ndarray]:
-    """The skeleton panels are drawn lazily, frame by frame; the mannequin is rendered at once (its
-    follow camera needs the whole clip), so it holds (T, size, size, 3) in memory."""
+    """The right panels, drawn lazily while the video is written: the skeleton frame by frame, the
+    mannequin by the rendering layer's threads a few frames ahead (its follow camera is planned
+    over the whole clip first)."""
     if cfg.body == "skeleton":
         return panel.skeleton_panels(disp.joints, disp.predicted, disp.visible, size, disp.overlay)
     if cfg.body == "mannequin":
-        from shapecast.rendering import render_motion
+        from shapecast.rendering import iter_motion_frames
 
         shown = result.motion.replace(poses=disp.poses, trans=disp.trans, predicted_from=disp.first_predicted if disp.predicted.any() else None)
-        return iter(render_motion(shown, size=size, body="mannequin", labels=False, progress=False))
+        return iter_motion_frames(shown, size=size, body="mannequin", labels=False, progress=False)
     raise InputError(f"body must be 'skeleton' or 'mannequin', got {cfg.body!r}")
 
 
-def write_video(result: VideoResult, input_path: Path, out_path: Path, cfg: VideoConfig, stages: Stages) -> None:
-    """Input frames on the left, fitted then predicted body on the right, into ``out_path`` (.mp4)."""
+def write_video(result: VideoResult, input_path: Path, out_path: Path, cfg: VideoConfig, stages: Stages, info: VideoInfo | None = None) -> None:
+    """Input frames on the left, fitted then predicted body on the right, into ``out_path`` (.mp4);
+    ``info``: the input's stream description when known (saves probing it again)."""
+    import cv2
     import imageio_ffmpeg
 
-    info = probe_video(input_path)
+    info = info or probe_video(input_path)
     height = min(info.height, cfg.max_height)
     height -= height % 2
     disp = _display(result, info.fps)
@@ -108,7 +111,11 @@ def write_video(result: VideoResult, input_path: Path, out_path: Path, cfg: Vide
         _, frames = iter_frames(input_path)
         left_w = max(2, round(info.width * height / info.height))
         size = (left_w + height - (left_w + height) % 2, height)
-        writer = imageio_ffmpeg.write_frames(str(tmp), size, fps=info.fps, quality=7, macro_block_size=1, ffmpeg_log_level="error", output_params=["-preset", "ultrafast"])
+        # Frames go to ffmpeg as yuv420p (OpenCV converts them in a fraction of the time ffmpeg's
+        # own rgb24 conversion takes, and the pipe carries half the bytes).
+        writer = imageio_ffmpeg.write_frames(
+            str(tmp), size, fps=info.fps, quality=7, macro_block_size=1, ffmpeg_log_level="error", pix_fmt_in="yuv420p", output_params=["-preset", "ultrafast"]
+        )
         writer.send(None)
         last_left = np.zeros((height, left_w, 3), np.uint8)
         try:
@@ -126,7 +133,7 @@ def write_video(result: VideoResult, input_path: Path, out_path: Path, cfg: Vide
                     panel.label(right_frame, "fitted" + (" + forecast for now" if disp.overlay is not None else ""))
                 else:
                     panel.label(right_frame, "no person")
-                writer.send(np.ascontiguousarray(panel.compose(left, right_frame)))
+                writer.send(cv2.cvtColor(panel.compose(left, right_frame), cv2.COLOR_RGB2YUV_I420))
                 advance()
         finally:
             writer.close()

@@ -17,6 +17,7 @@ from shapecast.tasks.video.config import VideoConfig, VideoResult
 from shapecast.tasks.video.forecast import forecast_latest, forecast_sliding, video_predictor
 from shapecast.tasks.video.output import save_npz, write_video
 from shapecast.tasks.video.stages import Stages
+from shapecast.threads import torch_threads
 from shapecast.video.fit import fit_landmarks
 from shapecast.video.frames import iter_frames
 from shapecast.video.label_repair import combine_views, fix_front_back, fix_leg_swaps
@@ -59,7 +60,7 @@ def run_video(input_path: str | Path, out_path: str | Path | None, cfg: VideoCon
     lm, legs = fix_leg_swaps(lm)
     if flipped or legs:
         notes.append(f"left/right labels of MediaPipe corrected: whole body in {flipped} frames, legs in {legs}")
-    with stages.stage("fit SMPL", cfg.fit.iterations) as advance:
+    with stages.stage("fit SMPL", cfg.fit.iterations) as advance, torch_threads(1):
         fit = fit_landmarks(lm, cfg.fit, on_step=lambda step, loss: advance())
     motion = Motion(poses=fit.poses, betas=fit.betas, trans=fit.trans_m, fps=info.fps, source=str(input_path), action="video")
     n_seg = int(fit.segment.max()) + 1
@@ -68,7 +69,7 @@ def run_video(input_path: str | Path, out_path: str | Path | None, cfg: VideoCon
         notes.append(f"{gaps} frames without a person inside gaps <= {cfg.fit.max_gap_s:g} s were interpolated")
     if n_seg > 1:
         notes.append(f"longer gaps split the clip into {n_seg} segments; the forecast continues the last one")
-    with stages.stage("forecast", 1) as advance:
+    with stages.stage("forecast", 1) as advance, torch_threads(1):
         forecast = forecast_latest(motion, fit, predictor, cfg.seconds)
         sliding, sliding_from = (np.zeros((0, 1, 24, 3)), np.zeros(0, int))
         if cfg.sliding:
@@ -89,9 +90,10 @@ def run_video(input_path: str | Path, out_path: str | Path | None, cfg: VideoCon
         notes=notes,
         timings_s=stages.timings,
         predictor=repr(predictor),
+        cpu_s=stages.cpu_s,
     )
     if out_path is not None:
         out_path = Path(out_path)
-        write_video(result, input_path, out_path, cfg, stages)
+        write_video(result, input_path, out_path, cfg, stages, info)
         save_npz(result, out_path.with_suffix(".npz"), cfg)
     return result

@@ -12,16 +12,18 @@ __all__ = ["Stages", "timed"]
 
 
 class Stages:
-    """One rich progress bar per stage (or silent), with wall times."""
+    """One rich progress bar per stage (or silent), with wall times and the process's CPU time
+    (all threads) in each: the cost of a stage whatever else the machine runs."""
 
     def __init__(self, progress):
         self.progress = progress
         self.timings: dict[str, float] = {}
+        self.cpu_s: dict[str, float] = {}
 
     @contextmanager
     def stage(self, name: str, total: int | None):
         task = self.progress.add_task(name, total=total) if self.progress is not None else None
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         done = [0]
 
         def advance(n: int = 1):
@@ -33,6 +35,7 @@ class Stages:
             yield advance
         finally:
             self.timings[name] = time.perf_counter() - start
+            self.cpu_s[name] = time.process_time() - start_cpu
             if task is not None:  # the container's frame count is an estimate: end the bar full
                 final = max(done[0], 1)
                 self.progress.update(task, total=final, completed=final)
