@@ -3,7 +3,10 @@ inference time of one 25-frame (1 s) forecast from 50 observed frames at batch 1
 at batch 256. Model sizes come from a config folder (default configs/cmu_smpl, the bundled CPU
 models; configs/thesis or configs/h36m for the published sizes).
 
-    .venv/bin/python benchmarks/bench_models.py [--configs configs/cmu_smpl] [--device cpu] [--threads 1]
+    .venv/bin/python benchmarks/bench_models.py [--configs configs/cmu_smpl] [--device cpu] [--threads 1] [--onnx]
+
+``--onnx`` adds the same batch-1 forecast exported to ONNX (``shapecast.tasks.onnx_export``, the
+rollout inside the graph) and run by onnxruntime on the CPU with as many threads.
 
 ``--step-variants`` times one training step at batch 256 (forward, backward, Adam) of each model
 four ways: as it is, under bf16 autocast, with ``torch.compile``, and with both (compile time
@@ -16,6 +19,7 @@ from __future__ import annotations
 import argparse
 import platform
 import statistics
+import tempfile
 import time
 from pathlib import Path
 
@@ -28,6 +32,7 @@ from shapecast.training.config import load_config
 
 REPO = Path(__file__).resolve().parents[1]
 TARGETS_MS = {"dct_mlp": 2.0, "martinez": 15.0}
+ONNX_TARGETS_MS = {"dct_mlp": 0.5}
 
 
 def settings_for(name: str, configs: Path, dim: int) -> tuple[dict, int, int]:
@@ -91,6 +96,30 @@ def bench(name: str, settings: dict, past: int, future: int, dim: int, device: t
     return row
 
 
+def onnx_infer_ms(name: str, settings: dict, dim: int, threads: int, repeats: int) -> float | None:
+    """Batch-1 ms of the 25-frame forecast as ONNX in onnxruntime (None for a stochastic model:
+    ONNX export covers the deterministic ones)."""
+    import onnxruntime as ort
+
+    from shapecast.data.representation import REPRESENTATIONS, get_representation
+    from shapecast.tasks.onnx_export import export_predictor
+    from shapecast.training.predictor import Predictor
+
+    torch.manual_seed(0)
+    model = build_model(name, **settings)
+    if getattr(model, "stochastic", False):
+        return None
+    rep = next(n for n in REPRESENTATIONS if get_representation(n).dim == dim)  # the layout only names the metadata
+    predictor = Predictor(model, torch.zeros(dim), torch.ones(dim), rep, device="cpu", range_check=False)
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = threads
+    with tempfile.TemporaryDirectory() as tmp:
+        export_predictor(predictor, Path(tmp) / "m.onnx", frames=25, progress=False)
+        session = ort.InferenceSession(str(Path(tmp) / "m.onnx"), options, providers=["CPUExecutionProvider"])
+    feed = {"past": torch.randn(1, predictor.past_frames, dim).numpy()}  # the graph reads exactly past_frames
+    return 1000 * time_call(lambda: session.run(None, feed), torch.device("cpu"), repeats)
+
+
 def step_variants(name: str, settings: dict, past: int, future: int, dim: int, device: torch.device, repeats: int) -> list[tuple[str, float, float, float]]:
     """[(variant, median wall s/step, mean CPU s/step, first step s)] of a batch-256 training step."""
     out = []
@@ -130,6 +159,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=20)
     ap.add_argument("--models", nargs="*", default=None)
     ap.add_argument("--step-variants", action="store_true", help="time a batch-256 training step as is, under bf16 autocast and compiled")
+    ap.add_argument("--onnx", action="store_true", help="also time the batch-1 forecast exported to ONNX, in onnxruntime (CPU)")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     device = torch.device(args.device)
@@ -146,7 +176,8 @@ def main() -> None:
         Console(width=160).print(table)
         return
     table = Table(title=f"shapecast models on {device} ({where}); D={args.dim}, 50 observed -> 25 predicted frames; sizes from {args.configs.name}")
-    for col in ("model", "params", "train it/s b16", "train it/s b256", "infer ms b1", "infer ms/seq b256", "target b1"):
+    onnx_cols = ("onnx ms b1", "onnx target b1") if args.onnx else ()
+    for col in ("model", "params", "train it/s b16", "train it/s b256", "infer ms b1", "infer ms/seq b256", "target b1", *onnx_cols):
         table.add_column(col, justify="left" if col == "model" else "right")
     fmt = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
     for name in args.models or available_models():
@@ -154,8 +185,13 @@ def main() -> None:
         r = bench(name, settings, past, future, args.dim, device, args.repeats)
         target = TARGETS_MS.get(name)
         verdict = "" if target is None else f"<= {target:g} ms {'ok' if r['infer_1_ms'] <= target else 'MISSED'}"
+        onnx = []
+        if args.onnx:
+            ms = onnx_infer_ms(name, settings, args.dim, args.threads, args.repeats)
+            target = ONNX_TARGETS_MS.get(name)
+            onnx = [fmt(ms, ".2f"), "" if target is None or ms is None else f"<= {target:g} ms {'ok' if ms <= target else 'MISSED'}"]
         table.add_row(name, f"{r['params']:,}", fmt(r["train_16"], ".1f"), fmt(r["train_256"], ".2f"),
-                      f"{r['infer_1_ms']:.2f}", f"{r['infer_256_ms']:.3f}", verdict)
+                      f"{r['infer_1_ms']:.2f}", f"{r['infer_256_ms']:.3f}", verdict, *onnx)
     Console(width=160).print(table)
 
 

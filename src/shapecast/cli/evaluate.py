@@ -28,6 +28,7 @@ def register(app: typer.Typer) -> None:
         horizons: str = typer.Option(None, "--horizons", help="Comma-separated horizons in ms (default: the protocol's)."),
         out: Path = typer.Option(Path("results"), "--out", "-o", help="Output folder."),
         renders: int = typer.Option(1, "--renders", help="Sample renders per action (GT beside every model), 0 for none."),
+        html: bool = typer.Option(False, "--html", help="Also write samples/samples.html: the sample windows in 3D, one self-contained page (no server)."),
         device: str = typer.Option("cpu", "--device", help="cpu, cuda, cuda:1, ..."),
         batch_size: int = typer.Option(256, "--batch-size", help="Windows per forward pass."),
         std_filter: str = typer.Option(
@@ -53,7 +54,7 @@ def register(app: typer.Typer) -> None:
             run = run_evaluation(
                 data, list(checkpoint), list(model), protocol, out, stride=stride, split=split,
                 horizons_ms=None if horizons is None else _parse_horizons(horizons), renders=renders,
-                device=device, batch_size=batch_size, std_filter=std_filter,
+                device=device, batch_size=batch_size, std_filter=std_filter, html=html,
             )  # fmt: skip
         for message in dict.fromkeys(str(w.message) for w in caught):  # each once, however many batches raised it
             warn(message, _out)

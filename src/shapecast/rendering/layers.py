@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import torch
@@ -46,32 +47,56 @@ def _vertex_source(compute: Callable, num_frames: int, num_vertices: int) -> Cal
     if num_frames * num_vertices * 24 > _KEEP_VERTICES_BYTES:
         return compute
     verts, normals = compute(np.arange(num_frames))
-    return lambda idx: (verts[torch.as_tensor(idx)], normals[torch.as_tensor(idx)])
+    return lambda idx: _frames_of(verts, normals, idx)
+
+
+def _frames_of(verts: torch.Tensor, normals: torch.Tensor, idx: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+    """Frames ``idx`` (n,) of (T, V, 3) vertices and normals (index_select: fast on strided views too)."""
+    i = torch.as_tensor(idx, device=verts.device)
+    return verts.index_select(0, i), normals.index_select(0, i)
 
 
 def _body_layer(motion: Motion, predicted: np.ndarray, name: str, colour, opts: RenderOptions) -> Layer:
-    from shapecast.body.mesh import MannequinBody, SmplBody, cluster_faces
+    from shapecast.body.mesh import SmplBody
 
     body, smpl_model, device = opts.body, opts.smpl_model, opts.device
     if body not in BODIES:
         raise InputError(f"body must be one of {BODIES}, got {body!r}")
-    rest_pose = (np.zeros((1, 24, 3), np.float32), np.zeros((1, 3), np.float32))
     if body == "smpl" or (body == "skeleton" and smpl_model is not None):
         model = SmplBody(smpl_model, motion.betas, motion.gender, device=device)
+        shadow, num_vertices = None, 0
     else:
-        model = MannequinBody(motion.betas, device=device)
+        model, shadow, num_vertices = _mannequin(tuple(np.asarray(motion.betas, np.float32).reshape(-1).tolist()), str(device))
     if body == "skeleton":
         from shapecast.body.smpl import SMPL_PARENTS
 
         joints = torch.as_tensor(model.joints(motion.poses, motion.trans), device=device)
         return _positions_layer(joints, SMPL_PARENTS, predicted, name, colour)
-    rest = model.vertices(*rest_pose)[0].cpu().numpy()
-    shadow = torch.as_tensor(cluster_faces(rest, model.faces.cpu().numpy(), 0.04), device=device)
+    if shadow is None:
+        shadow, num_vertices = _shadow_faces(model, device)
 
     def compute(idx: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         return model.vertices_and_normals(motion.poses[idx], motion.trans[idx])
 
-    return Layer(name, np.asarray(colour), predicted, model.faces, shadow, _vertex_source(compute, motion.num_frames, rest.shape[0]))
+    return Layer(name, np.asarray(colour), predicted, model.faces, shadow, _vertex_source(compute, motion.num_frames, num_vertices))
+
+
+@lru_cache(maxsize=8)
+def _mannequin(betas: tuple[float, ...], device: str):
+    """The mannequin of ``betas``, its shadow faces and vertex count, built once per shape and
+    device: every render call for one person (e.g. frame by frame, live) shares them."""
+    from shapecast.body.mesh import MannequinBody
+
+    model = MannequinBody(np.asarray(betas, np.float32), device=device)
+    return (model, *_shadow_faces(model, device))
+
+
+def _shadow_faces(model, device) -> tuple[torch.Tensor, int]:
+    """A 4 cm vertex-clustered copy of the model's faces (they cast the shadow), and its vertex count."""
+    from shapecast.body.mesh import cluster_faces
+
+    rest = model.vertices(np.zeros((1, 24, 3), np.float32), np.zeros((1, 3), np.float32))[0].cpu().numpy()
+    return torch.as_tensor(cluster_faces(rest, model.faces.cpu().numpy(), 0.04), device=device), rest.shape[0]
 
 
 def _positions_layer(joints_m: torch.Tensor, parents, predicted: np.ndarray, name: str, colour) -> Layer:
@@ -81,7 +106,7 @@ def _positions_layer(joints_m: torch.Tensor, parents, predicted: np.ndarray, nam
     verts = verts.to(joints_m.device)
     faces = faces.to(joints_m.device)
     normals = vertex_normals(verts, faces)
-    return Layer(name, np.asarray(colour), predicted, faces, faces, lambda idx: (verts[torch.as_tensor(idx)], normals[torch.as_tensor(idx)]))
+    return Layer(name, np.asarray(colour), predicted, faces, faces, lambda idx: _frames_of(verts, normals, idx))
 
 
 def motion_layers(ground_truth: Motion, predictions: Mapping[str, Motion], opts: RenderOptions) -> tuple[list[Layer], int | None]:

@@ -125,7 +125,7 @@ def canonical_globals(
     src_p: torch.Tensor,
     idx: list[int | None],
     smpl_rest_m: torch.Tensor,
-    src_rest_m: torch.Tensor,
+    src_rest_m: np.ndarray,
     body_align: torch.Tensor,
     hinge_fallback: dict[int, torch.Tensor],
 ) -> torch.Tensor:
@@ -133,7 +133,8 @@ def canonical_globals(
 
     src_g: (..., T, J, 3, 3) source global rotations, src_p: (..., T, J, 3) source joints, both in SMPL axes;
     idx: (24,) source joint per SMPL joint (None: unmapped); smpl_rest_m: (24, 3) SMPL rest joints;
-    src_rest_m: (J, 3) the source's rest joints in SMPL axes; body_align: (3, 3) ``body_alignment``;
+    src_rest_m: (J, 3) numpy, the source's rest joints in SMPL axes (read only to tell which bones
+    exist, in numpy so that tracing for ONNX sees no data-dependent branch); body_align: (3, 3) ``body_alignment``;
     hinge_fallback: {upper SMPL joint: (3,) hinge axis in the source segment's frame} used when a
     clip does not bend that limb enough to measure it (the rig's rest convention).
     """
@@ -166,7 +167,7 @@ def canonical_globals(
         k, sh = _J[f"{side}_collar"], _J[f"{side}_shoulder"]
         chest_g = out[SMPL_PARENTS[k]]
         local = eye
-        if idx[k] is not None and idx[sh] is not None and float((src_rest_m[idx[sh]] - src_rest_m[idx[k]]).norm()) > _MIN_BONE_M:
+        if idx[k] is not None and idx[sh] is not None and float(np.linalg.norm(src_rest_m[idx[sh]] - src_rest_m[idx[k]])) > _MIN_BONE_M:
             now = (chest_g.transpose(-1, -2) @ (pos(sh) - pos(k))[..., None])[..., 0]
             local = shortest_arc_batch(rest(k, sh), now)
         out[k] = chest_g @ local
@@ -185,7 +186,7 @@ def canonical_globals(
         out[upper] = frame_rotation(rest(upper, middle), n0, a, n)
         out[middle] = frame_rotation(rest(middle, end), n0, b, n)
         mid_g = out[middle]
-        if idx[distal] is None or float((src_rest_m[idx[distal]] - src_rest_m[idx[end]]).norm()) < _MIN_BONE_M:
+        if idx[distal] is None or float(np.linalg.norm(src_rest_m[idx[distal]] - src_rest_m[idx[end]])) < _MIN_BONE_M:
             out[end] = mid_g
         elif distal in (_J["left_foot"], _J["right_foot"]):  # the shin stays in the foot's sagittal plane
             out[end] = frame_rotation(rest(end, distal), rest(end, middle), pos(distal) - pos(end), pos(middle) - pos(end))

@@ -68,15 +68,19 @@ def run_evaluation(
     title: str | None = None,
     intro: str = "",
     std_filter: str = "truth",
+    html: bool = False,
 ) -> EvaluationRun:
     """Score every checkpoint, named baseline and given predictor object; write the report to ``out_dir``.
-    std_filter: whose std picks the Euler columns, ``truth`` (default) or ``prediction``."""
+    std_filter: whose std picks the Euler columns, ``truth`` (default) or ``prediction``. html: also
+    write the sample renders' windows as one 3D page, ``samples/samples.html`` (needs ``renders``)."""
     try:
         protocol = get_protocol(protocol_name, stride)
     except ValueError as e:
         raise InputError(str(e)) from None
     if std_filter not in STD_FILTERS:
         raise InputError(f"--std-filter must be one of {', '.join(STD_FILTERS)}, got {std_filter!r}")
+    if html and renders < 1:
+        raise InputError("--html shows the sample renders in 3D: give --renders 1 or more")
     if horizons_ms is not None:
         protocol = replace(protocol, horizons_ms=tuple(horizons_ms))
     data = load_eval_data(data_path, split)
@@ -162,10 +166,15 @@ def run_evaluation(
     }
     samples: dict[str, Path] = {}
     if renders > 0:
-        samples = render_samples(preds, data, protocol, windows, out_dir, per_action=renders, device=device)
+        samples = render_samples(preds, data, protocol, windows, out_dir, per_action=renders, device=device, html=html)
+    page = samples.pop("html", None)
+    if page is not None:
+        notes.append(f"the sample windows in 3D: {Path(page).relative_to(Path(out_dir)).as_posix()} (opens in a browser, no server)")
     paths = write_report(
         results, out_dir, protocol.horizons_ms, metric, config, title=title or f"shapecast evaluate: {protocol.name} on {Path(data_path).name}",
         metrics=metrics, intro=intro, samples=samples, notes=notes,
     )  # fmt: skip
     paths.update(samples)
+    if page is not None:
+        paths["html"] = page
     return EvaluationRun(results, paths, protocol.name, metric, protocol.horizons_ms)

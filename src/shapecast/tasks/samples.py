@@ -1,6 +1,7 @@
 """Sample renders of an evaluation: for the first windows of each action, the ground truth beside
 every model's prediction, through ``shapecast.rendering`` (SMPL stores: a frame strip as the
-thesis's Figures 41-44 per window and a GIF of the first window; skeleton stores: a GIF of the joints)."""
+thesis's Figures 41-44 per window and a GIF of the first window; skeleton stores: a GIF of the joints);
+with ``html``, the same windows in 3D in one self-contained page (``shapecast.rendering.web``)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from shapecast.data.motion import Motion, SkeletonMotion
 from shapecast.evaluation.evaluate import EvalData, _predict
 from shapecast.evaluation.protocols import Protocol, Window
 from shapecast.rendering import RenderOptions, render_motion
+from shapecast.rendering.web import ViewerPage
 
 __all__ = ["render_samples"]
 
@@ -31,12 +33,16 @@ def _window_predictions(predictors, data: EvalData, protocol: Protocol, window: 
     return gt, preds
 
 
-def render_samples(predictors, data: EvalData, protocol: Protocol, windows: dict[str, list[Window]], out_dir, per_action: int = 1, device="cpu") -> dict[str, Path]:
-    """Render ``per_action`` windows of each action into ``out_dir/samples/``. Returns {label: path}."""
+def render_samples(
+    predictors, data: EvalData, protocol: Protocol, windows: dict[str, list[Window]], out_dir, per_action: int = 1, device="cpu", html: bool = False
+) -> dict[str, Path]:
+    """Render ``per_action`` windows of each action into ``out_dir/samples/``. Returns {label: path};
+    with ``html`` also {"html": samples/samples.html}, every window in the browser viewer."""
     out = Path(out_dir) / "samples"
     rep = data.representation
     obs = protocol.observed_frames
     paths: dict[str, Path] = {}
+    page = ViewerPage(f"shapecast evaluate: {protocol.name}, sample windows") if html else None
     for action, wins in windows.items():
         for k, w in enumerate(wins[:per_action]):
             gt, preds = _window_predictions(predictors, data, protocol, w, action, device)
@@ -51,6 +57,8 @@ def render_samples(predictors, data: EvalData, protocol: Protocol, windows: dict
 
             gt_motion, pred_motions = motion(gt), {m: motion(f) for m, f in preds.items()}
             options = RenderOptions(observed_frames=obs, progress=False)
+            if page is not None:
+                page.add(gt_motion, pred_motions, options, title=f"{action} {k} (sequence {w.sequence}, frame {w.start})")
             if smpl:
                 paths[f"strip_{label}"] = render_motion(gt_motion, pred_motions, out / f"{label}_strip.png", options, size=160)
                 if k == 0:
@@ -60,4 +68,6 @@ def render_samples(predictors, data: EvalData, protocol: Protocol, windows: dict
             else:
                 # Joint positions are drawn on their source skeleton, the dropped joints filled in.
                 paths[f"gif_{label}"] = render_motion(gt_motion, pred_motions, out / f"{label}.gif", options, size=320)
+    if page is not None and page.scenes:
+        paths["html"] = page.write(out / "samples.html")
     return paths
