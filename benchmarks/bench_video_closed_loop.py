@@ -1,7 +1,7 @@
 """Closed-loop accuracy of ``shapecast video``: render the mannequin performing bundled test
 sequences, run the whole pipeline on the rendered videos, compare with the truth.
 
-    .venv/bin/python benchmarks/bench_video_closed_loop.py [--sequences 8] [--size 448] [--azimuth-deg 30] [--single-view] [--pose-prior-weight W] [--out DIR]
+    .venv/bin/python benchmarks/bench_video_closed_loop.py [--sequences 8] [--size 448] [--azimuth-deg 30] [--single-view] [--pose-prior-weight W] [--causal] [--out DIR]
 
 Per sequence (the bundled CMU->SMPL sample store, test split, one clip per action):
 - the observed part (``--observed-s``) is rendered by the rendering layer (mannequin, its follow
@@ -11,6 +11,10 @@ Per sequence (the bundled CMU->SMPL sample store, test split, one clip per actio
   rotation per clip (Kabsch over all frames) turns it into the world ("fit MPJPE"). With the
   renderer's known camera orientation instead: "known-cam"; per-frame Procrustes (rotation, scale,
   translation): "PA-MPJPE";
+- with ``--causal``, the fit of ``shapecast live`` too (``video.causal_fit``: each frame from past
+  frames only): "causal mm" on the same landmarks as the offline fit (the fit alone), "live mm" on
+  the landmarks as ``shapecast live`` reads them (MediaPipe frame by frame, the two views combined
+  and the labels repaired causally; one view with ``--single-view``), with its ms per frame;
 - prediction error: the model's forecast of the next ``--future-s`` from the fitted input and from
   the true input, both against the true future (root-aligned MPJPE, mm) at several horizons.
 Prints a table and writes ``closed_loop.json`` / ``closed_loop.md`` (and a PNG plot) to ``--out``.
@@ -36,6 +40,10 @@ from shapecast.rendering import render_frames
 from shapecast.rendering.camera import facing_direction, follow_cameras
 from shapecast.tasks.video import VideoConfig, run_video
 from shapecast.tasks.video.forecast import video_predictor
+from shapecast.threads import torch_threads
+from shapecast.video.causal_fit import StreamFit, fit_landmarks_causal, frame_of
+from shapecast.video.frames import iter_frames
+from shapecast.video.mediapipe_pose import detect_landmarks, detect_landmarks_two_views
 
 SAMPLE = Path(__file__).resolve().parents[1] / "src" / "shapecast" / "sample_data" / "cmu_smpl.h5"
 BODY = list(range(22))
@@ -104,6 +112,30 @@ def procrustes_mm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array(out)
 
 
+def fit_mpjpe_mm(poses, betas, ok, true) -> tuple[float, np.ndarray]:
+    """Fit MPJPE (mm) of fitted poses (T, 24, 3) on frames ``ok`` against true joints (T, 24, 3),
+    after the clip rotation; and that rotation (3, 3)."""
+    raw = joints(poses, betas)
+    rot = clip_rotation(raw[ok], true[ok])
+    return float(root_aligned_mm(raw[ok] @ rot.T, true[ok]).mean()), rot
+
+
+def live_fit(clip: Path, single_view: bool):
+    """``shapecast live``'s bodies for a clip: MediaPipe in video mode frame by frame (both views
+    unless ``single_view``), then ``StreamFit``. Returns (poses (T, 24, 3), betas, fitted (T,), fit ms per frame)."""
+    info, frames = iter_frames(clip)
+    if single_view:
+        direct, mirrored = detect_landmarks(frames, info.width, info.height, info.fps), None
+    else:
+        direct, mirrored = detect_landmarks_two_views(frames, info.width, info.height, info.fps)
+    stream = StreamFit(info.width, info.height, info.fps)
+    t0 = time.perf_counter()
+    with torch_threads(1):
+        out = [stream.step(frame_of(direct, t), None if mirrored is None else frame_of(mirrored, t)) for t in range(direct.num_frames)]
+    ms = 1000 * (time.perf_counter() - t0) / max(direct.num_frames, 1)
+    return np.stack([f.poses for f in out]), out[-1].betas, np.array([f.fitted for f in out]), ms
+
+
 def pick_sequences(store: Store, n: int, min_frames: int) -> list[str]:
     names = [s for s in store.sequence_names("test") if store.num_frames(s) >= min_frames]
     by_action: dict[str, list[str]] = {}
@@ -127,6 +159,7 @@ def main() -> int:
     ap.add_argument("--azimuth-deg", type=float, default=30.0, help="camera position, degrees to the body's left of its facing (negative: its right)")
     ap.add_argument("--single-view", action="store_true", help="MediaPipe on the frames only (no mirror view)")
     ap.add_argument("--pose-prior-weight", type=float, default=None, help="fit's pose-prior weight (default: the pipeline's; 0: off)")
+    ap.add_argument("--causal", action="store_true", help="also score the causal fit of shapecast live (columns causal, live)")
     ap.add_argument("--out", type=Path, default=Path("results/video_closed_loop"))
     args = ap.parse_args()
     from rich.console import Console
@@ -169,6 +202,16 @@ def main() -> int:
             cam_mm = float("nan") if cam_rot is None else float(root_aligned_mm(raw[ok] @ cam_rot.T, true[ok]).mean())
             cam_gap_deg = float("nan") if cam_rot is None else angle_deg(rot @ cam_rot.T)
             pa_mm = procrustes_mm(fitted[ok], true[ok])
+            causal = {}
+            if args.causal:
+                c = fit_landmarks_causal(res.landmarks)
+                live_poses, live_betas, live_ok, live_ms = live_fit(clip, args.single_view)
+                causal = {
+                    "causal_fit_mpjpe_mm": fit_mpjpe_mm(c.poses, c.betas, c.fitted, true)[0] if c.fitted.any() else float("nan"),
+                    "live_fit_mpjpe_mm": fit_mpjpe_mm(live_poses, live_betas, live_ok, true)[0] if live_ok.any() else float("nan"),
+                    "live_fitted_frames": int(live_ok.sum()),
+                    "live_fit_ms_per_frame": live_ms,
+                }
             # Forecasts: from the fit (rotated into the world) and from the truth, vs the true future.
             pred_fit = joints(res.pred_poses, res.motion.betas) @ rot.T
             pred_true = predictor.predict(obs, n_fut)
@@ -192,20 +235,25 @@ def main() -> int:
                     "pred_from_true_mm": {ms: float(err_true[i]) for ms, i in hz.items()},
                     "render_s": render_s,
                     "pipeline_s": res.timings_s,
+                    **causal,
                 }
             )
             progress.advance(task)
     table = Table(title=f"closed loop: {len(rows)} bundled test sequences, {args.observed_s:g} s observed, {args.size}px, {predictor!r}")
-    for col in ("sequence", "fitted", "fit MPJPE mm", "known-cam mm", "PA-MPJPE mm", *(f"pred {ms} ms fit/true" for ms in HORIZONS_MS)):
+    causal_cols = ("causal mm", "live mm", "live ms/frame") if args.causal else ()
+    for col in ("sequence", "fitted", "fit MPJPE mm", "known-cam mm", "PA-MPJPE mm", *causal_cols, *(f"pred {ms} ms fit/true" for ms in HORIZONS_MS)):
         table.add_column(col, justify="right")
+    causal_keys = ("causal_fit_mpjpe_mm", "live_fit_mpjpe_mm", "live_fit_ms_per_frame") if args.causal else ()
     for r in rows:
         table.add_row(
             r["sequence"], f"{r['fitted_frames']}/{r['frames']}", f"{r['fit_mpjpe_mm']:.1f}", f"{r['fit_mpjpe_known_camera_mm']:.1f}", f"{r['fit_pa_mpjpe_mm']:.1f}",
+            *(f"{r[k]:.1f}" for k in causal_keys),
             *(f"{r['pred_from_fit_mm'].get(ms, float('nan')):.0f}/{r['pred_from_true_mm'].get(ms, float('nan')):.0f}" for ms in HORIZONS_MS),
         )  # fmt: skip
     mean = lambda key, ms=None: float(np.mean([r[key] if ms is None else r[key].get(ms, np.nan) for r in rows]))  # noqa: E731
     table.add_row(
         "mean", f"{sum(r['fitted_frames'] for r in rows)}/{sum(r['frames'] for r in rows)}", f"{mean('fit_mpjpe_mm'):.1f}", f"{mean('fit_mpjpe_known_camera_mm'):.1f}", f"{mean('fit_pa_mpjpe_mm'):.1f}",
+        *(f"{mean(k):.1f}" for k in causal_keys),
         *(f"{mean('pred_from_fit_mm', ms):.0f}/{mean('pred_from_true_mm', ms):.0f}" for ms in HORIZONS_MS),
     )  # fmt: skip
     console.print(table)
@@ -218,6 +266,7 @@ def main() -> int:
         "rows": rows,
         "mean_fit_mpjpe_mm": mean("fit_mpjpe_mm"),
         "mean_fit_pa_mpjpe_mm": mean("fit_pa_mpjpe_mm"),
+        **({f"mean_{k}": mean(k) for k in causal_keys}),
     }
     (args.out / "closed_loop.json").write_text(json.dumps(summary, indent=1))
     _plot(rows, args.out / "closed_loop.png")

@@ -3,7 +3,7 @@
 from shapecast._version import __version__
 from shapecast.data.motion import Motion
 
-__all__ = ["Motion", "Predictor", "__version__"]
+__all__ = ["Motion", "Predictor", "Forecaster", "__version__"]
 
 
 def __getattr__(name):
@@ -12,4 +12,8 @@ def __getattr__(name):
         from shapecast.training.predictor import Predictor
 
         return Predictor
+    if name == "Forecaster":
+        from shapecast.training.stream import Forecaster
+
+        return Forecaster
     raise AttributeError(name)

@@ -33,6 +33,9 @@ the longer side; the closed loop shows the result hardly depends on it). The hip
 position starts, per frame, from the linear least-squares position that makes the metric 3D
 landmarks project onto their 2D positions, smoothed along time, and is then optimised with the
 pose. The world is the camera's, turned Y up (not gravity: a tilted camera gives a tilted world).
+
+The terms (``FitTerms``, ``FitTargets``, ``data_terms``, ``pose_terms``) are shared with the causal
+fit of ``shapecast live`` (``video.causal_fit``), which minimises them one frame at a time.
 """
 
 from __future__ import annotations
@@ -231,13 +234,23 @@ def smooth_along_time(values: np.ndarray, weights: np.ndarray, segment: np.ndarr
     return out
 
 
+def focal_px(width: int, height: int, fov_deg: float) -> float:
+    """Focal length (pixels) of the assumed pinhole whose longer image side spans ``fov_deg``."""
+    return 0.5 * max(width, height) / np.tan(np.radians(fov_deg) / 2)
+
+
+def centred_px(lm: Landmarks, frames) -> np.ndarray:
+    """(N, 33, 2) image positions of ``frames`` in pixels from the image centre."""
+    return lm.image_xy[frames] * [lm.width, lm.height] - [lm.width / 2, lm.height / 2]
+
+
 def hip_centre_in_camera(lm: Landmarks, fov_deg: float) -> tuple[np.ndarray, np.ndarray]:
     """(T, 3) camera-frame position (x right, y down, z forward, metres) of the hip centre and (T,)
     weights, from metric 3D landmarks and their 2D image positions under a pinhole camera whose
     longer image side spans ``fov_deg``. For each landmark, u = f (X + t) / (Z + t_z) is linear in t."""
-    f = 0.5 * max(lm.width, lm.height) / np.tan(np.radians(fov_deg) / 2)
+    f = focal_px(lm.width, lm.height, fov_deg)
     cam = lm.world_m * MEDIAPIPE_TO_WORLD  # back to MediaPipe's camera-aligned axes
-    px = lm.image_xy * [lm.width, lm.height] - [lm.width / 2, lm.height / 2]
+    px = centred_px(lm, slice(None))
     out = np.zeros((lm.num_frames, 3))
     weight = np.zeros(lm.num_frames)
     for t in np.flatnonzero(lm.detected):
@@ -332,6 +345,121 @@ def fit_betas(world_m: torch.Tensor, vis: torch.Tensor, cfg: FitConfig) -> torch
     return betas.to(dt)
 
 
+@dataclass
+class FitTerms:
+    """The correspondences of every term as matrices (SMPL joints ``*_s`` (K, 24), landmarks ``*_l``
+    (K, 33)) and the per-joint constants, built once per fit on its device; ``pos_s`` is widened at
+    the hips per clip (``_widened_hips``)."""
+
+    pos_s: torch.Tensor
+    pos_l: torch.Tensor
+    pos_w: torch.Tensor
+    da_s: torch.Tensor
+    db_s: torch.Tensor
+    da_l: torch.Tensor
+    db_l: torch.Tensor
+    dir_w: torch.Tensor
+    hv: torch.Tensor
+    ha_l: torch.Tensor
+    hb_l: torch.Tensor
+    head_w: torch.Tensor
+    lo: torch.Tensor
+    hi: torch.Tensor
+    finite: torch.Tensor
+    prior_mask: torch.Tensor
+    flip: torch.Tensor
+    prior_nll: Callable[[torch.Tensor], torch.Tensor] | None
+
+    @classmethod
+    def build(cls, cfg: FitConfig, dev: torch.device, dt: torch.dtype) -> "FitTerms":
+        da_s, db_s, da_l, db_l = (_matrices([d[k] for d in _DIRECTIONS], 24 if k < 2 else 33, dev, dt) for k in range(4))
+        ha_l, hb_l = (_matrices([h[k] for h in _HEAD_VECTORS], 33, dev, dt) for k in (1, 2))
+        lo, hi = (torch.as_tensor(b, device=dev, dtype=dt) for b in joint_limit_box())
+        finite = torch.isfinite(lo)
+        prior_mask = torch.zeros(24, 1, device=dev, dtype=dt)
+        prior_mask[list(_PRIOR_JOINTS)] = 1.0
+        return cls(
+            pos_s=_matrices([p[0] for p in _POSITIONS], 24, dev, dt), pos_l=_matrices([p[1] for p in _POSITIONS], 33, dev, dt),
+            pos_w=torch.tensor([p[2] for p in _POSITIONS], device=dev, dtype=dt),
+            da_s=da_s, db_s=db_s, da_l=da_l, db_l=db_l, dir_w=torch.tensor([d[4] for d in _DIRECTIONS], device=dev, dtype=dt),
+            hv=_unit(torch.tensor([h[0] for h in _HEAD_VECTORS], device=dev, dtype=dt)), ha_l=ha_l, hb_l=hb_l,
+            head_w=torch.tensor([h[3] for h in _HEAD_VECTORS], device=dev, dtype=dt),
+            lo=torch.where(finite, lo, 0.0), hi=torch.where(finite, hi, 0.0), finite=finite, prior_mask=prior_mask,
+            flip=torch.as_tensor(MEDIAPIPE_TO_WORLD, device=dev, dtype=dt),
+            prior_nll=PosePrior.load(cfg.pose_prior or None).nll_function(dev, dt) if cfg.w_pose_prior > 0 else None,
+        )  # fmt: skip
+
+
+@dataclass
+class FitTargets:
+    """What the landmarks of N frames ask of the body: per term its target (N, K, ...) and weight
+    (N, K) (visibility times the term's weight), and the 2D targets in pixels from the image centre."""
+
+    pos: torch.Tensor
+    w_pos: torch.Tensor
+    dir: torch.Tensor
+    w_dir: torch.Tensor
+    sign_dz: torch.Tensor
+    w_dz: torch.Tensor
+    head: torch.Tensor
+    w_head: torch.Tensor
+    px: torch.Tensor
+    w_px: torch.Tensor
+
+    @classmethod
+    def build(cls, c: FitTerms, world: torch.Tensor, vis: torch.Tensor, px: torch.Tensor, has_cam: torch.Tensor, cfg: FitConfig) -> "FitTargets":
+        """world (N, 33, 3) metres, vis (N, 33), px (N, 33, 2) pixels from the image centre, has_cam
+        (N,) 1 where the frame's camera position is known (else no reprojection)."""
+        w_pos = (c.pos_l @ vis.T).T * c.pos_w
+        w_dir = torch.minimum(c.da_l @ vis.T, c.db_l @ vis.T).T * c.dir_w
+        # Depth order: MediaPipe's depth differences along each bone are unreliable in size but mostly
+        # right in sign; only a fitted bone pointing the other way (beyond a margin) is penalised.
+        dz_mp = (c.db_l @ world - c.da_l @ world)[..., 2]
+        return cls(
+            pos=c.pos_l @ world, w_pos=w_pos, dir=_unit(c.db_l @ world - c.da_l @ world), w_dir=w_dir,
+            sign_dz=torch.sign(dz_mp), w_dz=w_dir * (dz_mp.abs() > cfg.depth_margin_m),
+            head=_unit(c.hb_l @ world - c.ha_l @ world), w_head=torch.minimum(c.ha_l @ vis.T, c.hb_l @ vis.T).T * c.head_w,
+            px=c.pos_l @ px, w_px=w_pos * has_cam[:, None],
+        )  # fmt: skip
+
+
+def _huber(err: torch.Tensor, delta: float) -> torch.Tensor:
+    return torch.where(err < delta, 0.5 * err**2, delta * (err - 0.5 * delta))
+
+
+def data_terms(
+    c: FitTerms, pos_s: torch.Tensor, tg: FitTargets, joints: torch.Tensor, glob: torch.Tensor, hip_cam: torch.Tensor, f_px: float, norm, cfg: FitConfig
+) -> dict[str, torch.Tensor]:
+    """The landmark terms of N frames: joints (N, 24, 3) hip-centred, glob (N, 24, 3, 3) global
+    rotations, hip_cam (N, 3) the hip centre in the camera; each term summed over frames / ``norm``."""
+    terms = {}
+    err = (pos_s @ joints - tg.pos).norm(dim=-1)
+    terms["position"] = cfg.w_position * (tg.w_pos * _huber(err, cfg.huber_m)).sum() / norm
+    # Reprojection: 2D landmarks are sharper than MediaPipe's 3D guesses; errors in metres at the body.
+    cam_pts = (pos_s @ joints) * c.flip + hip_cam[:, None]
+    depth = cam_pts[..., 2].clamp(min=0.1)
+    err2d = (f_px * cam_pts[..., :2] / depth[..., None] - tg.px).norm(dim=-1) * depth.detach() / f_px
+    terms["reprojection"] = cfg.w_reprojection * (tg.w_px * _huber(err2d, cfg.huber_m)).sum() / norm
+    d = _unit(c.db_s @ joints - c.da_s @ joints)
+    terms["direction"] = cfg.w_direction * (tg.w_dir * ((d - tg.dir) ** 2).sum(-1)).sum() / norm
+    dz = (c.db_s @ joints - c.da_s @ joints)[..., 2]
+    terms["depth_order"] = cfg.w_depth_order * (tg.w_dz * torch.relu(-dz * tg.sign_dz) ** 2).sum() / norm
+    head = (glob[:, HEAD] @ c.hv.T).transpose(-1, -2)  # (N, K, 3) unit vectors
+    terms["head"] = cfg.w_direction * (tg.w_head * ((head - tg.head) ** 2).sum(-1)).sum() / norm
+    return terms
+
+
+def pose_terms(c: FitTerms, rotvec: torch.Tensor, n: int, cfg: FitConfig) -> dict[str, torch.Tensor]:
+    """The terms on the pose alone (limits, rest pull, twist, pose prior) of rotvec (N, 24, 3), / n."""
+    excess = torch.relu(c.lo - rotvec) + torch.relu(rotvec - c.hi)
+    terms = {"limits": cfg.w_limits * (excess**2 * c.finite).sum() / n}
+    terms["prior"] = cfg.w_prior * ((rotvec**2) * c.prior_mask).sum() / n
+    terms["twist"] = cfg.w_twist * (rotvec[:, list(_TWIST_JOINTS), 1] ** 2).sum() / n
+    if c.prior_nll is not None:
+        terms["pose_prior"] = cfg.w_pose_prior * c.prior_nll(rotvec).sum() / n
+    return terms
+
+
 def fit_landmarks(
     lm: Landmarks,
     cfg: FitConfig | None = None,
@@ -366,52 +494,26 @@ def fit_landmarks(
         init[:, 0] = torch.as_tensor(root[nearest], device=dev, dtype=dt)
     rotvec = rotmat_to_rotvec(init).clone().requires_grad_(True)
 
-    pos_s, pos_l = _matrices([p[0] for p in _POSITIONS], 24, dev, dt), _matrices([p[1] for p in _POSITIONS], 33, dev, dt)
-    pos_s = _widened_hips(pos_s, world[observed], rest)
-    pos_w = torch.tensor([p[2] for p in _POSITIONS], device=dev, dtype=dt)
-    da_s, db_s, da_l, db_l = (_matrices([d[k] for d in _DIRECTIONS], 24 if k < 2 else 33, dev, dt) for k in range(4))
-    dir_w = torch.tensor([d[4] for d in _DIRECTIONS], device=dev, dtype=dt)
-    hv = _unit(torch.tensor([h[0] for h in _HEAD_VECTORS], device=dev, dtype=dt))
-    ha_l, hb_l = (_matrices([h[k] for h in _HEAD_VECTORS], 33, dev, dt) for k in (1, 2))
-    head_w = torch.tensor([h[3] for h in _HEAD_VECTORS], device=dev, dtype=dt)
-
-    target_pos = pos_l @ world
-    w_pos = (pos_l @ vis.T).T * pos_w
-    target_dir = _unit(db_l @ world - da_l @ world)
-    w_dir = torch.minimum(da_l @ vis.T, db_l @ vis.T).T * dir_w
-    # Depth order: MediaPipe's depth differences along each bone are unreliable in size but mostly
-    # right in sign; only a fitted bone pointing the other way (beyond a margin) is penalised.
-    dz_mp = (db_l @ world - da_l @ world)[..., 2]
-    sign_dz = torch.sign(dz_mp)
-    w_dz = w_dir * (dz_mp.abs() > cfg.depth_margin_m)
-    target_head = _unit(hb_l @ world - ha_l @ world)
-    w_head = torch.minimum(ha_l @ vis.T, hb_l @ vis.T).T * head_w
+    c = FitTerms.build(cfg, dev, dt)
+    pos_s = _widened_hips(c.pos_s, world[observed], rest)
     norm = vis.amax(dim=1).sum().clamp(min=1.0)  # number of observed frames
 
     # Camera: pinhole with the assumed field of view; the hip centre's camera position per frame
     # starts from the linear estimate (smoothed, bridged over gaps) and is optimised with the pose.
-    f_px = 0.5 * max(lm.width, lm.height) / np.tan(np.radians(cfg.field_of_view_deg) / 2)
+    f_px = focal_px(lm.width, lm.height, cfg.field_of_view_deg)
     cam0, w_cam = hip_centre_in_camera(lm, cfg.field_of_view_deg)
     cam0 = smooth_along_time(cam0, w_cam, segment, cfg.trans_smoothing)[frames]
     has_cam = torch.as_tensor(w_cam[frames] > 0, device=dev, dtype=dt)
     cam0[cam0[:, 2] < 0.5] = (0.0, 0.0, 3.0)
     hip_cam = torch.as_tensor(cam0, device=dev, dtype=dt).requires_grad_(True)
-    flip = torch.as_tensor(MEDIAPIPE_TO_WORLD, device=dev, dtype=dt)
-    px = torch.as_tensor(lm.image_xy[frames] * [lm.width, lm.height] - [lm.width / 2, lm.height / 2], device=dev, dtype=dt)
-    target_px = pos_l @ px
-    w_px = w_pos * has_cam[:, None]
+    px = torch.as_tensor(centred_px(lm, frames), device=dev, dtype=dt)
+    tg = FitTargets.build(c, world, vis, px, has_cam, cfg)
 
     # Consecutive frames of one segment (smoothness never crosses a split).
     seg = segment[frames]
     same1 = torch.as_tensor((seg[1:] == seg[:-1]) & (np.diff(frames) == 1), device=dev)
     same2 = same1[1:] & same1[:-1]
-    lo, hi = (torch.as_tensor(b, device=dev, dtype=dt) for b in joint_limit_box())
-    finite = torch.isfinite(lo)
-    lo, hi = torch.where(finite, lo, 0.0), torch.where(finite, hi, 0.0)
-    prior_mask = torch.zeros(24, 1, device=dev, dtype=dt)
-    prior_mask[list(_PRIOR_JOINTS)] = 1.0
     fps2 = float(lm.fps) ** 2
-    prior_nll = PosePrior.load(cfg.pose_prior or None).nll_function(dev, dt) if cfg.w_pose_prior > 0 else None
 
     opt = torch.optim.Adam([{"params": [rotvec]}, {"params": [hip_cam], "lr": cfg.lr * 0.2}], lr=cfg.lr)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, cfg.iterations, eta_min=cfg.lr * 0.05)
@@ -419,23 +521,9 @@ def fit_landmarks(
     for step in range(cfg.iterations):
         rotmats = rotvec_to_rotmat(rotvec)
         glob, joints = _smpl_positions(rotmats, rest)
-        err = (pos_s @ joints - target_pos).norm(dim=-1)
-        huber = torch.where(err < cfg.huber_m, 0.5 * err**2, cfg.huber_m * (err - 0.5 * cfg.huber_m))
-        terms["position"] = cfg.w_position * (w_pos * huber).sum() / norm
-        # Reprojection: 2D landmarks are sharper than MediaPipe's 3D guesses; errors in metres at the body.
-        cam_pts = (pos_s @ joints) * flip + hip_cam[:, None]
-        depth = cam_pts[..., 2].clamp(min=0.1)
-        err2d = ((f_px * cam_pts[..., :2] / depth[..., None] - target_px).norm(dim=-1) * depth.detach() / f_px)
-        huber2d = torch.where(err2d < cfg.huber_m, 0.5 * err2d**2, cfg.huber_m * (err2d - 0.5 * cfg.huber_m))
-        terms["reprojection"] = cfg.w_reprojection * (w_px * huber2d).sum() / norm
-        d = _unit(db_s @ joints - da_s @ joints)
-        terms["direction"] = cfg.w_direction * (w_dir * ((d - target_dir) ** 2).sum(-1)).sum() / norm
-        dz = (db_s @ joints - da_s @ joints)[..., 2]
-        terms["depth_order"] = cfg.w_depth_order * (w_dz * torch.relu(-dz * sign_dz) ** 2).sum() / norm
-        head = (glob[:, HEAD] @ hv.T).transpose(-1, -2)  # (N, K, 3) unit vectors
-        terms["head"] = cfg.w_direction * (w_head * ((head - target_head) ** 2).sum(-1)).sum() / norm
+        terms = data_terms(c, pos_s, tg, joints, glob, hip_cam, f_px, norm, cfg)
         if n >= 3:
-            absolute = joints + (hip_cam * flip)[:, None]
+            absolute = joints + (hip_cam * c.flip)[:, None]
             acc = (absolute[2:] - 2 * absolute[1:-1] + absolute[:-2]) * fps2
             terms["accel"] = cfg.w_accel * ((acc**2).sum(-1).mean(-1) * same2).sum() / norm
         if n >= 2:
@@ -443,12 +531,7 @@ def fit_landmarks(
             terms["rot_velocity"] = cfg.w_rot_velocity * ((vel**2).sum((-1, -2)) * same1).sum() / norm
             root_vel = ((rotmats[1:, 0] - rotmats[:-1, 0]) ** 2).sum((-1, -2))
             terms["root_velocity"] = cfg.w_root_velocity * (root_vel * same1).sum() / norm
-        excess = torch.relu(lo - rotvec) + torch.relu(rotvec - hi)
-        terms["limits"] = cfg.w_limits * (excess**2 * finite).sum() / n
-        terms["prior"] = cfg.w_prior * ((rotvec**2) * prior_mask).sum() / n
-        terms["twist"] = cfg.w_twist * (rotvec[:, list(_TWIST_JOINTS), 1] ** 2).sum() / n
-        if prior_nll is not None:
-            terms["pose_prior"] = cfg.w_pose_prior * prior_nll(rotvec).sum() / n
+        terms.update(pose_terms(c, rotvec, n, cfg))
         loss = sum(terms.values())
         opt.zero_grad()
         loss.backward()

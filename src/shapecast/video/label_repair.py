@@ -38,7 +38,7 @@ from shapecast.video.landmarks import (
     Landmarks,
 )
 
-__all__ = ["forwardness", "label_flips", "fix_front_back", "fix_leg_swaps", "unmirror", "combine_views", "MIRROR_UPPER", "MIRROR_LEGS"]
+__all__ = ["forwardness", "label_flips", "fix_front_back", "fix_leg_swaps", "unmirror", "combine_views", "StreamRepair", "StreamViews", "MIRROR_UPPER", "MIRROR_LEGS"]
 
 # A front/back mistake mirrors the head, arms and torso; MediaPipe's leg labels follow the legs'
 # own image evidence (on the closed loop they were right in most such frames), so they are left
@@ -220,3 +220,100 @@ def combine_views(direct: Landmarks, mirrored: Landmarks, same_person: float = 0
         confidence=np.where(detected, mix(a.confidence, b.confidence), 0.0),
     )
     return combined, int(disagree.sum())
+
+
+
+class _TorsoSide:
+    """The causal part of ``fix_front_back``/``label_flips`` for one stream of detections: the sign
+    of the 2D torso width, a reading state toggled (``flips`` counted) where it jumps between wide
+    frames (> ``decisive`` times the median width of the last ``window`` detections)."""
+
+    def __init__(self, width_px: float, decisive: float, window: int):
+        self.width_px, self.decisive, self.window = width_px, decisive, window
+        self._widths: list[float] = []
+        self._last_sign = 0.0
+        self.state = 0
+        self.flips = 0
+
+    def update(self, image_xy: np.ndarray) -> int:
+        """One detection's image landmarks (33, 2) -> its reading state (0 or 1)."""
+        x = image_xy[:, 0] * self.width_px
+        width = (x[L_SHOULDER] - x[R_SHOULDER] + x[L_HIP] - x[R_HIP]) / 2
+        self._widths = (self._widths + [abs(width)])[-self.window :]
+        if abs(width) > self.decisive * np.median(self._widths):
+            sign = np.sign(width)
+            if self._last_sign and sign != self._last_sign:
+                self.state ^= 1
+                self.flips += 1
+            self._last_sign = sign
+        return self.state
+
+
+class StreamRepair:
+    """``fix_front_back`` then ``fix_leg_swaps`` one frame at a time, from past frames only
+    (``shapecast live``).
+
+    Front/back: the reading toggles where the 2D torso width changes sign between wide frames, as
+    in ``fix_front_back`` (wide: > ``decisive`` times the median of the last ``window``
+    detections); the reading kept is the one the frames so far vote anatomical (their summed
+    ``forwardness``), so a frame may be relabelled differently from what a clip-wide repair would
+    choose, and is never revised. Legs: the forward pass of ``fix_leg_swaps``'s chain (each
+    labelling's cheapest path so far), relabelled where the cheaper one is not the labelling most
+    frames so far took."""
+
+    def __init__(self, width: int, height: int, decisive: float = 0.3, swap_cost: float = 0.02, window: int = 150):
+        self.size = np.array([width, height], float)
+        self.swap_cost, self.window = swap_cost, window
+        self._side = _TorsoSide(float(width), decisive, window)
+        self._vote = 0.0  # summed forwardness of the frames read as reading 0 minus those read as 1
+        self._shoulders: list[float] = []
+        self._legs_prev: np.ndarray | None = None  # (2, 8, 2) previous frame's two leg readings
+        self._leg_cost = np.zeros(2)
+        self._leg_counts = np.zeros(2, int)
+        self.relabelled_front_back = 0
+        self.relabelled_legs = 0
+
+    def __call__(self, world_m: np.ndarray, image_xy: np.ndarray, visibility: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One detected frame's landmarks (33, 3), (33, 2), (33,) -> the same with repaired labels."""
+        state = self._side.update(image_xy)
+        self._vote += float(forwardness(world_m[None])[0]) * (1.0 if state == 0 else -1.0)
+        if state != (0 if self._vote >= 0 else 1):
+            world_m, image_xy, visibility = world_m[MIRROR_UPPER], image_xy[MIRROR_UPPER], visibility[MIRROR_UPPER]
+            self.relabelled_front_back += 1
+        px = image_xy * self.size
+        self._shoulders = (self._shoulders + [abs(px[L_SHOULDER, 0] - px[R_SHOULDER, 0])])[-self.window :]
+        readings = np.stack([px[LEGS], px[MIRROR[LEGS]]]) / (np.median(self._shoulders) + 1e-6)  # (2, 8, 2)
+        if self._legs_prev is None:
+            self._leg_cost = np.array([0.0, self.swap_cost])
+        else:
+            move = np.linalg.norm(self._legs_prev[:, None] - readings[None, :], axis=-1).mean(-1)  # (2, 2) [previous, next]
+            self._leg_cost = (self._leg_cost[:, None] + move).min(axis=0) + [0.0, self.swap_cost]
+        self._legs_prev = readings
+        legs = int(self._leg_cost.argmin())
+        self._leg_counts[legs] += 1
+        if legs != int(self._leg_counts[1] > self._leg_counts[0]):
+            world_m, image_xy, visibility = world_m[MIRROR_LEGS], image_xy[MIRROR_LEGS], visibility[MIRROR_LEGS]
+            self.relabelled_legs += 1
+        return world_m, image_xy, visibility
+
+
+class StreamViews:
+    """``combine_views`` one frame at a time: the primary view is the one whose torso's left and
+    right have jumped across each other less often so far (``label_flips`` over the past frames;
+    the direct view on a tie)."""
+
+    def __init__(self, width: int, height: int, decisive: float = 0.3, window: int = 150):
+        self.width, self.height = width, height
+        self._sides = (_TorsoSide(float(width), decisive, window), _TorsoSide(float(width), decisive, window))
+        self.disagreed = 0
+
+    def __call__(self, direct: Landmarks, mirrored: Landmarks) -> Landmarks:
+        """One frame of each view (``Landmarks`` of 1 frame; ``mirrored`` already ``unmirror``-ed)
+        -> the combined frame."""
+        for side, view in zip(self._sides, (direct, mirrored)):
+            if view.detected[0]:
+                side.update(view.image_xy[0])
+        first, second = (direct, mirrored) if self._sides[0].flips <= self._sides[1].flips else (mirrored, direct)
+        combined, disagreed = combine_views(first, second)  # one frame: no flips, so ``first`` is primary
+        self.disagreed += disagreed
+        return combined

@@ -23,7 +23,7 @@ import numpy as np
 from shapecast.video.label_repair import unmirror
 from shapecast.video.landmarks import BODY_LANDMARKS, MEDIAPIPE_TO_WORLD, NUM_LANDMARKS, Landmarks
 
-__all__ = ["make_pose_estimator", "detect_landmarks", "detect_landmarks_two_views"]
+__all__ = ["make_pose_estimator", "detect_landmarks", "detect_landmarks_two_views", "FrameDetector"]
 
 
 @contextlib.contextmanager
@@ -141,3 +141,39 @@ def detect_landmarks_two_views(
     mirrored view's already mapped back onto the frame (``unmirror``); ``combine_views`` joins them."""
     direct, mirrored = _detect(frames, width, height, fps, on_frame, mirror=True)
     return direct, unmirror(mirrored)
+
+
+class FrameDetector:
+    """MediaPipe Pose in video mode fed one frame at a time (``shapecast live``): ``detect(frame)``
+    -> (direct, mirrored) ``Landmarks`` of that one frame, ``mirrored`` None without ``mirror``
+    (else the mirror image's reading, ``unmirror``-ed, found on a second thread). ``close()`` ends
+    the graphs."""
+
+    def __init__(self, width: int, height: int, fps: float, mirror: bool = False):
+        from concurrent.futures import ThreadPoolExecutor
+
+        self.width, self.height, self.fps = width, height, fps
+        self._poses = [make_pose_estimator() for _ in range(2 if mirror else 1)]
+        self._pool = ThreadPoolExecutor(1) if mirror else None
+        # Warm up on a blank frame: the graphs set up their models (and log it) on the first frame,
+        # which would otherwise cost the stream's first frame a quarter second.
+        with _native_stderr_silenced():
+            for pose in self._poses:
+                pose.process(np.zeros((height, width, 3), np.uint8))
+        self._found = 0  # frames with a person so far
+
+    def detect(self, frame: np.ndarray) -> tuple[Landmarks, Landmarks | None]:
+        """frame (H, W, 3) uint8 RGB -> (direct, mirrored or None), one frame each."""
+        # The graphs also log the first time they find a person.
+        with _native_stderr_silenced() if self._found < 3 else contextlib.nullcontext():
+            job = None if self._pool is None else self._pool.submit(lambda: self._poses[1].process(np.ascontiguousarray(frame[:, ::-1])))
+            direct = _to_landmarks([_read(self._poses[0].process(frame))], self.width, self.height, self.fps)
+            mirrored = None if job is None else unmirror(_to_landmarks([_read(job.result())], self.width, self.height, self.fps))
+        self._found += bool(direct.detected[0] or (mirrored is not None and mirrored.detected[0]))
+        return direct, mirrored
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+        for pose in self._poses:
+            pose.close()

@@ -11,7 +11,7 @@ from shapecast.errors import InputError
 from shapecast.training.predictor import Predictor, load_predictor
 from shapecast.video.fit import FitResult
 
-__all__ = ["video_predictor", "forecast_latest", "forecast_sliding", "latest_segment", "HELD_BELOW_STD", "CLIP_AT_STD"]
+__all__ = ["video_predictor", "forecast_latest", "forecast_sliding", "latest_segment", "in_training_range", "HELD_BELOW_STD", "CLIP_AT_STD"]
 
 
 def video_predictor(checkpoint: str | None) -> tuple[Predictor, str]:
@@ -48,7 +48,7 @@ HELD_BELOW_STD = 0.01
 CLIP_AT_STD = 5.0
 
 
-def _in_range(predictor, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def in_training_range(predictor, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """features (..., D) -> the model's input (..., D) and the (D,) mask of held axes."""
     mean, std = predictor.mean.cpu().numpy(), predictor.std.cpu().numpy()
     held = std < HELD_BELOW_STD
@@ -64,7 +64,7 @@ def forecast_latest(motion: Motion, fit: FitResult, predictor, seconds: float) -
     frames = max(1, int(round(seconds * predictor.fps)))
     window = _pad_front(seg.slice(max(0, seg.num_frames - predictor.past_frames)), predictor.past_frames)
     t = window.num_frames
-    x, held = _in_range(predictor, window.poses.reshape(t, 72))
+    x, held = in_training_range(predictor, window.poses.reshape(t, 72))
     out = predictor.predict(window.replace(poses=x.reshape(t, 24, 3)), frames)
     poses = out.poses.reshape(-1, 72).copy()
     poses[:t] = window.poses.reshape(t, 72)
@@ -87,7 +87,7 @@ def forecast_sliding(motion: Motion, fit: FitResult, predictor, seconds: float) 
         windows = np.lib.stride_tricks.sliding_window_view(padded, (p, 72))[:, 0]  # (N, p, 72)
         for start in range(0, len(windows), 256):
             chunk = windows[start : start + 256]
-            x, held = _in_range(predictor, chunk)
+            x, held = in_training_range(predictor, chunk)
             pred = predictor.predict_features(x, frames)
             pred[..., held] = chunk[:, -1:, held]
             out.append(pred)

@@ -1,0 +1,136 @@
+"""Speed of ``shapecast live`` and of the streaming API, on this machine.
+
+    .venv/bin/python benchmarks/bench_live.py [--input ../shared/data/video/pose_1.mp4] [--repeats 1] [--bodies skeleton] [--views 1,2] [--json out.json]
+
+1. The live pipeline (``run_live``: reader thread, MediaPipe, causal fit, streaming forecast,
+   drawing, encoding) on the input played in real time, as if a camera: frames processed per second
+   of the run, frames dropped, and the latency from a frame's arrival to its forecast (median, p95;
+   target p95 <= 100 ms).
+2. The streaming API alone (``Forecaster``) on a bundled test clip streamed at 30 fps into each
+   bundled model (25 fps): the cost of one ``push`` and of ``push`` + ``forecast(25)`` per frame
+   (median, p95; target median <= 1 ms), after the buffer is full.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "data" / "video" / "pose_1.mp4"
+
+
+def live_rows(path: Path, bodies: list[str], views: list[int], repeats: int) -> list[dict]:
+    from shapecast.tasks.live import LiveConfig, run_live
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "live.mp4"
+        for body in bodies:
+            for n_views in views:
+                for _ in range(repeats):
+                    rows.append(_live_row(run_live(path, out, LiveConfig(body=body, mirror_view=n_views == 2)), body, n_views))
+    return rows
+
+
+def _live_row(res, body: str, views: int) -> dict:
+    lat = res.latency_ms
+    return {
+        "body": body, "views": views, "read": res.read, "processed": res.processed, "dropped": res.dropped,
+        "frames_per_s": res.frames_per_s, "latency_median_ms": float(np.median(lat)), "latency_p95_ms": float(np.percentile(lat, 95)),
+        "wall_s": res.wall_s, "end": res.end_reason, "stage_median_ms": res.stage_ms,
+    }  # fmt: skip
+
+
+def stream_rows(frames: int, progress) -> list[dict]:
+    from shapecast import Forecaster
+    from shapecast.data.resample import resample
+    from shapecast.data.store import Store
+    from shapecast.sample_data import CMU_SMPL
+    from shapecast.training.predictor import Predictor, bundled_checkpoint
+
+    with Store(CMU_SMPL) as store:
+        name = max(store.sequence_names("test"), key=store.num_frames)
+        clip = resample(store.motion(name), 30.0)
+    rows = []
+    torch.set_num_threads(1)
+    for model in ("dct_mlp", "martinez"):
+        predictor = Predictor.load(bundled_checkpoint(model), device="cpu")
+        f = Forecaster(predictor, input_fps=clip.fps)
+        push_ms, both_ms = [], []
+        task = progress.add_task(f"stream {model}", total=frames)
+        for k in range(frames):
+            i = k % clip.num_frames
+            t0 = time.perf_counter()
+            f.push(clip.poses[i], trans=clip.trans[i], betas=clip.betas)
+            t1 = time.perf_counter()
+            if f.ready:
+                f.forecast(25)
+                push_ms.append(1000 * (t1 - t0))
+                both_ms.append(1000 * (time.perf_counter() - t0))
+            progress.advance(task)
+        rows.append({
+            "model": model, "frames": len(both_ms), "push_median_ms": float(np.median(push_ms)),
+            "push_forecast_median_ms": float(np.median(both_ms)), "push_forecast_p95_ms": float(np.percentile(both_ms, 95)),
+        })  # fmt: skip
+    return rows
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--input", type=Path, default=DEFAULT)
+    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--bodies", default="skeleton", help="right panels to run live with: skeleton, mannequin or both (comma-separated)")
+    ap.add_argument("--views", default="1,2", help="MediaPipe views to run live with: 1 (the default of shapecast live), 2 (--mirror-view) or both")
+    ap.add_argument("--stream-frames", type=int, default=600, help="frames pushed per model for the streaming API's cost")
+    ap.add_argument("--json", type=Path, default=None, help="also write the numbers here")
+    args = ap.parse_args()
+    from rich.console import Console
+    from rich.table import Table
+
+    from shapecast.progress import progress_bar
+    from shapecast.video.frames import probe_video
+
+    if not args.input.is_file():
+        print(f"input video not found: {args.input}", file=sys.stderr)
+        return 2
+    info = probe_video(args.input)
+    console = Console(width=160)
+    machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus, torch {torch.__version__}"
+    live = live_rows(args.input, args.bodies.split(","), [int(v) for v in args.views.split(",")], args.repeats)
+    table = Table(title=f"shapecast live on {args.input.name} ({info.width}x{info.height}, {info.fps:g} fps) played in real time; {machine}")
+    stages = ("detect", "fit", "forecast", "output")
+    for col in ("right panel", "views", "source frames", "processed", "dropped", "frames/s", "latency median ms", "latency p95 ms (<= 100)", *(f"{s} ms" for s in stages)):
+        table.add_column(col, justify="right")
+    for r in live:
+        table.add_row(
+            r["body"], str(r["views"]), str(r["read"]), str(r["processed"]), str(r["dropped"]), f"{r['frames_per_s']:.1f}", f"{r['latency_median_ms']:.0f}",
+            f"{r['latency_p95_ms']:.0f}", *(f"{r['stage_median_ms'][s]:.0f}" for s in stages),
+        )  # fmt: skip
+    console.print(table)
+    with progress_bar(console=console) as progress:
+        stream = stream_rows(args.stream_frames, progress)
+    table = Table(title="streaming API: one 30 fps frame into a 25 fps bundled model (Forecaster.push, then forecast(25)), torch 1 thread")
+    for col in ("model", "frames", "push median ms", "push + forecast median ms (<= 1)", "push + forecast p95 ms"):
+        table.add_column(col, justify="right")
+    for r in stream:
+        table.add_row(r["model"], str(r["frames"]), f"{r['push_median_ms']:.3f}", f"{r['push_forecast_median_ms']:.2f}", f"{r['push_forecast_p95_ms']:.2f}")
+    console.print(table)
+    console.print(f"command: {' '.join(sys.argv)}; OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}; load average {os.getloadavg()[0]:.1f}")
+    if args.json is not None:
+        from shapecast.fileio import atomic_write_text
+
+        atomic_write_text(args.json, json.dumps({"command": " ".join(sys.argv), "machine": machine, "live": live, "stream": stream}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

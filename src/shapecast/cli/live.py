@@ -1,0 +1,60 @@
+"""``shapecast live``: a live source in (video file played in real time, camera, stream URL), the
+person's body and its forecast frame by frame out."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("live")
+    def live(
+        source: str = typer.Argument(..., help="A video file (played at its own frame rate, as a camera), a camera (/dev/video0 or 0), or a URL ffmpeg reads."),
+        output: Path = typer.Option(..., "--output", "-o", help="Output .mp4 (input | body + forecast ghost); <stem>.npz of every processed frame beside it."),
+        seconds: float = typer.Option(1.0, "--seconds", "-s", help="Forecast horizon in seconds."),
+        checkpoint: Path = typer.Option(None, "--checkpoint", "-c", help="Trained checkpoint (default: the bundled one)."),
+        body: str = typer.Option("skeleton", "--body", help="Right panel: skeleton (fast) or mannequin (shaded mesh, 30-60 ms a frame)."),
+        mirror_view: bool = typer.Option(False, "--mirror-view/--no-mirror-view", help="Also run MediaPipe on the mirrored frame (a second thread): fewer front/back mistakes, twice the detector's work."),
+        steps: int = typer.Option(6, "--steps", help="Optimiser steps of the causal fit per frame."),
+        max_height: int = typer.Option(480, "--max-height", help="Output video height cap in pixels."),
+        stall_timeout: float = typer.Option(5.0, "--stall-timeout", help="End when the source sends no frame for this many seconds."),
+        max_seconds: float = typer.Option(None, "--max-seconds", help="Stop after this many seconds of the source (default: its end, a stall or Ctrl-C)."),
+    ) -> None:
+        """Forecast the person's motion while they move: MediaPipe landmarks -> causal SMPL fit -> streaming forecast, on every frame the CPU keeps up with."""
+        from contextlib import nullcontext
+
+        import numpy as np
+        from rich.console import Console
+
+        from shapecast.errors import InputError
+        from shapecast.progress import progress_bar
+        from shapecast.tasks.live import LiveConfig, run_live
+        from shapecast.video.causal_fit import CausalFitConfig
+
+        if steps < 1:
+            raise InputError(f"--steps must be >= 1, got {steps}")
+        cfg = LiveConfig(
+            seconds=seconds, checkpoint=None if checkpoint is None else str(checkpoint), body=body, mirror_view=mirror_view,
+            max_height=max_height, stall_timeout_s=stall_timeout, max_seconds=max_seconds, fit=CausalFitConfig(steps=steps),
+        )  # fmt: skip
+        console = Console(stderr=True)
+        with progress_bar("{task.description:<22}", console=console) if console.is_terminal else nullcontext() as progress:
+            task = progress.add_task("live frames", total=None) if progress is not None else None
+
+            def on_frame(processed: int, dropped: int) -> None:
+                if progress is not None:
+                    progress.update(task, completed=processed, description=f"live ({dropped} dropped)")
+
+            result = run_live(source, output, cfg, on_frame=on_frame)
+        for note in result.notes:
+            console.print(f"[yellow]note:[/] {note}", highlight=False)
+        lat = result.latency_ms
+        console.print(
+            f"{result.end_reason}: {result.processed} frames processed, {result.dropped} dropped, {result.frames_per_s:.1f} frames/s, "
+            f"latency median {float(np.median(lat)):.0f} ms, p95 {float(np.percentile(lat, 95)):.0f} ms",
+            highlight=False, soft_wrap=True,
+        )  # fmt: skip
+        console.print(f"wrote {output} and {output.with_suffix('.npz')}", highlight=False, soft_wrap=True)
+

@@ -1,0 +1,297 @@
+"""The causal SMPL fit: each frame's body from its own landmarks and the bodies already fitted, so
+that it is known as soon as the frame arrives (``shapecast live``).
+
+Per detected frame, ``CausalFit.step`` minimises the offline fit's objective (``video.fit``: the
+same landmark terms, limits, rest pull, twist and pose prior, with the same weights) for that
+frame alone, in a few Adam steps warm-started from the previous frame's body; its temporal terms
+(joint acceleration, rotation velocity, the root orientation's change) tie the frame to the two
+frames fitted before it, which stay fixed: a causal smoother in the objective itself. Nothing is
+revised later.
+
+Shape: the betas of the offline fit (``fit_betas``: bone lengths' medians) over the detected frames
+seen so far, re-estimated when their count reaches 1, 2, 4, ... ``betas_frames``, then fixed. The
+hip widening of ``_widened_hips`` follows the same frames.
+
+Camera: the hip centre's camera position starts from the frame's linear estimate
+(``hip_centre_in_camera``) blended with the previous frame's fitted position (exponential
+smoothing, ``cam_smoothing``), and is optimised with the pose.
+
+Gaps: an undetected frame repeats the last body (``fitted`` False); the segment goes on over gaps up
+to ``max_gap_s``, and a longer gap starts a new one (no temporal terms across it; a new warm start
+from the torso).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import torch
+
+from shapecast.body.smpl import smpl_rest_joints_m
+from shapecast.errors import InputError
+from shapecast.geometry.rotations import rotmat_to_rotvec, rotvec_to_rotmat
+from shapecast.threads import torch_threads
+from shapecast.video.fit import (
+    FitConfig,
+    FitResult,
+    FitTargets,
+    FitTerms,
+    _root_from_torso,
+    _smpl_positions,
+    _widened_hips,
+    centred_px,
+    data_terms,
+    fit_betas,
+    focal_px,
+    hip_centre_in_camera,
+    pose_terms,
+)
+from shapecast.video.label_repair import StreamRepair, StreamViews
+from shapecast.video.landmarks import BODY_LANDMARKS, NUM_LANDMARKS, Landmarks
+
+__all__ = ["CausalFitConfig", "CausalFit", "FrameFit", "StreamFit", "fit_landmarks_causal", "frame_of"]
+
+
+@dataclass
+class CausalFitConfig:
+    """steps, lr: Adam steps per frame and their rate (the camera position's is 0.2 x);
+    betas_frames: detected frames the shape is estimated from; cam_smoothing: weight of the previous
+    frame's camera position in the next one's start (0: the frame's own estimate); fit: the weights
+    of the objective (``FitConfig``; its iterations and lr are the offline fit's and unused here)."""
+
+    steps: int = 6
+    lr: float = 0.04
+    betas_frames: int = 32
+    cam_smoothing: float = 0.5
+    fit: FitConfig = field(default_factory=FitConfig)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class FrameFit:
+    """One frame's body: poses (24, 3) axis-angle, trans_m (3,), joints_m (24, 3) world joints,
+    betas (10,) as used for it; fitted: fitted to this frame's landmarks (False: held from an
+    earlier frame, or none yet); segment: id of the run of frames it belongs to (-1: none yet)."""
+
+    poses: np.ndarray
+    trans_m: np.ndarray
+    joints_m: np.ndarray
+    betas: np.ndarray
+    fitted: bool
+    segment: int
+
+
+class CausalFit:
+    """The causal fit of one video stream of ``width`` x ``height`` pixels at ``fps``: call ``step``
+    once per frame, in order."""
+
+    def __init__(self, width: int, height: int, fps: float, cfg: CausalFitConfig | None = None):
+        self.cfg = cfg or CausalFitConfig()
+        if self.cfg.steps < 1:
+            raise InputError(f"steps must be >= 1, got {self.cfg.steps}")
+        self.width, self.height, self.fps = int(width), int(height), float(fps)
+        self.dev, self.dt = torch.device(self.cfg.fit.device), torch.float32
+        self.terms = FitTerms.build(self.cfg.fit, self.dev, self.dt)
+        self.f_px = focal_px(self.width, self.height, self.cfg.fit.field_of_view_deg)
+        self._shape_world: list[np.ndarray] = []  # detected frames for the shape, up to betas_frames
+        self._shape_vis: list[np.ndarray] = []
+        self.betas = torch.zeros(10, device=self.dev, dtype=self.dt)
+        self._set_shape()
+        self.segment = -1
+        self.frame = -1
+        self._last_fit = -(10**9)  # frame index of the last fitted frame
+        self._history: list[tuple[int, torch.Tensor, torch.Tensor]] = []  # (frame, rotvec (24, 3), absolute joints (24, 3)), last two
+        self._hip_cam: torch.Tensor | None = None
+        self._last: FrameFit | None = None
+        self._opt: torch.optim.Adam | None = None
+        self._params: tuple[torch.Tensor, torch.Tensor] | None = None
+
+    def _set_shape(self) -> None:
+        if self._shape_world:
+            world = torch.as_tensor(np.stack(self._shape_world), device=self.dev, dtype=self.dt)
+            vis = torch.as_tensor(np.stack(self._shape_vis), device=self.dev, dtype=self.dt)
+            self.betas = fit_betas(world, vis, self.cfg.fit)
+            self.rest = smpl_rest_joints_m(self.betas).to(self.dev, self.dt)
+            self.pos_s = _widened_hips(self.terms.pos_s, world, self.rest)
+        else:
+            self.rest = smpl_rest_joints_m(self.betas).to(self.dev, self.dt)
+            self.pos_s = self.terms.pos_s
+
+    def _update_shape(self, world_m: np.ndarray, visibility: np.ndarray) -> None:
+        if len(self._shape_world) >= self.cfg.betas_frames:
+            return
+        self._shape_world.append(world_m)
+        self._shape_vis.append(visibility)
+        n = len(self._shape_world)
+        if n & (n - 1) == 0 or n == self.cfg.betas_frames:  # 1, 2, 4, 8, ... and the last
+            self._set_shape()
+
+    def _held(self, max_gap: int) -> FrameFit:
+        """An undetected frame: the last body, not fitted; in no segment (-1) before the first body
+        and once the gap is longer than ``max_gap`` frames."""
+        if self._last is None:
+            z = np.zeros((24, 3), np.float32)
+            return FrameFit(z, np.zeros(3, np.float32), z, self.betas.cpu().numpy(), False, -1)
+        segment = self.segment if self.frame - self._last_fit - 1 <= max_gap else -1
+        return FrameFit(self._last.poses, self._last.trans_m, self._last.joints_m, self._last.betas, False, segment)
+
+    def step(
+        self, world_m: np.ndarray | None, image_xy: np.ndarray | None = None, visibility: np.ndarray | None = None, index: int | None = None
+    ) -> FrameFit:
+        """The next frame's landmarks: world_m (33, 3) metres (SMPL axes, hip-centred), image_xy
+        (33, 2) fractions of width / height, visibility (33,); ``world_m`` None: no person. index:
+        its frame number in the stream (default: the previous one's + 1; frames a live source
+        dropped are skipped numbers, and the temporal terms span them). Landmarks with NaN or Inf
+        count as no person."""
+        if index is not None and index <= self.frame:
+            raise InputError(f"frame numbers must increase: {index} after {self.frame}")
+        self.frame = self.frame + 1 if index is None else int(index)
+        max_gap = int(np.floor(self.cfg.fit.max_gap_s * self.fps + 1e-9))
+        if world_m is None:
+            return self._held(max_gap)
+        world_m, image_xy, visibility = (np.asarray(a, np.float64) for a in (world_m, image_xy, visibility))
+        if world_m.shape != (NUM_LANDMARKS, 3) or image_xy.shape != (NUM_LANDMARKS, 2) or visibility.shape != (NUM_LANDMARKS,):
+            raise InputError(f"landmarks must be (33, 3), (33, 2), (33,), got {world_m.shape}, {image_xy.shape}, {visibility.shape}")
+        if not (np.isfinite(world_m).all() and np.isfinite(image_xy).all() and np.isfinite(visibility).all()):
+            return self._held(max_gap)
+        if self.frame - self._last_fit - 1 > max_gap:  # a new segment
+            self.segment += 1
+            self._history.clear()
+            self._hip_cam = None
+        self._update_shape(world_m, visibility)
+        lm = Landmarks(world_m[None], image_xy[None], visibility[None], np.ones(1, bool),
+                       visibility[None, list(BODY_LANDMARKS)].mean(1), self.width, self.height, self.fps)  # fmt: skip
+        fit = self._fit(lm)
+        self._last_fit = self.frame
+        self._last = fit
+        return fit
+
+    def _fit(self, lm: Landmarks) -> FrameFit:
+        cfg, c, dev, dt = self.cfg.fit, self.terms, self.dev, self.dt
+        world = torch.as_tensor(lm.world_m, device=dev, dtype=dt)
+        vis = torch.as_tensor(lm.visibility, device=dev, dtype=dt)
+        cam_lin, w_cam = hip_centre_in_camera(lm, cfg.field_of_view_deg)
+        has_cam = torch.as_tensor(w_cam > 0, device=dev, dtype=dt)
+        px = torch.as_tensor(centred_px(lm, slice(None)), device=dev, dtype=dt)
+        tg = FitTargets.build(c, world, vis, px, has_cam, cfg)
+
+        # Warm start: the previous body (in this segment), else the root from the torso.
+        if self._history:
+            rotvec0 = self._history[-1][1][None]
+        else:
+            init = torch.eye(3, device=dev, dtype=dt).repeat(1, 24, 1, 1)
+            init[:, 0] = torch.as_tensor(_root_from_torso(lm.world_m), device=dev, dtype=dt)
+            rotvec0 = rotmat_to_rotvec(init)
+        cam0 = torch.as_tensor(cam_lin if w_cam[0] > 0 else np.array([[0.0, 0.0, 3.0]]), device=dev, dtype=dt)
+        if self._hip_cam is not None:
+            cam0 = self.cfg.cam_smoothing * self._hip_cam + (1 - self.cfg.cam_smoothing) * cam0 if w_cam[0] > 0 else self._hip_cam.clone()
+        rotvec = rotvec0.clone().requires_grad_(True)
+        hip_cam = cam0.clone().requires_grad_(True)
+
+        # Temporal terms against the two frames fitted last in this segment, which stay fixed (offline:
+        # the same terms over the whole clip); over skipped frames, velocities and accelerations per
+        # frame of the video, as the offline fit's across its bridged gaps.
+        h1 = self._history[-1] if self._history else None
+        h2 = self._history[-2] if len(self._history) == 2 else None
+        k1 = self.frame - h1[0] if h1 is not None else 1  # frames since h1
+        k0 = h1[0] - h2[0] if h2 is not None else 1
+        r1 = rotvec_to_rotmat(h1[1][0]) if h1 is not None else None
+
+        def loss(rotvec: torch.Tensor, hip_cam: torch.Tensor) -> torch.Tensor:
+            rotmats = rotvec_to_rotmat(rotvec)
+            glob, joints = _smpl_positions(rotmats, self.rest)
+            terms = data_terms(c, self.pos_s, tg, joints, glob, hip_cam, self.f_px, 1.0, cfg)
+            if h2 is not None:
+                absolute = joints[0] + hip_cam[0] * c.flip
+                acc = ((absolute - h1[2]) / k1 - (h1[2] - h2[2]) / k0) / ((k1 + k0) / 2) * self.fps**2  # (x - 2 h1 + h2) fps^2 if consecutive
+                terms["accel"] = cfg.w_accel * (acc**2).sum(-1).mean()
+            if h1 is not None:
+                terms["rot_velocity"] = cfg.w_rot_velocity * (((rotvec[0] - h1[1]) / k1) ** 2).sum()
+                terms["root_velocity"] = cfg.w_root_velocity * (((rotmats[0, 0] - r1) / k1) ** 2).sum()
+            terms.update(pose_terms(c, rotvec, 1, cfg))
+            return sum(terms.values())
+
+        # One Adam for the whole segment: its moment estimates carry over from frame to frame, so a
+        # few steps from the warm start move each parameter by what its recent gradients warrant.
+        if self._opt is None or not self._history:
+            self._params = (rotvec, hip_cam)
+            self._opt = torch.optim.Adam([{"params": [rotvec]}, {"params": [hip_cam], "lr": self.cfg.lr * 0.2}], lr=self.cfg.lr)
+        else:
+            with torch.no_grad():
+                self._params[0].copy_(rotvec)
+                self._params[1].copy_(hip_cam)
+            rotvec, hip_cam = self._params
+        for _ in range(self.cfg.steps):
+            self._opt.zero_grad()
+            loss(rotvec, hip_cam).backward()
+            self._opt.step()
+
+        with torch.no_grad():
+            poses = rotmat_to_rotvec(rotvec_to_rotmat(rotvec))
+            _, joints = _smpl_positions(rotvec_to_rotmat(poses), self.rest)
+            hip_world = hip_cam * c.flip
+            absolute = joints[0] + hip_world[0]
+        self._hip_cam = hip_cam.detach().clone()
+        self._history = (self._history + [(self.frame, poses[0].detach(), absolute)])[-2:]
+        # SMPL's trans puts the root joint (hip-centred: joints[0, 0]) at rest[0] + trans (as video.fit).
+        trans = hip_world[0] + joints[0, 0] - self.rest[0]
+        return FrameFit(
+            poses=poses[0].cpu().numpy().astype(np.float32),
+            trans_m=trans.cpu().numpy().astype(np.float32),
+            joints_m=absolute.cpu().numpy().astype(np.float32),
+            betas=self.betas.cpu().numpy().astype(np.float32),
+            fitted=True,
+            segment=self.segment,
+        )
+
+
+def fit_landmarks_causal(lm: Landmarks, cfg: CausalFitConfig | None = None) -> FitResult:
+    """``CausalFit`` over a whole clip's landmarks, frame by frame, as a ``FitResult`` (betas: the
+    final shape; every frame's body as it was fitted then). Raises InputError if no frame has a person."""
+    if not lm.detected.any():
+        raise InputError("no person found in any frame")
+    fitter = CausalFit(lm.width, lm.height, lm.fps, cfg)
+    out = []
+    with torch_threads(1):  # one frame's tensors are tiny
+        for t in range(lm.num_frames):
+            out.append(fitter.step(lm.world_m[t], lm.image_xy[t], lm.visibility[t]) if lm.detected[t] else fitter.step(None))
+    first = int(np.flatnonzero(lm.detected)[0])
+    for t in range(first):  # frames before the first detection repeat the first body, as the offline fit's
+        out[t] = FrameFit(out[first].poses, out[first].trans_m, out[first].joints_m, out[first].betas, False, -1)
+    return FitResult(
+        poses=np.stack([f.poses for f in out]),
+        betas=fitter.betas.cpu().numpy().astype(np.float32),
+        trans_m=np.stack([f.trans_m for f in out]),
+        fitted=np.array([f.fitted for f in out]),
+        segment=np.array([f.segment if f.fitted else -1 for f in out]),
+        joints_m=np.stack([f.joints_m for f in out]),
+        loss={},
+    )
+
+
+def frame_of(lm: Landmarks, t: int) -> Landmarks:
+    """Frame ``t`` of ``lm`` as one-frame ``Landmarks``."""
+    one = slice(t, t + 1)
+    return Landmarks(lm.world_m[one], lm.image_xy[one], lm.visibility[one], lm.detected[one], lm.confidence[one], lm.width, lm.height, lm.fps)
+
+
+class StreamFit:
+    """The live path from one frame's MediaPipe readings to its body: the two views combined
+    (``StreamViews``, where a mirror view is given), left/right labels repaired (``StreamRepair``),
+    then ``CausalFit``; every stage uses past frames only."""
+
+    def __init__(self, width: int, height: int, fps: float, cfg: CausalFitConfig | None = None):
+        self.views = StreamViews(width, height)
+        self.repair = StreamRepair(width, height)
+        self.fit = CausalFit(width, height, fps, cfg)
+
+    def step(self, direct: Landmarks, mirrored: Landmarks | None = None, index: int | None = None) -> FrameFit:
+        """One frame's readings (one-frame ``Landmarks``; ``mirrored`` ``unmirror``-ed) and its frame
+        number (``CausalFit.step``) -> its body."""
+        lm = direct if mirrored is None else self.views(direct, mirrored)
+        if not lm.detected[0]:
+            return self.fit.step(None, index=index)
+        return self.fit.step(*self.repair(lm.world_m[0], lm.image_xy[0], lm.visibility[0]), index=index)
