@@ -145,11 +145,14 @@ def canonical_globals(
     def seg(j: int) -> torch.Tensor:
         return src_g[..., j, :, :] @ body_align
 
-    def pos(k: int) -> torch.Tensor:
-        return src_p[..., idx[k], :]
+    def pos(k: int | list[int]) -> torch.Tensor:
+        """(..., 3) the source position of SMPL joint k, or (..., K, 3) of a list of joints."""
+        return src_p[..., [idx[j] for j in k] if isinstance(k, list) else idx[k], :]
 
-    def rest(k: int, c: int) -> torch.Tensor:
-        return (smpl_rest_m[c] - smpl_rest_m[k]).expand(*lead, 3)
+    def rest(k: int | list[int], c: int | list[int]) -> torch.Tensor:
+        """SMPL's rest bone k -> c, (..., 3) or (..., K, 3) for lists, broadcast over the frames."""
+        bone = smpl_rest_m[c] - smpl_rest_m[k]
+        return bone.expand(*lead, *bone.shape)
 
     # Trunk: pelvis, chest and head from their segments, the turns between them shared evenly.
     out[0] = seg(idx[0])
@@ -162,35 +165,58 @@ def canonical_globals(
     out[_J["neck"]] = out[_J["spine3"]] @ step
     out[_J["head"]] = out[_J["neck"]] @ step
 
-    # Collars: turn SMPL's collar bone onto the source's collar -> shoulder direction, in the chest's frame.
-    for side in ("left", "right"):
-        k, sh = _J[f"{side}_collar"], _J[f"{side}_shoulder"]
-        chest_g = out[SMPL_PARENTS[k]]
-        local = eye
-        if idx[k] is not None and idx[sh] is not None and float(np.linalg.norm(src_rest_m[idx[sh]] - src_rest_m[idx[k]])) > _MIN_BONE_M:
-            now = (chest_g.transpose(-1, -2) @ (pos(sh) - pos(k))[..., None])[..., 0]
-            local = shortest_arc_batch(rest(k, sh), now)
-        out[k] = chest_g @ local
+    # Collars: turn SMPL's collar bone onto the source's collar -> shoulder direction, in the chest's
+    # frame. The sides (and below, the limbs) that exist are computed together: on 50 frames the
+    # cost is per op, not per element.
+    collars = [_J[f"{side}_collar"] for side in ("left", "right")]
+    for k in collars:
+        out[k] = out[SMPL_PARENTS[k]]  # unmapped or bone-less: no turn
+    mapped = [
+        (k, _J[n]) for k, n in zip(collars, ("left_shoulder", "right_shoulder"))
+        if idx[k] is not None and idx[_J[n]] is not None and float(np.linalg.norm(src_rest_m[idx[_J[n]]] - src_rest_m[idx[k]])) > _MIN_BONE_M
+    ]  # fmt: skip
+    if mapped:
+        ks, shs = [k for k, _ in mapped], [sh for _, sh in mapped]
+        chest_g = torch.stack([out[SMPL_PARENTS[k]] for k in ks], dim=-3)  # (..., C, 3, 3)
+        now = (chest_g.transpose(-1, -2) @ (pos(shs) - pos(ks))[..., None])[..., 0]
+        turned = chest_g @ shortest_arc_batch(rest(ks, shs), now)
+        for i, k in enumerate(ks):
+            out[k] = turned[..., i, :, :]
 
     # Limbs: bone directions from positions, twist from the hinge.
-    for upper, middle, end, distal in LIMBS:
-        if any(idx[j] is None for j in (upper, middle, end)):
-            for j in (upper, middle, end, distal):  # an unmapped limb keeps its rest pose
+    whole = [limb for limb in LIMBS if all(idx[j] is not None for j in limb[:3])]
+    for limb in LIMBS:
+        if limb not in whole:  # an unmapped limb keeps its rest pose
+            for j in limb:
                 out[j] = out[SMPL_PARENTS[j]]
-            continue
-        a, b = pos(middle) - pos(upper), pos(end) - pos(middle)
-        upper_g = src_g[..., idx[upper], :, :]
-        axis_local = hinge_axis(upper_g, a, b, hinge_fallback[upper])
-        n = (upper_g @ axis_local[..., None, :, None])[..., 0]
-        n0 = torch.as_tensor(HINGE_REST_AXES[SMPL_JOINT_NAMES[upper]], dtype=src_g.dtype, device=src_g.device).expand(*lead, 3)
-        out[upper] = frame_rotation(rest(upper, middle), n0, a, n)
-        out[middle] = frame_rotation(rest(middle, end), n0, b, n)
-        mid_g = out[middle]
-        if idx[distal] is None or float(np.linalg.norm(src_rest_m[idx[distal]] - src_rest_m[idx[end]])) < _MIN_BONE_M:
-            out[end] = mid_g
-        elif distal in (_J["left_foot"], _J["right_foot"]):  # the shin stays in the foot's sagittal plane
-            out[end] = frame_rotation(rest(end, distal), rest(end, middle), pos(distal) - pos(end), pos(middle) - pos(end))
-        else:
-            out[end] = shortest_arc_batch((mid_g @ rest(end, distal)[..., None])[..., 0], pos(distal) - pos(end)) @ mid_g
-        out[distal] = out[end]
+    if not whole:
+        return torch.stack(out, dim=-3)
+    upper, middle, end, distal = (list(c) for c in zip(*whole))
+    a, b = pos(middle) - pos(upper), pos(end) - pos(middle)  # (..., L, 3)
+    upper_g = src_g[..., [idx[j] for j in upper], :, :]  # (..., L, 3, 3)
+    # hinge_axis sums over the frames: the limb axis goes in front of the frame axis there.
+    fallback = torch.stack([hinge_fallback[j].to(src_g) for j in upper])
+    axis_local = hinge_axis(upper_g.movedim(-3, -4), a.movedim(-2, -3), b.movedim(-2, -3), fallback)  # (..., L, 3) over clips
+    n = (upper_g @ axis_local.unsqueeze(-3)[..., None])[..., 0]
+    n0 = torch.as_tensor([HINGE_REST_AXES[SMPL_JOINT_NAMES[j]] for j in upper], dtype=src_g.dtype, device=src_g.device).expand(*lead, -1, 3)
+    upper_r, mid_g = frame_rotation(rest(upper, middle), n0, a, n), frame_rotation(rest(middle, end), n0, b, n)
+    end_r = list(mid_g.unbind(-3))  # a missing hand / foot bone: the end joint follows the middle one
+    has_distal = [
+        i for i, (e, d) in enumerate(zip(end, distal))
+        if idx[d] is not None and float(np.linalg.norm(src_rest_m[idx[d]] - src_rest_m[idx[e]])) >= _MIN_BONE_M
+    ]  # fmt: skip
+    feet = [i for i in has_distal if distal[i] in (_J["left_foot"], _J["right_foot"])]
+    hands = [i for i in has_distal if i not in feet]
+    if feet:  # the shin stays in the foot's sagittal plane
+        e, d, m = ([c[i] for i in feet] for c in (end, distal, middle))
+        for i, r in zip(feet, frame_rotation(rest(e, d), rest(e, m), pos(d) - pos(e), pos(m) - pos(e)).unbind(-3)):
+            end_r[i] = r
+    if hands:
+        e, d = [end[i] for i in hands], [distal[i] for i in hands]
+        g = mid_g[..., hands, :, :]
+        for i, r in zip(hands, (shortest_arc_batch((g @ rest(e, d)[..., None])[..., 0], pos(d) - pos(e)) @ g).unbind(-3)):
+            end_r[i] = r
+    for i, limb in enumerate(whole):
+        out[limb[0]], out[limb[1]] = upper_r[..., i, :, :], mid_g[..., i, :, :]
+        out[limb[2]] = out[limb[3]] = end_r[i]
     return torch.stack(out, dim=-3)

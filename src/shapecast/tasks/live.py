@@ -110,7 +110,8 @@ class LivePanel:
     """The right-hand panel, drawn frame by frame from past frames only: the fitted body (blue) and
     its forecast's last frame (orange ghost) seen from the camera's side (``panel.SkeletonPainter``),
     following the body's smoothed centre; or, with ``body="mannequin"``, the rendering layer's
-    mannequins, the fitted one blue, the forecast orange (30-60 ms a frame)."""
+    mannequins, the fitted one blue, the forecast orange (``rendering.live.LiveRenderer``: the
+    floor and camera made once, at the first body)."""
 
     def __init__(self, body: str, size: int, follow: float = 0.8):
         if body not in ("skeleton", "mannequin"):
@@ -118,6 +119,7 @@ class LivePanel:
         self.body, self.size, self.follow = body, size, follow
         self.painter = panel.SkeletonPainter(1.95, size)  # a 1.7 m body + its head, with margin
         self.centre: np.ndarray | None = None
+        self.renderer = None  # the mannequin view's LiveRenderer, made at the first body
 
     def draw(self, fit: FrameFit, ghost_joints_m: np.ndarray | None, ghost_poses=None, ghost_trans=None) -> np.ndarray:
         """fit: the frame's body; ghost_joints_m (24, 3) / ghost_poses (24, 3), ghost_trans (3,) of the
@@ -138,17 +140,13 @@ class LivePanel:
         return img
 
     def _mannequin(self, fit: FrameFit, ghost_poses, ghost_trans) -> np.ndarray:
-        from shapecast.data.motion import Motion
-        from shapecast.rendering import render_frames
+        from shapecast.rendering.live import LiveRenderer
 
-        # Frame 1 of a two-frame clip whose second frame is "predicted": the fitted body in the
-        # ground truth's colour, the forecast in the first model's, as the skeleton panel draws them.
-        two = lambda a: np.stack([a, a])  # noqa: E731
-        now = Motion(poses=two(fit.poses), betas=fit.betas, trans=two(fit.trans_m), predicted_from=1)
-        preds = {}
-        if ghost_poses is not None:
-            preds["forecast"] = Motion(poses=np.stack([fit.poses, ghost_poses]), betas=fit.betas, trans=np.stack([fit.trans_m, ghost_trans]), predicted_from=1)
-        return render_frames(now, preds, size=self.size, body="mannequin", layout="overlay", frames=[1], labels=False)[0]
+        # The scene (floor, camera) is made at the first body and kept; the camera follows it.
+        if self.renderer is None:
+            self.renderer = LiveRenderer(fit.betas, self.size)
+        self.renderer.betas = np.asarray(fit.betas, np.float32)
+        return self.renderer.draw(fit.poses, fit.trans_m, ghost_poses, ghost_trans)
 
 
 class _Writer:
