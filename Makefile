@@ -38,7 +38,7 @@ pose-prior: $(STAMP)
 
 # The bundled checkpoints: train on the bundled sample, ship the last checkpoint (see docs/models.md).
 pretrained: $(STAMP)
-	for m in dct_mlp martinez; do \
+	for m in dct_mlp martinez sampler; do \
 	  $(VENV)/bin/shapecast train --config configs/cmu_smpl/$$m.yaml && \
 	  cp runs/cmu_smpl/$$m/last.pt src/shapecast/checkpoints/$${m}_cmu_smpl.pt && \
 	  cp runs/cmu_smpl/$$m/config.yaml src/shapecast/checkpoints/$${m}_cmu_smpl.yaml || exit 1; \

@@ -20,6 +20,9 @@ TINY = {
     "erd": dict(hidden_size=32, num_layers=1, future_frames=4),
     "erd_residual": dict(hidden_size=32, num_layers=1, future_frames=4),
     "dct_mlp": dict(num_blocks=2, output_frames=4),
+    # The diversity term trades reconstruction for spread: off here, where one batch is to be fitted.
+    "sampler": dict(hidden=32, encoder_blocks=1, decoder_blocks=1, past_coefficients=4, dct_coefficients=4, future_frames=4, latent_dim=4,
+                    train_samples=3, diversity_weight=0.0),
 }
 TRAINABLE = [n for n in TINY if n not in ("zero_velocity", "constant_velocity")]
 
@@ -211,7 +214,8 @@ def test_relative_input_sees_motion_not_posture(name):
     shift = torch.randn(1, 1, 72)
     with torch.no_grad():
         assert torch.allclose(model(past + shift, 11), model(past, 11) + shift, atol=1e-5)
-        assert torch.allclose(model.loss(past + shift, future + shift)[0], model.loss(past, future)[0], atol=1e-5)
+        losses = [(torch.manual_seed(1), model.loss(p, f)[0])[1] for p, f in ((past + shift, future + shift), (past, future))]  # a sampler's codes alike
+        assert torch.allclose(*losses, atol=1e-5)
         plain = build_model(name, input_dim=72, past_frames=8, **settings).eval()
         plain.load_state_dict(model.state_dict())
         assert not torch.allclose(plain(past + shift, 4), plain(past, 4) + shift, atol=1e-3)

@@ -6,7 +6,7 @@ Rest pose of both: Y up, facing +Z, the subject's left side on +X (as SMPL).
 
 ``skeleton_by_name`` returns any built-in skeleton by its store name (``h36m32``, ``cmu38``,
 ``smpl24`` (neutral shape), and the joint subsets of the joint-position representations:
-``h36m22``, ``cmu25``).
+``h36m22``, ``cmu25``; ``h36m16``, ``cmu16`` of the stochastic protocol).
 """
 
 from __future__ import annotations
@@ -22,11 +22,15 @@ __all__ = [
     "cmu_skeleton",
     "h36m22_skeleton",
     "cmu25_skeleton",
+    "h36m16_skeleton",
+    "cmu16_skeleton",
     "skeleton_by_name",
     "CMU_UNIT_M",
     "H36M_UNIT_M",
     "H36M_MAO_PREDICTED",
     "CMU_MAO_PREDICTED",
+    "H36M_DLOW_JOINTS",
+    "CMU_DLOW_JOINTS",
 ]
 
 H36M_UNIT_M = 1e-3
@@ -96,6 +100,14 @@ _CMU_OFFSETS_UNITS = (
 CMU_MAO_PREDICTED = (3, 4, 5, 6, 9, 10, 11, 12, 14, 15, 17, 18, 19, 21, 22, 23, 25, 26, 28, 30, 31, 32, 34, 35, 37)
 
 
+# The 16 joints of the stochastic protocol (DLow, GSPS, BeLFusion, HumanMAC): of H3.6M-32 they keep
+# 17 (the root and these; DLow's ``removed_joints`` are the other 15) and score the 16 relative to
+# the root. CMU-38's 16 that stand for the same body points: hips (femur), knees (tibia), ankles
+# (foot), thorax, upper neck, head, head end, shoulders (humerus), elbows (radius), wrists.
+H36M_DLOW_JOINTS = (1, 2, 3, 6, 7, 8, 12, 13, 14, 15, 17, 18, 19, 25, 26, 27)
+CMU_DLOW_JOINTS = (2, 3, 4, 8, 9, 10, 15, 17, 18, 19, 21, 22, 23, 30, 31, 32)
+
+
 @lru_cache(maxsize=None)
 def h36m_skeleton() -> Skeleton:
     """The 32-joint Human3.6M exponential-map skeleton (offsets stored in metres)."""
@@ -135,9 +147,25 @@ def cmu25_skeleton() -> Skeleton:
     return cmu_skeleton().subset(CMU_MAO_PREDICTED, "cmu25")
 
 
+@lru_cache(maxsize=None)
+def h36m16_skeleton() -> Skeleton:
+    """The 16 joints of H3.6M-32 the stochastic protocol scores (``H36M_DLOW_JOINTS``)."""
+    return h36m_skeleton().subset(H36M_DLOW_JOINTS, "h36m16")
+
+
+@lru_cache(maxsize=None)
+def cmu16_skeleton() -> Skeleton:
+    """The 16 joints of CMU-38 of this project's CMU variant of that protocol (``CMU_DLOW_JOINTS``)."""
+    return cmu_skeleton().subset(CMU_DLOW_JOINTS, "cmu16")
+
+
 def skeleton_by_name(name: str) -> Skeleton:
-    """``h36m32``, ``cmu38``, ``h36m22``, ``cmu25`` or ``smpl24`` (the default neutral SMPL shape) -> Skeleton."""
-    fixed = {"h36m32": h36m_skeleton, "cmu38": cmu_skeleton, "h36m22": h36m22_skeleton, "cmu25": cmu25_skeleton}
+    """``h36m32``, ``cmu38``, ``h36m22``, ``cmu25``, ``h36m16``, ``cmu16`` or ``smpl24`` (the default
+    neutral SMPL shape) -> Skeleton."""
+    fixed = {
+        "h36m32": h36m_skeleton, "cmu38": cmu_skeleton, "h36m22": h36m22_skeleton, "cmu25": cmu25_skeleton,
+        "h36m16": h36m16_skeleton, "cmu16": cmu16_skeleton,
+    }  # fmt: skip
     if name in fixed:
         return fixed[name]()
     if name == "smpl24":

@@ -5,6 +5,7 @@ table beside zero-velocity and writes a GIF (ground truth beside the predictions
 folder, with the full report (Markdown, CSV, JSON, curves) next to it. Then the same models on motion
 from a source outside their training data: the bundled video sample (SMPL fitted to two real videos
 by shapecast's video pipeline), its MPJPE table printed and its report and GIFs in ``<out>/outside``.
+Last, the bundled sampler's futures of one test clip as translucent bodies (``<out>/sampled_futures.gif``).
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ from rich.console import Console
 from shapecast.cli._console import warn
 
 _out = Console()
+# The clip and first observed frame of the sampled-futures GIF: window washing, where the arms may go many ways.
+SAMPLED_CLIP, SAMPLED_START = "test.washwindow_1", 200
 
 
 def register(app: typer.Typer) -> None:
@@ -36,8 +39,9 @@ def register(app: typer.Typer) -> None:
         from shapecast.training.predictor import BUNDLED, bundled_checkpoint, load_predictor
 
         started = time.perf_counter()
-        predictors = [load_predictor(bundled_checkpoint(name), device) for name in BUNDLED]
-        _out.print(f"data: {CMU_SMPL.name} (CMU motion capture retargeted to SMPL), models: {', '.join(BUNDLED)} + zero_velocity")
+        forecasters = [name for name in BUNDLED if name != "sampler"]  # the sampler draws futures: its picture below
+        predictors = [load_predictor(bundled_checkpoint(name), device) for name in forecasters]
+        _out.print(f"data: {CMU_SMPL.name} (CMU motion capture retargeted to SMPL), models: {', '.join(forecasters)} + zero_velocity")
         run = _evaluate(CMU_SMPL, predictors, protocol, out, device, f"shapecast demo: {protocol} on the bundled CMU-SMPL test split")
         print_summary(run, "euler")
         print_summary(run, "mpjpe_mm")
@@ -60,6 +64,10 @@ def register(app: typer.Typer) -> None:
             f"shapecast demo: {protocol} on the bundled video sample (real videos, outside the training data)", intro=intro,
         )  # fmt: skip
         print_summary(outside, "mpjpe_mm")
+        from shapecast.tasks.diverse import render_sampled_futures
+
+        render_sampled_futures(CMU_SMPL, SAMPLED_CLIP, Path(out) / "sampled_futures.gif", start=SAMPLED_START, device=device)
+        _out.print(f"\n[bold]Many futures:[/] the bundled sampler's 8 futures of 2 s after 1 s of {SAMPLED_CLIP} (docs/diverse.md)")
         gifs = sorted(Path(out).rglob("*.gif"))
         _out.print(f"report: {run.paths['md']}, outside the training data: {outside.paths['md']}")
         for g in gifs:

@@ -17,7 +17,7 @@ def register(app: typer.Typer) -> None:
     def predict(
         input: Path = typer.Option(..., "--input", "-i", help="Observed motion: any file shapecast reads (AMASS .npz, H3.6M/CMU text, ...)."),
         output: Path = typer.Option(..., "--output", "-o", help="Output .npz: the input motion with the predicted frames appended."),
-        checkpoint: Path = typer.Option(None, "--checkpoint", "-c", help="Trained checkpoint (default: the bundled dct_mlp)."),
+        checkpoint: Path = typer.Option(None, "--checkpoint", "-c", help="Trained checkpoint, or a bundled one by name: dct_mlp (the default), martinez, sampler."),
         model: str = typer.Option(None, "--model", "-m", help="Use a baseline instead (zero_velocity, constant_velocity)."),
         frames: int = typer.Option(25, "--frames", "-n", help="Frames to predict."),
         action: str = typer.Option(None, "--action", help="Action label, for models trained with action one-hots (default: the motion's own; none: the no-action input, with a warning)."),
@@ -27,8 +27,12 @@ def register(app: typer.Typer) -> None:
         range_check: bool = typer.Option(True, "--range-check/--no-range-check",
                                          help="Score the observed SMPL poses with the bundled pose prior; out of range, blend the "
                                               "checkpoint's forecast towards zero-velocity (baselines are not checked)."),
+        samples: int = typer.Option(0, "--samples", help="Also draw K futures (a sampler checkpoint, e.g. the bundled --checkpoint sampler): "
+                                    "the output gets sample_features (K, FRAMES, D) beside the deterministic forecast (docs/diverse.md)."),
+        seed: int = typer.Option(0, "--seed", help="Seed of the --samples futures (the same seed draws the same futures)."),
     ) -> None:
-        """Predict FRAMES frames after the end of the input and save observed + predicted frames."""
+        """Predict FRAMES frames after the end of the input and save observed + predicted frames
+        (with --samples K, also K sampled futures of them)."""
         import warnings
 
         from shapecast.data.formats import read_any
@@ -46,29 +50,55 @@ def register(app: typer.Typer) -> None:
         motion = read_any(input, sequence=sequence)
         if motion.representation is None:
             raise InputError(f"{type(motion).__name__} of a mocap rig, not motion a model reads (retarget it first: shapecast convert)", input)
+        if samples < 0:
+            raise InputError(f"--samples must be >= 0, got {samples}")
         if model is not None:
             predictor = Predictor.from_model(model, representation=motion.representation, fps=motion.fps, device=device)
         else:
-            predictor = Predictor.load(checkpoint, device=device, range_check=range_check)
+            predictor = Predictor.load(_checkpoint_path(checkpoint), device=device, range_check=range_check)
+        drawn = []
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
                 result = predictor.predict(motion, frames=frames, action=action)
+                if samples:
+                    drawn = predictor.sample(motion, frames=frames, k=samples, seed=seed, action=action)
             except InputError as e:  # name the file given, not the one the motion was converted from
                 if e.path is None or e.path != motion.source:
                     raise
                 raise InputError(e.problem, input) from None
         note = predictor.last_range_check.note() if predictor.last_range_check is not None else ""
-        for w in caught:
-            if str(w.message) != note:
-                warn(w.message, _out)
-        result.save(output)
-        _out.print(f"{predictor.model_name}: {result.predicted_from} observed + {frames} predicted frames at {result.fps:g} fps -> {output}")
+        for w in dict.fromkeys(str(w.message) for w in caught):
+            if w != note:
+                warn(w, _out)
+        if drawn:
+            import numpy as np
+
+            from shapecast.data.forecast_samples import save_forecast_samples
+
+            save_forecast_samples(result, np.stack([m.features[m.predicted_from :] for m in drawn]), output, seed)
+            _out.print(f"{predictor.model_name}: {result.predicted_from} observed + {frames} predicted frames at {result.fps:g} fps, "
+                       f"the mode and {samples} sampled futures (seed {seed}) -> {output}")  # fmt: skip
+        else:
+            result.save(output)
+            _out.print(f"{predictor.model_name}: {result.predicted_from} observed + {frames} predicted frames at {result.fps:g} fps -> {output}")
         if note:
             _out.print(f"[yellow]note:[/] {note}", highlight=False)
         if render is not None:
-            from shapecast.rendering import render_motion
+            from shapecast.rendering import render_motion, render_samples
 
-            # One body, observed + predicted: the renderer marks the frames after predicted_from.
-            render_motion(result, None, render)
+            if drawn:
+                render_samples(drawn, render)  # the futures fanning out from the observed motion
+            else:
+                # One body, observed + predicted: the renderer marks the frames after predicted_from.
+                render_motion(result, None, render)
             _out.print(f"rendered {render}")
+
+
+def _checkpoint_path(checkpoint: Path | None) -> Path | None:
+    """--checkpoint: a path, or the name of a bundled checkpoint (dct_mlp, martinez, sampler) when no such file exists."""
+    from shapecast.training.predictor import BUNDLED, bundled_checkpoint
+
+    if checkpoint is not None and not checkpoint.exists() and str(checkpoint) in BUNDLED:
+        return bundled_checkpoint(str(checkpoint))
+    return checkpoint

@@ -55,12 +55,23 @@ def register(app: typer.Typer) -> None:
         observed: int = typer.Option(None, "--observed", help="Frames of observed input (default: the file's predicted_from)."),
         sequence: str = typer.Option(None, "--sequence", help="Sequence name, for files that hold several."),
         antialias: int = typer.Option(None, "--antialias", help="Draw N times larger and average down: 1 (off, default for animations), 2 (default for strips), 3, 4."),
+        samples: bool = typer.Option(False, "--samples", help="MOTION is a file of shapecast predict --samples K: draw its K futures as translucent "
+                                     "bodies fanning out from the observed motion (one panel; a .png is a strip of them)."),
     ) -> None:
         """Render MOTION (with --compare predictions beside it): ground truth, predictions and
         observed frames in their own colours, labelled with frame, time and status."""
         from shapecast.errors import InputError
-        from shapecast.rendering import RenderOptions, render_motion
+        from shapecast.rendering import RenderOptions, render_motion, render_samples
 
+        if samples:
+            from shapecast.data.forecast_samples import read_forecast_samples
+
+            if compare:
+                raise InputError("--samples draws one file's futures; it takes no --compare", motion)
+            _, futures = read_forecast_samples(motion)
+            options = RenderOptions(size=size, fps=fps, frames=_frames(frames), body=body, smpl_model=smpl_model, observed_frames=observed, antialias=antialias)
+            _out.print(f"wrote {render_samples(futures, output, options)}")
+            return
         gt = _read(motion, sequence)
         predictions = {}
         for spec in compare or []:

@@ -18,6 +18,13 @@ rotation, root or translation columns.
   (``H36M_MAO_PREDICTED``: the others are fixed or sit on another joint); skeleton ``h36m22``.
 - ``cmu_joints75``: from cmu117, the 25 joints of Mao et al.'s CMU code (``CMU_MAO_PREDICTED``);
   skeleton ``cmu25``.
+
+The stochastic protocol (DLow and later; ``shapecast.evaluation.diversity``) reads positions
+differently: relative to the root but with the global rotation kept (``keeps_orientation``: only
+the translation is zeroed), of the 16 joints it scores, millimetres as the others:
+
+- ``h36m_joints48``: from h36m99, ``H36M_DLOW_JOINTS``; skeleton ``h36m16``.
+- ``cmu_joints48``: from cmu117, ``CMU_DLOW_JOINTS`` (the same body points); skeleton ``cmu16``.
 """
 
 from __future__ import annotations
@@ -29,8 +36,10 @@ import numpy as np
 import torch
 
 from shapecast.body.skeletons import (
+    CMU_DLOW_JOINTS,
     CMU_MAO_PREDICTED,
     CMU_UNIT_M,
+    H36M_DLOW_JOINTS,
     H36M_MAO_PREDICTED,
     H36M_UNIT_M,
     skeleton_by_name,
@@ -53,7 +62,8 @@ class Representation:
 
     Joint-position layouts: source: the rotation representation they are computed from;
     source_joints: the source skeleton's joints kept, in column order (J = num_joints of them);
-    position_unit_m: metres per unit of the position columns. Their ``rotation_dims`` is empty.
+    position_unit_m: metres per unit of the position columns; keeps_orientation: the positions
+    keep the global rotation (only the root translation is zeroed). Their ``rotation_dims`` is empty.
     """
 
     name: str
@@ -68,6 +78,7 @@ class Representation:
     source: str = ""
     source_joints: tuple[int, ...] = ()
     position_unit_m: float = 1.0
+    keeps_orientation: bool = False
 
     @property
     def is_positions(self) -> bool:
@@ -150,7 +161,9 @@ class Representation:
         skeleton as the 3D protocols fill them in: the kept joints as stored, each dropped joint
         that is the same point as a kept one (zero offset from it, or a twin sibling) copied from
         it, the others at their rest position (with the root zeroed they do not move: the root,
-        its zero-offset children, joints below rotation-free hip joints). Other layouts: ``joints_m``
+        its zero-offset children, joints below rotation-free hip joints). With ``keeps_orientation``
+        those move: each sits on its nearest kept ancestor (the root, at the origin, where none),
+        which draws end effectors folded onto their joint. Other layouts: ``joints_m``
         with the root zeroed."""
         features = torch.as_tensor(features)
         if not self.is_positions:
@@ -170,7 +183,12 @@ class Representation:
             raise ValueError(f"{self.name} is not a joint-position representation")
         src = get_representation(self.source)
         features = torch.as_tensor(features)
-        joints = src.joints_m(src.zero_root(features, translation=True))[..., list(self.source_joints), :]
+        if self.keeps_orientation:
+            zeroed = features.clone()
+            zeroed[..., list(src.translation_dims)] = 0
+        else:
+            zeroed = src.zero_root(features, translation=True)
+        joints = src.joints_m(zeroed)[..., list(self.source_joints), :]
         return (joints / self.position_unit_m).reshape(*features.shape[:-1], self.dim)
 
 
@@ -183,6 +201,14 @@ REPRESENTATIONS: dict[str, Representation] = {
     ),
     "cmu_joints75": Representation(
         "cmu_joints75", 75, "cmu25", 25, (), (), 0, False, source="cmu117", source_joints=CMU_MAO_PREDICTED, position_unit_m=1e-3
+    ),
+    "h36m_joints48": Representation(
+        "h36m_joints48", 48, "h36m16", 16, (), (), 0, False, source="h36m99", source_joints=H36M_DLOW_JOINTS, position_unit_m=1e-3,
+        keeps_orientation=True,
+    ),
+    "cmu_joints48": Representation(
+        "cmu_joints48", 48, "cmu16", 16, (), (), 0, False, source="cmu117", source_joints=CMU_DLOW_JOINTS, position_unit_m=1e-3,
+        keeps_orientation=True,
     ),
 }
 JOINT_REPRESENTATIONS = {"h36m99": "h36m_joints66", "cmu117": "cmu_joints75"}
@@ -199,13 +225,16 @@ def _source_fill(name: str) -> tuple[np.ndarray, tuple[int, ...]]:
     kept = set(rep.source_joints)
     zero = [bool(np.allclose(o, 0.0)) for o in skeleton.offsets_m]
     source_of = [-1] * skeleton.num_joints
+    root = skeleton.parents.index(-1)
     for d, p in enumerate(skeleton.parents):
         if d in kept or p < 0:
             continue
-        if zero[d]:  # the same point as its parent, which precedes it
+        twins = [q for q in kept if skeleton.parents[q] == p and np.allclose(skeleton.offsets_m[q], skeleton.offsets_m[d])]
+        if zero[d] or (rep.keeps_orientation and not twins):  # on its parent, which precedes it
             source_of[d] = p if p in kept else source_of[p]
+            if rep.keeps_orientation and source_of[d] < 0:
+                source_of[d] = root  # the root is at the origin, its rest position
         else:
-            twins = [q for q in kept if skeleton.parents[q] == p and np.allclose(skeleton.offsets_m[q], skeleton.offsets_m[d])]
             source_of[d] = twins[0] if twins else -1
     return skeleton.rest_positions_m(), tuple(source_of)
 

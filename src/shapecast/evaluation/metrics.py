@@ -6,6 +6,12 @@ mean over frames. Feature vectors are *un-normalised* unless the name says ``nor
 
 The thesis's five metrics (its section 4.4.2.2) are these functions applied to the whole window
 (observed + predicted frames) or to the predicted frames only; see ``shapecast.evaluation.evaluate``.
+
+The stochastic protocol's metrics (DLow, Yuan & Kitani 2020, and every later paper; see
+``shapecast.evaluation.diversity``) score K sampled futures of one window, not frames:
+``average_pairwise_distance_m`` (APD, diversity) and ``best_of_k_errors_m`` (ADE / FDE of the
+best sample, against the ground truth or against each multi-modal ground truth: MMADE / MMFDE).
+A pose there is one flat vector (J x 3 metres) and a distance the L2 norm of the whole vector.
 """
 
 from __future__ import annotations
@@ -24,6 +30,8 @@ __all__ = [
     "mpjpe_mm",
     "kept_columns",
     "masked_l2",
+    "average_pairwise_distance_m",
+    "best_of_k_errors_m",
 ]
 
 STD_THRESHOLD = 1e-4
@@ -131,3 +139,36 @@ def mpjpe_mm(
     if joints is not None:
         dist = dist[..., list(joints)]
     return dist.mean(-1) * 1000.0
+
+
+def average_pairwise_distance_m(samples_m: torch.Tensor) -> torch.Tensor:
+    """APD: samples (B, K, T, N) futures, N the flat pose (J x 3 metres) -> (B,) the mean over the
+    K (K - 1) / 2 pairs of the L2 distance between two whole futures (T x N values); 0 for K = 1."""
+    if samples_m.ndim != 4:
+        raise ValueError(f"samples must be (B, K, T, N), got {tuple(samples_m.shape)}")
+    b, k = samples_m.shape[:2]
+    if k == 1:
+        return samples_m.new_zeros(b)
+    flat = samples_m.reshape(b, k, -1).double()
+    gram = flat @ flat.transpose(1, 2)  # |a - b|^2 = |a|^2 + |b|^2 - 2ab, in float64: no (B, pairs, T N) difference
+    norms = gram.diagonal(dim1=1, dim2=2)
+    i, j = torch.triu_indices(k, k, 1, device=flat.device)
+    return (norms[:, i] + norms[:, j] - 2 * gram[:, i, j]).clamp_min(0).sqrt().mean(-1).to(samples_m.dtype)
+
+
+def best_of_k_errors_m(samples_m: torch.Tensor, futures_m: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """samples (B, K, T, N), futures (B, M, T, N): M candidate true futures per window (N the flat
+    pose, J x 3 metres) -> (ADE (B, M), FDE (B, M)): for each candidate, the smallest over the K
+    samples of the mean over frames of the pose distance (ADE) and of the last frame's (FDE).
+    M = 1 with the ground truth: ADE / FDE; the multi-modal ground truth: the mean over its M
+    is MMADE / MMFDE."""
+    if samples_m.ndim != 4 or futures_m.ndim != 4 or samples_m.shape[0] != futures_m.shape[0] or samples_m.shape[2:] != futures_m.shape[2:]:
+        raise ValueError(f"samples (B, K, T, N) {tuple(samples_m.shape)} and futures (B, M, T, N) {tuple(futures_m.shape)} do not match")
+    (b, k, t, n), m = samples_m.shape, futures_m.shape[1]
+    # Per frame, every sample against every candidate: (B * T, K, M), without a (B, K, M, T, N)
+    # difference; by |a|^2 + |b|^2 - 2ab (a matrix product), in float64 so that it loses nothing.
+    x = samples_m.transpose(1, 2).reshape(b * t, k, n).double()
+    y = futures_m.transpose(1, 2).reshape(b * t, m, n).double()
+    squared = torch.baddbmm(x.square().sum(-1)[:, :, None] + y.square().sum(-1)[:, None, :], x, y.transpose(1, 2), alpha=-2.0)
+    dist = squared.clamp_min(0).sqrt().view(b, t, k, m).to(samples_m.dtype)
+    return dist.mean(1).amin(1), dist[:, -1].amin(1)

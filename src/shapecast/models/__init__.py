@@ -9,6 +9,7 @@ from shapecast.models import (  # noqa: E402,F401  isort: skip
     dct_mlp,
     erd,
     martinez,
+    sampler,
     simple_residual,
     srivastava,
     zero_velocity,

@@ -82,11 +82,14 @@ class MotionModel(nn.Module):
 
     native_frames: how many frames one call of ``predict_native`` yields (None: any number).
     trainable: False for the parameter-free baselines.
+    stochastic: True for models that also draw many futures: ``sample(past, frames, k, generator)
+    -> (B, k, frames, D)`` normalised (``shapecast.models.sampler``); ``forward`` is their mode.
     """
 
     config_class: ClassVar[type[ModelConfig]] = ModelConfig
     name: ClassVar[str] = ""
     trainable: ClassVar[bool] = True
+    stochastic: ClassVar[bool] = False
 
     def __init__(self, config: ModelConfig):
         super().__init__()

@@ -46,7 +46,7 @@ from shapecast.training.device import select_device
 __all__ = ["Predictor", "RangeCheck", "bundled_checkpoint", "BUNDLED", "RANGE_NLL_THRESHOLD", "RANGE_NLL_RAMP"]
 __all__ = ["Predictor", "RangeCheck", "load_predictor", "baseline_predictor", "bundled_checkpoint", "BUNDLED", "RANGE_NLL_THRESHOLD", "RANGE_NLL_RAMP"]
 _CHECKPOINT_DIR = Path(__file__).resolve().parents[1] / "checkpoints"
-BUNDLED = {"dct_mlp": "dct_mlp_cmu_smpl.pt", "martinez": "martinez_cmu_smpl.pt"}
+BUNDLED = {"dct_mlp": "dct_mlp_cmu_smpl.pt", "martinez": "martinez_cmu_smpl.pt", "sampler": "sampler_cmu_smpl.pt"}
 
 
 # The out-of-range check: an input is flagged where the median per-frame nll (nats) of its observed
@@ -254,7 +254,26 @@ class Predictor:
     @torch.no_grad()
     def predict_features(self, past, frames: int = 25, action: str | Sequence[str] | None = None):
         """past: (B, T_in, D) or (T_in, D) raw features (numpy or torch), T_in >= past_frames ->
-        (B, frames, D) / (frames, D) raw predicted features, same array type (and device) as ``past``."""
+        (B, frames, D) / (frames, D) raw predicted features, same array type (and device) as ``past``.
+        A sampler gives its deterministic forecast (its mode, ``MotionModel.stochastic``)."""
+        return self._forecast(past, frames, action)
+
+    @torch.no_grad()
+    def sample_features(self, past, frames: int = 25, k: int = 50, seed: int = 0, action: str | Sequence[str] | None = None):
+        """Futures drawn by a sampler: past (B, T_in, D) or (T_in, D) raw -> (B, k, frames, D) /
+        (k, frames, D) raw, the sample axis after the batch axis; the same seed draws the same
+        futures (on the same device). Inputs go through what ``predict_features`` does to them,
+        each sample's forecast likewise. A deterministic model has one future: InputError (the
+        diversity protocol scores one as k copies of it, ``shapecast.evaluation.diversity.Copies``)."""
+        if not self.model.stochastic:
+            raise InputError(f"{self.model_name} is deterministic: it forecasts one future, it cannot draw samples "
+                             "(train a sampler: model.name sampler, docs/diverse.md)", self.source or None)  # fmt: skip
+        if k < 1:
+            raise InputError(f"samples must be >= 1, got {k}", self.source or None)
+        return self._forecast(past, frames, action, samples=(k, seed))
+
+    def _forecast(self, past, frames: int, action, samples: tuple[int, int] | None = None):
+        """``predict_features`` (samples None) or ``sample_features`` (samples (k, seed))."""
         is_numpy = not torch.is_tensor(past)
         x = torch.as_tensor(np.asarray(past)) if is_numpy else past
         single = x.ndim == 2
@@ -272,17 +291,30 @@ class Predictor:
         canon = canonical_smpl_poses(x.reshape(*x.shape[:2], 24, 3)).reshape(x.shape) if self.canonical_smpl else x
         seen, yaw = canonical_yaw(canon, self.rep) if self.canonical_yaw else (canon, None)
         norm = (seen - self.mean) / self.std
-        pred = self.model(norm, frames, self._action_ids(action, x.shape[0])) * self.std + self.mean
+        ids = self._action_ids(action, x.shape[0])
+        batch, k = x.shape[0], 1
+        if samples is None:
+            pred = self.model(norm, frames, ids) * self.std + self.mean
+        else:
+            k, seed = samples
+            generator = torch.Generator(device=self.device).manual_seed(int(seed))
+            # (B, k, F, D) -> (B * k, F, D): each sample is put back onto its input like a forecast.
+            pred = (self.model.sample(norm, frames, k, generator, ids) * self.std + self.mean).flatten(0, 1)
+            x, canon = x.repeat_interleave(k, 0), canon.repeat_interleave(k, 0)
+            yaw = None if yaw is None else yaw.repeat_interleave(k, 0)
         if yaw is not None:
             pred = rotate_yaw(pred, yaw, self.rep)
-        self.last_range_check = self._check_range(canon) if self.range_check else None
+        self.last_range_check = self._check_range(canon[::k]) if self.range_check else None
         if self.last_range_check is not None and self.last_range_check.flagged.any():
-            warnings.warn(self.last_range_check.note(), stacklevel=3)  # past torch.no_grad to the caller
-            pred = self._towards_zero_velocity(pred, canon[:, -1], torch.as_tensor(self.last_range_check.weight, device=self.device))
+            warnings.warn(self.last_range_check.note(), stacklevel=4)  # past torch.no_grad and predict_features to the caller
+            weight = torch.as_tensor(self.last_range_check.weight, device=self.device).repeat_interleave(k, 0)
+            pred = self._towards_zero_velocity(pred, canon[:, -1], weight)
         if self.canonical_smpl:
             pred = _onto_input_form(pred, canon[:, -1], x[:, -1])
         if self.hold_dims:
             pred[..., self.hold_dims] = x[:, -1:, self.hold_dims]
+        if samples is not None:
+            pred = pred.view(batch, k, *pred.shape[1:])
         pred = pred[0] if single else pred
         dtype = out_dtype if out_dtype.is_floating_point else torch.float32
         pred = pred.to(out_device, dtype)
@@ -307,7 +339,21 @@ class Predictor:
     def predict(self, motion: Motion | SkeletonMotion, frames: int = 25, action: str | None = None):
         """The motion (resampled to the model's fps if needed) with ``frames`` predicted frames
         appended; ``predicted_from`` marks the first. Root translation of SMPL motion continues at
-        the mean velocity of the last 0.2 s (the models predict rotations only)."""
+        the mean velocity of the last 0.2 s (the models predict rotations only). A sampler gives
+        its deterministic forecast (its mode)."""
+        motion = self._observed(motion, action)
+        return motion.extended(self.predict_features(motion.features, frames, self._action_of(motion, action)))
+
+    def sample(self, motion: Motion | SkeletonMotion, frames: int = 25, k: int = 50, seed: int = 0, action: str | None = None) -> list:
+        """``k`` futures of the motion drawn by a sampler (``sample_features``): a list of ``k``
+        motions, each the (resampled) input with its own ``frames`` predicted frames appended, as
+        ``predict`` returns one; the same seed gives the same list."""
+        motion = self._observed(motion, action)
+        futures = self.sample_features(motion.features, frames, k, seed, self._action_of(motion, action))
+        return [motion.extended(f) for f in futures]
+
+    def _observed(self, motion: Motion | SkeletonMotion, action: str | None) -> Motion | SkeletonMotion:
+        """The motion checked against the model and resampled to its fps."""
         kind = motion.representation
         if kind is None:
             raise InputError(f"{type(motion).__name__} of a mocap rig, not motion a model reads (retarget it first: shapecast convert)",
@@ -318,6 +364,7 @@ class Predictor:
         if motion.num_frames < self.past_frames:
             raise InputError(f"{self.model_name} needs at least {self.past_frames} observed frames at {self.fps:g} fps, "
                              f"the motion has {motion.num_frames}", motion.source or None)  # fmt: skip
-        if self.actions and action is None:
-            action = motion.action or None
-        return motion.extended(self.predict_features(motion.features, frames, action))
+        return motion
+
+    def _action_of(self, motion: Motion | SkeletonMotion, action: str | None) -> str | None:
+        return (motion.action or None) if self.actions and action is None else action

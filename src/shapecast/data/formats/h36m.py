@@ -19,6 +19,8 @@ H36M_SUBJECTS = ("S1", "S5", "S6", "S7", "S8", "S9", "S11")
 H36M_SPLITS = {
     "default": {"train": ("S1", "S6", "S7", "S8", "S9", "S11"), "test": ("S5",)},
     "mao": {"train": ("S1", "S6", "S7", "S8", "S9"), "val": ("S11",), "test": ("S5",)},
+    # The stochastic protocol's (DLow, GSPS, BeLFusion, HumanMAC; shapecast.evaluation.diversity).
+    "dlow": {"train": ("S1", "S5", "S6", "S7", "S8"), "test": ("S9", "S11")},
 }
 
 _NAME = re.compile(r"^(?P<action>[a-z]+)_(?P<sub>\d+)$", re.IGNORECASE)
