@@ -97,7 +97,11 @@ def store(tmp_path_factory):
 
 
 def _config(store: Path, out_dir: Path, name: str, **loss) -> TrainConfig:
-    small = {"dct_mlp": {"num_blocks": 2, "output_frames": 5}, "martinez": {"hidden_size": 16}}.get(
+    small = {
+        "dct_mlp": {"num_blocks": 2, "output_frames": 5},
+        "martinez": {"hidden_size": 16},
+        "sampler": {"hidden": 16, "latent_dim": 4, "future_frames": 5, "dct_coefficients": 5, "train_samples": 2},
+    }.get(
         name, {"hidden_size": 16, "num_layers": 1, "future_frames": 5}
     )
     return TrainConfig.from_dict({

@@ -15,7 +15,7 @@ def register(app: typer.Typer) -> None:
         output: Path = typer.Option(..., "--output", "-o", help="Output .mp4 (input | body + forecast ghost); <stem>.npz of every processed frame beside it."),
         seconds: float = typer.Option(1.0, "--seconds", "-s", help="Forecast horizon in seconds."),
         checkpoint: Path = typer.Option(None, "--checkpoint", "-c", help="Trained checkpoint (default: the bundled one)."),
-        body: str = typer.Option("skeleton", "--body", help="Right panel: skeleton (fast) or mannequin (shaded mesh, 30-60 ms a frame)."),
+        body: str = typer.Option("skeleton", "--body", help="Right panel: skeleton (fast) or mannequin (shaded mesh, slower)."),
         mirror_view: bool = typer.Option(False, "--mirror-view/--no-mirror-view", help="Also run MediaPipe on the mirrored frame (a second thread): fewer front/back mistakes, twice the detector's work."),
         steps: int = typer.Option(6, "--steps", help="Optimiser steps of the causal fit per frame."),
         max_height: int = typer.Option(480, "--max-height", help="Output video height cap in pixels."),

@@ -43,7 +43,6 @@ from shapecast.retarget.core import canonical_smpl_poses, globals_to_locals, loc
 from shapecast.training.checkpoint import load_checkpoint
 from shapecast.training.device import select_device
 
-__all__ = ["Predictor", "RangeCheck", "bundled_checkpoint", "BUNDLED", "RANGE_NLL_THRESHOLD", "RANGE_NLL_RAMP"]
 __all__ = ["Predictor", "RangeCheck", "load_predictor", "baseline_predictor", "bundled_checkpoint", "BUNDLED", "RANGE_NLL_THRESHOLD", "RANGE_NLL_RAMP"]
 _CHECKPOINT_DIR = Path(__file__).resolve().parents[1] / "checkpoints"
 BUNDLED = {"dct_mlp": "dct_mlp_cmu_smpl.pt", "martinez": "martinez_cmu_smpl.pt", "sampler": "sampler_cmu_smpl.pt"}
