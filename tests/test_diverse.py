@@ -226,20 +226,35 @@ def test_h36m_recipe_packs_at_50hz_with_the_dlow_split_and_scores(tmp_path, run_
 # --- the sampler: training, API, CLI, renders ----------------------------------------------------------
 
 
+def _sampler_config(store: Path, out_dir: Path) -> TrainConfig:
+    return TrainConfig.from_dict({
+        "model": {"name": "sampler", **TINY_SAMPLER, "dropout": 0.1},
+        "data": {"store": str(store), "past_frames": 10, "future_frames": 8},
+        "optim": {"iterations": 6, "batch_size": 8, "lr": 1e-3},
+        "eval": {"every": 3, "windows": 8, "future_frames": 8},
+        "run": {"out_dir": str(out_dir), "progress": False, "log_every": 2, "seed": 0},
+    })  # fmt: skip
+
+
 @pytest.fixture(scope="module")
 def sampler_run(tmp_path_factory):
     """A sampler trained a few steps through the trainer on the synthetic smpl72 store."""
     root = tmp_path_factory.mktemp("sampler")
     store = write_synthetic_store(root / "synthetic.h5")
-    cfg = TrainConfig.from_dict({
-        "model": {"name": "sampler", **TINY_SAMPLER},
-        "data": {"store": str(store), "past_frames": 10, "future_frames": 8},
-        "optim": {"iterations": 6, "batch_size": 8, "lr": 1e-3},
-        "eval": {"every": 3, "windows": 8, "future_frames": 8},
-        "run": {"out_dir": str(root / "run"), "progress": False, "log_every": 2, "seed": 0},
-    })  # fmt: skip
-    result = train(cfg)
+    result = train(_sampler_config(store, root / "run"))
     return store, root / "run" / "last.pt", result
+
+
+def test_a_resumed_sampler_run_equals_the_uninterrupted_one(sampler_run, tmp_path):
+    """Its codes and dropout come from torch's generator, which checkpoints keep: resume is exact."""
+    store, ckpt, _ = sampler_run
+    cfg = _sampler_config(store, tmp_path / "split")
+    train(cfg, max_steps=2)
+    train(cfg, resume=True)
+    full, split = torch.load(ckpt, weights_only=True), torch.load(tmp_path / "split" / "last.pt", weights_only=True)
+    assert split["step"] == full["step"] == 6
+    for name, value in full["model"]["state"].items():
+        torch.testing.assert_close(split["model"]["state"][name], value, rtol=0, atol=0, msg=name)
 
 
 def test_the_sampler_trains_through_the_trainer_and_logs_its_terms(sampler_run):
