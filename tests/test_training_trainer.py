@@ -235,12 +235,12 @@ def test_time_budget_stops_on_time_and_the_schedule_reaches_its_end(store, tmp_p
     """optim.minutes: the loop stops within 2% of the budget (a step of this tiny model takes ~5 ms
     of the 6 s; 2% leaves room for a slow step on a loaded machine) and the linear decay, laid over
     the budget, ends near 0 (within the last 5% of the schedule)."""
-    cfg = config(store, tmp_path, optim={"minutes": 0.1, "iterations": 100}, schedule={"kind": "constant_then_linear", "constant_steps": 50},
+    cfg = config(store, tmp_path, optim={"minutes": 0.1, "iterations": 20}, schedule={"kind": "constant_then_linear", "constant_steps": 10},
                  data={"val_split": "none"}, eval={"every": 10**9})  # fmt: skip
     result = train(cfg)
     ckpt = _state(tmp_path / "last.pt")
     assert ckpt["elapsed_s"] == pytest.approx(6.0, rel=0.02)
-    assert result.step == ckpt["step"] > 100  # the steps reached, not the schedule's nominal count
+    assert result.step == ckpt["step"] > 20  # the steps reached, not the schedule's nominal count
     assert ckpt["optimizer"]["param_groups"][0]["lr"] <= 0.1 * 1e-3 + 1e-12
     assert not (tmp_path / "best.pt").exists()  # nothing validated: nothing chosen
     with pytest.raises(InputError, match="minutes"):
