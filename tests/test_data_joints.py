@@ -26,11 +26,12 @@ CMU = REPO.parent / "shared" / "data" / "cmu-li2018"
 CMU_IGNORED = (0, 1, 2, 7, 8, 13, 16, 20, 29, 24, 27, 33, 36)
 
 
-def _rowvec_fk(frame: np.ndarray, parents, offsets: np.ndarray) -> np.ndarray:
-    """One frame of an exp-map file -> (J, 3) joint positions in the offsets' unit, global rotation
-    and translation zeroed, composed as the files are written: p = offset @ R_parent + p_parent."""
+def _rowvec_fk(frame: np.ndarray, parents, offsets: np.ndarray, keep_root_rotation: bool = False) -> np.ndarray:
+    """One frame of an exp-map file -> (J, 3) joint positions in the offsets' unit, translation
+    zeroed (and the global rotation, unless ``keep_root_rotation``), composed as the files are
+    written: p = offset @ R_parent + p_parent."""
     frame = frame.copy()
-    frame[0:6] = 0
+    frame[0 : 3 if keep_root_rotation else 6] = 0
     rot, pos = [None] * len(parents), np.zeros((len(parents), 3))
     for j, p in enumerate(parents):
         r_local = Rotation.from_rotvec(frame[3 + 3 * j : 6 + 3 * j]).as_matrix()

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 import torch
 from scipy.spatial.distance import pdist, squareform
-from scipy.spatial.transform import Rotation
 
 from models_synthetic import write_synthetic_store
 from shapecast.body.skeletons import H36M_DLOW_JOINTS, h36m_skeleton
@@ -32,6 +31,7 @@ from shapecast.evaluation.metrics import average_pairwise_distance_m, best_of_k_
 from shapecast.training.config import TrainConfig
 from shapecast.training.predictor import Predictor
 from shapecast.training.trainer import train
+from test_data_joints import _rowvec_fk
 from test_eval_h36m import _synthetic_sequence
 
 TINY_SAMPLER = dict(hidden=16, encoder_blocks=1, decoder_blocks=1, latent_dim=4, past_coefficients=4, dct_coefficients=4, train_samples=3)
@@ -175,22 +175,6 @@ def test_wrong_rate_is_refused(tmp_path):
 # --- Human3.6M: pack at 50 Hz with the DLow split and score --------------------------------------------
 
 
-def _rowvec_fk_keeping_orientation(frame: np.ndarray) -> np.ndarray:
-    """One exp-map frame -> (32, 3) mm, root translation zeroed, its rotation kept, composed as
-    the files are written: p = offset @ R_parent + p_parent."""
-    skel = h36m_skeleton()
-    offsets = skel.offsets_m * 1000
-    rot, pos = [None] * 32, np.zeros((32, 3))
-    for j, p in enumerate(skel.parents):
-        r_local = Rotation.from_rotvec(frame[3 + 3 * j : 6 + 3 * j]).as_matrix()
-        if p < 0:
-            rot[j], pos[j] = r_local, offsets[j]
-        else:
-            rot[j] = r_local @ rot[p]
-            pos[j] = offsets[j] @ rot[p] + pos[p]
-    return pos
-
-
 def test_h36m_recipe_packs_at_50hz_with_the_dlow_split_and_scores(tmp_path, run_cli):
     rng = np.random.default_rng(0)
     raw = {}
@@ -211,8 +195,10 @@ def test_h36m_recipe_packs_at_50hz_with_the_dlow_split_and_scores(tmp_path, run_
         got = s.features("S9.walking_2")
         x = raw[("S9", "2")]
         assert got.shape == (len(x), 48)  # 50 Hz: every frame of the file
+        skel = h36m_skeleton()
+        offsets_mm = skel.offsets_m * 1000
         for t in (0, 17, len(x) - 1):
-            ref = _rowvec_fk_keeping_orientation(x[t])[list(H36M_DLOW_JOINTS)].reshape(-1)
+            ref = _rowvec_fk(x[t], skel.parents, offsets_mm, keep_root_rotation=True)[list(H36M_DLOW_JOINTS)].reshape(-1)
             np.testing.assert_allclose(got[t], ref, atol=2e-3)
     code, out = run_cli(["evaluate", "-m", "zero_velocity", "-d", store, "--protocol", "diverse_h36m", "-o", tmp_path / "res", "--samples", "3"])
     assert code == 0, out

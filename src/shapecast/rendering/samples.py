@@ -35,6 +35,18 @@ SAMPLES_ALPHA = 0.35
 """Opacity of one sampled future: where a few overlap they read as one likely pose."""
 
 
+def checked_samples(samples: Sequence[MotionBase]) -> list[MotionBase]:
+    """The K sampled futures as a list, refused unless they share representation, length and
+    ``predicted_from`` (what drawing them as one fan needs)."""
+    samples = list(samples)
+    if not samples:
+        raise InputError("no sampled futures to draw")
+    first = samples[0]
+    if any(s.representation != first.representation or s.num_frames != first.num_frames or s.predicted_from != first.predicted_from for s in samples):
+        raise InputError("sampled futures must be motions of one representation, length and predicted_from", first.source or None)
+    return samples
+
+
 def render_samples(
     samples: Sequence[MotionBase],
     out_path: str | Path | None = None,
@@ -49,12 +61,8 @@ def render_samples(
     with None, the frames (N, size, size, 3) uint8. ``options`` (with ``changes``) as for
     ``render_motion``; the layout is always one panel."""
     opts = replace(options or RenderOptions(), **changes)
-    samples = list(samples)
-    if not samples:
-        raise InputError("no sampled futures to draw")
+    samples = checked_samples(samples)
     first = samples[0]
-    if any(s.representation != first.representation or s.num_frames != first.num_frames or s.predicted_from != first.predicted_from for s in samples):
-        raise InputError("sampled futures must be motions of one representation, length and predicted_from", first.source or None)
     if not 0 < alpha <= 1:
         raise InputError(f"alpha must be in (0, 1], got {alpha}")
     path = None if out_path is None else check_output_path(out_path)

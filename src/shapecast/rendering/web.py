@@ -34,7 +34,7 @@ from shapecast.fileio import atomic_path
 from shapecast.rendering.layers import _mannequin
 from shapecast.rendering.options import MODEL_COLOURS, OBSERVED_COLOUR, RenderOptions
 from shapecast.rendering.render import clip_layers
-from shapecast.rendering.samples import SAMPLES_ALPHA
+from shapecast.rendering.samples import SAMPLES_ALPHA, checked_samples
 from shapecast.rendering.scene import BACKGROUND_BOTTOM, BACKGROUND_TOP, FLOOR_DARK, FLOOR_LIGHT
 from shapecast.rendering.timeline import aligned, output_frames
 
@@ -83,12 +83,8 @@ class ViewerPage:
         """K sampled futures of one motion (``render_samples`` takes the same): one translucent
         body each from the first predicted frame on, one opaque body before it."""
         opts = options or RenderOptions()
-        samples = list(samples)
-        if not samples:
-            raise InputError("no sampled futures to show")
+        samples = checked_samples(samples)
         first = samples[0]
-        if any(s.representation != first.representation or s.num_frames != first.num_frames or s.predicted_from != first.predicted_from for s in samples):
-            raise InputError("sampled futures must be motions of one representation, length and predicted_from", first.source or None)
         n_obs = opts.observed_frames if opts.observed_frames is not None else first.predicted_from
         rest = {f"sample {j}": s for j, s in enumerate(samples[1:], start=1)}
         layers, n_obs = clip_layers(first, rest, replace(opts, observed_frames=n_obs))
