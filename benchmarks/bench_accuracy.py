@@ -28,6 +28,7 @@ import yaml
 from shapecast.data.packing import pack
 from shapecast.evaluation.evaluate import evaluate_predictors, load_eval_data
 from shapecast.evaluation.protocols import get_protocol
+from shapecast.fileio import atomic_path
 from shapecast.training.predictor import baseline_predictor
 from shapecast.fileio import atomic_write_text
 from shapecast.training.checkpoint import load_checkpoint
@@ -75,10 +76,9 @@ def _plot(path: Path, rows: dict[str, dict[float, float]], horizons: list[float]
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp)
     plt.close(fig)
-    tmp.replace(path)
 
 
 def main() -> None:
