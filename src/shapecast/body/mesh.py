@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from functools import lru_cache
 from pathlib import Path
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -25,7 +26,7 @@ import torch
 
 from shapecast.errors import InputError
 
-__all__ = ["MannequinBody", "SmplBody", "skeleton_mesh", "cluster_faces", "vertex_normals", "SMPL_DIR_ENV"]
+__all__ = ["MannequinBody", "SkinWeights", "SmplBody", "skeleton_mesh", "cluster_faces", "vertex_normals", "SMPL_DIR_ENV"]
 
 SMPL_DIR_ENV = "SHAPECAST_SMPL_DIR"
 
@@ -45,6 +46,16 @@ def _mannequin(betas: tuple[float, ...]):
     from mannequin import Mannequin
 
     return Mannequin("wooden", shape=np.asarray(betas, np.float32))
+
+
+class SkinWeights(NamedTuple):
+    """Linear-blend skinning data: rest (V, 3) vertices; vertex v follows joints
+    ``joint[ptr[v]:ptr[v + 1]]`` with weights ``weight[ptr[v]:ptr[v + 1]]``."""
+
+    rest: np.ndarray
+    ptr: np.ndarray
+    joint: np.ndarray
+    weight: np.ndarray
 
 
 class MannequinBody:
@@ -78,6 +89,17 @@ class MannequinBody:
     @property
     def num_vertices(self) -> int:
         return self._rest.shape[0]
+
+    @property
+    def skin(self) -> SkinWeights:
+        """The skinning data (for a skinning of its own, as the browser viewer's): rest vertices
+        (V, 3) float32 and each vertex's joints and weights as lists (CSR: ptr (V + 1,), joint, weight)."""
+        return SkinWeights(self._rest.cpu().numpy(), self._ptr, self._joint, self._joint_weight)
+
+    def skin_affine(self, poses: np.ndarray, trans: np.ndarray) -> np.ndarray:
+        """poses: (T, 24, 3), trans: (T, 3) -> (T, J, 3, 4) float32: the transform taking each joint's
+        skin from its bind pose to the posed world; vertex v is sum_k weight_k affine[joint_k] (rest_v, 1)."""
+        return self._affine(poses, trans).cpu().numpy()
 
     def joint_transforms(self, poses: np.ndarray, trans: np.ndarray) -> np.ndarray:
         """poses: (T, 24, 3) SMPL axis-angle, trans: (T, 3) -> (T, 54, 4, 4) mannequin joint transforms.

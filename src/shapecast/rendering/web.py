@@ -121,19 +121,13 @@ class ViewerPage:
     def _skinned(self, motion: Motion, idx: np.ndarray) -> dict:
         """The mannequin of the motion's betas, skinned in the browser as ``MannequinBody`` skins it."""
         body = _mannequin(tuple(np.asarray(motion.betas, np.float32).reshape(-1).tolist()), "cpu")[0]
-        g = body.joint_transforms(motion.poses[idx], motion.trans[idx]).astype(np.float64)  # (T, J, 4, 4)
-        rot = g[..., :3, :3]
-        # The bind position folded into the translation, as MannequinBody does: R (s - b) + t = R s + (t - R b).
-        shift = g[..., :3, 3] - np.einsum("tjab,jb->tja", rot, body._bind.cpu().numpy())
-        affine = np.concatenate([rot, shift[..., None]], axis=-1).astype(np.float32)  # (T, J, 3, 4)
-        weights = body._weights.cpu().numpy()  # (V, J) dense skin weights
-        rows, joints = np.nonzero(weights)
-        ptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=len(weights)))]).astype(np.uint32)
+        affine = body.skin_affine(motion.poses[idx], motion.trans[idx])  # (T, J, 3, 4)
+        skin = body.skin
         mesh = {
-            "kind": "skinned", "faces": self._ref(_index_array(body.faces.cpu().numpy(), len(weights))),
-            "rest": self._ref(body._rest.cpu().numpy().astype(np.float32)), "ptr": self._ref(ptr),
-            "joint": self._ref(joints.astype(np.uint8 if weights.shape[1] <= 256 else np.uint16)),
-            "weight": self._ref(weights[rows, joints].astype(np.float32)),
+            "kind": "skinned", "faces": self._ref(_index_array(body.faces.cpu().numpy(), body.num_vertices)),
+            "rest": self._ref(skin.rest.astype(np.float32)), "ptr": self._ref(skin.ptr.astype(np.uint32)),
+            "joint": self._ref(skin.joint.astype(np.uint8 if affine.shape[1] <= 256 else np.uint16)),
+            "weight": self._ref(skin.weight.astype(np.float32)),
         }  # fmt: skip
         return {"mesh": mesh, "affine": self._ref(affine.reshape(len(idx), -1, 12))}
 
