@@ -1,11 +1,12 @@
 """Speed of ``shapecast live`` and of the streaming API, on this machine.
 
-    .venv/bin/python benchmarks/bench_live.py [--input ../shared/data/video/pose_1.mp4] [--repeats 1] [--bodies skeleton] [--views 1,2] [--json out.json]
+    .venv/bin/python benchmarks/bench_live.py [--input ../shared/data/video/pose_1.mp4] [--repeats 1] [--bodies skeleton] [--views 1,2] [--ahead 0,1] [--json out.json]
 
 1. The live pipeline (``run_live``: reader thread, MediaPipe, causal fit, streaming forecast,
    drawing, encoding) on the input played in real time, as if a camera: frames processed per second
    of the run, frames dropped, and the latency from a frame's arrival to its forecast (median, p95;
-   target p95 <= 100 ms).
+   target p95 <= 100 ms); ``--ahead``: the next frame's landmarks found on a thread while this one
+   is fitted (1, the default of ``shapecast live``) or each frame's in turn (0, ``--no-detect-ahead``).
 2. The streaming API alone (``Forecaster``) on a bundled test clip streamed at 30 fps into each
    bundled model (25 fps): the cost of one ``push`` and of ``push`` + ``forecast(25)`` per frame
    (median, p95; target median <= 1 ms), after the buffer is full.
@@ -28,7 +29,7 @@ import torch
 DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "data" / "video" / "pose_1.mp4"
 
 
-def live_rows(path: Path, bodies: list[str], views: list[int], repeats: int) -> list[dict]:
+def live_rows(path: Path, bodies: list[str], views: list[int], repeats: int, ahead: list[int] = (1,)) -> list[dict]:
     from shapecast.tasks.live import LiveConfig, run_live
 
     rows = []
@@ -37,7 +38,9 @@ def live_rows(path: Path, bodies: list[str], views: list[int], repeats: int) -> 
         for body in bodies:
             for n_views in views:
                 for _ in range(repeats):
-                    rows.append(_live_row(run_live(path, out, LiveConfig(body=body, mirror_view=n_views == 2)), body, n_views))
+                    for a in ahead:  # interleaved: each pair sees the same load
+                        res = run_live(path, out, LiveConfig(body=body, mirror_view=n_views == 2, detect_ahead=bool(a)))
+                        rows.append({**_live_row(res, body, n_views), "ahead": a})
     return rows
 
 
@@ -50,7 +53,7 @@ def _live_row(res, body: str, views: int) -> dict:
     }  # fmt: skip
 
 
-def stream_rows(frames: int, progress) -> list[dict]:
+def stream_rows(frames: int, progress, backends: list[str]) -> list[dict]:
     from shapecast import Forecaster
     from shapecast.data.resample import resample
     from shapecast.data.store import Store
@@ -62,11 +65,11 @@ def stream_rows(frames: int, progress) -> list[dict]:
         clip = resample(store.motion(name), 30.0)
     rows = []
     torch.set_num_threads(1)
-    for model in ("dct_mlp", "martinez"):
+    for model, backend in [(m, b) for m in ("dct_mlp", "martinez") for b in backends]:
         predictor = Predictor.load(bundled_checkpoint(model), device="cpu")
-        f = Forecaster(predictor, input_fps=clip.fps)
+        f = Forecaster(predictor, input_fps=clip.fps, backend=backend)
         push_ms, both_ms = [], []
-        task = progress.add_task(f"stream {model}", total=frames)
+        task = progress.add_task(f"stream {model} {backend}", total=frames)
         for k in range(frames):
             i = k % clip.num_frames
             t0 = time.perf_counter()
@@ -78,8 +81,9 @@ def stream_rows(frames: int, progress) -> list[dict]:
                 both_ms.append(1000 * (time.perf_counter() - t0))
             progress.advance(task)
         rows.append({
-            "model": model, "frames": len(both_ms), "push_median_ms": float(np.median(push_ms)),
+            "model": model, "backend": backend, "frames": len(both_ms), "push_median_ms": float(np.median(push_ms)),
             "push_forecast_median_ms": float(np.median(both_ms)), "push_forecast_p95_ms": float(np.percentile(both_ms, 95)),
+            "export_s": sum(getattr(f.network, "export_s", {}).values()),  # onnx: the first forecast exports the network
         })  # fmt: skip
     return rows
 
@@ -90,39 +94,28 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--bodies", default="skeleton", help="right panels to run live with: skeleton, mannequin or both (comma-separated)")
     ap.add_argument("--views", default="1,2", help="MediaPipe views to run live with: 1 (the default of shapecast live), 2 (--mirror-view) or both")
+    ap.add_argument("--ahead", default="0,1", help="live with the next frame's landmarks found on a thread: 1 (--detect-ahead, the default of shapecast live), 0 (in turn) or both")
     ap.add_argument("--stream-frames", type=int, default=600, help="frames pushed per model for the streaming API's cost")
+    ap.add_argument("--stream-only", action="store_true", help="only the streaming API's cost (no live run, no video needed)")
+    ap.add_argument("--backends", default="torch,onnx", help="Forecaster network backends to time: torch, onnx or both")
     ap.add_argument("--json", type=Path, default=None, help="also write the numbers here")
     args = ap.parse_args()
     from rich.console import Console
     from rich.table import Table
 
     from shapecast.progress import progress_bar
-    from shapecast.video.frames import probe_video
 
-    if not args.input.is_file():
-        print(f"input video not found: {args.input}", file=sys.stderr)
-        return 2
-    info = probe_video(args.input)
     console = Console(width=160)
     machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus, torch {torch.__version__}"
-    live = live_rows(args.input, args.bodies.split(","), [int(v) for v in args.views.split(",")], args.repeats)
-    table = Table(title=f"shapecast live on {args.input.name} ({info.width}x{info.height}, {info.fps:g} fps) played in real time; {machine}")
-    stages = ("detect", "fit", "forecast", "output")
-    for col in ("right panel", "views", "source frames", "processed", "dropped", "frames/s", "latency median ms", "latency p95 ms (<= 100)", *(f"{s} ms" for s in stages)):
-        table.add_column(col, justify="right")
-    for r in live:
-        table.add_row(
-            r["body"], str(r["views"]), str(r["read"]), str(r["processed"]), str(r["dropped"]), f"{r['frames_per_s']:.1f}", f"{r['latency_median_ms']:.0f}",
-            f"{r['latency_p95_ms']:.0f}", *(f"{r['stage_median_ms'][s]:.0f}" for s in stages),
-        )  # fmt: skip
-    console.print(table)
+    live = [] if args.stream_only else _live_table(args, console, machine)
     with progress_bar(console=console) as progress:
-        stream = stream_rows(args.stream_frames, progress)
+        stream = stream_rows(args.stream_frames, progress, args.backends.split(","))
     table = Table(title="streaming API: one 30 fps frame into a 25 fps bundled model (Forecaster.push, then forecast(25)), torch 1 thread")
-    for col in ("model", "frames", "push median ms", "push + forecast median ms (<= 1)", "push + forecast p95 ms"):
+    for col in ("model", "backend", "frames", "push median ms", "push + forecast median ms (<= 1)", "push + forecast p95 ms", "onnx export s"):
         table.add_column(col, justify="right")
     for r in stream:
-        table.add_row(r["model"], str(r["frames"]), f"{r['push_median_ms']:.3f}", f"{r['push_forecast_median_ms']:.2f}", f"{r['push_forecast_p95_ms']:.2f}")
+        table.add_row(r["model"], r["backend"], str(r["frames"]), f"{r['push_median_ms']:.3f}", f"{r['push_forecast_median_ms']:.2f}",
+                      f"{r['push_forecast_p95_ms']:.2f}", f"{r['export_s']:.1f}")  # fmt: skip
     console.print(table)
     console.print(f"command: {' '.join(sys.argv)}; OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}; load average {os.getloadavg()[0]:.1f}")
     if args.json is not None:
@@ -130,6 +123,29 @@ def main() -> int:
 
         atomic_write_text(args.json, json.dumps({"command": " ".join(sys.argv), "machine": machine, "live": live, "stream": stream}, indent=1))
     return 0
+
+
+def _live_table(args, console, machine: str) -> list[dict]:
+    from rich.table import Table
+
+    from shapecast.video.frames import probe_video
+
+    if not args.input.is_file():
+        print(f"input video not found: {args.input}", file=sys.stderr)
+        raise SystemExit(2)
+    info = probe_video(args.input)
+    live = live_rows(args.input, args.bodies.split(","), [int(v) for v in args.views.split(",")], args.repeats, [int(v) for v in args.ahead.split(",")])
+    table = Table(title=f"shapecast live on {args.input.name} ({info.width}x{info.height}, {info.fps:g} fps) played in real time; {machine}")
+    stages = ("wait", "detect", "fit", "forecast", "output")
+    for col in ("right panel", "views", "ahead", "source frames", "processed", "dropped", "frames/s", "latency median ms", "latency p95 ms (<= 100)", *(f"{s} ms" for s in stages)):
+        table.add_column(col, justify="right")
+    for r in live:
+        table.add_row(
+            r["body"], str(r["views"]), str(r["ahead"]), str(r["read"]), str(r["processed"]), str(r["dropped"]), f"{r['frames_per_s']:.1f}", f"{r['latency_median_ms']:.0f}",
+            f"{r['latency_p95_ms']:.0f}", *(f"{r['stage_median_ms'][s]:.0f}" for s in stages),
+        )  # fmt: skip
+    console.print(table)
+    return live
 
 
 if __name__ == "__main__":

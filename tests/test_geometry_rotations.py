@@ -131,3 +131,23 @@ def test_slerp_matches_scipy():
     # identical endpoints: no NaN, stays put
     same = rot.rotvec_slerp(r0, r0, torch.tensor(t))
     torch.testing.assert_close(same, r0)
+
+
+def test_numpy_conversions_equal_scipy_including_near_zero_and_near_pi():
+    from shapecast.geometry import rotations_numpy as rn
+
+    rng = np.random.default_rng(3)
+    axes = rng.normal(size=(400, 3))
+    axes /= np.linalg.norm(axes, axis=-1, keepdims=True)
+    angles = np.concatenate([rng.uniform(0, np.pi, 300), [0.0, 1e-9, 1e-7, 1e-5], np.pi - np.logspace(-9, -1, 96)])
+    rv = (axes * angles[:, None]).reshape(20, 20, 3)  # leading dimensions kept
+    m = rn.rotvec_to_rotmat(rv)
+    np.testing.assert_allclose(m.reshape(-1, 3, 3), Rotation.from_rotvec(rv.reshape(-1, 3)).as_matrix(), atol=1e-12)
+    back = rn.rotmat_to_rotvec(m)
+    # Near pi the sign of the axis is a free choice: compare as rotations.
+    np.testing.assert_allclose(rn.rotvec_to_rotmat(back), m, atol=1e-9)
+    np.testing.assert_allclose(back.reshape(-1, 3)[:304], rv.reshape(-1, 3)[:304], atol=1e-9)
+    a, b = rng.normal(size=(2, 50, 3))
+    r = rn.shortest_arc(a, b)
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", r, rn.unit(a)), rn.unit(b), atol=1e-12)
+    np.testing.assert_allclose(np.einsum("nij,nkj->nik", r, r), np.broadcast_to(np.eye(3), (50, 3, 3)), atol=1e-12)

@@ -114,17 +114,58 @@ def test_the_buffer_and_the_model_input_stay_the_same_size(walk, monkeypatch):
     predictor = Predictor.load(bundled_checkpoint("dct_mlp"), device="cpu")
     f = Forecaster(predictor, input_fps=25.0)
     buffer = f._buf
+    terms = dict(f._fast.terms)
     seen = []
-    real = predictor.predict_features
-    monkeypatch.setattr(predictor, "predict_features", lambda past, frames, action=None: seen.append(past.shape) or real(past, frames, action))
+    real = predictor.model.forward
+    monkeypatch.setattr(predictor.model, "forward", lambda past, frames, action=None: seen.append(tuple(past.shape)) or real(past, frames, action))
     for k in range(1200):  # 48 s of stream
         i = k % walk.num_frames
         f.push(walk.poses[i], trans=walk.trans[i])
         if k in (60, 1199):
             f.forecast(5)
     assert f._buf is buffer and buffer.shape == (2 * f.capacity, 75)
-    assert seen == [(f.capacity, 72), (f.capacity, 72)]
+    assert all(f._fast.terms[k] is v and len(v) == 2 * f.capacity for k, v in terms.items())  # the per-frame terms too
+    assert seen == [(1, f.capacity, 72), (1, f.capacity, 72)]
     assert f.forecast(5) is f.forecast(5) and len(seen) == 2  # no new frame: the forecast is not recomputed
+
+
+def test_the_per_frame_terms_give_the_exact_paths_numbers(predictor, walk, monkeypatch):
+    """The fast path (per-frame terms, numpy) against predict_features (ForecastSteps, torch) on the
+    same windows, also right after a restart and with the range check flagged (the exact path's blend)."""
+    f = Forecaster(predictor, input_fps=walk.fps, max_gap_s=0.1)
+    _stream(f, walk, frames=range(0, 70))
+    f.forecast(25)
+    assert f._fast.done == 70  # terms are made at the forecast, of the frames that came since the last one
+    _stream(f, walk, times=np.arange(walk.num_frames) / walk.fps + 5.0, frames=range(70, 130))  # 5 s gap: a new segment
+    assert f.resets == 1 and f._fast.done == 0
+    out = f.forecast(25)
+    assert f._fast.done == 60
+    ref = predictor.predict_features(f.window()[:, :72].copy(), 25)
+    np.testing.assert_allclose(out.poses[out.predicted_from :].reshape(25, 72), ref, atol=ATOL)
+    assert predictor.last_range_check is not None and not predictor.last_range_check.flagged.any()
+    shuffled = walk.poses.copy()
+    shuffled[:, 1:22] = shuffled[:, [*range(2, 22), 1]]  # out of the prior's range: flagged, blended
+    g = Forecaster(predictor, input_fps=walk.fps)
+    for i in range(60):
+        g.push(shuffled[i], trans=walk.trans[i])
+    with pytest.warns(UserWarning, match="outside the pose prior"):
+        out = g.forecast(25)
+    with pytest.warns(UserWarning):
+        ref = predictor.predict_features(g.window()[:, :72].copy(), 25)
+    np.testing.assert_allclose(out.poses[out.predicted_from :].reshape(25, 72), ref, atol=ATOL)
+
+
+def test_the_onnx_backend_equals_torch(walk):
+    """backend="onnx" (the network alone through onnxruntime) against the exact torch backend."""
+    predictor = Predictor.load(bundled_checkpoint("dct_mlp"), device="cpu")
+    fast, exact = Forecaster(predictor, input_fps=walk.fps, backend="onnx"), Forecaster(predictor, input_fps=walk.fps)
+    for f in (fast, exact):
+        _stream(f, walk, frames=range(60))
+    a, b = fast.forecast(10), exact.forecast(10)
+    np.testing.assert_allclose(a.poses, b.poses, atol=1e-4)
+    assert fast.network.export_s.keys() == {10}
+    with pytest.raises(InputError, match="backend"):
+        Forecaster(predictor, backend="tensorrt")
 
 
 def test_feature_and_joint_position_streams_match_batch():
@@ -165,6 +206,31 @@ def clip():
     betas[0] = 0.8
     lm, joints = _landmarks(poses, betas)
     return poses, betas, lm, joints
+
+
+def test_the_causal_fits_kinematics_equal_geometrys():
+    """The one-frame fit's lean rotation matrices and forward kinematics against geometry's
+    Rodrigues (roma) and depth-by-depth forward kinematics: values and gradients."""
+    from shapecast.body.smpl import SMPL_PARENTS, smpl_rest_joints_m
+    from shapecast.geometry.rotations import rotvec_to_rotmat
+    from shapecast.geometry.skeleton import forward_kinematics
+    from shapecast.video.causal_fit import _JumpingFK, _rotmats
+    from shapecast.video.fit import smpl_offsets
+
+    rotvec = torch.as_tensor(np.random.default_rng(0).normal(0, 1.0, (2, 24, 3)), dtype=torch.float32)
+    rotvec[0, :4] = 0.0  # rest joints (the fit's warm start) ...
+    rotvec[1, 5] *= 3.0 / rotvec[1, 5].norm()  # ... and one near pi
+    offsets = smpl_offsets(smpl_rest_joints_m(torch.zeros(10)).float())
+    weights = torch.randn(2, 24, 3)
+    results = []
+    for rot_fn, fk in ((rotvec_to_rotmat, lambda r, o: forward_kinematics(r, o, SMPL_PARENTS)), (_rotmats, _JumpingFK(SMPL_PARENTS, torch.device("cpu")))):
+        r = rotvec.clone().requires_grad_(True)
+        rotmats = rot_fn(r)
+        glob, pos = fk(rotmats, offsets)
+        (grad,) = torch.autograd.grad((pos * weights).sum() + (glob * weights[..., None]).sum(), r)
+        results.append((rotmats.detach(), glob.detach(), pos.detach(), grad))
+    for want, got in zip(*results):
+        torch.testing.assert_close(got, want, atol=2e-5, rtol=1e-5)
 
 
 def test_causal_fit_uses_past_frames_only_and_tracks_the_body(clip):
@@ -219,6 +285,34 @@ def test_the_queue_stays_bounded_when_the_consumer_is_slower():
     assert taken == sorted(taken) and taken[-1] == 59  # always the newest frames, never a backlog
 
 
+def test_landmarks_are_found_one_frame_ahead_never_more():
+    from shapecast.tasks.live import _DetectAhead
+
+    state = {"calls": 0, "taken": 0, "busy": False, "overlapped": 0, "ahead": 0}
+
+    def detector(image):
+        state["calls"] += 1
+        state["ahead"] = max(state["ahead"], state["calls"] - state["taken"])
+        state["overlapped"] += state["busy"]
+        time.sleep(0.01)
+        return int(image[0, 0, 0]) * 256 + int(image[0, 0, 1]), None
+
+    src = FrameSource(_frames(12), 32, 32, fps=30.0, realtime=False, queue_size=1000)
+    seen = []
+    with src:
+        ahead = _DetectAhead(src, detector, 2.0)
+        while (item := ahead.next()) is not None:
+            state["taken"] += 1
+            state["busy"] = True  # the consumer fits, forecasts and draws this frame
+            seen.append((item[0].index, item[1]))
+            time.sleep(0.02)
+            state["busy"] = False
+        ahead.close()
+    assert seen == [(i, i) for i in range(12)]  # every frame, in order, with its own landmarks
+    assert state["ahead"] == 1  # never a second detection before the consumer took the first
+    assert state["overlapped"] >= 6  # the next frame's detection ran while this one was processed (11 at best)
+
+
 class _FakeDetector:
     """Landmarks of a known synthetic body for the frame whose index the image spells."""
 
@@ -253,9 +347,10 @@ def _complete(out, processed: int) -> dict:
     return npz
 
 
-def test_a_source_that_ends_stalls_or_breaks_leaves_complete_files(tmp_path, clip):
+@pytest.mark.parametrize("ahead", [False, True])
+def test_a_source_that_ends_stalls_or_breaks_leaves_complete_files(tmp_path, clip, ahead):
     lm = clip[2]
-    ended, out = _live(tmp_path, _frames(12), _FakeDetector(lm))
+    ended, out = _live(tmp_path, _frames(12), _FakeDetector(lm), detect_ahead=ahead)
     assert ended.end_reason == "source ended after 12 frames" and ended.processed == 12
     assert str(_complete(out, 12)["end_reason"]) == ended.end_reason
 
@@ -265,7 +360,7 @@ def test_a_source_that_ends_stalls_or_breaks_leaves_complete_files(tmp_path, cli
         yield from _frames(6)
         release.wait(10)  # a camera that stops sending
 
-    stalled, out = _live(tmp_path, stalling(), _FakeDetector(lm))
+    stalled, out = _live(tmp_path, stalling(), _FakeDetector(lm), detect_ahead=ahead)
     release.set()
     assert stalled.end_reason.startswith("source stalled: no frame for 0.5 s") and stalled.processed == 6
     _complete(out, 6)
@@ -274,11 +369,11 @@ def test_a_source_that_ends_stalls_or_breaks_leaves_complete_files(tmp_path, cli
         yield from _frames(7)
         yield np.zeros((31, 32, 3), np.uint8)
 
-    broken, out = _live(tmp_path, corrupt(), _FakeDetector(lm))
+    broken, out = _live(tmp_path, corrupt(), _FakeDetector(lm), detect_ahead=ahead)
     assert broken.end_reason.startswith("frame 7 is corrupt") and broken.processed == 7
     _complete(out, 7)
 
-    interrupted, out = _live(tmp_path, _frames(30), _FakeDetector(lm, interrupt_at=9))
+    interrupted, out = _live(tmp_path, _frames(30), _FakeDetector(lm, interrupt_at=9), detect_ahead=ahead)
     assert interrupted.end_reason == "interrupted (Ctrl-C)" and interrupted.processed == 8
     _complete(out, 8)
 

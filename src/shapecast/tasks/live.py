@@ -3,10 +3,12 @@ source (a video file played at its own frame rate, a camera, a stream URL).
 
 Per frame the consumer can keep up with (``video.live_source`` drops the others and counts them):
 MediaPipe in video mode (``FrameDetector``; with ``mirror_view`` the mirror image on a second
-thread), the causal fit (``StreamFit``: views combined, labels repaired, body fitted from past
-frames only), the streaming forecast (``training.stream.Forecaster``; inputs brought into the
-model's training range as ``shapecast video`` does), then the output frame: the input beside the
-fitted body and, as a ghost, its forecast ``seconds`` ahead. The latency of a frame is the time
+thread; with ``detect_ahead``, on a thread of its own for the next frame while this one is
+fitted, forecast and drawn: ``_DetectAhead``), the causal fit (``StreamFit``: views combined,
+labels repaired, body fitted from past frames only), the streaming forecast
+(``training.stream.Forecaster``; inputs brought into the model's training range as ``shapecast
+video`` does), then the output frame: the input beside the fitted body and, as a ghost, its
+forecast ``seconds`` ahead. The latency of a frame is the time
 from its arrival (the reader publishing it) to its forecast.
 
 Outputs, written atomically when the run ends (the source ended, stalled, sent a corrupt frame, or
@@ -48,7 +50,8 @@ class LiveConfig:
     """Everything that decides the result (saved into the ``.npz`` as JSON). stall_timeout_s: a
     source silent this long ends the run; queue_size: frames the reader keeps for the consumer;
     realtime: pace the source by its timestamps (None: files and URLs with a duration);
-    max_seconds: stop after this much of the source (None: at its end)."""
+    max_seconds: stop after this much of the source (None: at its end); detect_ahead: find the next
+    frame's landmarks on a thread while this frame is fitted, forecast and drawn (``_DetectAhead``)."""
 
     seconds: float = 1.0
     checkpoint: str | None = None
@@ -59,6 +62,7 @@ class LiveConfig:
     queue_size: int = 1
     realtime: bool | None = None
     max_seconds: float | None = None
+    detect_ahead: bool = True  # with a core free: ~45% more frames/s at the same latency (docs/live.md)
     seed: int = 0
     fit: CausalFitConfig = field(default_factory=CausalFitConfig)
 
@@ -73,7 +77,8 @@ class LiveResult:
     forecast_trans (N, F, 3) at ``forecast_fps`` (NaN where no forecast yet), forecast_from_s (N,)
     the time the forecast continues from; read / dropped: source frames published / never
     processed; end_reason; wall_s; stage_ms: per stage (detect, fit, forecast, output) the median
-    ms per processed frame; notes."""
+    ms per processed frame, and "wait": the rest of a frame's latency (from its arrival to its
+    detection, and to its fit when detected ahead); notes."""
 
     index: np.ndarray
     t_s: np.ndarray
@@ -180,6 +185,85 @@ class _Writer:
         self._out.close()
         if self._failed:
             raise self._failed[0]
+
+
+class _DetectAhead:
+    """Landmarks found one frame ahead on a thread of their own: while the consumer fits, forecasts
+    and draws frame n, the thread takes the source's newest frame and runs the detector on it.
+    Queues of one each way: the thread takes a frame only once the consumer has taken the previous
+    result, so a detection never waits behind another and none is made for nothing. Just in time:
+    when the consumer's work on a frame takes longer than a detection, the thread waits out the
+    difference (running averages of both) before taking the frame, so the frame is as fresh as
+    when detected in turn and its result does not sit waiting. ``next()`` -> (frame, direct,
+    mirrored, detect seconds) or None at the source's end; the thread's errors (a KeyboardInterrupt
+    too) are raised there. ``close()`` stops and joins the thread."""
+
+    SMOOTHING = 0.8  # weight of the past in the running averages
+
+    def __init__(self, src: FrameSource, detector: "Detector", timeout_s: float):
+        self._src, self._detector, self._timeout_s = src, detector, timeout_s
+        self._results: queue.Queue = queue.Queue(maxsize=1)
+        self._wanted = threading.Semaphore(1)  # released when the consumer takes a result
+        self._stop = threading.Event()
+        self._detect_s = self._consume_s = 0.0  # running averages: one detection, the consumer's work on a frame
+        self._taken_at: float | None = None
+        self._thread = threading.Thread(target=self._run, name="shapecast-live-detector", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            self._wanted.acquire()
+            if self._stop.is_set() or self._stop.wait(max(0.0, self._consume_s - self._detect_s)):
+                return
+            try:
+                frame = self._src.get(self._timeout_s)
+                if frame is None:
+                    self._results.put(None)
+                    return
+                t0 = time.perf_counter()
+                direct, mirrored = self._detector(frame.image)
+                detect_s = time.perf_counter() - t0
+                self._detect_s = detect_s if not self._detect_s else self.SMOOTHING * self._detect_s + (1 - self.SMOOTHING) * detect_s
+                self._results.put((frame, direct, mirrored, detect_s))
+            except BaseException as e:  # noqa: BLE001 - raised again in the consumer's thread
+                self._results.put(e)
+                return
+
+    def next(self) -> tuple[LiveFrame, Landmarks, Landmarks | None, float] | None:
+        if self._taken_at is not None:  # the consumer's work on the frame it took last
+            consume_s = time.perf_counter() - self._taken_at
+            self._consume_s = consume_s if not self._consume_s else self.SMOOTHING * self._consume_s + (1 - self.SMOOTHING) * consume_s
+        item = self._results.get()
+        if isinstance(item, BaseException):
+            raise item
+        if item is not None:
+            self._taken_at = time.perf_counter()
+            self._wanted.release()  # the next frame's detection runs while this one is processed
+        return item
+
+    def close(self) -> None:
+        self._stop.set()
+        self._wanted.release()
+        self._src.close()  # a wait for the next frame returns at once
+        self._thread.join()
+
+
+class _InOrder:
+    """The same interface without a thread: each frame detected when the consumer asks for it."""
+
+    def __init__(self, src: FrameSource, detector: "Detector", timeout_s: float):
+        self._src, self._detector, self._timeout_s = src, detector, timeout_s
+
+    def next(self) -> tuple[LiveFrame, Landmarks, Landmarks | None, float] | None:
+        frame = self._src.get(self._timeout_s)
+        if frame is None:
+            return None
+        t0 = time.perf_counter()
+        direct, mirrored = self._detector(frame.image)
+        return frame, direct, mirrored, time.perf_counter() - t0
+
+    def close(self) -> None:
+        pass
 
 
 class _Recorder:
@@ -294,22 +378,22 @@ def _run(src: FrameSource, out_path: Path, cfg: LiveConfig, predictor, detector:
     forecaster = Forecaster(predictor, max_gap_s=cfg.fit.fit.max_gap_s, pad=True)
     rec = _Recorder(horizon)
     max_frames = None if cfg.max_seconds is None else max(1, int(round(cfg.max_seconds * src.fps)))
-    stages: list[tuple[float, float, float, float]] = []  # seconds per frame: detect, fit, forecast, output
+    stages: list[tuple[float, ...]] = []  # seconds per frame: detect, fit, forecast, output, wait
     end_reason = ""
     start = time.perf_counter()
     with atomic_path(out_path, suffix=".mp4") as tmp, src:
         size = (left_w + height - (left_w + height) % 2, height)
         writer = None  # opened with the first frame (an encoder given none complains)
         last_out, last_index = None, -1
+        detections = (_DetectAhead if cfg.detect_ahead else _InOrder)(src, detector, cfg.stall_timeout_s)
         try:
             while True:
                 try:
-                    frame = src.get(cfg.stall_timeout_s)
-                    if frame is None:
+                    item = detections.next()
+                    if item is None:
                         end_reason = src.end_reason
                         break
-                    t0 = time.perf_counter()
-                    direct, mirrored = detector(frame.image)
+                    frame, direct, mirrored, detect_s = item
                     t1 = time.perf_counter()
                     fit = stream.step(direct, mirrored, frame.index)
                     t2 = time.perf_counter()
@@ -329,7 +413,8 @@ def _run(src: FrameSource, out_path: Path, cfg: LiveConfig, predictor, detector:
                             writer.send(last_out)  # the frames dropped since the last one: hold it, in real time
                     writer.send(out)
                     last_out, last_index = out, frame.index
-                    stages.append((t1 - t0, t2 - t1, t3 - t2, time.perf_counter() - t3))
+                    # wait: the rest of the latency, before and (detecting ahead) after the detection
+                    stages.append((detect_s, t2 - t1, t3 - t2, time.perf_counter() - t3, latency_ms / 1000 - detect_s - (t3 - t1)))
                     if on_frame is not None:
                         on_frame(len(rec.rows["index"]), src.dropped)
                     if max_frames is not None and frame.index + 1 >= max_frames:
@@ -339,6 +424,7 @@ def _run(src: FrameSource, out_path: Path, cfg: LiveConfig, predictor, detector:
                     end_reason = "interrupted (Ctrl-C)"
                     break
         finally:
+            detections.close()  # before the detector's graphs are closed (run_live)
             if writer is not None:
                 writer.close()
         wall_s = time.perf_counter() - start
@@ -352,7 +438,7 @@ def _run(src: FrameSource, out_path: Path, cfg: LiveConfig, predictor, detector:
         # hand at a Ctrl-C).
         result = LiveResult(**arrays, forecast_fps=predictor.fps, fps=src.fps, read=src.read, dropped=src.read - len(arrays["index"]),
                             end_reason=end_reason, wall_s=wall_s, notes=[], predictor=repr(predictor),
-                            stage_ms=dict(zip(("detect", "fit", "forecast", "output"), (1000 * np.median(stages, axis=0)).tolist())))  # fmt: skip
+                            stage_ms=dict(zip(("detect", "fit", "forecast", "output", "wait"), (1000 * np.median(stages, axis=0)).tolist())))  # fmt: skip
         save_live_npz(result, out_path.with_suffix(".npz"), cfg)
     return result
 

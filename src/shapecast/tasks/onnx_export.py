@@ -3,7 +3,8 @@
     export_onnx("runs/x/best.pt", "model.onnx", frames=25)   # or export_predictor(Predictor, ...)
     OnnxForecaster("model.onnx").predict(past)                # (B, past_frames, D) raw -> (B, frames, D) raw
 
-The graph is ``Predictor.predict_features`` on exactly ``past_frames`` observed frames. Input
+The graph is ``Predictor.predict_features`` on exactly ``past_frames`` observed frames (its
+``ForecastSteps``, the same module). Input
 ``past`` (B, past_frames, D) float32 in the representation's raw units (smpl72: axis-angle,
 radians), plus ``action`` (B, A) float32 one-hot for a model trained with action labels (a row of
 zeros: no action). Output ``forecast`` (B, frames, D) float32 raw; with the range check also
@@ -22,13 +23,11 @@ run atan2 in float64 (``_atan2``).
 
 from __future__ import annotations
 
-import logging
 import math
 import warnings
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator, Sequence
+from typing import Sequence
 
 import numpy as np
 import torch
@@ -36,24 +35,14 @@ from torch import nn
 
 from shapecast._version import __version__
 from shapecast.body.smpl import smpl_skeleton
-from shapecast.data.augment import canonical_yaw, rotate_yaw
 from shapecast.errors import InputError
 from shapecast.fileio import atomic_path
 from shapecast.progress import progress_bar
-from shapecast.retarget.core import canonical_smpl_poses
-from shapecast.training.predictor import (
-    RANGE_NLL_RAMP,
-    RANGE_NLL_THRESHOLD,
-    Predictor,
-    RangeCheck,
-    _bundled_prior_nll,
-    _onto_input_form,
-    load_predictor,
-)
+from shapecast.training.onnx_network import OPSET, quiet_exporter
+from shapecast.training.predictor import Predictor, RangeCheck, load_predictor
 
 __all__ = ["ForecastGraph", "ExportReport", "OnnxForecaster", "export_onnx", "export_predictor", "OUTSIDE_GRAPH", "OPSET"]
 
-OPSET = 18  # onnxruntime >= 1.14, and what most mobile / C++ builds in use run
 TOLERANCE = 1e-5  # onnxruntime vs torch, max abs difference on the check at export
 OUTSIDE_GRAPH = (
     "inputs longer than past_frames cropped to their last past_frames frames; the NaN/Inf check; "
@@ -63,41 +52,19 @@ OUTSIDE_GRAPH = (
 
 
 class ForecastGraph(nn.Module):
-    """``Predictor.predict_features`` as one module of tensor code for torch.export (the same steps
-    in the same order, through the same functions; tests hold the two equal):
+    """``Predictor.predict_features`` as one module of tensor code for torch.export: the predictor's
+    ``ForecastSteps`` (the steps themselves, shared with ``Predictor``) with ``frames`` fixed:
     forward(past (B, past_frames, D) raw[, action (B, A) one-hot]) -> forecast (B, frames, D) raw,
     and with ``range_check`` (median_nll (B,), zero_velocity_weight (B,)) after it."""
 
     def __init__(self, predictor: Predictor, frames: int, range_check: bool):
         super().__init__()
-        self.p = predictor
-        self.model = predictor.model  # a submodule: its weights become the graph's initialisers
+        # Made here, outside the trace: the skeleton goes through numpy.
+        self.steps = predictor.forecast_steps(range_check, smpl_skeleton() if predictor.canonical_smpl else None)
         self.frames = frames
-        self.range_check = range_check
-        self.register_buffer("mean", predictor.mean.clone())
-        self.register_buffer("std", predictor.std.clone())
-        # Made here, outside the trace: the skeleton goes through numpy, the prior through a cache.
-        self.skeleton = smpl_skeleton() if predictor.canonical_smpl else None
-        self.prior_nll = _bundled_prior_nll(predictor.device) if range_check else None
 
     def forward(self, past: torch.Tensor, action: torch.Tensor | None = None):
-        p = self.p
-        canon = canonical_smpl_poses(past.reshape(*past.shape[:2], 24, 3), skeleton=self.skeleton).reshape(past.shape) if p.canonical_smpl else past
-        seen, yaw = canonical_yaw(canon, p.rep) if p.canonical_yaw else (canon, None)
-        pred = self.model((seen - self.mean) / self.std, self.frames, action) * self.std + self.mean
-        if yaw is not None:
-            pred = rotate_yaw(pred, yaw, p.rep)
-        if self.range_check:  # Predictor._check_range; weight 0 keeps the model's numbers exactly
-            frame_nll = self.prior_nll(canon.reshape(*canon.shape[:2], 24, 3))  # (B, T)
-            # torch's median (the lower middle value) by a sort: ONNX has no median operator.
-            nll = frame_nll.sort(dim=1).values[:, (frame_nll.shape[1] - 1) // 2]
-            weight = ((nll - RANGE_NLL_THRESHOLD) / RANGE_NLL_RAMP).clamp(0.0, 1.0)
-            pred = p._towards_zero_velocity(pred, canon[:, -1], weight)
-        if p.canonical_smpl:
-            pred = _onto_input_form(pred, canon[:, -1], past[:, -1])
-        if p.hold_dims:
-            pred[..., p.hold_dims] = past[:, -1:, p.hold_dims]
-        return (pred, nll, weight) if self.range_check else pred
+        return self.steps(past, self.frames, action)
 
 
 def _atan2(y, x):
@@ -128,22 +95,6 @@ class ExportReport:
     path: Path
     nodes: int
     max_abs_diff: float
-
-
-@contextmanager
-def _quiet_exporter() -> Iterator[None]:
-    """torch.export / onnxscript log their steps and warn about optional packages: not the user's business."""
-    loggers = [logging.getLogger(n) for n in ("torch.onnx", "torch.export", "torch._export", "onnxscript")]
-    levels = [lg.level for lg in loggers]
-    for lg in loggers:
-        lg.setLevel(logging.ERROR)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            yield
-    finally:
-        for lg, level in zip(loggers, levels):
-            lg.setLevel(level)
 
 
 def _check_input(predictor: Predictor, batch: int, seed: int) -> tuple[torch.Tensor, ...]:
@@ -185,7 +136,7 @@ def export_predictor(
         reference = graph(*example)
         reference = reference if isinstance(reference, tuple) else (reference,)
     batch = torch.export.Dim("batch", min=1)
-    with progress_bar("export to ONNX: {task.description}", progress) as bar, _quiet_exporter():
+    with progress_bar("export to ONNX: {task.description}", progress) as bar, quiet_exporter():
         task = bar.add_task("torch.export", total=3)
         exported = torch.export.export(graph, example, dynamic_shapes={n: {0: batch} for n in names})
         bar.update(task, advance=1, description="translate")

@@ -28,6 +28,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 import torch
+from torch import nn
 
 from shapecast.body.pose_prior import PosePrior
 from shapecast.body.smpl import SMPL_PARENTS
@@ -43,7 +44,7 @@ from shapecast.retarget.core import canonical_smpl_poses, globals_to_locals, loc
 from shapecast.training.checkpoint import load_checkpoint
 from shapecast.training.device import select_device
 
-__all__ = ["Predictor", "RangeCheck", "load_predictor", "baseline_predictor", "bundled_checkpoint", "BUNDLED", "RANGE_NLL_THRESHOLD", "RANGE_NLL_RAMP"]
+__all__ = ["Predictor", "ForecastSteps", "RangeCheck", "load_predictor", "baseline_predictor", "bundled_checkpoint", "BUNDLED", "RANGE_NLL_THRESHOLD", "RANGE_NLL_RAMP"]
 _CHECKPOINT_DIR = Path(__file__).resolve().parents[1] / "checkpoints"
 BUNDLED = {"dct_mlp": "dct_mlp_cmu_smpl.pt", "martinez": "martinez_cmu_smpl.pt", "sampler": "sampler_cmu_smpl.pt"}
 
@@ -101,6 +102,76 @@ def _onto_input_form(pred: torch.Tensor, canon_last: torch.Tensor, input_last: t
     offset = glob(canon_last).transpose(-1, -2) @ glob(input_last)  # (B, 24, 3, 3)
     local = globals_to_locals(glob(pred) @ offset[:, None], SMPL_PARENTS)
     return rotmat_to_rotvec(local).reshape(pred.shape).to(pred.dtype)
+
+
+class ForecastSteps(nn.Module):
+    """The steps of a forecast around the network, the one place they are written: ``Predictor``
+    runs them and ``tasks.onnx_export`` exports ``forward`` as its graph.
+
+    ``observe``: past (B, T, D) raw float32 -> (canon, normalised, yaw): canonical SMPL poses
+    (canonical_smpl), turned to heading 0 at the last frame (canonical_yaw; yaw (B,), else None),
+    normalised. The network runs on ``normalised``. ``range_weight``: the range check of canon.
+    ``finish``: the network's output (B, F, D) normalised -> raw: denormalised, yaw turned back,
+    blended towards zero-velocity by ``weight`` (B,) (None: not blended), put back onto the
+    input's own form, held columns copied from the last observed frame. ``skeleton``: SMPL's,
+    made beforehand for tracing (None: ``canonical_smpl_poses`` makes it per call)."""
+
+    def __init__(self, model: MotionModel, mean: torch.Tensor, std: torch.Tensor, rep, canonical_smpl: bool = False,
+                 canonical_yaw: bool = False, range_check: bool = False, hold_dims: Sequence[int] = (), skeleton=None):  # fmt: skip
+        super().__init__()
+        self.model = model  # a submodule: its weights become an exported graph's initialisers
+        self.register_buffer("mean", mean)
+        self.register_buffer("std", std)
+        self.rep = rep
+        self.canonical_smpl, self.canonical_yaw, self.range_check = canonical_smpl, canonical_yaw, range_check
+        self.hold_dims = list(hold_dims)
+        self.skeleton = skeleton
+
+    def observe(self, past: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        canon = canonical_smpl_poses(past.reshape(*past.shape[:2], 24, 3), skeleton=self.skeleton).reshape(past.shape) if self.canonical_smpl else past
+        seen, yaw = canonical_yaw(canon, self.rep) if self.canonical_yaw else (canon, None)
+        return canon, (seen - self.mean) / self.std, yaw
+
+    def range_weight(self, canon: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """canon (B, T, 72) -> median nll (B,) nats of its frames under the bundled pose prior, and the
+        zero-velocity weight (B,) (``RANGE_NLL_THRESHOLD``, ``RANGE_NLL_RAMP``)."""
+        frame_nll = _bundled_prior_nll(canon.device)(canon.reshape(*canon.shape[:2], 24, 3))  # (B, T)
+        # torch's median (the lower middle value) by a sort: ONNX has no median operator.
+        nll = frame_nll.sort(dim=1).values[:, (frame_nll.shape[1] - 1) // 2]
+        return nll, ((nll - RANGE_NLL_THRESHOLD) / RANGE_NLL_RAMP).clamp(0.0, 1.0)
+
+    def finish(self, pred: torch.Tensor, past: torch.Tensor, canon: torch.Tensor, yaw: torch.Tensor | None, weight: torch.Tensor | None) -> torch.Tensor:
+        pred = pred * self.std + self.mean
+        if yaw is not None:
+            pred = rotate_yaw(pred, yaw, self.rep)
+        if weight is not None:
+            pred = self._towards_zero_velocity(pred, canon[:, -1], weight)
+        if self.canonical_smpl:
+            pred = _onto_input_form(pred, canon[:, -1], past[:, -1])
+        if self.hold_dims:
+            pred[..., self.hold_dims] = past[:, -1:, self.hold_dims]
+        return pred
+
+    def _towards_zero_velocity(self, pred: torch.Tensor, last: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+        """pred (B, F, 72), last observed frame (B, 72), weight (B,) -> per joint slerp(pred, last, weight)
+        (smpl72: every column is a rotation)."""
+        j = self.rep.num_joints
+        a = self.rep.features_to_rotvecs(pred)
+        b = self.rep.features_to_rotvecs(last)[:, None].expand_as(a)
+        w = weight[:, None, None].expand(a.shape[:-1]).to(a.dtype)
+        blended = torch.where((w > 0)[..., None], rotvec_slerp(a, b, w), a)  # weight 0 keeps the model's numbers exactly
+        return blended.reshape(*pred.shape[:-1], 3 * j)
+
+    def forward(self, past: torch.Tensor, frames: int, action: torch.Tensor | None = None):
+        """past (B, past_frames, D) raw float32, action (B, A) one-hot / (B,) ids or None -> forecast
+        (B, frames, D) raw, and with ``range_check`` (median_nll (B,), zero_velocity_weight (B,)) after
+        it; the blend always applied (weight 0 changes nothing)."""
+        canon, norm, yaw = self.observe(past)
+        pred = self.model(norm, frames, action)
+        if not self.range_check:
+            return self.finish(pred, past, canon, yaw, None)
+        nll, weight = self.range_weight(canon)
+        return self.finish(pred, past, canon, yaw, weight), nll, weight
 
 
 def bundled_checkpoint(name: str = "dct_mlp") -> Path:
@@ -173,6 +244,12 @@ class Predictor:
         self.canonical_smpl = canonical_smpl and self.rep.name == "smpl72"
         self.range_check = range_check and self.rep.name == "smpl72"  # the prior is on SMPL poses
         self.last_range_check: RangeCheck | None = None
+        self.steps = self.forecast_steps()
+
+    def forecast_steps(self, range_check: bool | None = None, skeleton=None) -> ForecastSteps:
+        """This predictor's ``ForecastSteps`` (range_check None: as the predictor does it)."""
+        range_check = self.range_check if range_check is None else range_check
+        return ForecastSteps(self.model, self.mean, self.std, self.rep, self.canonical_smpl, self.canonical_yaw, range_check, self.hold_dims, skeleton)
 
     @property
     def representation(self) -> str:
@@ -287,53 +364,32 @@ class Predictor:
         x = x[:, -self.past_frames :].to(self.device, torch.float32)
         if not torch.isfinite(x).all():
             raise InputError("past contains NaN or Inf", self.source or None)
-        canon = canonical_smpl_poses(x.reshape(*x.shape[:2], 24, 3)).reshape(x.shape) if self.canonical_smpl else x
-        seen, yaw = canonical_yaw(canon, self.rep) if self.canonical_yaw else (canon, None)
-        norm = (seen - self.mean) / self.std
+        canon, norm, yaw = self.steps.observe(x)
         ids = self._action_ids(action, x.shape[0])
         batch, k = x.shape[0], 1
         if samples is None:
-            pred = self.model(norm, frames, ids) * self.std + self.mean
+            pred = self.model(norm, frames, ids)
         else:
             k, seed = samples
             generator = torch.Generator(device=self.device).manual_seed(int(seed))
             # (B, k, F, D) -> (B * k, F, D): each sample is put back onto its input like a forecast.
-            pred = (self.model.sample(norm, frames, k, generator, ids) * self.std + self.mean).flatten(0, 1)
+            pred = self.model.sample(norm, frames, k, generator, ids).flatten(0, 1)
             x, canon = x.repeat_interleave(k, 0), canon.repeat_interleave(k, 0)
             yaw = None if yaw is None else yaw.repeat_interleave(k, 0)
-        if yaw is not None:
-            pred = rotate_yaw(pred, yaw, self.rep)
-        self.last_range_check = self._check_range(canon[::k]) if self.range_check else None
-        if self.last_range_check is not None and self.last_range_check.flagged.any():
-            warnings.warn(self.last_range_check.note(), stacklevel=4)  # past torch.no_grad and predict_features to the caller
-            weight = torch.as_tensor(self.last_range_check.weight, device=self.device).repeat_interleave(k, 0)
-            pred = self._towards_zero_velocity(pred, canon[:, -1], weight)
-        if self.canonical_smpl:
-            pred = _onto_input_form(pred, canon[:, -1], x[:, -1])
-        if self.hold_dims:
-            pred[..., self.hold_dims] = x[:, -1:, self.hold_dims]
+        self.last_range_check, weight = None, None
+        if self.range_check:
+            nll, w = self.steps.range_weight(canon[::k])
+            self.last_range_check = RangeCheck(nll.cpu().numpy(), w.cpu().numpy())
+            if self.last_range_check.flagged.any():
+                warnings.warn(self.last_range_check.note(), stacklevel=4)  # past torch.no_grad and predict_features to the caller
+                weight = w.repeat_interleave(k, 0)
+        pred = self.steps.finish(pred, x, canon, yaw, weight)
         if samples is not None:
             pred = pred.view(batch, k, *pred.shape[1:])
         pred = pred[0] if single else pred
         dtype = out_dtype if out_dtype.is_floating_point else torch.float32
         pred = pred.to(out_device, dtype)
         return pred.numpy() if is_numpy else pred
-
-    def _check_range(self, x: torch.Tensor) -> RangeCheck:
-        """x (B, T, 72) observed smpl72 features -> the range check of each of the B inputs."""
-        nll = _bundled_prior_nll(self.device)(x.reshape(*x.shape[:2], 24, 3)).median(dim=1).values
-        weight = ((nll - RANGE_NLL_THRESHOLD) / RANGE_NLL_RAMP).clamp(0.0, 1.0)
-        return RangeCheck(nll.cpu().numpy(), weight.cpu().numpy())
-
-    def _towards_zero_velocity(self, pred: torch.Tensor, last: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
-        """pred (B, F, 72), last observed frame (B, 72), weight (B,) -> per joint slerp(pred, last, weight)
-        (smpl72: every column is a rotation)."""
-        j = self.rep.num_joints
-        a = self.rep.features_to_rotvecs(pred)
-        b = self.rep.features_to_rotvecs(last)[:, None].expand_as(a)
-        w = weight[:, None, None].expand(a.shape[:-1]).to(a.dtype)
-        blended = torch.where((w > 0)[..., None], rotvec_slerp(a, b, w), a)  # weight 0 keeps the model's numbers exactly
-        return blended.reshape(*pred.shape[:-1], 3 * j)
 
     def predict(self, motion: Motion | SkeletonMotion, frames: int = 25, action: str | None = None):
         """The motion (resampled to the model's fps if needed) with ``frames`` predicted frames

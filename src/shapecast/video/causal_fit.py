@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import torch
 
-from shapecast.body.smpl import smpl_rest_joints_m
+from shapecast.body.smpl import SMPL_PARENTS, smpl_rest_joints_m
 from shapecast.errors import InputError
 from shapecast.geometry.rotations import rotmat_to_rotvec, rotvec_to_rotmat
 from shapecast.threads import torch_threads
@@ -38,7 +38,6 @@ from shapecast.video.fit import (
     FitTargets,
     FitTerms,
     _root_from_torso,
-    _smpl_positions,
     _widened_hips,
     centred_px,
     data_terms,
@@ -46,6 +45,7 @@ from shapecast.video.fit import (
     focal_px,
     hip_centre_in_camera,
     pose_terms,
+    smpl_offsets,
 )
 from shapecast.video.label_repair import StreamRepair, StreamViews
 from shapecast.video.landmarks import BODY_LANDMARKS, NUM_LANDMARKS, Landmarks
@@ -84,6 +84,46 @@ class FrameFit:
     segment: int
 
 
+# A one-frame fit's step is ~1000 tiny torch ops (forward and backward), so its cost is their
+# number: the two helpers below give geometry's results (to float rounding) from fewer of them.
+_CROSS = torch.zeros(3, 9)  # rotvec (3,) @ _CROSS -> its cross-product matrix, flattened
+for _i, _j, _k, _sign in ((2, 1, 0, 1.0), (1, 2, 0, -1.0), (0, 2, 1, 1.0), (2, 0, 1, -1.0), (1, 0, 2, 1.0), (0, 1, 2, -1.0)):
+    _CROSS[_k, 3 * _i + _j] = _sign
+
+
+def _rotmats(rotvec: torch.Tensor) -> torch.Tensor:
+    """(..., 3) axis-angle -> (..., 3, 3): the exponential of its cross-product matrix, which is
+    Rodrigues' rotation (smooth at 0 too) in 3 ops instead of ``rotvec_to_rotmat``'s ~80."""
+    return torch.linalg.matrix_exp((rotvec @ _CROSS.to(rotvec)).unflatten(-1, (3, 3)))
+
+
+class _JumpingFK:
+    """Forward kinematics by pointer jumping: every joint's transform is composed with its
+    ancestor's 1, 2, 4, ... levels up, all joints at once, so SMPL's 10 depth levels take 4 rounds
+    (``geometry.forward_kinematics`` composes one level at a time): the same global rotations and
+    positions from about a third of the ops."""
+
+    def __init__(self, parents: tuple[int, ...], device: torch.device):
+        j = len(parents)
+        up = [p if p >= 0 else j for p in parents] + [j]  # slot j: the identity, above every root
+        self.joints, self.rounds = j, []
+        while any(a != j for a in up[:j]):
+            self.rounds.append(torch.tensor(up, device=device))
+            up = [up[a] for a in up]
+
+    def __call__(self, rotmats: torch.Tensor, offsets: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """rotmats (N, J, 3, 3) local, offsets (J, 3) from each parent -> global rotations
+        (N, J, 3, 3) and positions (N, J, 3)."""
+        n = rotmats.shape[0]
+        rot = torch.cat([rotmats, torch.eye(3, dtype=rotmats.dtype, device=rotmats.device).expand(n, 1, 3, 3)], dim=1)
+        pos = torch.cat([offsets, offsets.new_zeros(1, 3)]).expand(n, -1, -1)
+        for up in self.rounds:
+            rot_up = rot.index_select(1, up)
+            pos = pos.index_select(1, up) + (rot_up @ pos[..., None])[..., 0]
+            rot = rot_up @ rot
+        return rot[:, : self.joints], pos[:, : self.joints]
+
+
 class CausalFit:
     """The causal fit of one video stream of ``width`` x ``height`` pixels at ``fps``: call ``step``
     once per frame, in order."""
@@ -95,6 +135,7 @@ class CausalFit:
         self.width, self.height, self.fps = int(width), int(height), float(fps)
         self.dev, self.dt = torch.device(self.cfg.fit.device), torch.float32
         self.terms = FitTerms.build(self.cfg.fit, self.dev, self.dt)
+        self._fk = _JumpingFK(SMPL_PARENTS, self.dev)
         self.f_px = focal_px(self.width, self.height, self.cfg.fit.field_of_view_deg)
         self._shape_world: list[np.ndarray] = []  # detected frames for the shape, up to betas_frames
         self._shape_vis: list[np.ndarray] = []
@@ -119,6 +160,12 @@ class CausalFit:
         else:
             self.rest = smpl_rest_joints_m(self.betas).to(self.dev, self.dt)
             self.pos_s = self.terms.pos_s
+        self.offsets = smpl_offsets(self.rest)
+
+    def _positions(self, rotmats: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """rotmats (1, 24, 3, 3) -> global rotations and hip-centred joints (1, 24, 3), as ``video.fit``'s."""
+        glob, pos = self._fk(rotmats, self.offsets)
+        return glob, pos - (pos[:, 1:2] + pos[:, 2:3]) / 2
 
     def _update_shape(self, world_m: np.ndarray, visibility: np.ndarray) -> None:
         if len(self._shape_world) >= self.cfg.betas_frames:
@@ -201,8 +248,8 @@ class CausalFit:
         r1 = rotvec_to_rotmat(h1[1][0]) if h1 is not None else None
 
         def loss(rotvec: torch.Tensor, hip_cam: torch.Tensor) -> torch.Tensor:
-            rotmats = rotvec_to_rotmat(rotvec)
-            glob, joints = _smpl_positions(rotmats, self.rest)
+            rotmats = _rotmats(rotvec)
+            glob, joints = self._positions(rotmats)
             terms = data_terms(c, self.pos_s, tg, joints, glob, hip_cam, self.f_px, 1.0, cfg)
             if h2 is not None:
                 absolute = joints[0] + hip_cam[0] * c.flip
@@ -218,7 +265,8 @@ class CausalFit:
         # few steps from the warm start move each parameter by what its recent gradients warrant.
         if self._opt is None or not self._history:
             self._params = (rotvec, hip_cam)
-            self._opt = torch.optim.Adam([{"params": [rotvec]}, {"params": [hip_cam], "lr": self.cfg.lr * 0.2}], lr=self.cfg.lr)
+            # fused: one kernel per step for both parameters (0.16 -> 0.12 ms a step here).
+            self._opt = torch.optim.Adam([{"params": [rotvec]}, {"params": [hip_cam], "lr": self.cfg.lr * 0.2}], lr=self.cfg.lr, fused=True)
         else:
             with torch.no_grad():
                 self._params[0].copy_(rotvec)
@@ -230,8 +278,10 @@ class CausalFit:
             self._opt.step()
 
         with torch.no_grad():
-            poses = rotmat_to_rotvec(rotvec_to_rotmat(rotvec))
-            _, joints = _smpl_positions(rotvec_to_rotmat(poses), self.rest)
+            rotmats = _rotmats(rotvec)
+            # Angles into [0, pi] (the axis-angle a rotation matrix gives) only where one left it.
+            poses = rotmat_to_rotvec(rotmats) if bool((rotvec.norm(dim=-1) > torch.pi).any()) else rotvec.detach().clone()
+            _, joints = self._positions(rotmats)
             hip_world = hip_cam * c.flip
             absolute = joints[0] + hip_world[0]
         self._hip_cam = hip_cam.detach().clone()

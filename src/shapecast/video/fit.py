@@ -292,10 +292,15 @@ def bridge_gaps(poses: torch.Tensor, observed: np.ndarray, segment: np.ndarray) 
     return out
 
 
-def _smpl_positions(rotmats: torch.Tensor, rest: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """rotmats (N, 24, 3, 3), rest joints (24, 3) -> global rotmats and hip-centred joints (N, 24, 3)."""
-    offsets = torch.cat([rest[:1] * 0, rest[1:] - rest[list(SMPL_PARENTS[1:])]], dim=0)
-    glob, pos = forward_kinematics(rotmats, offsets, SMPL_PARENTS)
+def smpl_offsets(rest: torch.Tensor) -> torch.Tensor:
+    """rest joints (24, 3) -> (24, 3) each joint's offset from its parent (the root's zero)."""
+    return torch.cat([rest[:1] * 0, rest[1:] - rest[list(SMPL_PARENTS[1:])]], dim=0)
+
+
+def _smpl_positions(rotmats: torch.Tensor, rest: torch.Tensor, offsets: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """rotmats (N, 24, 3, 3), rest joints (24, 3) (or their ``smpl_offsets``, made once by a caller
+    that loops) -> global rotmats and hip-centred joints (N, 24, 3)."""
+    glob, pos = forward_kinematics(rotmats, smpl_offsets(rest) if offsets is None else offsets, SMPL_PARENTS)
     return glob, pos - (pos[:, 1:2] + pos[:, 2:3]) / 2
 
 
@@ -433,16 +438,17 @@ def data_terms(
     """The landmark terms of N frames: joints (N, 24, 3) hip-centred, glob (N, 24, 3, 3) global
     rotations, hip_cam (N, 3) the hip centre in the camera; each term summed over frames / ``norm``."""
     terms = {}
-    err = (pos_s @ joints - tg.pos).norm(dim=-1)
+    matched = pos_s @ joints
+    err = (matched - tg.pos).norm(dim=-1)
     terms["position"] = cfg.w_position * (tg.w_pos * _huber(err, cfg.huber_m)).sum() / norm
     # Reprojection: 2D landmarks are sharper than MediaPipe's 3D guesses; errors in metres at the body.
-    cam_pts = (pos_s @ joints) * c.flip + hip_cam[:, None]
+    cam_pts = matched * c.flip + hip_cam[:, None]
     depth = cam_pts[..., 2].clamp(min=0.1)
     err2d = (f_px * cam_pts[..., :2] / depth[..., None] - tg.px).norm(dim=-1) * depth.detach() / f_px
     terms["reprojection"] = cfg.w_reprojection * (tg.w_px * _huber(err2d, cfg.huber_m)).sum() / norm
-    d = _unit(c.db_s @ joints - c.da_s @ joints)
-    terms["direction"] = cfg.w_direction * (tg.w_dir * ((d - tg.dir) ** 2).sum(-1)).sum() / norm
-    dz = (c.db_s @ joints - c.da_s @ joints)[..., 2]
+    bones = c.db_s @ joints - c.da_s @ joints
+    terms["direction"] = cfg.w_direction * (tg.w_dir * ((_unit(bones) - tg.dir) ** 2).sum(-1)).sum() / norm
+    dz = bones[..., 2]
     terms["depth_order"] = cfg.w_depth_order * (tg.w_dz * torch.relu(-dz * tg.sign_dz) ** 2).sum() / norm
     head = (glob[:, HEAD] @ c.hv.T).transpose(-1, -2)  # (N, K, 3) unit vectors
     terms["head"] = cfg.w_direction * (tg.w_head * ((head - tg.head) ** 2).sum(-1)).sum() / norm
@@ -515,12 +521,13 @@ def fit_landmarks(
     same2 = same1[1:] & same1[:-1]
     fps2 = float(lm.fps) ** 2
 
+    offsets = smpl_offsets(rest)
     opt = torch.optim.Adam([{"params": [rotvec]}, {"params": [hip_cam], "lr": cfg.lr * 0.2}], lr=cfg.lr)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, cfg.iterations, eta_min=cfg.lr * 0.05)
     terms: dict[str, torch.Tensor] = {}
     for step in range(cfg.iterations):
         rotmats = rotvec_to_rotmat(rotvec)
-        glob, joints = _smpl_positions(rotmats, rest)
+        glob, joints = _smpl_positions(rotmats, rest, offsets)
         terms = data_terms(c, pos_s, tg, joints, glob, hip_cam, f_px, norm, cfg)
         if n >= 3:
             absolute = joints + (hip_cam * c.flip)[:, None]

@@ -156,11 +156,12 @@ class FrameSource:
 
     def get(self, timeout_s: float) -> LiveFrame | None:
         """The oldest frame not yet taken (the newest, with queue_size 1), waiting up to ``timeout_s``;
-        None when the source has ended (``end_reason`` says why) or stalled for ``timeout_s``."""
+        None when the source has ended (``end_reason`` says why), stalled for ``timeout_s`` or
+        was closed."""
         deadline = time.perf_counter() + timeout_s
         with self._cond:
             while not self._queue:
-                if self._ended:
+                if self._ended or self._stop.is_set():  # closed: a consumer thread waiting here returns at once
                     return None
                 left = deadline - time.perf_counter()
                 if left <= 0:
@@ -179,6 +180,7 @@ class FrameSource:
         with self._cond:
             self.dropped += len(self._queue)
             self._queue.clear()
+            self._cond.notify_all()
 
 
 def _probe(source: str) -> tuple[int, int, float, float]:

@@ -21,7 +21,9 @@ class VideoConfig:
     checkpoint: str | None = None  # None: the bundled checkpoint
     sliding: bool = False
     body: str = "skeleton"  # right panel: "skeleton" (fast) or "mannequin" (shaded mesh)
-    mirror_view: bool = True  # also run MediaPipe on the mirrored frames and combine (combine_views)
+    # Also run MediaPipe on the mirrored frames and combine (combine_views): closed loop 45.9 vs 55.6 mm,
+    # at twice the landmark stage's time (docs/video.md); off by default for speed, as in shapecast live.
+    mirror_view: bool = False
     max_height: int = 720  # output video height cap (pixels)
     seed: int = 0
     fit: FitConfig = field(default_factory=FitConfig)

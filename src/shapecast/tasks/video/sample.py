@@ -2,8 +2,9 @@
 packed as a store (``smpl72``, 25 fps, every clip in split ``test``), so the demo can score the
 models on motion from a source outside their (motion-capture) training data.
 
-Per video: ``run_video`` (MediaPipe landmarks, one person track, the SMPL fit with the bundled pose
-prior; its forecast is not used), then the longest fitted segment, resampled to ``fps``. Attributes
+Per video: ``run_video`` (MediaPipe landmarks from the frame and its mirror image, one person
+track, the SMPL fit with the bundled pose prior; its forecast is not used), then the longest
+fitted segment, resampled to ``fps``. Attributes
 record the source file, its fps and frame counts (video, detected, fitted, the kept segment), the
 fit settings as JSON and the pose prior's SHA-256 (the fit depends on it: a refitted prior means
 this store is rebuilt, ``make sample-data``).
@@ -85,7 +86,7 @@ def build_video_sample(
 
     if not videos:
         raise InputError("no videos given")
-    cfg = VideoConfig()
+    cfg = VideoConfig(mirror_view=True)  # the sample's accuracy is worth the second view's time
     prior = BUNDLED_POSE_PRIOR  # what the default FitConfig (pose_prior "") loads
     attrs = {
         "source_dataset": "real RGB videos, SMPL fitted by shapecast's video pipeline (outside the models' motion-capture training data)",
