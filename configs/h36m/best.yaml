@@ -30,8 +30,10 @@ loss:
   zero_root_orientation: true
   zero_translation: true
   ignore_constant_dims: true
-  position_weight: 10.0
-  position_velocity_weight: 10.0
+  # 5, not 10: at 10 the position terms outweigh the angle terms and cmu256 Euler trailed siMLPe's
+  # recipe by 0.01 rad at 320-400 ms; at 5 both metrics lead at every horizon (docs/performance.md).
+  position_weight: 5.0
+  position_velocity_weight: 5.0
 eval:
   every: 1000
   windows: 256
