@@ -4,12 +4,14 @@ plus the bundled checkpoints on every source (in their training data except li20
 
 The sources are the bundled store's ``source_group``s (``shapecast.retarget.sample.SOURCE_GROUPS``):
 li2018 (CMU exponential-map clips: the left-out test is its test split), asfamc, bvh131, salsa
-(each left out whole). Each fold trains every model with its ``configs/cmu_smpl/<model>.yaml`` under
-the same wall-clock budget (``optim.minutes``), validating on nothing (the left-out source must
+(each left out whole). Each fold trains every model with its ``configs/cmu_smpl/<model>.yaml``: for
+the recipe's own step count, as the bundled checkpoints were trained (the default), or under the same
+wall-clock budget with ``--minutes`` (``optim.minutes``; on a loaded machine that can be a fraction of
+the recipe's steps, and the table says how many were reached), validating on nothing (the left-out source must
 not choose the checkpoint: ``last.pt`` is scored). Protocol ``all`` (50 observed + 25 predicted
 frames at 25 fps, every window 5 frames apart), MPJPE in mm (root zeroed), mean over actions.
 
-    .venv/bin/python benchmarks/bench_generalization.py --minutes 3 --out runs/generalization
+    .venv/bin/python benchmarks/bench_generalization.py --out runs/generalization
 
 Prints one table per left-out source and writes ``results.md`` / ``results.json`` / ``config.yaml``
 (the resolved settings) into ``--out``.
@@ -59,11 +61,13 @@ def fold_store(bundled: Path, left_out: str, path: Path) -> Path:
     return path
 
 
-def train_model(model: str, store: Path, out_dir: Path, minutes: float, seed: int, extra: list[str]) -> Path:
-    overrides = [f"data.store={store}", f"optim.minutes={minutes}", "data.val_split=none", f"run.out_dir={out_dir}", f"run.seed={seed}", "run.progress=false", *extra]
+def train_model(model: str, store: Path, out_dir: Path, minutes: float | None, seed: int, extra: list[str]) -> tuple[Path, int]:
+    """Train one fold's model; returns its last checkpoint and the steps it reached."""
+    budget = [] if minutes is None else [f"optim.minutes={minutes}"]
+    overrides = [f"data.store={store}", *budget, "data.val_split=none", f"run.out_dir={out_dir}", f"run.seed={seed}", "run.progress=false", *extra]
     config = load_config(ROOT / "configs" / "cmu_smpl" / f"{model}.yaml", overrides)
-    train(config)
-    return out_dir / "last.pt"
+    result = train(config)
+    return out_dir / "last.pt", int(result.step)
 
 
 def score(predictors: dict[str, object], data) -> dict[str, dict[int, float]]:
@@ -83,7 +87,7 @@ def table(title: str, rows: dict[str, dict[int, float]]) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--minutes", type=float, default=3.0, help="training budget per model and fold")
+    ap.add_argument("--minutes", type=float, default=None, help="wall-clock budget per model and fold (default: the recipe's step count)")
     ap.add_argument("--models", default="dct_mlp,martinez")
     ap.add_argument("--sources", default=",".join(SOURCE_GROUPS), help="which sources to leave out in turn")
     ap.add_argument("--store", type=Path, default=CMU_SMPL)
@@ -99,14 +103,16 @@ def main() -> None:
     settings = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}
     atomic_write_text(args.out / "config.yaml", yaml.safe_dump(settings, sort_keys=False))
     results: dict[str, dict] = {}
-    md = [f"`benchmarks/bench_generalization.py --minutes {args.minutes:g}` ({time.strftime('%Y-%m-%d')}, {torch.get_num_threads()} threads)", ""]
+    budget = "the recipes' step counts" if args.minutes is None else f"--minutes {args.minutes:g}"
+    md = [f"`benchmarks/bench_generalization.py` ({budget}; {time.strftime('%Y-%m-%d')}, {torch.get_num_threads()} threads)", ""]
     for left_out in [s for s in args.sources.split(",") if s]:
         t0 = time.perf_counter()
         store = fold_store(args.store, left_out, args.out / f"fold_{left_out}.h5")
         data = load_eval_data(store, "test")
         predictors = {b: baseline_predictor(b, data) for b in ("zero_velocity", "constant_velocity")}
         for m in models:
-            predictors[f"{m} (without {left_out})"] = Predictor.load(train_model(m, store, args.out / left_out / m, args.minutes, args.seed, args.set), device="cpu")
+            ckpt, steps = train_model(m, store, args.out / left_out / m, args.minutes, args.seed, args.set)
+            predictors[f"{m} (without {left_out}, {steps} steps)"] = Predictor.load(ckpt, device="cpu")
         for m in () if args.no_bundled else ("dct_mlp", "martinez"):
             predictors[f"bundled {m}"] = Predictor.load(bundled_checkpoint(m), device="cpu")
         rows = score(predictors, data)

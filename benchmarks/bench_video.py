@@ -7,7 +7,7 @@ proportions; ffmpeg through imageio-ffmpeg; ``--size native`` keeps the input), 
 pipeline (decode + MediaPipe, SMPL fit, forecast, right-panel drawing, encoding of out.mp4 and
 out.npz) in this process, after one warm-up run that loads the models, and prints per stage the
 wall time and this process's CPU time (all its threads), and frames/s = input frames / wall time
-for each right-panel kind and number of MediaPipe views (1: the default, 2: ``--mirror-view``). The CPU times are what the work costs whatever else the machine runs;
+for each right-panel kind and number of MediaPipe views (2: the default, 1: ``--no-mirror-view``). The CPU times are what the work costs whatever else the machine runs;
 ffmpeg's own CPU time (decoding, encoding: child processes) is the last column. Lazily drawn
 panels count as "render body" in wall time and as "write video" in CPU time.
 Targets (issue 14): >= 25 frames/s with the skeleton panel, >= 15 with the mannequin.
@@ -57,7 +57,7 @@ def main() -> int:
     ap.add_argument("--size", default="640x480", help='"WxH" copy of the input to run on, or "native"')
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--bodies", default="skeleton,mannequin")
-    ap.add_argument("--views", default="1,2", help="MediaPipe views: 1 (the default of shapecast video), 2 (--mirror-view) or both")
+    ap.add_argument("--views", default="1,2", help="MediaPipe views: 2 (the default of shapecast video), 1 (--no-mirror-view) or both")
     ap.add_argument("--iterations", type=int, default=VideoConfig().fit.iterations)
     args = ap.parse_args()
     from rich.console import Console

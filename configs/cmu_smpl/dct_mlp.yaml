@@ -16,6 +16,10 @@ data:
   val_split: test
   past_frames: 50
   future_frames: 25
+  # A clip uniformly, then a window in it (as martinez): the few long clips of one source do not
+  # outvote the rest. Held out li2018 (18 training clips, 14 of them salsa): 1000 ms 111.7 -> 109.2 mm,
+  # every horizon better (docs/performance.md, "Generalization across sources").
+  weighting: sequence
   time_reversal: true
   # Robust inputs and augmentation (docs/models.md): one scale per joint, >= 0.1 rad, so columns
   # the sample's training clips barely move cannot blow other motion up; heading-canonical

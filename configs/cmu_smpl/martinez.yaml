@@ -26,11 +26,14 @@ data:
   use_actions: false
   # Robust inputs and augmentation (docs/models.md): one scale per joint, >= 0.1 rad, so columns
   # the sample's training clips barely move cannot blow other motion up; heading-canonical
-  # windows; left/right mirror images; playback at 0.8-1.25x.
+  # windows; left/right mirror images.
   std_floor: 0.1
   canonical_yaw: true
   mirror: 0.5
-  speed: [0.8, 1.25]
+  # Played backwards half the time (as dct_mlp) and at 0.7-1.4x: on held-out salsa the GRU overshot
+  # dance's quick reversals (320 ms 130.7 / 132.3 mm over seeds 0 / 1 -> 126.1 / 128.4).
+  time_reversal: true
+  speed: [0.7, 1.4]
 optim:
   optimizer: adam
   lr: 1.0e-3

@@ -16,7 +16,7 @@ data:
   past_frames: 50
   future_frames: 25
   subsample: none
-  weighting: windows
+  weighting: sequence
   time_reversal: true
   use_actions: false
   std_floor: 0.1
@@ -48,8 +48,8 @@ loss:
   zero_root_orientation: true
   zero_translation: false
   ignore_constant_dims: true
-  position_weight: 10
-  position_velocity_weight: 10
+  position_weight: 10.0
+  position_velocity_weight: 10.0
 eval:
   every: 200
   windows: 512
@@ -64,9 +64,11 @@ eval:
   - 560
   - 1000
 run:
-  out_dir: runs/cmu_smpl_pos/dct_mlp
+  out_dir: runs/cmu_smpl_v2/dct_mlp
   seed: 0
   device: auto
   num_threads: 1
   log_every: 10
-  progress: false
+  progress: true
+  precision: fp32
+  compile: false

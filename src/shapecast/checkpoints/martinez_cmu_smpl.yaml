@@ -20,14 +20,14 @@ data:
   future_frames: 25
   subsample: none
   weighting: sequence
-  time_reversal: false
+  time_reversal: true
   use_actions: false
   std_floor: 0.1
   canonical_yaw: true
   mirror: 0.5
   speed:
-  - 0.8
-  - 1.25
+  - 0.7
+  - 1.4
 optim:
   optimizer: adam
   lr: 0.001
@@ -51,8 +51,8 @@ loss:
   zero_root_orientation: true
   zero_translation: false
   ignore_constant_dims: true
-  position_weight: 10
-  position_velocity_weight: 10
+  position_weight: 10.0
+  position_velocity_weight: 10.0
 eval:
   every: 250
   windows: 512
@@ -67,9 +67,11 @@ eval:
   - 560
   - 1000
 run:
-  out_dir: runs/cmu_smpl_pos/martinez
+  out_dir: runs/cmu_smpl_v2/martinez
   seed: 0
   device: auto
   num_threads: 1
   log_every: 10
-  progress: false
+  progress: true
+  precision: fp32
+  compile: false

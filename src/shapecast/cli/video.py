@@ -17,7 +17,7 @@ def register(app: typer.Typer) -> None:
         checkpoint: Path = typer.Option(None, "--checkpoint", "-c", help="Trained checkpoint (default: the bundled one)."),
         sliding: bool = typer.Option(False, "--sliding", help="Also forecast from every frame (shown over the fitted body; saved as sliding_pred_poses)."),
         body: str = typer.Option("skeleton", "--body", help="Right panel: skeleton (fast) or mannequin (shaded mesh)."),
-        mirror_view: bool = typer.Option(False, "--mirror-view/--no-mirror-view", help="Also run MediaPipe on the mirrored frames and combine both readings: more accurate (closed loop 46 vs 56 mm), twice the landmark stage's time."),
+        mirror_view: bool = typer.Option(True, "--mirror-view/--no-mirror-view", help="Also run MediaPipe on the mirrored frames and combine both readings: more accurate (closed loop 46 vs 56 mm); on 2 free cores no extra time, on a busy machine twice the landmark stage's."),
         iterations: int = typer.Option(120, "--iterations", help="Optimiser steps of the SMPL fit."),
         max_height: int = typer.Option(720, "--max-height", help="Output video height cap in pixels."),
         device: str = typer.Option("cpu", "--device", help="Device of the fit: cpu, cuda, ..."),

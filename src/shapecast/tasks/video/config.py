@@ -21,9 +21,10 @@ class VideoConfig:
     checkpoint: str | None = None  # None: the bundled checkpoint
     sliding: bool = False
     body: str = "skeleton"  # right panel: "skeleton" (fast) or "mannequin" (shaded mesh)
-    # Also run MediaPipe on the mirrored frames and combine (combine_views): closed loop 45.9 vs 55.6 mm,
-    # at twice the landmark stage's time (docs/video.md); off by default for speed, as in shapecast live.
-    mirror_view: bool = False
+    # Also run MediaPipe on the mirrored frames and combine (combine_views): closed loop 45.9 vs 55.6 mm.
+    # The second view runs on a second thread: on an idle 2-core CPU both take one view's time
+    # (docs/video.md, "One view or two"); on a busy one, twice.
+    mirror_view: bool = True
     max_height: int = 720  # output video height cap (pixels)
     seed: int = 0
     fit: FitConfig = field(default_factory=FitConfig)

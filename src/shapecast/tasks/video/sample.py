@@ -86,7 +86,7 @@ def build_video_sample(
 
     if not videos:
         raise InputError("no videos given")
-    cfg = VideoConfig(mirror_view=True)  # the sample's accuracy is worth the second view's time
+    cfg = VideoConfig()
     prior = BUNDLED_POSE_PRIOR  # what the default FitConfig (pose_prior "") loads
     attrs = {
         "source_dataset": "real RGB videos, SMPL fitted by shapecast's video pipeline (outside the models' motion-capture training data)",
