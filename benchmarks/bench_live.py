@@ -7,6 +7,8 @@
    of the run, frames dropped, and the latency from a frame's arrival to its forecast (median, p95;
    target p95 <= 100 ms); ``--ahead``: the next frame's landmarks found on a thread while this one
    is fitted (1, the default of ``shapecast live``) or each frame's in turn (0, ``--no-detect-ahead``).
+   The first run ("cold") pays the process's one-off costs, as every ``shapecast live`` command
+   does; the others ("warm") are what a long-running process (an app embedding ``run_live``) gets.
 2. The streaming API alone (``Forecaster``) on a bundled test clip streamed at 30 fps into each
    bundled model (25 fps): the cost of one ``push`` and of ``push`` + ``forecast(25)`` per frame
    (median, p95; target median <= 1 ms), after the buffer is full.
@@ -35,12 +37,16 @@ def live_rows(path: Path, bodies: list[str], views: list[int], repeats: int, ahe
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "live.mp4"
+        # The process's first run pays one-off costs (first torch / numba calls, lazy imports) that
+        # a `shapecast live` from the command line always pays: reported as its own row, "cold".
+        cold = LiveConfig(body=bodies[0], mirror_view=views[0] == 2, detect_ahead=bool(ahead[0]))
+        rows.append({**_live_row(run_live(path, out, cold), bodies[0], views[0]), "ahead": ahead[0], "run": "cold"})
         for body in bodies:
             for n_views in views:
                 for _ in range(repeats):
                     for a in ahead:  # interleaved: each pair sees the same load
                         res = run_live(path, out, LiveConfig(body=body, mirror_view=n_views == 2, detect_ahead=bool(a)))
-                        rows.append({**_live_row(res, body, n_views), "ahead": a})
+                        rows.append({**_live_row(res, body, n_views), "ahead": a, "run": "warm"})
     return rows
 
 
@@ -137,11 +143,11 @@ def _live_table(args, console, machine: str) -> list[dict]:
     live = live_rows(args.input, args.bodies.split(","), [int(v) for v in args.views.split(",")], args.repeats, [int(v) for v in args.ahead.split(",")])
     table = Table(title=f"shapecast live on {args.input.name} ({info.width}x{info.height}, {info.fps:g} fps) played in real time; {machine}")
     stages = ("wait", "detect", "fit", "forecast", "output")
-    for col in ("right panel", "views", "ahead", "source frames", "processed", "dropped", "frames/s", "latency median ms", "latency p95 ms (<= 100)", *(f"{s} ms" for s in stages)):
+    for col in ("run", "right panel", "views", "ahead", "source frames", "processed", "dropped", "frames/s", "latency median ms", "latency p95 ms (<= 100)", *(f"{s} ms" for s in stages)):
         table.add_column(col, justify="right")
     for r in live:
         table.add_row(
-            r["body"], str(r["views"]), str(r["ahead"]), str(r["read"]), str(r["processed"]), str(r["dropped"]), f"{r['frames_per_s']:.1f}", f"{r['latency_median_ms']:.0f}",
+            r["run"], r["body"], str(r["views"]), str(r["ahead"]), str(r["read"]), str(r["processed"]), str(r["dropped"]), f"{r['frames_per_s']:.1f}", f"{r['latency_median_ms']:.0f}",
             f"{r['latency_p95_ms']:.0f}", *(f"{r['stage_median_ms'][s]:.0f}" for s in stages),
         )  # fmt: skip
     console.print(table)
