@@ -20,6 +20,7 @@ which no frame shows a person writes nothing and raises ``InputError`` ("no pers
 from __future__ import annotations
 
 import json
+import logging
 import queue
 import threading
 import time
@@ -156,7 +157,8 @@ class LivePanel:
 
 class _Writer:
     """The MP4 encoder fed from its own thread through a bounded queue (``maxsize`` frames; a full
-    queue makes ``send`` wait), so that the pipe to ffmpeg does not hold up the next frame."""
+    queue makes ``send`` wait), so that the pipe to ffmpeg does not hold up the next frame. Opened
+    before the source starts: ffmpeg's start (~0.15 s) would otherwise stall the first frames."""
 
     def __init__(self, path: Path, size: tuple[int, int], fps: float, maxsize: int = 8):
         import imageio_ffmpeg
@@ -165,6 +167,8 @@ class _Writer:
         self._out.send(None)
         self._queue: queue.Queue = queue.Queue(maxsize=maxsize)
         self._failed: list[BaseException] = []
+        self.sent = 0
+        self._closed = False
         self._thread = threading.Thread(target=self._run, name="shapecast-live-writer", daemon=True)
         self._thread.start()
 
@@ -177,12 +181,30 @@ class _Writer:
                     self._failed.append(e)
 
     def send(self, frame: np.ndarray) -> None:
+        self.sent += 1
         self._queue.put(frame)
 
+    def __enter__(self) -> "_Writer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
     def close(self) -> None:
+        """Idempotent: flushes the queue, ends ffmpeg, re-raises the encoder thread's error."""
+        if self._closed:
+            return
+        self._closed = True
         self._queue.put(None)
         self._thread.join()
-        self._out.close()
+        # No frame sent: the run fails and the file is discarded; the encoder's warning is noise.
+        quiet = logging.getLogger("imageio_ffmpeg")
+        level = quiet.level
+        quiet.setLevel(logging.ERROR if not self.sent else level)
+        try:
+            self._out.close()
+        finally:
+            quiet.setLevel(level)
         if self._failed:
             raise self._failed[0]
 
@@ -381,9 +403,9 @@ def _run(src: FrameSource, out_path: Path, cfg: LiveConfig, predictor, detector:
     stages: list[tuple[float, ...]] = []  # seconds per frame: detect, fit, forecast, output, wait
     end_reason = ""
     start = time.perf_counter()
-    with atomic_path(out_path, suffix=".mp4") as tmp, src:
-        size = (left_w + height - (left_w + height) % 2, height)
-        writer = None  # opened with the first frame (an encoder given none complains)
+    size = (left_w + height - (left_w + height) % 2, height)
+    # The encoder is started before the source (the reader's clock starts at ``src``'s entry).
+    with atomic_path(out_path, suffix=".mp4") as tmp, _Writer(tmp, size, src.fps) as writer, src:
         last_out, last_index = None, -1
         detections = (_DetectAhead if cfg.detect_ahead else _InOrder)(src, detector, cfg.stall_timeout_s)
         try:
@@ -406,9 +428,7 @@ def _run(src: FrameSource, out_path: Path, cfg: LiveConfig, predictor, detector:
                     rec.add(frame, latency_ms, detected, fit, forecast, forecaster.latest_time_s if forecast is not None else np.nan)
                     ghost = (None, None, None) if forecast is None else (_ghost_joints(forecast, fit.betas), forecast[0][-1], forecast[1][-1])
                     out = _compose(frame.image, right.draw(fit, *ghost), height, fit, forecast is not None, cfg.seconds)
-                    if writer is None:
-                        writer = _Writer(tmp, size, src.fps)
-                    else:
+                    if last_out is not None:
                         for _ in range(frame.index - last_index - 1):
                             writer.send(last_out)  # the frames dropped since the last one: hold it, in real time
                     writer.send(out)
@@ -425,8 +445,7 @@ def _run(src: FrameSource, out_path: Path, cfg: LiveConfig, predictor, detector:
                     break
         finally:
             detections.close()  # before the detector's graphs are closed (run_live)
-            if writer is not None:
-                writer.close()
+            writer.close()
         wall_s = time.perf_counter() - start
         src.close()  # stops the reader: what it still held counts as dropped
         arrays = rec.arrays()
