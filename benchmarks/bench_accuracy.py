@@ -28,9 +28,8 @@ import yaml
 from shapecast.data.packing import pack
 from shapecast.evaluation.evaluate import evaluate_predictors, load_eval_data
 from shapecast.evaluation.protocols import get_protocol
-from shapecast.fileio import atomic_path
 from shapecast.training.predictor import baseline_predictor
-from shapecast.fileio import atomic_write_text
+from shapecast.fileio import atomic_write_text, save_figure
 from shapecast.training.checkpoint import load_checkpoint
 from shapecast.training.config import load_config
 from shapecast.training.predictor import Predictor
@@ -76,9 +75,7 @@ def _plot(path: Path, rows: dict[str, dict[float, float]], horizons: list[float]
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main() -> None:

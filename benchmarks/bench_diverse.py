@@ -30,7 +30,7 @@ import yaml
 from shapecast.data.packing import pack
 from shapecast.evaluation.diversity import Copies, evaluate_diversity, get_diversity_protocol
 from shapecast.evaluation.evaluate import load_eval_data
-from shapecast.fileio import atomic_path, atomic_write_text
+from shapecast.fileio import atomic_write_text, save_figure
 from shapecast.tasks.diverse import diversity_table_md
 from shapecast.training.checkpoint import load_checkpoint
 from shapecast.training.config import TrainConfig, load_config
@@ -91,9 +91,7 @@ def _plot(path: Path, results, labels: dict[str, str]) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main() -> None:

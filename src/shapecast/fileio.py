@@ -38,6 +38,17 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
             tmp_path.unlink()
 
 
+def save_figure(fig, path: str | Path, dpi: float | str = "figure") -> Path:
+    """Write a matplotlib figure to ``path`` as PNG through ``atomic_path``, then close it (so
+    long jobs that plot repeatedly do not keep figures alive)."""
+    import matplotlib.pyplot as plt
+
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=dpi)
+    plt.close(fig)
+    return Path(path)
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from shapecast.evaluation.evaluate import METRICS, EvalResult
-from shapecast.fileio import atomic_path, atomic_write_text
+from shapecast.fileio import atomic_write_text, save_figure
 
 __all__ = [
     "BASELINES",
@@ -146,10 +146,7 @@ def plot_curves(results: list[EvalResult], metric: str, path: str | Path, action
         axes.flat[0].legend(fontsize=7)
     fig.suptitle(title or METRIC_TITLES.get(metric, metric))
     fig.tight_layout()
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return save_figure(fig, path, dpi=110)
 
 
 def write_report(

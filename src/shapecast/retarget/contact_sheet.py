@@ -14,7 +14,7 @@ import numpy as np
 
 from shapecast.body.smpl import SMPL_JOINT_NAMES, SMPL_PARENTS
 from shapecast.data.motion import RigMotion
-from shapecast.fileio import atomic_path
+from shapecast.fileio import save_figure
 from shapecast.retarget.core import Retargeted
 from shapecast.retarget.report import fk_positions
 
@@ -90,7 +90,4 @@ def contact_sheet(clips: list[tuple[str, RigMotion, Retargeted]], path: str | Pa
         axes[r, 0].set_ylabel(label, fontsize=8)
     fig.suptitle("source rig (light) beside converted SMPL-24 (dark); blue = left side, red = right; same camera", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.98))
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=dpi)
-    plt.close(fig)
-    return Path(path)
+    return save_figure(fig, path, dpi=dpi)

@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from shapecast.fileio import atomic_path, atomic_write_text
+from shapecast.fileio import atomic_write_text, save_figure
 
 __all__ = ["RunLogs", "TrainProgress", "plot_curves"]
 
@@ -79,9 +79,7 @@ def plot_curves(path: Path, train: list[dict[str, Any]], val: list[dict[str, Any
     if keys:
         ax_val.legend(fontsize=8, ncol=2)
     fig.tight_layout()
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
 
 
 def _fmt(v) -> str:
