@@ -326,16 +326,15 @@ class _Recorder:
         return out
 
 
-def _forecast(forecaster: Forecaster, fit: FrameFit, predictor, horizon: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """The forecast (poses (F, 24, 3), trans (F, 3)) after the latest frame, held axes at the fitted
-    value (``in_training_range``); None before the first body."""
+def _forecast(forecaster: Forecaster, fit: FrameFit, held: np.ndarray, horizon: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """The forecast (poses (F, 24, 3), trans (F, 3)) after the latest frame, the held axes (72,)
+    (``in_training_range``'s mask) at the fitted value; None before the first body."""
     if not forecaster.ready:
         return None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the range check's note would repeat every frame
         out = forecaster.forecast(horizon)
     poses = out.poses[out.predicted_from :].reshape(horizon, 72).copy()
-    _, held = in_training_range(predictor, fit.poses.reshape(72))
     poses[:, held] = fit.poses.reshape(72)[held]
     return poses.reshape(horizon, 24, 3), out.trans[out.predicted_from :]
 
@@ -419,9 +418,10 @@ def _run(src: FrameSource, out_path: Path, cfg: LiveConfig, predictor, detector:
                     t1 = time.perf_counter()
                     fit = stream.step(direct, mirrored, frame.index)
                     t2 = time.perf_counter()
+                    model_input, held = in_training_range(predictor, fit.poses.reshape(72))
                     if fit.fitted:  # the model sees the body brought into its training range, as in shapecast video
-                        forecaster.push(in_training_range(predictor, fit.poses.reshape(72))[0], t_s=frame.t_s, trans=fit.trans_m, betas=fit.betas)
-                    forecast = _forecast(forecaster, fit, predictor, horizon) if fit.segment >= 0 else None
+                        forecaster.push(model_input, t_s=frame.t_s, trans=fit.trans_m, betas=fit.betas)
+                    forecast = _forecast(forecaster, fit, held, horizon) if fit.segment >= 0 else None
                     t3 = time.perf_counter()
                     latency_ms = 1000 * (t3 - frame.arrival_s)
                     detected = bool(direct.detected[0] or (mirrored is not None and mirrored.detected[0]))

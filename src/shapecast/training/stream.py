@@ -282,6 +282,7 @@ class _WindowForecast:
     def __init__(self, predictor, capacity: int, network):
         skeleton = smpl_skeleton()
         self.p, self.capacity, self.network = predictor, capacity, network
+        self.mean, self.std = (v.cpu().numpy().astype(np.float64) for v in (predictor.mean, predictor.std))  # (72,) each
         self.offsets = np.asarray(skeleton.offsets_m, np.float64)
         rest = np.asarray(skeleton.rest_positions_m(), np.float64)
         depth = []
@@ -380,13 +381,12 @@ class _WindowForecast:
             p.last_range_check = RangeCheck(nll.numpy(), weight.numpy())
             if p.last_range_check.flagged.any():
                 return None
-        mean, std = (v.cpu().numpy().astype(np.float64) for v in (p.mean, p.std))
         seen = canon.reshape(-1, 72)
         if p.canonical_yaw:  # the root's canonical global is its source global
             root = t["c"][:, 0]
             yaw = np.arctan2(root[-1, 0, 2], root[-1, 2, 2])
             seen[:, :3] = rotmat_to_rotvec(_yaw(-yaw) @ root)
-        pred = self.network(((seen - mean) / std).astype(np.float32), frames, action).astype(np.float64) * std + mean
+        pred = self.network(((seen - self.mean) / self.std).astype(np.float32), frames, action).astype(np.float64) * self.std + self.mean
         if p.canonical_yaw:
             pred[:, :3] = rotmat_to_rotvec(_yaw(yaw) @ rotvec_to_rotmat(pred[:, :3]))
         # Onto the input's own form (predictor._onto_input_form): G_pred G_canonical^T G_input of the last frame.
