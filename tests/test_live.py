@@ -113,8 +113,7 @@ def test_a_short_gap_is_bridged_a_long_gap_restarts(predictor, walk):
 def test_the_buffer_and_the_model_input_stay_the_same_size(walk, monkeypatch):
     predictor = Predictor.load(bundled_checkpoint("dct_mlp"), device="cpu")
     f = Forecaster(predictor, input_fps=25.0)
-    buffer = f._buf
-    terms = dict(f._fast.terms)
+    buffer, terms = f._buf, f._fast.terms
     seen = []
     real = predictor.model.forward
     monkeypatch.setattr(predictor.model, "forward", lambda past, frames, action=None: seen.append(tuple(past.shape)) or real(past, frames, action))
@@ -124,7 +123,7 @@ def test_the_buffer_and_the_model_input_stay_the_same_size(walk, monkeypatch):
         if k in (60, 1199):
             f.forecast(5)
     assert f._buf is buffer and buffer.shape == (2 * f.capacity, 75)
-    assert all(f._fast.terms[k] is v and len(v) == 2 * f.capacity for k, v in terms.items())  # the per-frame terms too
+    assert f._fast.terms is terms and len(terms) == 2 * f.capacity  # the per-frame terms too
     assert seen == [(1, f.capacity, 72), (1, f.capacity, 72)]
     assert f.forecast(5) is f.forecast(5) and len(seen) == 2  # no new frame: the forecast is not recomputed
 

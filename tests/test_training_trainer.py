@@ -233,13 +233,13 @@ def test_ctrl_c_saves_last_checkpoint_and_resume_continues(store, tmp_path):
 
 def test_time_budget_stops_on_time_and_the_schedule_reaches_its_end(store, tmp_path):
     """optim.minutes: the loop stops within 2% of the budget (a step of this tiny model takes ~5 ms
-    of the 6 s; 2% leaves room for a slow step on a loaded machine) and the linear decay, laid over
-    the budget, ends near 0 (within the last 5% of the schedule)."""
-    cfg = config(store, tmp_path, optim={"minutes": 0.1, "iterations": 20}, schedule={"kind": "constant_then_linear", "constant_steps": 10},
+    of the 12 s; 2% leaves room for a step slowed 50x by the other test worker, as seen in CI) and
+    the linear decay, laid over the budget, ends near 0 (within the last 5% of the schedule)."""
+    cfg = config(store, tmp_path, optim={"minutes": 0.2, "iterations": 20}, schedule={"kind": "constant_then_linear", "constant_steps": 10},
                  data={"val_split": "none"}, eval={"every": 10**9})  # fmt: skip
     result = train(cfg)
     ckpt = _state(tmp_path / "last.pt")
-    assert ckpt["elapsed_s"] == pytest.approx(6.0, rel=0.02)
+    assert ckpt["elapsed_s"] == pytest.approx(12.0, rel=0.02)
     assert result.step == ckpt["step"] > 20  # the steps reached, not the schedule's nominal count
     assert ckpt["optimizer"]["param_groups"][0]["lr"] <= 0.1 * 1e-3 + 1e-12
     assert not (tmp_path / "best.pt").exists()  # nothing validated: nothing chosen

@@ -1,77 +1,163 @@
-"""Rotation conversions in numpy float64, for small CPU batches where a call's fixed cost dominates.
+"""Rotation kernels for numba: one rotation per call, for compiled loops over the frames and joints
+of a small CPU batch, where a vectorised call's fixed cost dominates (the streaming forecast's fast
+path, ``training.stream``).
 
 The torch functions of ``shapecast.geometry.rotations`` (roma's) are the reference and run on any
-device, differentiably; on a 50-frame window of 24 joints each of their calls costs a few
-microseconds of dispatch, and these cost 2-4x less (the streaming forecast's fast path,
-``training.stream``). Same names and conventions: ``rotvec`` axis-angle (..., 3) in radians,
-``rotmat`` (..., 3, 3) acting on column vectors. tests/test_geometry_rotations.py holds them to scipy.
+device, differentiably. Same names and conventions: ``rotvec`` axis-angle (3,) in radians,
+``rotmat`` (3, 3) acting on column vectors, float64. Each kernel writes its result into ``out``
+(nothing is allocated inside a caller's loop); ``out`` must not be one of the inputs. They are
+``numba.njit`` functions, callable from Python on numpy arrays as well.
+tests/test_geometry_rotations.py holds them to scipy and to geometry.rotations.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
-__all__ = ["rotvec_to_rotmat", "rotmat_to_rotvec", "shortest_arc", "unit"]
+__all__ = ["rotvec_to_rotmat", "rotmat_to_rotvec", "rotvec_slerp", "shortest_arc", "unit", "cross", "matmul", "matmul_tn", "matvec", "matvec_tn"]
+
+_EPS = 1e-9  # retarget.canonical's: a zero vector stays ~zero
 
 
-def rotvec_to_rotmat(rv: np.ndarray) -> np.ndarray:
-    """(..., 3) axis-angle -> (..., 3, 3) (Rodrigues)."""
-    theta = np.sqrt((rv * rv).sum(-1))[..., None, None]
-    k = np.zeros((*rv.shape[:-1], 3, 3))
-    k[..., 0, 1], k[..., 0, 2], k[..., 1, 2] = -rv[..., 2], rv[..., 1], -rv[..., 0]
-    k = k - np.swapaxes(k, -1, -2)
-    small = theta < 1e-6  # Taylor terms: sin(t)/t ~ 1 - t^2/6, (1 - cos t)/t^2 ~ 1/2 - t^2/24
-    t = np.where(small, 1.0, theta)
-    a = np.where(small, 1 - theta**2 / 6, np.sin(t) / t)
-    b = np.where(small, 0.5 - theta**2 / 24, (1 - np.cos(t)) / t**2)
-    return np.eye(3) + a * k + b * (k @ k)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def unit(v, out):
+    """(3,) -> out (3,) the unit vector (a zero vector stays ~zero; out may be v)."""
+    n = max(np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]), _EPS)
+    out[0], out[1], out[2] = v[0] / n, v[1] / n, v[2] / n
 
 
-def rotmat_to_rotvec(m: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) -> (..., 3) axis-angle, angle in [0, pi]: from the skew part and the trace, and
-    for angles over ~150 deg (where the skew part loses the axis) through the quaternion of the
-    largest of its four candidate components, as roma does everywhere."""
-    v = np.stack([m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1)  # 2 sin(t) axis
-    cos = 0.5 * (m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2] - 1)
-    sin2 = np.sqrt((v * v).sum(-1))  # 2 sin(t)
-    angle = np.arctan2(0.5 * sin2, cos)
-    out = v * np.where(sin2 < 1e-12, 0.5, angle / np.maximum(sin2, 1e-300))[..., None]  # t / (2 sin t) -> 1/2 at 0
-    far = cos < -0.85
-    if far.any():
-        out[far] = _rotmat_to_rotvec_far(m[far])
-    return out
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def cross(a, b, out):
+    """(3,) x (3,) -> out (3,)."""
+    out[0], out[1], out[2] = a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
 
 
-def _rotmat_to_rotvec_far(m: np.ndarray) -> np.ndarray:
-    """(N, 3, 3) -> (N, 3): the quaternion way (x, y, z, w from the largest of 4 q_i^2)."""
-    d = np.stack([m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], -1)
-    cand = np.concatenate([1 + 2 * d - d.sum(-1, keepdims=True), 1 + d.sum(-1, keepdims=True)], -1)  # 4 q_i^2
-    sym = m + np.swapaxes(m, -1, -2)
-    skew = np.stack([m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0], m[:, 1, 0] - m[:, 0, 1]], -1)
-    q = np.zeros((len(m), 4))
-    for n, i in enumerate(cand.argmax(-1)):
-        if i == 3:
-            q[n] = [*skew[n], cand[n, 3]]
-        else:
-            q[n, :3], q[n, 3] = sym[n, i], skew[n, i]
-            q[n, i] = cand[n, i]
-    q /= np.sqrt((q * q).sum(-1, keepdims=True))
-    q[q[:, 3] < 0] *= -1  # w >= 0: angle in [0, pi]
-    s = np.sqrt((q[:, :3] ** 2).sum(-1))
-    return q[:, :3] * (2 * np.arctan2(s, q[:, 3]) / np.maximum(s, 1e-300))[:, None]
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def matmul(a, b, out):
+    """(3, 3) a @ b -> out (3, 3)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = a[i, 0] * b[0, j] + a[i, 1] * b[1, j] + a[i, 2] * b[2, j]
 
 
-def unit(v: np.ndarray) -> np.ndarray:
-    """(..., 3) -> unit vectors (a zero vector stays ~zero)."""
-    return v / np.maximum(np.sqrt((v * v).sum(-1, keepdims=True)), 1e-9)  # retarget.canonical's _EPS
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def matmul_tn(a, b, out):
+    """(3, 3) a^T @ b -> out (3, 3)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = a[0, i] * b[0, j] + a[1, i] * b[1, j] + a[2, i] * b[2, j]
 
 
-def shortest_arc(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(..., 3) -> (..., 3, 3) the smallest rotation taking a onto b (``retarget.canonical.shortest_arc_batch``)."""
-    a, b = unit(a), unit(b)
-    v = np.cross(a, b)
-    c = (a * b).sum(-1)[..., None, None]
-    k = np.zeros((*v.shape[:-1], 3, 3))
-    k[..., 0, 1], k[..., 0, 2], k[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
-    k = k - np.swapaxes(k, -1, -2)
-    return np.eye(3) + k + (k @ k) / np.maximum(1 + c, 1e-6)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def matvec(m, v, out):
+    """(3, 3) m @ (3,) v -> out (3,)."""
+    for i in range(3):
+        out[i] = m[i, 0] * v[0] + m[i, 1] * v[1] + m[i, 2] * v[2]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def matvec_tn(m, v, out):
+    """(3, 3) m^T @ (3,) v -> out (3,)."""
+    for i in range(3):
+        out[i] = m[0, i] * v[0] + m[1, i] * v[1] + m[2, i] * v[2]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def rotvec_to_rotmat(rv, out):
+    """(3,) axis-angle -> out (3, 3) (Rodrigues: I + a K + b K^2, K the cross-product matrix)."""
+    x, y, z = rv[0], rv[1], rv[2]
+    t2 = x * x + y * y + z * z
+    theta = np.sqrt(t2)
+    if theta < 1e-6:  # Taylor terms: sin(t)/t ~ 1 - t^2/6, (1 - cos t)/t^2 ~ 1/2 - t^2/24
+        a, b = 1 - t2 / 6, 0.5 - t2 / 24
+    else:
+        a, b = np.sin(theta) / theta, (1 - np.cos(theta)) / t2
+    # K^2 = v v^T - |v|^2 I
+    out[0, 0] = 1 - b * (y * y + z * z)
+    out[1, 1] = 1 - b * (x * x + z * z)
+    out[2, 2] = 1 - b * (x * x + y * y)
+    out[0, 1], out[1, 0] = b * x * y - a * z, b * x * y + a * z
+    out[0, 2], out[2, 0] = b * x * z + a * y, b * x * z - a * y
+    out[1, 2], out[2, 1] = b * y * z - a * x, b * y * z + a * x
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def rotmat_to_rotvec(m, out):
+    """(3, 3) -> out (3,) axis-angle, angle in [0, pi]: from the skew part and the trace, and for
+    angles over ~150 deg (where the skew part loses the axis) through the quaternion of the largest
+    of its four candidate components, as roma does everywhere."""
+    vx, vy, vz = m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]  # 2 sin(t) axis
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    cos = 0.5 * (trace - 1)
+    if cos >= -0.85:
+        sin2 = np.sqrt(vx * vx + vy * vy + vz * vz)  # 2 sin(t)
+        s = 0.5 if sin2 < 1e-12 else np.arctan2(0.5 * sin2, cos) / sin2  # t / (2 sin t) -> 1/2 at 0
+        out[0], out[1], out[2] = vx * s, vy * s, vz * s
+        return
+    # 4 q_i^2 for x, y, z, w; the largest is far from zero, so its component divides safely.
+    c0, c1, c2, c3 = 1 + 2 * m[0, 0] - trace, 1 + 2 * m[1, 1] - trace, 1 + 2 * m[2, 2] - trace, 1 + trace
+    best = max(c0, c1, c2, c3)
+    if c0 == best:
+        qx, qy, qz, qw = c0, m[0, 1] + m[1, 0], m[0, 2] + m[2, 0], vx
+    elif c1 == best:
+        qx, qy, qz, qw = m[1, 0] + m[0, 1], c1, m[1, 2] + m[2, 1], vy
+    elif c2 == best:
+        qx, qy, qz, qw = m[2, 0] + m[0, 2], m[2, 1] + m[1, 2], c2, vz
+    else:
+        qx, qy, qz, qw = vx, vy, vz, c3
+    if qw < 0:  # w >= 0: angle in [0, pi]
+        qx, qy, qz, qw = -qx, -qy, -qz, -qw
+    n = np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    s = np.sqrt(qx * qx + qy * qy + qz * qz) / n
+    k = 2 * np.arctan2(s, qw / n) / max(s, 1e-300) / n
+    out[0], out[1], out[2] = qx * k, qy * k, qz * k
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _sinc(x):
+    """sin(x) / x (roma's sinc, in float64)."""
+    return 1 - x * x / 6 if abs(x) < 1e-4 else np.sin(x) / x
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def rotvec_slerp(r0, r1, t, out):
+    """(3,), (3,) axis-angle, weight t -> out (3,): the geodesic interpolation, shortest path
+    (``geometry.rotations.rotvec_slerp``: through unit quaternions, angle of the result in [0, pi])."""
+    n0, n1 = np.sqrt(r0[0] ** 2 + r0[1] ** 2 + r0[2] ** 2), np.sqrt(r1[0] ** 2 + r1[1] ** 2 + r1[2] ** 2)
+    s0, s1 = 0.5 * _sinc(0.5 * n0), 0.5 * _sinc(0.5 * n1)
+    a = (s0 * r0[0], s0 * r0[1], s0 * r0[2], np.cos(0.5 * n0))
+    b = (s1 * r1[0], s1 * r1[1], s1 * r1[2], np.cos(0.5 * n1))
+    dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]
+    sign = -1.0 if dot < 0 else 1.0
+    omega = np.arccos(min(abs(dot), 1.0))
+    sin_omega = np.sin(omega)
+    if sin_omega < 1e-6:
+        w0, w1 = 1 - t, t * sign
+    else:
+        w0, w1 = np.sin((1 - t) * omega) / sin_omega, np.sin(t * omega) / sin_omega * sign
+    q0, q1, q2, q3 = w0 * a[0] + w1 * b[0], w0 * a[1] + w1 * b[1], w0 * a[2] + w1 * b[2], w0 * a[3] + w1 * b[3]
+    if not q3 > 0:  # roma's sign: w > 0
+        q0, q1, q2, q3 = -q0, -q1, -q2, -q3
+    n = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+    s = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2) / n
+    half = np.arctan2(s, q3 / n)
+    k = 2 / _sinc(half) / n  # 2 half / sin(half), on the normalised quaternion
+    out[0], out[1], out[2] = q0 * k, q1 * k, q2 * k
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def shortest_arc(a, b, out):
+    """(3,), (3,) directions -> out (3, 3) the smallest rotation taking a onto b
+    (``retarget.canonical.shortest_arc_batch``: I + K + K^2 / (1 + cos), K the cross matrix of a x b)."""
+    na = max(np.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]), _EPS)
+    nb = max(np.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]), _EPS)
+    ax, ay, az, bx, by, bz = a[0] / na, a[1] / na, a[2] / na, b[0] / nb, b[1] / nb, b[2] / nb
+    x, y, z = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    f = 1 / max(1 + ax * bx + ay * by + az * bz, 1e-6)
+    out[0, 0] = 1 - f * (y * y + z * z)
+    out[1, 1] = 1 - f * (x * x + z * z)
+    out[2, 2] = 1 - f * (x * x + y * y)
+    out[0, 1], out[1, 0] = f * x * y - z, f * x * y + z
+    out[0, 2], out[2, 0] = f * x * z + y, f * x * z - y
+    out[1, 2], out[2, 1] = f * y * z - x, f * y * z + x

@@ -38,18 +38,20 @@ alone through onnxruntime (``training.onnx_network``).
 
 from __future__ import annotations
 
-from typing import Callable
+from functools import lru_cache
+from typing import Callable, NamedTuple
 
+import numba
 import numpy as np
 import torch
 
+from shapecast.body.pose_prior import PRIOR_JOINTS, PosePrior
 from shapecast.body.smpl import SMPL_JOINT_NAMES, SMPL_PARENTS, smpl_skeleton
 from shapecast.data.motion import Motion, SkeletonMotion
 from shapecast.errors import InputError
-from shapecast.geometry.rotations import rotvec_slerp
-from shapecast.geometry.rotations_numpy import rotmat_to_rotvec, rotvec_to_rotmat, shortest_arc, unit
+from shapecast.geometry.rotations_numpy import cross, matmul, matmul_tn, matvec, matvec_tn, rotmat_to_rotvec, rotvec_slerp, rotvec_to_rotmat, shortest_arc, unit
 from shapecast.retarget.canonical import HINGE_MIN_BEND_DEG, HINGE_MIN_WEIGHT, HINGE_REST_AXES, LIMBS
-from shapecast.training.predictor import RangeCheck
+from shapecast.training.predictor import RANGE_NLL_RAMP, RANGE_NLL_THRESHOLD, RangeCheck
 
 __all__ = ["Forecaster"]
 
@@ -82,7 +84,7 @@ class Forecaster:
         # Each frame is written twice, at i and i + capacity: the last ``capacity`` frames are
         # always one contiguous slice, read without a copy.
         self._buf = np.zeros((2 * self.capacity, width), np.float32)
-        self._rot = np.array(self.rep.rotation_dims, int)  # slerped; the other columns (and trans) linearly
+        self._rot = np.array(self.rep.rotation_dims, np.int64).reshape(-1, 3)  # slerped; the other columns (and trans) linearly
         self.betas = np.zeros(10, np.float32)
         self.pushed = 0  # frames pushed since construction
         self.resets = 0  # segments started after a long gap
@@ -106,6 +108,8 @@ class Forecaster:
             network = _torch_network(predictor)
         self.network = network
         self._fast = _WindowForecast(predictor, self.capacity, network) if fast else None
+        if self._rot.size:  # compile (or load) the slerp kernel now, not at the first push
+            _between(self._buf[0], self._buf[0], 0.5, self._rot, np.empty(width, np.float32))
 
     def __repr__(self) -> str:
         return f"Forecaster({self.predictor!r}, capacity={self.capacity}, buffered={self.buffered})"
@@ -163,12 +167,10 @@ class Forecaster:
         self._version += 1
 
     def _between(self, a: np.ndarray, b: np.ndarray, w: float) -> np.ndarray:
-        """The frame at weight w (0..1) from a to b: rotation columns by slerp, the rest linearly."""
-        out = (1 - w) * a + w * b
-        if self._rot.size:
-            ra, rb = (torch.from_numpy(np.ascontiguousarray(x[self._rot]).reshape(-1, 3)) for x in (a, b))
-            out[self._rot] = rotvec_slerp(ra, rb, torch.full(ra.shape[:1], w, dtype=ra.dtype)).reshape(-1).numpy()
-        return out.astype(np.float32)
+        """The frame at weight w (0..1) from a to b (width,): rotation columns by slerp, the rest linearly."""
+        out = np.empty_like(a)
+        _between(a, b, w, self._rot, out)
+        return out
 
     def push(self, frame, t_s: float | None = None, trans=None, betas=None) -> int:
         """Add one input frame: smpl72 poses (24, 3) / (72,) with ``trans`` (3,) metres and optionally
@@ -229,7 +231,7 @@ class Forecaster:
                 raise InputError(f"{self.predictor.model_name} needs {past} frames at {self.fps:g} fps, the stream has {self._count} so far")
             win = np.concatenate([np.repeat(win[:1], past - len(win), 0), win])
         feats = win[:, : self.dim]
-        pred = self._fast_forecast(feats, frames, action) if self._fast is not None and self._count >= past else None
+        pred = self._fast_forecast(win, frames, action) if self._fast is not None and self._count >= past else None
         if pred is None:
             pred = self.predictor.predict_features(feats, frames, action)
         if self.smpl:
@@ -240,175 +242,426 @@ class Forecaster:
         self._cache = (key, out)
         return out
 
-    def _fast_forecast(self, feats: np.ndarray, frames: int, action) -> np.ndarray | None:
-        """``predict_features`` of the full window feats (N, 72) by the per-frame terms (None: flagged by the range check)."""
+    def _fast_forecast(self, win: np.ndarray, frames: int, action) -> np.ndarray | None:
+        """``predict_features`` of the full window win (N, 75) (poses, trans) by the per-frame terms (None: flagged by the range check)."""
         if frames < 1:
             raise InputError(f"frames must be >= 1, got {frames}", self.predictor.source or None)
-        n, past = len(feats), self.predictor.past_frames
+        n, past = len(win), self.predictor.past_frames
         first = max(self._fast.done, self._count - n)  # the frames whose terms are not in yet
         if first < self._count:
-            self._fast.add(feats[first - self._count :], first)
+            self._fast.add(win[first - self._count :], first)
         start = (self._count - past) % self.capacity
-        return self._fast(feats[-past:], start, frames, action)
+        return self._fast(win[-past:], start, frames, action)
 
 
-# --- The window's forecast in numpy float64, from per-frame terms computed once per frame ------
+# --- The window's forecast, compiled (numba, float64), from per-frame terms made once per frame ---
 # The same steps as ``ForecastSteps`` (canonical SMPL poses as ``retarget.canonical_globals`` makes
 # them of SMPL's own skeleton, canonical yaw, the network, yaw back, onto the input's own form,
-# held columns) at a few dozen numpy calls instead of some thousand torch ones: on 50 frames the
-# cost is per call, not per element. tests/test_live.py holds it equal to ``Predictor.predict``.
+# held columns) as explicit loops over frames and joints: a few kernel calls per forecast instead
+# of some thousand torch (or a hundred numpy) ones. tests/test_live.py holds it equal to
+# ``Predictor.predict``, tests/test_stream_kernels.py its parts to their torch counterparts.
+
+_TRUNK = (0, 3, 6, 9, 12, 15, 13, 14)  # pelvis, spine1-3, neck, head, collars: no hinge in their locals
+_TRUNK_PARENT_SLOT = (0, 0, 1, 2, 3, 4, 3, 3)  # each one's parent, as its index in _TRUNK
+# One model-rate frame's terms, one row of _WindowForecast.terms: the offset of each, then the width.
+# _G (24, 3, 3) source globals, _C (8, 3, 3) canonical globals of _TRUNK, _TR (8, 3) their canonical
+# locals (axis-angle), per limb (LIMBS) _UA, _UB (4, 3) unit upper and lower bones, _W (4,) hinge
+# weight sin^2(bend) (0 where straight), _WL (4, 3) its weighted hinge axis in the upper segment's
+# frame, _FEET (2, 3, 3) the feet's globals, _HAND (2, 3) the wrist -> hand bones.
+_G, _C, _TR, _UA, _UB, _W, _WL, _FEET, _HAND, _K = 0, 216, 288, 312, 324, 336, 340, 352, 370, 376
 
 
-def _frame(x: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """(..., 3) unit primary x, secondary s -> (..., 3, 3) columns (x, s made orthogonal, their cross)."""
-    y = unit(s - (s * x).sum(-1, keepdims=True) * x)
-    return np.stack([x, y, np.cross(x, y)], -1)
+class _Rig(NamedTuple):
+    """SMPL's skeleton and the canonical form's constants, as the kernels read them."""
+
+    parents: np.ndarray  # (24,) int64 parent joint (the root's: 0, unused)
+    offsets: np.ndarray  # (24, 3) m, each joint from its parent at rest
+    limbs: np.ndarray  # (4, 4) int64 upper, middle, end, distal joint of each limb (LIMBS)
+    limb_parent_slot: np.ndarray  # (4,) int64 the upper joint's parent, as its index in _TRUNK
+    n0: np.ndarray  # (4, 3) rest hinge axes (also the fallback: SMPL is the source rig)
+    f0_upper_t: np.ndarray  # (4, 3, 3) rest frames of the upper bones, transposed
+    f0_middle_t: np.ndarray  # (4, 3, 3) of the lower bones
+    f0_feet_t: np.ndarray  # (2, 3, 3) of the feet
+    rest_distal: np.ndarray  # (4, 3) m, end -> distal joint at rest
+    rest_collar: np.ndarray  # (2, 3) m, collar -> shoulder at rest
+    min_sin: float  # sin(HINGE_MIN_BEND_DEG)
+    min_weight: float  # HINGE_MIN_WEIGHT
 
 
-def _t(m: np.ndarray) -> np.ndarray:
-    return np.swapaxes(m, -1, -2)
+def _smpl_rig() -> _Rig:
+    skeleton = smpl_skeleton()
+    rest = np.asarray(skeleton.rest_positions_m(), np.float64)
+    limbs = np.array(LIMBS, np.int64)
+    up, mid, end, dist = limbs.T
+    n0 = np.array([HINGE_REST_AXES[SMPL_JOINT_NAMES[j]] for j in up], np.float64)
+    rest_distal = rest[dist] - rest[end]
+    feet = limbs[0::2]  # LIMBS: left leg, left arm, right leg, right arm
+    f0_feet = _frames_of(rest[feet[:, 3]] - rest[feet[:, 2]], rest[feet[:, 1]] - rest[feet[:, 2]])
+    return _Rig(
+        np.array([max(q, 0) for q in SMPL_PARENTS], np.int64), np.asarray(skeleton.offsets_m, np.float64), limbs,
+        np.array([_TRUNK.index(SMPL_PARENTS[j]) for j in up], np.int64), n0,
+        _frames_of(rest[mid] - rest[up], n0).transpose(0, 2, 1).copy(), _frames_of(rest[end] - rest[mid], n0).transpose(0, 2, 1).copy(),
+        f0_feet.transpose(0, 2, 1).copy(), rest_distal, rest[[16, 17]] - rest[[13, 14]], float(np.sin(np.deg2rad(HINGE_MIN_BEND_DEG))), float(HINGE_MIN_WEIGHT),
+    )  # fmt: skip
 
 
-_TRUNK = [0, 3, 6, 9, 12, 15, 13, 14]  # pelvis, spine1-3, neck, head, collars: no hinge in their locals
-_TRUNK_PARENTS = [0, 0, 3, 6, 9, 12, 9, 9]
-_FEET, _HANDS = [0, 2], [1, 3]  # LIMBS: left leg, left arm, right leg, right arm
+def _frames_of(primary: np.ndarray, secondary: np.ndarray) -> np.ndarray:
+    """(N, 3) each -> (N, 3, 3) ``_frame`` of each unit primary and secondary."""
+    out = np.empty((len(primary), 3, 3))
+    for i in range(len(primary)):
+        x = np.empty(3)
+        unit(primary[i], x)
+        _frame(x, secondary[i], out[i])
+    return out
+
+
+class _Prior(NamedTuple):
+    """The bundled pose prior (``Predictor``'s range check) as the kernels read it, its dimensions
+    reordered: first the ``fixed`` ones, whose canonical values a frame has on its own (the trunk's
+    locals, the leaves' rest), then those that depend on the window's hinge axes (the limbs'). With
+    the Cholesky factor L_k of the reordered covariance, z = L_k^-1 (x - mu_k) is lower triangular in
+    x: its first ``fixed`` entries and the fixed columns' share of the others are made once per frame
+    (``_frame_terms``), the rest per window (``_median_nll``). Same nll: a reordering changes neither
+    the Mahalanobis distance nor the determinant."""
+
+    cols: np.ndarray  # (D,) int64 the column of a (72,) pose of each dimension
+    fixed: int
+    whiten: np.ndarray  # (K, D, D) L_k^-1 (lower triangular)
+    shift: np.ndarray  # (K, D) L_k^-1 mu_k
+    const: np.ndarray  # (K,) -log w_k + 0.5 log det(2 pi Sigma_k) (``PosePrior.nll_function``)
+
+
+@lru_cache(maxsize=1)
+def _bundled_prior() -> _Prior:
+    prior = PosePrior.load()
+    cols = np.array([3 * j + k for j in PRIOR_JOINTS for k in range(3)], np.int64)
+    fixed = np.isin(cols // 3, [*_TRUNK, *(limb[3] for limb in LIMBS)])
+    order = np.concatenate([np.flatnonzero(fixed), np.flatnonzero(~fixed)])
+    chol = np.linalg.cholesky(prior.covariances[:, order][:, :, order])
+    whiten = np.tril(np.linalg.inv(chol))
+    const = -np.log(prior.weights) + np.log(np.diagonal(chol, axis1=-2, axis2=-1)).sum(-1) + 0.5 * len(cols) * np.log(2 * np.pi)
+    return _Prior(cols[order], int(fixed.sum()), whiten, np.einsum("kij,kj->ki", whiten, prior.means[:, order]), const)
 
 
 class _WindowForecast:
     """The fast forecast of smpl72 windows for a predictor trained on canonical SMPL poses: per-frame
-    terms (``add``, each model-rate frame once) kept in ring buffers like the Forecaster's, and the
-    forecast of the last T of them (``__call__``)."""
+    terms (``add``, each model-rate frame once) kept in a ring buffer like the Forecaster's, and the
+    forecast of the last T of them (``__call__``). Its kernels are compiled (or loaded from numba's
+    cache) when it is made, not at the first forecast."""
 
     def __init__(self, predictor, capacity: int, network):
-        skeleton = smpl_skeleton()
         self.p, self.capacity, self.network = predictor, capacity, network
         self.mean, self.std = (v.cpu().numpy().astype(np.float64) for v in (predictor.mean, predictor.std))  # (72,) each
-        self.offsets = np.asarray(skeleton.offsets_m, np.float64)
-        rest = np.asarray(skeleton.rest_positions_m(), np.float64)
-        depth = []
-        for q in SMPL_PARENTS:
-            depth.append(0 if q < 0 else depth[q] + 1)
-        self.levels = [([j for j in range(24) if depth[j] == d], [SMPL_PARENTS[j] for j in range(24) if depth[j] == d]) for d in range(1, max(depth) + 1)]
-        self.parents = np.array([max(q, 0) for q in SMPL_PARENTS])
-        limbs = np.array(LIMBS)  # (4, 4): upper, middle, end, distal joint per limb
-        self.limbs = limbs
-        up, mid, end, dist = limbs.T
-        self.n0 = np.array([HINGE_REST_AXES[SMPL_JOINT_NAMES[j]] for j in up])  # also the fallback axis: SMPL is the source rig
-        self.f0_upper = _frame(unit(rest[mid] - rest[up]), self.n0)
-        self.f0_middle = _frame(unit(rest[end] - rest[mid]), self.n0)
-        self.rest_distal = rest[dist] - rest[end]
-        self.f0_feet = _frame(unit(self.rest_distal[_FEET]), (rest[mid] - rest[end])[_FEET])
-        self.rest_collar = rest[[16, 17]] - rest[[13, 14]]
-        self.limb_parents = np.array([SMPL_PARENTS[j] for j in up])
-        self.min_sin = np.sin(np.deg2rad(HINGE_MIN_BEND_DEG))
-        shapes = {"g": (24, 3, 3), "c": (8, 3, 3), "trunk": (8, 3), "upper_g": (4, 3, 3), "ua": (4, 3), "ub": (4, 3),
-                  "w": (4,), "wl": (4, 3), "feet": (2, 3, 3), "hand_dir": (2, 3)}  # fmt: skip
-        self.terms = {k: np.zeros((2 * capacity, *s)) for k, s in shapes.items()}
+        self.rig = _smpl_rig()
+        self.prior = _bundled_prior()
+        self.hold = np.array(predictor.hold_dims, np.int64)
+        # Each frame's terms at f % capacity and again capacity later; the pose prior's share apart (_Prior).
+        self.terms = np.zeros((2 * capacity, _K))
+        k, d = self.prior.shift.shape
+        self.prior_terms = np.zeros((2 * capacity, k, 1 + d - self.prior.fixed))
+        past = predictor.past_frames
+        self.canon, self.norm, self.last = np.empty((past, 72)), np.empty((past, 72), np.float32), np.empty((24, 3, 3))
+        # Compile the kernels (or load them from numba's cache) now, not at the first forecast: on a rest pose.
+        rest = np.zeros((1, 75), np.float32)
+        self.add(rest, 0)
+        yaw = _observe(self.terms, 0, self.rig, predictor.canonical_yaw, self.mean, self.std, self.canon[:1], self.norm[:1], self.last)
+        _median_nll(self.canon[:1], self.prior_terms, 0, self.prior)
+        _finish(self.norm[:1], self.mean, self.std, yaw, predictor.canonical_yaw, self.last, self.terms[0], self.rig, self.hold, rest[0], np.empty((1, 72), np.float32))
         self.done = 0  # model-rate frames of the segment whose terms are in
 
     def add(self, rows: np.ndarray, first: int) -> None:
-        """rows (n, 72): model-rate frames first, first + 1, ... of the segment -> their terms."""
-        n = len(rows)
-        local = rotvec_to_rotmat(rows.reshape(n, 24, 3).astype(np.float64))
-        g, pos = np.empty_like(local), np.empty((n, 24, 3))
-        g[:, 0], pos[:, 0] = local[:, 0], self.offsets[0]
-        for js, ps in self.levels:
-            pos[:, js] = pos[:, ps] + (g[:, ps] @ self.offsets[js][..., None])[..., 0]
-            g[:, js] = g[:, ps] @ local[:, js]
-        # Trunk (canonical_globals): the pelvis -> chest and chest -> head turns shared evenly.
-        c = np.empty((n, 24, 3, 3))
-        c[:, 0] = g[:, 0]
-        step = rotvec_to_rotmat(rotmat_to_rotvec(_t(g[:, 0]) @ g[:, 9]) / 3)
-        c[:, 3] = c[:, 0] @ step
-        c[:, 6] = c[:, 3] @ step
-        c[:, 9] = c[:, 6] @ step
-        step = rotvec_to_rotmat(rotmat_to_rotvec(_t(c[:, 9]) @ g[:, 15]) / 2)
-        c[:, 12] = c[:, 9] @ step
-        c[:, 15] = c[:, 12] @ step
-        now = (_t(c[:, 9])[:, None] @ (pos[:, [16, 17]] - pos[:, [13, 14]])[..., None])[..., 0]
-        c[:, [13, 14]] = c[:, 9, None] @ shortest_arc(self.rest_collar, now)
-        up, mid, end, dist = self.limbs.T
-        ua, ub = unit(pos[:, mid] - pos[:, up]), unit(pos[:, end] - pos[:, mid])
-        normal = np.cross(ua, ub)
-        sin = np.sqrt((normal * normal).sum(-1))
-        w = np.where(sin > self.min_sin, sin**2, 0.0)
-        e, d, m = end[_FEET], dist[_FEET], mid[_FEET]
-        terms = {
-            "g": g, "c": c[:, _TRUNK], "trunk": rotmat_to_rotvec(_t(c[:, _TRUNK_PARENTS]) @ c[:, _TRUNK]), "upper_g": g[:, up], "ua": ua, "ub": ub, "w": w,
-            "wl": w[..., None] * (_t(g[:, up]) @ unit(normal)[..., None])[..., 0],
-            "feet": _frame(unit(pos[:, d] - pos[:, e]), pos[:, m] - pos[:, e]) @ _t(self.f0_feet),
-            "hand_dir": pos[:, dist[_HANDS]] - pos[:, end[_HANDS]],
-        }  # fmt: skip
-        terms["trunk"][:, 0] = rotmat_to_rotvec(c[:, 0])  # the root's local is its global
-        for k, v in terms.items():
-            for i, f in enumerate(range(first, first + n)):
-                j = f % self.capacity
-                self.terms[k][j] = self.terms[k][j + self.capacity] = v[i]
-        self.done = first + n
-
-    def window(self, start: int, n: int) -> dict[str, np.ndarray]:
-        return {k: v[start : start + n] for k, v in self.terms.items()}
-
-    def canonical(self, t: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """The window's canonical poses (T, 24, 3) and the canonical globals of its last frame (24, 3, 3)."""
-        w = t["w"].sum(0)
-        axis = np.where((w >= HINGE_MIN_WEIGHT)[:, None], unit(t["wl"].sum(0)), self.n0)  # hinge_axis over the window
-        normal = (t["upper_g"] @ axis[..., None])[..., 0]
-        upper_r = _frame(t["ua"], normal) @ _t(self.f0_upper)
-        mid_g = _frame(t["ub"], normal) @ _t(self.f0_middle)
-        end_r = np.empty_like(mid_g)
-        end_r[:, _FEET] = t["feet"]
-        g = mid_g[:, _HANDS]
-        end_r[:, _HANDS] = shortest_arc((g @ self.rest_distal[_HANDS][..., None])[..., 0], t["hand_dir"]) @ g
-        limb_g = np.stack([upper_r, mid_g, end_r, end_r], 2)  # (T, 4, 4, 3, 3)
-        trunk_g = t["c"]
-        parent_g = np.stack([trunk_g[:, [_TRUNK.index(q) for q in self.limb_parents]], upper_r, mid_g, end_r], 2)
-        canon = np.empty((len(normal), 24, 3))
-        canon[:, _TRUNK] = t["trunk"]
-        canon[:, self.limbs.reshape(-1)] = rotmat_to_rotvec(_t(parent_g) @ limb_g).reshape(-1, 16, 3)
-        last = np.empty((24, 3, 3))
-        last[_TRUNK], last[self.limbs.reshape(-1)] = trunk_g[-1], limb_g[-1].reshape(16, 3, 3)
-        return canon, last
+        """rows (n, >= 72) float32: model-rate frames first, first + 1, ... of the segment -> their terms."""
+        _frame_terms(rows, first, self.terms, self.prior_terms, self.rig, self.prior)
+        self.done = first + len(rows)
 
     def __call__(self, rows: np.ndarray, start: int, frames: int, action) -> np.ndarray | None:
-        """rows (T, 72) the window's raw frames, start: its first slot in the term buffers -> (frames, 72)
-        float32 raw forecast, or None where the range check flags the window (the exact path blends it)."""
-        p = self.p
-        t = self.window(start, len(rows))
-        canon, c_last = self.canonical(t)
+        """rows (T, >= 72) float32 the window's raw frames, start: its first slot in the terms ->
+        (frames, 72) float32 raw forecast, or None where the range check flags the window (the exact
+        path blends it)."""
+        p, n = self.p, len(rows)
+        yaw = _observe(self.terms, start, self.rig, p.canonical_yaw, self.mean, self.std, self.canon[:n], self.norm[:n], self.last)
         if p.range_check:
-            nll, weight = p.steps.range_weight(torch.from_numpy(canon.reshape(1, -1, 72).astype(np.float32)))
-            p.last_range_check = RangeCheck(nll.numpy(), weight.numpy())
+            nll = _median_nll(self.canon[:n], self.prior_terms, start, self.prior)
+            weight = min(max((nll - RANGE_NLL_THRESHOLD) / RANGE_NLL_RAMP, 0.0), 1.0)
+            p.last_range_check = RangeCheck(np.array([nll], np.float32), np.array([weight], np.float32))
             if p.last_range_check.flagged.any():
                 return None
-        seen = canon.reshape(-1, 72)
-        if p.canonical_yaw:  # the root's canonical global is its source global
-            root = t["c"][:, 0]
-            yaw = np.arctan2(root[-1, 0, 2], root[-1, 2, 2])
-            seen[:, :3] = rotmat_to_rotvec(_yaw(-yaw) @ root)
-        pred = self.network(((seen - self.mean) / self.std).astype(np.float32), frames, action).astype(np.float64) * self.std + self.mean
-        if p.canonical_yaw:
-            pred[:, :3] = rotmat_to_rotvec(_yaw(yaw) @ rotvec_to_rotmat(pred[:, :3]))
-        # Onto the input's own form (predictor._onto_input_form): G_pred G_canonical^T G_input of the last frame.
-        offset = _t(c_last) @ t["g"][-1]
-        local = rotvec_to_rotmat(pred.reshape(-1, 24, 3))
-        g = np.empty_like(local)
-        g[:, 0] = local[:, 0]
-        for js, ps in self.levels:
-            g[:, js] = g[:, ps] @ local[:, js]
-        g = g @ offset
-        local = _t(g[:, self.parents]) @ g
-        local[:, 0] = g[:, 0]
-        pred = rotmat_to_rotvec(local).reshape(-1, 72)
-        if p.hold_dims:
-            pred[:, p.hold_dims] = rows[-1, p.hold_dims]
-        return pred.astype(np.float32)
+        pred = np.ascontiguousarray(self.network(self.norm[:n], frames, action), np.float32)
+        out = np.empty((frames, 72), np.float32)
+        _finish(pred, self.mean, self.std, yaw, p.canonical_yaw, self.last, self.terms[start + n - 1], self.rig, self.hold, rows[-1], out)
+        return out
 
 
-def _yaw(angle: float) -> np.ndarray:
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _frame(x, s, out):
+    """(3,) unit primary x, secondary s -> out (3, 3) columns (x, s made orthogonal to x, their cross)."""
+    d = s[0] * x[0] + s[1] * x[1] + s[2] * x[2]
+    y0, y1, y2 = s[0] - d * x[0], s[1] - d * x[1], s[2] - d * x[2]
+    n = max(np.sqrt(y0 * y0 + y1 * y1 + y2 * y2), 1e-9)
+    y0, y1, y2 = y0 / n, y1 / n, y2 / n
+    out[0, 0], out[1, 0], out[2, 0] = x[0], x[1], x[2]
+    out[0, 1], out[1, 1], out[2, 1] = y0, y1, y2
+    out[0, 2], out[1, 2], out[2, 2] = x[1] * y2 - x[2] * y1, x[2] * y0 - x[0] * y2, x[0] * y1 - x[1] * y0
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _between(a, b, w, rot, out):
+    """The frame at weight w (0..1) from a to b (width,) float32 -> out (width,): the rotation
+    columns rot (R, 3) by slerp, the others linearly."""
+    for d in range(a.shape[0]):
+        out[d] = (1 - w) * a[d] + w * b[d]
+    ra, rb, r = np.empty(3), np.empty(3), np.empty(3)
+    for i in range(rot.shape[0]):
+        for k in range(3):
+            ra[k], rb[k] = a[rot[i, k]], b[rot[i, k]]
+        rotvec_slerp(ra, rb, w, r)
+        for k in range(3):
+            out[rot[i, k]] = r[k]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _fraction(m, divisor, rv, out):
+    """(3, 3) -> out (3, 3) the same rotation about the same axis by 1 / divisor of its angle (rv: (3,) scratch)."""
+    rotmat_to_rotvec(m, rv)
+    for k in range(3):
+        rv[k] /= divisor
+    rotvec_to_rotmat(rv, out)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _frame_terms(rows, first, terms, prior_terms, rig, prior):
+    """rows (n, >= 72) float32: SMPL poses of model-rate frames first, first + 1, ... -> their terms
+    into rows f % capacity and f % capacity + capacity of terms (2 * capacity, _K), and the pose
+    prior's share into prior_terms (2 * capacity, K, 1 + D - prior.fixed): per component the squares
+    of z's fixed entries summed, then the fixed columns' share of its other entries."""
+    cap = terms.shape[0] // 2
+    local, pos, pose, x = np.empty((24, 3, 3)), np.empty((24, 3)), np.zeros(72), np.empty(prior.fixed)
+    rv, v, v2, tmp, step = np.empty(3), np.empty(3), np.empty(3), np.empty((3, 3)), np.empty((3, 3))
+    for i in range(rows.shape[0]):
+        slot = (first + i) % cap
+        row = terms[slot]
+        g, c, tr = row[_G:_C].reshape((24, 3, 3)), row[_C:_TR].reshape((8, 3, 3)), row[_TR:_UA].reshape((8, 3))
+        ua, ub, w, wl = row[_UA:_UB].reshape((4, 3)), row[_UB:_W].reshape((4, 3)), row[_W:_WL], row[_WL:_FEET].reshape((4, 3))
+        feet, hand = row[_FEET:_HAND].reshape((2, 3, 3)), row[_HAND:_K].reshape((2, 3))
+        # Forward kinematics of the frame's own locals (parents come before their children).
+        for j in range(24):
+            for k in range(3):
+                rv[k] = rows[i, 3 * j + k]
+            rotvec_to_rotmat(rv, local[j])
+        g[0] = local[0]
+        pos[0] = rig.offsets[0]
+        for j in range(1, 24):
+            q = rig.parents[j]
+            matvec(g[q], rig.offsets[j], v)
+            for k in range(3):
+                pos[j, k] = pos[q, k] + v[k]
+            matmul(g[q], local[j], g[j])
+        # Trunk (canonical_globals): the pelvis -> chest and chest -> head turns shared evenly.
+        c[0] = g[0]
+        matmul_tn(g[0], g[9], tmp)
+        _fraction(tmp, 3.0, rv, step)
+        for s in range(1, 4):
+            matmul(c[s - 1], step, c[s])
+        matmul_tn(c[3], g[15], tmp)
+        _fraction(tmp, 2.0, rv, step)
+        for s in range(4, 6):
+            matmul(c[s - 1], step, c[s])
+        for s in range(2):  # collars (joints 13, 14): the rest bone to the shoulder turned onto the frame's, in the chest's frame
+            for k in range(3):
+                v[k] = pos[16 + s, k] - pos[13 + s, k]
+            matvec_tn(c[3], v, v2)
+            shortest_arc(rig.rest_collar[s], v2, tmp)
+            matmul(c[3], tmp, c[6 + s])
+        rotmat_to_rotvec(c[0], tr[0])  # the root's local is its global
+        for s in range(1, 8):
+            matmul_tn(c[_TRUNK_PARENT_SLOT[s]], c[s], tmp)
+            rotmat_to_rotvec(tmp, tr[s])
+        # Limbs: bone directions and the hinge's evidence (hinge_axis); feet and hands.
+        for m in range(4):
+            up, mid, end, dist = rig.limbs[m, 0], rig.limbs[m, 1], rig.limbs[m, 2], rig.limbs[m, 3]
+            for k in range(3):
+                v[k] = pos[mid, k] - pos[up, k]
+                v2[k] = pos[end, k] - pos[mid, k]
+            unit(v, ua[m])
+            unit(v2, ub[m])
+            cross(ua[m], ub[m], v)
+            sin = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            w[m] = sin * sin if sin > rig.min_sin else 0.0
+            unit(v, v)
+            matvec_tn(g[up], v, wl[m])
+            for k in range(3):
+                wl[m, k] *= w[m]
+            if m % 2 == 0:  # legs: the foot from ankle -> toe, the shin in its sagittal plane
+                for k in range(3):
+                    v[k] = pos[dist, k] - pos[end, k]
+                    v2[k] = pos[mid, k] - pos[end, k]
+                unit(v, v)
+                _frame(v, v2, tmp)
+                matmul(tmp, rig.f0_feet_t[m // 2], feet[m // 2])
+            else:  # arms: the wrist -> hand bone
+                for k in range(3):
+                    hand[m // 2, k] = pos[dist, k] - pos[end, k]
+        terms[slot + cap] = row
+        for s in range(8):  # the canonical pose's fixed columns: the trunk's, and the leaves' (rest, 0)
+            for k in range(3):
+                pose[3 * _TRUNK[s] + k] = tr[s, k]
+        for i in range(prior.fixed):
+            x[i] = pose[prior.cols[i]]
+        part = prior_terms[slot]
+        for comp in range(part.shape[0]):
+            sq = 0.0
+            for i in range(prior.cols.shape[0]):
+                z = -prior.shift[comp, i]
+                for j in range(min(i + 1, prior.fixed)):
+                    z += prior.whiten[comp, i, j] * x[j]
+                if i < prior.fixed:
+                    sq += z * z
+                else:
+                    part[comp, 1 + i - prior.fixed] = z
+            part[comp, 0] = sq
+        prior_terms[slot + cap] = part
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _observe(terms, start, rig, canonical_yaw, mean, std, canon, norm, last):
+    """The window of terms rows start, start + 1, ... -> canon (T, 72) its canonical poses, norm
+    (T, 72) float32 the network's input (turned to heading 0 at the last frame with canonical_yaw,
+    normalised by mean, std (72,)), last (24, 3, 3) the canonical globals of its last frame; returns
+    the yaw (radians; 0 without canonical_yaw)."""
+    n = canon.shape[0]
+    axis, v = np.empty((4, 3)), np.empty(3)
+    for m in range(4):  # hinge_axis over the window: its bent frames' axes, weighted
+        total = 0.0
+        v[:] = 0.0
+        for t in range(n):
+            total += terms[start + t, _W + m]
+            for k in range(3):
+                v[k] += terms[start + t, _WL + 3 * m + k]
+        if total >= rig.min_weight:
+            unit(v, axis[m])
+        else:
+            axis[m] = rig.n0[m]
+    normal, tmp, upper, middle, end_g = np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    for t in range(n):
+        row = terms[start + t]
+        g, c, tr = row[_G:_C].reshape((24, 3, 3)), row[_C:_TR].reshape((8, 3, 3)), row[_TR:_UA].reshape((8, 3))
+        ua, ub = row[_UA:_UB].reshape((4, 3)), row[_UB:_W].reshape((4, 3))
+        feet, hand = row[_FEET:_HAND].reshape((2, 3, 3)), row[_HAND:_K].reshape((2, 3))
+        pose = canon[t].reshape((24, 3))
+        for s in range(8):
+            pose[_TRUNK[s]] = tr[s]
+        for m in range(4):
+            up, mid, end, dist = rig.limbs[m, 0], rig.limbs[m, 1], rig.limbs[m, 2], rig.limbs[m, 3]
+            matvec(g[up], axis[m], normal)
+            _frame(ua[m], normal, tmp)
+            matmul(tmp, rig.f0_upper_t[m], upper)
+            _frame(ub[m], normal, tmp)
+            matmul(tmp, rig.f0_middle_t[m], middle)
+            if m % 2 == 0:
+                end_g[:] = feet[m // 2]
+            else:  # the forearm's rest wrist -> hand bone turned onto the frame's, no twist
+                matvec(middle, rig.rest_distal[m], v)
+                shortest_arc(v, hand[m // 2], tmp)
+                matmul(tmp, middle, end_g)
+            matmul_tn(c[rig.limb_parent_slot[m]], upper, tmp)
+            rotmat_to_rotvec(tmp, pose[up])
+            matmul_tn(upper, middle, tmp)
+            rotmat_to_rotvec(tmp, pose[mid])
+            matmul_tn(middle, end_g, tmp)
+            rotmat_to_rotvec(tmp, pose[end])
+            pose[dist] = 0.0  # the leaf keeps its parent's global: rest
+            if t == n - 1:
+                last[up] = upper
+                last[mid] = middle
+                last[end] = end_g
+                last[dist] = end_g
+        if t == n - 1:
+            for s in range(8):
+                last[_TRUNK[s]] = c[s]
+    yaw = 0.0
+    for t in range(n):
+        for d in range(72):
+            norm[t, d] = (canon[t, d] - mean[d]) / std[d]
+    if canonical_yaw:  # the root's canonical global is its source global
+        root = terms[start + n - 1, _C : _C + 9].reshape((3, 3))
+        yaw = np.arctan2(root[0, 2], root[2, 2])
+        turn = _yaw(-yaw)
+        for t in range(n):
+            matmul(turn, terms[start + t, _C : _C + 9].reshape((3, 3)), tmp)
+            rotmat_to_rotvec(tmp, v)
+            for k in range(3):
+                norm[t, k] = (v[k] - mean[k]) / std[k]
+    return yaw
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _yaw(angle):
     """(3, 3) the turn by ``angle`` radians about +Y."""
     c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    out = np.zeros((3, 3))
+    out[0, 0], out[0, 2], out[1, 1], out[2, 0], out[2, 2] = c, s, 1.0, -s, c
+    return out
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _median_nll(canon, prior_terms, start, prior):
+    """canon (T, 72) the window's canonical poses, its frames' prior_terms from row start -> the
+    median over its frames (the lower middle value, as torch's) of the max-mixture nll (nats) under
+    the pose prior (``_Prior``; ``PosePrior.nll``)."""
+    n, fixed, dims = canon.shape[0], prior.fixed, prior.cols.shape[0]
+    x = np.empty((dims - fixed, n))  # frames innermost: each weight times a vector of frames
+    for i in range(fixed, dims):
+        for t in range(n):
+            x[i - fixed, t] = canon[t, prior.cols[i]]
+    z, sq, best = np.empty(n), np.empty(n), np.full(n, np.inf)
+    for comp in range(prior_terms.shape[1]):
+        for t in range(n):
+            sq[t] = prior_terms[start + t, comp, 0]
+        for i in range(fixed, dims):  # z_i = (L^-1 x)_i - (L^-1 mu)_i: the fixed columns' share, then the window's
+            for t in range(n):
+                z[t] = prior_terms[start + t, comp, 1 + i - fixed]
+            for j in range(fixed, i + 1):
+                w = prior.whiten[comp, i, j]
+                for t in range(n):
+                    z[t] += w * x[j - fixed, t]
+            for t in range(n):
+                sq[t] += z[t] * z[t]
+        for t in range(n):
+            best[t] = min(best[t], 0.5 * sq[t] + prior.const[comp])
+    return np.sort(best)[(n - 1) // 2]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _finish(pred, mean, std, yaw, canonical_yaw, last, terms_row, rig, hold, held, out):
+    """pred (F, 72) float32 the network's normalised output -> out (F, 72) float32 raw: denormalised,
+    turned back by yaw, put onto the input's own form, the columns hold copied from held (>= 72,)
+    the last raw frame. The input's form (predictor._onto_input_form): each joint's global G_j
+    times O_j = C_j^T S_j, C and S the canonical (last (24, 3, 3)) and source (in terms_row (_K,))
+    globals of the last frame; its local (G_p O_p)^T G_j O_j = O_p^T L_j O_j needs no FK."""
+    offset = np.empty((24, 3, 3))
+    source = terms_row[_G:_C].reshape((24, 3, 3))
+    for j in range(24):
+        matmul_tn(last[j], source[j], offset[j])
+    turn = _yaw(yaw)
+    x, rv, local, tmp, tmp2 = np.empty(72), np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    for f in range(pred.shape[0]):
+        for d in range(72):
+            x[d] = pred[f, d] * std[d] + mean[d]
+        for j in range(24):
+            rotvec_to_rotmat(x[3 * j : 3 * j + 3], local)
+            if j == 0:
+                if canonical_yaw:
+                    matmul(turn, local, tmp2)
+                    local[:] = tmp2
+                matmul(local, offset[0], tmp2)
+            else:
+                matmul(local, offset[j], tmp)
+                matmul_tn(offset[rig.parents[j]], tmp, tmp2)
+            rotmat_to_rotvec(tmp2, rv)
+            for k in range(3):
+                out[f, 3 * j + k] = rv[k]
+        for d in hold:
+            out[f, d] = held[d]
 
 
 def _torch_network(predictor) -> Callable[[np.ndarray, int, str | None], np.ndarray]:
