@@ -11,7 +11,9 @@
    does; the others ("warm") are what a long-running process (an app embedding ``run_live``) gets.
 2. The streaming API alone (``Forecaster``) on a bundled test clip streamed at 30 fps into each
    bundled model (25 fps): the cost of one ``push`` and of ``push`` + ``forecast(25)`` per frame
-   (median, p95; target median <= 1 ms), after the buffer is full.
+   (median, p95; target median <= 1 ms), after the buffer is full; and the Forecaster's making,
+   which in the process's first loads its compiled kernels from numba's cache (or compiles them:
+   the first run on a machine, or after training/stream.py changes).
 """
 
 from __future__ import annotations
@@ -73,7 +75,9 @@ def stream_rows(frames: int, progress, backends: list[str]) -> list[dict]:
     torch.set_num_threads(1)
     for model, backend in [(m, b) for m in ("dct_mlp", "martinez") for b in backends]:
         predictor = Predictor.load(bundled_checkpoint(model), device="cpu")
-        f = Forecaster(predictor, input_fps=clip.fps, backend=backend)
+        t0 = time.perf_counter()
+        f = Forecaster(predictor, input_fps=clip.fps, backend=backend)  # the process's first loads (or compiles) the kernels
+        make_s = time.perf_counter() - t0
         push_ms, both_ms = [], []
         task = progress.add_task(f"stream {model} {backend}", total=frames)
         for k in range(frames):
@@ -89,7 +93,7 @@ def stream_rows(frames: int, progress, backends: list[str]) -> list[dict]:
         rows.append({
             "model": model, "backend": backend, "frames": len(both_ms), "push_median_ms": float(np.median(push_ms)),
             "push_forecast_median_ms": float(np.median(both_ms)), "push_forecast_p95_ms": float(np.percentile(both_ms, 95)),
-            "export_s": sum(getattr(f.network, "export_s", {}).values()),  # onnx: the first forecast exports the network
+            "make_s": make_s, "export_s": sum(getattr(f.network, "export_s", {}).values()),  # onnx: the first forecast exports the network
         })  # fmt: skip
     return rows
 
@@ -117,11 +121,11 @@ def main() -> int:
     with progress_bar(console=console) as progress:
         stream = stream_rows(args.stream_frames, progress, args.backends.split(","))
     table = Table(title="streaming API: one 30 fps frame into a 25 fps bundled model (Forecaster.push, then forecast(25)), torch 1 thread")
-    for col in ("model", "backend", "frames", "push median ms", "push + forecast median ms (<= 1)", "push + forecast p95 ms", "onnx export s"):
+    for col in ("model", "backend", "frames", "push median ms", "push + forecast median ms (<= 1)", "push + forecast p95 ms", "Forecaster() s", "onnx export s"):
         table.add_column(col, justify="right")
     for r in stream:
         table.add_row(r["model"], r["backend"], str(r["frames"]), f"{r['push_median_ms']:.3f}", f"{r['push_forecast_median_ms']:.2f}",
-                      f"{r['push_forecast_p95_ms']:.2f}", f"{r['export_s']:.1f}")  # fmt: skip
+                      f"{r['push_forecast_p95_ms']:.2f}", f"{r['make_s']:.2f}", f"{r['export_s']:.1f}")  # fmt: skip
     console.print(table)
     console.print(f"command: {' '.join(sys.argv)}; OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}; load average {os.getloadavg()[0]:.1f}")
     if args.json is not None:

@@ -133,21 +133,91 @@ def test_slerp_matches_scipy():
     torch.testing.assert_close(same, r0)
 
 
-def test_numpy_conversions_equal_scipy_including_near_zero_and_near_pi():
-    from shapecast.geometry import rotations_numpy as rn
+def _per_rotation(kernel, shape, *inputs):
+    """A one-rotation kernel of geometry.rotations_numba applied to each row of the inputs (N, ...)."""
+    out = np.empty((len(inputs[0]), *shape))
+    for i in range(len(out)):
+        kernel(*(x[i] for x in inputs), out[i])
+    return out
+
+
+def test_numba_kernels_equal_scipy_including_near_zero_and_near_pi():
+    from shapecast.geometry import rotations_numba as rn
 
     rng = np.random.default_rng(3)
     axes = rng.normal(size=(400, 3))
     axes /= np.linalg.norm(axes, axis=-1, keepdims=True)
     angles = np.concatenate([rng.uniform(0, np.pi, 300), [0.0, 1e-9, 1e-7, 1e-5], np.pi - np.logspace(-9, -1, 96)])
-    rv = (axes * angles[:, None]).reshape(20, 20, 3)  # leading dimensions kept
-    m = rn.rotvec_to_rotmat(rv)
-    np.testing.assert_allclose(m.reshape(-1, 3, 3), Rotation.from_rotvec(rv.reshape(-1, 3)).as_matrix(), atol=1e-12)
-    back = rn.rotmat_to_rotvec(m)
-    # Near pi the sign of the axis is a free choice: compare as rotations.
-    np.testing.assert_allclose(rn.rotvec_to_rotmat(back), m, atol=1e-9)
-    np.testing.assert_allclose(back.reshape(-1, 3)[:304], rv.reshape(-1, 3)[:304], atol=1e-9)
+    rv = axes * angles[:, None]
+    m = _per_rotation(rn.rotvec_to_rotmat, (3, 3), rv)
+    np.testing.assert_allclose(m, Rotation.from_rotvec(rv).as_matrix(), atol=1e-12)
+    back = _per_rotation(rn.rotmat_to_rotvec, (3,), m)
+    # Near pi the sign of the axis is a free choice: compare as rotations; elsewhere as vectors.
+    np.testing.assert_allclose(_per_rotation(rn.rotvec_to_rotmat, (3, 3), back), m, atol=1e-9)
+    np.testing.assert_allclose(back[:304], rv[:304], atol=1e-9)
+    assert np.all(np.linalg.norm(back, axis=-1) <= np.pi + 1e-12)
+    # The quaternion branch (angles over ~150 deg), its largest component x, y and z in turn.
+    far = Rotation.from_rotvec(np.array([[2.9, 0, 0], [0, -3.0, 0.1], [0.2, 0, 3.1], [1.7, 1.7, 1.7]]))
+    np.testing.assert_allclose(_per_rotation(rn.rotmat_to_rotvec, (3,), far.as_matrix()), far.as_rotvec(), atol=1e-12)
     a, b = rng.normal(size=(2, 50, 3))
-    r = rn.shortest_arc(a, b)
-    np.testing.assert_allclose(np.einsum("nij,nj->ni", r, rn.unit(a)), rn.unit(b), atol=1e-12)
+    r = _per_rotation(rn.shortest_arc, (3, 3), a, b)
+    ua, ub = _per_rotation(rn.unit, (3,), a), _per_rotation(rn.unit, (3,), b)
+    np.testing.assert_allclose(ua, a / np.linalg.norm(a, axis=-1, keepdims=True), atol=1e-15)
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", r, ua), ub, atol=1e-12)
     np.testing.assert_allclose(np.einsum("nij,nkj->nik", r, r), np.broadcast_to(np.eye(3), (50, 3, 3)), atol=1e-12)
+    # The smallest such rotation: about a x b, by the angle between them.
+    axis = np.cross(ua, ub)
+    angle = np.arctan2(np.linalg.norm(axis, axis=-1), (ua * ub).sum(-1))
+    np.testing.assert_allclose(r, Rotation.from_rotvec(axis / np.linalg.norm(axis, axis=-1, keepdims=True) * angle[:, None]).as_matrix(), atol=1e-12)
+
+
+def test_numba_products_equal_numpys():
+    from shapecast.geometry import rotations_numba as rn
+
+    a, b = np.random.default_rng(4).normal(size=(2, 20, 3, 3))
+    v = a[:, 0]
+    np.testing.assert_allclose(_per_rotation(rn.matmul, (3, 3), a, b), a @ b, atol=1e-14)
+    np.testing.assert_allclose(_per_rotation(rn.matmul_tn, (3, 3), a, b), np.swapaxes(a, -1, -2) @ b, atol=1e-14)
+    np.testing.assert_allclose(_per_rotation(rn.matvec, (3,), a, v), np.einsum("nij,nj->ni", a, v), atol=1e-14)
+    np.testing.assert_allclose(_per_rotation(rn.matvec_tn, (3,), a, v), np.einsum("nji,nj->ni", a, v), atol=1e-14)
+    np.testing.assert_allclose(_per_rotation(rn.cross, (3,), v, b[:, 1]), np.cross(v, b[:, 1]), atol=1e-14)
+
+
+def test_numba_slerp_equals_geometrys_and_scipys():
+    from shapecast.geometry import rotations_numba as rn
+
+    r = Rotation.random(60, random_state=7).as_rotvec()
+    r0, r1 = r[:30], r[30:]
+    r1[:5] = r0[:5]  # identical endpoints: stays put
+    r1[5:10] = r0[5:10] + 1e-9  # nearly identical: the linear branch
+    r1[10:15] = -r0[10:15] * (2 * np.pi - np.linalg.norm(r0[10:15], axis=-1, keepdims=True)) / np.linalg.norm(r0[10:15], axis=-1, keepdims=True)  # same rotations the long way round
+    t = np.random.default_rng(8).uniform(0, 1, 30)
+    t[:3] = [0.0, 1.0, 0.5]
+    out = _per_rotation(rn.rotvec_slerp, (3,), r0, r1, t)
+    ref = rot.rotvec_slerp(torch.tensor(r0), torch.tensor(r1), torch.tensor(t)).numpy()
+    np.testing.assert_allclose(out, ref, atol=1e-12)
+    for i in range(15, 30):  # against scipy's Slerp too
+        want = Slerp([0, 1], Rotation.from_rotvec([r0[i], r1[i]]))([t[i]])
+        assert (Rotation.from_rotvec(out[i]).inv() * want).magnitude()[0] < 1e-9
+
+
+def test_numba_rotmat_gradient_equals_torch_autograd_including_near_zero():
+    from shapecast.geometry import rotations_numba as rn
+
+    rng = np.random.default_rng(9)
+    axes = rng.normal(size=(60, 3))
+    axes /= np.linalg.norm(axes, axis=-1, keepdims=True)
+    # Both sides of the Taylor branches (1e-6 for R, 1e-2 for its derivative) and up to pi.
+    angles = np.concatenate([rng.uniform(0, np.pi, 40), [0.0, 1e-8, 9e-7, 1.1e-6, 1e-4, 9e-3, 1.1e-2, 0.1], np.pi - np.logspace(-6, -1, 12)])
+    rv = axes * angles[:, None]
+    g = rng.normal(size=(60, 3, 3))
+    got = _per_rotation(rn.rotvec_to_rotmat_vjp, (3,), rv, g)
+    r = torch.tensor(rv, requires_grad=True)
+    (want,) = torch.autograd.grad((rot.rotvec_to_rotmat(r) * torch.tensor(g)).sum(), r)
+    tiny = (angles > 0) & (angles < 1e-6)  # roma's R there is I + K, first order: its gradient too
+    np.testing.assert_allclose(got[~tiny], want.numpy()[~tiny], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(got[tiny], want.numpy()[tiny], atol=1e-5)
+    # and against central differences of the numba rotation itself
+    eps = 1e-6
+    fd = np.stack([((_per_rotation(rn.rotvec_to_rotmat, (3, 3), rv + eps * e) - _per_rotation(rn.rotvec_to_rotmat, (3, 3), rv - eps * e)) * g).sum((1, 2)) / (2 * eps) for e in np.eye(3)], -1)
+    np.testing.assert_allclose(got, fd, atol=1e-7)

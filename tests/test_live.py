@@ -113,7 +113,7 @@ def test_a_short_gap_is_bridged_a_long_gap_restarts(predictor, walk):
 def test_the_buffer_and_the_model_input_stay_the_same_size(walk, monkeypatch):
     predictor = Predictor.load(bundled_checkpoint("dct_mlp"), device="cpu")
     f = Forecaster(predictor, input_fps=25.0)
-    buffer, terms = f._buf, f._fast.terms
+    buffer, terms, prior_terms = f._buf, f._fast.terms, f._fast.prior_terms
     seen = []
     real = predictor.model.forward
     monkeypatch.setattr(predictor.model, "forward", lambda past, frames, action=None: seen.append(tuple(past.shape)) or real(past, frames, action))
@@ -123,14 +123,15 @@ def test_the_buffer_and_the_model_input_stay_the_same_size(walk, monkeypatch):
         if k in (60, 1199):
             f.forecast(5)
     assert f._buf is buffer and buffer.shape == (2 * f.capacity, 75)
-    assert f._fast.terms is terms and len(terms) == 2 * f.capacity  # the per-frame terms too
+    assert f._fast.terms is terms and f._fast.prior_terms is prior_terms and len(terms) == len(prior_terms) == 2 * f.capacity  # the per-frame terms too
     assert seen == [(1, f.capacity, 72), (1, f.capacity, 72)]
     assert f.forecast(5) is f.forecast(5) and len(seen) == 2  # no new frame: the forecast is not recomputed
 
 
 def test_the_per_frame_terms_give_the_exact_paths_numbers(predictor, walk, monkeypatch):
-    """The fast path (per-frame terms, numpy) against predict_features (ForecastSteps, torch) on the
-    same windows, also right after a restart and with the range check flagged (the exact path's blend)."""
+    """The fast path (per-frame terms, compiled) against predict_features (ForecastSteps, torch) on
+    the same windows, also right after a restart, padded (fewer frames than the model's past) and
+    with the range check flagged (the exact path's blend)."""
     f = Forecaster(predictor, input_fps=walk.fps, max_gap_s=0.1)
     _stream(f, walk, frames=range(0, 70))
     f.forecast(25)
@@ -142,6 +143,14 @@ def test_the_per_frame_terms_give_the_exact_paths_numbers(predictor, walk, monke
     ref = predictor.predict_features(f.window()[:, :72].copy(), 25)
     np.testing.assert_allclose(out.poses[out.predicted_from :].reshape(25, 72), ref, atol=ATOL)
     assert predictor.last_range_check is not None and not predictor.last_range_check.flagged.any()
+    padded = Forecaster(predictor, input_fps=walk.fps, pad=True)
+    for stop in (1, 2, 37):  # the window repeats the segment's first frame in front
+        _stream(padded, walk, frames=range(padded.pushed, stop))
+        out = padded.forecast(25)
+        win = padded.window()[:, :72]
+        ref = predictor.predict_features(np.concatenate([np.repeat(win[:1], predictor.past_frames - stop, 0), win]), 25)
+        np.testing.assert_allclose(out.poses[out.predicted_from :].reshape(25, 72), ref, atol=ATOL)
+    assert padded._fast.done == 37
     shuffled = walk.poses.copy()
     shuffled[:, 1:22] = shuffled[:, [*range(2, 22), 1]]  # out of the prior's range: flagged, blended
     g = Forecaster(predictor, input_fps=walk.fps)

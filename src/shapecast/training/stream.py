@@ -26,14 +26,21 @@ The forecast continues from the latest model-rate frame (``latest_time_s``), whi
 input frame's time or up to one model frame before it; predicted frame k is at
 ``latest_time_s + k / fps``.
 
-Cost: for smpl72 models trained on canonical SMPL poses (the bundled ones) on the CPU, each
-model-rate frame's share of the canonical poses (its FK, trunk, collars, feet, bone directions and
-hinge-axis terms) is computed once, in numpy float64, and kept in ring buffers beside the frames;
-a forecast sums the hinge terms over the window, finishes the limbs and runs the steps of
-``ForecastSteps`` in a few dozen numpy calls (``_WindowForecast``): the same numbers to float
-rounding (~1e-6 rad; tests/test_live.py). A window the range check flags, a padded one and other
-representations go through ``Predictor.predict_features``. ``backend="onnx"`` runs the network
-alone through onnxruntime (``training.onnx_network``).
+Cost: for smpl72 models trained on canonical SMPL poses (the bundled ones) on the CPU, the steps
+of ``ForecastSteps`` run as a few numba kernels in float64 (``_WindowForecast``): each model-rate
+frame's share of the canonical poses (its FK, trunk, collars, feet, bone directions, hinge-axis
+terms) and of the range check's pose-prior nll is made once, by one kernel call, into a ring buffer
+of terms beside the frames; a forecast is one kernel for the window's canonical poses and network
+input (the hinge axes summed over the window, the limbs finished, yaw), one for the range check,
+the network, and one for the rest (yaw back, onto the input's own form, held columns). Same
+numbers to float rounding (~1e-6 rad; tests/test_live.py, tests/test_stream_kernels.py); about
+0.2 ms a forecast besides the network, and a push with its slerp ~0.02 ms. A window the range
+check flags and other representations go through ``Predictor.predict_features``.
+``backend="onnx"`` runs the network alone through onnxruntime (``training.onnx_network``). The
+kernels are compiled, or loaded from numba's cache (``__pycache__``), when a Forecaster is made, so
+no push or forecast waits for them: compiling (a machine's first Forecaster, or the first after
+this module changes) takes ~13 s under load, loading (a process's first) ~0.45 s, mostly numba's
+own start.
 """
 
 from __future__ import annotations
@@ -49,7 +56,7 @@ from shapecast.body.pose_prior import PRIOR_JOINTS, PosePrior
 from shapecast.body.smpl import SMPL_JOINT_NAMES, SMPL_PARENTS, smpl_skeleton
 from shapecast.data.motion import Motion, SkeletonMotion
 from shapecast.errors import InputError
-from shapecast.geometry.rotations_numpy import cross, matmul, matmul_tn, matvec, matvec_tn, rotmat_to_rotvec, rotvec_slerp, rotvec_to_rotmat, shortest_arc, unit
+from shapecast.geometry.rotations_numba import cross, matmul, matmul_tn, matvec, matvec_tn, rotmat_to_rotvec, rotvec_slerp, rotvec_to_rotmat, shortest_arc, unit
 from shapecast.retarget.canonical import HINGE_MIN_BEND_DEG, HINGE_MIN_WEIGHT, HINGE_REST_AXES, LIMBS
 from shapecast.training.predictor import RANGE_NLL_RAMP, RANGE_NLL_THRESHOLD, RangeCheck
 
@@ -108,8 +115,7 @@ class Forecaster:
             network = _torch_network(predictor)
         self.network = network
         self._fast = _WindowForecast(predictor, self.capacity, network) if fast else None
-        if self._rot.size:  # compile (or load) the slerp kernel now, not at the first push
-            _between(self._buf[0], self._buf[0], 0.5, self._rot, np.empty(width, np.float32))
+        _between(self._buf[0], self._buf[0], 0.5, self._rot, np.empty(width, np.float32))  # compiled (or loaded) now, not at a push
 
     def __repr__(self) -> str:
         return f"Forecaster({self.predictor!r}, capacity={self.capacity}, buffered={self.buffered})"
@@ -231,7 +237,7 @@ class Forecaster:
                 raise InputError(f"{self.predictor.model_name} needs {past} frames at {self.fps:g} fps, the stream has {self._count} so far")
             win = np.concatenate([np.repeat(win[:1], past - len(win), 0), win])
         feats = win[:, : self.dim]
-        pred = self._fast_forecast(win, frames, action) if self._fast is not None and self._count >= past else None
+        pred = self._fast_forecast(win, frames, action) if self._fast is not None else None
         if pred is None:
             pred = self.predictor.predict_features(feats, frames, action)
         if self.smpl:
@@ -243,15 +249,14 @@ class Forecaster:
         return out
 
     def _fast_forecast(self, win: np.ndarray, frames: int, action) -> np.ndarray | None:
-        """``predict_features`` of the full window win (N, 75) (poses, trans) by the per-frame terms (None: flagged by the range check)."""
+        """``predict_features`` of the window win (past_frames, 75) (poses, trans; padded or not) by
+        the per-frame terms (None: flagged by the range check)."""
         if frames < 1:
             raise InputError(f"frames must be >= 1, got {frames}", self.predictor.source or None)
-        n, past = len(win), self.predictor.past_frames
-        first = max(self._fast.done, self._count - n)  # the frames whose terms are not in yet
+        first = max(self._fast.done, self._count - self.buffered)  # the frames whose terms are not in yet
         if first < self._count:
             self._fast.add(win[first - self._count :], first)
-        start = (self._count - past) % self.capacity
-        return self._fast(win[-past:], start, frames, action)
+        return self._fast(win[-self.predictor.past_frames :], self._count, frames, action)
 
 
 # --- The window's forecast, compiled (numba, float64), from per-frame terms made once per frame ---
@@ -262,7 +267,7 @@ class Forecaster:
 # ``Predictor.predict``, tests/test_stream_kernels.py its parts to their torch counterparts.
 
 _TRUNK = (0, 3, 6, 9, 12, 15, 13, 14)  # pelvis, spine1-3, neck, head, collars: no hinge in their locals
-_TRUNK_PARENT_SLOT = (0, 0, 1, 2, 3, 4, 3, 3)  # each one's parent, as its index in _TRUNK
+_TRUNK_PARENT_SLOT = tuple(_TRUNK.index(max(SMPL_PARENTS[j], 0)) for j in _TRUNK)  # each one's parent, as its index in _TRUNK
 # One model-rate frame's terms, one row of _WindowForecast.terms: the offset of each, then the width.
 # _G (24, 3, 3) source globals, _C (8, 3, 3) canonical globals of _TRUNK, _TR (8, 3) their canonical
 # locals (axis-angle), per limb (LIMBS) _UA, _UB (4, 3) unit upper and lower bones, _W (4,) hinge
@@ -288,6 +293,7 @@ class _Rig(NamedTuple):
     min_weight: float  # HINGE_MIN_WEIGHT
 
 
+@lru_cache(maxsize=1)
 def _smpl_rig() -> _Rig:
     skeleton = smpl_skeleton()
     rest = np.asarray(skeleton.rest_positions_m(), np.float64)
@@ -355,6 +361,7 @@ class _WindowForecast:
         self.rig = _smpl_rig()
         self.prior = _bundled_prior()
         self.hold = np.array(predictor.hold_dims, np.int64)
+        self.free = np.array([j for j in range(24) if not {3 * j, 3 * j + 1, 3 * j + 2} <= set(predictor.hold_dims)], np.int64)
         # Each frame's terms at f % capacity and again capacity later; the pose prior's share apart (_Prior).
         self.terms = np.zeros((2 * capacity, _K))
         k, d = self.prior.shift.shape
@@ -362,11 +369,11 @@ class _WindowForecast:
         past = predictor.past_frames
         self.canon, self.norm, self.last = np.empty((past, 72)), np.empty((past, 72), np.float32), np.empty((24, 3, 3))
         # Compile the kernels (or load them from numba's cache) now, not at the first forecast: on a rest pose.
-        rest = np.zeros((1, 75), np.float32)
+        rest = np.zeros((1, 75), np.float32)  # poses, trans
         self.add(rest, 0)
-        yaw = _observe(self.terms, 0, self.rig, predictor.canonical_yaw, self.mean, self.std, self.canon[:1], self.norm[:1], self.last)
-        _median_nll(self.canon[:1], self.prior_terms, 0, self.prior)
-        _finish(self.norm[:1], self.mean, self.std, yaw, predictor.canonical_yaw, self.last, self.terms[0], self.rig, self.hold, rest[0], np.empty((1, 72), np.float32))
+        yaw = _observe(self.terms[:1], self.rig, predictor.canonical_yaw, self.mean, self.std, self.canon[:1], self.norm[:1], self.last)
+        _median_nll(self.canon[:1], self.prior_terms[:1], self.prior)
+        _finish(self.norm[:1], self.mean, self.std, yaw, predictor.canonical_yaw, self.last, self.terms[0], self.rig, self.free, self.hold, rest[0], np.empty((1, 72), np.float32))
         self.done = 0  # model-rate frames of the segment whose terms are in
 
     def add(self, rows: np.ndarray, first: int) -> None:
@@ -374,37 +381,45 @@ class _WindowForecast:
         _frame_terms(rows, first, self.terms, self.prior_terms, self.rig, self.prior)
         self.done = first + len(rows)
 
-    def __call__(self, rows: np.ndarray, start: int, frames: int, action) -> np.ndarray | None:
-        """rows (T, >= 72) float32 the window's raw frames, start: its first slot in the terms ->
-        (frames, 72) float32 raw forecast, or None where the range check flags the window (the exact
-        path blends it)."""
+    def __call__(self, rows: np.ndarray, count: int, frames: int, action) -> np.ndarray | None:
+        """rows (T, >= 72) float32 the window's raw frames, the last of the segment's ``count`` (fewer
+        than T: padded in front with its first frame) -> (frames, 72) float32 raw forecast, or None
+        where the range check flags the window (the exact path blends it)."""
         p, n = self.p, len(rows)
-        yaw = _observe(self.terms, start, self.rig, p.canonical_yaw, self.mean, self.std, self.canon[:n], self.norm[:n], self.last)
+        if count >= n:
+            start = (count - n) % self.capacity
+            terms, prior_terms = self.terms[start : start + n], self.prior_terms[start : start + n]
+        else:  # the segment's frames are in slots 0 .. count - 1; a padded frame's terms are its first's
+            pad = np.zeros(n, np.int64)
+            pad[n - count :] = np.arange(count)
+            terms, prior_terms = self.terms[pad], self.prior_terms[pad]
+        yaw = _observe(terms, self.rig, p.canonical_yaw, self.mean, self.std, self.canon[:n], self.norm[:n], self.last)
         if p.range_check:
-            nll = _median_nll(self.canon[:n], self.prior_terms, start, self.prior)
+            nll = _median_nll(self.canon[:n], prior_terms, self.prior)
             weight = min(max((nll - RANGE_NLL_THRESHOLD) / RANGE_NLL_RAMP, 0.0), 1.0)
             p.last_range_check = RangeCheck(np.array([nll], np.float32), np.array([weight], np.float32))
             if p.last_range_check.flagged.any():
                 return None
         pred = np.ascontiguousarray(self.network(self.norm[:n], frames, action), np.float32)
         out = np.empty((frames, 72), np.float32)
-        _finish(pred, self.mean, self.std, yaw, p.canonical_yaw, self.last, self.terms[start + n - 1], self.rig, self.hold, rows[-1], out)
+        _finish(pred, self.mean, self.std, yaw, p.canonical_yaw, self.last, terms[n - 1], self.rig, self.free, self.hold, rows[-1], out)
         return out
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True)
 def _frame(x, s, out):
     """(3,) unit primary x, secondary s -> out (3, 3) columns (x, s made orthogonal to x, their cross)."""
-    d = s[0] * x[0] + s[1] * x[1] + s[2] * x[2]
-    y0, y1, y2 = s[0] - d * x[0], s[1] - d * x[1], s[2] - d * x[2]
+    x0, x1, x2 = x[0], x[1], x[2]
+    d = s[0] * x0 + s[1] * x1 + s[2] * x2
+    y0, y1, y2 = s[0] - d * x0, s[1] - d * x1, s[2] - d * x2
     n = max(np.sqrt(y0 * y0 + y1 * y1 + y2 * y2), 1e-9)
     y0, y1, y2 = y0 / n, y1 / n, y2 / n
-    out[0, 0], out[1, 0], out[2, 0] = x[0], x[1], x[2]
+    out[0, 0], out[1, 0], out[2, 0] = x0, x1, x2
     out[0, 1], out[1, 1], out[2, 1] = y0, y1, y2
-    out[0, 2], out[1, 2], out[2, 2] = x[1] * y2 - x[2] * y1, x[2] * y0 - x[0] * y2, x[0] * y1 - x[1] * y0
+    out[0, 2], out[1, 2], out[2, 2] = x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True)
 def _between(a, b, w, rot, out):
     """The frame at weight w (0..1) from a to b (width,) float32 -> out (width,): the rotation
     columns rot (R, 3) by slerp, the others linearly."""
@@ -419,7 +434,7 @@ def _between(a, b, w, rot, out):
             out[rot[i, k]] = r[k]
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True)
 def _fraction(m, divisor, rv, out):
     """(3, 3) -> out (3, 3) the same rotation about the same axis by 1 / divisor of its angle (rv: (3,) scratch)."""
     rotmat_to_rotvec(m, rv)
@@ -428,14 +443,13 @@ def _fraction(m, divisor, rv, out):
     rotvec_to_rotmat(rv, out)
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True)
 def _frame_terms(rows, first, terms, prior_terms, rig, prior):
     """rows (n, >= 72) float32: SMPL poses of model-rate frames first, first + 1, ... -> their terms
     into rows f % capacity and f % capacity + capacity of terms (2 * capacity, _K), and the pose
-    prior's share into prior_terms (2 * capacity, K, 1 + D - prior.fixed): per component the squares
-    of z's fixed entries summed, then the fixed columns' share of its other entries."""
+    prior's share (``_prior_share``) likewise into prior_terms (2 * capacity, K, 1 + D - prior.fixed)."""
     cap = terms.shape[0] // 2
-    local, pos, pose, x = np.empty((24, 3, 3)), np.empty((24, 3)), np.zeros(72), np.empty(prior.fixed)
+    local, pos, pose = np.empty((24, 3, 3)), np.empty((24, 3)), np.zeros(72)
     rv, v, v2, tmp, step = np.empty(3), np.empty(3), np.empty(3), np.empty((3, 3)), np.empty((3, 3))
     for i in range(rows.shape[0]):
         slot = (first + i) % cap
@@ -505,26 +519,34 @@ def _frame_terms(rows, first, terms, prior_terms, rig, prior):
         for s in range(8):  # the canonical pose's fixed columns: the trunk's, and the leaves' (rest, 0)
             for k in range(3):
                 pose[3 * _TRUNK[s] + k] = tr[s, k]
-        for i in range(prior.fixed):
-            x[i] = pose[prior.cols[i]]
-        part = prior_terms[slot]
-        for comp in range(part.shape[0]):
-            sq = 0.0
-            for i in range(prior.cols.shape[0]):
-                z = -prior.shift[comp, i]
-                for j in range(min(i + 1, prior.fixed)):
-                    z += prior.whiten[comp, i, j] * x[j]
-                if i < prior.fixed:
-                    sq += z * z
-                else:
-                    part[comp, 1 + i - prior.fixed] = z
-            part[comp, 0] = sq
-        prior_terms[slot + cap] = part
+        _prior_share(pose, prior, prior_terms[slot])
+        prior_terms[slot + cap] = prior_terms[slot]
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _observe(terms, start, rig, canonical_yaw, mean, std, canon, norm, last):
-    """The window of terms rows start, start + 1, ... -> canon (T, 72) its canonical poses, norm
+@numba.njit(cache=True, nogil=True)
+def _prior_share(pose, prior, part):
+    """pose (72,) a canonical pose whose fixed columns (``_Prior``) are set -> part (K, 1 + D - fixed):
+    per component the squares of z's fixed entries summed, then the fixed columns' share of its others."""
+    fixed = prior.fixed
+    x = np.empty(fixed)
+    for d in range(fixed):
+        x[d] = pose[prior.cols[d]]
+    for comp in range(part.shape[0]):
+        sq = 0.0
+        for i in range(prior.cols.shape[0]):
+            z = -prior.shift[comp, i]
+            for j in range(min(i + 1, fixed)):
+                z += prior.whiten[comp, i, j] * x[j]
+            if i < fixed:
+                sq += z * z
+            else:
+                part[comp, 1 + i - fixed] = z
+        part[comp, 0] = sq
+
+
+@numba.njit(cache=True, nogil=True)
+def _observe(terms, rig, canonical_yaw, mean, std, canon, norm, last):
+    """The window's terms (T, _K), oldest first -> canon (T, 72) its canonical poses, norm
     (T, 72) float32 the network's input (turned to heading 0 at the last frame with canonical_yaw,
     normalised by mean, std (72,)), last (24, 3, 3) the canonical globals of its last frame; returns
     the yaw (radians; 0 without canonical_yaw)."""
@@ -534,16 +556,16 @@ def _observe(terms, start, rig, canonical_yaw, mean, std, canon, norm, last):
         total = 0.0
         v[:] = 0.0
         for t in range(n):
-            total += terms[start + t, _W + m]
+            total += terms[t, _W + m]
             for k in range(3):
-                v[k] += terms[start + t, _WL + 3 * m + k]
+                v[k] += terms[t, _WL + 3 * m + k]
         if total >= rig.min_weight:
             unit(v, axis[m])
         else:
             axis[m] = rig.n0[m]
     normal, tmp, upper, middle, end_g = np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
     for t in range(n):
-        row = terms[start + t]
+        row = terms[t]
         g, c, tr = row[_G:_C].reshape((24, 3, 3)), row[_C:_TR].reshape((8, 3, 3)), row[_TR:_UA].reshape((8, 3))
         ua, ub = row[_UA:_UB].reshape((4, 3)), row[_UB:_W].reshape((4, 3))
         feet, hand = row[_FEET:_HAND].reshape((2, 3, 3)), row[_HAND:_K].reshape((2, 3))
@@ -583,18 +605,18 @@ def _observe(terms, start, rig, canonical_yaw, mean, std, canon, norm, last):
         for d in range(72):
             norm[t, d] = (canon[t, d] - mean[d]) / std[d]
     if canonical_yaw:  # the root's canonical global is its source global
-        root = terms[start + n - 1, _C : _C + 9].reshape((3, 3))
+        root = terms[n - 1, _C : _C + 9].reshape((3, 3))
         yaw = np.arctan2(root[0, 2], root[2, 2])
         turn = _yaw(-yaw)
         for t in range(n):
-            matmul(turn, terms[start + t, _C : _C + 9].reshape((3, 3)), tmp)
+            matmul(turn, terms[t, _C : _C + 9].reshape((3, 3)), tmp)
             rotmat_to_rotvec(tmp, v)
             for k in range(3):
                 norm[t, k] = (v[k] - mean[k]) / std[k]
     return yaw
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True)
 def _yaw(angle):
     """(3, 3) the turn by ``angle`` radians about +Y."""
     c, s = np.cos(angle), np.sin(angle)
@@ -603,9 +625,9 @@ def _yaw(angle):
     return out
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _median_nll(canon, prior_terms, start, prior):
-    """canon (T, 72) the window's canonical poses, its frames' prior_terms from row start -> the
+@numba.njit(cache=True, nogil=True)
+def _median_nll(canon, prior_terms, prior):
+    """canon (T, 72) the window's canonical poses, prior_terms its frames' (T, K, ...) -> the
     median over its frames (the lower middle value, as torch's) of the max-mixture nll (nats) under
     the pose prior (``_Prior``; ``PosePrior.nll``)."""
     n, fixed, dims = canon.shape[0], prior.fixed, prior.cols.shape[0]
@@ -616,10 +638,10 @@ def _median_nll(canon, prior_terms, start, prior):
     z, sq, best = np.empty(n), np.empty(n), np.full(n, np.inf)
     for comp in range(prior_terms.shape[1]):
         for t in range(n):
-            sq[t] = prior_terms[start + t, comp, 0]
+            sq[t] = prior_terms[t, comp, 0]
         for i in range(fixed, dims):  # z_i = (L^-1 x)_i - (L^-1 mu)_i: the fixed columns' share, then the window's
             for t in range(n):
-                z[t] = prior_terms[start + t, comp, 1 + i - fixed]
+                z[t] = prior_terms[t, comp, 1 + i - fixed]
             for j in range(fixed, i + 1):
                 w = prior.whiten[comp, i, j]
                 for t in range(n):
@@ -631,11 +653,11 @@ def _median_nll(canon, prior_terms, start, prior):
     return np.sort(best)[(n - 1) // 2]
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _finish(pred, mean, std, yaw, canonical_yaw, last, terms_row, rig, hold, held, out):
+@numba.njit(cache=True, nogil=True)
+def _finish(pred, mean, std, yaw, canonical_yaw, last, terms_row, rig, free, hold, held, out):
     """pred (F, 72) float32 the network's normalised output -> out (F, 72) float32 raw: denormalised,
-    turned back by yaw, put onto the input's own form, the columns hold copied from held (>= 72,)
-    the last raw frame. The input's form (predictor._onto_input_form): each joint's global G_j
+    turned back by yaw, put onto the input's own form (the joints free, those with a column not held),
+    the columns hold copied from held (>= 72,) the last raw frame. The input's form (predictor._onto_input_form): each joint's global G_j
     times O_j = C_j^T S_j, C and S the canonical (last (24, 3, 3)) and source (in terms_row (_K,))
     globals of the last frame; its local (G_p O_p)^T G_j O_j = O_p^T L_j O_j needs no FK."""
     offset = np.empty((24, 3, 3))
@@ -647,7 +669,7 @@ def _finish(pred, mean, std, yaw, canonical_yaw, last, terms_row, rig, hold, hel
     for f in range(pred.shape[0]):
         for d in range(72):
             x[d] = pred[f, d] * std[d] + mean[d]
-        for j in range(24):
+        for j in free:
             rotvec_to_rotmat(x[3 * j : 3 * j + 3], local)
             if j == 0:
                 if canonical_yaw:
