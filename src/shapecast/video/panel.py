@@ -24,6 +24,8 @@ FITTED_RGB = to_rgb8(GROUND_TRUTH_COLOUR)
 PREDICTED_RGB = to_rgb8(MODEL_COLOURS[0])
 BACKGROUND_RGB = (238, 240, 244)
 _BONE_RADIUS_M = {12: 0.05, 15: 0.07, 3: 0.08, 6: 0.08, 9: 0.08}  # child joint -> radius; else 0.035
+_BONES = np.array([(q, j) for j, q in enumerate(SMPL_PARENTS) if q >= 0 and j not in (22, 23)]).T  # (2, 21) parent, child
+_BONE_RADII_M = np.array([_BONE_RADIUS_M.get(j, 0.035) for j in _BONES[1]])
 
 
 def compose(left: np.ndarray, right: np.ndarray) -> np.ndarray:
@@ -78,18 +80,20 @@ class SkeletonPainter:
         img = np.full((self.size, self.size, 3), BACKGROUND_RGB, np.uint8) if canvas is None else canvas
         xy, depth = self.project(joints_m, centre_m)
         base = np.asarray(rgb, np.float64)
-        bones = [(depth[c] + depth[p], p, c) for c, p in enumerate(SMPL_PARENTS) if p >= 0 and c not in (22, 23)]
+        p, c = _BONES
+        order = np.argsort(-(depth[c] + depth[p]), kind="stable")  # farthest first
+        p, c = p[order], c[order]
+        r_px = np.maximum(2, (self.f * _BONE_RADII_M[order] / np.maximum(depth[c], 0.1)).astype(int))
+        # Nearer bones lighter: a cheap depth cue.
         near, far = depth.min(), depth.max()
-        for _, p, c in sorted(bones, reverse=True):
-            r_px = max(2, int(self.f * _BONE_RADIUS_M.get(c, 0.035) / max(depth[c], 0.1)))
-            # Nearer bones lighter: a cheap depth cue.
-            shade = 0.75 + 0.35 * (far - 0.5 * (depth[p] + depth[c])) / max(far - near, 1e-6)
-            colour = tuple(int(v) for v in np.clip(base * shade, 0, 255))
-            a, b = tuple(np.round(xy[p]).astype(int)), tuple(np.round(xy[c]).astype(int))
-            cv2.line(img, a, b, colour, 2 * r_px, cv2.LINE_AA)
-            cv2.circle(img, b, r_px, colour, -1, cv2.LINE_AA)
+        shade = 0.75 + 0.35 * (far - 0.5 * (depth[p] + depth[c])) / max(far - near, 1e-6)
+        colours = np.clip(base * shade[:, None], 0, 255).astype(int).tolist()
+        px = np.round(xy).astype(int).tolist()
+        for a, b, r, colour in zip(p.tolist(), c.tolist(), r_px.tolist(), colours):
+            cv2.line(img, px[a], px[b], colour, 2 * r, cv2.LINE_AA)
+            cv2.circle(img, px[b], r, colour, -1, cv2.LINE_AA)
         head_px = max(3, int(self.f * 0.1 / max(depth[15], 0.1)))
-        cv2.circle(img, tuple(np.round(xy[15]).astype(int)), head_px, tuple(int(v) for v in base), -1, cv2.LINE_AA)
+        cv2.circle(img, px[15], head_px, base.astype(int).tolist(), -1, cv2.LINE_AA)
         return img
 
 
