@@ -216,31 +216,6 @@ def clip():
     return poses, betas, lm, joints
 
 
-def test_the_causal_fits_kinematics_equal_geometrys():
-    """The one-frame fit's lean rotation matrices and forward kinematics against geometry's
-    Rodrigues (roma) and depth-by-depth forward kinematics: values and gradients."""
-    from shapecast.body.smpl import SMPL_PARENTS, smpl_rest_joints_m
-    from shapecast.geometry.rotations import rotvec_to_rotmat
-    from shapecast.geometry.skeleton import forward_kinematics
-    from shapecast.video.causal_fit import _JumpingFK, _rotmats
-    from shapecast.video.fit import smpl_offsets
-
-    rotvec = torch.as_tensor(np.random.default_rng(0).normal(0, 1.0, (2, 24, 3)), dtype=torch.float32)
-    rotvec[0, :4] = 0.0  # rest joints (the fit's warm start) ...
-    rotvec[1, 5] *= 3.0 / rotvec[1, 5].norm()  # ... and one near pi
-    offsets = smpl_offsets(smpl_rest_joints_m(torch.zeros(10)).float())
-    weights = torch.randn(2, 24, 3)
-    results = []
-    for rot_fn, fk in ((rotvec_to_rotmat, lambda r, o: forward_kinematics(r, o, SMPL_PARENTS)), (_rotmats, _JumpingFK(SMPL_PARENTS, torch.device("cpu")))):
-        r = rotvec.clone().requires_grad_(True)
-        rotmats = rot_fn(r)
-        glob, pos = fk(rotmats, offsets)
-        (grad,) = torch.autograd.grad((pos * weights).sum() + (glob * weights[..., None]).sum(), r)
-        results.append((rotmats.detach(), glob.detach(), pos.detach(), grad))
-    for want, got in zip(*results):
-        torch.testing.assert_close(got, want, atol=2e-5, rtol=1e-5)
-
-
 def test_causal_fit_uses_past_frames_only_and_tracks_the_body(clip):
     poses, betas, lm, joints = clip
     res = fit_landmarks_causal(lm)

@@ -8,6 +8,11 @@ frame alone, in a few Adam steps warm-started from the previous frame's body; it
 frames fitted before it, which stay fixed: a causal smoother in the objective itself. Nothing is
 revised later.
 
+Cost: the objective, its gradient (by hand, reverse mode) and Adam's update are numba kernels in
+float64 (``video.fit_kernels``), so a frame's 6 steps take ~0.12 ms instead of the ~20 ms of torch
+autograd on one frame's tiny tensors; they are compiled, or loaded from numba's cache, when a
+``CausalFit`` is made. They run on the CPU whatever ``FitConfig.device`` says.
+
 Shape: the betas of the offline fit (``fit_betas``: bone lengths' medians) over the detected frames
 seen so far, re-estimated when their count reaches 1, 2, 4, ... ``betas_frames``, then fixed. The
 hip widening of ``_widened_hips`` follows the same frames.
@@ -28,10 +33,11 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import torch
 
-from shapecast.body.smpl import SMPL_PARENTS, smpl_rest_joints_m
+from shapecast.body.smpl import smpl_rest_joints_m
 from shapecast.errors import InputError
-from shapecast.geometry.rotations import rotmat_to_rotvec, rotvec_to_rotmat
+from shapecast.geometry.rotations_numba import rotmat_to_rotvec
 from shapecast.threads import torch_threads
+from shapecast.video import fit_kernels as K
 from shapecast.video.fit import (
     FitConfig,
     FitResult,
@@ -40,11 +46,9 @@ from shapecast.video.fit import (
     _root_from_torso,
     _widened_hips,
     centred_px,
-    data_terms,
     fit_betas,
     focal_px,
     hip_centre_in_camera,
-    pose_terms,
     smpl_offsets,
 )
 from shapecast.video.label_repair import StreamRepair, StreamViews
@@ -84,46 +88,6 @@ class FrameFit:
     segment: int
 
 
-# A one-frame fit's step is ~1000 tiny torch ops (forward and backward), so its cost is their
-# number: the two helpers below give geometry's results (to float rounding) from fewer of them.
-_CROSS = torch.zeros(3, 9)  # rotvec (3,) @ _CROSS -> its cross-product matrix, flattened
-for _i, _j, _k, _sign in ((2, 1, 0, 1.0), (1, 2, 0, -1.0), (0, 2, 1, 1.0), (2, 0, 1, -1.0), (1, 0, 2, 1.0), (0, 1, 2, -1.0)):
-    _CROSS[_k, 3 * _i + _j] = _sign
-
-
-def _rotmats(rotvec: torch.Tensor) -> torch.Tensor:
-    """(..., 3) axis-angle -> (..., 3, 3): the exponential of its cross-product matrix, which is
-    Rodrigues' rotation (smooth at 0 too) in 3 ops instead of ``rotvec_to_rotmat``'s ~80."""
-    return torch.linalg.matrix_exp((rotvec @ _CROSS.to(rotvec)).unflatten(-1, (3, 3)))
-
-
-class _JumpingFK:
-    """Forward kinematics by pointer jumping: every joint's transform is composed with its
-    ancestor's 1, 2, 4, ... levels up, all joints at once, so SMPL's 10 depth levels take 4 rounds
-    (``geometry.forward_kinematics`` composes one level at a time): the same global rotations and
-    positions from about a third of the ops."""
-
-    def __init__(self, parents: tuple[int, ...], device: torch.device):
-        j = len(parents)
-        up = [p if p >= 0 else j for p in parents] + [j]  # slot j: the identity, above every root
-        self.joints, self.rounds = j, []
-        while any(a != j for a in up[:j]):
-            self.rounds.append(torch.tensor(up, device=device))
-            up = [up[a] for a in up]
-
-    def __call__(self, rotmats: torch.Tensor, offsets: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """rotmats (N, J, 3, 3) local, offsets (J, 3) from each parent -> global rotations
-        (N, J, 3, 3) and positions (N, J, 3)."""
-        n = rotmats.shape[0]
-        rot = torch.cat([rotmats, torch.eye(3, dtype=rotmats.dtype, device=rotmats.device).expand(n, 1, 3, 3)], dim=1)
-        pos = torch.cat([offsets, offsets.new_zeros(1, 3)]).expand(n, -1, -1)
-        for up in self.rounds:
-            rot_up = rot.index_select(1, up)
-            pos = pos.index_select(1, up) + (rot_up @ pos[..., None])[..., 0]
-            rot = rot_up @ rot
-        return rot[:, : self.joints], pos[:, : self.joints]
-
-
 class CausalFit:
     """The causal fit of one video stream of ``width`` x ``height`` pixels at ``fps``: call ``step``
     once per frame, in order."""
@@ -133,39 +97,39 @@ class CausalFit:
         if self.cfg.steps < 1:
             raise InputError(f"steps must be >= 1, got {self.cfg.steps}")
         self.width, self.height, self.fps = int(width), int(height), float(fps)
-        self.dev, self.dt = torch.device(self.cfg.fit.device), torch.float32
-        self.terms = FitTerms.build(self.cfg.fit, self.dev, self.dt)
-        self._fk = _JumpingFK(SMPL_PARENTS, self.dev)
+        # The kernels (``video.fit_kernels``) run on the CPU in float64; the terms are built once in it.
+        self.terms = FitTerms.build(self.cfg.fit, torch.device("cpu"), torch.float64)
         self.f_px = focal_px(self.width, self.height, self.cfg.fit.field_of_view_deg)
+        self._weights = K.weights_of(self.cfg.fit, self.f_px, self.fps)
+        self._lr = np.full(75, self.cfg.lr)  # rotvec (72) then the hip centre's camera position (3) at 0.2 x
+        self._lr[72:] *= 0.2
         self._shape_world: list[np.ndarray] = []  # detected frames for the shape, up to betas_frames
         self._shape_vis: list[np.ndarray] = []
-        self.betas = torch.zeros(10, device=self.dev, dtype=self.dt)
+        self.betas = np.zeros(10)
         self._set_shape()
+        K.warm_up(self._kterms, self._weights)  # compiled (or loaded from numba's cache) now, not at the first frame
         self.segment = -1
         self.frame = -1
         self._last_fit = -(10**9)  # frame index of the last fitted frame
-        self._history: list[tuple[int, torch.Tensor, torch.Tensor]] = []  # (frame, rotvec (24, 3), absolute joints (24, 3)), last two
-        self._hip_cam: torch.Tensor | None = None
+        self._history: list[tuple[int, np.ndarray, np.ndarray]] = []  # (frame, rotvec (24, 3), absolute joints (24, 3)), last two
+        self._hip_cam: np.ndarray | None = None
         self._last: FrameFit | None = None
-        self._opt: torch.optim.Adam | None = None
-        self._params: tuple[torch.Tensor, torch.Tensor] | None = None
+        self._adam: tuple[np.ndarray, np.ndarray] | None = None  # Adam's moments (75,) each, carried over a segment
+        self._adam_steps = 0
 
     def _set_shape(self) -> None:
         if self._shape_world:
-            world = torch.as_tensor(np.stack(self._shape_world), device=self.dev, dtype=self.dt)
-            vis = torch.as_tensor(np.stack(self._shape_vis), device=self.dev, dtype=self.dt)
-            self.betas = fit_betas(world, vis, self.cfg.fit)
-            self.rest = smpl_rest_joints_m(self.betas).to(self.dev, self.dt)
-            self.pos_s = _widened_hips(self.terms.pos_s, world, self.rest)
+            world = torch.as_tensor(np.stack(self._shape_world))
+            vis = torch.as_tensor(np.stack(self._shape_vis))
+            betas = fit_betas(world, vis, self.cfg.fit)
+            self.rest = smpl_rest_joints_m(betas).double()
+            pos_s = _widened_hips(self.terms.pos_s, world, self.rest)
+            self.betas = betas.numpy()
         else:
-            self.rest = smpl_rest_joints_m(self.betas).to(self.dev, self.dt)
-            self.pos_s = self.terms.pos_s
-        self.offsets = smpl_offsets(self.rest)
-
-    def _positions(self, rotmats: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """rotmats (1, 24, 3, 3) -> global rotations and hip-centred joints (1, 24, 3), as ``video.fit``'s."""
-        glob, pos = self._fk(rotmats, self.offsets)
-        return glob, pos - (pos[:, 1:2] + pos[:, 2:3]) / 2
+            self.rest = smpl_rest_joints_m(torch.as_tensor(self.betas)).double()
+            pos_s = self.terms.pos_s
+        self._kterms = K.terms_of(self.terms, pos_s, smpl_offsets(self.rest), self.cfg.fit)
+        self._rest0 = self.rest[0].numpy()
 
     def _update_shape(self, world_m: np.ndarray, visibility: np.ndarray) -> None:
         if len(self._shape_world) >= self.cfg.betas_frames:
@@ -181,7 +145,7 @@ class CausalFit:
         and once the gap is longer than ``max_gap`` frames."""
         if self._last is None:
             z = np.zeros((24, 3), np.float32)
-            return FrameFit(z, np.zeros(3, np.float32), z, self.betas.cpu().numpy(), False, -1)
+            return FrameFit(z, np.zeros(3, np.float32), z, self.betas.astype(np.float32), False, -1)
         segment = self.segment if self.frame - self._last_fit - 1 <= max_gap else -1
         return FrameFit(self._last.poses, self._last.trans_m, self._last.joints_m, self._last.betas, False, segment)
 
@@ -217,82 +181,48 @@ class CausalFit:
         return fit
 
     def _fit(self, lm: Landmarks) -> FrameFit:
-        cfg, c, dev, dt = self.cfg.fit, self.terms, self.dev, self.dt
-        world = torch.as_tensor(lm.world_m, device=dev, dtype=dt)
-        vis = torch.as_tensor(lm.visibility, device=dev, dtype=dt)
+        cfg = self.cfg.fit
         cam_lin, w_cam = hip_centre_in_camera(lm, cfg.field_of_view_deg)
-        has_cam = torch.as_tensor(w_cam > 0, device=dev, dtype=dt)
-        px = torch.as_tensor(centred_px(lm, slice(None)), device=dev, dtype=dt)
-        tg = FitTargets.build(c, world, vis, px, has_cam, cfg)
+        px = torch.as_tensor(centred_px(lm, slice(None)))
+        tg = FitTargets.build(self.terms, torch.as_tensor(lm.world_m), torch.as_tensor(lm.visibility), px, torch.as_tensor(w_cam > 0, dtype=torch.float64), cfg)
 
         # Warm start: the previous body (in this segment), else the root from the torso.
+        x = np.zeros(75)  # rotvec (24, 3), then hip_cam (3,)
         if self._history:
-            rotvec0 = self._history[-1][1][None]
+            x[:72] = self._history[-1][1].ravel()
         else:
-            init = torch.eye(3, device=dev, dtype=dt).repeat(1, 24, 1, 1)
-            init[:, 0] = torch.as_tensor(_root_from_torso(lm.world_m), device=dev, dtype=dt)
-            rotvec0 = rotmat_to_rotvec(init)
-        cam0 = torch.as_tensor(cam_lin if w_cam[0] > 0 else np.array([[0.0, 0.0, 3.0]]), device=dev, dtype=dt)
+            rotmat_to_rotvec(_root_from_torso(lm.world_m)[0], x[:3])
+        cam0 = cam_lin[0] if w_cam[0] > 0 else np.array([0.0, 0.0, 3.0])
         if self._hip_cam is not None:
-            cam0 = self.cfg.cam_smoothing * self._hip_cam + (1 - self.cfg.cam_smoothing) * cam0 if w_cam[0] > 0 else self._hip_cam.clone()
-        rotvec = rotvec0.clone().requires_grad_(True)
-        hip_cam = cam0.clone().requires_grad_(True)
+            cam0 = self.cfg.cam_smoothing * self._hip_cam + (1 - self.cfg.cam_smoothing) * cam0 if w_cam[0] > 0 else self._hip_cam
+        x[72:] = cam0
 
         # Temporal terms against the two frames fitted last in this segment, which stay fixed (offline:
         # the same terms over the whole clip); over skipped frames, velocities and accelerations per
         # frame of the video, as the offline fit's across its bridged gaps.
-        h1 = self._history[-1] if self._history else None
-        h2 = self._history[-2] if len(self._history) == 2 else None
-        k1 = self.frame - h1[0] if h1 is not None else 1  # frames since h1
-        k0 = h1[0] - h2[0] if h2 is not None else 1
-        r1 = rotvec_to_rotmat(h1[1][0]) if h1 is not None else None
-
-        def loss(rotvec: torch.Tensor, hip_cam: torch.Tensor) -> torch.Tensor:
-            rotmats = _rotmats(rotvec)
-            glob, joints = self._positions(rotmats)
-            terms = data_terms(c, self.pos_s, tg, joints, glob, hip_cam, self.f_px, 1.0, cfg)
-            if h2 is not None:
-                absolute = joints[0] + hip_cam[0] * c.flip
-                acc = ((absolute - h1[2]) / k1 - (h1[2] - h2[2]) / k0) / ((k1 + k0) / 2) * self.fps**2  # (x - 2 h1 + h2) fps^2 if consecutive
-                terms["accel"] = cfg.w_accel * (acc**2).sum(-1).mean()
-            if h1 is not None:
-                terms["rot_velocity"] = cfg.w_rot_velocity * (((rotvec[0] - h1[1]) / k1) ** 2).sum()
-                terms["root_velocity"] = cfg.w_root_velocity * (((rotmats[0, 0] - r1) / k1) ** 2).sum()
-            terms.update(pose_terms(c, rotvec, 1, cfg))
-            return sum(terms.values())
+        hist = K.history_of(self._history, self.frame)
 
         # One Adam for the whole segment: its moment estimates carry over from frame to frame, so a
         # few steps from the warm start move each parameter by what its recent gradients warrant.
-        if self._opt is None or not self._history:
-            self._params = (rotvec, hip_cam)
-            # fused: one kernel per step for both parameters (0.16 -> 0.12 ms a step here).
-            self._opt = torch.optim.Adam([{"params": [rotvec]}, {"params": [hip_cam], "lr": self.cfg.lr * 0.2}], lr=self.cfg.lr, fused=True)
-        else:
-            with torch.no_grad():
-                self._params[0].copy_(rotvec)
-                self._params[1].copy_(hip_cam)
-            rotvec, hip_cam = self._params
-        for _ in range(self.cfg.steps):
-            self._opt.zero_grad()
-            loss(rotvec, hip_cam).backward()
-            self._opt.step()
+        if self._adam is None or not self._history:
+            self._adam, self._adam_steps = (np.zeros(75), np.zeros(75)), 0
+        self._adam_steps = K.fit_steps(x, *self._adam, self._adam_steps, self.cfg.steps, self._lr, self._kterms, self._weights, K.targets_of(tg), hist)
 
-        with torch.no_grad():
-            rotmats = _rotmats(rotvec)
-            # Angles into [0, pi] (the axis-angle a rotation matrix gives) only where one left it.
-            poses = rotmat_to_rotvec(rotmats) if bool((rotvec.norm(dim=-1) > torch.pi).any()) else rotvec.detach().clone()
-            _, joints = self._positions(rotmats)
-            hip_world = hip_cam * c.flip
-            absolute = joints[0] + hip_world[0]
-        self._hip_cam = hip_cam.detach().clone()
-        self._history = (self._history + [(self.frame, poses[0].detach(), absolute)])[-2:]
-        # SMPL's trans puts the root joint (hip-centred: joints[0, 0]) at rest[0] + trans (as video.fit).
-        trans = hip_world[0] + joints[0, 0] - self.rest[0]
+        poses = x[:72].reshape(24, 3)
+        K.wrap_angles(poses)  # angles into [0, pi] (the axis-angle a rotation matrix gives) only where one left it
+        joints = np.empty((24, 3))
+        K.body(poses, self._kterms.offsets, self._kterms.parents, np.empty((24, 3, 3)), np.empty((24, 3, 3)), joints)
+        self._hip_cam = x[72:].copy()
+        hip_world = self._hip_cam * self._kterms.flip
+        absolute = joints + hip_world
+        self._history = (self._history + [(self.frame, poses.copy(), absolute)])[-2:]
+        # SMPL's trans puts the root joint (hip-centred: joints[0]) at rest[0] + trans (as video.fit).
+        trans = hip_world + joints[0] - self._rest0
         return FrameFit(
-            poses=poses[0].cpu().numpy().astype(np.float32),
-            trans_m=trans.cpu().numpy().astype(np.float32),
-            joints_m=absolute.cpu().numpy().astype(np.float32),
-            betas=self.betas.cpu().numpy().astype(np.float32),
+            poses=poses.astype(np.float32),
+            trans_m=trans.astype(np.float32),
+            joints_m=absolute.astype(np.float32),
+            betas=self.betas.astype(np.float32),
             fitted=True,
             segment=self.segment,
         )
@@ -313,7 +243,7 @@ def fit_landmarks_causal(lm: Landmarks, cfg: CausalFitConfig | None = None) -> F
         out[t] = FrameFit(out[first].poses, out[first].trans_m, out[first].joints_m, out[first].betas, False, -1)
     return FitResult(
         poses=np.stack([f.poses for f in out]),
-        betas=fitter.betas.cpu().numpy().astype(np.float32),
+        betas=fitter.betas.astype(np.float32),
         trans_m=np.stack([f.trans_m for f in out]),
         fitted=np.array([f.fitted for f in out]),
         segment=np.array([f.segment if f.fitted else -1 for f in out]),
