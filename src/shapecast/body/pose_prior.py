@@ -44,14 +44,24 @@ class PosePrior:
         """poses (..., 24, 3) local axis-angle -> (...) max-mixture negative log-likelihood (nats)."""
         return self.nll_function(poses.device, poses.dtype)(poses)
 
+    def whitened(self, order: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The mixture as its nll reads it, float64: cols (D,) int64 each dimension's index into a
+        (72,) pose, whiten (K, D, D) L_k^-1 (lower triangular; L_k the Cholesky factor of Sigma_k:
+        |L_k^-1 (x - mu_k)|^2 is the Mahalanobis distance), means (K, D) and const (K,)
+        -log w_k + 0.5 log det(2 pi Sigma_k), the component's cost at its own mean. ``order`` (D,):
+        the dimensions permuted (the same nll; the compiled kernels want some dimensions first)."""
+        cols = np.array([3 * j + k for j in PRIOR_JOINTS for k in range(3)], np.int64)
+        order = np.arange(len(cols)) if order is None else np.asarray(order)
+        chol = torch.linalg.cholesky(torch.as_tensor(self.covariances[:, order][:, :, order], dtype=torch.float64))
+        const = -torch.log(torch.as_tensor(self.weights, dtype=torch.float64)) + torch.log(torch.diagonal(chol, dim1=-2, dim2=-1)).sum(-1)
+        const = const + 0.5 * len(cols) * math.log(2 * math.pi)
+        whiten = torch.tril(torch.linalg.inv(chol))
+        return cols[order], whiten.numpy(), np.asarray(self.means, np.float64)[:, order], const.numpy()
+
     def nll_function(self, device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32) -> Callable[[torch.Tensor], torch.Tensor]:
         """``nll`` with the mixture's tensors made once, on ``device`` (for use inside a loop)."""
-        chol = torch.linalg.cholesky(torch.as_tensor(self.covariances, device=device, dtype=torch.float64))
-        # -log w_k + 0.5 log det(2 pi Sigma_k): the component's cost at its own mean.
-        const = -torch.log(torch.as_tensor(self.weights, device=device, dtype=torch.float64)) + torch.log(torch.diagonal(chol, dim1=-2, dim2=-1)).sum(-1)
-        const = (const + 0.5 * self.means.shape[1] * math.log(2 * math.pi)).to(dtype)
-        whiten = torch.linalg.inv(chol).to(dtype)  # L_k^-1: |L_k^-1 (x - mu_k)|^2 is the Mahalanobis distance
-        means = torch.as_tensor(self.means, device=device, dtype=dtype)
+        _, whiten, means, const = (torch.as_tensor(a, device=device) for a in self.whitened())
+        whiten, means, const = whiten.to(dtype), means.to(dtype), const.to(dtype)
         joints = list(PRIOR_JOINTS)
 
         def nll(poses: torch.Tensor) -> torch.Tensor:

@@ -340,13 +340,9 @@ class _Prior(NamedTuple):
 @lru_cache(maxsize=1)
 def _bundled_prior() -> _Prior:
     prior = PosePrior.load()
-    cols = np.array([3 * j + k for j in PRIOR_JOINTS for k in range(3)], np.int64)
-    fixed = np.isin(cols // 3, [*_TRUNK, *(limb[3] for limb in LIMBS)])
-    order = np.concatenate([np.flatnonzero(fixed), np.flatnonzero(~fixed)])
-    chol = np.linalg.cholesky(prior.covariances[:, order][:, :, order])
-    whiten = np.tril(np.linalg.inv(chol))
-    const = -np.log(prior.weights) + np.log(np.diagonal(chol, axis1=-2, axis2=-1)).sum(-1) + 0.5 * len(cols) * np.log(2 * np.pi)
-    return _Prior(cols[order], int(fixed.sum()), whiten, np.einsum("kij,kj->ki", whiten, prior.means[:, order]), const)
+    fixed = np.isin(np.array(PRIOR_JOINTS).repeat(3), [*_TRUNK, *(limb[3] for limb in LIMBS)])
+    cols, whiten, means, const = prior.whitened(np.concatenate([np.flatnonzero(fixed), np.flatnonzero(~fixed)]))
+    return _Prior(cols, int(fixed.sum()), whiten, np.einsum("kij,kj->ki", whiten, means), const)
 
 
 class _WindowForecast:

@@ -112,13 +112,9 @@ def _f64(t) -> np.ndarray:
 
 
 @lru_cache(maxsize=4)
-def _prior_arrays(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``PosePrior.nll_function``'s tensors in float64: cols, whiten, means, const."""
-    prior = PosePrior.load(path or None)
-    chol = np.linalg.cholesky(prior.covariances)
-    const = -np.log(prior.weights) + np.log(np.diagonal(chol, axis1=-2, axis2=-1)).sum(-1) + 0.5 * prior.means.shape[1] * np.log(2 * np.pi)
-    cols = np.array([3 * j + k for j in PRIOR_JOINTS for k in range(3)], np.int64)
-    return cols, np.ascontiguousarray(np.tril(np.linalg.inv(chol))), np.ascontiguousarray(prior.means, np.float64), const
+def _prior_arrays(path: str) -> tuple[np.ndarray, ...]:
+    """``PosePrior.whitened`` of the prior at ``path`` ("": the bundled one): cols, whiten, means, const."""
+    return tuple(np.ascontiguousarray(a) for a in PosePrior.load(path or None).whitened())
 
 
 def terms_of(c: FitTerms, pos_s: torch.Tensor, offsets: torch.Tensor, cfg: FitConfig) -> Terms:
