@@ -17,7 +17,7 @@ def register(app: typer.Typer) -> None:
         checkpoint: Path = typer.Option(None, "--checkpoint", "-c", help="Trained checkpoint (default: the bundled one)."),
         body: str = typer.Option("skeleton", "--body", help="Right panel: skeleton (fast) or mannequin (shaded mesh, slower)."),
         mirror_view: bool = typer.Option(False, "--mirror-view/--no-mirror-view", help="Also run MediaPipe on the mirrored frame (a second thread): fewer front/back mistakes, twice the detector's work."),
-        steps: int = typer.Option(6, "--steps", help="Optimiser steps of the causal fit per frame."),
+        steps: int = typer.Option(None, "--steps", help="Optimiser steps of the causal fit per frame (default: CausalFitConfig's, 20)."),
         detect_ahead: bool = typer.Option(True, "--detect-ahead/--no-detect-ahead", help="Find the next frame's landmarks on a thread while this one is fitted: more frames/s where a core is free (with --mirror-view it adds latency)."),
         max_height: int = typer.Option(480, "--max-height", help="Output video height cap in pixels."),
         stall_timeout: float = typer.Option(5.0, "--stall-timeout", help="End when the source sends no frame for this many seconds."),
@@ -34,12 +34,12 @@ def register(app: typer.Typer) -> None:
         from shapecast.tasks.live import LiveConfig, run_live
         from shapecast.video.causal_fit import CausalFitConfig
 
-        if steps < 1:
+        if steps is not None and steps < 1:
             raise InputError(f"--steps must be >= 1, got {steps}")
         cfg = LiveConfig(
             seconds=seconds, checkpoint=None if checkpoint is None else str(checkpoint), body=body, mirror_view=mirror_view,
             max_height=max_height, stall_timeout_s=stall_timeout, max_seconds=max_seconds, detect_ahead=detect_ahead,
-            fit=CausalFitConfig(steps=steps),
+            fit=CausalFitConfig() if steps is None else CausalFitConfig(steps=steps),
         )  # fmt: skip
         console = Console(stderr=True)
         with progress_bar("{task.description:<22}", console=console) if console.is_terminal else nullcontext() as progress:

@@ -9,7 +9,7 @@ frames fitted before it, which stay fixed: a causal smoother in the objective it
 revised later.
 
 Cost: the objective, its gradient (by hand, reverse mode) and Adam's update are numba kernels in
-float64 (``video.fit_kernels``), so a frame's 6 steps take ~0.12 ms instead of the ~20 ms of torch
+float64 (``video.fit_kernels``), so a step takes ~20 µs instead of the ~3 ms of torch
 autograd on one frame's tiny tensors; they are compiled, or loaded from numba's cache, when a
 ``CausalFit`` is made. They run on the CPU whatever ``FitConfig.device`` says.
 
@@ -64,8 +64,8 @@ class CausalFitConfig:
     frame's camera position in the next one's start (0: the frame's own estimate); fit: the weights
     of the objective (``FitConfig``; its iterations and lr are the offline fit's and unused here)."""
 
-    steps: int = 6
-    lr: float = 0.04
+    steps: int = 20  # closed loop (docs/live.md): 20 at 0.02 gives 47.5 mm against 51.4 for 6 at 0.04, at ~20 µs a step
+    lr: float = 0.02
     betas_frames: int = 32
     cam_smoothing: float = 0.5
     fit: FitConfig = field(default_factory=FitConfig)
