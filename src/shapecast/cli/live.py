@@ -43,7 +43,8 @@ def register(app: typer.Typer) -> None:
         )  # fmt: skip
         console = Console(stderr=True)
         with progress_bar("{task.description:<22}", console=console) if console.is_terminal else nullcontext() as progress:
-            task = progress.add_task("live frames", total=None) if progress is not None else None
+            # Until the first frame: the model, MediaPipe and the compiled kernels load (a machine's first run compiles them, ~20 s).
+            task = progress.add_task("starting", total=None) if progress is not None else None
 
             def on_frame(processed: int, dropped: int) -> None:
                 if progress is not None:
