@@ -221,3 +221,20 @@ def test_numba_rotmat_gradient_equals_torch_autograd_including_near_zero():
     eps = 1e-6
     fd = np.stack([((_per_rotation(rn.rotvec_to_rotmat, (3, 3), rv + eps * e) - _per_rotation(rn.rotvec_to_rotmat, (3, 3), rv - eps * e)) * g).sum((1, 2)) / (2 * eps) for e in np.eye(3)], -1)
     np.testing.assert_allclose(got, fd, atol=1e-7)
+
+
+def test_numba_forward_kinematics_equals_geometrys():
+    from shapecast.body.smpl import SMPL_PARENTS, smpl_rest_joints_m
+    from shapecast.geometry import rotations_numba as rn
+    from shapecast.geometry.skeleton import forward_kinematics
+
+    rest = smpl_rest_joints_m(torch.zeros(10)).double()
+    offsets = torch.cat([rest[:1], rest[1:] - rest[list(SMPL_PARENTS[1:])]])
+    rv = np.random.default_rng(4).normal(0, 1.0, (24, 3))
+    rv[5] *= 3.1 / np.linalg.norm(rv[5])  # one near pi
+    local, glob, pos = np.empty((24, 3, 3)), np.empty((24, 3, 3)), np.empty((24, 3))
+    rn.forward_kinematics(rv, offsets.numpy(), np.array([max(p, 0) for p in SMPL_PARENTS]), local, glob, pos)
+    want_glob, want_pos = forward_kinematics(rot.rotvec_to_rotmat(torch.tensor(rv))[None], offsets, SMPL_PARENTS)
+    np.testing.assert_allclose(local, rot.rotvec_to_rotmat(torch.tensor(rv)).numpy(), atol=1e-12)
+    np.testing.assert_allclose(glob, want_glob[0].numpy(), atol=1e-12)
+    np.testing.assert_allclose(pos, want_pos[0].numpy(), atol=1e-12)

@@ -1,6 +1,7 @@
 """Rotation kernels for numba: one rotation per call, for compiled loops over the frames and joints
 of a small CPU batch, where a vectorised call's fixed cost dominates (the streaming forecast's fast
-path, ``training.stream``).
+path, ``training.stream``, and the causal video fit, ``video.fit_kernels``); and one pose's
+forward kinematics built on them (``forward_kinematics``, ``geometry.forward_kinematics``' twin).
 
 The torch functions of ``shapecast.geometry.rotations`` (roma's) are the reference and run on any
 device, differentiably. Same names and conventions: ``rotvec`` axis-angle (3,) in radians,
@@ -21,7 +22,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["rotvec_to_rotmat", "rotmat_to_rotvec", "rotvec_slerp", "shortest_arc", "unit", "cross", "matmul", "matmul_tn", "matvec", "matvec_tn", "rotvec_to_rotmat_vjp"]
+__all__ = ["rotvec_to_rotmat", "rotmat_to_rotvec", "rotvec_slerp", "shortest_arc", "unit", "cross", "matmul", "matmul_tn", "matvec", "matvec_tn", "rotvec_to_rotmat_vjp", "forward_kinematics"]
 
 _EPS = 1e-9  # retarget.canonical's: a zero vector stays ~zero
 
@@ -204,3 +205,21 @@ def shortest_arc(a, b, out):
     out[0, 1], out[1, 0] = f * x * y - z, f * x * y + z
     out[0, 2], out[2, 0] = f * x * z + y, f * x * z - y
     out[1, 2], out[2, 1] = f * y * z - x, f * y * z + x
+
+
+@numba.njit(cache=True, nogil=True)
+def forward_kinematics(rotvec, offsets, parents, local, glob, pos):
+    """One pose: rotvec (J, 3) float64 local axis-angle, offsets (J, 3) of each joint from its
+    parent, parents (J,) int64 (each before its joint; the root's unused) -> local, glob (J, 3, 3)
+    the local and global rotations and pos (J, 3) the joints, the root at offsets[0]."""
+    v = np.empty(3)
+    for j in range(rotvec.shape[0]):
+        rotvec_to_rotmat(rotvec[j], local[j])
+        if j == 0:
+            glob[0] = local[0]
+            pos[0] = offsets[0]
+            continue
+        p = parents[j]
+        matmul(glob[p], local[j], glob[j])
+        matvec(glob[p], offsets[j], v)
+        pos[j, 0], pos[j, 1], pos[j, 2] = pos[p, 0] + v[0], pos[p, 1] + v[1], pos[p, 2] + v[2]

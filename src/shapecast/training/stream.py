@@ -56,7 +56,7 @@ from shapecast.body.pose_prior import PRIOR_JOINTS, PosePrior
 from shapecast.body.smpl import SMPL_JOINT_NAMES, SMPL_PARENTS, smpl_skeleton
 from shapecast.data.motion import Motion, SkeletonMotion
 from shapecast.errors import InputError
-from shapecast.geometry.rotations_numba import cross, matmul, matmul_tn, matvec, matvec_tn, rotmat_to_rotvec, rotvec_slerp, rotvec_to_rotmat, shortest_arc, unit
+from shapecast.geometry.rotations_numba import cross, forward_kinematics, matmul, matmul_tn, matvec, matvec_tn, rotmat_to_rotvec, rotvec_slerp, rotvec_to_rotmat, shortest_arc, unit
 from shapecast.retarget.canonical import HINGE_MIN_BEND_DEG, HINGE_MIN_WEIGHT, HINGE_REST_AXES, LIMBS
 from shapecast.training.predictor import RANGE_NLL_RAMP, RANGE_NLL_THRESHOLD, RangeCheck
 
@@ -445,7 +445,7 @@ def _frame_terms(rows, first, terms, prior_terms, rig, prior):
     into rows f % capacity and f % capacity + capacity of terms (2 * capacity, _K), and the pose
     prior's share (``_prior_share``) likewise into prior_terms (2 * capacity, K, 1 + D - prior.fixed)."""
     cap = terms.shape[0] // 2
-    local, pos, pose = np.empty((24, 3, 3)), np.empty((24, 3)), np.zeros(72)
+    local, pos, pose, rotvec = np.empty((24, 3, 3)), np.empty((24, 3)), np.zeros(72), np.empty((24, 3))
     rv, v, v2, tmp, step = np.empty(3), np.empty(3), np.empty(3), np.empty((3, 3)), np.empty((3, 3))
     for i in range(rows.shape[0]):
         slot = (first + i) % cap
@@ -453,19 +453,10 @@ def _frame_terms(rows, first, terms, prior_terms, rig, prior):
         g, c, tr = row[_G:_C].reshape((24, 3, 3)), row[_C:_TR].reshape((8, 3, 3)), row[_TR:_UA].reshape((8, 3))
         ua, ub, w, wl = row[_UA:_UB].reshape((4, 3)), row[_UB:_W].reshape((4, 3)), row[_W:_WL], row[_WL:_FEET].reshape((4, 3))
         feet, hand = row[_FEET:_HAND].reshape((2, 3, 3)), row[_HAND:_K].reshape((2, 3))
-        # Forward kinematics of the frame's own locals (parents come before their children).
-        for j in range(24):
+        for j in range(24):  # float64 before any arithmetic
             for k in range(3):
-                rv[k] = rows[i, 3 * j + k]
-            rotvec_to_rotmat(rv, local[j])
-        g[0] = local[0]
-        pos[0] = rig.offsets[0]
-        for j in range(1, 24):
-            q = rig.parents[j]
-            matvec(g[q], rig.offsets[j], v)
-            for k in range(3):
-                pos[j, k] = pos[q, k] + v[k]
-            matmul(g[q], local[j], g[j])
+                rotvec[j, k] = rows[i, 3 * j + k]
+        forward_kinematics(rotvec, rig.offsets, rig.parents, local, g, pos)
         # Trunk (canonical_globals): the pelvis -> chest and chest -> head turns shared evenly.
         c[0] = g[0]
         matmul_tn(g[0], g[9], tmp)

@@ -29,7 +29,7 @@ import torch
 
 from shapecast.body.pose_prior import PRIOR_JOINTS, PosePrior
 from shapecast.body.smpl import SMPL_PARENTS
-from shapecast.geometry.rotations_numba import matmul, matmul_tn, matvec, rotmat_to_rotvec, rotvec_to_rotmat, rotvec_to_rotmat_vjp
+from shapecast.geometry.rotations_numba import forward_kinematics, matmul_tn, matvec, rotmat_to_rotvec, rotvec_to_rotmat, rotvec_to_rotmat_vjp
 from shapecast.video.fit import _TWIST_JOINTS, HEAD, FitConfig, FitTargets, FitTerms
 
 __all__ = ["Terms", "Weights", "Targets", "History", "terms_of", "weights_of", "targets_of", "history_of", "body", "objective", "adam_step", "fit_steps", "wrap_angles", "warm_up"]
@@ -162,17 +162,7 @@ def history_of(past: list[tuple[int, np.ndarray, np.ndarray]], frame: int) -> Hi
 def body(rotvec, offsets, parents, local, glob, joints):
     """rotvec (24, 3) local axis-angle -> local, glob (24, 3, 3) local and global rotations and
     joints (24, 3) m hip-centred (``video.fit._smpl_positions``)."""
-    v = np.empty(3)
-    for j in range(rotvec.shape[0]):
-        rotvec_to_rotmat(rotvec[j], local[j])
-        if j == 0:
-            glob[0] = local[0]
-            joints[0] = offsets[0]
-            continue
-        p = parents[j]
-        matmul(glob[p], local[j], glob[j])
-        matvec(glob[p], offsets[j], v)
-        joints[j, 0], joints[j, 1], joints[j, 2] = joints[p, 0] + v[0], joints[p, 1] + v[1], joints[p, 2] + v[2]
+    forward_kinematics(rotvec, offsets, parents, local, glob, joints)
     for a in range(3):
         centre = 0.5 * (joints[1, a] + joints[2, a])
         for j in range(rotvec.shape[0]):
