@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -140,3 +141,16 @@ def test_bf16_and_compiled_training_runs_and_bad_precision_is_refused(store, tmp
     bad = TrainConfig.from_dict({**cfg.to_dict(), "run": {**cfg.to_dict()["run"], "precision": "fp16", "out_dir": str(tmp_path / "bad")}})
     with pytest.raises(InputError, match="run.precision"):
         train(bad)
+
+
+@pytest.mark.parametrize("native", [False, True])
+def test_bf16_on_a_cpu_without_native_bfloat16_warns(store, tmp_path: Path, monkeypatch, native):
+    monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda: native)
+    monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda: False)
+    cfg = _config(store, tmp_path / "bf16", "dct_mlp")
+    bf16 = TrainConfig.from_dict({**cfg.to_dict(), "run": {**cfg.to_dict()["run"], "precision": "bf16"}})
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        train(bf16, max_steps=1)
+    emulated = [w for w in caught if "emulated" in str(w.message)]
+    assert len(emulated) == (0 if native else 1)

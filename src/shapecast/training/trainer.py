@@ -16,6 +16,7 @@ import math
 import signal
 import threading
 import time
+import warnings
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -164,6 +165,9 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
     if config.run.precision not in ("fp32", "bf16"):
         raise InputError(f"run.precision must be fp32 or bf16, got {config.run.precision!r}")
     bf16 = config.run.precision == "bf16"
+    if bf16 and device.type == "cpu" and not (torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported()):
+        # Measured on an AVX2-only CPU (docs/performance.md): the siMLPe-size step took 5-7x as long as in fp32.
+        warnings.warn("run.precision bf16 on a CPU without AVX512-BF16 or AMX: bfloat16 is emulated there and slower than fp32", stacklevel=2)
     if config.run.compile:
         net = torch.compile(net)
 
