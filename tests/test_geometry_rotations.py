@@ -48,6 +48,17 @@ def test_rotvec_rotmat_quat_match_scipy(dtype):
     assert np.all((back_q.inv() * r).magnitude() < 50 * tol)
 
 
+def test_quat_product_and_conjugate_match_scipy():
+    p, q = _random_rotvecs(seed=1), _random_rotvecs(seed=2)
+    qp, qq = torch.tensor(p.as_quat()), torch.tensor(q.as_quat())
+    product = Rotation.from_quat(rot.quat_product(qp, qq).numpy())
+    assert np.all((product.inv() * (p * q)).magnitude() < 1e-10)  # q first, then p
+    inverse = Rotation.from_quat(rot.quat_conjugate(qp).numpy())
+    assert np.all((inverse * p).magnitude() < 1e-10)
+    # broadcast: one quaternion against a batch
+    np.testing.assert_allclose(rot.quat_product(qp[:1], qq).numpy(), rot.quat_product(qp[:1].expand_as(qq), qq).numpy())
+
+
 def test_batched_leading_dims_and_sixd_round_trip():
     rv = torch.tensor(_random_rotvecs(24).as_rotvec()).reshape(4, 8, 1, 3)
     m = rot.rotvec_to_rotmat(rv)

@@ -23,6 +23,8 @@ __all__ = [
     "quat_to_rotvec",
     "rotmat_to_quat",
     "quat_to_rotmat",
+    "quat_product",
+    "quat_conjugate",
     "rotmat_to_sixd",
     "sixd_to_rotmat",
     "rotvec_to_sixd",
@@ -62,6 +64,16 @@ def rotmat_to_quat(rotmat: torch.Tensor) -> torch.Tensor:
 def quat_to_rotmat(quat: torch.Tensor) -> torch.Tensor:
     """(..., 4) unit quaternion XYZW -> (..., 3, 3)."""
     return roma.unitquat_to_rotmat(quat)
+
+
+def quat_product(p: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+    """(..., 4), (..., 4) XYZW, broadcast -> (..., 4): the rotation q, then p (as rotmat(p) @ rotmat(q))."""
+    return roma.quat_product(p, q)
+
+
+def quat_conjugate(quat: torch.Tensor) -> torch.Tensor:
+    """(..., 4) XYZW -> (..., 4): of a unit quaternion, the inverse rotation."""
+    return torch.cat([-quat[..., :3], quat[..., 3:]], dim=-1)
 
 
 def rotmat_to_sixd(rotmat: torch.Tensor) -> torch.Tensor:

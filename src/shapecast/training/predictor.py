@@ -37,10 +37,10 @@ from shapecast.data.motion import Motion, SkeletonMotion
 from shapecast.data.representation import get_representation
 from shapecast.data.resample import resample
 from shapecast.errors import InputError
-from shapecast.geometry.rotations import rotmat_to_rotvec, rotvec_slerp, rotvec_to_rotmat
+from shapecast.geometry.rotations import quat_conjugate, quat_product, quat_to_rotvec, rotmat_to_quat, rotvec_slerp, rotvec_to_quat, rotvec_to_rotmat
 from shapecast.models import build_model, model_class
 from shapecast.models.base import MotionModel
-from shapecast.retarget.core import canonical_smpl_poses, globals_to_locals, locals_to_globals
+from shapecast.retarget.core import canonical_smpl_poses, locals_to_globals
 from shapecast.training.checkpoint import load_checkpoint
 from shapecast.training.device import select_device
 
@@ -96,12 +96,17 @@ def _bundled_prior_nll(device: torch.device) -> Callable[[torch.Tensor], torch.T
 
 
 def _onto_input_form(pred: torch.Tensor, canon_last: torch.Tensor, input_last: torch.Tensor) -> torch.Tensor:
-    """A forecast in canonical form (B, F, 72) -> the input's form: each joint's global rotation
-    times the constant offset G_canonical^T G_input of the last observed frame (B, 72 each)."""
+    """A forecast in canonical form (B, F, 72) -> the input's form: each joint's global rotation G_j
+    times the constant offset O_j = G_canonical^T G_input of the last observed frame (B, 72 each).
+    Its local rotation is then O_parent^T L_j O_j (the root's L_0 O_0): no FK of the forecast's
+    frames; composed as quaternions, as matrices back to rotvecs (a branch per rotation) cost
+    more than the rest together (50 futures of 50 frames: 61 -> 22 ms on one core)."""
     glob = lambda f: locals_to_globals(rotvec_to_rotmat(f.reshape(*f.shape[:-1], 24, 3)), SMPL_PARENTS)
-    offset = glob(canon_last).transpose(-1, -2) @ glob(input_last)  # (B, 24, 3, 3)
-    local = globals_to_locals(glob(pred) @ offset[:, None], SMPL_PARENTS)
-    return rotmat_to_rotvec(local).reshape(pred.shape).to(pred.dtype)
+    offset = rotmat_to_quat(glob(canon_last).transpose(-1, -2) @ glob(input_last))[:, None]  # (B, 1, 24, 4)
+    local = quat_product(rotvec_to_quat(pred.reshape(*pred.shape[:-1], 24, 3)), offset)  # (B, F, 24, 4)
+    parents = quat_conjugate(offset[:, :, list(SMPL_PARENTS[1:])])
+    local = torch.cat([local[:, :, :1], quat_product(parents, local[:, :, 1:])], dim=2)
+    return quat_to_rotvec(local).reshape(pred.shape).to(pred.dtype)
 
 
 class ForecastSteps(nn.Module):
