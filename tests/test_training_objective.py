@@ -133,7 +133,11 @@ def test_every_model_trains_with_the_position_terms(store, tmp_path: Path, name)
 def test_bf16_and_compiled_training_runs_and_bad_precision_is_refused(store, tmp_path: Path):
     cfg = _config(store, tmp_path / "fast", "dct_mlp", position_weight=10.0, position_velocity_weight=5.0)
     fast = TrainConfig.from_dict({**cfg.to_dict(), "run": {**cfg.to_dict()["run"], "precision": "bf16", "compile": True}})
-    result = train(fast)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = train(fast)
+    # Dynamo's note on the (pure) cached skeleton functions is filtered out for the user.
+    assert not [w for w in caught if "lru_cache" in str(w.message)]
     rows = list(csv.DictReader((tmp_path / "fast" / "train.csv").open()))
     assert result.step == 3 and all(np.isfinite(float(r["loss"])) for r in rows)
     # The position terms are computed (in float32, outside the autocast) and logged.
