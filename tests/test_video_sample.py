@@ -10,8 +10,10 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+import torch
 
 from shapecast.body.pose_prior import BUNDLED_POSE_PRIOR
+from shapecast.body.smpl import smpl_joints_m
 from shapecast.data.store import Store
 from shapecast.sample_data import VIDEO_SMPL
 
@@ -52,10 +54,19 @@ def test_rebuild_of_pose_1_equals_the_bundled_arrays(tmp_path):
     assert hashlib.sha256(BUNDLED_POSE_PRIOR.read_bytes()).hexdigest() == stored_prior, "pose prior refitted: rebuild the video sample (make sample-data)"
     out = build_video_sample([VIDEOS / "pose_1.mp4"], tmp_path / "v.h5", progress=False)
     with Store(out["output"]) as s:
-        # Bit-identical here with 1 and 2 torch threads; the tolerance (1e-4 rad, 0.1 mm) only
-        # allows another CPU's float summation order, far below the fit's own error (degrees, cm).
-        for key, value in want.items():
-            np.testing.assert_allclose(getattr(s, key)("test.pose_1"), value, atol=1e-4, err_msg=key)
+        got = {k: getattr(s, k)("test.pose_1") for k in want}
+    # Bit-identical on the machine that built it, with 1 and 2 torch threads. On another CPU
+    # (an AVX2 EPYC against the AVX-512 Xeon that built it) MediaPipe's landmarks differ in their
+    # last bits, and the fit, warm-started frame to frame, carries that on: median 0.5 mm, mean
+    # 1.5 mm, p95 5 mm, and a few frames where an ill-seen knee turns 10-36 degrees. So the bounds
+    # are those of a rebuild, an order below the fit's own error (46 mm, docs/video.md), and
+    # far below what a changed fit setting moves.
+    joints = [smpl_joints_m(torch.as_tensor(x["features"]).reshape(1, -1, 24, 3), torch.as_tensor(x["betas"])[None],
+                            torch.as_tensor(x["trans"])[None])[0].numpy() for x in (got, want)]  # fmt: skip
+    relative_mm = 1000 * np.linalg.norm((joints[0] - joints[0][:, :1]) - (joints[1] - joints[1][:, :1]), axis=-1)
+    assert np.median(relative_mm) < 2.0 and relative_mm.mean() < 5.0 and np.percentile(relative_mm, 95) < 20.0
+    assert np.median(np.linalg.norm(got["trans"] - want["trans"], axis=-1)) < 0.005
+    np.testing.assert_allclose(got["betas"], want["betas"], atol=0.01)
 
 
 def test_empty_or_missing_video_folder_is_one_line_exit_2(tmp_path, run_cli):
