@@ -169,8 +169,8 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
         # Measured on an AVX2-only CPU (docs/performance.md): the siMLPe-size step took 5-7x as long as in fp32.
         warnings.warn("run.precision bf16 on a CPU without AVX512-BF16 or AMX: bfloat16 is emulated there and slower than fp32", stacklevel=2)
     if config.run.compile:
-        # The cached functions it means (skeleton tables, FK's depth levels) are pure functions of
-        # constants: traced through, they give the same graph.
+        # Dynamo notes every lru_cache-wrapped call it traces; ours (skeleton tables, FK's depth
+        # levels) are pure functions of constants, so tracing through them gives the same graph.
         warnings.filterwarnings("ignore", message="Dynamo detected a call to a `functools.lru_cache`-wrapped function")
         net = torch.compile(net)
 
