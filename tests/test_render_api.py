@@ -273,6 +273,24 @@ def test_cli_render(tmp_path):
     assert e.value.code == 2
 
 
+def test_cli_render_of_a_long_forecast_shows_its_last_observed_second_then_the_forecast(tmp_path, run_cli):
+    """80 observed frames at 25 fps + 6 predicted: 25 + 6 frames by default, all 86 with ':'."""
+    forecast = _motion(["down", "left_up", "right_up", "down"] * 21 + ["down", "left_up"], predicted_from=80)
+    forecast.save(tmp_path / "f.npz")
+    for extra, frames in (([], 31), (["--frames", ":"], 86), (["--frames", "70:"], 16), (["--observed", "10"], 86)):
+        code, out = run_cli(["render", tmp_path / "f.npz", "-o", tmp_path / "f.gif", "--size", "64", *extra])
+        assert code == 0, out
+        assert iio.imread(tmp_path / "f.gif", index=None).shape[0] == frames, extra
+
+
+def test_sampled_futures_of_a_long_input_start_at_its_last_observed_second():
+    from shapecast.rendering import render_samples
+
+    futures = [_motion(["down"] * 80 + [k] * 6, predicted_from=80) for k in ("left_up", "right_up")]
+    assert render_samples(futures, None, size=64, progress=False).shape[0] == 25 + 6
+    assert render_samples(futures, None, size=64, frames=slice(None), progress=False).shape[0] == 86
+
+
 def test_cli_renders_a_converted_motion_as_a_strip_and_names_the_file_given(tmp_path, run_cli):
     """A plain motion (no predictions) whose source is another file: a strip of spread frames; an
     error names the file on the command line, not the recorded source."""

@@ -86,12 +86,13 @@ def register(app: typer.Typer) -> None:
             _out.print(f"[yellow]note:[/] {note}", highlight=False)
         if render is not None:
             from shapecast.rendering import render_motion, render_samples
+            from shapecast.rendering.timeline import forecast_frames
 
             if drawn:
                 render_samples(drawn, render)  # the futures fanning out from the observed motion
             else:
                 # One body, observed + predicted: the renderer marks the frames after predicted_from.
-                render_motion(result, None, render)
+                render_motion(result, None, render, frames=forecast_frames(result.predicted_from, result.fps))
             _out.print(f"rendered {render}")
 
 

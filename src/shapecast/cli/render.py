@@ -51,7 +51,8 @@ def register(app: typer.Typer) -> None:
         layout: str = typer.Option("side", "--layout", help="side (one panel each) or overlay (one panel)."),
         size: int = typer.Option(None, "--size", help="Panel height in pixels (default 512; 256 for strips)."),
         fps: float = typer.Option(None, "--fps", help="Output frame rate (frames are skipped to reach it)."),
-        frames: str = typer.Option(None, "--frames", help="Only frames START:STOP of the ground truth."),
+        frames: str = typer.Option(None, "--frames", help="Only frames START:STOP of the ground truth (default for a forecast: its last observed "
+                                   "second, then the forecast; ':' for every frame)."),
         observed: int = typer.Option(None, "--observed", help="Frames of observed input (default: the file's predicted_from)."),
         sequence: str = typer.Option(None, "--sequence", help="Sequence name, for files that hold several."),
         antialias: int = typer.Option(None, "--antialias", help="Draw N times larger and average down: 1 (off, default for animations), 2 (default for strips), 3, 4."),
@@ -79,8 +80,14 @@ def register(app: typer.Typer) -> None:
             if name in predictions:
                 raise InputError(f"two predictions are named {name!r}; use NAME=PATH", path)
             predictions[name] = _read(path)
+        if frames is None:
+            from shapecast.rendering.timeline import forecast_frames
+
+            shown = forecast_frames(observed if observed is not None else getattr(gt, "predicted_from", None), gt.fps)
+        else:
+            shown = _frames(frames)
         options = RenderOptions(
-            size=size, fps=fps, frames=_frames(frames), body=body, smpl_model=smpl_model, layout=layout, observed_frames=observed,
+            size=size, fps=fps, frames=shown, body=body, smpl_model=smpl_model, layout=layout, observed_frames=observed,
             antialias=antialias,
         )  # fmt: skip
         result = render_motion(gt, predictions, output, options)

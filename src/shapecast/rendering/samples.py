@@ -27,7 +27,7 @@ from shapecast.rendering.options import MODEL_COLOURS, OBSERVED_COLOUR, RenderOp
 from shapecast.rendering.output import GIF_MAX_FPS, check_output_path, write_frames, write_png
 from shapecast.rendering.raster import coverage
 from shapecast.rendering.scene import SHADOW_STRENGTH, render_panel, shadow_mask
-from shapecast.rendering.timeline import output_frames, strip_frames
+from shapecast.rendering.timeline import forecast_frames, output_frames, strip_frames
 
 __all__ = ["render_samples", "SAMPLES_ALPHA"]
 
@@ -80,7 +80,8 @@ def render_samples(
     else:
         size = opts.size or 512
         max_fps = GIF_MAX_FPS if path is not None and path.suffix.lower() == ".gif" else None
-        idx, rate = output_frames(first.num_frames, first.fps, opts.fps, opts.frames, max_fps)
+        frames = opts.frames if opts.frames is not None else forecast_frames(n_obs, first.fps)
+        idx, rate = output_frames(first.num_frames, first.fps, opts.fps, frames, max_fps)
         clip = prepare(layers, "overlay", idx, first.fps, n_obs, (size, size), antialias=opts.antialias or 1, azimuth_deg=opts.azimuth_deg)
     images = []
     with progress_bar("rendering samples", enabled=opts.progress) as bar:

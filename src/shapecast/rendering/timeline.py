@@ -11,7 +11,7 @@ import torch
 from shapecast.data.motion import Motion
 from shapecast.errors import InputError
 
-__all__ = ["observed_count", "aligned", "aligned_positions", "output_frames", "strip_frames"]
+__all__ = ["observed_count", "aligned", "aligned_positions", "output_frames", "forecast_frames", "strip_frames"]
 
 
 def observed_count(gt: Motion, predictions: Mapping[str, Motion], observed_frames: int | None) -> int | None:
@@ -76,6 +76,13 @@ def output_frames(num_frames: int, src_fps: float, fps: float | None, frames, ma
         want = min(want, max_fps)
     step = max(1, math.ceil(src_fps / want - 1e-6)) if want < src_fps else 1
     return idx[::step], src_fps / step
+
+
+def forecast_frames(n_obs: int | None, fps: float) -> slice | None:
+    """The frames an animation of a forecast shows by default: the last observed second, then the
+    forecast (a forecast of a long recording would otherwise replay all of it first). None (every
+    frame) when nothing is marked observed."""
+    return None if not n_obs else slice(max(n_obs - round(fps), 0), None)
 
 
 def strip_frames(num_frames: int, fps: float, n_obs: int | None, offsets: Sequence[int], source) -> tuple[np.ndarray, list[tuple[str, str]]]:

@@ -14,6 +14,7 @@ from shapecast.data.motion import Motion, SkeletonMotion
 from shapecast.evaluation.evaluate import EvalData, _predict
 from shapecast.evaluation.protocols import Protocol, Window
 from shapecast.rendering import RenderOptions, render_motion
+from shapecast.rendering.timeline import forecast_frames
 from shapecast.rendering.web import ViewerPage
 
 __all__ = ["render_samples"]
@@ -62,9 +63,7 @@ def render_samples(
             if smpl:
                 paths[f"strip_{label}"] = render_motion(gt_motion, pred_motions, out / f"{label}_strip.png", options, size=160)
                 if k == 0:
-                    # The last observed second, then the forecast: what a viewer compares.
-                    first = max(obs - round(data.fps), 0)
-                    paths[f"gif_{label}"] = render_motion(gt_motion, pred_motions, out / f"{label}.gif", options, size=256, frames=slice(first, None))
+                    paths[f"gif_{label}"] = render_motion(gt_motion, pred_motions, out / f"{label}.gif", options, size=256, frames=forecast_frames(obs, data.fps))
             else:
                 # Joint positions are drawn on their source skeleton, the dropped joints filled in.
                 paths[f"gif_{label}"] = render_motion(gt_motion, pred_motions, out / f"{label}.gif", options, size=320)
