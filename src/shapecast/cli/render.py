@@ -83,7 +83,7 @@ def register(app: typer.Typer) -> None:
         if frames is None:
             from shapecast.rendering.timeline import forecast_frames
 
-            shown = forecast_frames(observed if observed is not None else getattr(gt, "predicted_from", None), gt.fps)
+            shown = forecast_frames(observed if observed is not None else gt.predicted_from, gt.fps)
         else:
             shown = _frames(frames)
         options = RenderOptions(
