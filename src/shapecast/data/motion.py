@@ -319,7 +319,10 @@ class RigMotion(MotionBase):
     skeleton: the rig (offsets in metres); local_rotmats: (T, J, 3, 3) float64;
     root_position_m: (T, 3) position of the root joint's rest-offset origin (the root joint sits at
     ``root_position_m + skeleton.offsets_m[0]``), in the rig's own world axes; fps > 0; up_axis:
-    the rig world's up direction (``"y"``, ``"z"``, ``"-y"`` ...)."""
+    the rig world's up direction (``"y"``, ``"z"``, ``"-y"`` ...); joint_offsets_m: None, or
+    (T, J, 3) every joint's offset from its parent at every frame, where a file animates
+    translations (BVH position channels on non-root joints: root motion carried by a child of a
+    static root, stretching bones); the skeleton's offsets are then their means over the frames."""
 
     representation: ClassVar[None] = None  # a rig's own joints: retarget it before a model reads it
 
@@ -331,6 +334,7 @@ class RigMotion(MotionBase):
     source: str = ""
     meta: dict = field(default_factory=dict)
     predicted_from: int | None = None
+    joint_offsets_m: torch.Tensor | None = None
 
     def __post_init__(self):
         import torch
@@ -348,6 +352,13 @@ class RigMotion(MotionBase):
             raise InputError("motion contains NaN or Inf", self.source or None)
         if not np.isfinite(self.skeleton.offsets_m).all():
             raise InputError("skeleton offsets contain NaN or Inf", self.source or None)
+        if self.joint_offsets_m is not None:
+            offsets = torch.as_tensor(self.joint_offsets_m, dtype=torch.float64)
+            if offsets.shape != (rot.shape[0], j, 3):
+                raise InputError(f"per-frame joint offsets must be ({rot.shape[0]}, {j}, 3), got {tuple(offsets.shape)}", self.source or None)
+            if not torch.isfinite(offsets).all():
+                raise InputError("per-frame joint offsets contain NaN or Inf", self.source or None)
+            object.__setattr__(self, "joint_offsets_m", offsets)
         longest = float(np.abs(self.skeleton.offsets_m).max(initial=0.0))
         if longest > MAX_OFFSET_M:
             raise InputError(f"a skeleton offset of {longest:.3g} m: no body is that large (is the length unit right?)", self.source or None)
@@ -365,7 +376,7 @@ class RigMotion(MotionBase):
 
     def forward(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Global rotations (T, J, 3, 3) and joint positions (T, J, 3) in metres, rig axes."""
-        return self.skeleton.forward(self.local_rotmats, self.root_position_m)
+        return self.skeleton.forward(self.local_rotmats, self.root_position_m, self.joint_offsets_m)
 
     def rescaled(self, factor: float) -> "RigMotion":
         """The same motion with every length (offsets, root positions) multiplied by ``factor``."""
@@ -376,10 +387,12 @@ class RigMotion(MotionBase):
         meta = dict(self.meta)
         if "file_unit_m" in meta:
             meta["file_unit_m"] = meta["file_unit_m"] * factor
-        return replace(self, skeleton=skeleton, root_position_m=self.root_position_m * factor, meta=meta)
+        offsets = None if self.joint_offsets_m is None else self.joint_offsets_m * factor
+        return replace(self, skeleton=skeleton, root_position_m=self.root_position_m * factor, meta=meta, joint_offsets_m=offsets)
 
     def _frames(self, frames: slice) -> dict:
-        return {"local_rotmats": self.local_rotmats[frames], "root_position_m": self.root_position_m[frames], "meta": dict(self.meta)}
+        offsets = None if self.joint_offsets_m is None else self.joint_offsets_m[frames]
+        return {"local_rotmats": self.local_rotmats[frames], "root_position_m": self.root_position_m[frames], "meta": dict(self.meta), "joint_offsets_m": offsets}
 
     def to_npz_dict(self) -> dict[str, np.ndarray]:
         raise InputError("a mocap rig's motion has no .npz form: retarget it to SMPL first (shapecast convert)", self.source or None)
