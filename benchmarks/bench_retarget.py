@@ -18,9 +18,10 @@ from rich.table import Table
 
 from shapecast.data.formats.asfamc import read_asf_amc
 from shapecast.data.formats.bvh import read_bvh
+from shapecast.data.formats.cmu import read_cmu_rig
 from shapecast.retarget.core import retarget
 from shapecast.retarget.report import quality_report
-from shapecast.retarget.sample import build_sample, cmu_rig_motion
+from shapecast.retarget.sample import build_sample
 
 
 def _timed(fn, repeats: int = 3):
@@ -39,7 +40,7 @@ def main() -> None:
     args = ap.parse_args()
     d = args.shared
     readers = {
-        "CMU text (walking_1, cmu38)": lambda: cmu_rig_motion(d / "cmu-li2018/train/walking/walking_1.txt")[0],
+        "CMU text (walking_1, cmu38)": lambda: read_cmu_rig(d / "cmu-li2018/train/walking/walking_1.txt"),
         "ASF/AMC (01_01)": lambda: read_asf_amc(d / "cmu-asfamc/01.asf", d / "cmu-asfamc/01_01.amc"),
         "BVH (01_01, 30-joint rig)": lambda: read_bvh(d / "cmu-bvh/01_01.bvh"),
         "BVH (salsa 60_01, 42-joint rig)": lambda: read_bvh(d / "cmu-bvh/salsa/60_01_scaled.bvh"),

@@ -156,27 +156,54 @@ def test_motionbuilder_style_bvh_with_six_channels_per_joint_converts(tmp_path, 
     assert Motion.load(tmp_path / "six.npz").num_frames == 30
 
 
-def test_stretching_bones_warn_and_take_their_mean(tmp_path, capsys):
+def test_stretching_bones_warn_and_keep_every_frame(tmp_path, capsys):
     motion = _real_motion(frames=10)
     export_bvh(motion, tmp_path / "three.bvh")
     six = _motionbuilder_style((tmp_path / "three.bvh").read_text()).splitlines()
     head = six.index("MOTION") + 3
     names = [ln.split()[1] for ln in six[:head] if ln.strip().startswith(("ROOT", "JOINT"))]
     col = 6 + 6 * (names.index("left_knee") - 1)  # the root's six, then six per joint
-    knee = read_bvh(tmp_path / "three.bvh").skeleton.offsets_m[names.index("left_knee")]
+    three = read_bvh(tmp_path / "three.bvh")
+    knee = three.skeleton.offsets_m[names.index("left_knee")]
     for i in range(head, len(six)):  # the shin's length: 0 .. +2 cm over the frames
         values = six[i].split()
         values[col + 1] = f"{knee[1] - 0.02 * (i - head) / 9:.6f}"
         six[i] = " ".join(values)
     (tmp_path / "stretch.bvh").write_text("\n".join(six) + "\n")
-    with pytest.warns(UserWarning, match=r"stretch the bones of left_knee \(0\.01"):
+    with pytest.warns(UserWarning, match=r"stretch the bones of left_knee \(0\.019[89]"):
         rig = read_bvh(tmp_path / "stretch.bvh")
-    np.testing.assert_allclose(rig.skeleton.offsets_m[names.index("left_knee"), 1], knee[1] - 0.01, atol=1e-6)  # the mean
+    k = names.index("left_knee")
+    np.testing.assert_allclose(rig.skeleton.offsets_m[k, 1], knee[1] - 0.01, atol=1e-6)  # the skeleton: the mean
+    np.testing.assert_allclose(rig.joint_offsets_m[:, k, 1].numpy(), knee[1] - 0.02 * np.arange(10) / 9, atol=1e-6)  # FK: every frame
+    moved = rig.forward()[1] - three.forward()[1]
+    assert float(moved[:, names.index("left_hip")].abs().max()) < 1e-6 and float(moved[-1, k].norm()) > 0.019
     with pytest.raises(SystemExit) as code:
         main(["convert", str(tmp_path / "stretch.bvh"), "-o", str(tmp_path / "s.npz"), "-q"])
     assert code.value.code == 0
     out = capsys.readouterr().out
     assert re.search(r"warning: .*stretch the bones of left_knee", out) and "Traceback" not in out
+
+
+def test_root_motion_on_the_child_of_a_static_root_is_kept(tmp_path, recwarn):
+    """A MotionBuilder-style file: a static joint_Root at the origin, six channels on every joint, the
+    walk in the Hips' translation channels. The path is the file's, and nothing is called stretching."""
+    motion = _real_motion(frames=20)
+    motion = motion.replace(trans=motion.trans + np.linspace(0, 4, 20, dtype=np.float32)[:, None] * np.float32([1, 0, 0]))
+    export_bvh(motion, tmp_path / "three.bvh")
+    three = read_bvh(tmp_path / "three.bvh")
+    six = _motionbuilder_style((tmp_path / "three.bvh").read_text()).splitlines()
+    head = six.index("MOTION") + 3
+    top = next(i for i, ln in enumerate(six) if ln.strip().startswith("ROOT"))
+    # The old root becomes a JOINT with six channels under a static ROOT joint_Root.
+    placeholder = ["ROOT joint_Root", "{", "OFFSET 0 0 0", "CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation"]
+    body = ["JOINT" + six[top].strip()[4:]] + six[top + 1 : head - 3]
+    rows = ["0 0 0 0 0 0 " + row for row in six[head:]]
+    (tmp_path / "child.bvh").write_text("\n".join(six[:top] + placeholder + body + ["}"] + six[head - 3 : head] + rows) + "\n")
+    rig = read_bvh(tmp_path / "child.bvh")
+    assert rig.skeleton.joint_names[:2] == ("joint_Root", three.skeleton.joint_names[0])
+    assert not [w for w in recwarn if "stretch" in str(w.message)]
+    np.testing.assert_allclose(rig.forward()[1][:, 1:].numpy(), three.forward()[1].numpy(), atol=1e-6)
+    assert float(rig.forward()[1][-1, 1, 0] - rig.forward()[1][0, 1, 0]) == pytest.approx(4.0, abs=0.05)
 
 
 def _run(argv) -> int:

@@ -334,7 +334,7 @@ def _ancestor_names(skeleton: Skeleton, j: int) -> list[str]:
 def test_refuses_where_it_cannot_decide():
     mixamo, _ = _mixamo()
     armless = _drop(mixamo, {"mixamorig:LeftShoulder", "mixamorig:RightShoulder"})
-    with pytest.raises(InputError, match="cannot infer a joint map.*limbs end at 3 places.*--map"):
+    with pytest.raises(InputError, match="cannot infer a joint map.*no joint has the three branches of a chest.*--map"):
         infer_map(armless)
     nameless, _ = _nameless()  # no side names and, without toes, nothing says which way it faces
     toeless = _drop(nameless, {n for n in nameless.joint_names if nameless.joint_names.index(n) in _toe_joints(nameless)})

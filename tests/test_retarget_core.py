@@ -81,10 +81,11 @@ def test_globals_locals_inverse():
 
 
 def test_smpl_rig_to_smpl_is_exact():
-    """SMPL's own skeleton as the source: the alignment is the identity and canonical poses come back unchanged."""
+    """SMPL's own skeleton as the source, its rest pose the reference: the alignment is the identity
+    and canonical poses come back unchanged."""
     rig, poses = _smpl_rig()
-    rt = Retargeter(rig.skeleton, IDENTITY_MAP)
-    assert np.allclose(rt.align, np.eye(3), atol=1e-9)
+    rt = Retargeter(rig.skeleton, IDENTITY_MAP, reference="rest")
+    assert np.allclose(rt.rest_reference.trunk_align, np.eye(3), atol=1e-9)
     assert rt.scale == pytest.approx(1.0)
     out = rt(rig, fit_ground=False).motion
     err = _geodesic(rotvec_to_rotmat(torch.as_tensor(out.poses, dtype=torch.float64)), rotvec_to_rotmat(torch.as_tensor(poses, dtype=torch.float64)))
@@ -105,7 +106,8 @@ def test_z_up_world_gives_the_same_smpl_motion():
 
 def test_rig_with_a_turned_rest_pose_keeps_twist():
     """A rig whose rest pose faces -Z (turned 180 deg about Y) but whose world is SMPL's: the body
-    frame alignment turns it back, so the converted SMPL pose equals the pose drawn in SMPL."""
+    frame alignment turns it back, so the converted SMPL pose equals the pose drawn in SMPL (by the
+    rest reference) and SMPL's own skeleton's conversion of the same world motion (by the motion's)."""
     sk = smpl_skeleton()
     turn = Rotation.from_euler("y", 180, degrees=True).as_matrix()
     rig_sk = Skeleton("turned", sk.joint_names, sk.parents, sk.offsets_m @ turn.T)
@@ -115,8 +117,13 @@ def test_rig_with_a_turned_rest_pose_keeps_twist():
     # The turned rig performs the same world motion: G_rig = G_smpl @ turn^T (rest turned by turn).
     g = locals_to_globals(smpl_local, SMPL_PARENTS) @ t.T
     rig = RigMotion(rig_sk, globals_to_locals(g, sk.parents), torch.zeros(4, 3, dtype=torch.float64), 30.0)
-    out = Retargeter(rig_sk, IDENTITY_MAP)(rig, fit_ground=False).motion
+    out = Retargeter(rig_sk, IDENTITY_MAP, reference="rest")(rig, fit_ground=False).motion
     err = _geodesic(rotvec_to_rotmat(torch.as_tensor(out.poses, dtype=torch.float64)), smpl_local)
+    assert err.max() < 1e-5
+    smpl_rig = RigMotion(sk, smpl_local, torch.zeros(4, 3, dtype=torch.float64), 30.0)
+    a = Retargeter(rig_sk, IDENTITY_MAP)(rig, fit_ground=False).motion
+    b = Retargeter(sk, IDENTITY_MAP)(smpl_rig, fit_ground=False).motion
+    err = _geodesic(rotvec_to_rotmat(torch.as_tensor(a.poses, dtype=torch.float64)), rotvec_to_rotmat(torch.as_tensor(b.poses, dtype=torch.float64)))
     assert err.max() < 1e-5
 
 
@@ -136,7 +143,7 @@ def test_round_trip_smpl_rig_smpl_is_identity(map_name):
                 offsets[i] = down @ offsets[i]
         skeleton = Skeleton("b", tuple(to_source[n] for n in sk.joint_names), sk.parents, offsets)
     jm = builtin_map(map_name)
-    rt = Retargeter(skeleton, jm)
+    rt = Retargeter(skeleton, jm, reference="rest")  # to_rig inverts the conversion by the rest reference
     poses = _canonical_poses(8, 4, 0.5)
     trans = np.random.default_rng(9).normal(size=(8, 3)).astype(np.float32)
     motion = Motion(poses=poses, trans=trans, fps=30.0)
@@ -148,7 +155,7 @@ def test_round_trip_smpl_rig_smpl_is_identity(map_name):
 
 
 def test_limb_directions_match_on_random_cmu_motion():
-    rt = Retargeter(cmu_skeleton(), builtin_map("cmu38"))
+    rt = Retargeter(cmu_skeleton(), builtin_map("cmu38"), reference="rest")
     rig = rt.to_rig(Motion(poses=_random_poses(20, 7, 0.5), fps=30.0))
     report = quality_report(rig, rt(rig))
     assert report["limb_mean_deg"] < 1e-3 and report["limb_p99_deg"] < 1e-3
@@ -161,7 +168,7 @@ def test_leg_scale_and_planted_feet_stay_planted():
     """A source rig twice SMPL's size walking in place: SMPL translation is scaled by 1/2."""
     sk = smpl_skeleton()
     big = Skeleton("big", sk.joint_names, sk.parents, sk.offsets_m * 2.0)
-    rt = Retargeter(big, IDENTITY_MAP)
+    rt = Retargeter(big, IDENTITY_MAP, reference="rest")
     assert rt.scale == pytest.approx(0.5)
     rig, _ = _smpl_rig()
     rig = RigMotion(big, rig.local_rotmats, rig.root_position_m * 2.0, 30.0)
@@ -288,13 +295,28 @@ def test_same_body_through_rigs_with_other_bone_roll_and_rest_pose():
 
 
 @pytest.mark.parametrize("rig", ["cmu38", "rolled"])
-def test_a_neutral_stance_has_zero_spine_rotations(rig):
-    """A rig standing in its rest pose converts to a straight SMPL spine and neck, as real SMPL fits
-    of a standing person have them."""
+def test_a_neutral_stance_has_a_straight_spine_and_the_source_trunk(rig):
+    """A rig standing in its rest pose converts to a straight SMPL spine and neck (as real SMPL fits of
+    a standing person have them) whose trunk line leans as the source's; with the rest reference the
+    spine's rotations are exactly zero."""
+    from shapecast.body.smpl import smpl_joints_m
+
     skeleton, jm = (cmu_skeleton(), builtin_map("cmu38")) if rig == "cmu38" else (_rig_with_other_rest_and_roll(1)[0], IDENTITY_MAP)
     n = skeleton.num_joints
     rest = RigMotion(skeleton, torch.eye(3, dtype=torch.float64).expand(3, n, 3, 3).clone(), torch.zeros(3, 3, dtype=torch.float64), 30.0)
-    poses = Retargeter(skeleton, jm)(rest, fit_ground=False).motion.poses
     trunk = [SMPL_JOINT_NAMES.index(j) for j in ("spine1", "spine2", "spine3", "neck", "head")]
-    assert np.abs(poses[:, trunk]).max() < 1e-5
-    assert np.abs(poses[:, 0, [0, 2]]).max() < 1e-5  # upright: the pelvis only turns to the rig's facing
+    by_rest = Retargeter(skeleton, jm, reference="rest")(rest, fit_ground=False).motion.poses
+    assert np.abs(by_rest[:, trunk]).max() < 1e-5
+    assert np.abs(by_rest[:, 0, [0, 2]]).max() < 1e-5  # upright: the pelvis only turns to the rig's facing
+    rt = Retargeter(skeleton, jm)
+    out = rt(rest, fit_ground=False).motion
+    # The CMU rig's shoulders stand 1.7 degrees turned against its hips: that twist, shared by three joints.
+    assert np.abs(out.poses[:, trunk[:3]]).max() < (0.011 if rig == "cmu38" else 1e-5)
+    assert np.abs(out.poses[:, trunk[3:]]).max() < 1e-5  # the head as the chest
+    joints = smpl_joints_m(torch.as_tensor(out.poses), None, torch.as_tensor(out.trans))[0].double()
+    src = torch.as_tensor(skeleton.rest_positions_m())
+    i = rt.idx
+    src_line = src[i[SMPL_JOINT_NAMES.index("spine3")]] - 0.5 * (src[i[1]] + src[i[2]])
+    smpl_line = joints[SMPL_JOINT_NAMES.index("spine3")] - 0.5 * (joints[1] + joints[2])
+    cos = float(src_line @ smpl_line / (src_line.norm() * smpl_line.norm()))
+    assert np.degrees(np.arccos(min(cos, 1.0))) < 0.5

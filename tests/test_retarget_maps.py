@@ -117,6 +117,7 @@ def test_retarget_report_cli_writes_markdown(tmp_path, capsys):
         main(["retarget-report", *map(str, clips), "--markdown", str(md), "--json", str(js)])
     assert code.value.code == 0
     lines = md.read_text().splitlines()
-    assert lines[0].startswith("| file | map | frames | limb mean deg") and len(lines) == 4
-    assert "a_1.txt" in lines[2] and "cmu38" in lines[2]
+    assert lines[0].startswith("| file | map | frames | trunk vs source deg | head height vs source | limb mean deg") and len(lines) == 4
+    assert lines[0].endswith("| misses | gate |")
+    assert "a_1.txt" in lines[2] and "cmu38" in lines[2] and lines[2].endswith("| pass |")
     assert len(json.loads(js.read_text())) == 2

@@ -53,7 +53,7 @@ def test_salsa_meets_the_targets_its_hip_angle_is_rig_geometry():
     assert report["joint_map"] == "salsa42"
     assert check_targets(report) == []
     hips = [b for b in report["bones"] if b["bone"] in ("pelvis->left_hip", "pelvis->right_hip")]
-    assert all(b["mean_deg"] > 60 and b["mean_deg"] == pytest.approx(b["rest_deg"], abs=1e-3) and b["moving_deg"] < 1e-3 for b in hips)
+    assert all(b["mean_deg"] > 60 and b["mean_deg"] == pytest.approx(b["reference_deg"], abs=1e-3) and b["moving_deg"] < 1e-3 for b in hips)
 
 
 def _amc_and_bvh_01_01(frames: int | None = None):
@@ -139,11 +139,12 @@ def test_pack_bvh_kind_retargets_a_folder(tmp_path):
 @needs_shared
 @pytest.mark.parametrize("rel", ["cmu-bvh/01_01.bvh", "cmu-bvh/131_01.bvh", "cmu-bvh/salsa/60_01_scaled.bvh", "cmu-asfamc/11_01.amc"])
 def test_round_trip_on_the_real_rigs(rel):
-    """Canonical SMPL -> each shared rig -> SMPL is the identity."""
+    """Canonical SMPL -> each shared rig -> SMPL is the identity (``to_rig`` inverts the conversion
+    by the rest reference: these rigs' rest poses stand upright)."""
     rig = read_rig(SHARED / rel).slice(0, 2)
     jm = resolve_map(rig, None)
     rig = apply_map_unit(rig, jm)
-    rt = Retargeter(rig.skeleton, jm, rig.up_axis)
+    rt = Retargeter(rig.skeleton, jm, rig.up_axis, reference="rest")
     poses = canonical_smpl_poses(np.random.default_rng(3).normal(size=(6, 24, 3)).astype(np.float32) * 0.5)
     trans = np.random.default_rng(4).normal(size=(6, 3)).astype(np.float32)
     back = rt(rt.to_rig(Motion(poses=poses, trans=trans, fps=120.0)), fit_ground=False).motion

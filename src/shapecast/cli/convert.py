@@ -31,10 +31,10 @@ def report_table(report: dict, title: str | None = None) -> Table:
     table.add_column("group")
     table.add_column("mean deg", justify="right")
     table.add_column("p99 deg", justify="right")
-    table.add_column("at rest", justify="right")
+    table.add_column("at ref.", justify="right")
     table.add_column("moving", justify="right")
     for b in report["bones"]:
-        table.add_row(b["bone"], b["source"], b["group"], f"{b['mean_deg']:.2f}", f"{b['p99_deg']:.2f}", f"{b['rest_deg']:.2f}", f"{b['moving_deg']:.2f}")
+        table.add_row(b["bone"], b["source"], b["group"], f"{b['mean_deg']:.2f}", f"{b['p99_deg']:.2f}", f"{b['reference_deg']:.2f}", f"{b['moving_deg']:.2f}")
     table.add_section()
     table.add_row("limbs", "", "", f"{report['limb_mean_deg']:.2f}", f"{report['limb_p99_deg']:.2f}")
     table.add_row("torso/neck", "", "", f"{report['torso_mean_deg']:.2f}", f"{report['torso_p99_deg']:.2f}", "", f"{report['torso_moving_deg']:.2f}")
@@ -42,6 +42,7 @@ def report_table(report: dict, title: str | None = None) -> Table:
     table.add_row("skating cm/s (planted)", f"source {report['skate_source_cm_s']:.2f}", "", f"conv {report['skate_converted_cm_s']:.2f}", "")
     table.add_row("lowest sole cm", f"source {report['lowest_sole_source_cm']:.2f}", "", f"conv {report['lowest_sole_converted_cm']:.2f}", "")
     table.add_row("head height m", f"source {report['head_height_source_m']:.2f}", "", f"conv {report['head_height_converted_m']:.2f}", "")
+    table.add_row("body (gate)", f"trunk {report['trunk_diff_deg']:.1f} deg", "", f"head {100 * report['head_height_diff']:.0f} %", f"path {report['root_path_cm']:.1f} cm")
     table.add_row("ground lift cm", f"max {report['ground_lift_max_cm']:.2f}", "", f"mean {report['ground_lift_mean_cm']:.2f}", "")
     misses = check_targets(report)
     table.caption = "targets met" if not misses else "targets missed: " + "; ".join(misses)
@@ -57,21 +58,27 @@ def _json_default(value):
 def convert_command(
     file: Path = typer.Argument(..., help="Motion file: BVH, ASF/AMC (.amc; its .asf beside it or --asf), CMU exponential-map text (.txt)."),
     output: Path = typer.Option(..., "-o", "--output", help="SMPL motion to write (.npz, AMASS-style keys)."),
-    joint_map: Optional[Path] = typer.Option(None, "--map", help="YAML joint map (SMPL joint: source joint); default: the shipped map that fits."),
+    joint_map: Optional[Path] = typer.Option(None, "--map", help="YAML joint map (SMPL joint: source joint); default: the shipped map that fits, else one inferred."),
     fps: Optional[float] = typer.Option(None, "--fps", help="Output frame rate (default: the source's)."),
     report_path: Optional[Path] = typer.Option(None, "--report", help="Write the quality report as JSON."),
     asf: Optional[Path] = typer.Option(None, "--asf", help="ASF skeleton of an .amc file (default: <subject>.asf beside it)."),
     sheet: Optional[Path] = typer.Option(None, "--contact-sheet", help="Also draw source beside SMPL for 6 frames (PNG), to check a map by eye."),
     betas: str = typer.Option("zero", "--betas", help="SMPL shape: 'zero' (mean shape, translation scaled to its legs) or 'fit' (fitted to the source's bone lengths)."),
     save_map: Optional[Path] = typer.Option(None, "--save-map", help="Also write the joint map used (e.g. the inferred one) as YAML, for --map."),
+    reference: Optional[str] = typer.Option(None, "--reference", help="Trunk reference: motion (the clip's standing frames, default) or rest (the rig's rest pose stands upright)."),
+    gate_file: Optional[Path] = typer.Option(None, "--gate", help="YAML file overriding the gate's thresholds (trunk_deg, head_height, limb_deg, root_path_cm)."),
+    no_gate: bool = typer.Option(False, "--no-gate", help="Write the motion even where the conversion fails the gate (it still warns)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Do not print the report table."),
 ) -> None:
     """Retarget a mocap file to SMPL-24 and report how well it carried over. Without --map, a
-    shipped map that fits the rig is used, else one inferred from its names and rest pose (printed)."""
+    shipped map that fits the rig is used, else one inferred from its tree, names and motion
+    (printed, with why). A conversion whose body is not the source's (the gate) exits 2 and writes
+    nothing."""
     import warnings
 
     from shapecast.data.resample import resample
     from shapecast.retarget.core import retarget
+    from shapecast.retarget.gate import gate_failures, load_gate
     from shapecast.retarget.joint_map import load_joint_map, map_summary, save_joint_map
     from shapecast.retarget.report import quality_report
     from shapecast.retarget.sources import read_rig
@@ -80,35 +87,44 @@ def convert_command(
         raise InputError(f"--fps must be > 0, got {fps}")
     if output.resolve() == file.resolve():
         raise InputError("the output would overwrite the input file; choose another --output", output)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        rig = read_rig(file, asf=asf)
-    for w in caught:
-        warn(w.message, _console)
-    jm = load_joint_map(joint_map) if joint_map is not None else None
     if betas not in ("zero", "fit"):
         raise InputError(f"--betas must be zero or fit, got {betas!r}")
-    rig, result = retarget(rig, jm, betas=None if betas == "zero" else "fit")
+    gate = load_gate(gate_file)
+    jm = load_joint_map(joint_map) if joint_map is not None else None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rig = read_rig(file, jm, asf=asf)
+    for w in caught:
+        warn(w.message, _console)
+    rig, result = retarget(rig, jm, betas=None if betas == "zero" else "fit", reference=reference)
     used = result.retargeter.joint_map
     print(map_summary(used))
-    report = quality_report(rig, result)
-    motion = resample(result.motion, fps) if fps else result.motion
-    motion.save(output)
     if save_map is not None:
         save_joint_map(used, save_map)
         print(f"wrote {save_map}")
+    report = quality_report(rig, result)
+    print(report["reference"])
+    if not quiet:
+        _console.print(report_table(report))
+    failures = gate_failures(report, gate)
+    if failures and not no_gate:
+        raise InputError(f"the converted body is not the source's (gate failed: {'; '.join(failures)}); nothing written. Check the map (--save-map, --map), or --no-gate", file)
+    for failure in failures:
+        warn(f"gate failed, written anyway (--no-gate): {failure}", _console)
+    motion = resample(result.motion, fps) if fps else result.motion
+    motion.save(output)
     if report_path is not None:
         atomic_write_text(report_path, json.dumps(report, indent=1, default=_json_default) + "\n")
     if sheet is not None:
         from shapecast.retarget.contact_sheet import contact_sheet
 
         contact_sheet([(file.name, rig, result)], sheet, frames_per_clip=6)
-    if not quiet:
-        _console.print(report_table(report))
     print(f"wrote {output}: {motion.num_frames} frames at {motion.fps:g} fps ({rig.num_frames} source frames at {rig.fps:g})")
 
 
 SUMMARY_COLUMNS = (
+    ("trunk_diff_deg", "trunk vs source deg", "{:.1f}"),
+    ("head_height_diff", "head height vs source", "{:.1%}"),
     ("limb_mean_deg", "limb mean deg", "{:.2g}"),
     ("limb_p99_deg", "limb p99 deg", "{:.2g}"),
     ("torso_mean_deg", "torso mean deg", "{:.1f}"),
@@ -134,15 +150,17 @@ def retarget_report_command(
     from rich.progress import track
 
     from shapecast.retarget.core import retarget
+    from shapecast.retarget.gate import gate_failures, load_gate
     from shapecast.retarget.report import TARGETS, check_targets, quality_report
     from shapecast.retarget.sources import read_rig
 
+    gate = load_gate()
     rows = []
     for f in track(files, description="retarget", transient=True):
         rig, result = retarget(read_rig(f))
         rows.append(quality_report(rig, result))
     table = Table(title=f"retarget quality (targets: {TARGETS})")
-    heads = ["file", "map", "frames"] + [h for _, h, _ in SUMMARY_COLUMNS] + ["misses"]
+    heads = ["file", "map", "frames"] + [h for _, h, _ in SUMMARY_COLUMNS] + ["misses", "gate"]
     for h in heads:
         table.add_column(h, overflow="fold")
     md = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
@@ -151,6 +169,7 @@ def retarget_report_command(
         misses = check_targets(r)
         cells = [str(Path(r["source"]).resolve().relative_to(common)), r["joint_map"], str(r["frames"])] + [fmt.format(r[k]) for k, _, fmt in SUMMARY_COLUMNS]
         cells.append("; ".join(m.split(" ")[0] for m in misses) or "-")
+        cells.append("; ".join(gate_failures(r, gate)) or "pass")
         table.add_row(*cells)
         md.append("| " + " | ".join(cells) + " |")
     _console.print(table)

@@ -49,10 +49,12 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"cannot export a motion as {suffix or 'a suffix-less file'}: the output must end in .bvh", output)
         if unit not in BVH_UNITS_M:
             raise InputError(f"--unit must be one of {', '.join(BVH_UNITS_M)}, got {unit!r}")
-        from shapecast.data.formats import read_motion
+        from shapecast.cli._console import read_motion_file
         from shapecast.data.formats.bvh_write import export_bvh
 
-        motion = read_motion(input)
+        motion = read_motion_file(input, None, _out)
+        if motion.representation != "smpl72":
+            raise InputError(f"{motion.representation} motion, not SMPL: only SMPL motion exports as SMPL-24 BVH", input)
         pf = motion.predicted_from
         for path, first, n in export_bvh(motion, output, BVH_UNITS_M[unit], split_predicted):
             predicted = "" if pf is None or split_predicted else f", predicted from frame {pf}"

@@ -50,9 +50,10 @@ def pack_command(
     )  # fmt: skip
     splits = ", ".join(f"{k} {v}" for k, v in sorted(report.split_sizes.items())) or "none"
     rate = report.source_frames / max(report.seconds, 1e-9)
+    skipped = f"; skipped {len(report.skipped)} file(s), each warned above" if report.skipped else ""
     print(
         f"wrote {report.output} ({report.representation}): {report.sequences} sequences, {report.frames} frames at {report.fps:g} fps "
-        f"(splits: {splits}) in {report.seconds:.1f} s, {rate:,.0f} source frames/s"
+        f"(splits: {splits}) in {report.seconds:.1f} s, {rate:,.0f} source frames/s{skipped}"
     )
 
 

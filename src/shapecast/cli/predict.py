@@ -35,7 +35,7 @@ def register(app: typer.Typer) -> None:
         (with --samples K, also K sampled futures of them)."""
         import warnings
 
-        from shapecast.data.formats import read_any
+        from shapecast.cli._console import read_motion_file
         from shapecast.errors import InputError
         from shapecast.training.predictor import Predictor
 
@@ -47,9 +47,7 @@ def register(app: typer.Typer) -> None:
             from shapecast.rendering.output import check_output_path
 
             check_output_path(render)  # before anything is written
-        motion = read_any(input, sequence=sequence)
-        if motion.representation is None:
-            raise InputError(f"{type(motion).__name__} of a mocap rig, not motion a model reads (retarget it first: shapecast convert)", input)
+        motion = read_motion_file(input, sequence, _out)
         if samples < 0:
             raise InputError(f"--samples must be >= 0, got {samples}")
         if model is not None:

@@ -33,11 +33,11 @@ def _frames(spec: str | None) -> slice | None:
 
 
 def _read(path: Path, sequence: str | None = None):
-    """The motion in ``path``, with ``path`` as its source, so that the renderer's errors name the
-    file given here, not the one it was converted from."""
-    from shapecast.data.formats import read_any
+    """The motion in ``path`` (a mocap rig retargeted on the way), with ``path`` as its source, so
+    that the renderer's errors name the file given here, not the one it was converted from."""
+    from shapecast.cli._console import read_motion_file
 
-    return read_any(path, sequence=sequence).replace(source=str(path))
+    return read_motion_file(path, sequence, _out).replace(source=str(path))
 
 
 def register(app: typer.Typer) -> None:

@@ -33,6 +33,7 @@ from shapecast.progress import progress_bar
 
 __all__ = [
     "PackItem",
+    "SkipFile",
     "PackKind",
     "PackReport",
     "register_pack_kind",
@@ -287,6 +288,11 @@ def pack_representation(kind: PackKind, representation: str | None) -> str:
     raise InputError(f"kind {kind.name} has no representation {representation!r} (has: {known})")
 
 
+class SkipFile(Exception):
+    """Raised by a pack kind's reader for a file that must not enter the store (a conversion that
+    failed its gate): ``pack`` skips the file with one warning line naming it and counts it."""
+
+
 @dataclass
 class PackReport:
     output: Path
@@ -298,6 +304,7 @@ class PackReport:
     source_frames: int = 0
     split_sizes: dict[str, int] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
     seconds: float = 0.0
 
 
@@ -347,7 +354,13 @@ def pack(
         task = bar.add_task("files", total=len(files))
         try:
             for path in files:
-                for item in k.read(path, source, _warn):
+                try:
+                    items = list(k.read(path, source, _warn))
+                except SkipFile as e:
+                    report.skipped.append(str(path))
+                    _warn(f"skipped {path}: {e}")
+                    items = []
+                for item in items:
                     report.source_frames += item.motion.num_frames
                     motion = resample(item.motion, target_fps)
                     if rep_name != k.representation:

@@ -5,10 +5,11 @@ rig rolls its bones or on the pose its zero rotations stand in. Every SMPL joint
 maps its rest frame in SMPL's convention (T-pose, identity rest frames, SMPL's rest joints) to a
 frame measured on the source body:
 
-- trunk (pelvis, chest, head): the source segment's rotation away from its rest pose, which every
-  rig defines as standing upright facing forward (``body_alignment`` turns SMPL's facing onto the
-  rig's); the chest's rotation relative to the pelvis is spread evenly over spine1-3 and the head's
-  relative to the chest over neck and head, so a neutral stance has zero spine rotations;
+- trunk (pelvis, chest, head): the source segment's rotation times a constant turn per segment,
+  ``G_smpl = G_src @ B``, which takes the segment's frame onto SMPL's: derived from the clip's
+  standing frames (``retarget.reference``) for a rig, the identity for SMPL's own skeleton; the
+  chest's rotation relative to the pelvis is spread evenly over spine1-3 and the head's relative to
+  the chest over neck and head, so a neutral stance has zero spine rotations;
 - collars: the shortest turn, in the chest's frame, of SMPL's collar bone onto the source's;
 - upper and lower limbs: the bone direction between the source's joint positions, with the twist
   set by the knee's / elbow's hinge axis. The hinge axis is fixed in the thigh / upper arm, so it
@@ -107,8 +108,8 @@ def hinge_axis(upper_g: torch.Tensor, upper: torch.Tensor, lower: torch.Tensor, 
 
 
 def body_alignment(src_rest_m: np.ndarray, smpl_rest_m: np.ndarray, idx: list[int | None]) -> np.ndarray:
-    """(3, 3) the turn about the vertical taking SMPL's rest facing onto the rig's (both stand upright,
-    y up): trunk segments of the rig map to SMPL by ``G_smpl = G_src @ B``."""
+    """(3, 3) the turn about the vertical taking SMPL's rest facing onto the rig's, for a rig whose
+    rest pose stands upright (y up): its trunk segments map to SMPL by ``G_smpl = G_src @ B``."""
     lh, rh = _J["left_hip"], _J["right_hip"]
     up = np.array([0.0, 1.0, 0.0])
     src = body_frame(src_rest_m[idx[lh]] - src_rest_m[idx[rh]], up)
@@ -125,25 +126,28 @@ def canonical_globals(
     src_p: torch.Tensor,
     idx: list[int | None],
     smpl_rest_m: torch.Tensor,
-    src_rest_m: np.ndarray,
-    body_align: torch.Tensor,
+    src_ref_m: np.ndarray,
+    trunk_align: torch.Tensor,
     hinge_fallback: dict[int, torch.Tensor],
 ) -> torch.Tensor:
     """SMPL-24 global rotations (..., T, 24, 3, 3) of a source motion (leading dims: clips).
 
     src_g: (..., T, J, 3, 3) source global rotations, src_p: (..., T, J, 3) source joints, both in SMPL axes;
     idx: (24,) source joint per SMPL joint (None: unmapped); smpl_rest_m: (24, 3) SMPL rest joints;
-    src_rest_m: (J, 3) numpy, the source's rest joints in SMPL axes (read only to tell which bones
-    exist, in numpy so that tracing for ONNX sees no data-dependent branch); body_align: (3, 3) ``body_alignment``;
-    hinge_fallback: {upper SMPL joint: (3,) hinge axis in the source segment's frame} used when a
-    clip does not bend that limb enough to measure it (the rig's rest convention).
+    src_ref_m: (J, 3) numpy, the source's joints in SMPL axes in one pose (read only to tell which
+    bones have a length, in numpy so that tracing for ONNX sees no data-dependent branch);
+    trunk_align: (3, 3) one turn ``B`` for every trunk segment, or (3, 3, 3) those of the pelvis,
+    chest and head; hinge_fallback: {upper SMPL joint: (3,) hinge axis in the source segment's frame}
+    used when a clip does not bend that limb enough to measure it.
     """
     lead = src_g.shape[:-3]
     eye = torch.eye(3, dtype=src_g.dtype, device=src_g.device).expand(*lead, 3, 3)
     out: list[torch.Tensor | None] = [None] * 24
 
-    def seg(j: int) -> torch.Tensor:
-        return src_g[..., j, :, :] @ body_align
+    trunk = trunk_align if trunk_align.ndim == 3 else trunk_align.expand(3, 3, 3)
+
+    def seg(j: int, s: int) -> torch.Tensor:
+        return src_g[..., j, :, :] @ trunk[s]
 
     def pos(k: int | list[int]) -> torch.Tensor:
         """(..., 3) the source position of SMPL joint k, or (..., K, 3) of a list of joints."""
@@ -155,13 +159,13 @@ def canonical_globals(
         return bone.expand(*lead, *bone.shape)
 
     # Trunk: pelvis, chest and head from their segments, the turns between them shared evenly.
-    out[0] = seg(idx[0])
+    out[0] = seg(idx[0], 0)
     chest = _top(idx, ("spine3", "spine2", "spine1"))
-    step = _fraction(out[0].transpose(-1, -2) @ seg(chest), 1 / 3) if chest is not None else eye
+    step = _fraction(out[0].transpose(-1, -2) @ seg(chest, 1), 1 / 3) if chest is not None else eye
     for name in ("spine1", "spine2", "spine3"):
         out[_J[name]] = out[SMPL_PARENTS[_J[name]]] @ step
     head = _top(idx, ("head", "neck"))
-    step = _fraction(out[_J["spine3"]].transpose(-1, -2) @ seg(head), 1 / 2) if head is not None else eye
+    step = _fraction(out[_J["spine3"]].transpose(-1, -2) @ seg(head, 2), 1 / 2) if head is not None else eye
     out[_J["neck"]] = out[_J["spine3"]] @ step
     out[_J["head"]] = out[_J["neck"]] @ step
 
@@ -173,7 +177,7 @@ def canonical_globals(
         out[k] = out[SMPL_PARENTS[k]]  # unmapped or bone-less: no turn
     mapped = [
         (k, _J[n]) for k, n in zip(collars, ("left_shoulder", "right_shoulder"))
-        if idx[k] is not None and idx[_J[n]] is not None and float(np.linalg.norm(src_rest_m[idx[_J[n]]] - src_rest_m[idx[k]])) > _MIN_BONE_M
+        if idx[k] is not None and idx[_J[n]] is not None and float(np.linalg.norm(src_ref_m[idx[_J[n]]] - src_ref_m[idx[k]])) > _MIN_BONE_M
     ]  # fmt: skip
     if mapped:
         ks, shs = [k for k, _ in mapped], [sh for _, sh in mapped]
@@ -203,7 +207,7 @@ def canonical_globals(
     end_r = list(mid_g.unbind(-3))  # a missing hand / foot bone: the end joint follows the middle one
     has_distal = [
         i for i, (e, d) in enumerate(zip(end, distal))
-        if idx[d] is not None and float(np.linalg.norm(src_rest_m[idx[d]] - src_rest_m[idx[e]])) >= _MIN_BONE_M
+        if idx[d] is not None and float(np.linalg.norm(src_ref_m[idx[d]] - src_ref_m[idx[e]])) >= _MIN_BONE_M
     ]  # fmt: skip
     feet = [i for i in has_distal if distal[i] in (_J["left_foot"], _J["right_foot"])]
     hands = [i for i in has_distal if i not in feet]

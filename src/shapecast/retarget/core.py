@@ -1,9 +1,10 @@
 """Retargeting of any rig with per-frame joint rotations to canonical SMPL-24.
 
-The SMPL pose depends only on the captured body, not on the rig it came through
-(``retarget.canonical``): trunk rotations from the rig's segments relative to its upright rest,
-spread evenly along SMPL's spine; limb directions from the source's joint positions, their twist
-from the knee's and elbow's hinge axes. Limbs point exactly where the source's do.
+The SMPL pose depends only on the captured body, not on the rig it came through nor on the pose
+its zero rotations stand in (``retarget.canonical``): trunk rotations from the rig's segments,
+turned onto SMPL's by constants derived from the clip's standing frames (``retarget.reference``)
+and spread evenly along SMPL's spine; limb directions from the source's joint positions, their
+twist from the knee's and elbow's hinge axes. Limbs point exactly where the source's do.
 
 The root follows the source's hip centre, scaled by SMPL leg length / source leg length so that
 planted feet stay planted on the smaller or larger body; a constant vertical offset then puts
@@ -14,6 +15,7 @@ SMPL's soles on the floor (y = 0) where the source's feet are planted, and a smo
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import torch
@@ -23,12 +25,13 @@ from shapecast.data.motion import Motion, RigMotion
 from shapecast.errors import InputError
 from shapecast.geometry.rotations import rotmat_to_rotvec, rotvec_to_rotmat
 from shapecast.geometry.skeleton import Skeleton
-from shapecast.retarget.align import rest_alignment, up_axis_matrix
-from shapecast.retarget.canonical import HINGE_REST_AXES, TRUNK_JOINTS, body_alignment, canonical_globals
+from shapecast.retarget.align import up_axis_matrix
+from shapecast.retarget.canonical import HINGE_REST_AXES, TRUNK_JOINTS, canonical_globals
 from shapecast.retarget.contact import FOOT_JOINTS, ground_lift_m, lowest_sole_m, planted_mask
 from shapecast.retarget.joint_map import JointMap, builtin_map, detect_map
+from shapecast.retarget.reference import Reference, motion_reference, rest_reference
 
-__all__ = ["Retargeter", "Retargeted", "retarget", "canonical_smpl_poses", "globals_to_locals", "locals_to_globals"]
+__all__ = ["Retargeter", "Retargeted", "retarget", "canonical_smpl_poses", "globals_to_locals", "locals_to_globals", "chain_length_m"]
 
 _J = {n: i for i, n in enumerate(SMPL_JOINT_NAMES)}
 GROUND_QUANTILE = 0.05
@@ -53,8 +56,23 @@ def locals_to_globals(locals_: torch.Tensor, parents: tuple[int, ...]) -> torch.
     return torch.stack(out, dim=-3)
 
 
-def _leg_length_m(rest: np.ndarray, idx: list[int]) -> float:
-    return float(np.mean([sum(np.linalg.norm(rest[idx[_J[b]]] - rest[idx[_J[a]]]) for a, b in zip(leg, leg[1:])) for leg in _LEGS]))
+def chain_length_m(skeleton: Skeleton, a: int, b: int) -> float:
+    """Bone lengths summed along the tree from joint ``a`` to joint ``b`` (the same in every pose)."""
+
+    def up(j: int) -> list[int]:
+        out = [j]
+        while skeleton.parents[out[-1]] >= 0:
+            out.append(skeleton.parents[out[-1]])
+        return out
+
+    above_a, above_b = up(a), up(b)
+    common = next(j for j in above_a if j in above_b)
+    bones = above_a[: above_a.index(common)] + above_b[: above_b.index(common)]
+    return float(sum(np.linalg.norm(skeleton.offsets_m[j]) for j in bones))
+
+
+def _leg_length_m(skeleton: Skeleton, idx: list[int]) -> float:
+    return float(np.mean([sum(chain_length_m(skeleton, idx[_J[a]], idx[_J[b]]) for a, b in zip(leg, leg[1:])) for leg in _LEGS]))
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,13 +84,27 @@ class Retargeted:
     ground_offset_m: float
     lift_m: torch.Tensor | None = None
     """(T,) the smooth upward shift that kept the soles out of the floor (None: not applied)."""
+    reference: Reference | None = None
+    """The trunk turns and hinge fallbacks the conversion used, and the frames they came from."""
+
+
+REFERENCES = ("motion", "rest")
 
 
 class Retargeter:
-    """Everything fixed per (source skeleton, joint map, SMPL shape): index map, rest alignment,
-    axis change and leg-length scale. ``__call__`` converts motions of that skeleton."""
+    """Everything fixed per (source skeleton, joint map, SMPL shape): index map, axis change and
+    leg-length scale. ``__call__`` converts motions of that skeleton; ``reference``: "motion" (the
+    trunk turns and hinge fallbacks from each clip's standing frames, whatever the rig's rest pose)
+    or "rest" (from the rig's rest pose, for a rig known to stand upright in it); None: the joint
+    map's, else "motion"."""
 
-    def __init__(self, skeleton: Skeleton, joint_map: JointMap, up_axis: str = "y", betas=None, source: str | None = None):
+    def __init__(
+        self, skeleton: Skeleton, joint_map: JointMap, up_axis: str = "y", betas=None, source: str | None = None, reference: str | None = None
+    ):
+        reference = reference or joint_map.reference or "motion"
+        if reference not in REFERENCES:
+            raise InputError(f"reference must be one of {', '.join(REFERENCES)}, got {reference!r}")
+        self.reference_kind = reference
         self.source_skeleton = skeleton
         self.joint_map = joint_map
         self.up_axis = joint_map.up or up_axis
@@ -83,14 +115,10 @@ class Retargeter:
         self.src_rest_m = skeleton.rest_positions_m() @ self.rig_to_smpl.T
         self.smpl_rest_m = self.smpl_skeleton.rest_positions_m()
         self._check_source_ancestry(source)
-        self.align = rest_alignment(self.smpl_rest_m, self.src_rest_m, self.idx)
-        self.body_align = body_alignment(self.src_rest_m, self.smpl_rest_m, self.idx)
-        # The rig's own rest convention for a hinge, for clips that never bend that limb.
-        self.hinge_fallback = {_J[n]: self.align[_J[n]] @ np.asarray(a) for n, a in HINGE_REST_AXES.items()}
-        src_leg = _leg_length_m(self.src_rest_m, self.idx)
+        src_leg = _leg_length_m(skeleton, self.idx)
         if src_leg < 1e-3:
             raise InputError("the mapped hip, knee and ankle joints of the source coincide: cannot scale the legs", source)
-        self.scale = _leg_length_m(self.smpl_rest_m, list(range(24))) / src_leg
+        self.scale = _leg_length_m(self.smpl_skeleton, list(range(24))) / src_leg
         hips = [_J["left_hip"], _J["right_hip"]]
         self.smpl_hip_centre_rel_m = self.smpl_rest_m[hips].mean(0) - self.smpl_rest_m[0]
 
@@ -120,7 +148,20 @@ class Retargeter:
         m = torch.as_tensor(self.rig_to_smpl, dtype=globals_.dtype, device=globals_.device)
         return m @ globals_ @ m.T, pos @ m.T
 
-    def __call__(self, rig: RigMotion, fit_ground: bool = True) -> Retargeted:
+    @cached_property
+    def rest_reference(self) -> Reference:
+        """The reference read off the rig's rest pose (``reference.rest_reference``)."""
+        return rest_reference(self.src_rest_m, self.smpl_rest_m, self.idx, HINGE_REST_AXES)
+
+    def reference_of(self, src_g: torch.Tensor, src_p: torch.Tensor) -> Reference:
+        """The reference of one motion: (T, J, 3, 3) source global rotations, (T, J, 3) joints, SMPL axes."""
+        if self.reference_kind == "rest":
+            return self.rest_reference
+        return motion_reference(src_g, src_p, self.idx, self.smpl_rest_m, HINGE_REST_AXES)
+
+    def __call__(self, rig: RigMotion, fit_ground: bool = True, reference: Reference | None = None) -> Retargeted:
+        """Convert ``rig`` (of this retargeter's skeleton); ``reference``: use this one (e.g. another
+        clip's) instead of the motion's own."""
         same = rig.skeleton is self.source_skeleton or (
             rig.skeleton.joint_names == self.source_skeleton.joint_names
             and np.allclose(rig.skeleton.offsets_m, self.source_skeleton.offsets_m, atol=1e-9)
@@ -131,11 +172,12 @@ class Retargeter:
             raise InputError(f"motion's up axis {rig.up_axis!r} is not this retargeter's {self.up_axis!r}", rig.source or None)
         src_g, src_p = self.source_fk(rig)
         dev, dt = src_g.device, src_g.dtype
+        ref = reference if reference is not None else self.reference_of(src_g, src_p)
         g = canonical_globals(
             src_g, src_p, self.idx,
-            torch.as_tensor(self.smpl_rest_m, dtype=dt, device=dev), self.src_rest_m,
-            torch.as_tensor(self.body_align, dtype=dt, device=dev),
-            {k: torch.as_tensor(v, dtype=dt, device=dev) for k, v in self.hinge_fallback.items()},
+            torch.as_tensor(self.smpl_rest_m, dtype=dt, device=dev), ref.src_ref_m,
+            torch.as_tensor(ref.trunk_align, dtype=dt, device=dev),
+            {k: torch.as_tensor(v, dtype=dt, device=dev) for k, v in ref.hinge_fallback.items()},
         )  # fmt: skip
         local = globals_to_locals(g, SMPL_PARENTS)
         hips = [self.idx[_J["left_hip"]], self.idx[_J["right_hip"]]]
@@ -157,7 +199,7 @@ class Retargeter:
             fps=rig.fps,
             source=rig.source,
         )
-        return Retargeted(motion, self, ground, lift)
+        return Retargeted(motion, self, ground, lift, ref)
 
     def smpl_fk(self, local: torch.Tensor, trans: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(T, 24, 3, 3) local rotations, (T, 3) trans -> global rotations (T, 24, 3, 3) and joint
@@ -184,14 +226,18 @@ class Retargeter:
 
     def to_rig(self, motion: Motion, fps: float | None = None) -> RigMotion:
         """The inverse map: SMPL motion on this SMPL shape -> motion of the source rig whose
-        retargeting gives that SMPL motion back when it is canonical (what ``__call__`` returns).
-        Trunk segments turn as SMPL's (``body_align``), the rest carry their rest alignment, so the
-        rig's limbs point along SMPL's bones; unmapped source joints keep their rest orientation
-        relative to their parent."""
+        retargeting with ``rest_reference`` gives that SMPL motion back when it is canonical (what
+        ``__call__`` returns). Trunk segments turn as SMPL's (the rest reference's trunk turn), the
+        rest carry their rest alignment, so the rig's limbs point along SMPL's bones; unmapped
+        source joints keep their rest orientation relative to their parent."""
+        from shapecast.retarget.align import rest_alignment
+
         dt = torch.float64
         local = rotvec_to_rotmat(torch.as_tensor(motion.poses, dtype=dt))
         g = locals_to_globals(local, SMPL_PARENTS)
-        align = torch.as_tensor(np.stack([self.body_align if k in TRUNK_JOINTS else a for k, a in enumerate(self.align)]), dtype=dt)
+        rest = rest_alignment(self.smpl_rest_m, self.src_rest_m, self.idx)
+        trunk = self.rest_reference.trunk_align[0]
+        align = torch.as_tensor(np.stack([trunk if k in TRUNK_JOINTS else a for k, a in enumerate(rest)]), dtype=dt)
         by_source = {j: k for k, j in enumerate(self.idx) if j is not None}
         parents = self.source_skeleton.parents
         m = torch.as_tensor(self.rig_to_smpl, dtype=dt)
@@ -242,7 +288,7 @@ def canonical_smpl_poses(poses, betas=None, skeleton: Skeleton | None = None):
 
 def resolve_map(rig: RigMotion, joint_map: JointMap | None) -> JointMap:
     """The given map, else the reader's suggestion, else the shipped map that fits the skeleton, else
-    the map inferred from its names and rest pose (``detect_map``)."""
+    the map inferred from its tree, names and motion (``detect_map``)."""
     if joint_map is not None:
         return joint_map
     hint = rig.meta.get("joint_map")
@@ -250,7 +296,7 @@ def resolve_map(rig: RigMotion, joint_map: JointMap | None) -> JointMap:
         candidate = builtin_map(hint)
         if candidate.matches(rig.skeleton):
             return candidate
-    return detect_map(rig.skeleton, rig.source or None)
+    return detect_map(rig, rig.source or None)
 
 
 def apply_map_unit(rig: RigMotion, joint_map: JointMap) -> RigMotion:
@@ -261,11 +307,12 @@ def apply_map_unit(rig: RigMotion, joint_map: JointMap) -> RigMotion:
     return rig.rescaled(joint_map.length_unit_m / unit)
 
 
-def retarget(rig: RigMotion, joint_map: JointMap | None = None, betas=None) -> tuple[RigMotion, Retargeted]:
-    """Convert one rig motion to SMPL-24 with ``joint_map`` (default: the map the reader suggests or
-    the shipped map that fits). ``betas``: None (zero, SMPL's mean shape), (10,) values, or "fit"
-    (fitted to the source's bone lengths, ``retarget.shape.fit_betas``). Returns the rig as
-    converted (in the map's length unit) and the result."""
+def retarget(rig: RigMotion, joint_map: JointMap | None = None, betas=None, reference: str | None = None) -> tuple[RigMotion, Retargeted]:
+    """Convert one rig motion to SMPL-24 with ``joint_map`` (default: the map the reader suggests, the
+    shipped map that fits, else the inferred one). ``betas``: None (zero, SMPL's mean shape), (10,)
+    values, or "fit" (fitted to the source's bone lengths, ``retarget.shape.fit_betas``);
+    ``reference``: see ``Retargeter``. Returns the rig as converted (in the map's length unit) and
+    the result."""
     jm = resolve_map(rig, joint_map)
     rig = apply_map_unit(rig, jm)
     if isinstance(betas, str):
@@ -274,4 +321,4 @@ def retarget(rig: RigMotion, joint_map: JointMap | None = None, betas=None) -> t
         from shapecast.retarget.shape import fit_betas
 
         betas = fit_betas(rig.skeleton, jm)
-    return rig, Retargeter(rig.skeleton, jm, rig.up_axis, betas, rig.source or None)(rig)
+    return rig, Retargeter(rig.skeleton, jm, rig.up_axis, betas, rig.source or None, reference)(rig)

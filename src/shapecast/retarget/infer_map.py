@@ -1,43 +1,52 @@
-"""A joint map for a rig that no shipped map fits, inferred from its topology, rest pose and names.
+"""A joint map for a rig that no shipped map fits, inferred from its topology, bone lengths, names
+and motion: any humanoid hierarchy whatever its naming convention (Mixamo ``mixamorig:LeftUpLeg``,
+HumanIK ``LeftUpLeg``, Character Creator ``CC_Base_L_Thigh``, Unreal ``thigh_l``, Xsens
+``RightUpperLeg``, Daz ``lThighBend``, Rigify ``DEF-thigh.L``, VRoid ``J_Bip_L_UpperLeg``, VRM
+``leftUpperLeg``, the CMU rigs, SMPL's own names) and whatever its rest pose.
 
-It works for any humanoid hierarchy, whatever its naming convention (Mixamo ``mixamorig:LeftUpLeg``,
-HumanIK / MotionBuilder ``LeftUpLeg``, Character Creator ``CC_Base_L_Thigh``, Unreal ``thigh_l``,
-VRoid ``J_Bip_L_UpperLeg``, VRM ``leftUpperLeg``, ``UpperLeg_L``, the CMU rigs, SMPL's own names):
+Nothing here reads the rest pose's directions: production rigs export zero rotations that are not
+a standing body (offsets along each joint's local +x, the orientation in the channels). Lengths
+are bone lengths (the offsets' norms, the same in every pose); directions come from the motion's
+joint positions (a rig given without motion falls back to its rest pose).
 
-1. Limbs from the topology: walking down from the root, a child whose subtree reaches further than
-   a fraction of the rig's size starts a limb; where none does, the limb ends at its farthest leaf.
-   A humanoid has five such ends. The three that share a joint below the root's branching are the
-   arms and the head (that joint is the chest, SMPL's spine3); the other two are the legs, and
-   the joint all five share is the pelvis. Of the three, the head's end lies highest above the
-   feet. Subtrees that are not the body are left out: IK helpers (a name with the word ``ik``,
-   as Unreal's ``ik_foot_root``) and spring bones (``sec`` as in VRoid's ``J_Sec_Hair1_01``,
-   ``hair``, ``skirt``, ``tail``, ``cloth``, ``breast``, ``bust``). Where no threshold gives such
-   five ends, the rig is refused.
-2. Up from the rest pose: the feet -> head direction, snapped to the nearest signed axis (refused
-   if the rest pose stands more than 30 degrees off every axis).
-3. Joints along each limb from the rest geometry; joints at one place (zero-length bones) count
-   as one, and each role takes the deepest of them (its global rotation holds all their turns, as
-   the shipped CMU maps do). Legs: the two longest consecutive segments are thigh and shin (hip,
-   knee, ankle), the next joint is SMPL's foot. Arms: the wrist is the first place from which the
-   rest of the chain (hand and fingers) is shorter than 15 % of the body's height; elbow and
-   shoulder are the places before it; the collar is the first place between the chest and the
-   shoulder; SMPL's hand is the wrist's child of the middle finger (by name), else the child
-   pointing furthest along the forearm. Spine: the joints between pelvis and chest (two: spine1,
-   spine2; one: spine1; more: those nearest SMPL's spine1 and spine2 by height). Head: the first
-   joint of the head chain named ``head``, else the chain's first fork, else its end's parent; the
-   neck is the head's parent. Twist, roll and share bones on a limb (by name) are skipped.
-4. Left and right from the names (``Left``/``L``/``l``/``_l`` in any of the conventions above);
-   where the names do not tell, from the rest pose: left = up x forward, forward the way the toes
-   point. Refused where neither tells.
+1. Not body, by name: IK and pole targets, props and weapons, spring bones (VRoid's ``J_Sec_*``,
+   hair, skirts, tails, cloth), breasts, the face (eyes, jaw, tongue, teeth, brows, lips), and what
+   hangs below them.
+2. Whole-body hypotheses, scored: a chest (a joint with three or more kept child branches: two arms
+   and the head), a pelvis above it, and two legs below the pelvis on another branch (their own
+   fork may sit below the pelvis, as Character Creator's ``CC_Base_Pelvis`` below ``CC_Base_Hip``).
+   Each branch is followed to its farthest leaf. A hypothesis is scored by left/right symmetry of
+   the legs and of the arms, the proportions of legs, arms, head and trunk to the body's height,
+   the names along each chain (leg words on the legs, arm words on the arms, head or neck on the
+   head, no word of another limb), the sides the names give, and enough joints on each limb. The
+   best one is kept; ``JointMap.extra["why"]`` gives its figures and the runner-up's.
+3. Up from the motion: the median feet -> head direction, snapped to the nearest signed axis
+   (refused if the body stands more than 30 degrees off every axis).
+4. Joints along each limb by bone lengths: joints at one place (zero-length bones) count once and
+   each role takes the deepest of them (its global rotation holds all their turns, as the shipped
+   CMU maps do). Twist, roll, share and corrective bones are skipped. Legs: the two longest
+   consecutive segments are thigh and shin (hip, knee, ankle), the next joint is SMPL's foot. Arms:
+   the wrist is the first place from which the rest of the chain (hand and fingers) is shorter than
+   15 % of the body's height; elbow and shoulder are the places before it; the collar is the first
+   place between the chest and the shoulder; SMPL's hand is the wrist's child of the middle finger
+   (by name), else the child pointing furthest along the forearm. Spine: the joints between pelvis
+   and chest (two: spine1, spine2; one: spine1; more: those nearest SMPL's spine1 and spine2 by
+   length along the chain). Head: the first joint of the head chain named ``head``, else the
+   chain's first fork, else its end's parent; the neck is the head's parent.
+5. Left and right from the names (``Left``/``L``/``l``/``_l``/``.L`` in any of the conventions
+   above); where the names do not tell, from the motion: left = up x forward, forward the way the
+   toes point. Refused where neither tells.
 """
 
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 from functools import lru_cache
 from itertools import combinations
 
 import numpy as np
+import torch
 
 from shapecast.errors import InputError
 from shapecast.geometry.skeleton import Skeleton
@@ -47,21 +56,32 @@ __all__ = ["infer_map", "name_tokens", "name_side"]
 
 _TOKEN = re.compile(r"[A-Z]+(?=[A-Z][a-z])|[A-Z]?[a-z]+|[A-Z]+|\d+")
 _HELPER_WORDS = {"twist", "roll", "share", "corrective"}
-# Subtrees that are not the body: IK targets (Unreal's ik_foot_root) and secondary "spring" bones
-# (VRoid's J_Sec_*, hair, skirts, tails, cloth), which can reach as far as a limb.
-_NOT_BODY = {"ik", "sec", "hair", "skirt", "tail", "cloth", "breast", "bust"}
+# Subtrees that are not the body, by a word of their top joint's name.
+_NOT_BODY = {
+    "ik", "pole", "target", "goal", "effector", "prop", "props", "weapon", "sword", "gun", "shield", "attach", "socket", "grip", "camera",
+    "sec", "hair", "skirt", "tail", "cloth", "cape", "breast", "bust", "eye", "eyes", "eyelid", "jaw", "tongue", "teeth", "tooth", "brow",
+    "lip", "lips", "cheek", "nose", "ear", "facial", "face", "mouth", "chin",
+}  # fmt: skip
 _NOT_HEAD = {"top", "end", "nub", "tip", "site"}
 _MIDDLE = {"middle", "mid"}
-# Body words that a lower-case side letter may stand before, glued: CMU's lfemur, rhand, lThigh.
+# Body words that a lower-case side letter may stand before, glued: CMU's lfemur, rhand, Daz's lThighBend.
 _BODY_WORDS = (
     "hip", "thigh", "femur", "upleg", "knee", "shin", "tibia", "calf", "leg", "ankle", "foot", "toe", "ball", "buttock",
     "collar", "clavicle", "shoulder", "shldr", "humerus", "arm", "elbow", "forearm", "radius", "wrist", "hand", "finger",
-    "thumb", "index", "mid", "ring", "pinky", "eye",
+    "thumb", "index", "mid", "ring", "pinky", "eye", "big", "metatarsal",
 )  # fmt: skip
-_LIMB_FRACTIONS = (0.1, 0.07, 0.05, 0.035)  # of the rest pose's bounding-box diagonal
+_LEG_WORDS = {"hip", "thigh", "femur", "upleg", "leg", "knee", "shin", "tibia", "calf", "ankle", "foot", "toe", "toes", "ball", "buttock", "metatarsals"}
+_ARM_WORDS = {
+    "collar", "clavicle", "shoulder", "shldr", "humerus", "arm", "upperarm", "forearm", "lowerarm", "elbow", "radius", "wrist", "hand",
+    "finger", "fingers", "thumb", "index", "middle", "mid", "ring", "pinky", "little",
+}  # fmt: skip
+_HEAD_WORDS = {"head", "neck", "skull"}
 _WRIST_REACH = 0.15  # the hand and fingers beyond the wrist: shorter than this fraction of the height
-_SAME_PLACE = 0.005  # joints closer than this fraction of the height are one place
+_SAME_PLACE_M = 1e-3  # a bone shorter than this joins two joints at one place
 _MAX_TILT_DEG = 30.0
+# The body's proportions (fraction of its height: feet to the head chain's end), generous ranges.
+_PROPORTIONS = {"leg": (0.38, 0.62), "arm": (0.22, 0.6), "head": (0.03, 0.35), "trunk": (0.12, 0.45)}
+_MOTION_FRAMES = 32
 
 
 def name_tokens(name: str) -> list[str]:
@@ -72,7 +92,7 @@ def name_tokens(name: str) -> list[str]:
 
 
 def name_side(name: str) -> str | None:
-    """``left``, ``right`` or None, by the name's words (``Left``, ``L``, ``_l``, CMU's ``lfemur``)."""
+    """``left``, ``right`` or None, by the name's words (``Left``, ``L``, ``_l``, ``.L``, CMU's ``lfemur``)."""
     sides = set()
     for t in name_tokens(name):
         if t in ("l", "left"):
@@ -86,21 +106,22 @@ def name_side(name: str) -> str | None:
 
 @lru_cache(maxsize=1)
 def _smpl_spine_fractions() -> tuple[float, float]:
-    """Heights of SMPL's spine1 and spine2 between pelvis (0) and spine3 (1), mean shape."""
+    """Positions of SMPL's spine1 and spine2 along the chain pelvis (0) -> spine3 (1), mean shape."""
     from shapecast.body.smpl import smpl_skeleton
 
-    y = smpl_skeleton().rest_positions_m()[:, 1]
-    return float((y[3] - y[0]) / (y[9] - y[0])), float((y[6] - y[0]) / (y[9] - y[0]))
+    bone = np.linalg.norm(smpl_skeleton().offsets_m, axis=1)
+    along = np.cumsum([0.0, bone[3], bone[6], bone[9]])
+    return float(along[1] / along[3]), float(along[2] / along[3])
 
 
 class _Rig:
-    """The rest geometry and tree of a skeleton, the subtrees that are not the body left out."""
+    """A skeleton's tree without the subtrees that are not the body, its bone lengths, and joint
+    positions from its motion (up to ``_MOTION_FRAMES`` frames, rig axes; the rest pose without)."""
 
-    def __init__(self, skeleton: Skeleton, path):
-        self.sk, self.path = skeleton, path
+    def __init__(self, skeleton: Skeleton, positions_m: np.ndarray, path):
+        self.sk, self.path, self.pos = skeleton, path, positions_m  # pos: (F, J, 3)
         self.names = skeleton.joint_names
         self.parents = skeleton.parents
-        self.rest = skeleton.rest_positions_m()
         self.tokens = [name_tokens(n) for n in self.names]
         n = skeleton.num_joints
         self.kept = [True] * n
@@ -112,14 +133,16 @@ class _Rig:
                 self.kids[p].append(j)
         self.bone = np.linalg.norm(skeleton.offsets_m, axis=1)
         self.bone[[j for j, p in enumerate(self.parents) if p < 0]] = 0.0
+        self.along = np.zeros(n)  # path length from the root
+        for j, p in enumerate(self.parents):
+            if p >= 0:
+                self.along[j] = self.along[p] + self.bone[j]
         self.reach = np.zeros(n)  # longest path length below each joint
         self.far = list(range(n))  # the leaf at its end
         for j in reversed(range(n)):
             for c in self.kids[j]:
                 if self.bone[c] + self.reach[c] > self.reach[j]:
                     self.reach[j], self.far[j] = self.bone[c] + self.reach[c], self.far[c]
-        kept_rest = self.rest[self.kept]
-        self.size = float(np.linalg.norm(np.ptp(kept_rest, axis=0)))
 
     def refuse(self, why: str) -> InputError:
         return InputError(
@@ -132,54 +155,49 @@ class _Rig:
         """Joints from below ``top`` down to ``j`` (inclusive), top first."""
         out = []
         while j != top:
-            if j < 0:
-                raise ValueError("not below")
             out.append(j)
             j = self.parents[j]
         return out[::-1]
 
+    def length(self, top: int, j: int) -> float:
+        """Path length from ``top`` down to its descendant ``j``."""
+        return float(self.along[j] - self.along[top])
+
     def ancestors(self, j: int) -> list[int]:
-        out = [j]
-        while self.parents[out[-1]] >= 0:
-            out.append(self.parents[out[-1]])
+        out = []
+        while self.parents[j] >= 0:
+            j = self.parents[j]
+            out.append(j)
         return out
-
-    def lca(self, joints) -> int:
-        common = set(self.ancestors(joints[0]))
-        for j in joints[1:]:
-            common &= set(self.ancestors(j))
-        return max(common)  # parents precede children: the deepest common ancestor has the largest index
-
-    def is_below(self, j: int, top: int) -> bool:
-        return top in self.ancestors(j)
 
     def helper(self, j: int) -> bool:
         return any(t in _HELPER_WORDS for t in self.tokens[j])
 
-    def limb_ends(self, threshold: float) -> list[int]:
-        root = next(j for j, p in enumerate(self.parents) if p < 0)
-        out, todo = [], [root]
-        while todo:
-            j = todo.pop()
-            big = [c for c in self.kids[j] if self.bone[c] + self.reach[c] > threshold]
-            if big:
-                todo.extend(reversed(big))
-            else:
-                out.append(self.far[j])
-        return out
-
-    def places(self, origin: int, chain: list[int], height: float, skip_helpers: bool) -> list[tuple[np.ndarray, list[int]]]:
-        """``chain`` grouped into places: [(position, joints there, in chain order)], the first the
-        place of ``origin`` (with the chain's joints that sit on it)."""
-        out = [(self.rest[origin], [])]
+    def places(self, chain: list[int], skip_helpers: bool) -> list[tuple[float, list[int]]]:
+        """``chain`` (below some top joint) grouped into places: [(length along the chain from the
+        top, joints there in chain order)], the first the top's place (with the chain's joints on it).
+        A skipped helper's bone still counts in the length."""
+        out: list[tuple[float, list[int]]] = [(0.0, [])]
+        along = 0.0
         for j in chain:
+            along += self.bone[j]
             if skip_helpers and self.helper(j):
                 continue
-            if np.linalg.norm(self.rest[j] - out[-1][0]) <= _SAME_PLACE * height:
+            if along - out[-1][0] <= _SAME_PLACE_M:
                 out[-1][1].append(j)
             else:
-                out.append((self.rest[j], [j]))
+                out.append((along, [j]))
         return out
+
+    def median_direction(self, a: int, b: int) -> np.ndarray:
+        """(3,) the unit direction a -> b, median over the motion's frames."""
+        d = self.pos[:, b] - self.pos[:, a]
+        d = np.median(d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12), axis=0)
+        return d / max(float(np.linalg.norm(d)), 1e-12)
+
+
+def _words(rig: _Rig, chain: list[int]) -> set[str]:
+    return {t for j in chain for t in rig.tokens[j]}
 
 
 def _side_by_names(rig: _Rig, chain: list[int]) -> str | None:
@@ -189,22 +207,107 @@ def _side_by_names(rig: _Rig, chain: list[int]) -> str | None:
     return None
 
 
-def _assign_sides(rig: _Rig, chains: list[list[int]], anchors: list[int], left_dir: np.ndarray | None, what: str) -> tuple[int, int]:
-    """Indices (left, right) into ``chains`` (two limbs), by names, else by ``anchors`` along ``left_dir``."""
-    by_name = [_side_by_names(rig, c) for c in chains]
-    if sorted(s or "" for s in by_name) == ["left", "right"]:
-        return (0, 1) if by_name[0] == "left" else (1, 0)
-    if left_dir is None:
-        raise rig.refuse(f"cannot tell the left {what} from the right: the names do not say and the rest pose has no toes pointing forward")
-    a, b = (rig.rest[anchors[0]] @ left_dir, rig.rest[anchors[1]] @ left_dir)
-    return (0, 1) if a > b else (1, 0)
+@dataclass
+class _Hypothesis:
+    """A whole body: pelvis, chest, the legs' fork, the five limb ends, and its score (lower is better)."""
+
+    pelvis: int
+    chest: int
+    fork: int
+    legs: tuple[int, int]
+    arms: tuple[int, int]
+    head: int
+    score: float
+    figures: dict
+
+    def describe(self, rig: _Rig) -> str:
+        f = self.figures
+        return (
+            f"pelvis {rig.names[self.pelvis]}, chest {rig.names[self.chest]}: legs {f['leg'][0]:.2f}/{f['leg'][1]:.2f} m, "
+            f"arms {f['arm'][0]:.2f}/{f['arm'][1]:.2f} m, head {f['head']:.2f} m, trunk {f['trunk']:.2f} m, score {self.score:.2f}"
+        )
 
 
-def _leg(rig: _Rig, pelvis: int, end: int, height: float) -> dict[str, int]:
-    places = rig.places(pelvis, rig.chain(pelvis, end), height, skip_helpers=True)
+def _outside(x: float, lo: float, hi: float) -> float:
+    return max(lo - x, 0.0, x - hi) / (hi - lo)
+
+
+def _score(rig: _Rig, pelvis: int, chest: int, fork: int, legs: tuple[int, int], arms: tuple[int, int], head: int) -> _Hypothesis:
+    leg = tuple(rig.length(pelvis, e) for e in legs)
+    arm = tuple(rig.length(chest, e) for e in arms)
+    head_len, trunk = rig.length(chest, head), rig.length(pelvis, chest)
+    height = max(float(np.mean(leg)) + trunk + head_len, 1e-9)
+    score = 10 * abs(leg[0] - leg[1]) / max(leg) + 10 * abs(arm[0] - arm[1]) / max(arm)
+    for what, x in (("leg", float(np.mean(leg))), ("arm", float(np.mean(arm))), ("head", head_len), ("trunk", trunk)):
+        score += 5 * _outside(x / height, *_PROPORTIONS[what])
+    if head_len > min(arm):
+        score += 2
+    chains = {
+        "leg": [rig.chain(pelvis, e) for e in legs],
+        "arm": [rig.chain(chest, e) for e in arms],
+        "head": [rig.chain(chest, head)],
+    }
+    own = {"leg": _LEG_WORDS, "arm": _ARM_WORDS, "head": _HEAD_WORDS}
+    for what, cs in chains.items():
+        for c in cs:
+            words = _words(rig, c)
+            score -= 0.5 * bool(words & own[what])
+            score += 3 * bool(words & set().union(*(own[o] for o in own if o != what)) - own[what])
+    for what in ("leg", "arm"):
+        sides = [_side_by_names(rig, c) for c in chains[what]]
+        if None not in sides:
+            score += -1 if sides[0] != sides[1] else 3
+    # Enough places on each limb: pelvis, hip, knee, ankle; chest, shoulder, elbow, wrist.
+    for c in chains["leg"] + chains["arm"]:
+        if len(rig.places(c, skip_helpers=True)) < 4:
+            score += 5
+    figures = {"leg": leg, "arm": arm, "head": head_len, "trunk": trunk, "height": height}
+    return _Hypothesis(pelvis, chest, fork, legs, arms, head, score, figures)
+
+
+def _hypotheses(rig: _Rig) -> list[_Hypothesis]:
+    """Every whole-body reading of the tree (see the module docstring) whose legs and arms are long
+    enough to be limbs, scored."""
+    branching = [j for j in range(len(rig.names)) if rig.kept[j] and len(rig.kids[j]) >= 2]
+    # The longest path through a fork (fingertip to toe or fingertip to fingertip: about the height).
+    span = max((sum(sorted(rig.bone[c] + rig.reach[c] for c in rig.kids[j])[-2:]) for j in branching), default=0.0)
+    out = []
+    for chest in branching:
+        ends = [rig.far[c] for c in rig.kids[chest] if rig.length(chest, rig.far[c]) >= 0.05 * span]
+        for trio in combinations(ends, 3):
+            for head in trio:
+                arms = tuple(e for e in trio if e != head)
+                if min(rig.length(chest, e) for e in arms) < 0.15 * span:
+                    continue
+                for pelvis in rig.ancestors(chest):
+                    spine_child = next(c for c in rig.kids[pelvis] if c == chest or c in rig.ancestors(chest))
+                    for fork in _leg_forks(rig, pelvis, spine_child):
+                        legs = [rig.far[c] for c in rig.kids[fork] if c != spine_child and rig.length(pelvis, rig.far[c]) >= 0.2 * span]
+                        for pair in combinations(legs, 2):
+                            out.append(_score(rig, pelvis, chest, fork, pair, arms, head))
+    return out
+
+
+def _leg_forks(rig: _Rig, pelvis: int, spine_child: int) -> list[int]:
+    """The joints where two legs may branch: the pelvis itself, or a joint below it on a branch
+    other than the spine's, reached through single-child joints (Character Creator's Pelvis)."""
+    forks = [pelvis]
+    for c in rig.kids[pelvis]:
+        if c == spine_child:
+            continue
+        j = c
+        while len(rig.kids[j]) == 1:
+            j = rig.kids[j][0]
+        if len(rig.kids[j]) >= 2:
+            forks.append(j)
+    return forks
+
+
+def _leg(rig: _Rig, pelvis: int, end: int) -> dict[str, int]:
+    places = rig.places(rig.chain(pelvis, end), skip_helpers=True)
     if len(places) < 4:
         raise rig.refuse(f"the leg ending at {rig.names[end]!r} has fewer than three joints below the pelvis")
-    seg = [float(np.linalg.norm(places[i][0] - places[i - 1][0])) for i in range(1, len(places))]
+    seg = [places[i][0] - places[i - 1][0] for i in range(1, len(places))]
     k = max(range(1, len(seg)), key=lambda i: seg[i - 1] + seg[i])  # places k-1 -> k -> k+1: thigh, shin
     hip, knee, ankle = places[k - 1][1], places[k][1], places[k + 1][1]
     if not hip:
@@ -216,10 +319,9 @@ def _leg(rig: _Rig, pelvis: int, end: int, height: float) -> dict[str, int]:
 
 
 def _arm(rig: _Rig, chest: int, end: int, height: float) -> dict[str, int]:
-    places = rig.places(chest, rig.chain(chest, end), height, skip_helpers=True)
-    seg = [0.0] + [float(np.linalg.norm(places[i][0] - places[i - 1][0])) for i in range(1, len(places))]
-    beyond = np.cumsum(seg[::-1])[::-1] - np.asarray(seg)  # chain length from each place to the end
-    w = next((i for i in range(2, len(places)) if beyond[i] <= _WRIST_REACH * height), None)
+    places = rig.places(rig.chain(chest, end), skip_helpers=True)
+    total = places[-1][0]
+    w = next((i for i in range(2, len(places)) if total - places[i][0] <= _WRIST_REACH * height), None)
     if w is None or not places[w - 2][1]:
         raise rig.refuse(f"the arm ending at {rig.names[end]!r} has no shoulder, elbow and wrist")
     out = {"shoulder": places[w - 2][1][-1], "elbow": places[w - 1][1][-1], "wrist": places[w][1][-1]}
@@ -232,22 +334,17 @@ def _arm(rig: _Rig, chest: int, end: int, height: float) -> dict[str, int]:
     if middle:
         out["hand"] = middle[0]
     elif fingers:
-        forearm = rig.rest[wrist] - rig.rest[out["elbow"]]
-
-        def along(c: int) -> float:
-            d = rig.rest[rig.far[c]] - rig.rest[wrist]
-            return float(d @ forearm / (np.linalg.norm(d) * np.linalg.norm(forearm) + 1e-12))
-
-        out["hand"] = max(fingers, key=along)
+        forearm = rig.median_direction(out["elbow"], wrist)
+        out["hand"] = max(fingers, key=lambda c: float(rig.median_direction(wrist, rig.far[c]) @ forearm) if rig.reach[c] + rig.bone[c] > 0 else -2.0)
     return out
 
 
-def _spine(rig: _Rig, pelvis: int, chest: int, up: np.ndarray) -> dict[str, int]:
+def _spine(rig: _Rig, pelvis: int, chest: int) -> dict[str, int]:
     between = rig.chain(pelvis, chest)[:-1]
     if len(between) <= 2:
         return dict(zip(("spine1", "spine2"), between))
-    rise = max(float((rig.rest[chest] - rig.rest[pelvis]) @ up), 1e-9)
-    h = [(rig.rest[j] - rig.rest[pelvis]) @ up / rise for j in between]
+    total = max(rig.length(pelvis, chest), 1e-9)
+    h = [rig.length(pelvis, j) / total for j in between]
     f1, f2 = _smpl_spine_fractions()
     i1 = min(range(len(between) - 1), key=lambda i: abs(h[i] - f1))
     i2 = min(range(i1 + 1, len(between)), key=lambda i: abs(h[i] - f2))
@@ -268,76 +365,80 @@ def _head(rig: _Rig, chest: int, end: int) -> dict[str, int]:
     return out
 
 
-def _limbs(rig: _Rig, ends: list[int]) -> tuple[int, int, list[int], list[int]] | None:
-    """(pelvis, chest, [leg ends], [arm and head ends]) for five limb ends, or None if they are not a humanoid's."""
-    if len(ends) != 5:
-        return None
-    pelvis = rig.lca(ends)
-    found = []
-    for trio in combinations(range(5), 3):
-        top = rig.lca([ends[i] for i in trio])
-        others = [ends[i] for i in range(5) if i not in trio]
-        if top != pelvis and not any(rig.is_below(o, top) for o in others):
-            found.append((top, others, [ends[i] for i in trio]))
-    if len(found) != 1:
-        return None
-    chest, legs, upper = found[0]
-    return pelvis, chest, legs, upper
+def _assign_sides(rig: _Rig, chains: list[list[int]], anchors: list[int], left_dir: np.ndarray | None, what: str) -> tuple[int, int]:
+    """Indices (left, right) into ``chains`` (two limbs), by names, else by ``anchors`` along ``left_dir``."""
+    by_name = [_side_by_names(rig, c) for c in chains]
+    if sorted(s or "" for s in by_name) == ["left", "right"]:
+        return (0, 1) if by_name[0] == "left" else (1, 0)
+    if left_dir is None:
+        raise rig.refuse(f"cannot tell the left {what} from the right: the names do not say and no toes point forward")
+    lateral = np.median((rig.pos[:, anchors[0]] - rig.pos[:, anchors[1]]) @ left_dir)
+    return (0, 1) if lateral > 0 else (1, 0)
 
 
-def infer_map(skeleton: Skeleton, path: str | None = None) -> JointMap:
-    """The joint map of a humanoid ``skeleton`` (see the module docstring); InputError where it
-    cannot decide, saying why."""
-    rig = _Rig(skeleton, path)
-    limbs = None
-    for fraction in _LIMB_FRACTIONS:
-        ends = rig.limb_ends(fraction * rig.size)
-        limbs = _limbs(rig, ends)
-        if limbs is not None:
-            break
-    if limbs is None:
-        ends = rig.limb_ends(_LIMB_FRACTIONS[0] * rig.size)
-        shown = ", ".join(repr(rig.names[e]) for e in ends[:8])
-        raise rig.refuse(f"its limbs end at {len(ends)} places ({shown}), not at two feet, two hands and a head")
-    pelvis, chest, legs, upper = limbs
+def _positions(rig_or_skeleton) -> tuple[Skeleton, np.ndarray]:
+    """The skeleton and (F, J, 3) joint positions: up to ``_MOTION_FRAMES`` frames of a rig motion
+    spread over the clip, or the rest pose of a bare skeleton."""
+    if isinstance(rig_or_skeleton, Skeleton):
+        return rig_or_skeleton, rig_or_skeleton.rest_positions_m()[None]
+    rig = rig_or_skeleton
+    t = np.unique(np.linspace(0, rig.num_frames - 1, _MOTION_FRAMES).round().astype(int))
+    sub = rig.slice(0, rig.num_frames)
+    offsets = None if sub.joint_offsets_m is None else sub.joint_offsets_m[t]
+    _, pos = rig.skeleton.forward(sub.local_rotmats[t], sub.root_position_m[t], offsets)
+    return rig.skeleton, pos.numpy()
 
-    feet = rig.rest[legs].mean(axis=0)
-    up0 = rig.rest[chest] - feet
-    head_end = max(upper, key=lambda e: (rig.rest[e] - rig.rest[chest]) @ up0)
-    arms = [e for e in upper if e != head_end]
-    up_vec = rig.rest[head_end] - feet
-    height = float(np.linalg.norm(up_vec))
-    if height <= 0:
-        raise rig.refuse("its head end and feet coincide at rest")
+
+def infer_map(rig, path: str | None = None) -> JointMap:
+    """The joint map of a humanoid ``rig`` (a ``RigMotion``, or a bare ``Skeleton`` read in its rest
+    pose), see the module docstring; InputError where it cannot decide, saying why."""
+    skeleton, positions = _positions(rig)
+    path = path if path is not None else (None if isinstance(rig, Skeleton) else rig.source or None)
+    r = _Rig(skeleton, positions, path)
+    found = sorted(_hypotheses(r), key=lambda h: h.score)
+    if not found:
+        shown = ", ".join(repr(r.names[j]) for j in range(len(r.names)) if len(r.kids[j]) >= 2)
+        raise r.refuse(f"no joint has the three branches of a chest (two arms and a head) above two legs (branching joints: {shown or 'none'})")
+    best = found[0]
+    if best.score > 6:
+        raise r.refuse(f"no reading of its tree looks like a body (best: {best.describe(r)})")
+    pelvis, chest, height = best.pelvis, best.chest, best.figures["height"]
+
+    feet = positions[:, list(best.legs)].mean(axis=1)
+    up_vec = np.median(positions[:, best.head] - feet, axis=0)
+    norm = float(np.linalg.norm(up_vec))
+    if norm <= 0:
+        raise r.refuse("its head end and feet coincide")
     axis = int(np.argmax(np.abs(up_vec)))
-    if abs(up_vec[axis]) < np.cos(np.radians(_MAX_TILT_DEG)) * height:
-        raise rig.refuse(f"its rest pose stands more than {_MAX_TILT_DEG:g} degrees off every axis (feet -> head {np.round(up_vec / height, 2)})")
+    if abs(up_vec[axis]) < np.cos(np.radians(_MAX_TILT_DEG)) * norm:
+        raise r.refuse(f"it stands more than {_MAX_TILT_DEG:g} degrees off every axis (feet -> head {np.round(up_vec / norm, 2)})")
     up = np.zeros(3)
     up[axis] = np.sign(up_vec[axis])
     up_name = ("-" if up_vec[axis] < 0 else "") + "xyz"[axis]
 
-    leg = [_leg(rig, pelvis, e, height) for e in legs]
-    arm = [_arm(rig, chest, e, height) for e in arms]
-    toes = [rig.rest[e] - rig.rest[lg["ankle"]] for e, lg in zip(legs, leg)]
-    forward = np.mean([t - (t @ up) * up for t in toes], axis=0)
+    leg = [_leg(r, pelvis, e) for e in best.legs]
+    arm = [_arm(r, chest, e, height) for e in best.arms]
+    toes = np.stack([positions[:, e] - positions[:, lg["ankle"]] for e, lg in zip(best.legs, leg)]).mean(axis=0)  # (F, 3)
+    forward = np.median(toes - (toes @ up)[:, None] * up, axis=0)
     left_dir = np.cross(up, forward / np.linalg.norm(forward)) if np.linalg.norm(forward) > 0.02 * height else None
-    leg_chains = [rig.chain(pelvis, e) for e in legs]
-    arm_chains = [rig.chain(chest, e) for e in arms]
-    if np.linalg.norm(rig.rest[leg[0]["hip"]] - rig.rest[leg[1]["hip"]]) < _SAME_PLACE * height:
-        raise rig.refuse(f"its two hips ({rig.names[leg[0]['hip']]!r}, {rig.names[leg[1]['hip']]!r}) are at one place at rest")
-    li, ri = _assign_sides(rig, leg_chains, [lg["hip"] for lg in leg], left_dir, "leg")
-    la, ra = _assign_sides(rig, arm_chains, [a["shoulder"] for a in arm], left_dir, "arm")
+    hips = np.linalg.norm(positions[:, leg[0]["hip"]] - positions[:, leg[1]["hip"]], axis=1)
+    if np.median(hips) < 0.005 * height:
+        raise r.refuse(f"its two hips ({r.names[leg[0]['hip']]!r}, {r.names[leg[1]['hip']]!r}) are at one place")
+    li, ri = _assign_sides(r, [r.chain(pelvis, e) for e in best.legs], [lg["hip"] for lg in leg], left_dir, "leg")
+    la, ra = _assign_sides(r, [r.chain(chest, e) for e in best.arms], [a["shoulder"] for a in arm], left_dir, "arm")
 
-    joints: dict[str, int] = {"pelvis": pelvis, "spine3": chest, **_spine(rig, pelvis, chest, up), **_head(rig, chest, head_end)}
+    joints: dict[str, int] = {"pelvis": pelvis, "spine3": chest, **_spine(r, pelvis, chest), **_head(r, chest, best.head)}
     for side, i in (("left", li), ("right", ri)):
         joints.update({f"{side}_{role}": j for role, j in leg[i].items()})
     for side, i in (("left", la), ("right", ra)):
         joints.update({f"{side}_{role}": j for role, j in arm[i].items()})
+    runner_up = next((h for h in found[1:] if (h.pelvis, h.chest) != (best.pelvis, best.chest)), None)
+    why = best.describe(r) + (f"; next best: {runner_up.describe(r)}" if runner_up is not None else "")
     return JointMap(
         name=f"{skeleton.name}_inferred",
         joints={k: skeleton.joint_names[j] for k, j in joints.items()},
         up=up_name,
-        description=f"inferred from the names and rest pose of {skeleton.name} ({skeleton.num_joints} joints) by shapecast.retarget.infer_map",
+        description=f"inferred from the tree, bone lengths, names and motion of {skeleton.name} ({skeleton.num_joints} joints) by shapecast.retarget.infer_map",
         path=path,
-        extra={"inferred": True},
+        extra={"inferred": True, "why": why},
     )

@@ -7,6 +7,8 @@ A map file (see the shipped ones in ``retarget/maps/``)::
     base: cmu38              # optional: start from a shipped map, override some joints below
     up: y                    # the rig world's up axis (x, y, z, optionally signed)
     length_unit_m: 0.056444  # optional: metres per file length unit (BVH files carry no unit)
+    reference: rest          # optional: the rig's rest pose is the standing body (default: derive
+                             # the trunk's reference from each clip's standing frames)
     joints:                  # SMPL joint name -> source joint name
       pelvis: Hips
       left_hip: LeftUpLeg
@@ -37,12 +39,15 @@ REQUIRED_SMPL_JOINTS = ("pelvis", "left_hip", "right_hip", "left_knee", "right_k
 @dataclass(frozen=True)
 class JointMap:
     """name; joints: SMPL joint name -> source joint name; up: rig world up axis (or None: the
-    reader's); length_unit_m: metres per file length unit (or None: the reader's); path: the file."""
+    reader's); length_unit_m: metres per file length unit (or None: the reader's); reference:
+    "rest" where the rig's rest pose is known to be the standing body, "motion" or None (the
+    default: from the clip's standing frames, ``retarget.reference``); path: the file."""
 
     name: str
     joints: dict[str, str]
     up: str | None = None
     length_unit_m: float | None = None
+    reference: str | None = None
     description: str = ""
     path: str | None = None
     extra: dict = field(default_factory=dict)
@@ -60,6 +65,8 @@ class JointMap:
             raise InputError(f"joint map drives several SMPL joints from {', '.join(doubled)}", self.path)
         if self.length_unit_m is not None and not self.length_unit_m > 0:
             raise InputError(f"joint map: length_unit_m must be > 0, got {self.length_unit_m}", self.path)
+        if self.reference not in (None, "motion", "rest"):
+            raise InputError(f"joint map: reference must be motion or rest, got {self.reference!r}", self.path)
 
     def indices(self, skeleton: Skeleton) -> list[int | None]:
         """(24,) source joint index per SMPL joint (None where unmapped). A map naming a joint
@@ -81,7 +88,7 @@ class JointMap:
 def _parse(data, path: str | None) -> JointMap:
     if isinstance(data, dict) and data.get("base") is not None:
         base = builtin_map(str(data["base"]))  # a map that differs from a shipped one only in a few joints
-        data = {"up": base.up, "length_unit_m": base.length_unit_m, **data, "joints": {**base.joints, **(data.get("joints") or {})}}
+        data = {"up": base.up, "length_unit_m": base.length_unit_m, "reference": base.reference, **data, "joints": {**base.joints, **(data.get("joints") or {})}}
     if not isinstance(data, dict) or not isinstance(data.get("joints"), dict):
         raise InputError("joint map must be a YAML mapping with a 'joints' mapping (SMPL joint: source joint)", path)
     joints = {str(k): str(v) for k, v in data["joints"].items() if v is not None}
@@ -93,12 +100,14 @@ def _parse(data, path: str | None) -> JointMap:
     up = data.get("up")
     if up is not None and str(up).strip().lower().lstrip("+-") not in ("x", "y", "z"):
         raise InputError(f"joint map: up must be x, y or z (optionally signed), got {up!r}", path)
-    known = {"name", "joints", "up", "length_unit_m", "description", "base"}
+    known = {"name", "joints", "up", "length_unit_m", "reference", "description", "base"}
+    reference = data.get("reference")
     return JointMap(
         name=str(data.get("name") or (Path(path).stem if path else "map")),
         joints=joints,
         up=None if up is None else str(up).strip().lower(),
         length_unit_m=unit,
+        reference=None if reference is None else str(reference),
         description=str(data.get("description", "")),
         path=path,
         extra={k: v for k, v in data.items() if k not in known},
@@ -124,16 +133,18 @@ def builtin_map(name: str) -> JointMap:
     return load_joint_map(path)
 
 
-def detect_map(skeleton: Skeleton, path: str | None = None) -> JointMap:
-    """The shipped map whose source joints all exist in ``skeleton`` (the most specific first);
-    where none fits, the map inferred from the rig's topology, rest pose and names
-    (``shapecast.retarget.infer_map``), which raises InputError where it cannot decide."""
+def detect_map(rig, path: str | None = None) -> JointMap:
+    """The shipped map whose source joints all exist in ``rig``'s skeleton (a ``RigMotion`` or a bare
+    ``Skeleton``; the most specific map first); where none fits, the map inferred from the rig's
+    tree, bone lengths, names and motion (``shapecast.retarget.infer_map``), which raises
+    InputError where it cannot decide."""
+    skeleton = rig if isinstance(rig, Skeleton) else rig.skeleton
     candidates = [builtin_map(n) for n in builtin_map_names()]
     fitting = [m for m in candidates if m.matches(skeleton)]
     if not fitting:
         from shapecast.retarget.infer_map import infer_map
 
-        return infer_map(skeleton, path)
+        return infer_map(rig, path)
     return max(fitting, key=lambda m: len(m.joints))
 
 
@@ -148,15 +159,19 @@ def save_joint_map(joint_map: JointMap, path: str | Path) -> Path:
         data["up"] = joint_map.up
     if joint_map.length_unit_m is not None:
         data["length_unit_m"] = joint_map.length_unit_m
+    if joint_map.reference is not None:
+        data["reference"] = joint_map.reference
     data["joints"] = {k: joint_map.joints[k] for k in SMPL_JOINT_NAMES if k in joint_map.joints}
     atomic_write_text(path, yaml.safe_dump(data, sort_keys=False, allow_unicode=True, width=100))
     return Path(path)
 
 
 def map_summary(joint_map: JointMap) -> str:
-    """One line naming the map and, for an inferred one, every SMPL joint's source joint."""
+    """One line naming the map and, for an inferred one, every SMPL joint's source joint and why
+    that reading of the rig won."""
     if not joint_map.extra.get("inferred"):
         where = "shipped" if joint_map.path and Path(joint_map.path).parent == MAPS_DIR else joint_map.path or "given"
         return f"joint map {joint_map.name} ({where})"
     pairs = ", ".join(f"{k}={joint_map.joints[k]}" for k in SMPL_JOINT_NAMES if k in joint_map.joints)
-    return f"joint map inferred from the rig's names and rest pose (up {joint_map.up}): {pairs}"
+    why = joint_map.extra.get("why")
+    return f"joint map inferred from the rig's tree, names and motion (up {joint_map.up}): {pairs}" + (f"; chosen: {why}" if why else "")

@@ -2,10 +2,11 @@
 
 ``shapecast pack bvh FOLDER -o data.h5 [--fps 25]`` finds every ``.bvh`` and ``.amc`` below FOLDER
 (an AMC takes the ASF of its subject beside it), converts each with the shipped joint map that
-fits its rig (else the map inferred from its names and rest pose, printed once per rig), and
-stores SMPL (``smpl72``). Splits: a file below a folder named ``train``,
-``val`` or ``test`` joins that split, every other file ``train``. The retargeting quality
-summary goes into each sequence's attributes.
+fits its rig (else the map inferred from its tree, names and motion, printed once per rig), and
+stores SMPL (``smpl72``). A conversion that fails the gate (``retarget.gate``) is skipped with one
+warning line and counted in the summary. Splits: a file below a folder named ``train``, ``val``
+or ``test`` joins that split, every other file ``train``. The retargeting quality summary goes
+into each sequence's attributes.
 """
 
 from __future__ import annotations
@@ -14,9 +15,10 @@ import warnings
 from pathlib import Path
 from typing import Callable, Iterator
 
-from shapecast.data.packing import PackItem, PackKind, register_pack_kind
+from shapecast.data.packing import PackItem, PackKind, SkipFile, register_pack_kind
 from shapecast.errors import InputError
 from shapecast.retarget.core import retarget
+from shapecast.retarget.gate import gate_failures, load_gate
 from shapecast.retarget.joint_map import map_summary
 from shapecast.retarget.report import SUMMARY_KEYS, quality_report
 from shapecast.retarget.sources import MOCAP_SUFFIXES, read_rig
@@ -50,12 +52,18 @@ def read_mocap_items(path: Path, source: Path, warn: Callable[[str], None]) -> I
     if result.retargeter.joint_map.extra.get("inferred"):
         warn(map_summary(result.retargeter.joint_map))  # the same line for every file of one rig: printed once
     report = quality_report(rig, result)
+    failures = gate_failures(report, load_gate())
+    if failures:
+        raise SkipFile(f"its conversion to SMPL ({report['joint_map']} joint map) failed the gate: {'; '.join(failures)}")
     root = source if source.is_dir() else path.parent
     rel = path.relative_to(root)
     name = ".".join(rel.with_suffix("").parts)
     folder = path.parent.name if path.parent != root else ""
     motion = result.motion.replace(source=str(rel), action="" if folder in _SPLITS else folder)
-    attrs = {"split_folder": _split(path, root), "joint_map": report["joint_map"], **{f"retarget_{k}": float(report[k]) for k in SUMMARY_KEYS}}
+    attrs = {
+        "split_folder": _split(path, root), "joint_map": report["joint_map"], "retarget_reference": report["reference"],
+        **{f"retarget_{k}": float(report[k]) for k in SUMMARY_KEYS},
+    }  # fmt: skip
     yield PackItem(name, motion, attrs)
 
 

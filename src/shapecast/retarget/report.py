@@ -9,6 +9,12 @@
   horizontal speed in the source and the matching SMPL joint's in the converted body (cm/s). The
   converted body is the source scaled by the leg-length ratio, so its feet slide that much faster
   for the same motion: the target compares with the source speed times that ratio.
+- Body, per frame (what the gate, ``retarget.gate``, reads): the head's height above the lowest
+  foot joint as a fraction of the body's length from ankle to head along its bones (about 0.95
+  standing, less bent over: proportions of the two bodies do not enter), converted against
+  the source's; the trunk's line
+  (hip centre -> chest) of the converted body against the source's, and each one's inclination
+  from the vertical; the root path (the hip centre, horizontally) against the source's at SMPL size.
 - Ground: the lowest sole height over the clip (negative = below the floor y = 0) and the head's
   height above the floor, source and converted. SMPL's soles are the rest mesh's sole points,
   carried rigidly by the ankle (heel) and foot (toes) joints; the source rig has no mesh, so its
@@ -28,7 +34,8 @@ from shapecast.body.smpl import SMPL_JOINT_NAMES, SMPL_PARENTS
 from shapecast.data.motion import RigMotion
 from shapecast.geometry.rotations import rotvec_to_rotmat
 from shapecast.retarget.contact import FOOT_JOINTS, horizontal_speed_m_s, lowest_sole_m, planted_mask
-from shapecast.retarget.core import Retargeted
+from shapecast.retarget.core import Retargeted, Retargeter, chain_length_m
+from shapecast.retarget.reference import TRUNK_TOP
 
 __all__ = ["quality_report", "LIMB_JOINTS", "SUMMARY_KEYS", "TARGETS", "check_targets"]
 
@@ -41,7 +48,10 @@ LIMB_JOINTS = frozenset(
         "left_hand", "right_hand",
     )
 )  # fmt: skip
-SUMMARY_KEYS = ("limb_mean_deg", "limb_p99_deg", "torso_mean_deg", "torso_moving_deg", "skate_source_cm_s", "skate_converted_cm_s", "penetration_cm")
+SUMMARY_KEYS = (
+    "limb_mean_deg", "limb_p99_deg", "torso_mean_deg", "torso_moving_deg", "skate_source_cm_s", "skate_converted_cm_s", "penetration_cm",
+    "trunk_diff_deg", "head_height_diff", "root_path_cm",
+)  # fmt: skip
 TARGETS = "limbs mean <= 2 deg, p99 <= 5 deg; torso moving <= 10 deg; converted skating <= 1.2 x source + 1 cm/s; penetration <= 2 cm"
 _MIN_BONE_M = 1e-3
 
@@ -60,30 +70,86 @@ def fk_positions(rig: RigMotion, result: Retargeted) -> tuple[torch.Tensor, torc
     return src_p, smpl_g, smpl_p
 
 
+def _reference_pose(rig: RigMotion, result: Retargeted, src_p, smpl_g, smpl_p):
+    """Source joints, converted SMPL rotations and joints at the conversion's reference: the middle
+    reference frame of the clip, or the rig's rest pose converted with the same reference."""
+    if result.reference is None or result.reference.kind == "rest":
+        n = rig.skeleton.num_joints
+        rest = RigMotion(rig.skeleton, torch.eye(3, dtype=torch.float64).expand(1, n, 3, 3), torch.zeros(1, 3, dtype=torch.float64), rig.fps, rig.up_axis)
+        return fk_positions(rest, result.retargeter(rest, fit_ground=False, reference=result.reference))
+    t = [result.reference.middle_frame]
+    return src_p[t], smpl_g[t], smpl_p[t]
+
+
+def _trunk_line(p: torch.Tensor, idx: list[int | None]) -> torch.Tensor:
+    """(T, J, 3) joints -> (T, 3) hip centre -> chest (the first mapped of ``TRUNK_TOP``)."""
+    top = next(idx[SMPL_JOINT_NAMES.index(n)] for n in TRUNK_TOP if idx[SMPL_JOINT_NAMES.index(n)] is not None)
+    hips = [idx[SMPL_JOINT_NAMES.index(n)] for n in ("left_hip", "right_hip")]
+    return p[:, top] - p[:, hips].mean(1)
+
+
+def _head_heights(p: torch.Tensor, skeleton, idx: list[int]) -> torch.Tensor:
+    """(T, J, 3) joints -> (T,) the head's height above the lowest foot joint over the ankle -> head
+    length along the bones (both legs' mean)."""
+    feet = [idx[k] for k in FOOT_JOINTS if idx[k] is not None]
+    head = idx[SMPL_JOINT_NAMES.index("head")]
+    length = np.mean([chain_length_m(skeleton, idx[SMPL_JOINT_NAMES.index(a)], head) for a in ("left_ankle", "right_ankle")])
+    return (p[:, head, 1] - p[:, feet, 1].amin(-1)) / max(float(length), 1e-6)
+
+
+def body_figures(src_p: torch.Tensor, smpl_p: torch.Tensor, rt: Retargeter) -> dict:
+    """The converted body against the source's, per frame, as medians over the frames (see the
+    module docstring). src_p: (T, J, 3) source joints, smpl_p: (T, 24, 3) SMPL's, SMPL axes (Y up)."""
+    idx, scale = rt.idx, rt.scale
+    up = torch.tensor([0.0, 1.0, 0.0], dtype=src_p.dtype)
+    src_trunk, smpl_trunk = _trunk_line(src_p, idx), _trunk_line(smpl_p, list(range(24)))
+    trunk = _angles_deg(src_trunk, smpl_trunk)
+    head = SMPL_JOINT_NAMES.index("head")
+    out = {
+        "trunk_diff_deg": float(trunk.median()),
+        "trunk_diff_p90_deg": float(torch.quantile(trunk, 0.9)),
+        "trunk_inclination_source_deg": float(_angles_deg(src_trunk, up.expand_as(src_trunk)).median()),
+        "trunk_inclination_converted_deg": float(_angles_deg(smpl_trunk, up.expand_as(smpl_trunk)).median()),
+        "head_height_diff": math.nan,
+        "head_height_ratio": math.nan,
+    }
+    if idx[head] is not None:
+        smpl_idx = [k if idx[k] is not None else None for k in range(24)]
+        ratio = _head_heights(smpl_p, rt.smpl_skeleton, smpl_idx) / _head_heights(src_p, rt.source_skeleton, idx).clamp_min(1e-6)
+        out["head_height_ratio"] = float(ratio.median())
+        out["head_height_diff"] = float((ratio - 1).abs().median())
+    hips = [SMPL_JOINT_NAMES.index(n) for n in ("left_hip", "right_hip")]
+    path = scale * src_p[:, [idx[k] for k in hips]].mean(1) - smpl_p[:, hips].mean(1)
+    out["root_path_cm"] = 100 * float(path[:, [0, 2]].norm(dim=-1).max())
+    return out
+
+
 def quality_report(rig: RigMotion, result: Retargeted) -> dict:
     """The report of converting ``rig`` into ``result`` (both at the source frame rate).
 
-    Each bone also gets ``rest_deg``, its angle when the source stands in its rest pose: the part
-    of the error that is fixed rig geometry (e.g. a rig whose root sits below its hip joints)."""
+    Each bone also gets ``reference_deg``, its angle at the conversion's reference (a standing frame
+    of the clip, see ``retarget.reference``): the part of the error that is fixed rig geometry (e.g.
+    a rig whose root sits below its hip joints), and ``moving_deg``, how far the source bone turns
+    away from its place there, seen from the SMPL joint carrying it."""
     rt = result.retargeter
     motion = result.motion
     src_p, smpl_g, smpl_p = fk_positions(rig, result)
-    rest_rig = RigMotion(rig.skeleton, torch.eye(3, dtype=torch.float64).expand(1, rig.skeleton.num_joints, 3, 3), torch.zeros(1, 3, dtype=torch.float64), rig.fps, rig.up_axis)
-    rest_src_p, rest_smpl_g, rest_smpl_p = fk_positions(rest_rig, rt(rest_rig, fit_ground=False))
+    rest_src_p, rest_smpl_g, rest_smpl_p = _reference_pose(rig, result, src_p, smpl_g, smpl_p)
     idx = rt.idx
 
     bones, limb, torso, torso_moving = [], [], [], []
     for k, parent in enumerate(SMPL_PARENTS):
         if parent < 0 or idx[k] is None or idx[parent] is None:
             continue
-        if min(np.linalg.norm(rt.src_rest_m[idx[k]] - rt.src_rest_m[idx[parent]]), np.linalg.norm(rt.smpl_rest_m[k] - rt.smpl_rest_m[parent])) < _MIN_BONE_M:
+        ref = rest_src_p[0]
+        if min(float((ref[idx[k]] - ref[idx[parent]]).norm()), np.linalg.norm(rt.smpl_rest_m[k] - rt.smpl_rest_m[parent])) < _MIN_BONE_M:
             continue  # a zero-length bone in either rig has no direction
         src_bone = src_p[:, idx[k]] - src_p[:, idx[parent]]
         rest_src_bone = rest_src_p[0, idx[k]] - rest_src_p[0, idx[parent]]
         ang = _angles_deg(smpl_p[:, k] - smpl_p[:, parent], src_bone)
         rest = _angles_deg(rest_smpl_p[0, k] - rest_smpl_p[0, parent], rest_src_bone)
-        # The source bone's turn away from its rest place, seen from the SMPL joint carrying it: the
-        # motion the SMPL body does not follow (0 for a rigidly followed bone, whatever the rig's geometry).
+        # The source bone's turn away from its place at the reference, seen from the SMPL joint carrying
+        # it: the motion the SMPL body does not follow (0 for a rigidly followed bone, whatever the rig's geometry).
         moving = _angles_deg(
             (smpl_g[:, parent].transpose(-1, -2) @ src_bone[..., None])[..., 0], (rest_smpl_g[0, parent].T @ rest_src_bone).expand_as(src_bone)
         )
@@ -98,7 +164,7 @@ def quality_report(rig: RigMotion, result: Retargeted) -> dict:
                 "group": group,
                 "mean_deg": float(ang.mean()),
                 "p99_deg": float(torch.quantile(ang, 0.99)),
-                "rest_deg": float(rest),
+                "reference_deg": float(rest),
                 "moving_deg": float(moving.mean()),
             }
         )
@@ -133,6 +199,7 @@ def quality_report(rig: RigMotion, result: Retargeted) -> dict:
         "fps": rig.fps,
         "betas": "zero" if not np.any(motion.betas) else [float(b) for b in motion.betas],
         "leg_scale": rt.scale,
+        "reference": result.reference.describe() if result.reference is not None else "",
         "ground_offset_cm": 100 * result.ground_offset_m,
         "ground_lift_max_cm": 100 * float(result.lift_m.max()) if result.lift_m is not None else 0.0,
         "ground_lift_mean_cm": 100 * float(result.lift_m.mean()) if result.lift_m is not None else 0.0,
@@ -152,6 +219,7 @@ def quality_report(rig: RigMotion, result: Retargeted) -> dict:
         "penetration_cm": 100 * max(0.0, -float(smpl_lowest)),
         "head_height_source_m": head_src,
         "head_height_converted_m": float(smpl_p[:, head, 1].median()),
+        **body_figures(src_p, smpl_p, rt),
         "bones": bones,
     }
 

@@ -32,17 +32,16 @@ import numpy as np
 import torch
 
 from shapecast.body.skeletons import cmu_skeleton
-from shapecast.data.formats.cmu import CMU_ACKNOWLEDGEMENT, CMU_FPS, list_cmu_files, read_cmu_txt
+from shapecast.data.formats.cmu import CMU_ACKNOWLEDGEMENT, CMU_FPS, list_cmu_files, read_cmu_rig
 from shapecast.data.motion import RigMotion
 from shapecast.data.resample import resample
 from shapecast.data.store import StoreWriter
-from shapecast.errors import InputError
 from shapecast.progress import progress_bar
 from shapecast.retarget.core import Retargeter
 from shapecast.retarget.joint_map import builtin_map
 from shapecast.retarget.report import SUMMARY_KEYS, quality_report
 
-__all__ = ["build_sample", "draw_sample_sheet", "list_cmu_files", "list_extra_files", "cmu_rig_motion", "SAMPLE_FPS", "SAMPLE_ACTIONS", "SAMPLE_EXTRAS", "SOURCE_GROUPS"]
+__all__ = ["build_sample", "draw_sample_sheet", "list_cmu_files", "list_extra_files", "SAMPLE_FPS", "SAMPLE_ACTIONS", "SAMPLE_EXTRAS", "SOURCE_GROUPS"]
 
 SAMPLE_FPS = 25.0
 SAMPLE_ACTIONS = ("basketball", "basketball_signal", "directing_traffic", "jumping", "running", "salsa", "soccer", "walking", "washwindow")
@@ -54,19 +53,6 @@ SAMPLE_EXTRAS = (
     ("cmu-bvh/salsa/*.bvh", "salsa", "salsa"),
 )
 SOURCE_GROUPS = ("li2018", "asfamc", "bvh131", "salsa")
-
-
-def cmu_rig_motion(path: str | Path, drop_rest_frame: bool = True) -> tuple[RigMotion, dict]:
-    """One CMU text file -> (RigMotion on the CMU-38 skeleton in metres, info: split/action/...)."""
-    sm = read_cmu_txt(path)
-    start = 1 if drop_rest_frame and sm.meta.get("rest_first_frame") else 0
-    if sm.num_frames - start < 2:
-        raise InputError("clip has fewer than 2 frames", path)
-    rig = RigMotion(
-        cmu_skeleton(), sm.local_rotmats()[start:], sm.root_position_m()[start:], sm.fps, "y", str(path), {"joint_map": "cmu38"}
-    )
-    info = {"split": sm.meta["split"], "folder": sm.meta["folder"], "action": sm.action, "subaction": sm.subaction, "dropped_frames": start}
-    return rig, info
 
 
 def list_extra_files(data_root: str | Path) -> list[tuple[Path, str, str]]:
@@ -104,8 +90,8 @@ def build_sample(source: str | Path, output: str | Path, fps: float = SAMPLE_FPS
         "source_groups": ", ".join(SOURCE_GROUPS),
         "canonical_smpl": True,
         "source_fps": CMU_FPS,
-        "retarget": "canonical (shapecast.retarget.canonical): trunk from the rig's upright rest, spread along the spine; "
-        "limbs from joint positions, twist from the hinge axes",
+        "retarget": "canonical (shapecast.retarget.canonical): trunk from the rig's segments turned onto SMPL's at each clip's "
+        "standing frames (shapecast.retarget.reference), spread along the spine; limbs from joint positions, twist from the hinge axes",
         "retarget_map": "cmu38 (li2018); the shipped map that fits (others)",
         "retarget_betas": "zero (SMPL mean shape); root translation scaled by SMPL/source leg length",
         "retarget_leg_scale": retargeter.scale,
@@ -125,7 +111,8 @@ def build_sample(source: str | Path, output: str | Path, fps: float = SAMPLE_FPS
             motion = resample(result.motion.replace(action=action, source=str(rel)), fps)
             writer.add_motion(
                 name, motion, split=split, source_group=group, source_fps=rig.fps, source_root_jumps=root_jumps(rig),
-                joint_map=result.retargeter.joint_map.name, **more, **{f"retarget_{k}": float(report[k]) for k in SUMMARY_KEYS},
+                joint_map=result.retargeter.joint_map.name, retarget_reference=report["reference"], **more,
+                **{f"retarget_{k}": float(report[k]) for k in SUMMARY_KEYS},
             )  # fmt: skip
             for k in SUMMARY_KEYS:
                 quality[k].append(float(report[k]))
@@ -134,7 +121,8 @@ def build_sample(source: str | Path, output: str | Path, fps: float = SAMPLE_FPS
             bar.advance(task)
 
         for path in files:
-            rig, info = cmu_rig_motion(path)
+            rig = read_cmu_rig(path)
+            info = rig.meta
             add(
                 f"{info['split']}.{path.stem}", rig, retargeter(rig), info["split"], "li2018", path.relative_to(source.parent), info["action"],
                 subaction=info["subaction"], folder=info["folder"], dropped_frames=info["dropped_frames"],
@@ -160,7 +148,8 @@ def draw_sample_sheet(source: str | Path, path: str | Path, frames_per_clip: int
     retargeter = Retargeter(cmu_skeleton(), builtin_map("cmu38"))
     clips, seen = [], set()
     for p in list_cmu_files(source):
-        rig, info = cmu_rig_motion(p)
+        rig = read_cmu_rig(p)
+        info = rig.meta
         if info["action"] not in seen:
             seen.add(info["action"])
             clips.append((f"{info['split']}/{p.stem}", rig, retargeter(rig)))

@@ -1,36 +1,23 @@
-"""Read any mocap file shapecast can retarget into a ``RigMotion``: BVH, ASF/AMC, CMU text."""
+"""Read any mocap file shapecast can retarget into a ``RigMotion``: BVH, ASF/AMC, CMU text, through
+the one format registry (``shapecast.data.formats``), with a joint map's length unit."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from shapecast.data.motion import RigMotion
-from shapecast.errors import InputError
+from shapecast.retarget.joint_map import JointMap
 
-__all__ = ["read_rig", "RIG_SUFFIXES", "MOCAP_SUFFIXES"]
+__all__ = ["read_rig", "MOCAP_SUFFIXES"]
 
 MOCAP_SUFFIXES = (".bvh", ".amc")
 """The rig files of a mocap folder (``shapecast pack bvh``); CMU text packs as its own kind, ``cmu``."""
-RIG_SUFFIXES = (*MOCAP_SUFFIXES, ".txt")
 
 
-def read_rig(path: str | Path, asf: str | Path | None = None) -> RigMotion:
-    """A motion file -> RigMotion. ``.bvh``; ``.amc`` with its ``asf`` (default: the subject's
-    ``<subject>.asf`` beside it, or the only .asf there); ``.txt``: CMU exponential-map text."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError("file not found", path)
-    suffix = path.suffix.lower()
-    if suffix == ".bvh":
-        from shapecast.data.formats.bvh import read_bvh
+def read_rig(path: str | Path, joint_map: JointMap | None = None, asf: str | Path | None = None) -> RigMotion:
+    """A motion file -> RigMotion, its format found by content; lengths in ``joint_map``'s
+    ``length_unit_m`` where it gives one; ``asf``: the skeleton of an ``.amc`` take (default: the
+    subject's ``<subject>.asf`` beside it, or the only .asf there)."""
+    from shapecast.data.formats import read_rig as read
 
-        return read_bvh(path)
-    if suffix == ".amc":
-        from shapecast.data.formats.asfamc import find_asf, read_asf_amc
-
-        return read_asf_amc(asf if asf is not None else find_asf(path), path)
-    if suffix == ".txt":
-        from shapecast.retarget.sample import cmu_rig_motion
-
-        return cmu_rig_motion(path)[0]
-    raise InputError(f"cannot retarget {suffix or 'suffix-less'} files (known: {', '.join(RIG_SUFFIXES)})", path)
+    return read(path, unit_m=None if joint_map is None else joint_map.length_unit_m, asf=asf)

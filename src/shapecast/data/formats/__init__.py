@@ -4,11 +4,15 @@ Formats: AMASS / shapecast ``.npz`` (SMPL, SMPL-H, SMPL-X), the thesis HDF5 layo
 Human3.6M (99 values per line) and CMU Li et al. 2018 (117) exponential-map text, the results of
 the video estimators VIBE / PARE, 4D-Humans and WHAM (``formats.video_estimates``), and mocap rigs
 (BVH, ASF/AMC: ``RigMotion`` of ``formats.rig``, read by ``formats.bvh`` / ``formats.asfamc``).
+One registry (``_READERS``) serves them all; a reader that can give a mocap rig (BVH, ASF/AMC,
+CMU text) also has ``rig``, which takes the length unit (a joint map's ``length_unit_m``).
 
 - ``detect_format(path) -> str``
-- ``read_any(path, sequence=None) -> Motion | SkeletonMotion``: one motion; for files holding many
-  sequences (thesis HDF5, packed store) name the ``sequence`` (or the file must hold exactly one).
+- ``read_any(path, sequence=None) -> Motion | SkeletonMotion | RigMotion``: one motion; for files
+  holding many sequences (thesis HDF5, packed store) name the ``sequence`` (or the file must hold
+  exactly one).
 - ``read_motion(path)``: the same, but only SMPL motion (used by ``Motion.load``).
+- ``read_rig(path, unit_m=None, asf=None) -> RigMotion``: a mocap file as a rig, for retargeting.
 - ``iter_sequences(path) -> (name, motion, attrs)`` over every sequence of any file.
 """
 
@@ -20,11 +24,11 @@ from typing import Callable, Iterator
 
 from shapecast.data.formats._text import first_line_width
 from shapecast.data.formats.amass import read_amass_npz
-from shapecast.data.formats.cmu import read_cmu_txt
+from shapecast.data.formats.cmu import read_cmu_rig, read_cmu_txt
 from shapecast.data.formats.h36m import read_h36m_txt
 from shapecast.data.formats.thesis import iter_thesis_h5
 from shapecast.data.formats.video_estimates import is_video_estimate, read_video_estimate
-from shapecast.data.motion import Motion, MotionBase, SkeletonMotion
+from shapecast.data.motion import Motion, MotionBase, RigMotion, SkeletonMotion
 from shapecast.errors import InputError
 
 __all__ = [
@@ -32,6 +36,7 @@ __all__ = [
     "detect_format",
     "read_any",
     "read_motion",
+    "read_rig",
     "iter_sequences",
     "read_amass_npz",
     "read_h36m_txt",
@@ -47,12 +52,15 @@ _ZIP_MAGIC = b"PK\x03\x04"
 @dataclass(frozen=True)
 class Reader:
     """A file format: ``sniff(path, head)`` says whether ``path`` (first 512 bytes ``head``) is one;
-    ``read(path)`` returns one motion; ``iterate(path)`` (optional) yields (name, motion, attrs)."""
+    ``read(path)`` returns one motion; ``iterate(path)`` (optional) yields (name, motion, attrs);
+    ``rig(path, unit_m, asf)`` (mocap formats) the file as a rig, lengths in ``unit_m`` metres per
+    file unit (None: the file's or a guess), an ASF/AMC take with the skeleton ``asf`` (None: beside it)."""
 
     name: str
     sniff: Callable[[Path, bytes], bool]
     read: Callable[[Path], AnyMotion] | None = None
     iterate: Callable[[Path], Iterator[tuple[str, AnyMotion, dict]]] | None = None
+    rig: Callable[[Path, float | None, Path | None], RigMotion] | None = None
 
 
 def _hdf5_kind(path: Path) -> str | None:
@@ -74,16 +82,20 @@ def _is_video_estimate(path: Path, head: bytes) -> bool:
     return suffix_or_zip and is_video_estimate(path)
 
 
-def _read_bvh(path: Path):
+def _bvh_rig(path: Path, unit_m: float | None = None, asf: Path | None = None) -> RigMotion:
     from shapecast.data.formats.bvh import read_bvh
 
-    return read_bvh(path)
+    return read_bvh(path, unit_m=unit_m)
 
 
-def _read_amc(path: Path):
+def _amc_rig(path: Path, unit_m: float | None = None, asf: Path | None = None) -> RigMotion:
     from shapecast.data.formats.asfamc import find_asf, read_asf_amc
 
-    return read_asf_amc(find_asf(path), path)
+    return read_asf_amc(asf if asf is not None else find_asf(path), path, unit_m=unit_m)
+
+
+def _cmu_rig(path: Path, unit_m: float | None = None, asf: Path | None = None) -> RigMotion:
+    return read_cmu_rig(path, unit_m=unit_m)
 
 
 def _is_amc(path: Path, head: bytes) -> bool:
@@ -116,10 +128,10 @@ _READERS: tuple[Reader, ...] = (
     ),
     Reader("video-estimate", _is_video_estimate, read=read_video_estimate),
     Reader("amass", lambda p, h: h.startswith(_ZIP_MAGIC), read=read_amass_npz),
-    Reader("bvh", lambda p, h: h.lstrip().upper().startswith(b"HIERARCHY"), read=_read_bvh),
-    Reader("asf-amc", _is_amc, read=_read_amc),
+    Reader("bvh", lambda p, h: h.lstrip().upper().startswith(b"HIERARCHY"), read=_bvh_rig, rig=_bvh_rig),
+    Reader("asf-amc", _is_amc, read=_amc_rig, rig=_amc_rig),
     Reader("h36m", lambda p, h: first_line_width(p) == 99, read=read_h36m_txt),
-    Reader("cmu", lambda p, h: first_line_width(p) == 117, read=read_cmu_txt),
+    Reader("cmu", lambda p, h: first_line_width(p) == 117, read=read_cmu_txt, rig=_cmu_rig),
 )
 
 
@@ -192,6 +204,23 @@ def read_any(path: str | Path, sequence: str | None = None) -> AnyMotion:
     if len(found) == 1:
         return first
     raise InputError(f"{reader.name} file holds several sequences; name one (e.g. {found[0]!r})", path)
+
+
+def rig_format(path: str | Path) -> str | None:
+    """The name of ``path``'s format if it is a mocap rig's (bvh, asf-amc, cmu), else None."""
+    _, reader = _find_reader(path)
+    return reader.name if reader.rig is not None else None
+
+
+def read_rig(path: str | Path, unit_m: float | None = None, asf: str | Path | None = None) -> RigMotion:
+    """A mocap file (BVH, ASF/AMC, CMU text: found by content) as a ``RigMotion`` in metres;
+    ``unit_m``: metres per file length unit (a joint map's ``length_unit_m``; None: the file's own
+    or, for BVH, a guess); ``asf``: the skeleton of an AMC take (None: the subject's beside it)."""
+    path, reader = _find_reader(path)
+    if reader.rig is None:
+        rigs = ", ".join(r.name for r in _READERS if r.rig is not None)
+        raise InputError(f"a {reader.name} file is not motion capture of a rig (retargeting reads {rigs})", path)
+    return reader.rig(path, unit_m, None if asf is None else Path(asf))
 
 
 def read_motion(path: str | Path, sequence: str | None = None) -> Motion:

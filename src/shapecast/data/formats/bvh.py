@@ -6,17 +6,21 @@
   R = Rz @ Ry @ Rx (degrees), any subset and order allowed; joints without rotation channels
   keep the identity. Position channels of the root give the root translation (added to its
   OFFSET). Other joints' position channels (MotionBuilder-style files write six channels on every
-  joint) give the bone's translation in place of its OFFSET, an axis without a channel keeping the
-  OFFSET's value: constant ones (within 1e-4 of the rig's size) are that bone's offset; ones that
-  change (bone stretching, which a skeleton cannot represent) warn, naming the joints and how far
-  they stretch, and the bone takes its mean translation over the frames.
+  joint) give the joint's offset from its parent at every frame, an axis without a channel keeping
+  the OFFSET's value. Where they change over the frames they are kept per frame
+  (``RigMotion.joint_offsets_m``; the skeleton takes their means), so forward kinematics is the
+  file's: root motion carried by the child of a static root (a placeholder ``joint_Root`` at the
+  origin whose ``Hips`` translate), root motion split between the two, and bones that truly
+  stretch. Only the last warn: a joint below a rotating joint whose offset changes length.
 - MOTION: ``Frames:``, ``Frame Time:`` (fps = 1 / frame time, rounded to an integer when the
   file's few printed digits are all that keeps it from one), one line of numbers per frame.
-- BVH has no length unit: ``unit_m`` (metres per file unit) is given, or guessed from the rest
-  skeleton's height (m, cm, mm, inches or CMU ASF units, 0.05644 m); ``meta["file_unit_m"]`` and
-  ``meta["unit_guessed"]`` record which. The height is the rest skeleton's largest extent, whatever
-  its up axis; the up axis is taken to be +Y (the BVH convention) unless a joint map says otherwise
-  (an inferred map reads it off the rest pose, ``shapecast.retarget.infer_map``).
+- BVH has no length unit: ``unit_m`` (metres per file unit; a joint map's ``length_unit_m``) is
+  given, or guessed from the body's height (m, cm, mm, inches or CMU ASF units, 0.05644 m);
+  ``meta["file_unit_m"]`` and ``meta["unit_guessed"]`` record which. The height is the animated
+  body's largest extent (median over frames), whatever its up axis and rest pose, without joints far
+  from the body (a static placeholder root the take walks away from); the up axis is taken to be +Y
+  (the BVH convention) unless a joint map says otherwise (an inferred map reads it off the motion,
+  ``shapecast.retarget.infer_map``).
 Line endings LF or CRLF.
 """
 
@@ -134,9 +138,41 @@ def guess_length_unit_m(height_units: float) -> float | None:
     return fits[0] if fits else None
 
 
-def _extent(skeleton: Skeleton) -> float:
-    """The rest skeleton's largest extent along an axis (its height, whichever axis is up)."""
-    return float(np.ptp(skeleton.rest_positions_m(), axis=0).max())
+_HEIGHT_FRAMES = 16
+_FAR = 3.0  # a joint farther from the body's median joint than this many times the 90th percentile distance is not body
+
+
+def body_joints(parents: tuple[int, ...]) -> list[int]:
+    """The joints of the body: the subtree of the first joint with several children, below a chain of
+    single-child placeholders (``Armature`` > ``joint_Root`` > ``Hips``: Hips and below)."""
+    children: list[list[int]] = [[] for _ in parents]
+    for j, p in enumerate(parents):
+        if p >= 0:
+            children[p].append(j)
+    top = parents.index(-1)
+    while len(children[top]) == 1:
+        top = children[top][0]
+    out, todo = [], [top]
+    while todo:
+        j = todo.pop()
+        out.append(j)
+        todo.extend(children[j])
+    return sorted(out)
+
+
+def body_height_units(positions: torch.Tensor, parents: tuple[int, ...]) -> float:
+    """(T, J, 3) joint positions -> the body's height in their unit: the largest extent along an
+    axis of its joints (``body_joints``) that lie near the others (a joint farther from the median
+    joint than ``_FAR`` times the 90th percentile distance, e.g. a static root the take walks away
+    from, is left out), median over up to ``_HEIGHT_FRAMES`` frames spread over the clip."""
+    t = np.unique(np.linspace(0, positions.shape[0] - 1, _HEIGHT_FRAMES).round().astype(int))
+    frames = positions[t][:, body_joints(parents)].numpy()
+    heights = []
+    for p in frames:
+        d = np.linalg.norm(p - np.median(p, axis=0), axis=1)
+        near = p[d <= _FAR * max(float(np.quantile(d, 0.9)), 1e-12)]
+        heights.append(float(np.ptp(near, axis=0).max()))
+    return float(np.median(heights))
 
 
 def _fps(frame_time: float, path) -> float:
@@ -179,46 +215,77 @@ def read_bvh(path: str | Path, unit_m: float | None = None) -> RigMotion:
 
     offsets = np.stack([j.offset for j in joints])
     names, parents = tuple(j.name for j in joints), tuple(j.parent for j in joints)
-    size = _extent(Skeleton(path.stem, names, parents, offsets))
     rot = torch.eye(3, dtype=torch.float64).repeat(frames, len(joints), 1, 1)
     root_pos = torch.zeros(frames, 3, dtype=torch.float64)
-    stretching: list[str] = []
+    per_frame = np.tile(offsets, (frames, 1, 1))  # (T, J, 3) each joint's offset at every frame
+    animated_offsets, turning = [], np.zeros(len(joints), bool)
     col = 0
     for ji, j in enumerate(joints):
         lower = [c.lower() for c in j.channels]
         cols = {c: col + k for k, c in enumerate(lower)}
         rot_axes = "".join(c[0] for c in lower if c.endswith("rotation"))
         if rot_axes:
-            rot[:, ji] = euler_rotmats_deg(rot_axes, torch.as_tensor(data[:, [cols[f"{a}rotation"] for a in rot_axes]]))
+            angles = data[:, [cols[f"{a}rotation"] for a in rot_axes]]
+            rot[:, ji] = euler_rotmats_deg(rot_axes, torch.as_tensor(angles))
+            turning[ji] = bool(np.ptp(angles, axis=0).max() > 1e-6)
         pos_axes = [a for a in "xyz" if f"{a}position" in cols]
         if pos_axes:
-            pos = np.zeros((frames, 3)) if j.parent < 0 else np.tile(offsets[ji], (frames, 1))
+            pos = np.zeros((frames, 3)) if j.parent < 0 else per_frame[:, ji].copy()
             for a in pos_axes:
                 pos[:, "xyz".index(a)] = data[:, cols[f"{a}position"]]
             if j.parent < 0:
                 root_pos = torch.as_tensor(pos)
-            else:  # the bone's translation, in place of its OFFSET
+            else:
+                per_frame[:, ji] = pos
                 offsets[ji] = pos.mean(axis=0)
-                spread = float(np.linalg.norm(pos - offsets[ji], axis=1).max())
-                if spread > 1e-4 * size:
-                    stretching.append(f"{j.name} ({spread:.3g})")
+                if np.abs(pos - offsets[ji]).max() > 0:
+                    animated_offsets.append(ji)
         col += len(j.channels)
-    if stretching:
-        warnings.warn(
-            f"{path.name}: per-frame translation channels stretch the bones of {', '.join(stretching)} (largest change from the mean, "
-            "file units); a skeleton cannot stretch: each of these bones takes its mean translation",
-            stacklevel=2,
-        )
 
-    skeleton_units = Skeleton(path.stem, names, parents, offsets)
+    joint_offsets = None
+    if animated_offsets:
+        joint_offsets = torch.as_tensor(per_frame)
+        _, positions = Skeleton(path.stem, names, parents, offsets).forward(rot, root_pos, joint_offsets)
+        scale = body_height_units(positions, parents)
+        moved = [ji for ji in animated_offsets if np.abs(per_frame[:, ji] - offsets[ji]).max() > 1e-6 * scale]
+        if not moved:  # constant up to the printed digits: simply the bones' offsets
+            joint_offsets = None
+        else:
+            _warn_stretching(path, joints, per_frame, moved, turning, scale)
+    else:
+        _, positions = Skeleton(path.stem, names, parents, offsets).forward(rot, root_pos)
+
     guessed = unit_m is None
     if guessed:
-        height = _extent(skeleton_units)
+        height = body_height_units(positions, parents)
         unit_m = guess_length_unit_m(height)
         if unit_m is None:
-            raise InputError(f"cannot tell this BVH's length unit from its rest height ({height:.3g} units); give the unit (map length_unit_m)", path)
+            raise InputError(f"cannot tell this BVH's length unit from its body's height ({height:.3g} units); give the unit (map length_unit_m)", path)
     if not unit_m > 0:
         raise InputError(f"length unit must be > 0, got {unit_m}", path)
-    skeleton = Skeleton(path.stem, skeleton_units.joint_names, skeleton_units.parents, offsets * unit_m, {"format": "bvh"})
+    skeleton = Skeleton(path.stem, names, parents, offsets * unit_m, {"format": "bvh"})
     meta = {"file_unit_m": unit_m, "unit_guessed": guessed, "frame_time_s": frame_time, "channels": {j.name: j.channels for j in joints}}
-    return RigMotion(skeleton, rot, root_pos * unit_m, fps, "y", str(path), meta)
+    return RigMotion(
+        skeleton, rot, root_pos * unit_m, fps, "y", str(path), meta, joint_offsets_m=None if joint_offsets is None else joint_offsets * unit_m
+    )
+
+
+def _warn_stretching(path: Path, joints: list[BvhJoint], per_frame: np.ndarray, moved: list[int], turning: np.ndarray, scale: float) -> None:
+    """Warn about the joints whose animated offset changes length below a rotating joint: bones that
+    stretch. An offset animated below static joints only (a placeholder root's child carrying the
+    root motion) is the body's path, not a bone."""
+    stretching = []
+    for ji in moved:
+        above, p = [], joints[ji].parent
+        while p >= 0:
+            above.append(p)
+            p = joints[p].parent
+        length = np.linalg.norm(per_frame[:, ji], axis=1)
+        if turning[above].any() and np.ptp(length) > 1e-4 * scale:
+            stretching.append(f"{joints[ji].name} ({np.ptp(length):.3g})")
+    if stretching:
+        warnings.warn(
+            f"{path.name}: per-frame translation channels stretch the bones of {', '.join(stretching)} (range of the bone length, "
+            "file units); the joints are placed as the file says",
+            stacklevel=3,
+        )

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from shapecast.data.formats._text import read_float_table
-from shapecast.data.motion import SkeletonMotion
+from shapecast.data.motion import RigMotion, SkeletonMotion
 from shapecast.errors import InputError
 
 CMU_FPS = 120.0
@@ -69,3 +69,23 @@ def read_cmu_txt(path: str | Path, fps: float = CMU_FPS) -> SkeletonMotion:
     data = read_float_table(path, 117)
     meta = {"split": split, "folder": Path(path).parent.name, "rest_first_frame": _rest_first_frame(data)}
     return SkeletonMotion(data, "cmu117", fps, action=action, subaction=sub, source=str(path), meta=meta)
+
+
+def read_cmu_rig(path: str | Path, drop_rest_frame: bool = True, unit_m: float | None = None) -> RigMotion:
+    """One CMU exponential-map file as a rig: the CMU-38 skeleton in metres (``unit_m``: metres per
+    file unit, default the ASF unit) with its local rotations; the first line dropped where it is
+    the rest placeholder. ``meta``: split, folder, action, subaction, dropped_frames, joint_map."""
+    from shapecast.body.skeletons import CMU_UNIT_M, cmu_skeleton
+
+    sm = read_cmu_txt(path)
+    start = 1 if drop_rest_frame and sm.meta.get("rest_first_frame") else 0
+    if sm.num_frames - start < 2:
+        raise InputError("clip has fewer than 2 frames", path)
+    skeleton = cmu_skeleton()
+    factor = 1.0 if unit_m is None else unit_m / CMU_UNIT_M
+    meta = {
+        "split": sm.meta["split"], "folder": sm.meta["folder"], "action": sm.action, "subaction": sm.subaction, "dropped_frames": start,
+        "joint_map": "cmu38", "file_unit_m": CMU_UNIT_M,
+    }  # fmt: skip
+    rig = RigMotion(skeleton, sm.local_rotmats()[start:], sm.root_position_m()[start:], sm.fps, "y", str(path), meta)
+    return rig if factor == 1.0 else rig.rescaled(factor)

@@ -1,8 +1,11 @@
 name: smpl24
 description: >-
   SMPL-24 under its own joint names (pelvis, left_hip, ..., right_hand), as `shapecast export`
-  writes BVH: every SMPL joint takes the rig joint of its name.
+  writes BVH: every SMPL joint takes the rig joint of its name. Its rest pose is SMPL's own
+  T-pose, the reference of canonical SMPL: the trunk's reference is the rest pose, so an exported
+  motion converts back to itself.
 up: y
+reference: rest
 joints:
   pelvis: pelvis
   left_hip: left_hip
