@@ -27,6 +27,7 @@ import torch
 from rich.console import Console
 from rich.table import Table
 
+from shapecast.data.representation import REPRESENTATIONS
 from shapecast.models import available_models, build_model
 from shapecast.training.config import load_config
 
@@ -35,16 +36,21 @@ TARGETS_MS = {"dct_mlp": 2.0, "martinez": 15.0}
 ONNX_TARGETS_MS = {"dct_mlp": 0.5}
 
 
+def layout(dim: int) -> dict:
+    """input_dim and the (first) representation of that many values per frame (the physics floor's geometry)."""
+    return {"input_dim": dim, "representation": next(r.name for r in REPRESENTATIONS.values() if r.dim == dim)}
+
+
 def settings_for(name: str, configs: Path, dim: int) -> tuple[dict, int, int]:
     """Model settings, past and future frames from ``configs/<name>.yaml`` (or the defaults)."""
     path = next((p for p in sorted(configs.glob("*.yaml")) if load_config(p).model["name"] == name), None)
     if path is None:
-        return {"input_dim": dim}, 50, 25
+        return layout(dim), 50, 25
     cfg = load_config(path)
     s = {k: v for k, v in cfg.model.items() if k != "name"}
-    if "future_frames" in build_model(name, input_dim=dim).config.to_dict() and "future_frames" not in s:
+    if "future_frames" in build_model(name, **layout(dim)).config.to_dict() and "future_frames" not in s:
         s["future_frames"] = cfg.data.future_frames
-    return {**s, "input_dim": dim, "past_frames": cfg.data.past_frames}, cfg.data.past_frames, cfg.data.future_frames
+    return {**s, **layout(dim), "past_frames": cfg.data.past_frames}, cfg.data.past_frames, cfg.data.future_frames
 
 
 def _sync(device: torch.device) -> None:
@@ -101,7 +107,6 @@ def onnx_infer_ms(name: str, settings: dict, dim: int, threads: int, repeats: in
     ONNX export covers the deterministic ones)."""
     import onnxruntime as ort
 
-    from shapecast.data.representation import REPRESENTATIONS, get_representation
     from shapecast.tasks.onnx_export import export_predictor
     from shapecast.training.predictor import Predictor
 
@@ -109,8 +114,7 @@ def onnx_infer_ms(name: str, settings: dict, dim: int, threads: int, repeats: in
     model = build_model(name, **settings)
     if getattr(model, "stochastic", False):
         return None
-    rep = next(n for n in REPRESENTATIONS if get_representation(n).dim == dim)  # the layout only names the metadata
-    predictor = Predictor(model, torch.zeros(dim), torch.ones(dim), rep, device="cpu", range_check=False)
+    predictor = Predictor(model, torch.zeros(dim), torch.ones(dim), layout(dim)["representation"], device="cpu", range_check=False)
     options = ort.SessionOptions()
     options.intra_op_num_threads = threads
     with tempfile.TemporaryDirectory() as tmp:
@@ -168,7 +172,7 @@ def main() -> None:
         table = Table(title=f"training step at batch 256 on {device} ({where}); D={args.dim}, sizes from {args.configs.name}")
         for col in ("model", "variant", "wall s/step", "CPU s/step", "first step s", "target"):
             table.add_column(col, justify="left" if col in ("model", "variant") else "right")
-        for name in args.models or [n for n in available_models() if build_model(n, input_dim=args.dim).trainable]:
+        for name in args.models or [n for n in available_models() if build_model(n, **layout(args.dim)).trainable]:
             settings, past, future = settings_for(name, args.configs, args.dim)
             for variant, wall, cpu, setup in step_variants(name, settings, past, future, args.dim, device, max(3, args.repeats // 4)):
                 target = "<= 0.25 s " + ("ok" if wall <= 0.25 else "MISSED") if name == "dct_mlp" and args.dim == 99 else ""

@@ -14,6 +14,7 @@ from shapecast.models.dct_mlp import dct_matrix, grouped_l2
 TINY = {
     "zero_velocity": {},
     "constant_velocity": {},
+    "damped_velocity": {},
     "martinez": dict(hidden_size=32),
     "simple_residual": dict(hidden_size=32, num_layers=1, future_frames=4),
     "srivastava": dict(hidden_size=32, num_layers=1, future_frames=4),
@@ -24,7 +25,8 @@ TINY = {
     "sampler": dict(hidden=32, encoder_blocks=1, decoder_blocks=1, past_coefficients=4, dct_coefficients=4, future_frames=4, latent_dim=4,
                     train_samples=3, diversity_weight=0.0),
 }
-TRAINABLE = [n for n in TINY if n not in ("zero_velocity", "constant_velocity")]
+TRAINABLE = [n for n in TINY if n not in ("zero_velocity", "constant_velocity", "damped_velocity")]
+REPRESENTATION = {72: "smpl72", 99: "h36m99", 117: "cmu117"}
 
 
 def test_every_registered_model_is_covered():
@@ -36,7 +38,7 @@ def test_every_registered_model_is_covered():
 @pytest.mark.parametrize("frames", [1, 4, 11])
 def test_output_shape_any_representation_and_horizon(name, dim, frames):
     torch.manual_seed(0)
-    model = build_model(name, input_dim=dim, past_frames=8, **TINY[name])
+    model = build_model(name, input_dim=dim, past_frames=8, representation=REPRESENTATION[dim], **TINY[name])
     past = torch.randn(3, 10, dim)  # longer than past_frames: the model crops
     out = model(past, frames)
     assert out.shape == (3, frames, dim)

@@ -57,6 +57,29 @@ def small_dct(tmp_path_factory):
     return p, path
 
 
+def test_the_physics_floor_and_its_fallback_match_torch(tmp_path):
+    """A model on the physics floor (its extrapolation on SO(3) inside the rollout) with the range
+    check, whose blend then goes towards the damped extrapolation: far out-of-range random poses
+    blend all the way, real ones not at all."""
+    torch.manual_seed(0)
+    p = Predictor.from_model("dct_mlp", "smpl72", physics_floor=True, range_check=True, **SMALL["dct_mlp"])
+    p.model.floor.set_steps(torch.linspace(0.9, -0.2, 25)[:, None].expand(25, 24))
+    path = tmp_path / "floor.onnx"
+    report = export_predictor(p, path, frames=FRAMES, progress=False)
+    assert report.max_abs_diff <= TOL
+    f = OnnxForecaster(path)
+    assert f.session.get_outputs()[2].name == "fallback_weight"
+    rand = (0.6 * torch.randn(3, p.past_frames, 72, generator=torch.Generator().manual_seed(5))).numpy()
+    for x, blended in ((rand, True), (_real_windows(p.past_frames), False)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            got, want = f.predict(x), p.predict_features(x, FRAMES)
+        np.testing.assert_allclose(got, want, rtol=0, atol=TOL)
+        np.testing.assert_allclose(f.last_range_check.weight, p.last_range_check.weight, rtol=0, atol=TOL)
+        assert (f.last_range_check.weight >= 1).all() if blended else (f.last_range_check.weight == 0).all()
+        assert f.last_range_check.fallback == "the damped extrapolation"
+
+
 @pytest.mark.parametrize("name", available_models())
 def test_every_registered_model_matches_torch(name, tmp_path):
     p = _untrained(name)

@@ -141,6 +141,7 @@ def test_config_file_overrides_and_errors(tmp_path):
 
 
 def test_shipped_configs_are_valid():
+    from shapecast.data.representation import get_representation
     from shapecast.models import build_model
     from shapecast.training.trainer import _resolve_model
 
@@ -148,8 +149,8 @@ def test_shipped_configs_are_valid():
     assert len(paths) >= 13
     for path in paths:
         cfg = load_config(path)
-        dim = 99 if path.parent.name == "h36m" else 72
-        resolved = _resolve_model(cfg, dim, 15 if cfg.data.use_actions else 0)
+        rep = get_representation({"h36m": "h36m99", "cmu": "cmu117"}.get(path.parent.name, "smpl72"))
+        resolved = _resolve_model(cfg, rep.dim, 15 if cfg.data.use_actions else 0, rep.name)
         model = build_model(resolved.pop("name"), resolved)  # every model setting is known and valid
         assert model.config.past_frames == cfg.data.past_frames and cfg.optim.iterations > 0, path
     thesis = load_config(REPO / "configs/thesis/srivastava.yaml")

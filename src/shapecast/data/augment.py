@@ -15,24 +15,31 @@ root-yaw canonicalisation, plus ``Augmentation``, the training-time settings tha
   that one frame's root heading (the root's forward +Z direction projected on the ground) is zero.
   smpl72 only: its world is Y up, facing +Z (``data.motion``). The h36m99 / cmu117 files' world
   axes are not pinned down in this project, and their translation columns would have to turn too.
+- ``capture_rate_positions``: where the frames of a motion captured at another rate, then
+  resampled to the store's (as ``Predictor`` resamples a 30 or 10 fps source), come from.
+- ``rotation_noise``: each joint of each frame turned by its own small random rotation.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
 import torch
 
 from shapecast.data.representation import Representation, get_representation
-from shapecast.geometry.rotations import rotmat_to_rotvec, rotvec_slerp, rotvec_to_rotmat
+from shapecast.geometry.rotations import quat_product, quat_to_rotvec, rotmat_to_rotvec, rotvec_nearest, rotvec_slerp, rotvec_to_quat, rotvec_to_rotmat
 
 __all__ = [
     "Augmentation",
     "mirror_columns",
     "mirror_features",
     "sample_frames",
+    "blend_frames",
     "change_speed",
+    "capture_rate_positions",
+    "rotation_noise",
     "heading",
     "rotate_yaw",
     "canonical_yaw",
@@ -45,17 +52,37 @@ class Augmentation:
 
     time_reversal: flip half the windows in time (siMLPe); mirror: probability of the left/right
     mirror image; speed: (slowest, fastest) playback factor, drawn log-uniformly (as likely
-    slower as faster), or None."""
+    slower as faster), or None. betas_spread: each window's body shape (SMPL betas, so its bone
+    lengths) drawn around its sequence's, a normal of this std per coefficient (SMPL's shape space
+    has unit variance across people). rates: capture rates (fps), one drawn per window: the
+    window is the motion as captured at that rate and resampled to the store's
+    (``capture_rate_positions``; a rate at or above the store's leaves it as it is), or None.
+    observed_noise_deg: RMS angle of an independent random rotation on every joint of every
+    observed frame (``rotation_noise``; the supervised frames stay clean)."""
 
     time_reversal: bool = False
     mirror: float = 0.0
     speed: tuple[float, float] | None = None
+    betas_spread: float = 0.0
+    rates: tuple[float, ...] | None = None
+    observed_noise_deg: float = 0.0
 
     def __post_init__(self):
         if not 0.0 <= self.mirror <= 1.0:
             raise ValueError(f"mirror is a probability in [0, 1], got {self.mirror}")
         if self.speed is not None and not (len(self.speed) == 2 and 0 < self.speed[0] <= self.speed[1]):
             raise ValueError(f"speed must be [slowest, fastest] with 0 < slowest <= fastest, got {self.speed}")
+        if not self.betas_spread >= 0:
+            raise ValueError(f"betas_spread must be >= 0, got {self.betas_spread}")
+        if self.rates is not None and not (len(self.rates) >= 1 and all(r > 0 for r in self.rates)):
+            raise ValueError(f"rates must be a list of frame rates > 0, got {list(self.rates)}")
+        if not self.observed_noise_deg >= 0:
+            raise ValueError(f"observed_noise_deg must be >= 0, got {self.observed_noise_deg}")
+
+    @property
+    def in_rotation_space(self) -> bool:
+        """The options that act on the raw frames (not on normalised ones)."""
+        return self.mirror > 0 or self.speed is not None or self.rates is not None or self.observed_noise_deg > 0
 
 
 # --- mirroring ----------------------------------------------------------------------------------
@@ -121,15 +148,19 @@ def sample_frames(table: torch.Tensor, positions: torch.Tensor, rep: Representat
     whole positions are copied exactly."""
     lower = positions.floor().long().clamp(0, table.shape[0] - 1)
     upper = (lower + 1).clamp(max=table.shape[0] - 1)
-    weight = (positions - lower).to(table.dtype)
-    a, b = table[lower], table[upper]
+    return blend_frames(table[lower], table[upper], (positions - lower).to(table.dtype), rep)
+
+
+def blend_frames(a: torch.Tensor, b: torch.Tensor, weight: torch.Tensor, rep: Representation) -> torch.Tensor:
+    """a, b (..., D) frames, weight (...) in [0, 1] -> (..., D): rotation columns by slerp from a
+    to b, the rest linearly; where the weight is 0, a exactly."""
     out = a + weight[..., None] * (b - a)
     if not rep.rotation_dims:  # joint positions: linear is all
         return torch.where((weight == 0)[..., None], a, out)
     rot = slice(rep.rotation_start, rep.rotation_start + 3 * rep.num_joints)
-    shape = (*positions.shape, rep.num_joints, 3)
+    shape = (*weight.shape, rep.num_joints, 3)
     slerped = rotvec_slerp(a[..., rot].reshape(shape), b[..., rot].reshape(shape), weight[..., None].expand(shape[:-1]))
-    out[..., rot] = slerped.reshape(*positions.shape, -1)
+    out[..., rot] = slerped.reshape(*weight.shape, -1)
     return torch.where((weight == 0)[..., None], a, out)
 
 
@@ -147,6 +178,32 @@ def change_speed(features: torch.Tensor, factor: torch.Tensor | float, frames: i
     first = torch.arange(batch.numel(), device=features.device).reshape(batch) * t  # each sequence's first row
     positions = first[..., None] + factor[..., None] * torch.arange(frames, device=features.device)
     return sample_frames(features.reshape(-1, rep.dim), positions, rep)
+
+
+# --- capture rate -------------------------------------------------------------------------------
+def capture_rate_positions(positions: torch.Tensor, rate: torch.Tensor, fps: float, phase: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Where the frames of a motion captured at ``rate`` and resampled to ``fps`` come from.
+
+    positions (B, F) fractional frames (at ``fps``) of a window; rate (B,) capture rates (fps),
+    phase (B,) in [0, 1): the capture's first frame, in capture frames after the sequence's start
+    -> (first (B, F), second (B, F) the positions at ``fps`` of the two captured frames around each
+    frame, weight (B, F) of the second): resampling interpolates between the captured frames, each
+    of which samples the motion at its own time. The positions are not clipped to the sequence."""
+    scale = (rate.double() / fps)[:, None]  # capture frames per store frame
+    q = positions.double() * scale - phase.double()[:, None]
+    lower = q.floor()
+    return (lower + phase[:, None]) / scale, (lower + 1 + phase[:, None]) / scale, q - lower
+
+
+# --- noise --------------------------------------------------------------------------------------
+def rotation_noise(rotvecs: torch.Tensor, rms_deg: float, gen: torch.Generator | None = None) -> torch.Tensor:
+    """rotvecs (..., 3) -> each rotation R turned to R exp(e), e ~ N(0, s^2 I) with 3 s^2 = rms^2
+    (the RMS angle of the turns ``rms_deg`` degrees), drawn from ``gen``; written in the chart of
+    the input (``rotvec_nearest``)."""
+    sigma = math.radians(rms_deg) / math.sqrt(3.0)
+    e = torch.randn(rotvecs.shape, generator=gen, device=rotvecs.device, dtype=rotvecs.dtype) * sigma
+    turned = quat_to_rotvec(quat_product(rotvec_to_quat(rotvecs), rotvec_to_quat(e)))
+    return rotvec_nearest(turned, rotvecs)
 
 
 # --- heading ------------------------------------------------------------------------------------

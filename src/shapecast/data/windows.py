@@ -14,7 +14,8 @@ Two ways to draw windows, both deterministic given the seed:
 Robust inputs (docs/models.md, "Robust inputs and augmentation"): ``std_floor`` bounds the
 normalised values (``floored_std``); ``canonical_yaw`` turns each window so that its last observed
 frame faces heading 0; ``augment`` (``shapecast.data.augment.Augmentation``) time-reverses, mirrors
-and changes the speed of windows with draws from the same generator as the window itself.
+and changes the speed of windows, gives them other body shapes, other capture rates and noisy
+observed frames, with draws from the same generator as the window itself.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from shapecast.data.augment import Augmentation, canonical_yaw, mirror_features, sample_frames
+from shapecast.data.augment import Augmentation, blend_frames, canonical_yaw, capture_rate_positions, mirror_features, rotation_noise, sample_frames
 from shapecast.data.representation import Representation
 from shapecast.data.store import Store
 from shapecast.errors import InputError
@@ -127,9 +128,9 @@ class WindowDataset(Dataset):
 
     std_floor: normalise by ``floored_std`` (``mean`` / ``std`` are then the values used);
     canonical_yaw: turn each window about +Y so that its last observed frame has heading 0
-    (smpl72); augment: random time reversal / mirror / speed per window (``Augmentation``). A
-    window sped up past the end of its sequence starts earlier; a sequence too short for the
-    drawn speed plays at the fastest it allows.
+    (smpl72); augment: random time reversal / mirror / speed / body shape / capture rate /
+    observed-frame noise per window (``Augmentation``). A window sped up past the end of its
+    sequence starts earlier; a sequence too short for the drawn speed plays at the fastest it allows.
     """
 
     def __init__(
@@ -177,9 +178,14 @@ class WindowDataset(Dataset):
             raise InputError(f"canonical yaw is implemented for smpl72 only, this store is {self.rep.name}", self.store_path)
         self.canonical_yaw = canonical_yaw
         self.augment = augment or Augmentation()
-        # Mirroring, speed and yaw act on rotations: then batches are normalised after them. Else
-        # the frames are normalised once, in place (large splits are held once; batches stay cheap).
-        self._normalise_batches = normalise and (canonical_yaw or self.augment.mirror > 0 or self.augment.speed is not None)
+        if self.augment.betas_spread and self._all_betas is None:
+            raise InputError(f"betas_spread draws SMPL body shapes; this store is {self.rep.name}, without betas", self.store_path)
+        if self.augment.observed_noise_deg and not self.rep.rotation_dims:
+            raise InputError(f"observed_noise_deg turns rotations; this store holds joint positions ({self.rep.name})", self.store_path)
+        # Mirroring, speed, capture rates, noise and yaw act on rotations: then batches are
+        # normalised after them. Else the frames are normalised once, in place (large splits are
+        # held once; batches stay cheap).
+        self._normalise_batches = normalise and (canonical_yaw or self.augment.in_rotation_space)
         if normalise and not self._normalise_batches:
             self.data.sub_(self.mean).div_(self.std)
         self._select_sequences()
@@ -248,6 +254,12 @@ class WindowDataset(Dataset):
         self._arange = torch.arange(self.frames, device=self.device)
         return self
 
+    def raw_sequences(self) -> list[torch.Tensor]:
+        """Every sequence of the split that holds a window, (T_i, D) in store units, as stored (no
+        augmentation; the physics floor's damping is fitted to them)."""
+        frames = self.data if self._normalise_batches or not self.normalised else denormalise(self.data, self._t_mean, self._t_std)
+        return [frames[o : o + n] for o, n in zip(self.offsets.tolist(), self.lengths.tolist())]
+
     # --- sizes ------------------------------------------------------------------------------
     @property
     def num_windows(self) -> int:
@@ -282,8 +294,26 @@ class WindowDataset(Dataset):
         first = torch.clamp(torch.minimum(start.double(), last - factor * reach), min=0.0)
         return first.long(), self._t_offsets[seq, None] + first[:, None] + factor[:, None] * offs
 
+    def _gather(self, seq: torch.Tensor, index: torch.Tensor, gen: torch.Generator | None) -> torch.Tensor:
+        """seq (B,), index (B, frames) rows of ``data`` (fractional with speed) -> (B, frames, D):
+        the frames, or with ``augment.rates`` what a capture at a drawn rate (its first frame at a
+        random phase) resampled to the store's rate gives there."""
+        if self.augment.rates is None:
+            return sample_frames(self.data, index, self.rep) if index.is_floating_point() else self.data[index]
+        rates = torch.tensor(self.augment.rates, dtype=torch.float64, device=self.device)
+        rate = rates[torch.randint(0, len(rates), (len(seq),), generator=gen, device=self.device)]
+        phase = torch.rand(len(seq), generator=gen, device=self.device, dtype=torch.float64)
+        first = self._t_offsets[seq, None].double()
+        a, b, weight = capture_rate_positions(index.double() - first, rate, self.fps, phase)
+        last = (self._t_lengths[seq, None] - 1).double()
+        a, b = (first + p.clamp(min=0.0).minimum(last) for p in (a, b))  # the sequence's ends held
+        resampled = blend_frames(sample_frames(self.data, a, self.rep), sample_frames(self.data, b, self.rep), weight.to(self.data.dtype), self.rep)
+        # At or above the store's rate resampling gives the frames back (to the slerp's rounding): kept as they are.
+        plain = sample_frames(self.data, index, self.rep) if index.is_floating_point() else self.data[index]
+        return torch.where((rate < self.fps)[:, None, None], resampled, plain)
+
     def _pack(self, seq: torch.Tensor, start: torch.Tensor, index: torch.Tensor, gen: torch.Generator | None) -> dict[str, torch.Tensor]:
-        window = self._transform(sample_frames(self.data, index, self.rep) if index.is_floating_point() else self.data[index], gen)
+        window = self._transform(self._gather(seq, index, gen), gen)
         out = {
             "past": window[:, : self.past_frames],
             "future": window[:, self.past_frames :],
@@ -292,12 +322,16 @@ class WindowDataset(Dataset):
             "start": start,
         }
         if self._t_betas is not None:
-            out["betas"] = self._t_betas[seq]
+            betas = self._t_betas[seq]
+            if self.augment.betas_spread:
+                betas = betas + self.augment.betas_spread * torch.randn(betas.shape, generator=gen, device=self.device, dtype=betas.dtype)
+            out["betas"] = betas
         return out
 
     def _transform(self, window: torch.Tensor, gen: torch.Generator | None) -> torch.Tensor:
-        """(B, frames, D) gathered windows -> time-reversed, mirrored, canonicalised, normalised (in
-        that order: the heading is that of the last observed frame of the window the model sees)."""
+        """(B, frames, D) gathered windows -> time-reversed, mirrored, observed frames noised,
+        canonicalised, normalised (in that order: the heading is that of the last observed frame of
+        the window the model sees)."""
         a, batch = self.augment, window.shape[0]
         if a.time_reversal:
             flip = torch.rand(batch, generator=gen, device=self.device) < 0.5
@@ -305,6 +339,12 @@ class WindowDataset(Dataset):
         if a.mirror > 0:
             mirror = torch.rand(batch, generator=gen, device=self.device) < a.mirror
             window = torch.where(mirror[:, None, None], mirror_features(window, self.rep), window)
+        if a.observed_noise_deg > 0:
+            rot = slice(self.rep.rotation_start, self.rep.rotation_start + 3 * self.rep.num_joints)
+            observed = window[:, : self.past_frames, rot]
+            noisy = rotation_noise(observed.reshape(*observed.shape[:2], -1, 3), a.observed_noise_deg, gen).reshape(observed.shape)
+            window = window.clone()
+            window[:, : self.past_frames, rot] = noisy
         if self.canonical_yaw:
             window = canonical_yaw(window, self.rep, frame=self.past_frames - 1)[0]
         return normalise(window, self._t_mean, self._t_std) if self._normalise_batches else window

@@ -33,6 +33,7 @@ __all__ = [
     "rotvec_to_euler_protocol",
     "quat_slerp",
     "rotvec_slerp",
+    "rotvec_nearest",
 ]
 
 
@@ -148,3 +149,13 @@ def quat_slerp(q0: torch.Tensor, q1: torch.Tensor, t: torch.Tensor) -> torch.Ten
 def rotvec_slerp(r0: torch.Tensor, r1: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
     """Geodesic interpolation between axis-angle rotations (..., 3) at weights t (...)."""
     return quat_to_rotvec(quat_slerp(rotvec_to_quat(r0), rotvec_to_quat(r1), t))
+
+
+def rotvec_nearest(rotvec: torch.Tensor, reference: torch.Tensor) -> torch.Tensor:
+    """rotvec (..., 3), angle in [0, pi] -> the same rotation as the axis-angle nearer ``reference``
+    (..., 3): itself or the turn the other way round (angle - 2 pi about the same axis), so an
+    exp-map stored past pi and a rotation made from it stay in one chart (their values close)."""
+    angle = rotvec.norm(dim=-1, keepdim=True)
+    other = rotvec - 2 * math.pi * rotvec / angle.clamp_min(1e-12)
+    closer = (other - reference).norm(dim=-1) < (rotvec - reference).norm(dim=-1)
+    return torch.where(closer[..., None], other, rotvec)

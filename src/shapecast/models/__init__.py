@@ -6,6 +6,7 @@ from shapecast.models.registry import available_models, build_model, model_class
 # Importing each file registers its model.
 from shapecast.models import (  # noqa: E402,F401  isort: skip
     constant_velocity,
+    damped_velocity,
     dct_mlp,
     erd,
     martinez,

@@ -8,6 +8,10 @@ training objective; the default is the weighted mean squared error on the predic
 ``loss`` also takes ``future_term``, a callable the trainer passes to add terms computed on the
 predicted frames (joint positions by forward kinematics: ``shapecast.training.objective``), so any
 model can be trained on them without a second forward pass.
+
+Every model can stand on the physics floor (``physics_floor``, ``shapecast.models.floor``): its
+forecast is then a damped-velocity extrapolation of the last observed frames plus what the network
+predicts on top of zero-velocity (its forecast minus the last frame it was given).
 """
 
 from __future__ import annotations
@@ -17,6 +21,8 @@ from typing import Any, Callable, ClassVar
 
 import torch
 from torch import nn
+
+from shapecast.models.floor import PhysicsFloor
 
 __all__ = ["ModelConfig", "MotionModel", "FutureTerm", "weighted_mse", "with_future_term", "make_rnn"]
 
@@ -35,12 +41,22 @@ class ModelConfig:
     last observed frame: it sees motion, not posture, so an unfamiliar posture (another subject,
     rig or source) cannot throw its first steps (``forward``; losses over the observed frames of the
     full-sequence models see the same relative frames).
+    physics_floor: the forecast is the damped-velocity extrapolation of the last observed frames
+    (``shapecast.models.floor``, in ``representation``'s geometry) plus the network's forecast's
+    change from the last frame it was given; its step factors per joint and predicted frame for
+    the first ``floor_frames`` frames (later frames take the last one's), fitted to the training
+    data by the trainer and learned with the network. Off in checkpoints from before it.
+    representation: the store's feature layout (``shapecast.data.representation``; the trainer
+    fills it in); needed by the physics floor.
     """
 
     input_dim: int = 72
     past_frames: int = 50
     num_actions: int = 0
     relative_input: bool = False
+    physics_floor: bool = False
+    floor_frames: int = 25
+    representation: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -94,6 +110,13 @@ class MotionModel(nn.Module):
     def __init__(self, config: ModelConfig):
         super().__init__()
         self.config = config
+        self.floor: PhysicsFloor | None = None
+        if config.physics_floor:
+            if not config.representation:
+                raise ValueError("physics_floor needs the model's representation (the trainer sets it from the store)")
+            self.floor = PhysicsFloor(config.representation, config.floor_frames)
+            if self.floor.layout.rep.dim != config.input_dim:
+                raise ValueError(f"representation {config.representation} has {self.floor.layout.rep.dim} values per frame, input_dim is {config.input_dim}")
 
     @property
     def native_frames(self) -> int | None:
@@ -130,11 +153,27 @@ class MotionModel(nn.Module):
         ``relative_input``, else as they are."""
         return past - past[:, -1:] if self.config.relative_input else past
 
+    def floor_increments(self, past: torch.Tensor, frames: int) -> torch.Tensor | None:
+        """past (B, T, D) normalised observed frames -> (B, frames, D): the physics floor's change of
+        each predicted frame from the last observed one (None without the floor)."""
+        return None if self.floor is None else self.floor.increments(past, frames)
+
+    @staticmethod
+    def floor_chunk(increments: torch.Tensor | None, produced: int, n: int) -> torch.Tensor | float:
+        """The floor's share of predicted frames produced .. produced + n - 1, a chunk predicted
+        from a context that ends at frame produced - 1 (the observed frame for the first): its
+        increments from that frame, which the context already holds (0 without the floor)."""
+        if increments is None:
+            return 0.0
+        chunk = increments[:, produced : produced + n]
+        return chunk - increments[:, produced - 1 : produced] if produced else chunk
+
     def forward(self, past: torch.Tensor, frames: int, action: torch.Tensor | None = None) -> torch.Tensor:
         """past: (B, T_in >= past_frames, D) normalised -> (B, frames, D) normalised predictions."""
         context = self._check_past(past)
         if frames < 1:
             raise ValueError(f"frames must be >= 1, got {frames}")
+        floor = self.floor_increments(context, frames)
         anchor = context[:, -1:] if self.config.relative_input else None
         context = self.relative(context)
         chunk = self.native_frames or frames
@@ -142,7 +181,9 @@ class MotionModel(nn.Module):
         produced = 0
         while produced < frames:
             n = min(chunk, frames - produced)
-            out = self.predict_native(context, n, action)
+            # The network predicts on top of zero-velocity from its context; the floor's increments
+            # ride on it, and the next chunk reads the sum (the motion as forecast so far).
+            out = self.predict_native(context, n, action) + self.floor_chunk(floor, produced, n)
             outputs.append(out)
             produced += n
             if produced < frames:

@@ -88,6 +88,9 @@ class FullSequenceModel(MotionModel):
         if frames > self.native_frames or not self.config.loss_on_observed:
             return super().loss(past, future, action, dim_weights, future_term)
         out = self.full_output(self.relative(past), frames, action)
+        floor = self.floor_increments(past, frames)
+        if floor is not None:  # as forward: the floor under the predicted frames
+            out = torch.cat([out[:, :-frames], out[:, -frames:] + floor], dim=1)
         target = torch.cat([past, future], dim=1)
         if self.config.relative_input:  # the network's window is relative to the last observed frame
             target = target - past[:, -1:]

@@ -145,6 +145,8 @@ class Sampler(MotionModel):
         if frames < 1 or k < 1:
             raise ValueError(f"frames and k must be >= 1, got {frames} and {k}")
         b, c = context.shape[0], self.config
+        floor = self.floor_increments(context, frames)
+        floor = None if floor is None else floor.repeat_interleave(k, 0)
         anchor = context[:, -1:] if c.relative_input else None
         context = self.relative(context)
         h = self.condition(context, action).repeat_interleave(k, 0)  # (B*k, hidden)
@@ -154,7 +156,7 @@ class Sampler(MotionModel):
         while produced < frames:
             n = min(c.future_frames, frames - produced)
             z = torch.randn(b * k, c.latent_dim, generator=generator, device=h.device, dtype=h.dtype)
-            out = self.decode(h, z, context[:, -1], n)
+            out = self.decode(h, z, context[:, -1], n) + self.floor_chunk(floor, produced, n)
             outputs.append(out)
             produced += n
             if produced < frames:
@@ -173,6 +175,9 @@ class Sampler(MotionModel):
         c = self.config
         context = self.relative(self._check_past(past))
         target = future - past[:, -1:] if c.relative_input else future
+        floor = self.floor_increments(self._check_past(past), future.shape[1])
+        if floor is not None:  # the network's futures ride on the floor: it learns what is left
+            target = target - floor
         b, frames = target.shape[0], target.shape[1]
         if frames != c.future_frames:
             raise ValueError(f"sampler trains on future_frames={c.future_frames} frames, got {frames}")
@@ -222,5 +227,5 @@ class Sampler(MotionModel):
         total = total + c.mean_weight * mean_term
         if future_term is None:
             return total, terms
-        pred = self.future_idct.to(h) @ mean + last[:, None]
+        pred = self.future_idct.to(h) @ mean + last[:, None] + (0.0 if floor is None else floor)
         return with_future_term(total, terms, pred + past[:, -1:] if c.relative_input else pred, future_term)

@@ -39,7 +39,11 @@ class DataConfig:
     std. canonical_yaw: turn every window (and, in ``Predictor``, every input) about the vertical
     so that the last observed frame faces heading 0 (smpl72). mirror: probability of training on a
     window's left/right mirror image. speed: [slowest, fastest] playback factor of training
-    windows (log-uniform, slerp), or null."""
+    windows (log-uniform, slerp), or null. betas_spread: std of the normal each training window's
+    SMPL betas are drawn from around its sequence's (its body shape and bone lengths; smpl72).
+    rates: capture rates (fps), one drawn per training window, which is then the motion as
+    captured at that rate and resampled to the store's, or null. observed_noise_deg: RMS angle of
+    a random rotation on every joint of every observed frame of a training window."""
 
     store: str = ""
     train_split: str = "train"
@@ -54,6 +58,9 @@ class DataConfig:
     canonical_yaw: bool = False
     mirror: float = 0.0
     speed: list[float] | None = None
+    betas_spread: float = 0.0
+    rates: list[float] | None = None
+    observed_noise_deg: float = 0.0
 
 
 @dataclass

@@ -46,7 +46,8 @@ def load_train_data(config: TrainConfig, device: torch.device) -> TrainData:
     except ValueError as e:
         raise InputError(str(e)) from None
     try:
-        augment = Augmentation(d.time_reversal, d.mirror, None if d.speed is None else tuple(d.speed))
+        augment = Augmentation(d.time_reversal, d.mirror, None if d.speed is None else tuple(d.speed), d.betas_spread,
+                               None if d.rates is None else tuple(d.rates), d.observed_noise_deg)  # fmt: skip
     except ValueError as e:
         raise InputError(f"data: {e}") from None
     inputs = {"std_floor": d.std_floor, "canonical_yaw": d.canonical_yaw}

@@ -14,8 +14,9 @@ back onto the input's own form: each joint keeps the offset it had from canonica
 observed frame, so the forecast starts exactly where the input ends. A model trained with ``data.canonical_yaw`` sees each input turned
 about the vertical so that its last observed frame faces heading 0, and its forecast is turned
 back. The range check (smpl72, ``range_check=True``) scores the observed poses with the bundled
-pose prior and blends the forecast towards zero-velocity where they are out of the range of
-real poses (``RangeCheck``).
+pose prior and blends the forecast, where they are out of the range of real poses, towards the
+model's physics floor (its damped-velocity extrapolation; zero-velocity for a model without the
+floor) (``RangeCheck``).
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ from shapecast.retarget.core import canonical_smpl_poses, locals_to_globals
 from shapecast.training.checkpoint import load_checkpoint
 from shapecast.training.device import select_device
 
-__all__ = ["Predictor", "ForecastSteps", "RangeCheck", "load_predictor", "baseline_predictor", "bundled_checkpoint", "BUNDLED", "RANGE_NLL_THRESHOLD", "RANGE_NLL_RAMP"]
+__all__ = ["Predictor", "ForecastSteps", "RangeCheck", "load_predictor", "baseline_predictor", "damped_velocity_predictor", "BASELINES", "bundled_checkpoint", "BUNDLED", "RANGE_NLL_THRESHOLD", "RANGE_NLL_RAMP"]
 _CHECKPOINT_DIR = Path(__file__).resolve().parents[1] / "checkpoints"
 BUNDLED = {"dct_mlp": "dct_mlp_cmu_smpl.pt", "martinez": "martinez_cmu_smpl.pt", "sampler": "sampler_cmu_smpl.pt"}
 
@@ -61,9 +62,10 @@ BUNDLED = {"dct_mlp": "dct_mlp_cmu_smpl.pt", "martinez": "martinez_cmu_smpl.pt",
 # store (18110 frames) with the prior refitted to it: a margin of 10-20 nats (chi-square of 63 dof:
 # 20-40 = 1.8-3.6 sd) above it. Medians over windows of 50 frames, first / rebuilt store: train
 # <= -14.5 / -10.7, test <= 8.0 / -5.1, test motion with joints 1-21 shuffled >= 40.7 / 27.6;
-# 10 separates both. The forecast is blended towards zero-velocity with
-# weight clamp((median - threshold) / RANGE_NLL_RAMP, 0, 1): continuous at the threshold, all
-# zero-velocity 30 nats above it. Re-measure when the bundled prior is refitted.
+# 10 separates both. The forecast is blended towards the fallback (the model's damped extrapolation,
+# zero-velocity without the physics floor) with weight clamp((median - threshold) / RANGE_NLL_RAMP,
+# 0, 1): continuous at the threshold, all fallback 30 nats above it. Re-measure when the bundled
+# prior is refitted.
 RANGE_NLL_THRESHOLD = 10.0
 RANGE_NLL_RAMP = 30.0
 
@@ -71,11 +73,14 @@ RANGE_NLL_RAMP = 30.0
 @dataclass(frozen=True)
 class RangeCheck:
     """The range check of one ``predict_features`` call: median_nll (B,) nats of each input's
-    observed poses, weight (B,) of zero-velocity in the forecast (0: the model's forecast as is)."""
+    observed poses, weight (B,) of the fallback in the forecast (0: the model's forecast as is);
+    fallback: what it is blended towards, the model's damped extrapolation (a model with the
+    physics floor) or zero-velocity."""
 
     median_nll: np.ndarray
     weight: np.ndarray
     threshold: float = RANGE_NLL_THRESHOLD
+    fallback: str = "zero-velocity"
 
     @property
     def flagged(self) -> np.ndarray:
@@ -87,7 +92,7 @@ class RangeCheck:
         if not n:
             return ""
         return (f"{n} of {len(self.weight)} input(s) outside the pose prior's range (median nll {float(self.median_nll.max()):.1f} > "
-                f"{self.threshold:.1f} nats): forecast blended towards zero-velocity, weight up to {float(self.weight.max()):.2f}")
+                f"{self.threshold:.1f} nats): forecast blended towards {self.fallback}, weight up to {float(self.weight.max()):.2f}")
 
 
 @lru_cache(maxsize=4)
@@ -117,9 +122,10 @@ class ForecastSteps(nn.Module):
     (canonical_smpl), turned to heading 0 at the last frame (canonical_yaw; yaw (B,), else None),
     normalised. The network runs on ``normalised``. ``range_weight``: the range check of canon.
     ``finish``: the network's output (B, F, D) normalised -> raw: denormalised, yaw turned back,
-    blended towards zero-velocity by ``weight`` (B,) (None: not blended), put back onto the
-    input's own form, held columns copied from the last observed frame. ``skeleton``: SMPL's,
-    made beforehand for tracing (None: ``canonical_smpl_poses`` makes it per call)."""
+    blended by ``weight`` (B,) (None: not blended) towards the fallback (``fallback``: the model's
+    damped extrapolation of canon, or zero-velocity), put back onto the input's own form, held
+    columns copied from the last observed frame. ``skeleton``: SMPL's, made beforehand for tracing
+    (None: ``canonical_smpl_poses`` makes it per call)."""
 
     def __init__(self, model: MotionModel, mean: torch.Tensor, std: torch.Tensor, rep, canonical_smpl: bool = False,
                  canonical_yaw: bool = False, range_check: bool = False, hold_dims: Sequence[int] = (), skeleton=None):  # fmt: skip
@@ -139,7 +145,7 @@ class ForecastSteps(nn.Module):
 
     def range_weight(self, canon: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """canon (B, T, 72) -> median nll (B,) nats of its frames under the bundled pose prior, and the
-        zero-velocity weight (B,) (``RANGE_NLL_THRESHOLD``, ``RANGE_NLL_RAMP``)."""
+        fallback's weight (B,) (``RANGE_NLL_THRESHOLD``, ``RANGE_NLL_RAMP``)."""
         frame_nll = _bundled_prior_nll(canon.device)(canon.reshape(*canon.shape[:2], 24, 3))  # (B, T)
         # torch's median (the lower middle value) by a sort: ONNX has no median operator.
         nll = frame_nll.sort(dim=1).values[:, (frame_nll.shape[1] - 1) // 2]
@@ -150,26 +156,37 @@ class ForecastSteps(nn.Module):
         if yaw is not None:
             pred = rotate_yaw(pred, yaw, self.rep)
         if weight is not None:
-            pred = self._towards_zero_velocity(pred, canon[:, -1], weight)
+            pred = self._towards(pred, self.fallback(canon, pred.shape[1]), weight)
         if self.canonical_smpl:
             pred = _onto_input_form(pred, canon[:, -1], past[:, -1])
         if self.hold_dims:
             pred[..., self.hold_dims] = past[:, -1:, self.hold_dims]
         return pred
 
-    def _towards_zero_velocity(self, pred: torch.Tensor, last: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
-        """pred (B, F, 72), last observed frame (B, 72), weight (B,) -> per joint slerp(pred, last, weight)
+    def fallback(self, canon: torch.Tensor, frames: int) -> torch.Tensor:
+        """canon (B, T, D) raw observed frames -> (B, frames, D) raw: the model's damped extrapolation
+        of them (its physics floor; the yaw canonicalisation commutes with it), else zero-velocity."""
+        if self.model.floor is None:
+            return canon[:, -1:].expand(-1, frames, -1)
+        return self.model.floor.extrapolate(canon, frames)
+
+    @property
+    def fallback_name(self) -> str:
+        return "zero-velocity" if self.model.floor is None else "the damped extrapolation"
+
+    def _towards(self, pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+        """pred, target (B, F, 72), weight (B,) -> per joint and frame slerp(pred, target, weight)
         (smpl72: every column is a rotation)."""
         j = self.rep.num_joints
         a = self.rep.features_to_rotvecs(pred)
-        b = self.rep.features_to_rotvecs(last)[:, None].expand_as(a)
+        b = self.rep.features_to_rotvecs(target)
         w = weight[:, None, None].expand(a.shape[:-1]).to(a.dtype)
         blended = torch.where((w > 0)[..., None], rotvec_slerp(a, b, w), a)  # weight 0 keeps the model's numbers exactly
         return blended.reshape(*pred.shape[:-1], 3 * j)
 
     def forward(self, past: torch.Tensor, frames: int, action: torch.Tensor | None = None):
         """past (B, past_frames, D) raw float32, action (B, A) one-hot / (B,) ids or None -> forecast
-        (B, frames, D) raw, and with ``range_check`` (median_nll (B,), zero_velocity_weight (B,)) after
+        (B, frames, D) raw, and with ``range_check`` (median_nll (B,), fallback_weight (B,)) after
         it; the blend always applied (weight 0 changes nothing)."""
         canon, norm, yaw = self.observe(past)
         pred = self.model(norm, frames, action)
@@ -196,14 +213,46 @@ def load_predictor(path: str | Path | None = None, device: str | torch.device = 
     return Predictor.load(path, device=device)
 
 
-def baseline_predictor(name: str, data, device: str | torch.device = "cpu") -> "Predictor":
-    """A parameter-free model by name, for the representation and fps of ``data`` (an ``EvalData``)."""
+BASELINES = ("zero_velocity", "constant_velocity", "damped_velocity")
+"""The parameter-free baselines every table that scores positions shows (``shapecast evaluate``, ``shapecast demo``)."""
+
+
+def baseline_predictor(name: str, data, device: str | torch.device = "cpu", fitted_on: str | Path | None = None) -> "Predictor":
+    """A parameter-free model by name, for the representation and fps of ``data`` (an ``EvalData``);
+    ``damped_velocity`` with its damping fitted to the train split of the store ``fitted_on``
+    (default: ``data``'s own store)."""
     try:
         if model_class(name).trainable:
             raise InputError(f"model {name!r} must be trained: give its --checkpoint")
+        if name == "damped_velocity":
+            return damped_velocity_predictor(fitted_on or data.path, representation=data.representation.name, fps=data.fps, device=device)
         return Predictor.from_model(name, representation=data.representation.name, fps=data.fps, past_frames=2, device=device)
     except ValueError as e:
         raise InputError(str(e)) from None
+
+
+def damped_velocity_predictor(store_path: str | Path, split: str = "train", representation: str | None = None, fps: float | None = None,
+                              device: str | torch.device = "cpu") -> "Predictor":  # fmt: skip
+    """The damped-velocity baseline (the physics floor alone) with its damping fitted to the
+    ``split`` sequences of a packed store (``shapecast.models.floor.fit_steps``); representation
+    and fps, when given, must be the store's (the data it will be scored on)."""
+    from shapecast.data.store import Store
+    from shapecast.models.floor import fit_steps
+
+    with Store(store_path) as store:
+        if representation is not None and store.representation != representation:
+            raise InputError(f"damped_velocity fitted on {store.representation} motion cannot forecast {representation}", store_path)
+        if fps is not None and abs(store.fps - fps) > 1e-6:
+            raise InputError(f"damped_velocity fitted at {store.fps:g} fps cannot run at {fps:g} fps", store_path)
+        sequences = [torch.as_tensor(store.features(n), dtype=torch.float32) for n in store.split(split)]
+        predictor = Predictor.from_model("damped_velocity", representation=store.representation, fps=store.fps, device=device)
+        try:
+            steps = fit_steps(sequences, store.representation, predictor.model.config.floor_frames)
+        except ValueError as e:
+            raise InputError(f"damped_velocity: {e}", store_path) from None
+    predictor.model.floor.set_steps(steps)
+    predictor.source = f"<damped_velocity fitted on {Path(store_path).name}:{split}>"
+    return predictor
 
 
 class Predictor:
@@ -212,8 +261,9 @@ class Predictor:
     (MA models); hold_dims: columns copied from the last observed frame instead of predicted;
     canonical_yaw: the model was trained on heading-canonical windows (``data.canonical_yaw``);
     canonical_smpl: it was trained on canonical SMPL poses (smpl72: inputs are canonicalised);
-    range_check: score smpl72 inputs with the bundled pose prior and fall back towards
-    zero-velocity where they are out of range (``last_range_check`` holds the last result)."""
+    range_check: score smpl72 inputs with the bundled pose prior and fall back towards the
+    model's damped extrapolation (zero-velocity without the physics floor) where they are out of
+    range (``last_range_check`` holds the last result)."""
 
     def __init__(
         self,
@@ -312,7 +362,7 @@ class Predictor:
             model_class(name)
         except ValueError as e:  # a name the user typed (--model)
             raise InputError(str(e)) from None
-        model = build_model(name, input_dim=rep.dim, **settings)
+        model = build_model(name, input_dim=rep.dim, representation=rep.name, **settings)
         mean = torch.zeros(rep.dim) if mean is None else mean
         std = torch.ones(rep.dim) if std is None else std
         return cls(model, mean, std, representation, fps, device=device, source=f"<{name}>", range_check=range_check)
@@ -384,7 +434,7 @@ class Predictor:
         self.last_range_check, weight = None, None
         if self.range_check:
             nll, w = self.steps.range_weight(canon[::k])
-            self.last_range_check = RangeCheck(nll.cpu().numpy(), w.cpu().numpy())
+            self.last_range_check = RangeCheck(nll.cpu().numpy(), w.cpu().numpy(), fallback=self.steps.fallback_name)
             if self.last_range_check.flagged.any():
                 warnings.warn(self.last_range_check.note(), stacklevel=4)  # past torch.no_grad and predict_features to the caller
                 weight = w.repeat_interleave(k, 0)

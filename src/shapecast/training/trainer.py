@@ -29,6 +29,7 @@ from shapecast.data.windows import WindowBatchSampler
 from shapecast.errors import InputError
 from shapecast.fileio import atomic_write_text
 from shapecast.models import build_model, model_class
+from shapecast.models.floor import fit_steps
 from shapecast.training.checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from shapecast.training.config import TrainConfig, config_to_yaml
 from shapecast.training.data import TrainData, load_train_data, no_validation
@@ -55,7 +56,7 @@ class TrainResult:
     interrupted: bool = False
 
 
-def _resolve_model(config: TrainConfig, input_dim: int, num_actions: int) -> dict[str, Any]:
+def _resolve_model(config: TrainConfig, input_dim: int, num_actions: int, representation: str = "") -> dict[str, Any]:
     """The model section with everything the data decides filled in, validated by the model's config class."""
     settings = dict(config.model)
     name = settings.pop("name")
@@ -64,7 +65,7 @@ def _resolve_model(config: TrainConfig, input_dim: int, num_actions: int) -> dic
     except ValueError as e:
         raise InputError(str(e)) from None
     known = {f.name for f in fields(cls.config_class)}
-    settings.update(input_dim=input_dim, past_frames=config.data.past_frames, num_actions=num_actions)
+    settings.update(input_dim=input_dim, past_frames=config.data.past_frames, num_actions=num_actions, representation=representation)
     if "future_frames" in known and "future_frames" not in config.model:
         settings["future_frames"] = config.data.future_frames
     try:
@@ -131,7 +132,7 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
         raise InputError("data.use_actions is set but the store has no action labels", config.data.store)
     num_actions = len(data.actions) if config.data.use_actions else 0
     resolved = config.to_dict()
-    resolved["model"] = _resolve_model(config, data.rep.dim, num_actions)
+    resolved["model"] = _resolve_model(config, data.rep.dim, num_actions, data.rep.name)
     if config.optim.batch_size % world:
         raise InputError(f"optim.batch_size {config.optim.batch_size} is not divisible by the {world} processes")
     sampler = WindowBatchSampler(data.train, config.optim.batch_size // world, config.run.seed, rank)
@@ -140,6 +141,9 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
     model = build_model(resolved["model"]["name"], {k: v for k, v in resolved["model"].items() if k != "name"})
     if not model.trainable:
         raise InputError(f"model {model.name!r} has no trainable parameters; use Predictor.from_model({model.name!r})")
+    if model.floor is not None:  # its start: the step factors that best extrapolate the training motion (resume loads them)
+        model.floor.set_normalisation(data.mean, data.std)
+        model.floor.set_steps(fit_steps(data.train.raw_sequences(), data.rep.name, model.config.floor_frames))
     model.to(device)
     weights = loss_dim_weights(data.rep, data.constant_dims, config.loss)
     weights_dev = weights.to(device)
