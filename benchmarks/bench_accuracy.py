@@ -9,8 +9,11 @@ test windows never choose the checkpoint (``last.pt`` is scored).
 
     .venv/bin/python benchmarks/bench_accuracy.py --minutes 15 --data ../shared/data/cmu-li2018
 
-``--parallel`` trains the recipes at once, one thread each (on a 2-core machine the same budget
-then buys each recipe one core). Prints the MPJPE and Euler tables and writes ``results.md``,
+A recipe may carry changes to its config, ``RECIPE:KEY=VALUE[:KEY=VALUE...]`` (``--set`` syntax):
+``--recipes best15,best15:model.physics_floor=true`` compares best15 with and without the physics
+floor. ``--parallel`` trains the recipes at once, one thread each (on a 2-core machine the same budget
+then buys each recipe one core). Beside them: zero-velocity, constant velocity and the damped
+extrapolation fitted on the store's train split. Prints the MPJPE and Euler tables and writes ``results.md``,
 ``results.json``, ``config.yaml`` and ``mpjpe.png`` (error per horizon) into ``--out``.
 """
 
@@ -28,11 +31,10 @@ import yaml
 from shapecast.data.packing import pack
 from shapecast.evaluation.evaluate import evaluate_predictors, load_eval_data
 from shapecast.evaluation.protocols import get_protocol
-from shapecast.training.predictor import baseline_predictor
 from shapecast.fileio import atomic_write_text, save_figure
 from shapecast.training.checkpoint import load_checkpoint
 from shapecast.training.config import load_config
-from shapecast.training.predictor import Predictor
+from shapecast.training.predictor import BASELINES, Predictor, baseline_predictor
 from shapecast.training.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,10 +42,17 @@ PROTOCOL = "cmu256"
 
 
 def _train(recipe: str, store: Path, out_dir: Path, minutes: float, seed: int, threads: int) -> Path:
+    """``recipe``: ``name`` of configs/cmu/<name>.yaml, with ``:KEY=VALUE`` changes after it."""
+    name, *changes = recipe.split(":")
     overrides = [f"data.store={store}", f"optim.minutes={minutes}", "data.val_split=none", f"run.out_dir={out_dir}",
-                 f"run.seed={seed}", f"run.num_threads={threads}", "run.progress=false"]
-    train(load_config(ROOT / "configs" / "cmu" / f"{recipe}.yaml", overrides))
+                 f"run.seed={seed}", f"run.num_threads={threads}", "run.progress=false", *changes]
+    train(load_config(ROOT / "configs" / "cmu" / f"{name}.yaml", overrides))
     return out_dir / "last.pt"
+
+
+def _folder(recipe: str) -> str:
+    """The run folder of a recipe with changes: ``best15:model.physics_floor=true`` -> ``best15__model.physics_floor-true``."""
+    return recipe.replace(":", "__").replace("=", "-").replace("/", "_")
 
 
 def _train_star(args) -> Path:
@@ -98,7 +107,7 @@ def main() -> None:
         store = args.out / "cmu_li2018.h5"
         if not store.exists():
             pack("cmu", args.data, store, fps=25.0, progress=False)
-    jobs = [(r, store, args.out / r, args.minutes, args.seed, 1 if args.parallel else args.threads) for r in recipes]
+    jobs = [(r, store, args.out / _folder(r), args.minutes, args.seed, 1 if args.parallel else args.threads) for r in recipes]
     t0 = time.perf_counter()
     if args.parallel:
         with mp.get_context("spawn").Pool(len(jobs)) as pool:
@@ -111,7 +120,7 @@ def main() -> None:
     data = load_eval_data(store, "test")
     protocol = get_protocol(PROTOCOL)
     horizons = list(protocol.horizons_ms)
-    predictors = {"zero_velocity": baseline_predictor("zero_velocity", data)}
+    predictors = {b: baseline_predictor(b, data) for b in BASELINES}  # damped_velocity: fitted on the store's train split
     for recipe, ckpt in zip(recipes, checkpoints):
         predictor = Predictor.load(ckpt, device="cpu")
         steps = load_checkpoint(ckpt)["step"]

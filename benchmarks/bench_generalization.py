@@ -1,6 +1,10 @@
 """Cross-source generalization: train on every source of the bundled sample but one, test on the one
-left out, for each source; zero-velocity, constant-velocity and the trained models per horizon,
-plus the bundled checkpoints on every source (in their training data except li2018's test split).
+left out, for each source; the baselines (zero-velocity, constant velocity, the damped-velocity
+extrapolation fitted on the fold's training split) and the trained models per horizon, with each
+one's ratio to zero-velocity, plus the bundled checkpoints on every source (in their training data
+except li2018's test split); last, every model on the bundled video sample (SMPL fitted to real
+videos: outside every fold's training data; the damped baseline fitted on the whole sample's train
+split).
 
 The sources are the bundled store's ``source_group``s (``shapecast.retarget.sample.SOURCE_GROUPS``):
 li2018 (CMU exponential-map clips: the left-out test is its test split), asfamc, bvh131, salsa
@@ -12,7 +16,11 @@ not choose the checkpoint: ``last.pt`` is scored). Protocol ``all`` (50 observed
 frames at 25 fps, every window 5 frames apart), MPJPE in mm (root zeroed), mean over actions.
 
     .venv/bin/python benchmarks/bench_generalization.py --out runs/generalization
+    .venv/bin/python benchmarks/bench_generalization.py --set model.physics_floor=false --tag "no floor" --out runs/g_nofloor
 
+``--set`` changes every model's recipe (an ablation), ``--step-fraction F`` gives every model that
+fraction of its recipe's steps (the schedule scaled with it: shorter ablations), ``--tag`` names the
+variant in the rows.
 Prints one table per left-out source and writes ``results.md`` / ``results.json`` / ``config.yaml``
 (the resolved settings) into ``--out``.
 """
@@ -30,12 +38,11 @@ import yaml
 from shapecast.data.store import Store, StoreWriter
 from shapecast.evaluation.evaluate import evaluate_predictors, load_eval_data
 from shapecast.evaluation.protocols import get_protocol
-from shapecast.training.predictor import baseline_predictor
 from shapecast.fileio import atomic_write_text
 from shapecast.retarget.sample import SOURCE_GROUPS
-from shapecast.sample_data import CMU_SMPL
+from shapecast.sample_data import CMU_SMPL, VIDEO_SMPL
 from shapecast.training.config import load_config
-from shapecast.training.predictor import Predictor, bundled_checkpoint
+from shapecast.training.predictor import BASELINES, Predictor, baseline_predictor, bundled_checkpoint
 from shapecast.training.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -61,11 +68,16 @@ def fold_store(bundled: Path, left_out: str, path: Path) -> Path:
     return path
 
 
-def train_model(model: str, store: Path, out_dir: Path, minutes: float | None, seed: int, extra: list[str]) -> tuple[Path, int]:
-    """Train one fold's model; returns its last checkpoint and the steps it reached."""
+def train_model(model: str, store: Path, out_dir: Path, minutes: float | None, fraction: float | None, seed: int, extra: list[str]) -> tuple[Path, int]:
+    """Train one fold's model; returns its last checkpoint and the steps it reached. ``fraction``:
+    that fraction of the recipe's iterations, the lr schedule's constant part scaled with them."""
     budget = [] if minutes is None else [f"optim.minutes={minutes}"]
     overrides = [f"data.store={store}", *budget, "data.val_split=none", f"run.out_dir={out_dir}", f"run.seed={seed}", "run.progress=false", *extra]
-    config = load_config(ROOT / "configs" / "cmu_smpl" / f"{model}.yaml", overrides)
+    path = ROOT / "configs" / "cmu_smpl" / f"{model}.yaml"
+    if fraction is not None:
+        recipe = load_config(path)
+        overrides += [f"optim.iterations={round(recipe.optim.iterations * fraction)}", f"schedule.constant_steps={round(recipe.schedule.constant_steps * fraction)}"]
+    config = load_config(path, overrides)
     result = train(config)
     return out_dir / "last.pt", int(result.step)
 
@@ -77,17 +89,23 @@ def score(predictors: dict[str, object], data) -> dict[str, dict[int, float]]:
 
 
 def table(title: str, rows: dict[str, dict[int, float]]) -> str:
-    zero = rows["zero_velocity"]
-    lines = [f"**{title}** (MPJPE mm, mean over actions)", "", "| model | " + " | ".join(f"{h} ms" for h in HORIZONS_MS) + " | beats zero-velocity |", "|---" * (len(HORIZONS_MS) + 2) + "|"]
+    """Markdown: MPJPE (ratio to zero-velocity) per horizon, and where a row fails to beat both
+    zero-velocity and constant velocity."""
+    zero, const = rows["zero_velocity"], rows["constant_velocity"]
+    head = "| model | " + " | ".join(f"{h} ms" for h in HORIZONS_MS) + " | beats zero-velocity and constant velocity |"
+    lines = [f"**{title}** (MPJPE mm (ratio to zero-velocity), mean over actions)", "", head, "|---" * (len(HORIZONS_MS) + 2) + "|"]
     for label, row in rows.items():
-        beats = "-" if label == "zero_velocity" else ("every horizon" if all(row[h] < zero[h] for h in HORIZONS_MS) else "no: " + ", ".join(str(h) for h in HORIZONS_MS if row[h] >= zero[h]))
-        lines.append(f"| {label} | " + " | ".join(f"{row[h]:.1f}" for h in HORIZONS_MS) + f" | {beats} |")
+        misses = [str(h) for h in HORIZONS_MS if not row[h] < min(zero[h], const[h])]
+        beats = "-" if label in BASELINES else ("every horizon" if not misses else "no: " + ", ".join(misses))
+        lines.append(f"| {label} | " + " | ".join(f"{row[h]:.1f} ({row[h] / zero[h]:.2f})" for h in HORIZONS_MS) + f" | {beats} |")
     return "\n".join(lines)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--minutes", type=float, default=None, help="wall-clock budget per model and fold (default: the recipe's step count)")
+    ap.add_argument("--step-fraction", type=float, default=None, help="that fraction of each recipe's iterations (its schedule scaled)")
+    ap.add_argument("--tag", default="", help="a name for this variant, in the trained models' rows")
     ap.add_argument("--models", default="dct_mlp,martinez")
     ap.add_argument("--sources", default=",".join(SOURCE_GROUPS), help="which sources to leave out in turn")
     ap.add_argument("--store", type=Path, default=CMU_SMPL)
@@ -96,6 +114,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting of every model's config (repeatable)")
     ap.add_argument("--no-bundled", action="store_true", help="skip the bundled checkpoints")
+    ap.add_argument("--no-video", action="store_true", help="skip the table on the bundled video sample")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -103,21 +122,38 @@ def main() -> None:
     settings = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}
     atomic_write_text(args.out / "config.yaml", yaml.safe_dump(settings, sort_keys=False))
     results: dict[str, dict] = {}
-    budget = "the recipes' step counts" if args.minutes is None else f"--minutes {args.minutes:g}"
-    md = [f"`benchmarks/bench_generalization.py` ({budget}; {time.strftime('%Y-%m-%d')}, {torch.get_num_threads()} threads)", ""]
+    budget = (f"--minutes {args.minutes:g}" if args.minutes else f"--step-fraction {args.step_fraction:g}" if args.step_fraction else "the recipes' step counts")
+    variant = f", {args.tag}" if args.tag else ""
+    md = [f"`benchmarks/bench_generalization.py` ({budget}{variant}; {' '.join(args.set) or 'the recipes as they are'}; "
+          f"{time.strftime('%Y-%m-%d')}, {torch.get_num_threads()} threads)", ""]  # fmt: skip
+    trained: dict[str, Path] = {}
     for left_out in [s for s in args.sources.split(",") if s]:
         t0 = time.perf_counter()
         store = fold_store(args.store, left_out, args.out / f"fold_{left_out}.h5")
         data = load_eval_data(store, "test")
-        predictors = {b: baseline_predictor(b, data) for b in ("zero_velocity", "constant_velocity")}
+        predictors = {b: baseline_predictor(b, data) for b in BASELINES}  # damped_velocity: fitted on the fold's train split
         for m in models:
-            ckpt, steps = train_model(m, store, args.out / left_out / m, args.minutes, args.seed, args.set)
-            predictors[f"{m} (without {left_out}, {steps} steps)"] = Predictor.load(ckpt, device="cpu")
+            ckpt, steps = train_model(m, store, args.out / left_out / m, args.minutes, args.step_fraction, args.seed, args.set)
+            label = f"{m}{variant} (without {left_out}, {steps} steps)"
+            predictors[label] = Predictor.load(ckpt, device="cpu")
+            trained[label] = ckpt
         for m in () if args.no_bundled else ("dct_mlp", "martinez"):
             predictors[f"bundled {m}"] = Predictor.load(bundled_checkpoint(m), device="cpu")
         rows = score(predictors, data)
         results[left_out] = rows
         block = table(f"left out: {left_out} ({len(data.sequences)} sequences, {time.perf_counter() - t0:.0f} s)", rows)
+        print(block + "\n", flush=True)
+        md += [block, ""]
+        atomic_write_text(args.out / "results.json", json.dumps(results, indent=1) + "\n")
+    if not args.no_video:
+        data = load_eval_data(VIDEO_SMPL, "test")
+        predictors = {b: baseline_predictor(b, data, fitted_on=args.store) for b in BASELINES}
+        predictors.update({label: Predictor.load(ckpt, device="cpu") for label, ckpt in trained.items()})
+        for m in () if args.no_bundled else ("dct_mlp", "martinez"):
+            predictors[f"bundled {m}"] = Predictor.load(bundled_checkpoint(m), device="cpu")
+        rows = score(predictors, data)
+        results["video"] = rows
+        block = table(f"the video sample ({VIDEO_SMPL.name}: {len(data.sequences)} clips fitted from real videos, outside every fold)", rows)
         print(block + "\n", flush=True)
         md += [block, ""]
         atomic_write_text(args.out / "results.json", json.dumps(results, indent=1) + "\n")

@@ -71,3 +71,34 @@ def test_sample_renders_are_written_and_linked(tmp_path, run_cli):
     image = iio.imread(strip)
     assert image.ndim == 3 and image.shape[0] > 200 and image.std() > 5  # two rows of bodies, not blank
     assert "(samples/walk_0_strip.png)" in (out / "report.md").read_text()
+
+
+def test_tables_of_positions_carry_every_baseline(tmp_path, run_cli):
+    """Where the table is MPJPE the three baselines are scored beside the models given (the damped
+    one fitted on the train split: it beats zero-velocity on this smooth motion's first frames);
+    not where it is Euler, nor with --no-baselines; a store without a train split leaves the
+    damped one out with a note."""
+    store = _cmu_store(tmp_path / "cmu.h5")
+
+    def models(*extra):
+        out = tmp_path / "r"
+        code, output = run_cli(["evaluate", "-m", "zero_velocity", "--data", str(store), "-o", str(out), "--renders", "0", *extra])
+        assert code == 0, output
+        rows = json.loads((out / "results.json").read_text())
+        return {r["model"]: r["value"] for r in rows if r["action"] == "average" and r["metric"] == "mpjpe_mm" and r["horizon_ms"] == 80}, output
+
+    scored, _ = models("--protocol", "all", "--stride", "10")
+    assert set(scored) == {"zero_velocity", "constant_velocity", "damped_velocity"}
+    assert scored["damped_velocity"] < scored["zero_velocity"]
+    assert set(models("--protocol", "all", "--stride", "10", "--no-baselines")[0]) == {"zero_velocity"}
+    assert set(models("--protocol", "thesis1000")[0]) == {"zero_velocity"}  # an Euler table
+    test_only = tmp_path / "test_only.h5"
+    with StoreWriter(test_only, kind="cmu", representation="cmu117", fps=25, compression=None) as w:
+        x = 0.3 * np.sin(np.arange(140)[:, None] / 10.0 + np.arange(117)[None]).astype(np.float32)
+        w.add("test.jumping_1", x, split="test", action="jumping", subaction="1")
+        w.finish(stats_over="all")
+    out = tmp_path / "t"
+    code, output = run_cli(["evaluate", "-m", "zero_velocity", "--data", str(test_only), "-p", "all", "-o", str(out), "--renders", "0"])
+    assert code == 0 and "damped_velocity left out" in output and "--fit-data" in output, output
+    code, output = run_cli(["evaluate", "-m", "zero_velocity", "--data", str(test_only), "-p", "all", "-o", str(out), "--renders", "0", "--fit-data", str(store)])
+    assert code == 0 and "damped_velocity" in (out / "report.md").read_text(), output

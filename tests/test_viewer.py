@@ -157,7 +157,7 @@ def test_evaluate_html_writes_every_sample_window(tmp_path, run_cli):
     store = write_synthetic_store(tmp_path / "s.h5")
     protocol = get_protocol("all", 40).at_fps(25.0)
     out = tmp_path / "res"
-    code, output = run_cli(["evaluate", "-d", store, "-m", "constant_velocity", "-p", "all", "--stride", "40", "-o", out, "--renders", "1", "--html"])
+    code, output = run_cli(["evaluate", "-d", store, "-m", "constant_velocity", "-p", "all", "--stride", "40", "-o", out, "--renders", "1", "--html", "--no-baselines"])
     assert code == 0, output
     data = _data((out / "samples" / "samples.html").read_text())
     assert sorted(s["title"].split()[0] for s in data["scenes"]) == ["jumping", "walking"]  # one window per action

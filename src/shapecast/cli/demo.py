@@ -1,7 +1,8 @@
 """``shapecast demo``: the main job on the bundled sample, in a few minutes on a laptop CPU.
 
 Forecasts the bundled CMU-SMPL test sequences with the pretrained checkpoints, prints their error
-table beside zero-velocity and writes a GIF (ground truth beside the predictions) into the output
+table beside the baselines (zero-velocity, constant velocity, the damped extrapolation fitted on the
+sample's train split) and writes a GIF (ground truth beside the predictions) into the output
 folder, with the full report (Markdown, CSV, JSON, curves) next to it. Then the same models on motion
 from a source outside their training data: the bundled video sample (SMPL fitted to two real videos
 by shapecast's video pipeline), its MPJPE table printed and its report and GIFs in ``<out>/outside``.
@@ -36,12 +37,12 @@ def register(app: typer.Typer) -> None:
         """Forecast the bundled test sequences with the pretrained models, print errors, write a GIF."""
         from shapecast.cli.evaluate import print_summary
         from shapecast.sample_data import CMU_SMPL, VIDEO_SMPL
-        from shapecast.training.predictor import BUNDLED, bundled_checkpoint, load_predictor
+        from shapecast.training.predictor import BASELINES, BUNDLED, bundled_checkpoint, load_predictor
 
         started = time.perf_counter()
         forecasters = [name for name in BUNDLED if name != "sampler"]  # the sampler draws futures: its picture below
         predictors = [load_predictor(bundled_checkpoint(name), device) for name in forecasters]
-        _out.print(f"data: {CMU_SMPL.name} (CMU motion capture retargeted to SMPL), models: {', '.join(forecasters)} + zero_velocity")
+        _out.print(f"data: {CMU_SMPL.name} (CMU motion capture retargeted to SMPL), models: {', '.join(forecasters)} + {', '.join(BASELINES)}")
         run = _evaluate(CMU_SMPL, predictors, protocol, out, device, f"shapecast demo: {protocol} on the bundled CMU-SMPL test split")
         print_summary(run, "euler")
         print_summary(run, "mpjpe_mm")
@@ -76,12 +77,16 @@ def register(app: typer.Typer) -> None:
 
 
 def _evaluate(data: Path, predictors: list, protocol: str, out: Path, device: str, title: str, intro: str = ""):
-    """One ``run_evaluation`` of ``predictors`` beside zero-velocity, one GIF per action; its warnings printed."""
+    """One ``run_evaluation`` of ``predictors`` beside the baselines (the damped one fitted on the
+    bundled sample's train split, the models' training data), one GIF per action; its warnings printed."""
+    from shapecast.sample_data import CMU_SMPL
     from shapecast.tasks.evaluate import run_evaluation
+    from shapecast.training.predictor import BASELINES
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        run = run_evaluation(data, [], ["zero_velocity"], protocol, out, renders=1, device=device, predictors=predictors, title=title, intro=intro)
+        run = run_evaluation(data, [], list(BASELINES), protocol, out, renders=1, device=device, predictors=predictors, title=title, intro=intro,
+                             fit_data=CMU_SMPL)  # fmt: skip
     for w in caught:
         warn(w.message, _out)
     return run

@@ -20,7 +20,7 @@ def register(app: typer.Typer) -> None:
     def evaluate(
         data: Path = typer.Option(..., "--data", "-d", help="Packed store (.h5) whose test split is scored."),
         checkpoint: list[Path] = typer.Option([], "--checkpoint", "-c", help="A trained checkpoint; repeat for several."),
-        model: list[str] = typer.Option([], "--model", "-m", help="A parameter-free baseline by name (zero_velocity, constant_velocity); repeat for several."),
+        model: list[str] = typer.Option([], "--model", "-m", help="A parameter-free baseline by name (zero_velocity, constant_velocity, damped_velocity); repeat for several."),
         protocol: str = typer.Option("martinez8", "--protocol", "-p", help="martinez8 | mao256 | cmu256 | thesis1000 | all (all:STRIDE); "
                                      "or the stochastic diverse_h36m | diverse_cmu (K futures per window: APD, ADE, FDE, MMADE, MMFDE; docs/diverse.md)."),
         stride: int = typer.Option(None, "--stride", help="Window stride of protocol 'all' (default 5)."),
@@ -38,6 +38,9 @@ def register(app: typer.Typer) -> None:
         ),  # fmt: skip
         samples: int = typer.Option(None, "--samples", help="Stochastic protocols: futures drawn per window (default: the protocol's K, 50)."),
         seed: int = typer.Option(0, "--seed", help="Stochastic protocols: seed of the drawn futures."),
+        baselines: bool = typer.Option(True, "--baselines/--no-baselines", help="Where the table is MPJPE (mao256, cmu256, all; joint "
+                                       "positions): zero_velocity, constant_velocity and damped_velocity beside the models."),
+        fit_data: Path = typer.Option(None, "--fit-data", help="Store whose train split damped_velocity is fitted on (default: --data)."),
     ) -> None:
         """Per action x horizon tables (Markdown, CSV, results.json), rank tables and error curves;
         for a stochastic protocol, one table of APD / ADE / FDE / MMADE / MMFDE."""
@@ -54,7 +57,7 @@ def register(app: typer.Typer) -> None:
             run = run_evaluation(
                 data, list(checkpoint), list(model), protocol, out, stride=stride, split=split,
                 horizons_ms=None if horizons is None else _parse_horizons(horizons), renders=renders,
-                device=device, batch_size=batch_size, std_filter=std_filter, html=html,
+                device=device, batch_size=batch_size, std_filter=std_filter, html=html, baselines=baselines, fit_data=fit_data,
             )  # fmt: skip
         for message in dict.fromkeys(str(w.message) for w in caught):  # each once, however many batches raised it
             warn(message, _out)

@@ -21,7 +21,7 @@ from shapecast.evaluation.protocols import Protocol, get_protocol, horizon_frame
 from shapecast.evaluation.report import write_report
 from shapecast.progress import progress_bar
 from shapecast.tasks.samples import render_samples
-from shapecast.training.predictor import baseline_predictor, load_predictor
+from shapecast.training.predictor import BASELINES, baseline_predictor, load_predictor
 
 __all__ = ["EvaluationRun", "primary_metric", "run_evaluation"]
 
@@ -69,10 +69,16 @@ def run_evaluation(
     intro: str = "",
     std_filter: str = "truth",
     html: bool = False,
+    baselines: bool = False,
+    fit_data: str | Path | None = None,
 ) -> EvaluationRun:
     """Score every checkpoint, named baseline and given predictor object; write the report to ``out_dir``.
     std_filter: whose std picks the Euler columns, ``truth`` (default) or ``prediction``. html: also
-    write the sample renders' windows as one 3D page, ``samples/samples.html`` (needs ``renders``)."""
+    write the sample renders' windows as one 3D page, ``samples/samples.html`` (needs ``renders``).
+    baselines: where the protocol's table is MPJPE (``primary_metric``), add every baseline of
+    ``BASELINES`` not named in ``models``: zero-velocity, constant velocity and the damped
+    extrapolation, fitted on the train split of ``fit_data`` (default: ``data_path``; one without a
+    train split leaves it out, with a note)."""
     try:
         protocol = get_protocol(protocol_name, stride)
     except ValueError as e:
@@ -91,14 +97,22 @@ def run_evaluation(
         protocol.horizon_indices(data.fps)
     except ValueError as e:
         raise InputError(str(e), data_path) from None
+    metric = primary_metric(protocol, data.representation)
+    notes: list[str] = []
     preds = list(predictors or [])
     sources = [model_label(p) for p in preds]
     for c in checkpoints:
         preds.append(load_predictor(c, device))
         sources.append(Path(c).stem)
     for m in models:
-        preds.append(baseline_predictor(m, data, device))
+        preds.append(baseline_predictor(m, data, device, fit_data))
         sources.append(m)
+    for m in [b for b in BASELINES if b not in models] if baselines and metric == "mpjpe_mm" else []:
+        try:
+            preds.append(baseline_predictor(m, data, device, fit_data))
+            sources.append(m)
+        except InputError as e:  # a baseline the data cannot fit is left out, not the whole evaluation
+            notes.append(f"{m} left out: {e} (fit it on another store's train split: --fit-data)")
     if not preds:
         raise InputError("nothing to evaluate: give a checkpoint or a model name")
     _unique_names(preds, sources)
@@ -110,7 +124,7 @@ def run_evaluation(
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         windows = protocol.windows(data.sequences)
-    notes = [str(w.message) for w in caught]
+    notes += [str(w.message) for w in caught]
     for note in notes:
         warnings.warn(note, stacklevel=2)
     tested = {s.action for s in data.sequences}
@@ -143,7 +157,6 @@ def run_evaluation(
         warnings.warn(note, stacklevel=2)
         notes.append(note)
 
-    metric = primary_metric(protocol, data.representation)
     config = {
         "command": "evaluate",
         "data": str(data_path),
@@ -154,6 +167,7 @@ def run_evaluation(
         "models": [
             {"name": p.name, "source": getattr(p, "source", "") or s, "train_config": getattr(p, "train_config", None) or None} for p, s in zip(preds, sources)
         ],
+        "baselines_fitted_on": str(fit_data or data_path),
         "windows_per_action": {a: len(w) for a, w in windows.items()},
         "primary_metric": metric,
         "metrics": list(metrics),
