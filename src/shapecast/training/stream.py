@@ -270,10 +270,10 @@ _TRUNK = (0, 3, 6, 9, 12, 15, 13, 14)  # pelvis, spine1-3, neck, head, collars: 
 _TRUNK_PARENT_SLOT = tuple(_TRUNK.index(max(SMPL_PARENTS[j], 0)) for j in _TRUNK)  # each one's parent, as its index in _TRUNK
 # One model-rate frame's terms, one row of _WindowForecast.terms: the offset of each, then the width.
 # _G (24, 3, 3) source globals, _C (8, 3, 3) canonical globals of _TRUNK, _TR (8, 3) their canonical
-# locals (axis-angle), per limb (LIMBS) _UA, _UB (4, 3) unit upper and lower bones,
-# _D (4, 3) the unit lower bones in the upper segment's frame (the hinge's evidence, ``hinge_axis``),
-# _FEET (2, 3, 3) the feet's globals, _HAND (2, 3) the wrist -> hand bones.
-_G, _C, _TR, _UA, _UB, _D, _FEET, _HAND, _K = 0, 216, 288, 312, 324, 336, 348, 366, 372
+# locals (axis-angle), per limb (LIMBS) _UA, _UB (4, 3) unit upper and lower bones, _W (4,) hinge
+# weight sin^2(bend) (0 where straight), _WL (4, 3) its weighted hinge axis in the upper segment's
+# frame, _FEET (2, 3, 3) the feet's globals, _HAND (2, 3) the wrist -> hand bones.
+_G, _C, _TR, _UA, _UB, _W, _WL, _FEET, _HAND, _K = 0, 216, 288, 312, 324, 336, 340, 352, 370, 376
 
 
 class _Rig(NamedTuple):
@@ -451,7 +451,7 @@ def _frame_terms(rows, first, terms, prior_terms, rig, prior):
         slot = (first + i) % cap
         row = terms[slot]
         g, c, tr = row[_G:_C].reshape((24, 3, 3)), row[_C:_TR].reshape((8, 3, 3)), row[_TR:_UA].reshape((8, 3))
-        ua, ub, d = row[_UA:_UB].reshape((4, 3)), row[_UB:_D].reshape((4, 3)), row[_D:_FEET].reshape((4, 3))
+        ua, ub, w, wl = row[_UA:_UB].reshape((4, 3)), row[_UB:_W].reshape((4, 3)), row[_W:_WL], row[_WL:_FEET].reshape((4, 3))
         feet, hand = row[_FEET:_HAND].reshape((2, 3, 3)), row[_HAND:_K].reshape((2, 3))
         for j in range(24):  # float64 before any arithmetic
             for k in range(3):
@@ -485,7 +485,13 @@ def _frame_terms(rows, first, terms, prior_terms, rig, prior):
                 v2[k] = pos[end, k] - pos[mid, k]
             unit(v, ua[m])
             unit(v2, ub[m])
-            matvec_tn(g[up], ub[m], d[m])
+            cross(ua[m], ub[m], v)
+            sin = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            w[m] = sin * sin if sin > rig.min_sin else 0.0
+            unit(v, v)
+            matvec_tn(g[up], v, wl[m])
+            for k in range(3):
+                wl[m, k] *= w[m]
             if m % 2 == 0:  # legs: the foot from ankle -> toe, the shin in its sagittal plane
                 for k in range(3):
                     v[k] = pos[dist, k] - pos[end, k]
@@ -532,23 +538,14 @@ def _observe(terms, rig, canonical_yaw, mean, std, canon, norm, last):
     normalised by mean, std (72,)), last (24, 3, 3) the canonical globals of its last frame; returns
     the yaw (radians; 0 without canonical_yaw)."""
     n = canon.shape[0]
-    axis, v, mean, bend = np.empty((4, 3)), np.empty(3), np.empty(3), np.empty(3)
-    for m in range(4):  # hinge_axis over the window: each frame's turn from the mean lower bone, weighted
-        mean[:] = 0.0
-        for t in range(n):
-            for k in range(3):
-                mean[k] += terms[t, _D + 3 * m + k]
-        unit(mean, mean)
+    axis, v = np.empty((4, 3)), np.empty(3)
+    for m in range(4):  # hinge_axis over the window: its bent frames' axes, weighted
         total = 0.0
         v[:] = 0.0
         for t in range(n):
-            cross(mean, terms[t, _D + 3 * m : _D + 3 * m + 3], bend)
-            sin = np.sqrt(bend[0] * bend[0] + bend[1] * bend[1] + bend[2] * bend[2])
-            if sin > rig.min_sin:
-                side = -1.0 if bend[0] * rig.n0[m, 0] + bend[1] * rig.n0[m, 1] + bend[2] * rig.n0[m, 2] < 0 else 1.0
-                total += sin * sin
-                for k in range(3):
-                    v[k] += side * sin * bend[k]  # sin^2 times the unit axis
+            total += terms[t, _W + m]
+            for k in range(3):
+                v[k] += terms[t, _WL + 3 * m + k]
         if total >= rig.min_weight:
             unit(v, axis[m])
         else:
@@ -557,7 +554,7 @@ def _observe(terms, rig, canonical_yaw, mean, std, canon, norm, last):
     for t in range(n):
         row = terms[t]
         g, c, tr = row[_G:_C].reshape((24, 3, 3)), row[_C:_TR].reshape((8, 3, 3)), row[_TR:_UA].reshape((8, 3))
-        ua, ub = row[_UA:_UB].reshape((4, 3)), row[_UB:_D].reshape((4, 3))
+        ua, ub = row[_UA:_UB].reshape((4, 3)), row[_UB:_W].reshape((4, 3))
         feet, hand = row[_FEET:_HAND].reshape((2, 3, 3)), row[_HAND:_K].reshape((2, 3))
         pose = canon[t].reshape((24, 3))
         for s in range(8):
