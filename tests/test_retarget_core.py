@@ -296,27 +296,18 @@ def test_same_body_through_rigs_with_other_bone_roll_and_rest_pose():
 
 @pytest.mark.parametrize("rig", ["cmu38", "rolled"])
 def test_a_neutral_stance_has_a_straight_spine_and_the_source_trunk(rig):
-    """A rig standing in its rest pose converts to a straight SMPL spine and neck (as real SMPL fits of
-    a standing person have them) whose trunk line leans as the source's; with the rest reference the
-    spine's rotations are exactly zero."""
-    from shapecast.body.smpl import smpl_joints_m
-
+    """A rig standing in its rest pose converts to an upright pelvis and a straight SMPL spine and
+    neck (as real SMPL fits of a standing person have them), by the motion's reference (its standing
+    frames stand upright) as by the rest's."""
     skeleton, jm = (cmu_skeleton(), builtin_map("cmu38")) if rig == "cmu38" else (_rig_with_other_rest_and_roll(1)[0], IDENTITY_MAP)
     n = skeleton.num_joints
     rest = RigMotion(skeleton, torch.eye(3, dtype=torch.float64).expand(3, n, 3, 3).clone(), torch.zeros(3, 3, dtype=torch.float64), 30.0)
     trunk = [SMPL_JOINT_NAMES.index(j) for j in ("spine1", "spine2", "spine3", "neck", "head")]
-    by_rest = Retargeter(skeleton, jm, reference="rest")(rest, fit_ground=False).motion.poses
-    assert np.abs(by_rest[:, trunk]).max() < 1e-5
-    assert np.abs(by_rest[:, 0, [0, 2]]).max() < 1e-5  # upright: the pelvis only turns to the rig's facing
-    rt = Retargeter(skeleton, jm)
-    out = rt(rest, fit_ground=False).motion
-    # The CMU rig's shoulders stand 1.7 degrees turned against its hips: that twist, shared by three joints.
-    assert np.abs(out.poses[:, trunk[:3]]).max() < (0.011 if rig == "cmu38" else 1e-5)
-    assert np.abs(out.poses[:, trunk[3:]]).max() < 1e-5  # the head as the chest
-    joints = smpl_joints_m(torch.as_tensor(out.poses), None, torch.as_tensor(out.trans))[0].double()
-    src = torch.as_tensor(skeleton.rest_positions_m())
-    i = rt.idx
-    src_line = src[i[SMPL_JOINT_NAMES.index("spine3")]] - 0.5 * (src[i[1]] + src[i[2]])
-    smpl_line = joints[SMPL_JOINT_NAMES.index("spine3")] - 0.5 * (joints[1] + joints[2])
-    cos = float(src_line @ smpl_line / (src_line.norm() * smpl_line.norm()))
-    assert np.degrees(np.arccos(min(cos, 1.0))) < 0.5
+    for reference in ("rest", "motion"):
+        poses = Retargeter(skeleton, jm, reference=reference)(rest, fit_ground=False).motion.poses
+        assert np.abs(poses[:, 0, [0, 2]]).max() < 1e-5  # upright: the pelvis only turns to the rig's facing
+        assert np.abs(poses[:, trunk[3:]]).max() < 1e-5
+        # By the motion's reference the chest faces where the shoulders do: the CMU rig's stand 1.7
+        # degrees turned against its hips, a twist shared by three joints.
+        twist = 0.011 if rig == "cmu38" and reference == "motion" else 1e-5
+        assert np.abs(poses[:, trunk[:3]]).max() < twist

@@ -34,9 +34,20 @@ def pack_command(
         "or h36m_joints48 / cmu_joints48: 16 joints relative to the root, global rotation kept, as the stochastic protocol (docs/diverse.md).",
     ),  # fmt: skip
     compression: str = typer.Option("none", "--compression", help="none, lzf (h5py only) or gzip / gzip:LEVEL; motion compresses only to ~0.9 of its size."),
+    joint_map: Optional[Path] = typer.Option(None, "--map", help="bvh: a YAML joint map for the files of its rig (the others: the shipped map that fits, else one inferred per rig)."),
+    gate: Optional[Path] = typer.Option(None, "--gate", help="bvh: a YAML file overriding the gate's thresholds; files whose conversion fails it are skipped."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """Pack a dataset into a store (see docs/architecture.md for the schema)."""
+    options = {}
+    if joint_map is not None:
+        from shapecast.retarget.joint_map import load_joint_map
+
+        options["joint_map"] = load_joint_map(joint_map)
+    if gate is not None:
+        from shapecast.retarget.gate import load_gate
+
+        options["gate"] = load_gate(gate)
     said: set[str] = set()
 
     def say(message: str) -> None:  # each distinct line once (an inferred joint map: once per rig)
@@ -46,7 +57,7 @@ def pack_command(
 
     report = pack(
         kind, source, output, fps=fps, split=split, stats=stats, compression=compression, representation=representation,
-        progress=not quiet, warn=say,
+        progress=not quiet, warn=say, options=options,
     )  # fmt: skip
     splits = ", ".join(f"{k} {v}" for k, v in sorted(report.split_sizes.items())) or "none"
     rate = report.source_frames / max(report.seconds, 1e-9)

@@ -64,10 +64,11 @@ class PackKind:
     """A dataset kind for ``shapecast pack``.
 
     list_sources(source) -> files to read (in order; the progress bar counts them);
-    read(path, source, warn) -> PackItems of one file; split_schemes: {name: item -> split or None},
-    must contain ``default``; default_fps: None keeps the source rate; canonical_smpl: its SMPL
-    poses are canonical (``shapecast.retarget.canonical``), so models trained on it canonicalise
-    their inputs.
+    read(path, source, warn, **options) -> PackItems of one file; split_schemes: {name: item ->
+    split or None}, must contain ``default``; default_fps: None keeps the source rate;
+    canonical_smpl: its SMPL poses are canonical (``shapecast.retarget.canonical``), so models
+    trained on it canonicalise their inputs; options: the keyword options its ``read`` takes
+    (``pack(..., options=)``, e.g. the ``bvh`` kind's joint map and gate).
     """
 
     name: str
@@ -80,6 +81,7 @@ class PackKind:
     acknowledgement: str = ""
     actions: tuple[str, ...] | None = None
     canonical_smpl: bool = False
+    options: tuple[str, ...] = ()
 
 
 _KINDS: dict[str, PackKind] = {}
@@ -320,10 +322,16 @@ def pack(
     representation: str | None = None,
     progress: bool = True,
     warn: Callable[[str], None] | None = None,
+    options: dict | None = None,
 ) -> PackReport:
     """Pack ``source`` of dataset ``kind`` into the store ``output``; see ``shapecast pack --help``.
-    ``representation``: None (the kind's own) or ``joints`` (h36m, cmu: joint positions in mm)."""
+    ``representation``: None (the kind's own) or ``joints`` (h36m, cmu: joint positions in mm);
+    ``options``: keyword options of the kind's reader (``PackKind.options``)."""
     k = get_pack_kind(kind)
+    options = options or {}
+    unknown = sorted(set(options) - set(k.options))
+    if unknown:
+        raise InputError(f"kind {kind} takes no {', '.join(unknown)} (it takes: {', '.join(k.options) or 'no options'})")
     rep_name = pack_representation(k, representation)
     source = Path(source)
     if not source.exists():
@@ -355,7 +363,7 @@ def pack(
         try:
             for path in files:
                 try:
-                    items = list(k.read(path, source, _warn))
+                    items = list(k.read(path, source, _warn, **options))
                 except SkipFile as e:
                     report.skipped.append(str(path))
                     _warn(f"skipped {path}: {e}")

@@ -36,9 +36,9 @@ __all__ = ["frame_rotation", "shortest_arc_batch", "hinge_axis", "body_alignment
 _J = {n: i for i, n in enumerate(SMPL_JOINT_NAMES)}
 _EPS = 1e-9
 _MIN_BONE_M = 1e-3
-# A hinge is measured on frames bent by more than this; fewer than HINGE_MIN_WEIGHT frames' worth of
-# sin^2(bend) and the rig's rest convention is used instead.
-HINGE_MIN_BEND_DEG = 10.0
+# A hinge is measured on frames bent by more than this (above the kinks of SMPL's straight limbs,
+# ``hinge_axis``); fewer than HINGE_MIN_WEIGHT frames' worth of sin^2(bend) and the fallback is used.
+HINGE_MIN_BEND_DEG = 25.0
 HINGE_MIN_WEIGHT = 2.0
 
 # The rest hinge axis of each limb in SMPL's T-pose (a bent knee swings the shin backwards: +x; a bent
@@ -96,7 +96,13 @@ def hinge_axis(upper_g: torch.Tensor, upper: torch.Tensor, lower: torch.Tensor, 
     """The hinge axis of a knee or elbow, fixed in the upper segment's frame, from the frames where
     the joint bends: upper_g (..., T, 3, 3) the source's upper-segment rotations; upper, lower
     (..., T, 3) the two bone vectors; fallback (3,) the axis to use where the clip bends the joint
-    too little to tell. Returns (..., 3) the axis in the upper segment's frame."""
+    too little to tell. Returns (..., 3) the axis in the upper segment's frame.
+
+    The evidence is positional (the two bones' cross product), so a canonical motion measured again
+    through SMPL's skeleton gives the same axis: re-canonicalising is exact. Bends under
+    ``HINGE_MIN_BEND_DEG`` are not evidence: SMPL's mean body stands with its left knee kinked by
+    15 degrees and its left elbow by 23, which would otherwise read as a bend about the kink's axis
+    and turn a straight limb's thigh or upper arm by up to 80 degrees."""
     n = torch.linalg.cross(_unit(upper), _unit(lower))
     sin = n.norm(dim=-1)
     bent = sin > np.sin(np.deg2rad(HINGE_MIN_BEND_DEG))

@@ -55,7 +55,9 @@ from shapecast.retarget.joint_map import JointMap
 __all__ = ["infer_map", "name_tokens", "name_side"]
 
 _TOKEN = re.compile(r"[A-Z]+(?=[A-Z][a-z])|[A-Z]?[a-z]+|[A-Z]+|\d+")
-_HELPER_WORDS = {"twist", "roll", "share", "corrective"}
+# Bones beside or within a limb that SMPL has no joint for: twist / roll / share / corrective bones,
+# and Daz's metatarsals between the ankle and the toes (SMPL's foot joint is the ball of the foot).
+_HELPER_WORDS = {"twist", "roll", "share", "corrective", "metatarsal", "metatarsals"}
 # Subtrees that are not the body, by a word of their top joint's name.
 _NOT_BODY = {
     "ik", "pole", "target", "goal", "effector", "prop", "props", "weapon", "sword", "gun", "shield", "attach", "socket", "grip", "camera",
@@ -63,7 +65,7 @@ _NOT_BODY = {
     "lip", "lips", "cheek", "nose", "ear", "facial", "face", "mouth", "chin",
 }  # fmt: skip
 _NOT_HEAD = {"top", "end", "nub", "tip", "site"}
-_MIDDLE = {"middle", "mid"}
+_MIDDLE = {"middle", "mid", "third"}  # Xsens counts the fingers: First (thumb) .. Fifth
 # Body words that a lower-case side letter may stand before, glued: CMU's lfemur, rhand, Daz's lThighBend.
 _BODY_WORDS = (
     "hip", "thigh", "femur", "upleg", "knee", "shin", "tibia", "calf", "leg", "ankle", "foot", "toe", "ball", "buttock",
@@ -82,6 +84,7 @@ _MAX_TILT_DEG = 30.0
 # The body's proportions (fraction of its height: feet to the head chain's end), generous ranges.
 _PROPORTIONS = {"leg": (0.38, 0.62), "arm": (0.22, 0.6), "head": (0.03, 0.35), "trunk": (0.12, 0.45)}
 _MOTION_FRAMES = 32
+_WANDER_BONES = 4.0  # an offset moving more than this many median bone lengths carries no bone
 
 
 def name_tokens(name: str) -> list[str]:
@@ -116,9 +119,11 @@ def _smpl_spine_fractions() -> tuple[float, float]:
 
 class _Rig:
     """A skeleton's tree without the subtrees that are not the body, its bone lengths, and joint
-    positions from its motion (up to ``_MOTION_FRAMES`` frames, rig axes; the rest pose without)."""
+    positions from its motion (up to ``_MOTION_FRAMES`` frames, rig axes; the rest pose without).
+    ``wandering``: joints whose offset the motion moves by more than a few bones' length (root motion
+    on a placeholder's child, targets, a centre of mass): no bone, their offset's mean is no length."""
 
-    def __init__(self, skeleton: Skeleton, positions_m: np.ndarray, path):
+    def __init__(self, skeleton: Skeleton, positions_m: np.ndarray, path, wandering: frozenset[int] = frozenset()):
         self.sk, self.path, self.pos = skeleton, path, positions_m  # pos: (F, J, 3)
         self.names = skeleton.joint_names
         self.parents = skeleton.parents
@@ -132,7 +137,7 @@ class _Rig:
             if p >= 0 and self.kept[j]:
                 self.kids[p].append(j)
         self.bone = np.linalg.norm(skeleton.offsets_m, axis=1)
-        self.bone[[j for j, p in enumerate(self.parents) if p < 0]] = 0.0
+        self.bone[[j for j, p in enumerate(self.parents) if p < 0 or j in wandering]] = 0.0
         self.along = np.zeros(n)  # path length from the root
         for j, p in enumerate(self.parents):
             if p >= 0:
@@ -171,7 +176,19 @@ class _Rig:
         return out
 
     def helper(self, j: int) -> bool:
-        return any(t in _HELPER_WORDS for t in self.tokens[j])
+        """A twist, roll, share, corrective or metatarsal bone, or the second half of a split bone (Rigify's
+        ``DEF-thigh.L.001`` below ``DEF-thigh.L``: its name is its parent's and a number)."""
+        if any(t in _HELPER_WORDS for t in self.tokens[j]):
+            return True
+        p = self.parents[j]
+        words = [t for t in self.tokens[j] if not t.isdigit()]
+        same = p >= 0 and len(words) < len(self.tokens[j]) and words == [t for t in self.tokens[p] if not t.isdigit()]
+        return same and bool(set(words) & (_LEG_WORDS | _ARM_WORDS))
+
+    def middle_finger(self, j: int) -> bool:
+        """Named as the middle finger: ``Middle``, ``Mid``, Xsens's ``Third``, Rokoko's ``Finger3``."""
+        t = self.tokens[j]
+        return bool(_MIDDLE & set(t)) or any(a == "finger" and b == "3" for a, b in zip(t, t[1:]))
 
     def places(self, chain: list[int], skip_helpers: bool) -> list[tuple[float, list[int]]]:
         """``chain`` (below some top joint) grouped into places: [(length along the chain from the
@@ -267,24 +284,26 @@ def _score(rig: _Rig, pelvis: int, chest: int, fork: int, legs: tuple[int, int],
 
 def _hypotheses(rig: _Rig) -> list[_Hypothesis]:
     """Every whole-body reading of the tree (see the module docstring) whose legs and arms are long
-    enough to be limbs, scored."""
-    branching = [j for j in range(len(rig.names)) if rig.kept[j] and len(rig.kids[j]) >= 2]
-    # The longest path through a fork (fingertip to toe or fingertip to fingertip: about the height).
-    span = max((sum(sorted(rig.bone[c] + rig.reach[c] for c in rig.kids[j])[-2:]) for j in branching), default=0.0)
+    enough against its own height to be limbs, scored."""
     out = []
-    for chest in branching:
-        ends = [rig.far[c] for c in rig.kids[chest] if rig.length(chest, rig.far[c]) >= 0.05 * span]
+    for chest in range(len(rig.names)):
+        if not rig.kept[chest] or len(rig.kids[chest]) < 3:
+            continue
+        ends = [rig.far[c] for c in rig.kids[chest]]
         for trio in combinations(ends, 3):
             for head in trio:
                 arms = tuple(e for e in trio if e != head)
-                if min(rig.length(chest, e) for e in arms) < 0.15 * span:
-                    continue
+                arm, head_len = min(rig.length(chest, e) for e in arms), rig.length(chest, head)
                 for pelvis in rig.ancestors(chest):
                     spine_child = next(c for c in rig.kids[pelvis] if c == chest or c in rig.ancestors(chest))
+                    trunk = rig.length(pelvis, chest)
                     for fork in _leg_forks(rig, pelvis, spine_child):
-                        legs = [rig.far[c] for c in rig.kids[fork] if c != spine_child and rig.length(pelvis, rig.far[c]) >= 0.2 * span]
+                        legs = [rig.far[c] for c in rig.kids[fork] if c != spine_child]
                         for pair in combinations(legs, 2):
-                            out.append(_score(rig, pelvis, chest, fork, pair, arms, head))
+                            leg = min(rig.length(pelvis, e) for e in pair)
+                            height = leg + trunk + head_len
+                            if leg >= 0.25 * height and arm >= 0.15 * height:
+                                out.append(_score(rig, pelvis, chest, fork, pair, arms, head))
     return out
 
 
@@ -330,7 +349,7 @@ def _arm(rig: _Rig, chest: int, end: int, height: float) -> dict[str, int]:
         out["collar"] = collar
     wrist = out["wrist"]
     fingers = [c for c in rig.kids[wrist] if not rig.helper(c)]
-    middle = [c for c in fingers if _MIDDLE & set(rig.tokens[c])]
+    middle = [c for c in fingers if rig.middle_finger(c)]
     if middle:
         out["hand"] = middle[0]
     elif fingers:
@@ -376,25 +395,30 @@ def _assign_sides(rig: _Rig, chains: list[list[int]], anchors: list[int], left_d
     return (0, 1) if lateral > 0 else (1, 0)
 
 
-def _positions(rig_or_skeleton) -> tuple[Skeleton, np.ndarray]:
-    """The skeleton and (F, J, 3) joint positions: up to ``_MOTION_FRAMES`` frames of a rig motion
-    spread over the clip, or the rest pose of a bare skeleton."""
+def _positions(rig_or_skeleton) -> tuple[Skeleton, np.ndarray, frozenset[int]]:
+    """The skeleton, (F, J, 3) joint positions (up to ``_MOTION_FRAMES`` frames of a rig motion
+    spread over the clip, or the rest pose of a bare skeleton) and the wandering joints (``_Rig``)."""
     if isinstance(rig_or_skeleton, Skeleton):
-        return rig_or_skeleton, rig_or_skeleton.rest_positions_m()[None]
+        return rig_or_skeleton, rig_or_skeleton.rest_positions_m()[None], frozenset()
     rig = rig_or_skeleton
     t = np.unique(np.linspace(0, rig.num_frames - 1, _MOTION_FRAMES).round().astype(int))
-    sub = rig.slice(0, rig.num_frames)
-    offsets = None if sub.joint_offsets_m is None else sub.joint_offsets_m[t]
-    _, pos = rig.skeleton.forward(sub.local_rotmats[t], sub.root_position_m[t], offsets)
-    return rig.skeleton, pos.numpy()
+    offsets = rig.joint_offsets_m
+    wandering = frozenset()
+    if offsets is not None:
+        spread = (offsets - offsets.mean(0)).norm(dim=-1).amax(0).numpy()
+        bones = np.linalg.norm(rig.skeleton.offsets_m, axis=1)
+        wandering = frozenset(int(j) for j in np.nonzero(spread > _WANDER_BONES * np.median(bones[bones > 0]))[0])
+        offsets = offsets[t]
+    _, pos = rig.skeleton.forward(rig.local_rotmats[t], rig.root_position_m[t], offsets)
+    return rig.skeleton, pos.numpy(), wandering
 
 
 def infer_map(rig, path: str | None = None) -> JointMap:
     """The joint map of a humanoid ``rig`` (a ``RigMotion``, or a bare ``Skeleton`` read in its rest
     pose), see the module docstring; InputError where it cannot decide, saying why."""
-    skeleton, positions = _positions(rig)
+    skeleton, positions, wandering = _positions(rig)
     path = path if path is not None else (None if isinstance(rig, Skeleton) else rig.source or None)
-    r = _Rig(skeleton, positions, path)
+    r = _Rig(skeleton, positions, path, wandering)
     found = sorted(_hypotheses(r), key=lambda h: h.score)
     if not found:
         shown = ", ".join(repr(r.names[j]) for j in range(len(r.names)) if len(r.kids[j]) >= 2)

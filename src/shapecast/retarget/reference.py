@@ -6,15 +6,16 @@ each joint an arbitrary orient. What retargeting needs from a rest pose is three
 per trunk segment (pelvis, chest, head: ``G_smpl = G_source @ B``) and, for a limb that a clip
 never bends, its hinge axis. Both come from the clip's **standing frames** instead:
 
-- standing: both knees within 20 degrees of straight, the trunk (hip centre -> chest) within 20
+- standing: both knees within 20 degrees of straight, the trunk (hip centre -> shoulders) within 20
   degrees of vertical, the shoulders' line within 20 degrees of the hips' (no twist) and the head
   (neck -> head) within 30 degrees of the trunk's line, all from joint positions; the reference is the 5 % of
   frames nearest to that (at least one), ``Reference.standing`` says whether they all meet it;
-- on those frames each trunk segment is taken to be where the joint positions put it: up along the
-  trunk's line, left along the hips' line (pelvis) or the shoulders' (chest), as SMPL's rest joints
-  define the same directions, and the head turned as the chest (a rig's head joints sit anywhere
-  between the neck and the skull's top: their line says little of where the face looks); ``B`` is
-  the rotation mean of ``G_source(t)^T U(t)`` over the frames;
+- on those frames each trunk segment is taken to stand upright, facing where the joint positions
+  say: left along the hips' line (pelvis) or the shoulders' (chest), as SMPL's rest joints define
+  the same lines, and the head turned as the chest. Only these left-right lines are read: rigs place
+  their chest, neck, head and even shoulder joints at other heights (CMU's BVH conversion puts the
+  arms 12 cm above its ASF's), which tilts any line up the trunk by degrees, but not the lines
+  across it. ``B`` is the rotation mean of ``G_source(t)^T U(t)`` over the frames;
 - a hinge fallback: SMPL's rest hinge axis carried by the shortest turn of SMPL's rest bone onto
   the source's upper limb on those frames, in the source segment's frame.
 
@@ -35,14 +36,16 @@ from shapecast.body.smpl import SMPL_JOINT_NAMES
 from shapecast.retarget.align import rest_alignment, shortest_arc
 from shapecast.retarget.canonical import body_alignment
 
-__all__ = ["Reference", "motion_reference", "rest_reference", "standing_scores", "STANDING_LIMITS_DEG", "TRUNK_TOP", "TRUNK_SEGMENTS", "trunk_source_joints"]
+__all__ = ["Reference", "motion_reference", "rest_reference", "standing_scores", "STANDING_LIMITS_DEG", "TRUNK_TOP", "trunk_line", "TRUNK_SEGMENTS", "trunk_source_joints"]
 
 _J = {n: i for i, n in enumerate(SMPL_JOINT_NAMES)}
 STANDING_LIMITS_DEG = {"knee": 20.0, "trunk": 20.0, "twist": 20.0, "head": 30.0}
 NEAREST_FRACTION = 0.05
 # The SMPL joints whose source segment's rotation carries each trunk segment (the first mapped).
 TRUNK_SEGMENTS = {"pelvis": ("pelvis",), "chest": ("spine3", "spine2", "spine1"), "head": ("head", "neck")}
-TRUNK_TOP = ("spine3", "spine2", "spine1", "neck", "head")  # the top of the trunk's line: the first mapped (the chest: where rigs agree best)
+# The top of the trunk's line: the shoulders' midpoint (where every rig puts the same joints, the
+# upper arms'), else the first mapped of these. Rigs place their chest, neck and head joints anywhere.
+TRUNK_TOP = ("spine3", "spine2", "spine1", "neck", "head")
 _LEGS = (("left_hip", "left_knee", "left_ankle"), ("right_hip", "right_knee", "right_ankle"))
 _UPPER = {"left_hip": "left_knee", "right_hip": "right_knee", "left_shoulder": "left_elbow", "right_shoulder": "right_elbow"}
 
@@ -93,11 +96,19 @@ def _pair(idx: list[int | None], a: str, b: str) -> tuple[str, str] | None:
     return (a, b) if idx[_J[a]] is not None and idx[_J[b]] is not None else None
 
 
+def trunk_line(p: torch.Tensor, idx: list[int | None]) -> torch.Tensor:
+    """(..., J, 3) joints (SMPL's: ``idx`` the identity) -> (..., 3) the trunk's line: hip centre ->
+    shoulders' midpoint (else -> the first mapped of ``TRUNK_TOP``)."""
+    hips = 0.5 * (p[..., idx[_J["left_hip"]], :] + p[..., idx[_J["right_hip"]], :])
+    if _pair(idx, "left_shoulder", "right_shoulder"):
+        return 0.5 * (p[..., idx[_J["left_shoulder"]], :] + p[..., idx[_J["right_shoulder"]], :]) - hips
+    return p[..., idx[_J[_first(idx, TRUNK_TOP)]], :] - hips
+
+
 def _lines(idx: list[int | None]) -> dict[str, tuple[str, str] | None]:
-    """The SMPL joints whose positions give each direction: the trunk's line (hip centre -> its top),
-    the shoulders' left line (else the collars'), the head's line (neck -> head)."""
+    """The SMPL joints whose positions give each direction beside the trunk's: the shoulders' left
+    line (else the collars'), the head's line (neck -> head)."""
     return {
-        "top": (lambda n: ("hips", n) if n else None)(_first(idx, TRUNK_TOP)),
         "shoulders": _pair(idx, "left_shoulder", "right_shoulder") or _pair(idx, "left_collar", "right_collar"),
         "head": _pair(idx, "neck", "head"),
     }
@@ -107,11 +118,9 @@ def _vectors(p: torch.Tensor, idx: list[int | None], lines: dict) -> dict[str, t
     """(..., J, 3) source joints (or SMPL's, with ``idx`` the identity) -> (..., 3) direction vectors."""
 
     def at(name: str) -> torch.Tensor:
-        if name == "hips":
-            return 0.5 * (p[..., idx[_J["left_hip"]], :] + p[..., idx[_J["right_hip"]], :])
         return p[..., idx[_J[name]], :]
 
-    out = {"hips": at("left_hip") - at("right_hip"), "trunk": at(lines["top"][1]) - at("hips")}
+    out = {"hips": at("left_hip") - at("right_hip"), "trunk": trunk_line(p, idx)}
     out["shoulders"] = at(lines["shoulders"][0]) - at(lines["shoulders"][1]) if lines["shoulders"] else out["hips"]
     out["head"] = at(lines["head"][1]) - at(lines["head"][0]) if lines["head"] else out["trunk"]
     return out
@@ -158,12 +167,13 @@ def _frames(p: torch.Tensor, idx: list[int | None], smpl_rest_m: np.ndarray) -> 
     lines = _lines(idx)
     src = {k: v.numpy() for k, v in _vectors(p, idx, lines).items()}
     smpl = {k: v.numpy() for k, v in _vectors(torch.as_tensor(smpl_rest_m)[None], list(range(24)), lines).items()}
+    up = np.array([0.0, 1.0, 0.0])
 
-    def frame(left: str, up: str) -> np.ndarray:
-        return _body_frames(src[left], src[up]) @ _body_frames(smpl[left][0], smpl[up][0]).T
+    def frame(left: str) -> np.ndarray:
+        return _body_frames(src[left], np.broadcast_to(up, src[left].shape)) @ _body_frames(smpl[left][0], up).T
 
-    chest = frame("shoulders", "trunk")
-    return {"pelvis": frame("hips", "trunk"), "chest": chest, "head": chest}
+    chest = frame("shoulders")
+    return {"pelvis": frame("hips"), "chest": chest, "head": chest}
 
 
 def _shortest_arcs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -199,9 +209,8 @@ def motion_reference(
         world = swing @ np.asarray(axis)
         local = (np.swapaxes(g[:, idx[k]], -1, -2) @ world[..., None])[..., 0].sum(0)
         fallback[k] = local / max(float(np.linalg.norm(local)), 1e-12)
-    return Reference(
-        "motion", align, fallback, src_p[int(frames[len(frames) // 2])].double().cpu().numpy(), frames, is_standing, int(src_p.shape[0])
-    )
+    src_ref = src_p[int(frames[len(frames) // 2])].double().cpu().numpy()
+    return Reference("motion", align, fallback, src_ref, frames, is_standing, int(src_p.shape[0]))
 
 
 def rest_reference(src_rest_m: np.ndarray, smpl_rest_m: np.ndarray, idx: list[int | None], hinge_rest_axes: dict[str, tuple]) -> Reference:

@@ -12,9 +12,9 @@
 - Body, per frame (what the gate, ``retarget.gate``, reads): the head's height above the lowest
   foot joint as a fraction of the body's length from ankle to head along its bones (about 0.95
   standing, less bent over: proportions of the two bodies do not enter), converted against
-  the source's; the trunk's line
-  (hip centre -> chest) of the converted body against the source's, and each one's inclination
+  the source's; the trunk's line of the converted body against the source's, and each one's inclination
   from the vertical; the root path (the hip centre, horizontally) against the source's at SMPL size.
+  The trunk's line runs from the hip centre to the shoulders' midpoint (``reference.trunk_line``).
 - Ground: the lowest sole height over the clip (negative = below the floor y = 0) and the head's
   height above the floor, source and converted. SMPL's soles are the rest mesh's sole points,
   carried rigidly by the ankle (heel) and foot (toes) joints; the source rig has no mesh, so its
@@ -35,7 +35,7 @@ from shapecast.data.motion import RigMotion
 from shapecast.geometry.rotations import rotvec_to_rotmat
 from shapecast.retarget.contact import FOOT_JOINTS, horizontal_speed_m_s, lowest_sole_m, planted_mask
 from shapecast.retarget.core import Retargeted, Retargeter, chain_length_m
-from shapecast.retarget.reference import TRUNK_TOP
+from shapecast.retarget.reference import trunk_line
 
 __all__ = ["quality_report", "LIMB_JOINTS", "SUMMARY_KEYS", "TARGETS", "check_targets"]
 
@@ -81,13 +81,6 @@ def _reference_pose(rig: RigMotion, result: Retargeted, src_p, smpl_g, smpl_p):
     return src_p[t], smpl_g[t], smpl_p[t]
 
 
-def _trunk_line(p: torch.Tensor, idx: list[int | None]) -> torch.Tensor:
-    """(T, J, 3) joints -> (T, 3) hip centre -> chest (the first mapped of ``TRUNK_TOP``)."""
-    top = next(idx[SMPL_JOINT_NAMES.index(n)] for n in TRUNK_TOP if idx[SMPL_JOINT_NAMES.index(n)] is not None)
-    hips = [idx[SMPL_JOINT_NAMES.index(n)] for n in ("left_hip", "right_hip")]
-    return p[:, top] - p[:, hips].mean(1)
-
-
 def _head_heights(p: torch.Tensor, skeleton, idx: list[int]) -> torch.Tensor:
     """(T, J, 3) joints -> (T,) the head's height above the lowest foot joint over the ankle -> head
     length along the bones (both legs' mean)."""
@@ -102,7 +95,7 @@ def body_figures(src_p: torch.Tensor, smpl_p: torch.Tensor, rt: Retargeter) -> d
     module docstring). src_p: (T, J, 3) source joints, smpl_p: (T, 24, 3) SMPL's, SMPL axes (Y up)."""
     idx, scale = rt.idx, rt.scale
     up = torch.tensor([0.0, 1.0, 0.0], dtype=src_p.dtype)
-    src_trunk, smpl_trunk = _trunk_line(src_p, idx), _trunk_line(smpl_p, list(range(24)))
+    src_trunk, smpl_trunk = trunk_line(src_p, idx), trunk_line(smpl_p, list(range(24)))
     trunk = _angles_deg(src_trunk, smpl_trunk)
     head = SMPL_JOINT_NAMES.index("head")
     out = {

@@ -41,8 +41,8 @@ from shapecast.geometry.skeleton import Skeleton
 __all__ = ["read_bvh", "parse_bvh_hierarchy", "guess_length_unit_m", "BvhJoint"]
 
 CMU_ASF_UNIT_M = 0.0254 / 0.45
-# (lowest, highest) plausible standing height of a person in each unit, and metres per unit.
-_UNIT_RANGES = ((0.8, 2.6, 1.0), (14.0, 46.0, CMU_ASF_UNIT_M), (30.0, 100.0, 0.0254), (80.0, 260.0, 0.01), (800.0, 2600.0, 0.001))
+# (lowest, highest) plausible extent of a person in each unit (up to 3.2 m: a prop held up), and metres per unit.
+_UNIT_RANGES = ((0.8, 3.2, 1.0), (14.0, 46.0, CMU_ASF_UNIT_M), (30.0, 100.0, 0.0254), (80.0, 320.0, 0.01), (800.0, 3200.0, 0.001))
 _CHANNELS = {"xposition", "yposition", "zposition", "xrotation", "yrotation", "zrotation"}
 
 
@@ -271,11 +271,13 @@ def read_bvh(path: str | Path, unit_m: float | None = None) -> RigMotion:
 
 
 def _warn_stretching(path: Path, joints: list[BvhJoint], per_frame: np.ndarray, moved: list[int], turning: np.ndarray, scale: float) -> None:
-    """Warn about the joints whose animated offset changes length below a rotating joint: bones that
-    stretch. An offset animated below static joints only (a placeholder root's child carrying the
-    root motion) is the body's path, not a bone."""
+    """Warn about the joints whose animated offset changes length below a rotating joint and that
+    carry other joints: bones that stretch. An offset animated below static joints only (a
+    placeholder root's child carrying the root motion) is the body's path, not a bone; an animated
+    leaf (an IK target, a jiggle bone) moves nothing else."""
     stretching = []
-    for ji in moved:
+    parents = {j.parent for j in joints if j.channels}  # End Sites carry nothing
+    for ji in (j for j in moved if j in parents):
         above, p = [], joints[ji].parent
         while p >= 0:
             above.append(p)
