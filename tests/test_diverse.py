@@ -303,8 +303,11 @@ def test_predict_samples_cli_writes_a_sample_axis_and_render_samples_draws_them(
     assert code == 2 and "sample_features" in text  # a file without samples: one line
 
 
-def test_a_deterministic_checkpoint_asked_for_samples_is_refused(tmp_path, run_cli):
+def test_samples_without_a_checkpoint_take_the_bundled_sampler_and_a_deterministic_one_is_refused(tmp_path, run_cli):
     src = tmp_path / "in.npz"
     Motion(np.zeros((60, 24, 3), np.float32), fps=25.0, trans=np.zeros((60, 3), np.float32)).save(src)
-    code, text = run_cli(["predict", "-i", src, "-o", tmp_path / "o.npz", "--samples", "3"])
+    code, text = run_cli(["predict", "-i", src, "-o", tmp_path / "o.npz", "--samples", "3", "-n", "5"])
+    assert code == 0 and "3 sampled" in " ".join(text.split()), text
+    assert np.load(tmp_path / "o.npz")[SAMPLES_KEY].shape == (3, 5, 72)
+    code, text = run_cli(["predict", "-i", src, "-o", tmp_path / "p.npz", "-c", "dct_mlp", "--samples", "3"])
     assert code == 2 and "deterministic" in text

@@ -27,7 +27,7 @@ def register(app: typer.Typer) -> None:
         range_check: bool = typer.Option(True, "--range-check/--no-range-check",
                                          help="Score the observed SMPL poses with the bundled pose prior; out of range, blend the "
                                               "checkpoint's forecast towards zero-velocity (baselines are not checked)."),
-        samples: int = typer.Option(0, "--samples", help="Also draw K futures (a sampler checkpoint, e.g. the bundled --checkpoint sampler): "
+        samples: int = typer.Option(0, "--samples", help="Also draw K futures (a sampler checkpoint; without --checkpoint, the bundled sampler): "
                                     "the output gets sample_features (K, FRAMES, D) beside the deterministic forecast (docs/diverse.md)."),
         seed: int = typer.Option(0, "--seed", help="Seed of the --samples futures (the same seed draws the same futures)."),
     ) -> None:
@@ -50,6 +50,8 @@ def register(app: typer.Typer) -> None:
         motion = read_motion_file(input, sequence, _out)
         if samples < 0:
             raise InputError(f"--samples must be >= 0, got {samples}")
+        if samples and checkpoint is None and model is None:
+            checkpoint = Path("sampler")  # the bundled sampler: futures need a model that draws them
         if model is not None:
             predictor = Predictor.from_model(model, representation=motion.representation, fps=motion.fps, device=device)
         else:
