@@ -2,11 +2,12 @@
 
 Each dataset kind is a ``PackKind`` in a small registry: how to list its source files, how to
 read one file into sequences, its representation, its split schemes and its default frame rate.
-Built in: ``amass``, ``thesis``, ``h36m``, ``cmu``; ``h36m`` and ``cmu`` also pack as joint
-positions (``representation="joints"``: ``h36m_joints66`` / ``cmu_joints75``, computed after any
-resampling, so rotations are interpolated on SO(3) first). Other packages add kinds with
-``register_pack_kind``: ``bvh`` (mocap retargeted to SMPL) is registered by
-``shapecast.retarget.pack``, which the ``shapecast pack`` command imports.
+One module per kind in ``shapecast.data.packs`` (``amass``, ``thesis``, ``h36m``, ``cmu``) registers
+it, found by name as models are; ``h36m`` and ``cmu`` also pack as joint positions
+(``representation="joints"``: ``h36m_joints66`` / ``cmu_joints75``, computed after any resampling,
+so rotations are interpolated on SO(3) first). A kind that reads through a later layer registers
+from there: ``bvh`` (mocap retargeted to SMPL) from ``shapecast.retarget.pack``, which the
+``shapecast pack`` command imports.
 
 Every kind also has the split scheme ``all``: every sequence in one split named ``all``. AMASS
 files in no AMASS sub-dataset's folder (a user's own fits) join ``test``; a store with no train
@@ -20,11 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
 
-from shapecast.data.formats.amass import read_amass_npz_with_model
-from shapecast.data.formats.cmu import CMU_ACKNOWLEDGEMENT, list_cmu_files, read_cmu_txt
-from shapecast.data.formats.h36m import H36M_ACTIONS, H36M_SPLITS, H36M_SUBJECTS, parse_h36m_name, read_h36m_txt
 from shapecast.data.motion import Motion, SkeletonMotion
-from shapecast.data.formats.thesis import THESIS_ACTIONS, iter_thesis_h5
 from shapecast.data.representation import JOINT_REPRESENTATIONS, REPRESENTATIONS
 from shapecast.data.resample import resample
 from shapecast.data.store import StoreWriter
@@ -41,8 +38,9 @@ __all__ = [
     "pack_kinds",
     "pack",
     "pack_representation",
-    "AMASS_SPLITS",
-    "AMASS_UNSPLIT",
+    "file_only",
+    "subject_split",
+    "relative_name",
     "ALL_SPLIT",
 ]
 
@@ -95,6 +93,8 @@ def register_pack_kind(kind: PackKind) -> PackKind:
 
 
 def pack_kinds() -> dict[str, PackKind]:
+    import shapecast.data.packs  # noqa: F401  (registers the built-in kinds)
+
     return dict(_KINDS)
 
 
@@ -105,78 +105,15 @@ def get_pack_kind(name: str) -> PackKind:
     return kinds[name]
 
 
-def _rel_name(path: Path, root: Path) -> str:
+def relative_name(path: Path, root: Path) -> str:
+    """A sequence name from a file's path below ``root``: its folders and stem joined by dots."""
     rel = path.relative_to(root) if root.is_dir() else Path(path.name)
     return ".".join(rel.with_suffix("").parts).replace("/", ".")
 
 
-# --- AMASS -------------------------------------------------------------------------------------
+def file_only(what: str) -> Callable[[Path, Callable[[str], None]], list[Path]]:
+    """``list_sources`` of a kind whose source is one file (``what`` names it in the error)."""
 
-# Train / validation / test by AMASS sub-dataset (Mao et al. 2020 and later). Folder names of both
-# AMASS releases are accepted.
-AMASS_SPLITS = {
-    "train": ("ACCAD", "MPI_Limits", "CMU", "Eyes_Japan_Dataset", "KIT", "EKUT", "TotalCapture", "TCD_handMocap"),
-    "val": ("HumanEva", "MPI_HDM05", "SFU", "MPI_mosh"),
-    "test": ("BMLrub",),
-}
-_AMASS_ALIASES = {
-    "biomotionlab_ntroje": "BMLrub", "posepriorss": "MPI_Limits", "poseprior": "MPI_Limits",
-    "eyes_japan": "Eyes_Japan_Dataset", "tcdhands": "TCD_handMocap", "hdm05": "MPI_HDM05", "mosh": "MPI_mosh",
-}  # fmt: skip
-# AMASS sub-datasets outside that protocol (both releases' spellings): packed, in no split.
-AMASS_UNSPLIT = (
-    "BMLhandball", "BMLmovi", "CNRS", "DanceDB", "DFaust", "DFaust_67", "GRAB", "HUMAN4D", "SOMA", "SSM",
-    "SSM_synced", "Transitions", "Transitions_mocap", "WEIZMANN",
-)  # fmt: skip
-_AMASS_CANON = {d.lower(): d for names in (*AMASS_SPLITS.values(), AMASS_UNSPLIT) for d in names}
-
-
-def amass_dataset_name(folder: str) -> str:
-    """Canonical AMASS sub-dataset name of a folder name (either release's spelling)."""
-    low = folder.lower()
-    return _AMASS_ALIASES.get(low, _AMASS_CANON.get(low, folder))
-
-
-def _amass_list(source: Path, warn) -> list[Path]:
-    if source.is_file():
-        return [source]
-    files = sorted(p for p in source.rglob("*.npz") if p.name != "shape.npz")
-    if not files:
-        raise InputError("no .npz motion files in this folder", source)
-    return files
-
-
-def _amass_read(path: Path, source: Path, warn) -> Iterator[PackItem]:
-    try:
-        motion, body_model = read_amass_npz_with_model(path)
-    except InputError as e:
-        if "shape file" in e.problem:
-            return
-        raise
-    rel = path.relative_to(source).parts if source.is_dir() else (path.name,)
-    first = rel[0] if len(rel) > 1 else (source.name if source.is_dir() else path.parent.name)
-    dataset = amass_dataset_name(first)
-    subject = rel[1] if len(rel) > 2 else motion.subject
-    name = _rel_name(path, source)
-    if len(rel) == 1 and source.is_dir():
-        name = f"{source.name}.{name}"
-    yield PackItem(name, motion, {"subject": subject, "dataset": dataset, "body_model": body_model})
-
-
-def _amass_split(item: PackItem) -> str | None:
-    """The split of the item's AMASS sub-dataset (None for those outside the protocol); files in
-    no AMASS sub-dataset's folder (a user's own fits, the AMASS sample files) are ``test``: what
-    one does with them is score them."""
-    for split, names in AMASS_SPLITS.items():
-        if item.attrs["dataset"] in names:
-            return split
-    return None if item.attrs["dataset"] in AMASS_UNSPLIT else "test"
-
-
-# --- thesis HDF5 ----------------------------------------------------------------------------------
-
-
-def _file_only(what: str):
     def list_sources(source: Path, warn) -> list[Path]:
         if not source.is_file():
             raise InputError(f"expected the {what} file", source)
@@ -185,12 +122,9 @@ def _file_only(what: str):
     return list_sources
 
 
-def _thesis_read(path: Path, source: Path, warn) -> Iterator[PackItem]:
-    for name, motion, attrs in iter_thesis_h5(path):
-        yield PackItem(name, motion, attrs)
+def subject_split(scheme: dict[str, tuple[str, ...]]) -> Callable[[PackItem], str | None]:
+    """A split scheme by subject: ``{split: (subject, ...)}``; a subject in none: no split."""
 
-
-def _subject_split(scheme: dict[str, tuple[str, ...]]):
     def split(item: PackItem) -> str | None:
         for name, subjects in scheme.items():
             if item.motion.subject in subjects:
@@ -198,80 +132,6 @@ def _subject_split(scheme: dict[str, tuple[str, ...]]):
         return None
 
     return split
-
-
-# --- Human3.6M text -------------------------------------------------------------------------------
-
-
-def _h36m_list(source: Path, warn) -> list[Path]:
-    if source.is_file():
-        return [source]
-    if not any(source.glob("S*/*.txt")) and any(source.glob("*/S*/*.txt")):  # e.g. h3.6m/dataset/S1/...
-        source = next(p.parent.parent for p in source.glob("*/S*/*.txt"))
-    files = sorted(source.glob("S*/*.txt"), key=lambda p: (int(p.parent.name[1:]) if p.parent.name[1:].isdigit() else 99, p.name))
-    if not files:
-        raise InputError("no S*/<action>_<subaction>.txt files (Human3.6M exponential-map layout)", source)
-    present = {(p.parent.name, p.stem.lower()) for p in files}
-    subjects = sorted({p.parent.name for p in files} | set(H36M_SUBJECTS), key=lambda s: int(s[1:]) if s[1:].isdigit() else 99)
-    missing = [f"{s}/{a}_{k}.txt" for s in subjects for a in H36M_ACTIONS for k in (1, 2) if (s, f"{a}_{k}") not in present]
-    if missing:
-        shown = ", ".join(missing[:40]) + (f", ... ({len(missing)} in all)" if len(missing) > 40 else "")
-        warn(f"partial Human3.6M copy: {len(missing)} of {len(subjects) * 30} expected files missing: {shown}")
-    return files
-
-
-def _h36m_read(path: Path, source: Path, warn) -> Iterator[PackItem]:
-    motion = read_h36m_txt(path)
-    subject, action, sub = parse_h36m_name(path)
-    if action not in H36M_ACTIONS:
-        warn(f"{path}: action {action!r} is not one of the 15 Human3.6M actions; stored as is")
-    yield PackItem(f"{subject or 'S?'}.{action}_{sub}", motion, {})
-
-
-# --- CMU Li et al. 2018 text -----------------------------------------------------------------------
-
-
-def _cmu_list(source: Path, warn) -> list[Path]:
-    if source.is_file():
-        return [source]
-    files = sorted(list_cmu_files(source))  # path order, as packed stores always had
-    for split in ("train", "test"):
-        for folder in sorted(p for p in (source / split).glob("*") if p.is_dir()):
-            if not any(folder.glob("*.txt")):
-                warn(f"{folder}: no files (partial copy)")
-    return files
-
-
-def _cmu_read(path: Path, source: Path, warn) -> Iterator[PackItem]:
-    motion = read_cmu_txt(path)
-    split = motion.meta["split"] or "train"
-    yield PackItem(f"{split}.{path.stem}", motion, {"folder": motion.meta["folder"], "split_folder": split})
-
-
-for _kind in (
-    PackKind(
-        "amass", "smpl72", "AMASS folder (or one .npz): SMPL / SMPL-H / SMPL-X fits, splits by sub-dataset (files of no AMASS sub-dataset: test)",
-        _amass_list, _amass_read, {"default": _amass_split}, default_fps=25.0,
-    ),
-    PackKind(
-        "thesis", "smpl72", "the seed thesis's HDF5 of SMPL estimates from Human3.6M video (keys 000..205)",
-        _file_only("thesis HDF5"), _thesis_read,
-        {"default": _subject_split(H36M_SPLITS["default"]), "mao": _subject_split(H36M_SPLITS["mao"])},
-        actions=THESIS_ACTIONS,
-    ),
-    PackKind(
-        "h36m", "h36m99", "Human3.6M exponential-map text folder S*/<action>_<subaction>.txt (50 Hz)",
-        _h36m_list, _h36m_read,
-        {name: _subject_split(scheme) for name, scheme in H36M_SPLITS.items()},
-        default_fps=25.0, actions=H36M_ACTIONS,
-    ),
-    PackKind(
-        "cmu", "cmu117", "CMU exponential-map text of Li et al. 2018: train|test/<action>/*.txt (120 Hz)",
-        _cmu_list, _cmu_read, {"default": lambda item: item.attrs["split_folder"]},
-        acknowledgement=CMU_ACKNOWLEDGEMENT,
-    ),
-):  # fmt: skip
-    register_pack_kind(_kind)
 
 
 def pack_representation(kind: PackKind, representation: str | None) -> str:
