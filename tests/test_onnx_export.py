@@ -234,7 +234,7 @@ def test_bundled_checkpoints_match_predict_features(bundled):
     f = OnnxForecaster(path)
     assert f.meta["canonical_smpl"] == f.meta["canonical_yaw"] == f.meta["range_check"] == "true"
     real = _real_windows(50)
-    rand = (0.2 * torch.randn(3, 50, 72, generator=torch.Generator().manual_seed(7))).numpy()  # out of the prior's range
+    rand = (0.3 * torch.randn(3, 50, 72, generator=torch.Generator().manual_seed(7))).numpy()  # out of the prior's range
     # Real windows held 0.3 rad off in every column: some in range, some partly out (a partial blend).
     offset = real[:8] + 0.3 * np.random.default_rng(0).standard_normal((8, 1, 72)).astype(np.float32)
     for x in (real, rand, offset):
