@@ -132,7 +132,7 @@ def test_fit_recovers_a_known_damping():
     steps = fit_steps(sequences, "h36m99", frames)
     expected = torch.tensor(d ** np.arange(1, frames + 1), dtype=torch.float32)
     layout = floor_layout("h36m99")
-    translation = layout.rotation.shape[0]  # linear groups after the rotations
+    translation = layout.rotation[1]  # the linear groups come after the rotations
     torch.testing.assert_close(steps[:, 2], expected, atol=1e-5, rtol=0)  # joint 2 (columns 9:12)
     torch.testing.assert_close(steps[:, translation], expected, atol=1e-5, rtol=0)
     assert steps[:, 0].abs().max() == 0  # the root never turns: zero-velocity

@@ -10,6 +10,12 @@ model:
   # Frames relative to the last observed one: motion, not posture (the cross-source benchmark,
   # docs/performance.md: on held-out salsa it turns a loss to zero-velocity at 400-1000 ms into a win).
   relative_input: true
+  # The forecast on a damped-velocity extrapolation of the last two frames (docs/models.md, "The
+  # physics floor"; step factors fitted to the training split, then learned). Held out
+  # (docs/performance.md, "Generalization across sources"): 80 ms on li2018 / asfamc / salsa /
+  # bvh131 29.0 / 30.0 / 47.0 / 29.5 -> 27.5 / 29.6 / 47.1 / 27.4 mm, on the video sample 15.6 ->
+  # 12.4 mm (mean of the four fold models); salsa 160-400 ms 2.4-4.0 mm behind.
+  physics_floor: true
 data:
   store: src/shapecast/sample_data/cmu_smpl.h5
   train_split: train

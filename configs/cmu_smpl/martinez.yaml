@@ -16,6 +16,13 @@ model:
   # held-out salsa / BVH 131 from 62.2 / 41.0 to 53.0 / 33.3 mm (constant velocity, 1.0, overshot
   # later horizons: 160 ms 111.9 vs 99.6).
   velocity_carry: 0.5
+  # And the whole forecast on a damped-velocity extrapolation of the last two frames (docs/models.md,
+  # "The physics floor"). Held out (docs/performance.md): 80 ms on li2018 / asfamc / salsa / bvh131
+  # 32.1 / 31.6 / 51.6 / 28.9 -> 29.4 / 29.0 / 51.9 / 27.7 mm, the video sample 17.8 -> 16.1 (mean
+  # of the fold models); salsa 320 ms 126.1 -> 128.9 (zero-velocity 126.3). With the floor and
+  # velocity_carry 0 it was 160-560 ms ahead on asfamc and salsa but 33.8 mm at 80 ms on li2018 and
+  # 20.2 on the video sample.
+  physics_floor: true
 data:
   store: src/shapecast/sample_data/cmu_smpl.h5
   train_split: train

@@ -35,24 +35,28 @@ _STEP_MARGIN = 1e-3
 
 
 class FloorLayout:
-    """Which columns of a representation the floor moves how: ``rotation`` (R, 3) the axis-angle
-    triples (joint-major, root first), ``linear`` (L, 3) the triples extrapolated linearly (root
-    translation; each joint of a position layout); groups are ordered rotations first."""
+    """Which columns of a representation the floor moves how: ``rotation`` the axis-angle triples
+    (joint-major, root first), ``linear`` the triples extrapolated linearly (root translation; every
+    joint of a position layout), each one run of columns (first column, triples); groups are
+    ordered rotations first."""
 
     def __init__(self, rep: Representation):
         rot = list(rep.rotation_dims)
         lin = list(rep.translation_dims) + (list(range(rep.dim)) if rep.is_positions else [])
-        if len(rot) % 3 or len(lin) % 3 or sorted(rot + lin) != list(range(rep.dim)):
-            raise ValueError(f"{rep.name}: the physics floor needs every column in a rotation or position triple")
+        runs = [(cols[0] if cols else 0, len(cols) // 3) for cols in (rot, lin)]
+        if any(cols != list(range(start, start + 3 * n)) for cols, (start, n) in zip((rot, lin), runs)) or sorted(rot + lin) != list(range(rep.dim)):
+            raise ValueError(f"{rep.name}: the physics floor needs every column in a run of rotation or position triples")
         self.rep = rep
-        self.rotation = torch.tensor(rot, dtype=torch.long).reshape(-1, 3)
-        self.linear = torch.tensor(lin, dtype=torch.long).reshape(-1, 3)
-        # Features of (rotations, linear) concatenated -> the representation's column order.
-        self.order = torch.argsort(torch.tensor(rot + lin))
+        self.rotation, self.linear = runs
 
     @property
     def groups(self) -> int:
-        return self.rotation.shape[0] + self.linear.shape[0]
+        return self.rotation[1] + self.linear[1]
+
+    def columns(self, features: torch.Tensor, run: tuple[int, int]) -> torch.Tensor:
+        """(..., D) -> (..., n, 3) the triples of one run."""
+        start, n = run
+        return features[..., start : start + 3 * n].unflatten(-1, (n, 3))
 
 
 def floor_layout(representation: str) -> FloorLayout:
@@ -78,22 +82,27 @@ def extrapolation_coefficients(steps: torch.Tensor, frames: int) -> torch.Tensor
 def damped_extrapolation(past: torch.Tensor, coefficients: torch.Tensor, layout: FloorLayout) -> torch.Tensor:
     """past (B, T >= 2, D) raw features, coefficients (F, G) (``extrapolation_coefficients``) ->
     (B, F, D) raw: the damped extrapolation of the last two frames (module doc)."""
-    rot, lin = layout.rotation.to(past.device), layout.linear.to(past.device)
-    n_rot = rot.shape[0]
-    last, prev = past[:, -1], past[:, -2]
+    n_rot = layout.rotation[1]
+    coefficients = coefficients.to(past.dtype)[None, :, :, None]  # (1, F, G, 1)
     parts = []
     if n_rot:
-        r_last = last[:, rot]  # (B, R, 3)
-        q_last = rotvec_to_quat(r_last)
-        step = quat_to_rotvec(quat_product(quat_conjugate(rotvec_to_quat(prev[:, rot])), q_last))  # (B, R, 3): R_{t-1}^T R_t
-        turned = rotvec_to_quat(coefficients[None, :, :n_rot, None].to(step) * step[:, None])  # (B, F, R, 4)
-        out = quat_to_rotvec(quat_product(q_last[:, None], turned))
-        parts.append(rotvec_nearest(out, r_last[:, None]).flatten(-2))
-    if lin.shape[0]:
-        p_last = last[:, lin]  # (B, L, 3)
-        velocity = p_last - prev[:, lin]
-        parts.append((p_last[:, None] + coefficients[None, :, n_rot:, None].to(past) * velocity[:, None]).flatten(-2))
-    return torch.cat(parts, dim=-1)[..., layout.order.to(past.device)]
+        r = layout.columns(past[:, -2:], layout.rotation)  # (B, 2, R, 3)
+        q = rotvec_to_quat(r)
+        step = quat_product(quat_conjugate(q[:, 0]), q[:, 1])  # R_{t-1}^T R_t = (sin(a/2) n, cos(a/2))
+        step = torch.where(step[..., 3:] < 0, -step, step)  # the shorter way round, a <= pi
+        sin_half = step[..., :3].norm(dim=-1, keepdim=True)[:, None]  # (B, 1, R, 1)
+        c = coefficients[:, :, :n_rot]
+        phi = c * torch.atan2(sin_half, step[:, None, :, 3:])  # (B, F, R, 1): s a / 2
+        # R_t exp(s a n) = cos(s a / 2) q_t + sin(s a / 2) q_t (n, 0), q_t (n, 0) orthogonal to q_t:
+        # broadcasts instead of a quaternion chain per frame (the batch-1 forecast's cost).
+        across = quat_product(q[:, 1], torch.cat([step[..., :3], torch.zeros_like(step[..., 3:])], dim=-1))[:, None]  # sin(a/2) q_t (n, 0)
+        ratio = torch.where(sin_half > 1e-12, torch.sin(phi) / sin_half.clamp_min(1e-12), c)
+        turned = torch.cos(phi) * q[:, 1:] + ratio * across  # (B, F, R, 4)
+        parts.append((layout.rotation[0], rotvec_nearest(quat_to_rotvec(turned), r[:, 1:]).flatten(-2)))
+    if layout.linear[1]:
+        p = layout.columns(past[:, -2:], layout.linear)  # (B, 2, L, 3)
+        parts.append((layout.linear[0], (p[:, 1:] + coefficients[:, :, n_rot:] * (p[:, 1:] - p[:, :1])).flatten(-2)))
+    return torch.cat([x for _, x in sorted(parts, key=lambda part: part[0])], dim=-1)
 
 
 class PhysicsFloor(nn.Module):
@@ -145,11 +154,10 @@ class PhysicsFloor(nn.Module):
 def _tangent_steps(window: torch.Tensor, layout: FloorLayout) -> tuple[torch.Tensor, torch.Tensor]:
     """window (N, 2 + K, D) raw, frames t-1, t, t+1 .. t+K -> (w (N, G, 3) the last step, y (N, K, G, 3)
     each future frame's offset from frame t), in the tangent space at frame t (rotations: R_t^T R)."""
-    rot, lin = layout.rotation, layout.linear
-    q = rotvec_to_quat(window[..., rot])  # (N, 2 + K, R, 4)
+    q = rotvec_to_quat(layout.columns(window, layout.rotation))  # (N, 2 + K, R, 4)
     local = quat_to_rotvec(quat_product(quat_conjugate(q[:, 1:2]), q))  # R_t^T R_s for s = t-1 .. t+K
-    p = window[..., lin] - window[:, 1:2, lin]
-    offsets = torch.cat([local, p], dim=2)  # (N, 2 + K, G, 3)
+    p = layout.columns(window, layout.linear)
+    offsets = torch.cat([local, p - p[:, 1:2]], dim=2)  # (N, 2 + K, G, 3)
     return -offsets[:, 0], offsets[:, 2:]
 
 
