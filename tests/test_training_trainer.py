@@ -97,6 +97,21 @@ def test_resume_refuses_a_different_config(store, tmp_path):
         train(config(store, tmp_path / "empty"), resume=True)
 
 
+def test_a_run_from_before_a_model_setting_existed_resumes(store, tmp_path):
+    """A checkpoint whose resolved model section lacks settings added since (physics_floor,
+    floor_frames, representation) resumes: they were at their defaults in it."""
+    from shapecast.training.checkpoint import load_checkpoint, save_checkpoint
+
+    train(config(store, tmp_path), max_steps=2)
+    ckpt = load_checkpoint(tmp_path / "last.pt")
+    for key in ("physics_floor", "floor_frames", "representation"):
+        del ckpt["train_config"]["model"][key]
+    save_checkpoint(tmp_path / "last.pt", {k: v for k, v in ckpt.items() if k not in ("format", "version", "package_version")})
+    assert train(config(store, tmp_path), resume=True).step == config(store, tmp_path).optim.iterations
+    with pytest.raises(InputError, match="model.physics_floor"):
+        train(config(store, tmp_path, model={"name": "dct_mlp", "num_blocks": 2, "output_frames": 5, "physics_floor": True}), resume=True)
+
+
 def test_baselines_are_not_trained(store, tmp_path):
     with pytest.raises(InputError, match="no trainable parameters"):
         train(config(store, tmp_path, model={"name": "zero_velocity"}))

@@ -64,9 +64,11 @@ def _resolve_model(config: TrainConfig, input_dim: int, num_actions: int, repres
         cls = model_class(name)
     except ValueError as e:
         raise InputError(str(e)) from None
-    known = {f.name for f in fields(cls.config_class)}
-    settings.update(input_dim=input_dim, past_frames=config.data.past_frames, num_actions=num_actions, representation=representation)
-    if "future_frames" in known and "future_frames" not in config.model:
+    defaults = {f.name: f.default for f in fields(cls.config_class)}
+    settings.update(input_dim=input_dim, past_frames=config.data.past_frames, num_actions=num_actions)
+    if settings.get("physics_floor", defaults["physics_floor"]):  # the floor works in the store's geometry
+        settings["representation"] = representation
+    if "future_frames" in defaults and "future_frames" not in config.model:
         settings["future_frames"] = config.data.future_frames
     try:
         resolved = cls.config_class.from_dict(settings).to_dict()
@@ -90,7 +92,9 @@ def _config_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
 def _resume_state(out_dir: Path, resolved: dict[str, Any], model, optimizer, scheduler) -> dict[str, Any]:
     """Load ``out_dir/last.pt`` into model, optimiser, scheduler and the RNGs; -> the loop's state."""
     ckpt = load_checkpoint(out_dir / "last.pt")
-    changed = [k for k in _config_changes(ckpt["train_config"], resolved) if k not in _RESUMABLE_CHANGES]
+    # Model settings added since the run began (physics_floor, ...) are at their defaults in it.
+    began = {**ckpt["train_config"], "model": {**type(model.config)().to_dict(), **ckpt["train_config"]["model"]}}
+    changed = [k for k in _config_changes(began, resolved) if k not in _RESUMABLE_CHANGES]
     if changed:
         raise InputError(f"--resume with a different config ({', '.join(changed)}); use a new run.out_dir", out_dir / "last.pt")
     model.load_state_dict(ckpt["model"]["state"])
