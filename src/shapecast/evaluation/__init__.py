@@ -7,15 +7,25 @@ An evaluation run with its report and renders (``shapecast evaluate``) and the b
 ``validation_scores`` is the trainer's validation score.
 """
 
-from shapecast.evaluation.evaluate import METRICS, EvalData, EvalResult, evaluate_predictor, evaluate_predictors, load_eval_data
+from shapecast.evaluation.evaluate import (
+    EvalData,
+    EvalResult,
+    Metric,
+    evaluate_predictor,
+    evaluate_predictors,
+    get_metric,
+    load_eval_data,
+    metric_names,
+    register_metric,
+)
 from shapecast.evaluation.metrics import euler_error, euler_features, expmap_error, mpjpe_mm, normalised_mse
 from shapecast.evaluation.protocols import PROTOCOLS, Protocol, SequenceRef, Window, get_protocol
 
 __all__ = [
-    "METRICS",
     "PROTOCOLS",
     "EvalData",
     "EvalResult",
+    "Metric",
     "Protocol",
     "SequenceRef",
     "Window",
@@ -24,8 +34,11 @@ __all__ = [
     "evaluate_predictor",
     "evaluate_predictors",
     "expmap_error",
+    "get_metric",
     "get_protocol",
     "load_eval_data",
+    "metric_names",
     "mpjpe_mm",
     "normalised_mse",
+    "register_metric",
 ]

@@ -18,9 +18,12 @@ The Euler filter's std is the ground truth's by default, the prediction's with
 ``std_filter="prediction"`` (``shapecast.evaluation.metrics.STD_FILTERS``).
 
 Joint-position stores (``h36m_joints66``, ``cmu_joints75``) have no angles: they are scored by
-``mpjpe_mm`` alone (``POSITION_METRICS``), on the positions as stored, over the joints of the
-skeleton they come from, filled in as the 3D protocols do (``Representation.full_joints_m``), so
-the same motion scores the same on its exp-map store and its joint store.
+``mpjpe_mm`` alone (``metrics_for``), on the positions as stored, over the joints of the skeleton
+they come from, filled in as the 3D protocols do (``Representation.full_joints_m``), so the same
+motion scores the same on its exp-map store and its joint store.
+
+Each metric is a ``Metric`` in a registry (``register_metric``): its tensor function of a
+``Comparison``, its scope (per frame or whole window), its report title and decimals.
 
 Root columns (translation and orientation) never count. Results: mean over windows per action;
 ``average`` is the mean over actions.
@@ -31,7 +34,9 @@ from __future__ import annotations
 import inspect
 from collections import Counter
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import torch
@@ -42,8 +47,12 @@ from shapecast.evaluation.metrics import STD_FILTERS, euler_features, expmap_err
 from shapecast.evaluation.protocols import Protocol, SequenceRef, horizon_frames
 
 __all__ = [
-    "METRICS",
-    "POSITION_METRICS",
+    "Metric",
+    "GroundTruth",
+    "Comparison",
+    "register_metric",
+    "get_metric",
+    "metric_names",
     "metrics_for",
     "EvalData",
     "EvalResult",
@@ -53,15 +62,57 @@ __all__ = [
     "model_label",
 ]
 
-METRICS = ("euler", "euler_all", "expmap", "expmap_all", "expmap_norm_mse", "mpjpe_mm")
-POSITION_METRICS = ("mpjpe_mm",)
-"""The metrics of joint-position stores: the others compare rotations, which they do not hold."""
-WHOLE_WINDOW = {"euler_all", "expmap_all", "expmap_norm_mse"}
+METRIC_SCOPES = ("frame", "window")
+"""A metric's scope: ``frame``, the error of the predicted frame at each horizon; ``window``, the
+mean over the whole window up to the horizon, the observed frames counting with error 0 (the
+thesis's whole-window metrics: its model outputs them from the input)."""
+
+
+@dataclass(frozen=True)
+class Metric:
+    """A metric by name. compute(comparison) -> (B, P) the error of each predicted frame of a batch
+    (``Comparison``: the prediction beside its ground truth); ``scope`` (``METRIC_SCOPES``):
+    ``window`` reports the mean up to each horizon instead; ``description``: the report's title of
+    its table; ``decimals``: of its table cells; ``rotations``: it compares angles, which
+    joint-position stores do not hold (they are scored by the others)."""
+
+    name: str
+    compute: Callable[["Comparison"], torch.Tensor]
+    description: str
+    decimals: int = 2
+    scope: str = "frame"
+    rotations: bool = True
+
+
+_METRICS: dict[str, Metric] = {}
+
+
+def register_metric(metric: Metric) -> Metric:
+    """Add ``metric`` to the registry: every evaluation scores it from then on (in order of
+    registration), every report has its table."""
+    if metric.name in _METRICS and _METRICS[metric.name] is not metric:
+        raise ValueError(f"metric name {metric.name!r} already registered")
+    if metric.scope not in METRIC_SCOPES:
+        raise ValueError(f"metric {metric.name}: scope must be one of {', '.join(METRIC_SCOPES)}, got {metric.scope!r}")
+    _METRICS[metric.name] = metric
+    return metric
+
+
+def get_metric(name: str) -> Metric:
+    try:
+        return _METRICS[name]
+    except KeyError:
+        raise ValueError(f"unknown metric {name!r}; available: {', '.join(_METRICS)}") from None
+
+
+def metric_names() -> tuple[str, ...]:
+    """Every registered metric, in order of registration."""
+    return tuple(_METRICS)
 
 
 def metrics_for(rep: Representation) -> tuple[str, ...]:
     """The metrics a store of representation ``rep`` is scored by."""
-    return POSITION_METRICS if rep.is_positions else METRICS
+    return tuple(m.name for m in _METRICS.values() if not (rep.is_positions and m.rotations))
 
 
 @dataclass
@@ -146,20 +197,21 @@ def _predict(predictor, past: torch.Tensor, frames: int, action: str) -> torch.T
         return predictor.predict_features(past, frames, **kwargs)
 
 
-class _Truth:
+class GroundTruth:
     """What every model's prediction of a batch of windows is compared with, computed once.
 
     raw, gt: (B, O + P, D) ground truth as stored and round-tripped (constant columns -> mean);
-    betas: (B, 10) or None. The angle metrics use the round trip (Martinez et al.'s code); MPJPE
+    betas: (B, 10) or None. Kept: ``future`` (B, P, D) round-tripped, ``joints_m`` (B, P, J, 3),
+    ``ignored`` the root columns, ``rep``, ``mean`` / ``std`` (D,) the store's statistics, the
+    Euler features and columns of the ground truth. The angle metrics use the round trip (Martinez et al.'s code); MPJPE
     uses the raw values, as Mao et al.'s protocol reads the files directly. std_filter: whose
     Euler std picks the Euler columns (``STD_FILTERS``). Joint-position stores: MPJPE only."""
 
     def __init__(self, raw: torch.Tensor, gt: torch.Tensor, observed: int, data: EvalData, betas: torch.Tensor | None, std_filter: str = "truth"):
         rep = data.representation
         self.observed, self.rep, self.betas, self.std_filter = observed, rep, betas, std_filter
-        self.joints_m = self._joints_m(raw[:, observed:])
-        self.angles = not rep.is_positions
-        if not self.angles:
+        self.joints_m = self.joints_of(raw[:, observed:])
+        if rep.is_positions:
             return
         self.ignored = list(rep.translation_dims) + list(rep.root_orientation_dims)
         self.future = gt[:, observed:]
@@ -172,7 +224,7 @@ class _Truth:
         p = self.future.shape[1]
         self.window_frames = torch.arange(observed + 1, observed + p + 1, device=gt.device, dtype=torch.float64)
 
-    def _joints_m(self, raw: torch.Tensor) -> torch.Tensor:
+    def joints_of(self, raw: torch.Tensor) -> torch.Tensor:
         """(B, P, D) as stored -> (B, P, J, 3) metres, root zeroed (positions: filled in to the source skeleton)."""
         if self.rep.is_positions:
             return self.rep.full_joints_m(raw)
@@ -183,28 +235,77 @@ class _Truth:
         frame, the observed frames counting with error 0 (they are the input)."""
         return future_errors.double().cumsum(-1) / self.window_frames
 
-    def metrics(self, raw_future: torch.Tensor, future: torch.Tensor, mpjpe_joints) -> dict[str, torch.Tensor]:
-        """raw_future, future: (B, P, D) prediction as returned and round-tripped -> {metric: (B, P)}."""
-        mpjpe = mpjpe_mm(self._joints_m(raw_future), self.joints_m, mpjpe_joints).double()
-        if not self.angles:
-            return {"mpjpe_mm": mpjpe}
-        pred_euler = euler_features(future.double(), self.rep.rotation_start)
-        euler_sq = (pred_euler - self.euler_future) ** 2
-        if self.std_filter == "prediction":  # the std of what the model predicted (Martinez et al.'s translate.py)
-            keep_future = kept_columns(pred_euler, self.ignored)
-            keep_window = kept_columns(torch.cat([self.euler_observed, pred_euler], dim=1), self.ignored)
-        else:
-            keep_future, keep_window = self.keep_future, self.keep_window
-        expmap = expmap_error(future, self.future, self.ignored)
-        nmse = normalised_mse((future - self.mean) / self.std, (self.future - self.mean) / self.std, self.ignored)
-        return {
-            "euler": masked_l2(euler_sq, keep_future),
-            "euler_all": self.window_mean(masked_l2(euler_sq, keep_window)),
-            "expmap": expmap.double(),
-            "expmap_all": self.window_mean(expmap),
-            "expmap_norm_mse": self.window_mean(nmse),
-            "mpjpe_mm": mpjpe,
-        }
+
+class Comparison:
+    """One batch of predictions beside its ground truth: what a ``Metric`` computes from.
+
+    truth: the batch's ``GroundTruth``; raw_future, future: (B, P, D) the prediction as returned
+    and round-tripped; mpjpe_joints: the joints MPJPE averages over (None: all). What several
+    metrics read (the Euler features, the exp-map error) is computed once, when first asked."""
+
+    def __init__(self, truth: GroundTruth, raw_future: torch.Tensor, future: torch.Tensor, mpjpe_joints):
+        self.truth, self.raw_future, self.future, self.mpjpe_joints = truth, raw_future, future, mpjpe_joints
+
+    @cached_property
+    def euler_squared(self) -> torch.Tensor:
+        """(B, P, D) float64: squared difference of the Euler features."""
+        return (self.pred_euler - self.truth.euler_future) ** 2
+
+    @cached_property
+    def pred_euler(self) -> torch.Tensor:
+        return euler_features(self.future.double(), self.truth.rep.rotation_start)
+
+    @cached_property
+    def kept(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, D) bool twice: the Euler columns of the predicted frames and of the whole window."""
+        t = self.truth
+        if t.std_filter == "prediction":  # the std of what the model predicted (Martinez et al.'s translate.py)
+            return kept_columns(self.pred_euler, t.ignored), kept_columns(torch.cat([t.euler_observed, self.pred_euler], dim=1), t.ignored)
+        return t.keep_future, t.keep_window
+
+    @cached_property
+    def expmap(self) -> torch.Tensor:
+        """(B, P): the exp-map error of each predicted frame."""
+        return expmap_error(self.future, self.truth.future, self.truth.ignored)
+
+    @cached_property
+    def joints_m(self) -> torch.Tensor:
+        """(B, P, J, 3) metres: the predicted joints, root zeroed (``GroundTruth.joints_of``)."""
+        return self.truth.joints_of(self.raw_future)
+
+
+def _normalised_mse(c: Comparison) -> torch.Tensor:
+    t = c.truth
+    return normalised_mse((c.future - t.mean) / t.std, (t.future - t.mean) / t.std, t.ignored)
+
+
+def _mpjpe(c: Comparison) -> torch.Tensor:
+    return mpjpe_mm(c.truth._joints_m(c.raw_future), c.truth.joints_m, c.mpjpe_joints)
+
+
+for _metric in (
+    Metric("euler", lambda c: masked_l2(c.euler_squared, c.kept[0]), "Euler-angle error of the predicted frame (rad)"),
+    Metric(
+        "euler_all", lambda c: masked_l2(c.euler_squared, c.kept[1]),
+        "Euler-angle error, mean over the whole window up to the horizon (rad)", scope="window",
+    ),
+    Metric("expmap", lambda c: c.expmap, "exp-map error of the predicted frame"),
+    Metric("expmap_all", lambda c: c.expmap, "exp-map error, mean over the whole window up to the horizon", scope="window"),
+    Metric("expmap_norm_mse", _normalised_mse, "normalised exp-map MSE, mean over the whole window up to the horizon", scope="window"),
+    Metric("mpjpe_mm", lambda c: mpjpe_mm(c.joints_m, c.truth.joints_m, c.mpjpe_joints), "MPJPE of the predicted frame (mm)", decimals=1, rotations=False),
+):  # fmt: skip
+    register_metric(_metric)
+
+
+def _scores(truth: GroundTruth, raw_future: torch.Tensor, future: torch.Tensor, mpjpe_joints, metrics: tuple[str, ...]) -> dict[str, torch.Tensor]:
+    """raw_future, future: (B, P, D) prediction as returned and round-tripped -> {metric: (B, P) float64}."""
+    c = Comparison(truth, raw_future, future, mpjpe_joints)
+    out = {}
+    for name in metrics:
+        metric = _METRICS[name]
+        value = metric.compute(c).double()
+        out[name] = truth.window_mean(value) if metric.scope == "window" else value
+    return out
 
 
 def _check_predictor(predictor, data: EvalData) -> None:
@@ -274,7 +375,7 @@ def evaluate_predictors(
             if data.representation.skeleton_name == "smpl24":
                 betas = torch.as_tensor(np.stack([data.betas.get(w.sequence, np.zeros(10, np.float32)) for w in chunk]), device=device)
             raw = seg[:, context - obs :]
-            truth = _Truth(raw, roundtrip(raw), obs, data, betas, std_filter)
+            truth = GroundTruth(raw, roundtrip(raw), obs, data, betas, std_filter)
             for k, (p, ctx) in enumerate(zip(predictors, contexts)):
                 future = _predict(p, seg[:, context - ctx : context], fut, action)
                 if tuple(future.shape) != (len(chunk), fut, seg.shape[-1]):
@@ -283,7 +384,7 @@ def evaluate_predictors(
                     raise InputError(f"model {model_label(p)} predicted NaN or Inf for {action!r}")
                 acc = sums[k].setdefault(action, {})
                 future = future.to(seg)
-                for name, value in truth.metrics(future, roundtrip(future), mpjpe_joints).items():
+                for name, value in _scores(truth, future, roundtrip(future), mpjpe_joints, metrics).items():
                     acc[name] = acc.get(name, 0) + (value * weight).sum(0)
                 if progress:
                     progress.advance(task, len(chunk))

@@ -16,12 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from shapecast.evaluation.evaluate import METRICS, EvalResult
+from shapecast.evaluation.evaluate import EvalResult, get_metric, metric_names
 from shapecast.fileio import atomic_write_text, save_figure
 
 __all__ = [
     "BASELINES",
-    "METRIC_TITLES",
     "result_rows",
     "horizon_table_md",
     "rank_table",
@@ -33,31 +32,22 @@ __all__ = [
 BASELINES = ("zero_velocity", "constant_velocity")
 """Parameter-free baselines: shown everywhere, left out of the rank tables (the thesis ranks networks)."""
 
-METRIC_TITLES = {
-    "euler": "Euler-angle error of the predicted frame (rad)",
-    "euler_all": "Euler-angle error, mean over the whole window up to the horizon (rad)",
-    "expmap": "exp-map error of the predicted frame",
-    "expmap_all": "exp-map error, mean over the whole window up to the horizon",
-    "expmap_norm_mse": "normalised exp-map MSE, mean over the whole window up to the horizon",
-    "mpjpe_mm": "MPJPE of the predicted frame (mm)",
-}
-_DECIMALS = {"mpjpe_mm": 1}
-
 
 def _fmt(metric: str, value: float) -> str:
-    return f"{value:.{_DECIMALS.get(metric, 2)}f}"
+    return f"{value:.{get_metric(metric).decimals}f}"
 
 
 def _horizon_key(h: float):
     return int(h) if float(h).is_integer() else h
 
 
-def result_rows(results: list[EvalResult], horizons_ms, metrics=METRICS) -> list[dict]:
-    """Flat rows for every model, action (then "average"), metric and horizon."""
+def result_rows(results: list[EvalResult], horizons_ms, metrics: tuple[str, ...] | None = None) -> list[dict]:
+    """Flat rows for every model, action (then "average"), metric (default: every registered one)
+    and horizon."""
     rows = []
     for r in results:
         for action in [*r.curves, "average"]:
-            for m in metrics:
+            for m in metrics or metric_names():
                 for h in horizons_ms:
                     rows.append({"model": r.model, "action": action, "metric": m, "horizon_ms": _horizon_key(h), "value": r.value(action, m, h)})
     return rows
@@ -144,7 +134,7 @@ def plot_curves(results: list[EvalResult], metric: str, path: str | Path, action
         spare[0].legend(handles, labels, loc="center", fontsize=9, frameon=False)
     else:
         axes.flat[0].legend(fontsize=7)
-    fig.suptitle(title or METRIC_TITLES.get(metric, metric))
+    fig.suptitle(title or get_metric(metric).description)
     fig.tight_layout()
     return save_figure(fig, path, dpi=110)
 
@@ -156,14 +146,15 @@ def write_report(
     primary_metric: str,
     config: dict,
     title: str = "shapecast evaluation",
-    metrics=METRICS,
+    metrics: tuple[str, ...] | None = None,
     intro: str = "",
     samples: dict[str, Path] | None = None,
     notes: list[str] | None = None,
 ) -> dict[str, Path]:
     """Write results.json, results.csv, report.md (tables, rank table, plots, the ``samples``
-    renders) and config.json into ``out_dir``. Returns {kind: path}."""
+    renders) and config.json into ``out_dir``; ``metrics`` default: every registered one. Returns {kind: path}."""
     out = Path(out_dir)
+    metrics = metrics or metric_names()
     rows = result_rows(results, horizons_ms, metrics)
     paths = {"json": out / "results.json", "csv": out / "results.csv", "md": out / "report.md", "config": out / "config.json"}
     atomic_write_text(paths["json"], json.dumps(rows, indent=1) + "\n")
@@ -185,7 +176,7 @@ def write_report(
             paths[f"curves_{metric}"] = png
     ordered = [primary_metric] + [m for m in metrics if m != primary_metric]
     for metric in ordered:
-        md.append(f"## {metric}: {METRIC_TITLES.get(metric, metric)}\n")
+        md.append(f"## {metric}: {get_metric(metric).description}\n")
         md.append(horizon_table_md(results, metric, horizons_ms))
         if metric == primary_metric:
             md.append(f"### Rank of the average and number of times best ({metric})\n")
