@@ -28,8 +28,9 @@ import torch
 import yaml
 
 from shapecast.data.packing import pack
-from shapecast.evaluation.diversity import Copies, evaluate_diversity, get_diversity_protocol
+from shapecast.evaluation.diversity import Copies, evaluate_diversity
 from shapecast.evaluation.evaluate import load_eval_data
+from shapecast.evaluation.protocols import get_protocol
 from shapecast.fileio import atomic_write_text, save_figure
 from shapecast.tasks.diverse import diversity_table_md
 from shapecast.training.checkpoint import load_checkpoint
@@ -126,7 +127,7 @@ def main() -> None:
     trained_s = time.perf_counter() - t0
 
     data = load_eval_data(store, "test")
-    protocol = get_diversity_protocol(PROTOCOL)
+    protocol = get_protocol(PROTOCOL, stochastic=True)
     zero = baseline_predictor("zero_velocity", data)
     zero.name = "zero_velocity"
     samplers, labels, draw_ms = [Copies(zero)], {"zero_velocity": "zero-velocity (K copies)"}, {}

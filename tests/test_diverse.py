@@ -19,15 +19,14 @@ from shapecast.data.motion import Motion
 from shapecast.data.store import Store, StoreWriter
 from shapecast.errors import InputError
 from shapecast.evaluation.diversity import (
-    DIVERSITY_PROTOCOLS,
     Copies,
-    DiversityProtocol,
     diversity_windows,
     evaluate_diversity,
     multimodal_groups,
 )
 from shapecast.evaluation.evaluate import load_eval_data
 from shapecast.evaluation.metrics import average_pairwise_distance_m, best_of_k_errors_m
+from shapecast.evaluation.protocols import PROTOCOLS, DiversityProtocol
 from shapecast.training.config import TrainConfig
 from shapecast.training.predictor import Predictor
 from shapecast.training.trainer import train
@@ -102,7 +101,7 @@ def test_multimodal_groups_equal_a_literal_loop():
 
 
 def test_windows_follow_dlow_iter_generator():
-    proto = DIVERSITY_PROTOCOLS["diverse_h36m"]
+    proto = PROTOCOLS["diverse_h36m"]
     lengths = {"a": 300, "b": 125, "c": 126, "d": 151}
     literal = [(name, i) for name, t in lengths.items() for i in range(0, t - (25 + 100), 25)]
     assert [(w.sequence, w.start) for w in diversity_windows(proto, lengths)] == literal
@@ -169,7 +168,7 @@ def test_zero_velocity_copies_have_no_diversity(tmp_path):
 def test_wrong_rate_is_refused(tmp_path):
     data = load_eval_data(_joints_store(tmp_path / "j.h5", fps=25.0))
     with pytest.raises(InputError, match="50 fps"):
-        evaluate_diversity([], data, DIVERSITY_PROTOCOLS["diverse_cmu"])
+        evaluate_diversity([], data, PROTOCOLS["diverse_cmu"])
 
 
 # --- Human3.6M: pack at 50 Hz with the DLow split and score --------------------------------------------

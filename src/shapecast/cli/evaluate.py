@@ -44,12 +44,12 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Per action x horizon tables (Markdown, CSV, results.json), rank tables and error curves;
         for a stochastic protocol, one table of APD / ADE / FDE / MMADE / MMFDE."""
-        from shapecast.evaluation.diversity import DIVERSITY_PROTOCOLS
+        from shapecast.evaluation.protocols import PROTOCOLS
         from shapecast.tasks.evaluate import run_evaluation
 
         if not checkpoint and not model:
             raise InputError("give at least one --checkpoint or --model")
-        if protocol in DIVERSITY_PROTOCOLS:
+        if protocol in PROTOCOLS and PROTOCOLS[protocol].stochastic:
             _evaluate_diverse(data, list(checkpoint), list(model), protocol, out, split, samples, seed, device)
             return
         with warnings.catch_warnings(record=True) as caught:

@@ -22,6 +22,9 @@ differences follow, both documented in docs/diverse.md: the exp-map files carry 
 benchmark files' fixed bone lengths) where the positions file has each subject's own, and the
 positions file's world axes (Z up) differ from the FK's (Y up), which no distance sees.
 
+The protocols themselves (``DiversityProtocol``: ``diverse_h36m``, ``diverse_cmu``) are in the one
+registry of ``shapecast.evaluation.protocols`` (``get_protocol(name, stochastic=True)``).
+
 ``diverse_cmu`` is this project's CMU variant for tuning: the CMU files (Li et al. 2018) packed
 at 50 Hz (``--fps 50``), the 16 CMU-38 joints that stand for H3.6M's 16 (``cmu_joints48``), the
 same 25 + 100 frames, K and threshold, windows every 10th frame (the CMU test split is 20 times
@@ -36,7 +39,7 @@ copies of its one future (APD 0). Stores of the positions' source layout (``h36m
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -45,15 +48,12 @@ from shapecast.data.representation import Representation, get_representation
 from shapecast.errors import InputError
 from shapecast.evaluation.evaluate import EvalData, model_label
 from shapecast.evaluation.metrics import average_pairwise_distance_m, best_of_k_errors_m
-from shapecast.evaluation.protocols import Window
+from shapecast.evaluation.protocols import DiversityProtocol, Window
 
 __all__ = [
-    "DiversityProtocol",
-    "DIVERSITY_PROTOCOLS",
     "DIVERSITY_METRICS",
     "DiversityResult",
     "Copies",
-    "get_diversity_protocol",
     "diversity_windows",
     "multimodal_groups",
     "protocol_positions_m",
@@ -61,50 +61,6 @@ __all__ = [
 ]
 
 DIVERSITY_METRICS = ("apd", "ade", "fde", "mmade", "mmfde")
-
-
-@dataclass(frozen=True)
-class DiversityProtocol:
-    """positions: the joint-position layout scored (its source layout is accepted too); fps: the
-    store's rate; windows of ``observed_frames`` + ``predicted_frames`` every ``stride`` frames;
-    ``samples`` futures each; ``multimodal_threshold_m``: the last-observed-pose distance of the
-    multi-modal ground truth."""
-
-    name: str
-    positions: str
-    fps: float = 50.0
-    observed_frames: int = 25
-    predicted_frames: int = 100
-    stride: int = 25
-    samples: int = 50
-    multimodal_threshold_m: float = 0.5
-    description: str = field(default="", compare=False)
-
-    @property
-    def window_frames(self) -> int:
-        return self.observed_frames + self.predicted_frames
-
-
-DIVERSITY_PROTOCOLS: dict[str, DiversityProtocol] = {
-    p.name: p
-    for p in (
-        DiversityProtocol(
-            "diverse_h36m", "h36m_joints48",
-            description="Human3.6M stochastic protocol (DLow and later): 16 joints, 50 Hz, 25 + 100 frames every 25th frame of S9, S11, K = 50",
-        ),
-        DiversityProtocol(
-            "diverse_cmu", "cmu_joints48", stride=10,
-            description="CMU variant of the stochastic protocol: the 16 matching joints, 50 Hz, 25 + 100 frames every 10th frame, K = 50",
-        ),
-    )
-}  # fmt: skip
-
-
-def get_diversity_protocol(name: str) -> DiversityProtocol:
-    try:
-        return DIVERSITY_PROTOCOLS[name]
-    except KeyError:
-        raise ValueError(f"unknown stochastic protocol {name!r}; available: {', '.join(DIVERSITY_PROTOCOLS)}") from None
 
 
 def protocol_positions_m(features: torch.Tensor, rep: Representation, protocol: DiversityProtocol) -> torch.Tensor:

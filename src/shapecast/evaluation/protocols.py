@@ -20,6 +20,10 @@ clips are shorter than the 167 frames that needs. Sequences with no window (T <=
 with a warning. Mao et al.'s own CMU test is not this: it draws 8 windows per test file with a
 fresh generator per file, on every 2nd frame of the 120 Hz files labelled as 40 ms apart; with
 one test file per action, cmu256's first 8 draws are those 8 at the same frame rate.
+
+The stochastic protocols (``DiversityProtocol``: K sampled futures per window, scored by
+``shapecast.evaluation.diversity``) share the one registry: ``get_protocol`` finds either kind by
+name, ``register_protocol`` adds one.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field, replace
+from typing import ClassVar
 
 import numpy as np
 
@@ -35,7 +40,9 @@ __all__ = [
     "SequenceRef",
     "Window",
     "Protocol",
+    "DiversityProtocol",
     "PROTOCOLS",
+    "register_protocol",
     "get_protocol",
     "srnn_draws",
     "cycled_draws",
@@ -128,6 +135,7 @@ class Protocol:
     mpjpe_joints: {skeleton name: joints MPJPE averages over}; skeletons not named: all joints.
     """
 
+    stochastic: ClassVar[bool] = False
     name: str
     kind: str
     observed_frames: int
@@ -235,44 +243,88 @@ class Protocol:
         return wins
 
 
-PROTOCOLS: dict[str, Protocol] = {
-    p.name: p
-    for p in (
-        Protocol(
-            "martinez8", "srnn", 50, 25, rounds=4,
-            description="Human3.6M Euler protocol of Martinez et al. 2017: 8 seeded windows per action, 50 + 25 frames",
-        ),
-        Protocol(
-            "mao256", "srnn", 50, 25, horizons_ms=(80, 160, 320, 400, 560, 720, 880, 1000), rounds=128,
-            description="Human3.6M 3D protocol of Mao et al.: 256 seeded windows per action, 50 + 25 frames, MPJPE",
-        ),
-        Protocol(
-            "thesis1000", "random", 50, 50, horizons_ms=(80, 160, 320, 400, 560, 1000, 2000), count=1000,
-            description="the seed thesis's test: 1000 random windows per action, 50 + 50 frames",
-        ),
-        Protocol(
-            "cmu256", "cycled", 50, 25, horizons_ms=(80, 160, 320, 400, 560, 720, 880, 1000), count=256,
-            description="CMU (Li et al. 2018 files) 3D protocol of this project: 256 seeded windows per action, 50 + 25 frames, MPJPE",
-        ),
-        Protocol(
-            "all", "strided", 50, 25, fps=None, stride=5, mpjpe_joints={"smpl24": tuple(range(4, 22))},
-            description="every window, stride 5 frames (AMASS style), 2 s observed + 1 s predicted (50 + 25 frames at 25 fps), any fps",
-        ),
-    )
-}  # fmt: skip
+@dataclass(frozen=True)
+class DiversityProtocol:
+    """A stochastic protocol (``shapecast.evaluation.diversity``). positions: the joint-position
+    layout scored (its source layout is accepted too); fps: the store's rate; windows of
+    ``observed_frames`` + ``predicted_frames`` every ``stride`` frames; ``samples`` futures each;
+    ``multimodal_threshold_m``: the last-observed-pose distance of the multi-modal ground truth."""
+
+    stochastic: ClassVar[bool] = True
+    name: str
+    positions: str
+    fps: float = 50.0
+    observed_frames: int = 25
+    predicted_frames: int = 100
+    stride: int = 25
+    samples: int = 50
+    multimodal_threshold_m: float = 0.5
+    description: str = field(default="", compare=False)
+
+    @property
+    def window_frames(self) -> int:
+        return self.observed_frames + self.predicted_frames
 
 
-def get_protocol(name: str, stride: int | None = None) -> Protocol:
-    """A protocol by name; ``all`` takes an optional ``stride`` (also written ``all:10``)."""
+PROTOCOLS: dict[str, Protocol | DiversityProtocol] = {}
+"""Every protocol by name, deterministic and stochastic (``register_protocol``)."""
+
+
+def register_protocol(protocol: Protocol | DiversityProtocol) -> Protocol | DiversityProtocol:
+    """Add ``protocol`` to the registry: ``get_protocol``, ``shapecast evaluate --protocol`` and the
+    benchmark suite find it by name."""
+    if protocol.name in PROTOCOLS and PROTOCOLS[protocol.name] is not protocol:
+        raise ValueError(f"protocol name {protocol.name!r} already registered")
+    PROTOCOLS[protocol.name] = protocol
+    return protocol
+
+
+for _protocol in (
+    Protocol(
+        "martinez8", "srnn", 50, 25, rounds=4,
+        description="Human3.6M Euler protocol of Martinez et al. 2017: 8 seeded windows per action, 50 + 25 frames",
+    ),
+    Protocol(
+        "mao256", "srnn", 50, 25, horizons_ms=(80, 160, 320, 400, 560, 720, 880, 1000), rounds=128,
+        description="Human3.6M 3D protocol of Mao et al.: 256 seeded windows per action, 50 + 25 frames, MPJPE",
+    ),
+    Protocol(
+        "thesis1000", "random", 50, 50, horizons_ms=(80, 160, 320, 400, 560, 1000, 2000), count=1000,
+        description="the seed thesis's test: 1000 random windows per action, 50 + 50 frames",
+    ),
+    Protocol(
+        "cmu256", "cycled", 50, 25, horizons_ms=(80, 160, 320, 400, 560, 720, 880, 1000), count=256,
+        description="CMU (Li et al. 2018 files) 3D protocol of this project: 256 seeded windows per action, 50 + 25 frames, MPJPE",
+    ),
+    Protocol(
+        "all", "strided", 50, 25, fps=None, stride=5, mpjpe_joints={"smpl24": tuple(range(4, 22))},
+        description="every window, stride 5 frames (AMASS style), 2 s observed + 1 s predicted (50 + 25 frames at 25 fps), any fps",
+    ),
+    DiversityProtocol(
+        "diverse_h36m", "h36m_joints48",
+        description="Human3.6M stochastic protocol (DLow and later): 16 joints, 50 Hz, 25 + 100 frames every 25th frame of S9, S11, K = 50",
+    ),
+    DiversityProtocol(
+        "diverse_cmu", "cmu_joints48", stride=10,
+        description="CMU variant of the stochastic protocol: the 16 matching joints, 50 Hz, 25 + 100 frames every 10th frame, K = 50",
+    ),
+):  # fmt: skip
+    register_protocol(_protocol)
+
+
+def get_protocol(name: str, stride: int | None = None, stochastic: bool | None = None) -> Protocol | DiversityProtocol:
+    """A protocol by name; ``all`` takes an optional ``stride`` (also written ``all:10``).
+    stochastic: True / False finds only the stochastic / deterministic ones, None either."""
     base, _, arg = name.partition(":")
-    try:
-        proto = PROTOCOLS[base]
-    except KeyError:
-        raise ValueError(f"unknown protocol {name!r}; available: {', '.join(PROTOCOLS)}") from None
+    known = [n for n, p in PROTOCOLS.items() if stochastic is None or p.stochastic == stochastic]
+    if base not in known:
+        kind = "stochastic protocol" if stochastic else "protocol"
+        raise ValueError(f"unknown {kind} {name!r}; available: {', '.join(known)}")
+    proto = PROTOCOLS[base]
     if arg:
         stride = int(arg)
     if stride is not None:
-        if proto.kind != "strided" or stride < 1:
+        if proto.stochastic or proto.kind != "strided" or stride < 1:
             raise ValueError(f"a stride >= 1 applies to protocol 'all' only, got {name!r} with stride {stride}")
         proto = replace(proto, name=f"all:{stride}", stride=stride)
     return proto

@@ -14,8 +14,9 @@ import torch
 
 from shapecast._version import __version__
 from shapecast.errors import InputError
-from shapecast.evaluation.diversity import DIVERSITY_METRICS, Copies, DiversityResult, evaluate_diversity, get_diversity_protocol
+from shapecast.evaluation.diversity import DIVERSITY_METRICS, Copies, DiversityResult, evaluate_diversity
 from shapecast.evaluation.evaluate import load_eval_data, model_label
+from shapecast.evaluation.protocols import get_protocol
 from shapecast.fileio import atomic_write_text
 from shapecast.progress import progress_bar
 from shapecast.training.predictor import baseline_predictor, load_predictor
@@ -66,7 +67,7 @@ def run_diverse_evaluation(
     """Score every checkpoint, named baseline and given predictor; write ``out_dir``/report.md,
     results.json and config.json."""
     try:
-        protocol = get_diversity_protocol(protocol_name)
+        protocol = get_protocol(protocol_name, stochastic=True)
     except ValueError as e:
         raise InputError(str(e)) from None
     data = load_eval_data(data_path, split)

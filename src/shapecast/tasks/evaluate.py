@@ -80,7 +80,7 @@ def run_evaluation(
     extrapolation, fitted on the train split of ``fit_data`` (default: ``data_path``; one without a
     train split leaves it out, with a note)."""
     try:
-        protocol = get_protocol(protocol_name, stride)
+        protocol = get_protocol(protocol_name, stride, stochastic=False)
     except ValueError as e:
         raise InputError(str(e)) from None
     if std_filter not in STD_FILTERS:
