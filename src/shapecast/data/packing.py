@@ -86,6 +86,9 @@ _KINDS: dict[str, PackKind] = {}
 
 
 def register_pack_kind(kind: PackKind) -> PackKind:
+    """Add ``kind`` to the registry: ``shapecast pack NAME`` and ``pack(NAME, ...)`` find it by name."""
+    if kind.name in _KINDS and _KINDS[kind.name] is not kind:
+        raise ValueError(f"pack kind name {kind.name!r} already registered")
     if "default" not in kind.split_schemes:
         raise ValueError(f"pack kind {kind.name}: split_schemes needs 'default'")
     _KINDS[kind.name] = kind

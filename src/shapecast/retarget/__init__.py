@@ -8,6 +8,7 @@ from the motion, the quality report and its gate.
 >>> motion, summary = load_motion("take.bvh")           # any motion file; a mocap rig retargeted, gated
 """
 
+from shapecast.retarget import pack  # noqa: F401  (registers the bvh pack kind)
 from shapecast.retarget.core import Retargeted, Retargeter, retarget
 from shapecast.retarget.gate import gate_failures, load_gate
 from shapecast.retarget.joint_map import JointMap, builtin_map, load_joint_map
