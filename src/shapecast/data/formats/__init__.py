@@ -4,7 +4,7 @@ Formats: AMASS / shapecast ``.npz`` (SMPL, SMPL-H, SMPL-X), the thesis HDF5 layo
 Human3.6M (99 values per line) and CMU Li et al. 2018 (117) exponential-map text, the results of
 the video estimators VIBE / PARE, 4D-Humans and WHAM (``formats.video_estimates``), and mocap rigs
 (BVH, ASF/AMC: ``RigMotion`` of ``formats.rig``, read by ``formats.bvh`` / ``formats.asfamc``).
-One registry (``_READERS``) serves them all; a reader that can give a mocap rig (BVH, ASF/AMC,
+One registry (``register_reader``) serves them all; a reader that can give a mocap rig (BVH, ASF/AMC,
 CMU text) also has ``rig``, which takes the length unit (a joint map's ``length_unit_m``).
 
 - ``detect_format(path) -> str``
@@ -33,6 +33,8 @@ from shapecast.errors import InputError
 
 __all__ = [
     "SkeletonMotion",
+    "Reader",
+    "register_reader",
     "detect_format",
     "read_any",
     "read_motion",
@@ -119,7 +121,20 @@ def _single(reader: Callable[[Path], AnyMotion]):
     return iterate
 
 
-_READERS: tuple[Reader, ...] = (
+_READERS: list[Reader] = []
+
+
+def register_reader(reader: Reader) -> Reader:
+    """Add a format: ``read_any``, ``detect_format`` and ``iter_sequences`` (``read_rig`` where it
+    has ``rig``) try it after the ones registered before it; the first whose ``sniff`` accepts a
+    file reads it."""
+    if any(r.name == reader.name for r in _READERS):
+        raise ValueError(f"reader name {reader.name!r} already registered")
+    _READERS.append(reader)
+    return reader
+
+
+for _reader in (
     Reader("store", lambda p, h: h.startswith(_HDF5_MAGIC) and _hdf5_kind(p) == "store", iterate=_iter_store),
     Reader(
         "thesis",
@@ -132,7 +147,8 @@ _READERS: tuple[Reader, ...] = (
     Reader("asf-amc", _is_amc, read=_amc_rig, rig=_amc_rig),
     Reader("h36m", lambda p, h: first_line_width(p) == 99, read=read_h36m_txt),
     Reader("cmu", lambda p, h: first_line_width(p) == 117, read=read_cmu_txt, rig=_cmu_rig),
-)
+):
+    register_reader(_reader)
 
 
 def _find_reader(path: str | Path) -> tuple[Path, Reader]:
