@@ -127,6 +127,28 @@ def _top(idx: list[int | None], names: tuple[str, ...]) -> int | None:
     return next((idx[_J[n]] for n in names if idx[_J[n]] is not None), None)
 
 
+class _Source:
+    """A source motion as the steps of ``canonical_globals`` read it (shapes there): ``g`` global
+    rotations, ``p`` joints, ``idx`` the source joint per SMPL joint, ``ref_m`` one pose (numpy)."""
+
+    def __init__(self, g: torch.Tensor, p: torch.Tensor, idx: list[int | None], smpl_rest_m: torch.Tensor, ref_m: np.ndarray):
+        self.g, self.p, self.idx, self.smpl_rest_m, self.ref_m = g, p, idx, smpl_rest_m, ref_m
+        self.lead = g.shape[:-3]
+
+    def pos(self, k: int | list[int]) -> torch.Tensor:
+        """(..., 3) the source position of SMPL joint k, or (..., K, 3) of a list of joints."""
+        return self.p[..., [self.idx[j] for j in k] if isinstance(k, list) else self.idx[k], :]
+
+    def rest(self, k: int | list[int], c: int | list[int]) -> torch.Tensor:
+        """SMPL's rest bone k -> c, (..., 3) or (..., K, 3) for lists, broadcast over the frames."""
+        bone = self.smpl_rest_m[c] - self.smpl_rest_m[k]
+        return bone.expand(*self.lead, *bone.shape)
+
+    def bone_m(self, k: int, c: int) -> float:
+        """The length of the source's bone between SMPL joints k and c in its one pose."""
+        return float(np.linalg.norm(self.ref_m[self.idx[c]] - self.ref_m[self.idx[k]]))
+
+
 def canonical_globals(
     src_g: torch.Tensor,
     src_p: torch.Tensor,
@@ -146,25 +168,23 @@ def canonical_globals(
     chest and head; hinge_fallback: {upper SMPL joint: (3,) hinge axis in the source segment's frame}
     used when a clip does not bend that limb enough to measure it.
     """
-    lead = src_g.shape[:-3]
-    eye = torch.eye(3, dtype=src_g.dtype, device=src_g.device).expand(*lead, 3, 3)
+    src = _Source(src_g, src_p, idx, smpl_rest_m, src_ref_m)
     out: list[torch.Tensor | None] = [None] * 24
+    _trunk(out, src, trunk_align if trunk_align.ndim == 3 else trunk_align.expand(3, 3, 3))
+    _collars(out, src)
+    _limbs(out, src, hinge_fallback)
+    return torch.stack(out, dim=-3)
 
-    trunk = trunk_align if trunk_align.ndim == 3 else trunk_align.expand(3, 3, 3)
+
+def _trunk(out: list, src: _Source, trunk: torch.Tensor) -> None:
+    """Pelvis, chest and head from their segments (``trunk``: (3, 3, 3) their turns), the turns
+    between them shared evenly: into ``out``."""
+    idx = src.idx
+    eye = torch.eye(3, dtype=src.g.dtype, device=src.g.device).expand(*src.lead, 3, 3)
 
     def seg(j: int, s: int) -> torch.Tensor:
-        return src_g[..., j, :, :] @ trunk[s]
+        return src.g[..., j, :, :] @ trunk[s]
 
-    def pos(k: int | list[int]) -> torch.Tensor:
-        """(..., 3) the source position of SMPL joint k, or (..., K, 3) of a list of joints."""
-        return src_p[..., [idx[j] for j in k] if isinstance(k, list) else idx[k], :]
-
-    def rest(k: int | list[int], c: int | list[int]) -> torch.Tensor:
-        """SMPL's rest bone k -> c, (..., 3) or (..., K, 3) for lists, broadcast over the frames."""
-        bone = smpl_rest_m[c] - smpl_rest_m[k]
-        return bone.expand(*lead, *bone.shape)
-
-    # Trunk: pelvis, chest and head from their segments, the turns between them shared evenly.
     out[0] = seg(idx[0], 0)
     chest = _top(idx, ("spine3", "spine2", "spine1"))
     step = _fraction(out[0].transpose(-1, -2) @ seg(chest, 1), 1 / 3) if chest is not None else eye
@@ -175,58 +195,67 @@ def canonical_globals(
     out[_J["neck"]] = out[_J["spine3"]] @ step
     out[_J["head"]] = out[_J["neck"]] @ step
 
-    # Collars: turn SMPL's collar bone onto the source's collar -> shoulder direction, in the chest's
-    # frame. The sides (and below, the limbs) that exist are computed together: on 50 frames the
-    # cost is per op, not per element.
+
+def _collars(out: list, src: _Source) -> None:
+    """Turn SMPL's collar bone onto the source's collar -> shoulder direction, in the chest's frame.
+    The sides (and in ``_limbs`` the limbs) that exist are computed together: on 50 frames the cost
+    is per op, not per element."""
+    idx = src.idx
     collars = [_J[f"{side}_collar"] for side in ("left", "right")]
     for k in collars:
         out[k] = out[SMPL_PARENTS[k]]  # unmapped or bone-less: no turn
     mapped = [
         (k, _J[n]) for k, n in zip(collars, ("left_shoulder", "right_shoulder"))
-        if idx[k] is not None and idx[_J[n]] is not None and float(np.linalg.norm(src_ref_m[idx[_J[n]]] - src_ref_m[idx[k]])) > _MIN_BONE_M
+        if idx[k] is not None and idx[_J[n]] is not None and src.bone_m(k, _J[n]) > _MIN_BONE_M
     ]  # fmt: skip
     if mapped:
         ks, shs = [k for k, _ in mapped], [sh for _, sh in mapped]
         chest_g = torch.stack([out[SMPL_PARENTS[k]] for k in ks], dim=-3)  # (..., C, 3, 3)
-        now = (chest_g.transpose(-1, -2) @ (pos(shs) - pos(ks))[..., None])[..., 0]
-        turned = chest_g @ shortest_arc_batch(rest(ks, shs), now)
+        now = (chest_g.transpose(-1, -2) @ (src.pos(shs) - src.pos(ks))[..., None])[..., 0]
+        turned = chest_g @ shortest_arc_batch(src.rest(ks, shs), now)
         for i, k in enumerate(ks):
             out[k] = turned[..., i, :, :]
 
-    # Limbs: bone directions from positions, twist from the hinge.
+
+def _limbs(out: list, src: _Source, hinge_fallback: dict[int, torch.Tensor]) -> None:
+    """Limbs: bone directions from positions, twist from the hinge (``hinge_axis``); into ``out``."""
+    idx = src.idx
     whole = [limb for limb in LIMBS if all(idx[j] is not None for j in limb[:3])]
     for limb in LIMBS:
         if limb not in whole:  # an unmapped limb keeps its rest pose
             for j in limb:
                 out[j] = out[SMPL_PARENTS[j]]
     if not whole:
-        return torch.stack(out, dim=-3)
+        return
     upper, middle, end, distal = (list(c) for c in zip(*whole))
-    a, b = pos(middle) - pos(upper), pos(end) - pos(middle)  # (..., L, 3)
-    upper_g = src_g[..., [idx[j] for j in upper], :, :]  # (..., L, 3, 3)
+    a, b = src.pos(middle) - src.pos(upper), src.pos(end) - src.pos(middle)  # (..., L, 3)
+    upper_g = src.g[..., [idx[j] for j in upper], :, :]  # (..., L, 3, 3)
     # hinge_axis sums over the frames: the limb axis goes in front of the frame axis there.
-    fallback = torch.stack([hinge_fallback[j].to(src_g) for j in upper])
+    fallback = torch.stack([hinge_fallback[j].to(src.g) for j in upper])
     axis_local = hinge_axis(upper_g.movedim(-3, -4), a.movedim(-2, -3), b.movedim(-2, -3), fallback)  # (..., L, 3) over clips
     n = (upper_g @ axis_local.unsqueeze(-3)[..., None])[..., 0]
-    n0 = torch.as_tensor([HINGE_REST_AXES[SMPL_JOINT_NAMES[j]] for j in upper], dtype=src_g.dtype, device=src_g.device).expand(*lead, -1, 3)
-    upper_r, mid_g = frame_rotation(rest(upper, middle), n0, a, n), frame_rotation(rest(middle, end), n0, b, n)
+    n0 = torch.as_tensor([HINGE_REST_AXES[SMPL_JOINT_NAMES[j]] for j in upper], dtype=src.g.dtype, device=src.g.device).expand(*src.lead, -1, 3)
+    upper_r, mid_g = frame_rotation(src.rest(upper, middle), n0, a, n), frame_rotation(src.rest(middle, end), n0, b, n)
+    end_r = _limb_ends(src, middle, end, distal, mid_g)
+    for i, limb in enumerate(whole):
+        out[limb[0]], out[limb[1]] = upper_r[..., i, :, :], mid_g[..., i, :, :]
+        out[limb[2]] = out[limb[3]] = end_r[i]
+
+
+def _limb_ends(src: _Source, middle: list[int], end: list[int], distal: list[int], mid_g: torch.Tensor) -> list[torch.Tensor]:
+    """The end joints' rotations (ankle, wrist) of the limbs ``middle`` -> ``end`` -> ``distal``,
+    mid_g: (..., L, 3, 3) their middle joints' -> L of (..., 3, 3)."""
     end_r = list(mid_g.unbind(-3))  # a missing hand / foot bone: the end joint follows the middle one
-    has_distal = [
-        i for i, (e, d) in enumerate(zip(end, distal))
-        if idx[d] is not None and float(np.linalg.norm(src_ref_m[idx[d]] - src_ref_m[idx[e]])) >= _MIN_BONE_M
-    ]  # fmt: skip
+    has_distal = [i for i, (e, d) in enumerate(zip(end, distal)) if src.idx[d] is not None and src.bone_m(e, d) >= _MIN_BONE_M]
     feet = [i for i in has_distal if distal[i] in (_J["left_foot"], _J["right_foot"])]
     hands = [i for i in has_distal if i not in feet]
     if feet:  # the shin stays in the foot's sagittal plane
         e, d, m = ([c[i] for i in feet] for c in (end, distal, middle))
-        for i, r in zip(feet, frame_rotation(rest(e, d), rest(e, m), pos(d) - pos(e), pos(m) - pos(e)).unbind(-3)):
+        for i, r in zip(feet, frame_rotation(src.rest(e, d), src.rest(e, m), src.pos(d) - src.pos(e), src.pos(m) - src.pos(e)).unbind(-3)):
             end_r[i] = r
     if hands:
         e, d = [end[i] for i in hands], [distal[i] for i in hands]
         g = mid_g[..., hands, :, :]
-        for i, r in zip(hands, (shortest_arc_batch((g @ rest(e, d)[..., None])[..., 0], pos(d) - pos(e)) @ g).unbind(-3)):
+        for i, r in zip(hands, (shortest_arc_batch((g @ src.rest(e, d)[..., None])[..., 0], src.pos(d) - src.pos(e)) @ g).unbind(-3)):
             end_r[i] = r
-    for i, limb in enumerate(whole):
-        out[limb[0]], out[limb[1]] = upper_r[..., i, :, :], mid_g[..., i, :, :]
-        out[limb[2]] = out[limb[3]] = end_r[i]
-    return torch.stack(out, dim=-3)
+    return end_r
