@@ -15,7 +15,7 @@ import torch
 from shapecast._version import __version__
 from shapecast.errors import InputError
 from shapecast.data.representation import Representation
-from shapecast.evaluation.evaluate import EvalResult, evaluate_predictors, load_eval_data, metrics_for, model_label
+from shapecast.evaluation.evaluate import EvalData, EvalResult, evaluate_predictors, load_eval_data, metrics_for, model_label
 from shapecast.evaluation.metrics import STD_FILTERS
 from shapecast.evaluation.protocols import Protocol, get_protocol, horizon_frames
 from shapecast.evaluation.report import write_report
@@ -87,18 +87,50 @@ def run_evaluation(
         raise InputError(f"--std-filter must be one of {', '.join(STD_FILTERS)}, got {std_filter!r}")
     if html and renders < 1:
         raise InputError("--html shows the sample renders in 3D: give --renders 1 or more")
-    if horizons_ms is not None:
-        protocol = replace(protocol, horizons_ms=tuple(horizons_ms))
     data = load_eval_data(data_path, split)
+    protocol = _on_store(protocol if horizons_ms is None else replace(protocol, horizons_ms=tuple(horizons_ms)), data)
+    metric = primary_metric(protocol, data.representation)
+    notes: list[str] = []
+    preds, sources = _predictors(predictors, checkpoints, models, baselines and metric == "mpjpe_mm", data, device, fit_data, notes)
+    windows = _windows(protocol, data, split, notes)
+    notes += _scoring_notes(protocol, data, std_filter)
+    started = time.perf_counter()
+    results = _score(preds, data, protocol, windows, batch_size, device, std_filter, notes)
+    config = _run_config(data_path, split, data, protocol, preds, sources, fit_data, windows, metric, std_filter, device, time.perf_counter() - started)
+    samples: dict[str, Path] = {}
+    if renders > 0:
+        samples = render_samples(preds, data, protocol, windows, out_dir, per_action=renders, device=device, html=html)
+    page = samples.pop("html", None)
+    if page is not None:
+        notes.append(f"the sample windows in 3D: {Path(page).relative_to(Path(out_dir)).as_posix()} (opens in a browser, no server)")
+    paths = write_report(
+        results, out_dir, protocol.horizons_ms, metric, config, title=title or f"shapecast evaluate: {protocol.name} on {Path(data_path).name}",
+        metrics=metrics_for(data.representation), intro=intro, samples=samples, notes=notes,
+    )  # fmt: skip
+    paths.update(samples)
+    if page is not None:
+        paths["html"] = page
+    return EvaluationRun(results, paths, protocol.name, metric, protocol.horizons_ms)
+
+
+def _on_store(protocol: Protocol, data: EvalData) -> Protocol:
+    """``protocol`` as it runs on the store's rate; a protocol the store cannot run is refused."""
     if protocol.fps is not None and abs(data.fps - protocol.fps) > 1e-6:
-        raise InputError(f"protocol {protocol.name} is defined at {protocol.fps:g} fps, the store has {data.fps:g} fps", data_path)
+        raise InputError(f"protocol {protocol.name} is defined at {protocol.fps:g} fps, the store has {data.fps:g} fps", data.path)
     protocol = protocol.at_fps(data.fps)
     try:
         protocol.horizon_indices(data.fps)
     except ValueError as e:
-        raise InputError(str(e), data_path) from None
-    metric = primary_metric(protocol, data.representation)
-    notes: list[str] = []
+        raise InputError(str(e), data.path) from None
+    return protocol
+
+
+def _predictors(
+    predictors: list | None, checkpoints: list[Path], models: list[str], baselines: bool, data: EvalData, device: str,
+    fit_data: str | Path | None, notes: list[str],
+) -> tuple[list, list[str]]:
+    """The given predictors, then the checkpoints', the named baselines and (``baselines``) every
+    other baseline the data can fit (one it cannot: a note), named apart -> (predictors, sources)."""
     preds = list(predictors or [])
     sources = [model_label(p) for p in preds]
     for c in checkpoints:
@@ -107,7 +139,7 @@ def run_evaluation(
     for m in models:
         preds.append(baseline_predictor(m, data, device, fit_data))
         sources.append(m)
-    for m in [b for b in BASELINES if b not in models] if baselines and metric == "mpjpe_mm" else []:
+    for m in [b for b in BASELINES if b not in models] if baselines else []:
         try:
             preds.append(baseline_predictor(m, data, device, fit_data))
             sources.append(m)
@@ -119,21 +151,32 @@ def run_evaluation(
     for p in preds:
         rep = getattr(p, "representation", data.representation.name)
         if rep != data.representation.name:
-            raise InputError(f"model {p.name} predicts {rep} features, the store holds {data.representation.name}", data_path)
+            raise InputError(f"model {p.name} predicts {rep} features, the store holds {data.representation.name}", data.path)
+    return preds, sources
 
+
+def _windows(protocol: Protocol, data: EvalData, split: str, notes: list[str]) -> dict[str, list]:
+    """The protocol's windows of ``data``, picked once for every model; what the protocol skipped
+    joins ``notes``, and every note so far is warned."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         windows = protocol.windows(data.sequences)
     notes += [str(w.message) for w in caught]
     for note in notes:
-        warnings.warn(note, stacklevel=2)
+        warnings.warn(note, stacklevel=3)
     tested = {s.action for s in data.sequences}
     untested = [a for a in data.actions if a not in tested]
     if untested:
         notes.append(f"actions of the store without a sequence in split {split!r}: {', '.join(untested)}")
     if not windows:
-        raise InputError(f"protocol {protocol.name} found no usable action in split {split!r}", data_path)
-    metrics = metrics_for(data.representation)
+        raise InputError(f"protocol {protocol.name} found no usable action in split {split!r}", data.path)
+    return windows
+
+
+def _scoring_notes(protocol: Protocol, data: EvalData, std_filter: str) -> list[str]:
+    """The report's notes on how this store is scored: metrics left out, the Euler filter, horizons
+    between frames."""
+    notes = []
     if data.representation.is_positions:
         notes.append(
             f"the store holds joint positions ({data.representation.name}): the Euler and exp-map metrics do not apply; "
@@ -146,18 +189,28 @@ def run_evaluation(
         between = [f"{h:g} ms -> frame {n} ({n * 1000 / data.fps:.1f} ms)" for h, n in nearest.items() if not math.isclose(n, h * data.fps / 1000)]
         if between:
             notes.append(f"at {data.fps:g} fps these horizons fall between frames, each is read at the nearest predicted frame: {', '.join(between)}")
-    started = time.perf_counter()
+    return notes
+
+
+def _score(preds: list, data: EvalData, protocol: Protocol, windows: dict, batch_size: int, device: str, std_filter: str, notes: list[str]) -> list[EvalResult]:
+    """Every model on the windows, under one progress bar; what the models warned (each once, however
+    many batches raised it) is warned again and joins ``notes``."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         with progress_bar() as progress:
             results = evaluate_predictors(preds, data, protocol, windows, batch_size=batch_size, device=device, progress=progress, std_filter=std_filter)
-    seconds = time.perf_counter() - started
-    # A predictor warns once per batch (e.g. unlabelled windows of an action model): report each once.
     for note in dict.fromkeys(str(w.message) for w in caught):
-        warnings.warn(note, stacklevel=2)
+        warnings.warn(note, stacklevel=3)
         notes.append(note)
+    return results
 
-    config = {
+
+def _run_config(
+    data_path, split: str, data: EvalData, protocol: Protocol, preds: list, sources: list[str], fit_data, windows: dict, metric: str,
+    std_filter: str, device: str, seconds: float,
+) -> dict:
+    """config.json of a run: what it scored, how, in how many seconds, with which versions."""
+    return {
         "command": "evaluate",
         "data": str(data_path),
         "split": split,
@@ -170,7 +223,7 @@ def run_evaluation(
         "baselines_fitted_on": str(fit_data or data_path),
         "windows_per_action": {a: len(w) for a, w in windows.items()},
         "primary_metric": metric,
-        "metrics": list(metrics),
+        "metrics": list(metrics_for(data.representation)),
         "std_filter": std_filter,
         "device": device,
         "seconds": round(seconds, 2),
@@ -178,17 +231,3 @@ def run_evaluation(
         "torch": torch.__version__,
         "python": platform.python_version(),
     }
-    samples: dict[str, Path] = {}
-    if renders > 0:
-        samples = render_samples(preds, data, protocol, windows, out_dir, per_action=renders, device=device, html=html)
-    page = samples.pop("html", None)
-    if page is not None:
-        notes.append(f"the sample windows in 3D: {Path(page).relative_to(Path(out_dir)).as_posix()} (opens in a browser, no server)")
-    paths = write_report(
-        results, out_dir, protocol.horizons_ms, metric, config, title=title or f"shapecast evaluate: {protocol.name} on {Path(data_path).name}",
-        metrics=metrics, intro=intro, samples=samples, notes=notes,
-    )  # fmt: skip
-    paths.update(samples)
-    if page is not None:
-        paths["html"] = page
-    return EvaluationRun(results, paths, protocol.name, metric, protocol.horizons_ms)
