@@ -7,19 +7,21 @@ from pathlib import Path
 
 import typer
 
+from shapecast.cli._options import BundledCheckpoint, ForecastSeconds, MaxHeight, PanelBody
+
 
 def register(app: typer.Typer) -> None:
     @app.command("live")
     def live(
         source: str = typer.Argument(..., help="A video file (played at its own frame rate, as a camera), a camera (/dev/video0 or 0), or a URL ffmpeg reads."),
         output: Path = typer.Option(..., "--output", "-o", help="Output .mp4 (input | body + forecast ghost); <stem>.npz of every processed frame beside it."),
-        seconds: float = typer.Option(1.0, "--seconds", "-s", help="Forecast horizon in seconds."),
-        checkpoint: Path = typer.Option(None, "--checkpoint", "-c", help="Trained checkpoint (default: the bundled one)."),
-        body: str = typer.Option("skeleton", "--body", help="Right panel: skeleton (fast) or mannequin (shaded mesh, slower)."),
+        seconds: ForecastSeconds = 1.0,
+        checkpoint: BundledCheckpoint = None,
+        body: PanelBody = "skeleton",
         mirror_view: bool = typer.Option(False, "--mirror-view/--no-mirror-view", help="Also run MediaPipe on the mirrored frame (a second thread): fewer front/back mistakes, twice the detector's work."),
         steps: int = typer.Option(None, "--steps", help="Optimiser steps of the causal fit per frame (default: CausalFitConfig's, 20)."),
         detect_ahead: bool = typer.Option(True, "--detect-ahead/--no-detect-ahead", help="Find the next frame's landmarks on a thread while this one is fitted: more frames/s where a core is free (with --mirror-view it adds latency)."),
-        max_height: int = typer.Option(480, "--max-height", help="Output video height cap in pixels."),
+        max_height: MaxHeight = 480,
         stall_timeout: float = typer.Option(5.0, "--stall-timeout", help="End when the source sends no frame for this many seconds."),
         max_seconds: float = typer.Option(None, "--max-seconds", help="Stop after this many seconds of the source (default: its end, a stall or Ctrl-C)."),
     ) -> None:

@@ -7,6 +7,8 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
+from shapecast.cli._options import Body, Compare, MotionFile, Observed, Sequence, SmplModel
+
 _out = Console()
 
 
@@ -40,21 +42,34 @@ def _read(path: Path, sequence: str | None = None):
     return read_motion_file(path, sequence, _out).replace(source=str(path))
 
 
+def _compared(compare: list[str] | None) -> dict:
+    """``--compare`` PATH or NAME=PATH, repeated -> {name: motion}; two of one name are refused."""
+    from shapecast.errors import InputError
+
+    predictions = {}
+    for spec in compare or []:
+        name, path = _named(spec)
+        if name in predictions:
+            raise InputError(f"two predictions are named {name!r}; use NAME=PATH", path)
+        predictions[name] = _read(path)
+    return predictions
+
+
 def register(app: typer.Typer) -> None:
     @app.command("render")
     def render(
-        motion: Path = typer.Argument(..., help="Ground-truth motion: any file shapecast reads (AMASS/shapecast .npz, H3.6M/CMU text, ...)."),
+        motion: MotionFile,
         output: Path = typer.Option(..., "--output", "-o", help="Output: .gif or .mp4 (animation), .png (frame strip)."),
-        compare: list[str] = typer.Option(None, "--compare", "-c", help="A prediction to show beside it: PATH or NAME=PATH (repeatable)."),
-        body: str = typer.Option("mannequin", "--body", "-b", help="mannequin (free, default), smpl (needs model files) or skeleton."),
-        smpl_model: Path = typer.Option(None, "--smpl-model", help="SMPL model file or folder (default: $SHAPECAST_SMPL_DIR)."),
+        compare: Compare = None,
+        body: Body = "mannequin",
+        smpl_model: SmplModel = None,
         layout: str = typer.Option("side", "--layout", help="side (one panel each) or overlay (one panel)."),
         size: int = typer.Option(None, "--size", help="Panel height in pixels (default 512; 256 for strips)."),
         fps: float = typer.Option(None, "--fps", help="Output frame rate (frames are skipped to reach it)."),
         frames: str = typer.Option(None, "--frames", help="Only frames START:STOP of the ground truth (default for a forecast: its last observed "
                                    "second, then the forecast; ':' for every frame)."),
-        observed: int = typer.Option(None, "--observed", help="Frames of observed input (default: the file's predicted_from)."),
-        sequence: str = typer.Option(None, "--sequence", help="Sequence name, for files that hold several."),
+        observed: Observed = None,
+        sequence: Sequence = None,
         antialias: int = typer.Option(None, "--antialias", help="Draw N times larger and average down: 1 (off, default for animations), 2 (default for strips), 3, 4."),
         samples: bool = typer.Option(False, "--samples", help="MOTION is a file of shapecast predict --samples K: draw its K futures as translucent "
                                      "bodies fanning out from the observed motion (one panel; a .png is a strip of them)."),
@@ -74,12 +89,7 @@ def register(app: typer.Typer) -> None:
             _out.print(f"wrote {render_samples(futures, output, options)}")
             return
         gt = _read(motion, sequence)
-        predictions = {}
-        for spec in compare or []:
-            name, path = _named(spec)
-            if name in predictions:
-                raise InputError(f"two predictions are named {name!r}; use NAME=PATH", path)
-            predictions[name] = _read(path)
+        predictions = _compared(compare)
         if frames is None:
             from shapecast.rendering.timeline import forecast_frames
 

@@ -7,19 +7,21 @@ from pathlib import Path
 
 import typer
 
+from shapecast.cli._options import BundledCheckpoint, ForecastSeconds, MaxHeight, PanelBody
+
 
 def register(app: typer.Typer) -> None:
     @app.command("video")
     def video(
         input: Path = typer.Argument(..., help="Input video (.mp4, .mov, ... anything ffmpeg reads) of a person."),
         output: Path = typer.Option(..., "--output", "-o", help="Output .mp4 (input | fitted body, then forecast); <stem>.npz is written beside it."),
-        seconds: float = typer.Option(1.0, "--seconds", "-s", help="Seconds to predict after the last frame."),
-        checkpoint: Path = typer.Option(None, "--checkpoint", "-c", help="Trained checkpoint (default: the bundled one)."),
+        seconds: ForecastSeconds = 1.0,
+        checkpoint: BundledCheckpoint = None,
         sliding: bool = typer.Option(False, "--sliding", help="Also forecast from every frame (shown over the fitted body; saved as sliding_pred_poses)."),
-        body: str = typer.Option("skeleton", "--body", help="Right panel: skeleton (fast) or mannequin (shaded mesh)."),
+        body: PanelBody = "skeleton",
         mirror_view: bool = typer.Option(True, "--mirror-view/--no-mirror-view", help="Also run MediaPipe on the mirrored frames and combine both readings: more accurate (closed loop 46 vs 56 mm); on 2 free cores no extra time, on a busy machine twice the landmark stage's."),
         iterations: int = typer.Option(120, "--iterations", help="Optimiser steps of the SMPL fit."),
-        max_height: int = typer.Option(720, "--max-height", help="Output video height cap in pixels."),
+        max_height: MaxHeight = 720,
         device: str = typer.Option("cpu", "--device", help="Device of the fit: cpu, cuda, ..."),
     ) -> None:
         """Fit SMPL (pose + shape) to the person in a video with MediaPipe landmarks, forecast the next seconds."""

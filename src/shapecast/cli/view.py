@@ -8,7 +8,8 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
-from shapecast.cli.render import _frames, _named, _read
+from shapecast.cli._options import Body, Compare, MotionFile, Observed, Sequence, SmplModel
+from shapecast.cli.render import _compared, _frames, _read
 
 _out = Console()
 
@@ -16,16 +17,16 @@ _out = Console()
 def register(app: typer.Typer) -> None:
     @app.command("view")
     def view(
-        motion: Path = typer.Argument(..., help="Ground-truth motion: any file shapecast reads (AMASS/shapecast .npz, H3.6M/CMU text, ...)."),
-        compare: list[str] = typer.Option(None, "--compare", "-c", help="A prediction to show beside it: PATH or NAME=PATH (repeatable)."),
+        motion: MotionFile,
+        compare: Compare = None,
         samples: bool = typer.Option(False, "--samples", help="MOTION is a file of shapecast predict --samples K: show its K futures as translucent bodies."),
-        body: str = typer.Option("mannequin", "--body", "-b", help="mannequin (free, default), smpl (needs model files) or skeleton."),
-        smpl_model: Path = typer.Option(None, "--smpl-model", help="SMPL model file or folder (default: $SHAPECAST_SMPL_DIR)."),
+        body: Body = "mannequin",
+        smpl_model: SmplModel = None,
         layout: str = typer.Option("side", "--layout", help="side (each body beside the last) or overlay (all in one place)."),
         fps: float = typer.Option(None, "--fps", help="Playback frame rate (frames are skipped to reach it)."),
         frames: str = typer.Option(None, "--frames", help="Only frames START:STOP of the ground truth."),
-        observed: int = typer.Option(None, "--observed", help="Frames of observed input (default: the file's predicted_from)."),
-        sequence: str = typer.Option(None, "--sequence", help="Sequence name, for files that hold several."),
+        observed: Observed = None,
+        sequence: Sequence = None,
         html: Path = typer.Option(None, "--html", help="Write the page to this .html file (opens from disk) instead of serving it."),
         host: str = typer.Option("127.0.0.1", "--host", help="Address to serve on (default: this machine only)."),
         port: int = typer.Option(8765, "--port", help="Port to serve on (0: any free one)."),
@@ -45,13 +46,7 @@ def register(app: typer.Typer) -> None:
                 raise InputError("--samples shows one file's futures; it takes no --compare", motion)
             page.add_samples(read_forecast_samples(motion)[1], options, title=f"{motion.name}: sampled futures")
         else:
-            predictions = {}
-            for spec in compare or []:
-                name, path = _named(spec)
-                if name in predictions:
-                    raise InputError(f"two predictions are named {name!r}; use NAME=PATH", path)
-                predictions[name] = _read(path)
-            page.add(_read(motion, sequence), predictions, options, title=motion.name)
+            page.add(_read(motion, sequence), _compared(compare), options, title=motion.name)
         if html is not None:
             _out.print(f"wrote {page.write(html)}")
             return

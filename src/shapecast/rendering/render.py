@@ -133,88 +133,29 @@ def _positions(ground_truth_m, predictions_m: Mapping, parents: Sequence[int]) -
     return gt, preds
 
 
-def render_frames(
-    ground_truth: Motion,
-    predictions: Mapping[str, Motion] | None = None,
-    *,
-    size: int = 512,
-    fps: float | None = None,
-    body: str = "mannequin",
-    smpl_model: str | Path | None = None,
-    layout: str = "side",
-    frames: slice | Sequence[int] | None = None,
-    observed_frames: int | None = None,
-    labels: bool = True,
-    antialias: int = 1,
-    ground_truth_label: str = GROUND_TRUTH,
-    progress: bool = False,
-    device: str | torch.device = "cpu",
-    azimuth_deg: float = 30.0,
-) -> np.ndarray:
+def render_frames(ground_truth: Motion, predictions: Mapping[str, Motion] | None = None, **options) -> np.ndarray:
     """Render ground truth and predictions to an array (N, size, P * size, 3) uint8, P = 1 +
-    len(predictions) panels side by side (one with layout "overlay"). Arguments: the fields of
-    ``RenderOptions``."""
-    opts = RenderOptions(
-        size=size, fps=fps, frames=frames, body=body, smpl_model=smpl_model, layout=layout, observed_frames=observed_frames,
-        antialias=antialias, ground_truth_label=ground_truth_label, labels=labels, progress=progress, device=device, azimuth_deg=azimuth_deg,
-    )  # fmt: skip
-    return render_motion(_smpl(ground_truth), predictions, None, opts)
+    len(predictions) panels side by side (one with layout "overlay"). ``options``: fields of
+    ``RenderOptions`` (size 512, antialias 1; no progress bar unless ``progress=True``)."""
+    return render_motion(_smpl(ground_truth), predictions, None, RenderOptions(progress=False), **options)
 
 
-def render_comparison(
-    ground_truth: Motion,
-    predictions: Mapping[str, Motion] | None,
-    out_path: str | Path,
-    *,
-    size: int | None = None,
-    fps: float | None = None,
-    body: str = "mannequin",
-    smpl_model: str | Path | None = None,
-    layout: str = "side",
-    frames: slice | Sequence[int] | None = None,
-    observed_frames: int | None = None,
-    antialias: int | None = None,
-    ground_truth_label: str = GROUND_TRUTH,
-    progress: bool = True,
-    device: str | torch.device = "cpu",
-) -> Path:
+def render_comparison(ground_truth: Motion, predictions: Mapping[str, Motion] | None, out_path: str | Path, **options) -> Path:
     """Write ground truth beside each prediction (or overlaid) to ``out_path``: .gif or .mp4
-    (a .png path writes the thesis frame strip, see ``render_strip``). Arguments as in
-    ``render_frames`` (size and antialias default to 512 and 1, for a strip 256 and 2); GIFs
+    (a .png path writes the thesis frame strip, see ``render_strip``). ``options``: fields of
+    ``RenderOptions`` (size and antialias default to 512 and 1, for a strip 256 and 2); GIFs
     play at most at 50 fps (frames are skipped above that)."""
-    opts = RenderOptions(
-        size=size, fps=fps, frames=frames, body=body, smpl_model=smpl_model, layout=layout, observed_frames=observed_frames,
-        antialias=antialias, ground_truth_label=ground_truth_label, progress=progress, device=device,
-    )  # fmt: skip
-    return render_motion(_smpl(ground_truth), predictions, out_path, opts)
+    return render_motion(_smpl(ground_truth), predictions, out_path, None, **options)
 
 
-def render_strip(
-    ground_truth: Motion,
-    predictions: Mapping[str, Motion] | None,
-    out_path: str | Path,
-    *,
-    offsets: Sequence[int] = THESIS_STRIP_OFFSETS,
-    observed_frames: int | None = None,
-    size: int = 256,
-    body: str = "mannequin",
-    smpl_model: str | Path | None = None,
-    antialias: int = 2,
-    ground_truth_label: str = GROUND_TRUTH,
-    progress: bool = True,
-    device: str | torch.device = "cpu",
-) -> Path:
+def render_strip(ground_truth: Motion, predictions: Mapping[str, Motion] | None, out_path: str | Path, **options) -> Path:
     """A PNG like the thesis's Figures 41-44: one row per motion (ground truth first), one column
     per frame ``offsets`` after the last observed one (offset 1 = the first predicted frame).
     Offsets beyond the ground truth's end are left out. A motion with no observed/predicted split
     (no ``predicted_from``, ``observed_frames`` or predictions) gets ``len(offsets)`` frames spread
-    evenly from its first to its last. Cells are ``size`` high, 3/4 as wide, drawn ``antialias``
-    times larger and averaged down."""
-    opts = RenderOptions(
-        size=size, body=body, smpl_model=smpl_model, observed_frames=observed_frames, antialias=antialias,
-        ground_truth_label=ground_truth_label, progress=progress, device=device, offsets=offsets,
-    )  # fmt: skip
-    return render_motion(_smpl(ground_truth), predictions, check_output_path(out_path, (".png",)), opts)
+    evenly from its first to its last. Cells are ``size`` high (256), 3/4 as wide, drawn
+    ``antialias`` (2) times larger and averaged down. ``options``: fields of ``RenderOptions``."""
+    return render_motion(_smpl(ground_truth), predictions, check_output_path(out_path, (".png",)), None, **options)
 
 
 def render_skeletons(
