@@ -123,50 +123,232 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
     included; a resumed run counts the time spent before) and the lr of each step is the schedule's
     at ``iterations * elapsed / budget``: warm-up, milestones and decay spread over the budget."""
     t0 = time.perf_counter()
-    rank, world, local_rank = init_distributed()
-    device = select_device(config.run.device, local_rank)
-    if config.run.num_threads:
-        torch.set_num_threads(config.run.num_threads)
-    out_dir = Path(config.run.out_dir)
-    main = rank == 0
+    run = _Run(config, resume, max_steps)
+    previous_handler = run.start()
+    try:
+        run.loop()
+    finally:
+        run.progress.close()
+        run.logs.close()
+        if previous_handler is not None:
+            signal.signal(signal.SIGINT, previous_handler)
+    if run.world > 1:
+        dist.barrier()
+    return TrainResult(run.out_dir, run.step, run.best, run.val, run.zero_velocity, time.perf_counter() - t0, run.interrupted)
 
-    past = config.data.past_frames
-    data = load_train_data(config, device)
-    if config.data.use_actions and not data.actions:
-        raise InputError("data.use_actions is set but the store has no action labels", config.data.store)
-    num_actions = len(data.actions) if config.data.use_actions else 0
-    resolved = config.to_dict()
-    resolved["model"] = _resolve_model(config, data.rep.dim, num_actions, data.rep.name)
-    if config.optim.batch_size % world:
-        raise InputError(f"optim.batch_size {config.optim.batch_size} is not divisible by the {world} processes")
-    sampler = WindowBatchSampler(data.train, config.optim.batch_size // world, config.run.seed, rank)
 
+class _Run:
+    """One training run: set up once (``__init__``, ``start``), then ``loop`` over ``train_step``,
+    ``log_step`` and ``validate_or_save``; ``save`` writes last.pt (and best.pt) on rank 0."""
+
+    def __init__(self, config: TrainConfig, resume: bool, max_steps: int | None):
+        self.config = config
+        self.rank, self.world, local_rank = init_distributed()
+        self.device = select_device(config.run.device, local_rank)
+        if config.run.num_threads:
+            torch.set_num_threads(config.run.num_threads)
+        self.out_dir = Path(config.run.out_dir)
+        self.main = self.rank == 0
+        self.data = data = load_train_data(config, self.device)
+        if config.data.use_actions and not data.actions:
+            raise InputError("data.use_actions is set but the store has no action labels", config.data.store)
+        self.resolved = config.to_dict()
+        self.resolved["model"] = _resolve_model(config, data.rep.dim, len(data.actions) if config.data.use_actions else 0, data.rep.name)
+        if config.optim.batch_size % self.world:
+            raise InputError(f"optim.batch_size {config.optim.batch_size} is not divisible by the {self.world} processes")
+        self.sampler = WindowBatchSampler(data.train, config.optim.batch_size // self.world, config.run.seed, self.rank)
+        self.model = _build_model(config, self.resolved["model"], data, self.device)
+        self.weights = loss_dim_weights(data.rep, data.constant_dims, config.loss)
+        self.weights_dev = self.weights.to(self.device)
+        self.optimizer = build_optimizer(self.model, config.optim)
+        self.budget_s, self.position, self.scheduler = _schedule(config, self.optimizer)
+        self.validating = not no_validation(config.data.val_split)
+        state = {"step": 0, "best": math.inf, "spent_s": 0.0, "log_window": {"steps": 0, "sums": {}}}
+        if resume:
+            state = _resume_state(self.out_dir, self.resolved, self.model, self.optimizer, self.scheduler)
+        self.start_step, self.best, self.spent_before_s = state["step"], state["best"], state["spent_s"]
+        self.net, self.bf16 = _network(config, self.model, _position_term(config, data), self.device, self.world)
+        self.zero_velocity: dict[str, float] = {}
+        if self.main and self.validating:
+            self.zero_velocity = self.validation(build_model("zero_velocity", input_dim=data.rep.dim), False, torch.device("cpu"))
+        self.logs = RunLogs(self.out_dir, self.start_step, self.main, self.zero_velocity)
+        stop_at = config.optim.iterations if self.budget_s is None else math.inf
+        self.stop_at = stop_at if max_steps is None else min(max_steps, stop_at)
+        self.progress = TrainProgress(self.main and config.run.progress, config.optim.iterations, self.start_step)
+        self.loop_t0 = time.perf_counter()
+        # The loss sums of the current log window: a checkpoint keeps those an interruption cuts, so the resumed logs match.
+        self.running: dict[str, Any] = {k: torch.tensor(v) for k, v in state["log_window"]["sums"].items()}
+        self.window_t, self.window_steps = time.perf_counter(), state["log_window"]["steps"]
+        self.step, self.val, self.interrupted = self.start_step, {}, False
+
+    def validation(self, model: nn.Module, use_actions: bool, on: torch.device) -> dict[str, float]:
+        c = self.config
+        return validate(model, self.data, use_actions, c.data.past_frames, self.weights, c.eval.horizons_ms, c.eval.batch_size, on)
+
+    def elapsed_s(self) -> float:
+        return self.spent_before_s + time.perf_counter() - self.loop_t0
+
+    def budget_fraction(self) -> float:
+        """Rank 0's share of the budget spent, the same on every rank."""
+        spent = torch.tensor([self.elapsed_s() / self.budget_s])
+        if self.world > 1:
+            dist.broadcast(spent, 0)
+        return float(spent)
+
+    def start(self):
+        """The zero-velocity line, the Ctrl-C handler, out_dir and config.yaml -> the previous handler (or None)."""
+        if self.main and self.zero_velocity:
+            self.progress.log("zero-velocity on val: " + "  ".join(f"{k}={v:.3f}" for k, v in self.zero_velocity.items() if k.startswith("euler_")))
+
+        def on_sigint(*_):
+            # First Ctrl-C: finish the step, save last.pt, stop. Second: stop at once.
+            if self.interrupted:
+                raise KeyboardInterrupt
+            self.interrupted = True
+
+        previous_handler = None
+        if self.main and hasattr(signal, "SIGINT") and threading.current_thread() is threading.main_thread():
+            previous_handler = signal.signal(signal.SIGINT, on_sigint)
+        if self.main:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            atomic_write_text(self.out_dir / "config.yaml", config_to_yaml(self.resolved))
+        return previous_handler
+
+    def loop(self) -> None:
+        iterations = self.config.optim.iterations
+        self.model.train()
+        while self.step < self.stop_at:
+            if self.budget_s is not None:
+                spent = self.budget_fraction()
+                if spent >= 1.0 and self.step > self.start_step:
+                    break
+                self.position["step"] = min(round(spent * iterations), iterations)
+            self.train_step()
+            self.log_step()
+            final = self.validate_or_save()
+            if self.world > 1:
+                flag = torch.tensor([float(self.interrupted)])
+                dist.all_reduce(flag, op=dist.ReduceOp.MAX)
+                self.interrupted = bool(flag.item())
+            if self.interrupted and not final:
+                self.save(None)
+                self.progress.log(f"interrupted: saved {self.out_dir / 'last.pt'} at step {self.step}; continue with --resume")
+                break
+            if final:
+                break
+
+    def train_step(self) -> None:
+        """One optimiser step on the batch of this step; its loss terms join the log window."""
+        c = self.config
+        drawn = self.sampler.batch(self.step)
+        action = drawn["action"] if c.data.use_actions else None
+        with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.bf16):
+            loss, terms = self.net(drawn["past"], drawn["future"], action, self.weights_dev, drawn.get("betas"))
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if c.optim.clip_grad_norm:
+            terms["grad_norm"] = nn.utils.clip_grad_norm_(self.model.parameters(), c.optim.clip_grad_norm).detach()
+        self.optimizer.step()
+        self.scheduler.step()
+        self.step += 1
+        self.window_steps += 1
+        for k, v in {"loss": loss.detach(), **terms}.items():
+            self.running[k] = self.running.get(k, 0.0) + v.float()
+
+    def log_step(self) -> None:
+        """Every ``run.log_every`` steps (and the last): the window's mean terms to the logs and the bar."""
+        step, at = self.step, self.position["step"] if self.budget_s is not None else self.step
+        if not (step % self.config.run.log_every == 0 or step == self.config.optim.iterations):
+            self.progress.update(at)
+            return
+        now = time.perf_counter()
+        speed = self.window_steps / max(now - self.window_t, 1e-9)
+        values = {k: float(v) / self.window_steps for k, v in self.running.items()}
+        values.update(lr=self.optimizer.param_groups[0]["lr"], it_per_s=speed)
+        self.logs.add("train", step, values)
+        self.progress.update(at, values["loss"], values["lr"], speed)
+        self.running, self.window_t, self.window_steps = {}, now, 0
+        if not math.isfinite(values["loss"]):
+            raise RuntimeError(f"training loss became {values['loss']} at step {step}; lower optim.lr or set optim.clip_grad_norm")
+
+    def validate_or_save(self) -> bool:
+        """Validate and save where due, save where the run ends -> whether it ends after this step."""
+        c, step = self.config, self.step
+        # Under a budget the last step is the one after which the budget is spent.
+        budget_spent = self.budget_s is not None and self.budget_fraction() >= 1.0
+        final = step == self.stop_at or budget_spent
+        if self.validating and (step % c.eval.every == 0 or (self.budget_s is None and step == c.optim.iterations) or budget_spent):
+            if self.main:
+                self.val = self.validation(self.model, c.data.use_actions, self.device)
+                self.logs.add("val", step, self.val)
+                self.progress.log(f"step {step}: val " + "  ".join(f"{k}={v:.4f}" for k, v in self.val.items()))
+            self.save(self.val)
+        elif final or (not self.validating and step % c.eval.every == 0):
+            self.save(None)
+        return final
+
+    def save(self, val: dict[str, float] | None) -> None:
+        """last.pt (and best.pt where ``val`` improves on the best) and the logs, on rank 0."""
+        if not self.main:
+            return
+        improved = val is not None and val["euler_mean"] < self.best
+        if improved:
+            self.best = val["euler_mean"]
+        model, data = self.model, self.data
+        payload = {
+            "model": {"name": model.name, "config": model.config.to_dict(), "state": model.state_dict()},
+            "optimizer": self.optimizer.state_dict(),
+            "scheduler": self.scheduler.state_dict(),
+            "step": self.step,
+            "elapsed_s": self.elapsed_s(),
+            "best_metric": self.best,
+            "val": val or {},
+            "rng": rng_state(),
+            "train_config": self.resolved,
+            "stats": {"mean": data.mean, "std": data.std},
+            "representation": data.rep.name,
+            "fps": data.fps,
+            "actions": data.actions if self.config.data.use_actions else [],
+            # Trained on canonical SMPL poses: the Predictor brings any input to that form.
+            "canonical_smpl": data.canonical_smpl,
+            "loss_dims_ignored": [int(i) for i in torch.nonzero(self.weights == 0).flatten()],
+            "log_window": {"steps": self.window_steps, "sums": {k: float(v) for k, v in self.running.items()}},
+        }
+        save_checkpoint(self.out_dir / "last.pt", payload)
+        if improved:
+            save_checkpoint(self.out_dir / "best.pt", payload)
+        self.logs.flush()
+
+
+def _build_model(config: TrainConfig, settings: dict[str, Any], data: TrainData, device: torch.device) -> nn.Module:
+    """The resolved model section's model, initialised from ``run.seed``, its physics floor (if
+    any) fitted to the training motion (a resume loads it), on ``device``."""
     torch.manual_seed(config.run.seed)
-    model = build_model(resolved["model"]["name"], {k: v for k, v in resolved["model"].items() if k != "name"})
+    model = build_model(settings["name"], {k: v for k, v in settings.items() if k != "name"})
     if not model.trainable:
         raise InputError(f"model {model.name!r} has no trainable parameters; use Predictor.from_model({model.name!r})")
     if model.floor is not None:  # its start: the step factors that best extrapolate the training motion (resume loads them)
         model.floor.set_normalisation(data.mean, data.std)
         model.floor.set_steps(fit_steps(data.train.raw_sequences(), data.rep.name, model.config.floor_frames))
-    model.to(device)
-    weights = loss_dim_weights(data.rep, data.constant_dims, config.loss)
-    weights_dev = weights.to(device)
-    optimizer = build_optimizer(model, config.optim)
+    return model.to(device)
+
+
+def _schedule(config: TrainConfig, optimizer) -> tuple[float | None, dict[str, int], torch.optim.lr_scheduler.LambdaLR]:
+    """-> (the budget in seconds or None, the schedule's position {"step": ...}, the lr scheduler).
+    Under a budget the schedule runs on the budget's fraction spent (the loop sets the position),
+    not on the step count."""
     factor = lr_factor(config.schedule, config.optim.iterations)
     budget_s = None if config.optim.minutes is None else 60.0 * config.optim.minutes
     if budget_s is not None and not budget_s > 0:
         raise InputError(f"optim.minutes must be > 0, got {config.optim.minutes}")
-    # Under a budget the schedule runs on the budget's fraction spent, not on the step count.
     position = {"step": 0}
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, factor if budget_s is None else lambda _: factor(position["step"]))
-    validating = not no_validation(config.data.val_split)
+    return budget_s, position, scheduler
 
-    state = {"step": 0, "best": math.inf, "spent_s": 0.0, "log_window": {"steps": 0, "sums": {}}}
-    if resume:
-        state = _resume_state(out_dir, resolved, model, optimizer, scheduler)
-    start_step, best, spent_before_s = state["step"], state["best"], state["spent_s"]
 
-    positions = _position_term(config, data)
+def _network(config: TrainConfig, model: nn.Module, positions: PositionTerm | None, device: torch.device, world: int) -> tuple[nn.Module, bool]:
+    """The module a step runs (model and loss; DDP over ``world`` processes; compiled with
+    ``run.compile``) and whether it runs in bfloat16."""
     net: nn.Module = LossModule(model, None if positions is None else positions.to(device))
     if world > 1:
         net = nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
@@ -175,152 +357,10 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
     bf16 = config.run.precision == "bf16"
     if bf16 and device.type == "cpu" and not (torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported()):
         # Measured on an AVX2-only CPU (docs/performance.md): the siMLPe-size step took 5-7x as long as in fp32.
-        warnings.warn("run.precision bf16 on a CPU without AVX512-BF16 or AMX: bfloat16 is emulated there and slower than fp32", stacklevel=2)
+        warnings.warn("run.precision bf16 on a CPU without AVX512-BF16 or AMX: bfloat16 is emulated there and slower than fp32", stacklevel=4)
     if config.run.compile:
         # Dynamo notes every lru_cache-wrapped call it traces; ours (skeleton tables, FK's depth
         # levels) are pure functions of constants, so tracing through them gives the same graph.
         warnings.filterwarnings("ignore", message="Dynamo detected a call to a `functools.lru_cache`-wrapped function")
         net = torch.compile(net)
-
-    def run_validation(m, use_actions: bool, on: torch.device) -> dict[str, float]:
-        return validate(m, data, use_actions, past, weights, config.eval.horizons_ms, config.eval.batch_size, on)
-
-    zero_velocity: dict[str, float] = {}
-    if main and validating:
-        zero_velocity = run_validation(build_model("zero_velocity", input_dim=data.rep.dim), False, torch.device("cpu"))
-
-    logs = RunLogs(out_dir, start_step, main, zero_velocity)
-    stop_at = config.optim.iterations if budget_s is None else math.inf
-    stop_at = stop_at if max_steps is None else min(max_steps, stop_at)
-    progress = TrainProgress(main and config.run.progress, config.optim.iterations, start_step)
-    loop_t0 = time.perf_counter()
-
-    def elapsed_s() -> float:
-        return spent_before_s + time.perf_counter() - loop_t0
-
-    def budget_fraction() -> float:
-        """Rank 0's share of the budget spent, the same on every rank."""
-        spent = torch.tensor([elapsed_s() / budget_s])
-        if world > 1:
-            dist.broadcast(spent, 0)
-        return float(spent)
-
-    # The loss sums of the current log window: a checkpoint keeps those an interruption cuts, so the resumed logs match.
-    running: dict[str, Any] = {k: torch.tensor(v) for k, v in state["log_window"]["sums"].items()}
-    window_t, window_steps = time.perf_counter(), state["log_window"]["steps"]
-
-    def save(step: int, val: dict[str, float] | None) -> None:
-        nonlocal best
-        if not main:
-            return
-        improved = val is not None and val["euler_mean"] < best
-        if improved:
-            best = val["euler_mean"]
-        payload = {
-            "model": {"name": model.name, "config": model.config.to_dict(), "state": model.state_dict()},
-            "optimizer": optimizer.state_dict(),
-            "scheduler": scheduler.state_dict(),
-            "step": step,
-            "elapsed_s": elapsed_s(),
-            "best_metric": best,
-            "val": val or {},
-            "rng": rng_state(),
-            "train_config": resolved,
-            "stats": {"mean": data.mean, "std": data.std},
-            "representation": data.rep.name,
-            "fps": data.fps,
-            "actions": data.actions if config.data.use_actions else [],
-            # Trained on canonical SMPL poses: the Predictor brings any input to that form.
-            "canonical_smpl": data.canonical_smpl,
-            "loss_dims_ignored": [int(i) for i in torch.nonzero(weights == 0).flatten()],
-            "log_window": {"steps": window_steps, "sums": {k: float(v) for k, v in running.items()}},
-        }
-        save_checkpoint(out_dir / "last.pt", payload)
-        if improved:
-            save_checkpoint(out_dir / "best.pt", payload)
-        logs.flush()
-
-    if main and zero_velocity:
-        progress.log("zero-velocity on val: " + "  ".join(f"{k}={v:.3f}" for k, v in zero_velocity.items() if k.startswith("euler_")))
-    interrupted = {"flag": False}
-
-    def on_sigint(*_):
-        # First Ctrl-C: finish the step, save last.pt, stop. Second: stop at once.
-        if interrupted["flag"]:
-            raise KeyboardInterrupt
-        interrupted["flag"] = True
-
-    previous_handler = None
-    if main and hasattr(signal, "SIGINT") and threading.current_thread() is threading.main_thread():
-        previous_handler = signal.signal(signal.SIGINT, on_sigint)
-    if main:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(out_dir / "config.yaml", config_to_yaml(resolved))
-
-    val: dict[str, float] = {}
-    step = start_step
-    model.train()
-    try:
-        while step < stop_at:
-            if budget_s is not None:
-                spent = budget_fraction()
-                if spent >= 1.0 and step > start_step:
-                    break
-                position["step"] = min(round(spent * config.optim.iterations), config.optim.iterations)
-            drawn = sampler.batch(step)
-            action = drawn["action"] if config.data.use_actions else None
-            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
-                loss, terms = net(drawn["past"], drawn["future"], action, weights_dev, drawn.get("betas"))
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            if config.optim.clip_grad_norm:
-                terms["grad_norm"] = nn.utils.clip_grad_norm_(model.parameters(), config.optim.clip_grad_norm).detach()
-            optimizer.step()
-            scheduler.step()
-            step += 1
-            window_steps += 1
-            for k, v in {"loss": loss.detach(), **terms}.items():
-                running[k] = running.get(k, 0.0) + v.float()
-
-            if step % config.run.log_every == 0 or step == config.optim.iterations:
-                now = time.perf_counter()
-                speed = window_steps / max(now - window_t, 1e-9)
-                values = {k: float(v) / window_steps for k, v in running.items()}
-                values.update(lr=optimizer.param_groups[0]["lr"], it_per_s=speed)
-                logs.add("train", step, values)
-                progress.update(position["step"] if budget_s is not None else step, values["loss"], values["lr"], speed)
-                running, window_t, window_steps = {}, now, 0
-                if not math.isfinite(values["loss"]):
-                    raise RuntimeError(f"training loss became {values['loss']} at step {step}; lower optim.lr or set optim.clip_grad_norm")
-            else:
-                progress.update(position["step"] if budget_s is not None else step)
-
-            # Under a budget the last step is the one after which the budget is spent.
-            budget_spent = budget_s is not None and budget_fraction() >= 1.0
-            final = step == stop_at or budget_spent
-            if validating and (step % config.eval.every == 0 or (budget_s is None and step == config.optim.iterations) or budget_spent):
-                if main:
-                    val = run_validation(model, config.data.use_actions, device)
-                    logs.add("val", step, val)
-                    progress.log(f"step {step}: val " + "  ".join(f"{k}={v:.4f}" for k, v in val.items()))
-                save(step, val)
-            elif final or (not validating and step % config.eval.every == 0):
-                save(step, None)
-            if world > 1:
-                flag = torch.tensor([float(interrupted["flag"])])
-                dist.all_reduce(flag, op=dist.ReduceOp.MAX)
-                interrupted["flag"] = bool(flag.item())
-            if interrupted["flag"] and not final:
-                save(step, None)
-                progress.log(f"interrupted: saved {out_dir / 'last.pt'} at step {step}; continue with --resume")
-                break
-            if final:
-                break
-    finally:
-        progress.close()
-        logs.close()
-        if previous_handler is not None:
-            signal.signal(signal.SIGINT, previous_handler)
-    if world > 1:
-        dist.barrier()
-    return TrainResult(out_dir, step, best, val, zero_velocity, time.perf_counter() - t0, interrupted["flag"])
+    return net, bf16
