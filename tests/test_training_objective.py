@@ -92,6 +92,25 @@ def test_velocity_term_of_a_constant_offset_on_a_held_pose():
     assert float(parts["position_m"]) == pytest.approx(float(first), rel=1e-9)
 
 
+def test_early_frames_power_weighs_frame_k_by_k_to_the_minus_p():
+    # Hand-derived: an error only on predicted frame k of T costs w_k e_k / T, w = k^-p / mean(k^-p).
+    rep = get_representation("h36m99")
+    mean, std = torch.zeros(rep.dim, dtype=torch.float64), torch.ones(rep.dim, dtype=torch.float64)
+    plain = PositionTerm(rep, mean, std, 1.0, 0.0).double()
+    early = PositionTerm(rep, mean, std, 1.0, 0.0, early_frames_power=1.0).double()
+    gen = torch.Generator().manual_seed(4)
+    future = torch.randn(1, 4, rep.dim, generator=gen, dtype=torch.float64)
+    last = future[:, :1]
+    weights = torch.tensor([1, 1 / 2, 1 / 3, 1 / 4], dtype=torch.float64)
+    weights = weights / weights.mean()
+    for k in (0, 3):
+        pred = future.clone()
+        pred[:, k, 6:9] += 0.4
+        value = float(plain(pred, future, last)[0])
+        assert value > 1e-3
+        assert float(early(pred, future, last)[0]) == pytest.approx(float(weights[k]) * value, rel=1e-9)
+
+
 @pytest.fixture(scope="module")
 def store(tmp_path_factory):
     return write_synthetic_store(tmp_path_factory.mktemp("store") / "synthetic.h5")

@@ -50,6 +50,11 @@ loss:
   # video sample dct_mlp moves ahead of zero-velocity at every horizon.
   position_weight: 10.0
   position_velocity_weight: 10.0
+  # Predicted frame k weighs 1/k in those terms: the first frames, nearly physics, matched tightly.
+  # Held out at a quarter of the steps (docs/performance.md): 80 ms better on every fold (li2018
+  # 31.6 -> 27.9 mm) and on the video sample (mean of the fold models 14.4 -> 13.8), bvh131 better
+  # at every horizon; asfamc 8 mm worse at 1000 ms.
+  early_frames_power: 1.0
 eval:
   every: 200
   windows: 512

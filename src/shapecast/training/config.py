@@ -100,13 +100,15 @@ class LossConfig:
     position_weight / position_velocity_weight: add the mean per-joint distance (metres) of the
     predicted joints, and of their frame-to-frame velocities, by forward kinematics of the
     representation's skeleton with the global rotation and translation zeroed
-    (``shapecast.training.objective``); 0 leaves them out. The angle terms keep their weight 1."""
+    (``shapecast.training.objective``); 0 leaves them out. The angle terms keep their weight 1.
+    early_frames_power p: in those terms predicted frame k weighs k^-p (mean 1; 0: all alike)."""
 
     zero_root_orientation: bool = True
     zero_translation: bool = False
     ignore_constant_dims: bool = True
     position_weight: float = 0.0
     position_velocity_weight: float = 0.0
+    early_frames_power: float = 0.0
 
 
 @dataclass

@@ -26,16 +26,26 @@ class PositionTerm(nn.Module):
     """Joint-position and joint-velocity loss of normalised predictions.
 
     rep: the store's representation (with rotations); mean, std: (D,) the normalisation the model
-    reads; position_weight / velocity_weight: the terms' weights (0 leaves a term out).
+    reads; position_weight / velocity_weight: the terms' weights (0 leaves a term out);
+    early_frames_power p: predicted frame k (1-based) weighs k^-p, the weights' mean 1 (0: all alike).
     """
 
-    def __init__(self, rep: Representation, mean: torch.Tensor, std: torch.Tensor, position_weight: float, velocity_weight: float):
+    def __init__(
+        self,
+        rep: Representation,
+        mean: torch.Tensor,
+        std: torch.Tensor,
+        position_weight: float,
+        velocity_weight: float,
+        early_frames_power: float = 0.0,
+    ):
         super().__init__()
         if not rep.rotation_dims:
             raise ValueError(f"{rep.name} has no rotations: joint positions are its features already")
         self.rep = rep
         self.position_weight = float(position_weight)
         self.velocity_weight = float(velocity_weight)
+        self.early_frames_power = float(early_frames_power)
         self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32).clone(), persistent=False)
         self.register_buffer("std", torch.as_tensor(std, dtype=torch.float32).clone(), persistent=False)
 
@@ -58,10 +68,21 @@ class PositionTerm(nn.Module):
         with torch.no_grad():
             truth = self.joints_m(torch.cat([last, future], dim=1), betas)  # (B, 1 + T_out, J, 3)
         guess = torch.cat([truth[:, :1], self.joints_m(pred, betas)], dim=1)
-        position = (guess[:, 1:] - truth[:, 1:]).norm(dim=-1).mean()
-        velocity = (guess.diff(dim=1) - truth.diff(dim=1)).norm(dim=-1).mean()
+        position = self._frame_mean((guess[:, 1:] - truth[:, 1:]).norm(dim=-1))
+        velocity = self._frame_mean((guess.diff(dim=1) - truth.diff(dim=1)).norm(dim=-1))
         total = self.position_weight * position + self.velocity_weight * velocity
         return total, {"position_m": position.detach(), "position_velocity_m": velocity.detach()}
+
+    def _frame_mean(self, distance_m: torch.Tensor) -> torch.Tensor:
+        """distance_m: (B, T_out, J) -> scalar; the zero-velocity error grows with the horizon, so
+        without weights the long frames set the gradient and the first, nearly physical ones are
+        matched loosely."""
+        if not self.early_frames_power:
+            return distance_m.mean()
+        k = torch.arange(1, distance_m.shape[1] + 1, device=distance_m.device, dtype=distance_m.dtype)
+        weights = k.pow(-self.early_frames_power)
+        weights = weights / weights.mean()
+        return (distance_m.mean(dim=(0, 2)) * weights).mean()
 
 
 def loss_dim_weights(representation, constant_dims: torch.Tensor, loss_config) -> torch.Tensor:
