@@ -32,9 +32,9 @@ from shapecast.data.packing import pack
 from shapecast.evaluation.evaluate import evaluate_predictors, load_eval_data
 from shapecast.evaluation.protocols import get_protocol
 from shapecast.fileio import atomic_write_text, save_figure
-from shapecast.training.checkpoint import load_checkpoint
+from shapecast.forecast.checkpoint import load_checkpoint
+from shapecast.forecast.predictor import BASELINES, Predictor, baseline_predictor
 from shapecast.training.config import load_config
-from shapecast.training.predictor import BASELINES, Predictor, baseline_predictor
 from shapecast.training.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]

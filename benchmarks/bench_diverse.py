@@ -32,10 +32,10 @@ from shapecast.evaluation.diversity import Copies, evaluate_diversity
 from shapecast.evaluation.evaluate import load_eval_data
 from shapecast.evaluation.protocols import get_protocol
 from shapecast.fileio import atomic_write_text, save_figure
+from shapecast.forecast.checkpoint import load_checkpoint
+from shapecast.forecast.predictor import Predictor, baseline_predictor, bundled_checkpoint
 from shapecast.tasks.diverse import diversity_table_md
-from shapecast.training.checkpoint import load_checkpoint
 from shapecast.training.config import TrainConfig, load_config
-from shapecast.training.predictor import Predictor, baseline_predictor, bundled_checkpoint
 from shapecast.training.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -49,7 +49,7 @@ def main() -> None:
 
     from shapecast.evaluation.evaluate import evaluate_predictors, load_eval_data
     from shapecast.evaluation.protocols import PROTOCOLS
-    from shapecast.training.predictor import Predictor
+    from shapecast.forecast.predictor import Predictor
 
     with tempfile.TemporaryDirectory() as tmp:
         store = Path(tmp) / "h36m_synthetic.h5"

@@ -39,10 +39,10 @@ from shapecast.data.store import Store, StoreWriter
 from shapecast.evaluation.evaluate import evaluate_predictors, load_eval_data
 from shapecast.evaluation.protocols import get_protocol
 from shapecast.fileio import atomic_write_text
+from shapecast.forecast.predictor import BASELINES, Predictor, baseline_predictor, bundled_checkpoint
 from shapecast.retarget.sample import SOURCE_GROUPS
 from shapecast.sample_data import CMU_SMPL, VIDEO_SMPL
 from shapecast.training.config import load_config
-from shapecast.training.predictor import BASELINES, Predictor, baseline_predictor, bundled_checkpoint
 from shapecast.training.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -13,7 +13,7 @@
    bundled model (25 fps): the cost of one ``push`` and of ``push`` + ``forecast(25)`` per frame
    (median, p95; target median <= 1 ms), after the buffer is full; and the Forecaster's making,
    which in the process's first loads its compiled kernels from numba's cache (or compiles them:
-   the first run on a machine, or after training/stream.py changes).
+   the first run on a machine, or after forecast/steps_numba.py changes).
 """
 
 from __future__ import annotations
@@ -65,8 +65,8 @@ def stream_rows(frames: int, progress, backends: list[str]) -> list[dict]:
     from shapecast import Forecaster
     from shapecast.data.resample import resample
     from shapecast.data.store import Store
+    from shapecast.forecast.predictor import Predictor, bundled_checkpoint
     from shapecast.sample_data import CMU_SMPL
-    from shapecast.training.predictor import Predictor, bundled_checkpoint
 
     with Store(CMU_SMPL) as store:
         name = max(store.sequence_names("test"), key=store.num_frames)

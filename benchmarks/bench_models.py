@@ -5,7 +5,7 @@ models; configs/thesis or configs/h36m for the published sizes).
 
     .venv/bin/python benchmarks/bench_models.py [--configs configs/cmu_smpl] [--device cpu] [--threads 1] [--onnx]
 
-``--onnx`` adds the same batch-1 forecast exported to ONNX (``shapecast.tasks.onnx_export``, the
+``--onnx`` adds the same batch-1 forecast exported to ONNX (``shapecast.forecast.onnx_export``, the
 rollout inside the graph) and run by onnxruntime on the CPU with as many threads.
 
 ``--step-variants`` times one training step at batch 256 (forward, backward, Adam) of each model
@@ -107,8 +107,8 @@ def onnx_infer_ms(name: str, settings: dict, dim: int, threads: int, repeats: in
     ONNX export covers the deterministic ones)."""
     import onnxruntime as ort
 
-    from shapecast.tasks.onnx_export import export_predictor
-    from shapecast.training.predictor import Predictor
+    from shapecast.forecast.onnx_export import export_predictor
+    from shapecast.forecast.predictor import Predictor
 
     torch.manual_seed(0)
     model = build_model(name, **settings)

@@ -29,8 +29,8 @@ def main() -> None:
 
     from shapecast.data.formats import read_any
     from shapecast.fileio import atomic_write_text
+    from shapecast.forecast.predictor import Predictor
     from shapecast.rendering import render_comparison, render_strip
-    from shapecast.training.predictor import Predictor
 
     motion = read_any(SAMPLE, sequence=args.sequence)
     total = args.observed + args.predicted

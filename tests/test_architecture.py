@@ -98,4 +98,4 @@ def test_light_imports_stay_light():
     # Building or loading a model needs no HDF5; evaluation needs no renderer; a Predictor no trainer.
     assert "h5py" not in _loaded_after("import shapecast.models")
     assert "shapecast.rendering" not in _loaded_after("import shapecast.evaluation")
-    assert "shapecast.training.trainer" not in _loaded_after("import shapecast.training.predictor")
+    assert "shapecast.training.trainer" not in _loaded_after("import shapecast.forecast.predictor")

@@ -204,7 +204,7 @@ def foreign_checkpoint(path: Path) -> Path:
 
 def incomplete_checkpoint(path: Path) -> Path:
     """The right format and version, but no weights or settings."""
-    from shapecast.training.checkpoint import FORMAT, VERSION
+    from shapecast.forecast.checkpoint import FORMAT, VERSION
 
     torch.save({"format": FORMAT, "version": VERSION}, path)
     return path

@@ -216,7 +216,7 @@ def test_npz_with_broken_compressed_data_is_one_line_error(originals, tmp_path, 
 def test_checkpoint_with_flipped_weights_is_refused(originals, tmp_path, capsys):
     """torch.load does not check a checkpoint's CRCs: 4 inverted bytes inside a weight tensor would
     load as wrong weights. The checkpoint reader checks them: one line, exit 2."""
-    from shapecast.training.predictor import bundled_checkpoint
+    from shapecast.forecast.predictor import bundled_checkpoint
 
     data = bundled_checkpoint("dct_mlp").read_bytes()
     with zipfile.ZipFile(io.BytesIO(data)) as z:

@@ -27,8 +27,8 @@ from shapecast.evaluation.diversity import (
 from shapecast.evaluation.evaluate import load_eval_data
 from shapecast.evaluation.metrics import average_pairwise_distance_m, best_of_k_errors_m
 from shapecast.evaluation.protocols import PROTOCOLS, DiversityProtocol
+from shapecast.forecast.predictor import Predictor
 from shapecast.training.config import TrainConfig
-from shapecast.training.predictor import Predictor
 from shapecast.training.trainer import train
 from test_data_joints import _rowvec_fk
 from test_eval_h36m import _synthetic_sequence

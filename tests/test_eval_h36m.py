@@ -233,7 +233,7 @@ def test_repeated_windows_are_weighted_by_their_draws(tmp_path):
     plain mean over all draws."""
     from shapecast.evaluation.evaluate import evaluate_predictors, load_eval_data
     from shapecast.evaluation.protocols import PROTOCOLS, Window
-    from shapecast.training.predictor import baseline_predictor
+    from shapecast.forecast.predictor import baseline_predictor
 
     data = _write_h36m_tree(tmp_path / "h36m")
     ev = load_eval_data(_pack_with_store_writer(data, tmp_path / "h36m.h5"))

@@ -15,8 +15,8 @@ from shapecast import Forecaster, Motion
 from shapecast.data.motion import SkeletonMotion
 from shapecast.data.store import Store
 from shapecast.errors import InputError
+from shapecast.forecast.predictor import Predictor, bundled_checkpoint
 from shapecast.sample_data import CMU_SMPL
-from shapecast.training.predictor import Predictor, bundled_checkpoint
 from shapecast.video.causal_fit import CausalFitConfig, fit_landmarks_causal, frame_of
 from shapecast.video.landmarks import Landmarks
 from shapecast.video.live_source import FrameSource

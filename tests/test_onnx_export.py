@@ -1,4 +1,4 @@
-"""ONNX export (``shapecast.tasks.onnx_export``, ``shapecast export --checkpoint``): onnxruntime
+"""ONNX export (``shapecast.forecast.onnx_export``, ``shapecast export --checkpoint``): onnxruntime
 gives torch's numbers within 1e-5 for every registered model and both bundled checkpoints, on
 random and real inputs, and refuses inputs of the wrong shape."""
 
@@ -14,10 +14,10 @@ import torch
 
 from shapecast.data.store import Store
 from shapecast.errors import InputError
+from shapecast.forecast.onnx_export import OnnxForecaster, export_onnx, export_predictor
+from shapecast.forecast.predictor import BUNDLED, Predictor, bundled_checkpoint
 from shapecast.models import available_models, build_model, model_class
 from shapecast.sample_data import CMU_SMPL
-from shapecast.tasks.onnx_export import OnnxForecaster, export_onnx, export_predictor
-from shapecast.training.predictor import BUNDLED, Predictor, bundled_checkpoint
 
 TOL = 1e-5
 # Small settings, so that each export takes seconds; native horizons shorter than FRAMES, so the

@@ -13,12 +13,12 @@ import torch
 
 from models_synthetic import write_synthetic_store
 from shapecast.data.store import Store
+from shapecast.forecast.checkpoint import load_checkpoint
+from shapecast.forecast.predictor import Predictor, bundled_checkpoint, damped_velocity_predictor
 from shapecast.models import available_models, build_model, model_class
 from shapecast.models.floor import damping_steps, fit_steps, floor_layout
 from shapecast.sample_data import CMU_SMPL
-from shapecast.training.checkpoint import load_checkpoint
 from shapecast.training.config import TrainConfig
-from shapecast.training.predictor import Predictor, bundled_checkpoint, damped_velocity_predictor
 from shapecast.training.trainer import train
 
 AXIS = torch.tensor([0.3, -0.5, 0.8]) / math.sqrt(0.98)

@@ -14,9 +14,9 @@ import torch
 from shapecast import Motion, Predictor
 from shapecast.data.store import StoreWriter
 from shapecast.errors import InputError
+from shapecast.forecast.checkpoint import load_checkpoint, save_checkpoint
+from shapecast.forecast.predictor import bundled_checkpoint
 from shapecast.models import build_model
-from shapecast.training.checkpoint import load_checkpoint, save_checkpoint
-from shapecast.training.predictor import bundled_checkpoint
 
 ACTIONS = ["walking", "jumping"]
 

@@ -14,9 +14,9 @@ from models_synthetic import write_synthetic_store
 from shapecast import Motion, Predictor
 from shapecast.data.motion import SkeletonMotion
 from shapecast.errors import InputError
-from shapecast.training.checkpoint import load_checkpoint
+from shapecast.forecast.checkpoint import load_checkpoint
+from shapecast.forecast.predictor import BUNDLED, bundled_checkpoint
 from shapecast.training.config import TrainConfig
-from shapecast.training.predictor import BUNDLED, bundled_checkpoint
 from shapecast.training.trainer import train
 
 REPO = Path(__file__).resolve().parents[1]

@@ -78,8 +78,8 @@ def test_a_column_constant_in_training_gives_bounded_inputs(store, robust_checkp
 def test_old_checkpoints_keep_their_statistics(tmp_path):
     """A checkpoint from before the options (no canonical_yaw in its config, no canonical_smpl key)
     is used as it was: its own statistics, inputs as they come, the raw model's forecast."""
-    from shapecast.training.checkpoint import load_checkpoint, save_checkpoint
-    from shapecast.training.predictor import bundled_checkpoint
+    from shapecast.forecast.checkpoint import load_checkpoint, save_checkpoint
+    from shapecast.forecast.predictor import bundled_checkpoint
 
     ckpt = load_checkpoint(bundled_checkpoint("dct_mlp"))
     ckpt.pop("canonical_smpl")

@@ -100,7 +100,7 @@ def test_resume_refuses_a_different_config(store, tmp_path):
 def test_a_run_from_before_a_model_setting_existed_resumes(store, tmp_path):
     """A checkpoint whose resolved model section lacks settings added since (physics_floor,
     floor_frames, representation) resumes: they were at their defaults in it."""
-    from shapecast.training.checkpoint import load_checkpoint, save_checkpoint
+    from shapecast.forecast.checkpoint import load_checkpoint, save_checkpoint
 
     train(config(store, tmp_path), max_steps=2)
     ckpt = load_checkpoint(tmp_path / "last.pt")

@@ -161,7 +161,7 @@ def test_select_track_keeps_the_large_central_person(clip):
 
 def test_forecast_holds_axes_the_model_never_saw_move():
     from shapecast.data.motion import Motion
-    from shapecast.training.predictor import Predictor
+    from shapecast.forecast.predictor import Predictor
     from shapecast.video.fit import FitResult
     from shapecast.tasks.video import forecast_latest
 

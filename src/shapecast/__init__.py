@@ -7,13 +7,13 @@ __all__ = ["Motion", "Predictor", "Forecaster", "__version__"]
 
 
 def __getattr__(name):
-    # Predictor pulls in the models and training stack; import it only when asked for.
+    # Predictor pulls in the models, Forecaster numba too; import each only when asked for.
     if name == "Predictor":
-        from shapecast.training.predictor import Predictor
+        from shapecast.forecast.predictor import Predictor
 
         return Predictor
     if name == "Forecaster":
-        from shapecast.training.stream import Forecaster
+        from shapecast.forecast.stream import Forecaster
 
         return Forecaster
     raise AttributeError(name)

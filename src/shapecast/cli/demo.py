@@ -36,8 +36,8 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Forecast the bundled test sequences with the pretrained models, print errors, write a GIF."""
         from shapecast.cli.evaluate import print_summary
+        from shapecast.forecast.predictor import BASELINES, BUNDLED, bundled_checkpoint, load_predictor
         from shapecast.sample_data import CMU_SMPL, VIDEO_SMPL
-        from shapecast.training.predictor import BASELINES, BUNDLED, bundled_checkpoint, load_predictor
 
         started = time.perf_counter()
         forecasters = [name for name in BUNDLED if name != "sampler"]  # the sampler draws futures: its picture below
@@ -79,9 +79,9 @@ def register(app: typer.Typer) -> None:
 def _evaluate(data: Path, predictors: list, protocol: str, out: Path, device: str, title: str, intro: str = ""):
     """One ``run_evaluation`` of ``predictors`` beside the baselines (the damped one fitted on the
     bundled sample's train split, the models' training data), one GIF per action; its warnings printed."""
+    from shapecast.forecast.predictor import BASELINES
     from shapecast.sample_data import CMU_SMPL
     from shapecast.tasks.evaluate import run_evaluation
-    from shapecast.training.predictor import BASELINES
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -34,7 +34,7 @@ def register(app: typer.Typer) -> None:
                 raise InputError("give a motion INPUT (written as BVH) or --checkpoint (written as ONNX), not both")
             if suffix != ".onnx":
                 raise InputError("--checkpoint exports a model: the output must end in .onnx", output)
-            from shapecast.tasks.onnx_export import export_onnx
+            from shapecast.forecast.onnx_export import export_onnx
 
             export_onnx(checkpoint, output, frames=frames)
             _out.print(f"wrote {output}", highlight=False, soft_wrap=True)

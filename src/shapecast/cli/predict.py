@@ -37,7 +37,7 @@ def register(app: typer.Typer) -> None:
 
         from shapecast.cli._console import read_motion_file
         from shapecast.errors import InputError
-        from shapecast.training.predictor import Predictor
+        from shapecast.forecast.predictor import Predictor
 
         if checkpoint is not None and model is not None:
             raise InputError("give --checkpoint or --model, not both")
@@ -98,7 +98,7 @@ def register(app: typer.Typer) -> None:
 
 def _checkpoint_path(checkpoint: Path | None) -> Path | None:
     """--checkpoint: a path, or the name of a bundled checkpoint (dct_mlp, martinez, sampler) when no such file exists."""
-    from shapecast.training.predictor import BUNDLED, bundled_checkpoint
+    from shapecast.forecast.predictor import BUNDLED, bundled_checkpoint
 
     if checkpoint is not None and not checkpoint.exists() and str(checkpoint) in BUNDLED:
         return bundled_checkpoint(str(checkpoint))

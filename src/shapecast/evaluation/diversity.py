@@ -49,6 +49,7 @@ from shapecast.errors import InputError
 from shapecast.evaluation.evaluate import EvalData, model_label
 from shapecast.evaluation.metrics import average_pairwise_distance_m, best_of_k_errors_m
 from shapecast.evaluation.protocols import DiversityProtocol, Window
+from shapecast.forecast.predictor import Predictor
 
 __all__ = [
     "DIVERSITY_METRICS",
@@ -92,12 +93,10 @@ def multimodal_groups(last_poses_m: torch.Tensor, threshold_m: float) -> list[to
 class Copies:
     """A deterministic predictor scored as a sampler: k copies of its one forecast."""
 
-    def __init__(self, predictor):
+    def __init__(self, predictor: Predictor):
         self.predictor = predictor
         self.name = model_label(predictor)
-        self.past_frames = getattr(predictor, "past_frames", 1)
-        self.fps = getattr(predictor, "fps", None)
-        self.representation = getattr(predictor, "representation", None)
+        self.past_frames, self.fps, self.representation = predictor.past_frames, predictor.fps, predictor.representation
 
     def sample_features(self, past, frames: int, k: int, seed: int = 0, action=None) -> torch.Tensor:
         """past (B, T, D) -> (B, k, frames, D): the predictor's forecast k times (seed unused)."""
@@ -124,7 +123,7 @@ class DiversityResult:
 
 
 def evaluate_diversity(
-    samplers: list,
+    samplers: list[Predictor | Copies],
     data: EvalData,
     protocol: DiversityProtocol,
     samples: int | None = None,

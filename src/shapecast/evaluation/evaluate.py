@@ -211,10 +211,10 @@ class GroundTruth:
         rep = data.representation
         self.observed, self.rep, self.betas, self.std_filter = observed, rep, betas, std_filter
         self.joints_m = self.joints_of(raw[:, observed:])
-        self.future = gt[:, observed:]
         if rep.is_positions:
             return
         self.ignored = list(rep.translation_dims) + list(rep.root_orientation_dims)
+        self.future = gt[:, observed:]
         euler = euler_features(gt.double(), rep.rotation_start)
         self.euler_observed, self.euler_future = euler[:, :observed], euler[:, observed:]
         self.keep_future = kept_columns(self.euler_future, self.ignored)  # the protocol: std over predicted frames

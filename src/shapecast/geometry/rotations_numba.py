@@ -1,6 +1,6 @@
 """Rotation kernels for numba: one rotation per call, for compiled loops over the frames and joints
 of a small CPU batch, where a vectorised call's fixed cost dominates (the streaming forecast's fast
-path, ``training.stream``, and the causal video fit, ``video.fit_kernels``); and one pose's
+path, ``forecast.steps_numba``, and the causal video fit, ``video.fit_terms_numba``); and one pose's
 forward kinematics built on them (``forward_kinematics``, ``geometry.forward_kinematics``' twin).
 
 The torch functions of ``shapecast.geometry.rotations`` (roma's) are the reference and run on any
@@ -13,8 +13,8 @@ callable from Python on numpy arrays as well.
 tests/test_geometry_rotations.py holds them to scipy and to geometry.rotations.
 
 numba's cache (``cache=True``) keys a compiled function on its own source file only: after an edit
-here, a cached kernel of another module that calls these (``training.stream``) keeps the old code
-until its own file changes or its ``__pycache__`` entries are deleted.
+here, a cached kernel of another module that calls these (``forecast.steps_numba``, ``forecast.stream``)
+keeps the old code until its own file changes or its ``__pycache__`` entries are deleted.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Damped-velocity baseline: the physics floor alone (``shapecast.models.floor``): the last
 frame-to-frame step continued on SO(3) (positions linearly), scaled per joint and predicted frame
-by step factors fitted to training motion (``training.predictor.damped_velocity_predictor``,
+by step factors fitted to training motion (``forecast.predictor.damped_velocity_predictor``,
 ``floor.fit_steps``)."""
 
 from __future__ import annotations

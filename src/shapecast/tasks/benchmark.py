@@ -41,10 +41,10 @@ import yaml
 
 from shapecast.errors import InputError
 from shapecast.fileio import atomic_write_text, read_yaml
+from shapecast.forecast.checkpoint import load_checkpoint
+from shapecast.forecast.predictor import load_predictor
 from shapecast.tasks.evaluate import run_evaluation
-from shapecast.training.checkpoint import load_checkpoint
 from shapecast.training.config import TrainConfig
-from shapecast.training.predictor import load_predictor
 from shapecast.training.trainer import train
 
 __all__ = ["load_suite", "run_suite"]

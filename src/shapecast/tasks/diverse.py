@@ -18,8 +18,8 @@ from shapecast.evaluation.diversity import DIVERSITY_METRICS, Copies, DiversityR
 from shapecast.evaluation.evaluate import load_eval_data, model_label
 from shapecast.evaluation.protocols import get_protocol
 from shapecast.fileio import atomic_write_text
+from shapecast.forecast.predictor import baseline_predictor, load_predictor
 from shapecast.progress import progress_bar
-from shapecast.training.predictor import baseline_predictor, load_predictor
 
 __all__ = ["DiverseRun", "as_sampler", "diversity_table_md", "run_diverse_evaluation", "render_sampled_futures"]
 
@@ -115,8 +115,8 @@ def render_sampled_futures(
     its ``past_frames`` frames at ``start``, 2 s each, drawn as translucent bodies to ``out_path``
     (.gif / .mp4 / .png strip)."""
     from shapecast.data.formats import read_any
+    from shapecast.forecast.predictor import bundled_checkpoint
     from shapecast.rendering import render_samples
-    from shapecast.training.predictor import bundled_checkpoint
 
     predictor = load_predictor(checkpoint or bundled_checkpoint("sampler"), device)
     motion = read_any(store, sequence=sequence)

@@ -19,9 +19,9 @@ from shapecast.evaluation.evaluate import EvalData, EvalResult, evaluate_predict
 from shapecast.evaluation.metrics import STD_FILTERS
 from shapecast.evaluation.protocols import Protocol, get_protocol, horizon_frames
 from shapecast.evaluation.report import write_report
+from shapecast.forecast.predictor import BASELINES, baseline_predictor, load_predictor
 from shapecast.progress import progress_bar
 from shapecast.tasks.samples import render_samples
-from shapecast.training.predictor import BASELINES, baseline_predictor, load_predictor
 
 __all__ = ["EvaluationRun", "primary_metric", "run_evaluation"]
 

@@ -6,7 +6,7 @@ MediaPipe in video mode (``FrameDetector``; with ``mirror_view`` the mirror imag
 thread; with ``detect_ahead``, on a thread of its own for the next frame while this one is
 fitted, forecast and drawn: ``_DetectAhead``), the causal fit (``StreamFit``: views combined,
 labels repaired, body fitted from past frames only), the streaming forecast
-(``training.stream.Forecaster``; inputs brought into the model's training range as ``shapecast
+(``forecast.stream.Forecaster``; inputs brought into the model's training range as ``shapecast
 video`` does), then the output frame: the input beside the fitted body and, as a ghost, its
 forecast ``seconds`` ahead. The latency of a frame is the time
 from its arrival (the reader publishing it) to its forecast.
@@ -35,9 +35,9 @@ import torch
 from shapecast.body.smpl import smpl_joints_m
 from shapecast.errors import InputError
 from shapecast.fileio import atomic_path
+from shapecast.forecast.stream import Forecaster
 from shapecast.tasks.video.forecast import in_training_range, video_predictor
 from shapecast.threads import torch_threads
-from shapecast.training.stream import Forecaster
 from shapecast.video import panel
 from shapecast.video.causal_fit import CausalFitConfig, FrameFit, StreamFit
 from shapecast.video.landmarks import Landmarks

@@ -26,17 +26,19 @@ import torch.distributed as dist
 from torch import nn
 
 from shapecast.data.windows import WindowBatchSampler
+from shapecast.device import select_device
 from shapecast.errors import InputError
 from shapecast.fileio import atomic_write_text
+from shapecast.forecast.checkpoint import load_checkpoint, save_checkpoint
 from shapecast.models import build_model, model_class
 from shapecast.models.floor import fit_steps
-from shapecast.training.checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from shapecast.training.config import TrainConfig, config_to_yaml
 from shapecast.training.data import TrainData, load_train_data, no_validation
-from shapecast.training.device import init_distributed, select_device
+from shapecast.training.device import init_distributed
 from shapecast.training.logs import RunLogs, TrainProgress
 from shapecast.training.objective import LossModule, PositionTerm, loss_dim_weights
 from shapecast.training.optim import build_optimizer, lr_factor
+from shapecast.training.rng import rng_state, set_rng_state
 from shapecast.training.validation import validate
 
 __all__ = ["train", "TrainResult"]

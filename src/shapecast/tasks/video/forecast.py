@@ -8,7 +8,7 @@ import numpy as np
 from shapecast.data.motion import Motion
 from shapecast.data.resample import resample_motion
 from shapecast.errors import InputError
-from shapecast.training.predictor import Predictor, load_predictor
+from shapecast.forecast.predictor import Predictor, load_predictor
 from shapecast.video.fit import FitResult
 
 __all__ = ["video_predictor", "forecast_latest", "forecast_sliding", "latest_segment", "in_training_range", "HELD_BELOW_STD", "CLIP_AT_STD"]

@@ -38,9 +38,10 @@ from shapecast._version import __version__
 from shapecast.body.smpl import smpl_skeleton
 from shapecast.errors import InputError
 from shapecast.fileio import atomic_path
+from shapecast.forecast.onnx_network import OPSET, quiet_exporter
+from shapecast.forecast.predictor import Predictor, load_predictor
+from shapecast.forecast.steps import RangeCheck
 from shapecast.progress import progress_bar
-from shapecast.training.onnx_network import OPSET, quiet_exporter
-from shapecast.training.predictor import Predictor, RangeCheck, load_predictor
 
 __all__ = ["ForecastGraph", "ExportReport", "OnnxForecaster", "export_onnx", "export_predictor", "OUTSIDE_GRAPH", "OPSET"]
 

@@ -3,29 +3,28 @@ read with ``torch.load(weights_only=True)`` so a file from anywhere cannot run c
 a check of its zip records' CRCs (which torch.load skips) so a damaged file is refused, not loaded
 as wrong weights.
 
-Layout (format "shapecast-checkpoint", version 1):
+Written by the trainer, read by ``Predictor`` and by the trainer's resume: the format lives here,
+in the layer above both. Layout (format "shapecast-checkpoint", version 1):
   model: {name, config (dict), state (state_dict)}; optimizer, scheduler: state dicts; step;
-  best_metric; rng: {torch, cuda, numpy, python}; train_config: the fully resolved config (dict);
+  best_metric; rng: {torch, cuda, numpy, python} (``training.rng``); train_config: the fully resolved config (dict);
   stats: {mean, std} (D,) normalisation of the store; representation, fps, actions (names of the
   one-hot), loss_dims_ignored (columns left out of the loss), package_version.
 """
 
 from __future__ import annotations
 
-import random
 import zipfile
 import zlib
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 
 from shapecast._version import __version__
 from shapecast.errors import InputError
 from shapecast.fileio import atomic_path
 
-__all__ = ["FORMAT", "VERSION", "save_checkpoint", "load_checkpoint", "rng_state", "set_rng_state"]
+__all__ = ["FORMAT", "VERSION", "save_checkpoint", "load_checkpoint"]
 
 FORMAT = "shapecast-checkpoint"
 VERSION = 1
@@ -77,24 +76,3 @@ def _damaged_record(path: Path) -> str | None:
     except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, NotImplementedError) as e:
         return f"a record ({type(e).__name__})"
     return None if bad is None else f"record {bad.split('/', 1)[-1]}"
-
-
-def rng_state() -> dict[str, Any]:
-    """Every random generator the training loop may touch, as tensors and plain values."""
-    np_state = np.random.get_state()
-    return {
-        "torch": torch.get_rng_state(),
-        "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
-        "numpy": {"keys": torch.from_numpy(np_state[1].astype(np.int64)), "pos": int(np_state[2]), "has_gauss": int(np_state[3]), "cached_gaussian": float(np_state[4])},
-        "python": [random.getstate()[0], list(random.getstate()[1]), random.getstate()[2]],
-    }
-
-
-def set_rng_state(state: dict[str, Any]) -> None:
-    torch.set_rng_state(state["torch"])
-    if state["cuda"] and torch.cuda.is_available():
-        torch.cuda.set_rng_state_all(state["cuda"])
-    n = state["numpy"]
-    np.random.set_state(("MT19937", n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["cached_gaussian"]))
-    version, internal, gauss = state["python"]
-    random.setstate((version, tuple(internal), gauss))

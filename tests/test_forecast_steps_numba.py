@@ -1,8 +1,9 @@
-"""The streaming forecast's compiled kernels (``training.stream``) against their torch counterparts:
-the window's canonical poses and network input (``ForecastSteps.observe``), the range check
-(``ForecastSteps.range_weight``) and the push's slerp (``geometry.rotations.rotvec_slerp``); and
-the kernels compiled when a Forecaster is made, not at its first forecast. tests/test_live.py
-holds the whole fast path equal to ``Predictor.predict``."""
+"""The twins ``forecast/steps.py`` (``ForecastSteps``, torch) and ``forecast/steps_numba.py`` (its
+compiled kernels, the streaming forecast's fast path) on real and perturbed motion: the window's
+canonical poses and network input (``observe``), the range check (``range_weight``) and the forecast
+(``finish``); the push's slerp (``forecast.stream``) against ``geometry.rotations.rotvec_slerp``; and
+the kernels compiled when a Forecaster is made, not at its first forecast. tests/test_live.py holds
+the whole fast path equal to ``Predictor.predict`` on streams (restarts, padding, flagged windows)."""
 
 from __future__ import annotations
 
@@ -13,10 +14,11 @@ from scipy.spatial.transform import Rotation
 
 from shapecast import Forecaster, Motion
 from shapecast.data.store import Store
+from shapecast.forecast import steps_numba, stream
+from shapecast.forecast.predictor import Predictor, bundled_checkpoint
+from shapecast.forecast.steps import RANGE_NLL_THRESHOLD
 from shapecast.geometry.rotations import rotvec_slerp
 from shapecast.sample_data import CMU_SMPL
-from shapecast.training import stream
-from shapecast.training.predictor import RANGE_NLL_THRESHOLD, Predictor, bundled_checkpoint
 
 
 @pytest.fixture(scope="module")
@@ -54,6 +56,8 @@ def test_the_window_kernels_equal_forecast_steps(predictor, walk, change, weight
     assert weight[0] <= fast.weight[0] <= weight[1]
     flagged = bool(nll[0] > RANGE_NLL_THRESHOLD)
     assert fast.flagged.tolist() == [flagged] and (out is None) == flagged == (change != "none")
+    if out is not None:  # ForecastSteps.finish: yaw back, onto the input's own form, held columns
+        np.testing.assert_allclose(out, predictor.predict_features(win[:, :72].copy(), 25), atol=1e-5)
 
 
 @pytest.mark.parametrize("representation", ["smpl72", "cmu117"])
@@ -78,7 +82,7 @@ def test_the_push_slerp_equals_geometrys(representation):
 
 
 def test_the_kernels_are_compiled_when_the_forecaster_is_made(predictor, walk):
-    kernels = (stream._frame_terms, stream._observe, stream._median_nll, stream._finish, stream._between)
+    kernels = (steps_numba._frame_terms, steps_numba._observe, steps_numba._median_nll, steps_numba._finish, stream._between)
     f = Forecaster(predictor, input_fps=30.0)
     compiled = [len(k.signatures) for k in kernels]
     assert all(compiled)
