@@ -114,7 +114,10 @@ def _position_term(config: TrainConfig, data: TrainData) -> PositionTerm | None:
         return None
     if not data.rep.rotation_dims:
         raise InputError(f"loss.position_weight needs a representation with rotations; {data.rep.name} holds joint positions already", config.data.store)
-    return PositionTerm(data.rep, data.mean, data.std, config.loss.position_weight, config.loss.position_velocity_weight)
+    loss = config.loss
+    return PositionTerm(
+        data.rep, data.mean, data.std, loss.position_weight, loss.position_velocity_weight, loss.early_frames_power
+    )
 
 
 def train(config: TrainConfig, resume: bool = False, max_steps: int | None = None) -> TrainResult:
