@@ -22,7 +22,10 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/shapecast demo --out demo
 
+# The formatter and linter first (pinned in pyproject.toml), then the tests.
 test: $(STAMP)
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -n 2 -q
 
 # The bundled stores: the CMU sample, the pose prior fitted to it (the video fit uses it), then the

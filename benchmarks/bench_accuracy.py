@@ -44,8 +44,16 @@ PROTOCOL = "cmu256"
 def _train(recipe: str, store: Path, out_dir: Path, minutes: float, seed: int, threads: int) -> Path:
     """``recipe``: ``name`` of configs/cmu/<name>.yaml, with ``:KEY=VALUE`` changes after it."""
     name, *changes = recipe.split(":")
-    overrides = [f"data.store={store}", f"optim.minutes={minutes}", "data.val_split=none", f"run.out_dir={out_dir}",
-                 f"run.seed={seed}", f"run.num_threads={threads}", "run.progress=false", *changes]
+    overrides = [
+        f"data.store={store}",
+        f"optim.minutes={minutes}",
+        "data.val_split=none",
+        f"run.out_dir={out_dir}",
+        f"run.seed={seed}",
+        f"run.num_threads={threads}",
+        "run.progress=false",
+        *changes,
+    ]
     train(load_config(ROOT / "configs" / "cmu" / f"{name}.yaml", overrides))
     return out_dir / "last.pt"
 
@@ -61,10 +69,19 @@ def _train_star(args) -> Path:
 
 def _table(title: str, metric: str, rows: dict[str, dict[float, float]], horizons: list[float], unit: str) -> str:
     best = {h: min(r[h] for r in rows.values()) for h in horizons}
-    lines = [f"**{title}** ({unit}, mean over actions)", "", "| model | " + " | ".join(f"{h:g} ms" for h in horizons) + " |",
-             "|---" * (len(horizons) + 1) + "|"]
+    lines = [
+        f"**{title}** ({unit}, mean over actions)",
+        "",
+        "| model | " + " | ".join(f"{h:g} ms" for h in horizons) + " |",
+        "|---" * (len(horizons) + 1) + "|",
+    ]
     for label, row in rows.items():
-        cells = [f"**{row[h]:.{2 if metric == 'euler' else 1}f}**" if row[h] == best[h] else f"{row[h]:.{2 if metric == 'euler' else 1}f}" for h in horizons]
+        cells = [
+            f"**{row[h]:.{2 if metric == 'euler' else 1}f}**"
+            if row[h] == best[h]
+            else f"{row[h]:.{2 if metric == 'euler' else 1}f}"
+            for h in horizons
+        ]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -90,7 +107,9 @@ def _plot(path: Path, rows: dict[str, dict[float, float]], horizons: list[float]
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--minutes", type=float, default=15.0, help="training budget per recipe")
-    ap.add_argument("--data", type=Path, required=True, help="CMU-Mocap exp-map folder (train/ and test/) or a packed cmu117 store")
+    ap.add_argument(
+        "--data", type=Path, required=True, help="CMU-Mocap exp-map folder (train/ and test/) or a packed cmu117 store"
+    )
     ap.add_argument("--recipes", default="dct_mlp,best15", help="configs/cmu/<recipe>.yaml to train, comma-separated")
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "accuracy")
     ap.add_argument("--seed", type=int, default=0)
@@ -107,7 +126,10 @@ def main() -> None:
         store = args.out / "cmu_li2018.h5"
         if not store.exists():
             pack("cmu", args.data, store, fps=25.0, progress=False)
-    jobs = [(r, store, args.out / _folder(r), args.minutes, args.seed, 1 if args.parallel else args.threads) for r in recipes]
+    jobs = [
+        (r, store, args.out / _folder(r), args.minutes, args.seed, 1 if args.parallel else args.threads)
+        for r in recipes
+    ]
     t0 = time.perf_counter()
     if args.parallel:
         with mp.get_context("spawn").Pool(len(jobs)) as pool:
@@ -120,21 +142,37 @@ def main() -> None:
     data = load_eval_data(store, "test")
     protocol = get_protocol(PROTOCOL)
     horizons = list(protocol.horizons_ms)
-    predictors = {b: baseline_predictor(b, data) for b in BASELINES}  # damped_velocity: fitted on the store's train split
+    predictors = {
+        b: baseline_predictor(b, data) for b in BASELINES
+    }  # damped_velocity: fitted on the store's train split
     for recipe, ckpt in zip(recipes, checkpoints):
         predictor = Predictor.load(ckpt, device="cpu")
         steps = load_checkpoint(ckpt)["step"]
         predictors[f"{recipe} ({steps} steps)"] = predictor
     results = evaluate_predictors(list(predictors.values()), data, protocol)
-    rows = {m: {label: {h: r.value("average", m, h) for h in horizons} for label, r in zip(predictors, results)} for m in ("mpjpe_mm", "euler")}
+    rows = {
+        m: {label: {h: r.value("average", m, h) for h in horizons} for label, r in zip(predictors, results)}
+        for m in ("mpjpe_mm", "euler")
+    }
 
-    head = (f"`benchmarks/bench_accuracy.py --minutes {args.minutes:g}{' --parallel' if args.parallel else ''}` "
-            f"({time.strftime('%Y-%m-%d')}, training {trained_s / 60:.1f} min wall clock)")
-    md = [head, "", _table(f"{PROTOCOL} MPJPE", "mpjpe_mm", rows["mpjpe_mm"], horizons, "mm"), "",
-          _table(f"{PROTOCOL} Euler", "euler", rows["euler"], horizons, "rad")]
+    head = (
+        f"`benchmarks/bench_accuracy.py --minutes {args.minutes:g}{' --parallel' if args.parallel else ''}` "
+        f"({time.strftime('%Y-%m-%d')}, training {trained_s / 60:.1f} min wall clock)"
+    )
+    md = [
+        head,
+        "",
+        _table(f"{PROTOCOL} MPJPE", "mpjpe_mm", rows["mpjpe_mm"], horizons, "mm"),
+        "",
+        _table(f"{PROTOCOL} Euler", "euler", rows["euler"], horizons, "rad"),
+    ]
     print("\n".join(md), flush=True)
     atomic_write_text(args.out / "results.md", "\n".join(md) + "\n")
-    atomic_write_text(args.out / "results.json", json.dumps({m: {k: {str(h): v for h, v in r.items()} for k, r in t.items()} for m, t in rows.items()}, indent=1) + "\n")
+    atomic_write_text(
+        args.out / "results.json",
+        json.dumps({m: {k: {str(h): v for h, v in r.items()} for k, r in t.items()} for m, t in rows.items()}, indent=1)
+        + "\n",
+    )
     _plot(args.out / "mpjpe.png", rows["mpjpe_mm"], horizons)
     print(f"wrote {args.out / 'results.md'}")
 

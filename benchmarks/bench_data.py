@@ -107,21 +107,39 @@ def main() -> None:
         table = Table(title=f"shapecast data benchmarks ({args.minutes:g} min of 120 Hz SMPL-H, {total} frames)")
         for col in ("measurement", "setting", "result", "target"):
             table.add_column(col)
-        for fps, comp, label in ((25.0, "none", "-> 25 fps (SO(3) slerp), default"), (30.0, "none", "-> 30 fps (every 4th)"),
-                                 (25.0, "lzf", "-> 25 fps, lzf"), (25.0, "gzip", "-> 25 fps, gzip"),
-                                 (120.0, "none", "120 fps kept")):  # fmt: skip
+        for fps, comp, label in (
+            (25.0, "none", "-> 25 fps (SO(3) slerp), default"),
+            (30.0, "none", "-> 30 fps (every 4th)"),
+            (25.0, "lzf", "-> 25 fps, lzf"),
+            (25.0, "gzip", "-> 25 fps, gzip"),
+            (120.0, "none", "120 fps kept"),
+        ):
             seconds, src_frames, _ = bench_pack(src, work / "store.h5", fps, comp)
             size = (work / "store.h5").stat().st_size / 2**20
-            table.add_row("pack amass", label, f"{src_frames / seconds:,.0f} frames/s ({seconds:.2f} s, {size:.0f} MiB)", ">= 100k")
+            table.add_row(
+                "pack amass",
+                label,
+                f"{src_frames / seconds:,.0f} frames/s ({seconds:.2f} s, {size:.0f} MiB)",
+                ">= 100k",
+            )
             if fps == 25.0 and comp == "none":
                 shutil.copy(work / "store.h5", work / "store25.h5")
         raw_mib = sum(p.stat().st_size for p in src.rglob("*.npz")) / 2**20
         peak = bench_pack_memory(src, work / "store_mem.h5")
-        table.add_row("pack amass memory", f"peak heap while packing {raw_mib:.0f} MiB of npz", f"{peak:.1f} MiB", "one sequence")
+        table.add_row(
+            "pack amass memory", f"peak heap while packing {raw_mib:.0f} MiB of npz", f"{peak:.1f} MiB", "one sequence"
+        )
         for subsample in ("none", "window-2"):
             rate = bench_windows(work / "store25.h5", args.batch, subsample, args.steps)
-            table.add_row("window batches", f"batch {args.batch}, 50+25 frames, {subsample}", f"{rate:,.0f} windows/s", ">= 20k")
-        table.add_row("window items", "Dataset[i] one by one, window-2", f"{bench_items(work / 'store25.h5', 2000):,.0f} windows/s", "-")
+            table.add_row(
+                "window batches", f"batch {args.batch}, 50+25 frames, {subsample}", f"{rate:,.0f} windows/s", ">= 20k"
+            )
+        table.add_row(
+            "window items",
+            "Dataset[i] one by one, window-2",
+            f"{bench_items(work / 'store25.h5', 2000):,.0f} windows/s",
+            "-",
+        )
         console.print(table)
         console.print(
             f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, torch {torch.__version__}, "

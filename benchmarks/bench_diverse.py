@@ -43,8 +43,15 @@ PROTOCOL = "diverse_cmu"
 
 
 def _run_settings(store: Path, out_dir: Path, minutes: float, seed: int, threads: int) -> list[str]:
-    return [f"data.store={store}", f"optim.minutes={minutes}", "data.val_split=none", f"run.out_dir={out_dir}",
-            f"run.seed={seed}", f"run.num_threads={threads}", "run.progress=false"]  # fmt: skip
+    return [
+        f"data.store={store}",
+        f"optim.minutes={minutes}",
+        "data.val_split=none",
+        f"run.out_dir={out_dir}",
+        f"run.seed={seed}",
+        f"run.num_threads={threads}",
+        "run.progress=false",
+    ]
 
 
 def _train_sampler(objective: str, store: Path, out_dir: Path, minutes: float, seed: int, threads: int) -> Path:
@@ -55,8 +62,16 @@ def _train_sampler(objective: str, store: Path, out_dir: Path, minutes: float, s
 
 def _train_dct_mlp(store: Path, out_dir: Path, minutes: float, seed: int, threads: int) -> Path:
     """siMLPe's network on the sampler's data, augmentation, optimiser and schedule."""
-    sampler = load_config(ROOT / "configs" / "cmu" / "sampler.yaml", _run_settings(store, out_dir, minutes, seed, threads)).to_dict()
-    sampler["model"] = {"name": "dct_mlp", "output_frames": 25, "num_blocks": 48, "layer_norm": True, "velocity_weight": 1.0}
+    sampler = load_config(
+        ROOT / "configs" / "cmu" / "sampler.yaml", _run_settings(store, out_dir, minutes, seed, threads)
+    ).to_dict()
+    sampler["model"] = {
+        "name": "dct_mlp",
+        "output_frames": 25,
+        "num_blocks": 48,
+        "layer_norm": True,
+        "velocity_weight": 1.0,
+    }
     sampler["data"]["future_frames"] = 25
     sampler["eval"]["future_frames"] = 25
     train(TrainConfig.from_dict(sampler))
@@ -85,7 +100,13 @@ def _plot(path: Path, results, labels: dict[str, str]) -> None:
     ax.axvline(results[0].ground_truth_apd, color="grey", ls="--", lw=1, label="APD of the multi-modal ground truth")
     for r in results:
         ax.scatter(r.metrics["apd"], r.metrics["ade"], s=40, label=labels[r.model])
-        ax.annotate(f"FDE {r.metrics['fde']:.3f}", (r.metrics["apd"], r.metrics["ade"]), textcoords="offset points", xytext=(6, 4), fontsize=7)
+        ax.annotate(
+            f"FDE {r.metrics['fde']:.3f}",
+            (r.metrics["apd"], r.metrics["ade"]),
+            textcoords="offset points",
+            xytext=(6, 4),
+            fontsize=7,
+        )
     ax.set_xlabel("APD (m): diversity of the 50 futures")
     ax.set_ylabel("ADE (m): best of the 50")
     ax.set_title(f"{PROTOCOL}: CMU-Mocap test, equal training budget")
@@ -98,8 +119,17 @@ def _plot(path: Path, results, labels: dict[str, str]) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--minutes", type=float, default=10.0, help="training budget per model")
-    ap.add_argument("--data", type=Path, required=True, help="CMU-Mocap exp-map folder (train/ and test/) or a packed cmu_joints48 store at 50 Hz")
-    ap.add_argument("--variants", default="best_of_k,cvae", help="sampler objectives to train, comma-separated (configs/cmu/sampler.yaml)")
+    ap.add_argument(
+        "--data",
+        type=Path,
+        required=True,
+        help="CMU-Mocap exp-map folder (train/ and test/) or a packed cmu_joints48 store at 50 Hz",
+    )
+    ap.add_argument(
+        "--variants",
+        default="best_of_k,cvae",
+        help="sampler objectives to train, comma-separated (configs/cmu/sampler.yaml)",
+    )
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "bench_diverse")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1, help="torch threads for training, scoring and the timing")
@@ -148,19 +178,38 @@ def main() -> None:
 
     for r in results:
         r.model = labels[r.model] if r.model in labels else r.model
-    extra = {r.model: {"50 futures of 2 s": f"{draw_ms[n]:.1f} ms" if n in draw_ms else ""} for r, n in zip(results, ["zero_velocity", *checkpoints])}
+    extra = {
+        r.model: {"50 futures of 2 s": f"{draw_ms[n]:.1f} ms" if n in draw_ms else ""}
+        for r, n in zip(results, ["zero_velocity", *checkpoints])
+    }
     first = results[0]
-    head = (f"`benchmarks/bench_diverse.py --minutes {args.minutes:g} --threads {args.threads}` ({time.strftime('%Y-%m-%d')}, "
-            f"training {trained_s / 60:.1f} min wall clock; {first.windows} test windows, K = {first.samples}, "
-            f"multi-modal ground truth {first.multimodal_mean:.1f} windows on average, its own APD {first.ground_truth_apd:.2f})")  # fmt: skip
-    md = [head, "", diversity_table_md(results, extra), "",
-          f"The bundled sampler (smpl72, 25 fps): 50 futures of 2 s for one input in {bundled_ms:.1f} ms."]  # fmt: skip
+    head = (
+        f"`benchmarks/bench_diverse.py --minutes {args.minutes:g} --threads {args.threads}` ({time.strftime('%Y-%m-%d')}, "
+        f"training {trained_s / 60:.1f} min wall clock; {first.windows} test windows, K = {first.samples}, "
+        f"multi-modal ground truth {first.multimodal_mean:.1f} windows on average, its own APD {first.ground_truth_apd:.2f})"
+    )
+    md = [
+        head,
+        "",
+        diversity_table_md(results, extra),
+        "",
+        f"The bundled sampler (smpl72, 25 fps): 50 futures of 2 s for one input in {bundled_ms:.1f} ms.",
+    ]
     print("\n".join(md), flush=True)
     atomic_write_text(args.out / "results.md", "\n".join(md) + "\n")
-    payload = {"protocol": PROTOCOL, "windows": first.windows, "samples": first.samples, "multimodal_mean": first.multimodal_mean,
-               "ground_truth_apd": first.ground_truth_apd,
-               "training_minutes": args.minutes, "rows": {r.model: r.metrics for r in results},
-               "draw_50_futures_of_2s_ms": {**{labels[n]: v for n, v in draw_ms.items()}, "bundled sampler (smpl72)": bundled_ms}}  # fmt: skip
+    payload = {
+        "protocol": PROTOCOL,
+        "windows": first.windows,
+        "samples": first.samples,
+        "multimodal_mean": first.multimodal_mean,
+        "ground_truth_apd": first.ground_truth_apd,
+        "training_minutes": args.minutes,
+        "rows": {r.model: r.metrics for r in results},
+        "draw_50_futures_of_2s_ms": {
+            **{labels[n]: v for n, v in draw_ms.items()},
+            "bundled sampler (smpl72)": bundled_ms,
+        },
+    }
     atomic_write_text(args.out / "results.json", json.dumps(payload, indent=1) + "\n")
     _plot(args.out / "diverse.png", results, {r.model: r.model for r in results})
     print(f"wrote {args.out / 'results.md'}")

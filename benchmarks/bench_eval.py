@@ -35,7 +35,14 @@ def _write_store(path: Path, rng: np.random.Generator) -> None:
                     time_s = np.arange(t)[:, None] / 25.0
                     x = 0.4 * np.sin(2 * np.pi * rng.uniform(0.2, 1.2, (1, 99)) * time_s + rng.uniform(0, 6, (1, 99)))
                     x[:, :3] *= 1000.0
-                    w.add(f"{subject}.{action}_{sub}", x.astype(np.float32), split=split, subject=subject, action=action, subaction=sub)
+                    w.add(
+                        f"{subject}.{action}_{sub}",
+                        x.astype(np.float32),
+                        split=split,
+                        subject=subject,
+                        action=action,
+                        subaction=sub,
+                    )
         w.finish()
 
 
@@ -61,7 +68,15 @@ def main() -> None:
         t_load = time.perf_counter() - t0
         torch.manual_seed(0)
         predictor = Predictor.from_model(
-            "dct_mlp", representation="h36m99", fps=25, past_frames=50, mean=data.mean, std=data.std, device=args.device, output_frames=10, num_blocks=48
+            "dct_mlp",
+            representation="h36m99",
+            fps=25,
+            past_frames=50,
+            mean=data.mean,
+            std=data.std,
+            device=args.device,
+            output_frames=10,
+            num_blocks=48,
         )
         protocol = PROTOCOLS["mao256"]
         t0 = time.perf_counter()
@@ -70,7 +85,9 @@ def main() -> None:
             windows = protocol.windows(data.sequences)
         t_windows = time.perf_counter() - t0
         t0, c0 = time.perf_counter(), time.process_time()
-        (result,) = evaluate_predictors([predictor], data, protocol, windows, batch_size=args.batch_size, device=args.device)
+        (result,) = evaluate_predictors(
+            [predictor], data, protocol, windows, batch_size=args.batch_size, device=args.device
+        )
         t_eval, c_eval = time.perf_counter() - t0, time.process_time() - c0
 
     n = sum(result.windows.values())
@@ -81,8 +98,12 @@ def main() -> None:
         ("predict + all metrics", t_eval),
         ("total (load + draw + evaluate)", t_load + t_windows + t_eval),
     ]
-    print(f"mao256, dct_mlp (48 blocks), {len(result.windows)} actions, {n} windows, device {args.device}, {args.threads} threads")
-    print(f"machine: {platform.processor() or platform.machine()}, {torch.get_num_threads()} torch threads, torch {torch.__version__}")
+    print(
+        f"mao256, dct_mlp (48 blocks), {len(result.windows)} actions, {n} windows, device {args.device}, {args.threads} threads"
+    )
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {torch.get_num_threads()} torch threads, torch {torch.__version__}"
+    )
     print(f"{'step':<46} {'seconds':>8}")
     for name, sec in rows:
         print(f"{name:<46} {sec:8.2f}")

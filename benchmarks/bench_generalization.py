@@ -55,9 +55,16 @@ def fold_store(bundled: Path, left_out: str, path: Path) -> Path:
     with Store(bundled) as src:
         group = {n: str(src.attrs(n).get("source_group", "li2018")) for n in src.sequence_names()}
         train_names = [n for n in src.split("train") if group[n] != left_out]
-        test_names = src.split("test") if left_out == "li2018" else [n for n in src.split("train") if group[n] == left_out]
+        test_names = (
+            src.split("test") if left_out == "li2018" else [n for n in src.split("train") if group[n] == left_out]
+        )
         with StoreWriter(
-            path, kind=src.kind, representation=src.representation, fps=src.fps, acknowledgement=src.acknowledgement, actions=src.actions,
+            path,
+            kind=src.kind,
+            representation=src.representation,
+            fps=src.fps,
+            acknowledgement=src.acknowledgement,
+            actions=src.actions,
             attrs={"canonical_smpl": src.canonical_smpl, "left_out": left_out},
         ) as w:
             for split, names in (("train", train_names), ("test", test_names)):
@@ -68,15 +75,28 @@ def fold_store(bundled: Path, left_out: str, path: Path) -> Path:
     return path
 
 
-def train_model(model: str, store: Path, out_dir: Path, minutes: float | None, fraction: float | None, seed: int, extra: list[str]) -> tuple[Path, int]:
+def train_model(
+    model: str, store: Path, out_dir: Path, minutes: float | None, fraction: float | None, seed: int, extra: list[str]
+) -> tuple[Path, int]:
     """Train one fold's model; returns its last checkpoint and the steps it reached. ``fraction``:
     that fraction of the recipe's iterations, the lr schedule's constant part scaled with them."""
     budget = [] if minutes is None else [f"optim.minutes={minutes}"]
-    overrides = [f"data.store={store}", *budget, "data.val_split=none", f"run.out_dir={out_dir}", f"run.seed={seed}", "run.progress=false", *extra]
+    overrides = [
+        f"data.store={store}",
+        *budget,
+        "data.val_split=none",
+        f"run.out_dir={out_dir}",
+        f"run.seed={seed}",
+        "run.progress=false",
+        *extra,
+    ]
     path = ROOT / "configs" / "cmu_smpl" / f"{model}.yaml"
     if fraction is not None:
         recipe = load_config(path)
-        overrides += [f"optim.iterations={round(recipe.optim.iterations * fraction)}", f"schedule.constant_steps={round(recipe.schedule.constant_steps * fraction)}"]
+        overrides += [
+            f"optim.iterations={round(recipe.optim.iterations * fraction)}",
+            f"schedule.constant_steps={round(recipe.schedule.constant_steps * fraction)}",
+        ]
     config = load_config(path, overrides)
     result = train(config)
     return out_dir / "last.pt", int(result.step)
@@ -93,18 +113,37 @@ def table(title: str, rows: dict[str, dict[int, float]]) -> str:
     zero-velocity and constant velocity."""
     zero, const = rows["zero_velocity"], rows["constant_velocity"]
     head = "| model | " + " | ".join(f"{h} ms" for h in HORIZONS_MS) + " | beats zero-velocity and constant velocity |"
-    lines = [f"**{title}** (MPJPE mm (ratio to zero-velocity), mean over actions)", "", head, "|---" * (len(HORIZONS_MS) + 2) + "|"]
+    lines = [
+        f"**{title}** (MPJPE mm (ratio to zero-velocity), mean over actions)",
+        "",
+        head,
+        "|---" * (len(HORIZONS_MS) + 2) + "|",
+    ]
     for label, row in rows.items():
         misses = [str(h) for h in HORIZONS_MS if not row[h] < min(zero[h], const[h])]
         beats = "-" if label in BASELINES else ("every horizon" if not misses else "no: " + ", ".join(misses))
-        lines.append(f"| {label} | " + " | ".join(f"{row[h]:.1f} ({row[h] / zero[h]:.2f})" for h in HORIZONS_MS) + f" | {beats} |")
+        lines.append(
+            f"| {label} | "
+            + " | ".join(f"{row[h]:.1f} ({row[h] / zero[h]:.2f})" for h in HORIZONS_MS)
+            + f" | {beats} |"
+        )
     return "\n".join(lines)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--minutes", type=float, default=None, help="wall-clock budget per model and fold (default: the recipe's step count)")
-    ap.add_argument("--step-fraction", type=float, default=None, help="that fraction of each recipe's iterations (its schedule scaled)")
+    ap.add_argument(
+        "--minutes",
+        type=float,
+        default=None,
+        help="wall-clock budget per model and fold (default: the recipe's step count)",
+    )
+    ap.add_argument(
+        "--step-fraction",
+        type=float,
+        default=None,
+        help="that fraction of each recipe's iterations (its schedule scaled)",
+    )
     ap.add_argument("--tag", default="", help="a name for this variant, in the trained models' rows")
     ap.add_argument("--models", default="dct_mlp,martinez")
     ap.add_argument("--sources", default=",".join(SOURCE_GROUPS), help="which sources to leave out in turn")
@@ -112,7 +151,13 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "generalization")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting of every model's config (repeatable)")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a setting of every model's config (repeatable)",
+    )
     ap.add_argument("--no-bundled", action="store_true", help="skip the bundled checkpoints")
     ap.add_argument("--no-video", action="store_true", help="skip the table on the bundled video sample")
     args = ap.parse_args()
@@ -122,18 +167,31 @@ def main() -> None:
     settings = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}
     atomic_write_text(args.out / "config.yaml", yaml.safe_dump(settings, sort_keys=False))
     results: dict[str, dict] = {}
-    budget = (f"--minutes {args.minutes:g}" if args.minutes else f"--step-fraction {args.step_fraction:g}" if args.step_fraction else "the recipes' step counts")
+    budget = (
+        f"--minutes {args.minutes:g}"
+        if args.minutes
+        else f"--step-fraction {args.step_fraction:g}"
+        if args.step_fraction
+        else "the recipes' step counts"
+    )
     variant = f", {args.tag}" if args.tag else ""
-    md = [f"`benchmarks/bench_generalization.py` ({budget}{variant}; {' '.join(args.set) or 'the recipes as they are'}; "
-          f"{time.strftime('%Y-%m-%d')}, {torch.get_num_threads()} threads)", ""]  # fmt: skip
+    md = [
+        f"`benchmarks/bench_generalization.py` ({budget}{variant}; {' '.join(args.set) or 'the recipes as they are'}; "
+        f"{time.strftime('%Y-%m-%d')}, {torch.get_num_threads()} threads)",
+        "",
+    ]
     trained: dict[str, Path] = {}
     for left_out in [s for s in args.sources.split(",") if s]:
         t0 = time.perf_counter()
         store = fold_store(args.store, left_out, args.out / f"fold_{left_out}.h5")
         data = load_eval_data(store, "test")
-        predictors = {b: baseline_predictor(b, data) for b in BASELINES}  # damped_velocity: fitted on the fold's train split
+        predictors = {
+            b: baseline_predictor(b, data) for b in BASELINES
+        }  # damped_velocity: fitted on the fold's train split
         for m in models:
-            ckpt, steps = train_model(m, store, args.out / left_out / m, args.minutes, args.step_fraction, args.seed, args.set)
+            ckpt, steps = train_model(
+                m, store, args.out / left_out / m, args.minutes, args.step_fraction, args.seed, args.set
+            )
             label = f"{m}{variant} (without {left_out}, {steps} steps)"
             predictors[label] = Predictor.load(ckpt, device="cpu")
             trained[label] = ckpt
@@ -153,7 +211,10 @@ def main() -> None:
             predictors[f"bundled {m}"] = Predictor.load(bundled_checkpoint(m), device="cpu")
         rows = score(predictors, data)
         results["video"] = rows
-        block = table(f"the video sample ({VIDEO_SMPL.name}: {len(data.sequences)} clips fitted from real videos, outside every fold)", rows)
+        block = table(
+            f"the video sample ({VIDEO_SMPL.name}: {len(data.sequences)} clips fitted from real videos, outside every fold)",
+            rows,
+        )
         print(block + "\n", flush=True)
         md += [block, ""]
         atomic_write_text(args.out / "results.json", json.dumps(results, indent=1) + "\n")

@@ -114,7 +114,9 @@ def onnx_infer_ms(name: str, settings: dict, dim: int, threads: int, repeats: in
     model = build_model(name, **settings)
     if getattr(model, "stochastic", False):
         return None
-    predictor = Predictor(model, torch.zeros(dim), torch.ones(dim), layout(dim)["representation"], device="cpu", range_check=False)
+    predictor = Predictor(
+        model, torch.zeros(dim), torch.ones(dim), layout(dim)["representation"], device="cpu", range_check=False
+    )
     options = ort.SessionOptions()
     options.intra_op_num_threads = threads
     with tempfile.TemporaryDirectory() as tmp:
@@ -124,7 +126,9 @@ def onnx_infer_ms(name: str, settings: dict, dim: int, threads: int, repeats: in
     return 1000 * time_call(lambda: session.run(None, feed), torch.device("cpu"), repeats)
 
 
-def step_variants(name: str, settings: dict, past: int, future: int, dim: int, device: torch.device, repeats: int) -> list[tuple[str, float, float, float]]:
+def step_variants(
+    name: str, settings: dict, past: int, future: int, dim: int, device: torch.device, repeats: int
+) -> list[tuple[str, float, float, float]]:
     """[(variant, median wall s/step, mean CPU s/step, first step s)] of a batch-256 training step."""
     out = []
     for variant in ("eager", "bf16 autocast", "torch.compile", "torch.compile + bf16"):
@@ -162,26 +166,53 @@ def main() -> None:
     ap.add_argument("--dim", type=int, default=72, help="feature dimension (72 smpl72, 99 h36m99, 117 cmu117)")
     ap.add_argument("--repeats", type=int, default=20)
     ap.add_argument("--models", nargs="*", default=None)
-    ap.add_argument("--step-variants", action="store_true", help="time a batch-256 training step as is, under bf16 autocast and compiled")
-    ap.add_argument("--onnx", action="store_true", help="also time the batch-1 forecast exported to ONNX, in onnxruntime (CPU)")
+    ap.add_argument(
+        "--step-variants",
+        action="store_true",
+        help="time a batch-256 training step as is, under bf16 autocast and compiled",
+    )
+    ap.add_argument(
+        "--onnx", action="store_true", help="also time the batch-1 forecast exported to ONNX, in onnxruntime (CPU)"
+    )
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     device = torch.device(args.device)
-    where = torch.cuda.get_device_name(device) if device.type == "cuda" else f"{platform.processor() or platform.machine()}, {args.threads} thread(s)"
+    where = (
+        torch.cuda.get_device_name(device)
+        if device.type == "cuda"
+        else f"{platform.processor() or platform.machine()}, {args.threads} thread(s)"
+    )
     if args.step_variants:
-        table = Table(title=f"training step at batch 256 on {device} ({where}); D={args.dim}, sizes from {args.configs.name}")
+        table = Table(
+            title=f"training step at batch 256 on {device} ({where}); D={args.dim}, sizes from {args.configs.name}"
+        )
         for col in ("model", "variant", "wall s/step", "CPU s/step", "first step s", "target"):
             table.add_column(col, justify="left" if col in ("model", "variant") else "right")
         for name in args.models or [n for n in available_models() if build_model(n, **layout(args.dim)).trainable]:
             settings, past, future = settings_for(name, args.configs, args.dim)
-            for variant, wall, cpu, setup in step_variants(name, settings, past, future, args.dim, device, max(3, args.repeats // 4)):
-                target = "<= 0.25 s " + ("ok" if wall <= 0.25 else "MISSED") if name == "dct_mlp" and args.dim == 99 else ""
+            for variant, wall, cpu, setup in step_variants(
+                name, settings, past, future, args.dim, device, max(3, args.repeats // 4)
+            ):
+                target = (
+                    "<= 0.25 s " + ("ok" if wall <= 0.25 else "MISSED") if name == "dct_mlp" and args.dim == 99 else ""
+                )
                 table.add_row(name, variant, f"{wall:.3f}", f"{cpu:.3f}", f"{setup:.1f}", target)
         Console(width=160).print(table)
         return
-    table = Table(title=f"shapecast models on {device} ({where}); D={args.dim}, 50 observed -> 25 predicted frames; sizes from {args.configs.name}")
+    table = Table(
+        title=f"shapecast models on {device} ({where}); D={args.dim}, 50 observed -> 25 predicted frames; sizes from {args.configs.name}"
+    )
     onnx_cols = ("onnx ms b1", "onnx target b1") if args.onnx else ()
-    for col in ("model", "params", "train it/s b16", "train it/s b256", "infer ms b1", "infer ms/seq b256", "target b1", *onnx_cols):
+    for col in (
+        "model",
+        "params",
+        "train it/s b16",
+        "train it/s b256",
+        "infer ms b1",
+        "infer ms/seq b256",
+        "target b1",
+        *onnx_cols,
+    ):
         table.add_column(col, justify="left" if col == "model" else "right")
     fmt = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
     for name in args.models or available_models():
@@ -193,9 +224,20 @@ def main() -> None:
         if args.onnx:
             ms = onnx_infer_ms(name, settings, args.dim, args.threads, args.repeats)
             target = ONNX_TARGETS_MS.get(name)
-            onnx = [fmt(ms, ".2f"), "" if target is None or ms is None else f"<= {target:g} ms {'ok' if ms <= target else 'MISSED'}"]
-        table.add_row(name, f"{r['params']:,}", fmt(r["train_16"], ".1f"), fmt(r["train_256"], ".2f"),
-                      f"{r['infer_1_ms']:.2f}", f"{r['infer_256_ms']:.3f}", verdict, *onnx)
+            onnx = [
+                fmt(ms, ".2f"),
+                "" if target is None or ms is None else f"<= {target:g} ms {'ok' if ms <= target else 'MISSED'}",
+            ]
+        table.add_row(
+            name,
+            f"{r['params']:,}",
+            fmt(r["train_16"], ".1f"),
+            fmt(r["train_256"], ".2f"),
+            f"{r['infer_1_ms']:.2f}",
+            f"{r['infer_256_ms']:.3f}",
+            verdict,
+            *onnx,
+        )
     Console(width=160).print(table)
 
 

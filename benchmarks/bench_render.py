@@ -58,7 +58,14 @@ def _smpl_model(folder: Path) -> Path:
     rings, segs = 82, 84
     phi = np.pi * np.arange(1, rings + 1) / (rings + 1)
     th = 2 * np.pi * np.arange(segs) / segs
-    ring = np.stack([np.outer(np.sin(phi), np.cos(th)), np.repeat(np.cos(phi)[:, None], segs, 1), np.outer(np.sin(phi), np.sin(th))], -1)
+    ring = np.stack(
+        [
+            np.outer(np.sin(phi), np.cos(th)),
+            np.repeat(np.cos(phi)[:, None], segs, 1),
+            np.outer(np.sin(phi), np.sin(th)),
+        ],
+        -1,
+    )
     v = np.concatenate([[[0, 1, 0]], ring.reshape(-1, 3), [[0, -1, 0]]]) * [0.25, 0.85, 0.15]
     f = [[0, 1 + (s + 1) % segs, 1 + s] for s in range(segs)]
     for r in range(rings - 1):
@@ -78,10 +85,14 @@ def _smpl_model(folder: Path) -> Path:
     regressor = np.zeros((24, len(v)))
     np.put_along_axis(regressor, np.argsort(d2, axis=0)[:6].T, 1 / 6, axis=1)
     model = {
-        "v_template": v, "shapedirs": np.zeros((len(v), 3, 10)), "posedirs": np.zeros((len(v), 3, 207)),
-        "J_regressor": regressor, "weights": np.eye(24)[d2.argmin(1)],
-        "kintree_table": np.array([[4294967295] + parents[1:], list(range(24))], np.int64), "f": np.asarray(f),
-    }  # fmt: skip
+        "v_template": v,
+        "shapedirs": np.zeros((len(v), 3, 10)),
+        "posedirs": np.zeros((len(v), 3, 207)),
+        "J_regressor": regressor,
+        "weights": np.eye(24)[d2.argmin(1)],
+        "kintree_table": np.array([[4294967295] + parents[1:], list(range(24))], np.int64),
+        "f": np.asarray(f),
+    }
     path = folder / "SMPL_NEUTRAL.pkl"
     path.write_bytes(pickle.dumps(model))
     return path
@@ -112,16 +123,26 @@ def main() -> None:
         t, c = time.perf_counter(), time.process_time()
         out = fn()
         dt, dc = time.perf_counter() - t, time.process_time() - c
-        table.add_row(case, str(panels), f"{dt:.2f}", f"{args.frames / dt:.1f}", f"{dc:.2f}", f"{1000 * dc / args.frames:.1f}")
+        table.add_row(
+            case, str(panels), f"{dt:.2f}", f"{args.frames / dt:.1f}", f"{dc:.2f}", f"{1000 * dc / args.frames:.1f}"
+        )
         return out
 
     frames = row("mannequin GT + 1 prediction (target >= 30 fps)", 2, lambda: render_frames(gt, preds, size=args.size))
-    row("mannequin GT + 2 predictions", 3, lambda: render_frames(gt, {**preds, "again": preds["zero velocity"]}, size=args.size))
+    row(
+        "mannequin GT + 2 predictions",
+        3,
+        lambda: render_frames(gt, {**preds, "again": preds["zero velocity"]}, size=args.size),
+    )
     row("mannequin overlay", 1, lambda: render_frames(gt, preds, size=args.size, layout="overlay"))
     row("skeleton (SMPL-24) GT + 1 prediction", 2, lambda: render_frames(gt, preds, size=args.size, body="skeleton"))
     with tempfile.TemporaryDirectory() as tmp:
         model = _smpl_model(Path(tmp))
-        row("SMPL mesh (smplx, synthetic model) GT + 1", 2, lambda: render_frames(gt, preds, size=args.size, body="smpl", smpl_model=model))
+        row(
+            "SMPL mesh (smplx, synthetic model) GT + 1",
+            2,
+            lambda: render_frames(gt, preds, size=args.size, body="smpl", smpl_model=model),
+        )
         row("encode GIF (global palette)", 2, lambda: write_frames(frames, Path(tmp) / "b.gif", gt.fps))
         row("encode MP4 (libx264)", 2, lambda: write_frames(frames, Path(tmp) / "b.mp4", gt.fps))
     console = Console()

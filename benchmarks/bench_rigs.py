@@ -64,7 +64,11 @@ def _trunk_dirs(p: torch.Tensor) -> torch.Tensor:
 
 
 def _smpl_joints(motion) -> torch.Tensor:
-    return smpl_joints_m(torch.as_tensor(motion.poses, dtype=torch.float64), motion.betas, torch.as_tensor(motion.trans, dtype=torch.float64))
+    return smpl_joints_m(
+        torch.as_tensor(motion.poses, dtype=torch.float64),
+        motion.betas,
+        torch.as_tensor(motion.trans, dtype=torch.float64),
+    )
 
 
 def _source_joints(rig, result) -> torch.Tensor:
@@ -82,7 +86,12 @@ def reference(shared: Path, take: str, frames: tuple[int, int]) -> dict:
     rig = read_rig(shared / take).slice(*frames)
     rig, result = retarget(rig)
     src = _source_joints(rig, result)
-    return {"motion": result.motion, "smpl": _smpl_joints(result.motion), "source": src, "map": result.retargeter.joint_map.name}
+    return {
+        "motion": result.motion,
+        "smpl": _smpl_joints(result.motion),
+        "source": src,
+        "map": result.retargeter.joint_map.name,
+    }
 
 
 def compare(ref: dict, result, expected_map: dict[str, str]) -> dict:
@@ -94,7 +103,10 @@ def compare(ref: dict, result, expected_map: dict[str, str]) -> dict:
     worst = int(medians.argmax())
     smpl = _smpl_joints(result.motion)
     source = _trunk_dirs(ref["source"])
-    trunk = [torch.rad2deg(torch.arccos((source * _trunk_dirs(p)).sum(-1).clamp(-1, 1))).median() for p in (ref["smpl"], smpl)]
+    trunk = [
+        torch.rad2deg(torch.arccos((source * _trunk_dirs(p)).sum(-1).clamp(-1, 1))).median()
+        for p in (ref["smpl"], smpl)
+    ]
     joints = result.retargeter.joint_map.joints
     return {
         "agrees": sum(joints.get(k) == v for k, v in expected_map.items()),
@@ -128,7 +140,9 @@ def convert_zoo(folder: Path, shared: Path) -> list[dict]:
                 rig, result = retarget(rig)
             except Exception as e:  # noqa: BLE001 - a refusal (or a crash) of the code under test is a row
                 problem = getattr(e, "problem", None)  # an InputError: the refusal, without the file's path
-                row["refused"] = _first_words(problem, 22) if problem is not None else f"{type(e).__name__}: {_first_words(e, 22)}"
+                row["refused"] = (
+                    _first_words(problem, 22) if problem is not None else f"{type(e).__name__}: {_first_words(e, 22)}"
+                )
                 result = None
         row["warning"] = _first_words(str(caught[0].message).removeprefix(f"{entry['file']}: "), 10) if caught else ""
         if result is not None:
@@ -141,15 +155,18 @@ def convert_zoo(folder: Path, shared: Path) -> list[dict]:
 def markdown(rows: list[dict], header: str) -> str:
     """The table (and a summary line) as markdown."""
     lines = [
-        header, "",
+        header,
+        "",
         "| rig | take | unit, up | map found | map = expected | median deg | worst joint median deg | worst p90 deg | root path cm | head m (source / ref / zoo) | trunk deg (ref / zoo) | reader warning |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]  # fmt: skip
+    ]
     met = 0
     for r in rows:
         take = f"{r['take'].rsplit('/', 1)[-1]} [{r['frames'][0]}:{r['frames'][1]}]"
         if "refused" in r:
-            lines.append(f"| {r['name']} | {take} | {r['unit']}, {r['up']} | no: {r['refused']} | | | | | | | | {r['warning']} |")
+            lines.append(
+                f"| {r['name']} | {take} | {r['unit']}, {r['up']} | no: {r['refused']} | | | | | | | | {r['warning']} |"
+            )
             continue
         ok = r["worst_median_deg"] <= 2 and r["root_cm"] <= 1
         met += ok
@@ -158,9 +175,12 @@ def markdown(rows: list[dict], header: str) -> str:
         lines.append(
             f"| {r['name']} | {take} | {r['unit']}, {r['up']} | yes | {r['agrees']}/{len(r['expected_map'])} | {r['median_deg']:.2f} | "
             f"{r['worst_median_deg']:.1f} ({r['worst_joint']}) | {r['worst_p90_deg']:.1f} | {r['root_cm']:.1f} | {head} | {trunk} | {r['warning']} |"
-        )  # fmt: skip
+        )
     found = sum("refused" not in r for r in rows)
-    lines += ["", f"{len(rows)} rigs: {found} converted without a map, {met} within the targets (worst joint median <= 2 deg, root path <= 1 cm)."]
+    lines += [
+        "",
+        f"{len(rows)} rigs: {found} converted without a map, {met} within the targets (worst joint median <= 2 deg, root path <= 1 cm).",
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -169,8 +189,12 @@ def _code_version() -> str:
 
     src = Path(shapecast.__file__).resolve().parents[1]
     try:
-        rev = subprocess.run(["git", "-C", str(src), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(src), "status", "--porcelain", "--", "."], capture_output=True, text=True, check=True).stdout.strip()
+        rev = subprocess.run(
+            ["git", "-C", str(src), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(src), "status", "--porcelain", "--", "."], capture_output=True, text=True, check=True
+        ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return str(src)
     return f"{src} at {rev}{' (with uncommitted changes)' if dirty else ''}"
@@ -183,7 +207,9 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None, help="folder for the zoo files (default: a temporary one)")
     ap.add_argument("--markdown", type=Path, default=None, help="also write the table here")
     mode = ap.add_mutually_exclusive_group()
-    mode.add_argument("--write-only", type=Path, default=None, metavar="DIR", help="build and write the zoo to DIR, convert nothing")
+    mode.add_argument(
+        "--write-only", type=Path, default=None, metavar="DIR", help="build and write the zoo to DIR, convert nothing"
+    )
     mode.add_argument("--convert-only", type=Path, default=None, metavar="DIR", help="convert the zoo written to DIR")
     args = ap.parse_args()
     if not args.shared.is_dir():

@@ -41,7 +41,24 @@ def resized_copy(src: Path, size: str, folder: Path) -> Path:
     w, h = (int(v) for v in size.lower().split("x"))
     out = folder / f"{src.stem}_{w}x{h}.mp4"
     fit = f"scale={w}:{h}:force_original_aspect_ratio=decrease,pad={w}:{h}:(ow-iw)/2:(oh-ih)/2"
-    cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-y", "-i", str(src), "-vf", fit, "-c:v", "libx264", "-crf", "18", "-pix_fmt", "yuv420p", str(out)]
+    cmd = [
+        imageio_ffmpeg.get_ffmpeg_exe(),
+        "-hide_banner",
+        "-loglevel",
+        "error",
+        "-y",
+        "-i",
+        str(src),
+        "-vf",
+        fit,
+        "-c:v",
+        "libx264",
+        "-crf",
+        "18",
+        "-pix_fmt",
+        "yuv420p",
+        str(out),
+    ]
     subprocess.run(cmd, check=True)
     return out
 
@@ -57,7 +74,11 @@ def main() -> int:
     ap.add_argument("--size", default="640x480", help='"WxH" copy of the input to run on, or "native"')
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--bodies", default="skeleton,mannequin")
-    ap.add_argument("--views", default="1,2", help="MediaPipe views: 2 (the default of shapecast video), 1 (--no-mirror-view) or both")
+    ap.add_argument(
+        "--views",
+        default="1,2",
+        help="MediaPipe views: 2 (the default of shapecast video), 1 (--no-mirror-view) or both",
+    )
     ap.add_argument("--iterations", type=int, default=VideoConfig().fit.iterations)
     args = ap.parse_args()
     from rich.console import Console
@@ -71,8 +92,19 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         clip = args.input if args.size == "native" else resized_copy(args.input, args.size, Path(tmp))
         info = probe_video(clip)
-        table = Table(title=f"shapecast video on {args.input.name} as {info.width}x{info.height} ({info.fps:g} fps), {platform.machine()}, {os.cpu_count()} CPUs")
-        for col in ("right panel", "views", "frames", *(f"{s} s wall/CPU" for s in STAGES), "total s wall/CPU", "frames/s", "CPU ms/frame", "ffmpeg CPU s"):
+        table = Table(
+            title=f"shapecast video on {args.input.name} as {info.width}x{info.height} ({info.fps:g} fps), {platform.machine()}, {os.cpu_count()} CPUs"
+        )
+        for col in (
+            "right panel",
+            "views",
+            "frames",
+            *(f"{s} s wall/CPU" for s in STAGES),
+            "total s wall/CPU",
+            "frames/s",
+            "CPU ms/frame",
+            "ffmpeg CPU s",
+        ):
             table.add_column(col, justify="right")
         out = Path(tmp) / "out.mp4"
         run_video(clip, None, VideoConfig())  # warm-up: model loading, first-call costs
@@ -85,7 +117,16 @@ def main() -> int:
                 wall, cpu, ffmpeg = time.perf_counter() - t0, time.process_time() - c0, _children_cpu_s() - f0
                 t = res.motion.num_frames
                 stages = (f"{res.timings_s.get(s, 0.0):.2f} / {res.cpu_s.get(s, 0.0):.2f}" for s in STAGES)
-                table.add_row(body, str(views), str(t), *stages, f"{wall:.2f} / {cpu:.2f}", f"{t / wall:.1f}", f"{1000 * cpu / t:.1f}", f"{ffmpeg:.2f}")
+                table.add_row(
+                    body,
+                    str(views),
+                    str(t),
+                    *stages,
+                    f"{wall:.2f} / {cpu:.2f}",
+                    f"{t / wall:.1f}",
+                    f"{1000 * cpu / t:.1f}",
+                    f"{ffmpeg:.2f}",
+                )
     console.print(table)
     console.print(
         f"command: {' '.join(sys.argv)}; torch {torch.__version__}, {torch.get_num_threads()} threads; OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}; "

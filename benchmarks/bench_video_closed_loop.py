@@ -54,7 +54,9 @@ def write_mp4(path: Path, frames: np.ndarray, fps: float) -> None:
     import imageio_ffmpeg
 
     h, w = frames.shape[1:3]
-    writer = imageio_ffmpeg.write_frames(str(path), (w, h), fps=fps, quality=8, macro_block_size=1, ffmpeg_log_level="error")
+    writer = imageio_ffmpeg.write_frames(
+        str(path), (w, h), fps=fps, quality=8, macro_block_size=1, ffmpeg_log_level="error"
+    )
     writer.send(None)
     for f in frames:
         writer.send(np.ascontiguousarray(f))
@@ -67,7 +69,9 @@ def camera_to_world(motion, azimuth_deg: float = 30.0) -> np.ndarray | None:
     only on the body's facing). None if the rendering layer's camera API is not the one expected."""
     facing = facing_direction(rotvec_to_rotmat(torch.as_tensor(motion.poses[:, 0], dtype=torch.float64)).numpy())
     try:
-        cams = follow_cameras([np.zeros((2, 3))], [np.zeros((2, 1, 3))], facing, 0.0, (64, 64), motion.fps, azimuth_deg=azimuth_deg)
+        cams = follow_cameras(
+            [np.zeros((2, 3))], [np.zeros((2, 1, 3))], facing, 0.0, (64, 64), motion.fps, azimuth_deg=azimuth_deg
+        )
         return cams[0][0].rotation.T @ np.diag([1.0, 1.0, -1.0])
     except (TypeError, IndexError, ValueError):
         return None
@@ -89,7 +93,9 @@ def angle_deg(r: np.ndarray) -> float:
 
 def joints(poses, betas, trans=None) -> np.ndarray:
     t = None if trans is None else torch.as_tensor(trans, dtype=torch.float32)
-    return smpl_joints_m(torch.as_tensor(poses, dtype=torch.float32), torch.as_tensor(betas, dtype=torch.float32), t).numpy()
+    return smpl_joints_m(
+        torch.as_tensor(poses, dtype=torch.float32), torch.as_tensor(betas, dtype=torch.float32), t
+    ).numpy()
 
 
 def root_aligned_mm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -131,7 +137,10 @@ def live_fit(clip: Path, single_view: bool):
     stream = StreamFit(info.width, info.height, info.fps)
     t0 = time.perf_counter()
     with torch_threads(1):
-        out = [stream.step(frame_of(direct, t), None if mirrored is None else frame_of(mirrored, t)) for t in range(direct.num_frames)]
+        out = [
+            stream.step(frame_of(direct, t), None if mirrored is None else frame_of(mirrored, t))
+            for t in range(direct.num_frames)
+        ]
     ms = 1000 * (time.perf_counter() - t0) / max(direct.num_frames, 1)
     return np.stack([f.poses for f in out]), out[-1].betas, np.array([f.fitted for f in out]), ms
 
@@ -156,10 +165,22 @@ def main() -> int:
     ap.add_argument("--future-s", type=float, default=1.0)
     ap.add_argument("--checkpoint", default=None)
     ap.add_argument("--iterations", type=int, default=None, help="fit steps (default: the pipeline's)")
-    ap.add_argument("--azimuth-deg", type=float, default=30.0, help="camera position, degrees to the body's left of its facing (negative: its right)")
+    ap.add_argument(
+        "--azimuth-deg",
+        type=float,
+        default=30.0,
+        help="camera position, degrees to the body's left of its facing (negative: its right)",
+    )
     ap.add_argument("--single-view", action="store_true", help="MediaPipe on the frames only (no mirror view)")
-    ap.add_argument("--pose-prior-weight", type=float, default=None, help="fit's pose-prior weight (default: the pipeline's; 0: off)")
-    ap.add_argument("--causal", action="store_true", help="also score the causal fit of shapecast live (columns causal, live)")
+    ap.add_argument(
+        "--pose-prior-weight",
+        type=float,
+        default=None,
+        help="fit's pose-prior weight (default: the pipeline's; 0: off)",
+    )
+    ap.add_argument(
+        "--causal", action="store_true", help="also score the causal fit of shapecast live (columns causal, live)"
+    )
     ap.add_argument("--out", type=Path, default=Path("results/video_closed_loop"))
     args = ap.parse_args()
     from rich.console import Console
@@ -187,7 +208,9 @@ def main() -> int:
             obs = full.slice(start, start + n_obs)
             future = full.slice(start + n_obs, start + n_obs + n_fut)
             t0 = time.perf_counter()
-            frames = render_frames(obs, None, size=args.size, body="mannequin", labels=False, azimuth_deg=args.azimuth_deg)
+            frames = render_frames(
+                obs, None, size=args.size, body="mannequin", labels=False, azimuth_deg=args.azimuth_deg
+            )
             render_s = time.perf_counter() - t0
             clip = Path(tmp) / f"{name}.mp4"
             write_mp4(clip, frames, obs.fps)
@@ -207,8 +230,12 @@ def main() -> int:
                 c = fit_landmarks_causal(res.landmarks)
                 live_poses, live_betas, live_ok, live_ms = live_fit(clip, args.single_view)
                 causal = {
-                    "causal_fit_mpjpe_mm": fit_mpjpe_mm(c.poses, c.betas, c.fitted, true)[0] if c.fitted.any() else float("nan"),
-                    "live_fit_mpjpe_mm": fit_mpjpe_mm(live_poses, live_betas, live_ok, true)[0] if live_ok.any() else float("nan"),
+                    "causal_fit_mpjpe_mm": fit_mpjpe_mm(c.poses, c.betas, c.fitted, true)[0]
+                    if c.fitted.any()
+                    else float("nan"),
+                    "live_fit_mpjpe_mm": fit_mpjpe_mm(live_poses, live_betas, live_ok, true)[0]
+                    if live_ok.any()
+                    else float("nan"),
                     "live_fitted_frames": int(live_ok.sum()),
                     "live_fit_ms_per_frame": live_ms,
                 }
@@ -220,7 +247,11 @@ def main() -> int:
             k = min(len(pred_fit), len(fut_j))
             err_fit = root_aligned_mm(pred_fit[:k], fut_j[:k])
             err_true = root_aligned_mm(pred_true_j[:k], fut_j[:k])
-            hz = {ms: int(round(ms / 1000 * pred_true.fps)) - 1 for ms in HORIZONS_MS if round(ms / 1000 * pred_true.fps) <= k}
+            hz = {
+                ms: int(round(ms / 1000 * pred_true.fps)) - 1
+                for ms in HORIZONS_MS
+                if round(ms / 1000 * pred_true.fps) <= k
+            }
             rows.append(
                 {
                     "sequence": name,
@@ -239,23 +270,44 @@ def main() -> int:
                 }
             )
             progress.advance(task)
-    table = Table(title=f"closed loop: {len(rows)} bundled test sequences, {args.observed_s:g} s observed, {args.size}px, {predictor!r}")
+    table = Table(
+        title=f"closed loop: {len(rows)} bundled test sequences, {args.observed_s:g} s observed, {args.size}px, {predictor!r}"
+    )
     causal_cols = ("causal mm", "live mm", "live ms/frame") if args.causal else ()
-    for col in ("sequence", "fitted", "fit MPJPE mm", "known-cam mm", "PA-MPJPE mm", *causal_cols, *(f"pred {ms} ms fit/true" for ms in HORIZONS_MS)):
+    for col in (
+        "sequence",
+        "fitted",
+        "fit MPJPE mm",
+        "known-cam mm",
+        "PA-MPJPE mm",
+        *causal_cols,
+        *(f"pred {ms} ms fit/true" for ms in HORIZONS_MS),
+    ):
         table.add_column(col, justify="right")
     causal_keys = ("causal_fit_mpjpe_mm", "live_fit_mpjpe_mm", "live_fit_ms_per_frame") if args.causal else ()
     for r in rows:
         table.add_row(
-            r["sequence"], f"{r['fitted_frames']}/{r['frames']}", f"{r['fit_mpjpe_mm']:.1f}", f"{r['fit_mpjpe_known_camera_mm']:.1f}", f"{r['fit_pa_mpjpe_mm']:.1f}",
+            r["sequence"],
+            f"{r['fitted_frames']}/{r['frames']}",
+            f"{r['fit_mpjpe_mm']:.1f}",
+            f"{r['fit_mpjpe_known_camera_mm']:.1f}",
+            f"{r['fit_pa_mpjpe_mm']:.1f}",
             *(f"{r[k]:.1f}" for k in causal_keys),
-            *(f"{r['pred_from_fit_mm'].get(ms, float('nan')):.0f}/{r['pred_from_true_mm'].get(ms, float('nan')):.0f}" for ms in HORIZONS_MS),
-        )  # fmt: skip
+            *(
+                f"{r['pred_from_fit_mm'].get(ms, float('nan')):.0f}/{r['pred_from_true_mm'].get(ms, float('nan')):.0f}"
+                for ms in HORIZONS_MS
+            ),
+        )
     mean = lambda key, ms=None: float(np.mean([r[key] if ms is None else r[key].get(ms, np.nan) for r in rows]))  # noqa: E731
     table.add_row(
-        "mean", f"{sum(r['fitted_frames'] for r in rows)}/{sum(r['frames'] for r in rows)}", f"{mean('fit_mpjpe_mm'):.1f}", f"{mean('fit_mpjpe_known_camera_mm'):.1f}", f"{mean('fit_pa_mpjpe_mm'):.1f}",
+        "mean",
+        f"{sum(r['fitted_frames'] for r in rows)}/{sum(r['frames'] for r in rows)}",
+        f"{mean('fit_mpjpe_mm'):.1f}",
+        f"{mean('fit_mpjpe_known_camera_mm'):.1f}",
+        f"{mean('fit_pa_mpjpe_mm'):.1f}",
         *(f"{mean(k):.1f}" for k in causal_keys),
         *(f"{mean('pred_from_fit_mm', ms):.0f}/{mean('pred_from_true_mm', ms):.0f}" for ms in HORIZONS_MS),
-    )  # fmt: skip
+    )
     console.print(table)
     args.out.mkdir(parents=True, exist_ok=True)
     summary = {
@@ -281,7 +333,10 @@ def _plot(rows, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 3.5), dpi=120)
-    for key, label, style in (("pred_from_fit_mm", "from fitted input", "-o"), ("pred_from_true_mm", "from true input", "--s")):
+    for key, label, style in (
+        ("pred_from_fit_mm", "from fitted input", "-o"),
+        ("pred_from_true_mm", "from true input", "--s"),
+    ):
         hs = sorted({ms for r in rows for ms in r[key]})
         ax.plot(hs, [np.nanmean([r[key].get(ms, np.nan) for r in rows]) for ms in hs], style, label=label)
     ax.set_xlabel("horizon (ms)")

@@ -35,7 +35,12 @@ def main() -> None:
     rb = rotvec_to_rotmat(torch.as_tensor(b.poses, dtype=torch.float64))
     cos = (((ra.transpose(-1, -2) @ rb).diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1, 1)
     deg = torch.rad2deg(torch.arccos(cos)).numpy()
-    lines = [f"01_01: {n} frames at 120 Hz, ASF/AMC vs BVH", "", "| SMPL joint | median deg | p90 deg |", "|---|---|---|"]
+    lines = [
+        f"01_01: {n} frames at 120 Hz, ASF/AMC vs BVH",
+        "",
+        "| SMPL joint | median deg | p90 deg |",
+        "|---|---|---|",
+    ]
     for k, name in enumerate(SMPL_JOINT_NAMES):
         lines.append(f"| {name} | {np.median(deg[:, k]):.3f} | {np.quantile(deg[:, k], 0.9):.3f} |")
     lines += ["", f"root path: largest difference {1000 * np.abs(a.trans - b.trans).max():.3f} mm"]

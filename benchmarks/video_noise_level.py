@@ -32,7 +32,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_video_closed_loop import SAMPLE, clip_rotation, joints, pick_sequences, write_mp4  # noqa: E402
 
 from shapecast.data.store import Store  # noqa: E402
-from shapecast.geometry.rotations import quat_conjugate, quat_product, quat_to_rotvec, rotmat_to_rotvec, rotvec_to_quat, rotvec_to_rotmat  # noqa: E402
+from shapecast.geometry.rotations import (
+    quat_conjugate,
+    quat_product,
+    quat_to_rotvec,
+    rotmat_to_rotvec,
+    rotvec_to_quat,
+    rotvec_to_rotmat,
+)  # noqa: E402
 from shapecast.rendering import render_frames  # noqa: E402
 from shapecast.retarget.core import canonical_smpl_poses  # noqa: E402
 from shapecast.tasks.video import VideoConfig, run_video  # noqa: E402
@@ -42,7 +49,9 @@ BODY_JOINTS = list(range(1, 22))
 
 def relative_angle_deg(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """a, b (..., 3) axis-angle -> (...) the angle of a^-1 b in degrees."""
-    return torch.rad2deg(quat_to_rotvec(quat_product(quat_conjugate(rotvec_to_quat(a)), rotvec_to_quat(b))).norm(dim=-1))
+    return torch.rad2deg(
+        quat_to_rotvec(quat_product(quat_conjugate(rotvec_to_quat(a)), rotvec_to_quat(b))).norm(dim=-1)
+    )
 
 
 def steps(poses: torch.Tensor) -> torch.Tensor:
@@ -70,7 +79,10 @@ def main() -> int:
             res = run_video(clip, None, cfg)
             ok = np.asarray(res.fitted)
             fit = torch.as_tensor(res.motion.poses, dtype=torch.float32).clone()
-            rot = torch.as_tensor(clip_rotation(joints(res.motion.poses, res.motion.betas)[ok], joints(obs.poses, obs.betas)[ok]), dtype=torch.float32)
+            rot = torch.as_tensor(
+                clip_rotation(joints(res.motion.poses, res.motion.betas)[ok], joints(obs.poses, obs.betas)[ok]),
+                dtype=torch.float32,
+            )
             fit[:, 0] = rotmat_to_rotvec(rot @ rotvec_to_rotmat(fit[:, 0]))
             true = torch.as_tensor(obs.poses, dtype=torch.float32)
             k = min(len(fit), len(true))
@@ -79,9 +91,14 @@ def main() -> int:
             offset = relative_angle_deg(true, fit)[:, BODY_JOINTS].mean(0)  # (21,)
             rms = step_err.square().mean(0).sqrt()
             rows.append((name, float(rms.median()), float(rms.median()) / np.sqrt(2), float(offset.median())))
-            print(f"{name}: step error RMS {rows[-1][1]:.2f} deg (white-noise level {rows[-1][2]:.2f} deg), offset {rows[-1][3]:.1f} deg (medians over joints 1-21)", flush=True)
-    print(f"mean over {len(rows)} clips: step error RMS {np.mean([r[1] for r in rows]):.2f} deg, white-noise level "
-          f"{np.mean([r[2] for r in rows]):.2f} deg, offset {np.mean([r[3] for r in rows]):.1f} deg")  # fmt: skip
+            print(
+                f"{name}: step error RMS {rows[-1][1]:.2f} deg (white-noise level {rows[-1][2]:.2f} deg), offset {rows[-1][3]:.1f} deg (medians over joints 1-21)",
+                flush=True,
+            )
+    print(
+        f"mean over {len(rows)} clips: step error RMS {np.mean([r[1] for r in rows]):.2f} deg, white-noise level "
+        f"{np.mean([r[2] for r in rows]):.2f} deg, offset {np.mean([r[3] for r in rows]):.1f} deg"
+    )
     return 0
 
 

@@ -72,7 +72,9 @@ def blender(folder: Path) -> None:
             "fps": scene.render.fps / scene.render.fps_base,
             "max_joint_error_mm": float(np.abs(got - expected).max() * 1000),
             "head_above_feet_m": float(first[j["head"], 2] - first[[j["left_ankle"], j["right_ankle"]], 2].mean()),
-            "toes_ahead_of_ankles_along_minus_y_m": float((first[[j["left_ankle"], j["right_ankle"]], 1] - first[[j["left_foot"], j["right_foot"]], 1]).mean()),
+            "toes_ahead_of_ankles_along_minus_y_m": float(
+                (first[[j["left_ankle"], j["right_ankle"]], 1] - first[[j["left_foot"], j["right_foot"]], 1]).mean()
+            ),
             "left_hip_minus_right_hip_x_m": float(first[j["left_hip"], 0] - first[j["right_hip"], 0]),
         }
     print(json.dumps(report, indent=1))
@@ -91,19 +93,30 @@ def plot(folder: Path, out: Path = Path(__file__).parent / "media" / "interop_bv
     got = np.load(folder / "clip_from_blender_m.npy")
     frames = (0, 30, 60, 90)
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.3))
-    for ax, (h, label) in zip(axes, ((0, "front view (numpad 1): X right, Z up"), (1, "right view (numpad 3): Y right, Z up"))):
+    for ax, (h, label) in zip(
+        axes, ((0, "front view (numpad 1): X right, Z up"), (1, "right view (numpad 3): Y right, Z up"))
+    ):
         for k, f in enumerate(frames):
             p = got[f]
             shift = np.zeros(3)
             shift[h] = 0.0 if h else 0.9 * k - p[0, 0]  # the front view spreads the frames sideways
             for c, par in enumerate(SMPL_PARENTS):
                 if par >= 0:
-                    colour = "tab:blue" if c in (1, 4, 7, 10, 13, 16, 18, 20, 22) else "tab:red" if c in (2, 5, 8, 11, 14, 17, 19, 21, 23) else "0.3"
+                    colour = (
+                        "tab:blue"
+                        if c in (1, 4, 7, 10, 13, 16, 18, 20, 22)
+                        else "tab:red"
+                        if c in (2, 5, 8, 11, 14, 17, 19, 21, 23)
+                        else "0.3"
+                    )
                     ax.plot(*(np.stack([p[par], p[c]]) + shift)[:, [h, 2]].T, color=colour, lw=2)
         ax.set_title(f"Blender, {label}", fontsize=9)
         ax.set_aspect("equal")
         ax.axhline(0, color="0.8", lw=1)
-    fig.suptitle("shapecast export clip.bvh -> Blender's BVH importer (defaults); blue: the body's left, red: its right", fontsize=10)
+    fig.suptitle(
+        "shapecast export clip.bvh -> Blender's BVH importer (defaults); blue: the body's left, red: its right",
+        fontsize=10,
+    )
     fig.tight_layout()
     with atomic_path(out) as tmp:
         fig.savefig(tmp, dpi=90)

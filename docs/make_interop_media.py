@@ -16,13 +16,31 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 MIXAMO = {
-    "pelvis": "Hips", "left_hip": "LeftUpLeg", "right_hip": "RightUpLeg", "spine1": "Spine", "left_knee": "LeftLeg",
-    "right_knee": "RightLeg", "spine2": "Spine1", "left_ankle": "LeftFoot", "right_ankle": "RightFoot", "spine3": "Spine2",
-    "left_foot": "LeftToeBase", "right_foot": "RightToeBase", "neck": "Neck", "left_collar": "LeftShoulder",
-    "right_collar": "RightShoulder", "head": "Head", "left_shoulder": "LeftArm", "right_shoulder": "RightArm",
-    "left_elbow": "LeftForeArm", "right_elbow": "RightForeArm", "left_wrist": "LeftHand", "right_wrist": "RightHand",
-    "left_hand": "LeftHandMiddle1", "right_hand": "RightHandMiddle1",
-}  # fmt: skip
+    "pelvis": "Hips",
+    "left_hip": "LeftUpLeg",
+    "right_hip": "RightUpLeg",
+    "spine1": "Spine",
+    "left_knee": "LeftLeg",
+    "right_knee": "RightLeg",
+    "spine2": "Spine1",
+    "left_ankle": "LeftFoot",
+    "right_ankle": "RightFoot",
+    "spine3": "Spine2",
+    "left_foot": "LeftToeBase",
+    "right_foot": "RightToeBase",
+    "neck": "Neck",
+    "left_collar": "LeftShoulder",
+    "right_collar": "RightShoulder",
+    "head": "Head",
+    "left_shoulder": "LeftArm",
+    "right_shoulder": "RightArm",
+    "left_elbow": "LeftForeArm",
+    "right_elbow": "RightForeArm",
+    "left_wrist": "LeftHand",
+    "right_wrist": "RightHand",
+    "left_hand": "LeftHandMiddle1",
+    "right_hand": "RightHandMiddle1",
+}
 
 
 def main() -> None:
@@ -43,7 +61,9 @@ def main() -> None:
     motion = read_any(ROOT / "src/shapecast/sample_data/cmu_smpl.h5", sequence=args.sequence).slice(0, 100)
     smpl = smpl_rig(motion).skeleton  # SMPL-24 and its end sites
     z_up = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # Y up -> Z up
-    names = tuple(f"mixamorig:{MIXAMO[n]}" if n in MIXAMO else f"mixamorig:{MIXAMO[n[:-4]]}_end" for n in smpl.joint_names)
+    names = tuple(
+        f"mixamorig:{MIXAMO[n]}" if n in MIXAMO else f"mixamorig:{MIXAMO[n[:-4]]}_end" for n in smpl.joint_names
+    )
     rig_skeleton = Skeleton("mixamo", names, smpl.parents, smpl.offsets_m @ z_up.T)
     by_role = JointMap("mixamo", {k: f"mixamorig:{v}" for k, v in MIXAMO.items()}, up="z")
     rig = Retargeter(rig_skeleton, by_role, "z").to_rig(motion)
@@ -53,7 +73,19 @@ def main() -> None:
     print(f"wrote {bvh} ({rig_skeleton.num_joints} joints, Z up, cm)")
     sheet = ROOT / "docs/media/interop_any_rig.png"
     try:
-        cli(["convert", str(bvh), "-o", str(args.out / "walk.npz"), "--save-map", str(args.out / "mixamo_map.yaml"), "--contact-sheet", str(sheet), "-q"])
+        cli(
+            [
+                "convert",
+                str(bvh),
+                "-o",
+                str(args.out / "walk.npz"),
+                "--save-map",
+                str(args.out / "mixamo_map.yaml"),
+                "--contact-sheet",
+                str(sheet),
+                "-q",
+            ]
+        )
     except SystemExit as e:
         if e.code:
             raise

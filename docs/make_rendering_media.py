@@ -36,15 +36,22 @@ def main() -> None:
     total = args.observed + args.predicted
     gt = motion.slice(0, total).replace(predicted_from=args.observed)
     past = motion.slice(0, args.observed).replace(predicted_from=None)
-    checkpoints = args.checkpoint or [c for c in sorted((ROOT / "src" / "shapecast" / "checkpoints").glob("*.pt")) if "smpl" in c.name][:2]
+    checkpoints = (
+        args.checkpoint
+        or [c for c in sorted((ROOT / "src" / "shapecast" / "checkpoints").glob("*.pt")) if "smpl" in c.name][:2]
+    )
     predictors, used_by = {}, {}
     for c in checkpoints:
         p = Predictor.load(c, device="cpu")
         predictors[p.model_name] = p
-        used_by[p.model_name] = str(Path(c).resolve().relative_to(ROOT)) if Path(c).resolve().is_relative_to(ROOT) else str(c)
+        used_by[p.model_name] = (
+            str(Path(c).resolve().relative_to(ROOT)) if Path(c).resolve().is_relative_to(ROOT) else str(c)
+        )
     for name in ("zero_velocity", "constant_velocity"):  # baselines fill up to two models
         if len(predictors) < 2:
-            predictors[name] = Predictor.from_model(name, representation="smpl72", fps=gt.fps, past_frames=args.observed)
+            predictors[name] = Predictor.from_model(
+                name, representation="smpl72", fps=gt.fps, past_frames=args.observed
+            )
             used_by[name] = "baseline (no training)"
     # Models trained with action labels (e.g. the bundled martinez) are told the clip's action.
     preds = {
@@ -55,11 +62,15 @@ def main() -> None:
     render_comparison(gt, preds, MEDIA / "rendering_compare.gif", size=320, antialias=2)
     render_strip(gt, preds, MEDIA / "rendering_strip.png", size=224)
     used = {
-        "sequence": args.sequence, "source": str(SAMPLE.relative_to(ROOT)), "fps": gt.fps,
-        "observed_frames": args.observed, "predicted_frames": args.predicted,
+        "sequence": args.sequence,
+        "source": str(SAMPLE.relative_to(ROOT)),
+        "fps": gt.fps,
+        "observed_frames": args.observed,
+        "predicted_frames": args.predicted,
         "predictions": {name.replace("_", " "): src for name, src in used_by.items()},
-        "command": "python docs/make_rendering_media.py " + " ".join(f"--checkpoint {c}" for c in (args.checkpoint or [])),
-    }  # fmt: skip
+        "command": "python docs/make_rendering_media.py "
+        + " ".join(f"--checkpoint {c}" for c in (args.checkpoint or [])),
+    }
     atomic_write_text(MEDIA / "rendering_media.json", json.dumps(used, indent=2) + "\n")
     print(json.dumps(used, indent=2))
 

@@ -68,7 +68,16 @@ def write_smpl_pkl(path: Path, model: dict) -> Path:
     return path
 
 
-def write_amass_npz(path: Path, frames: int = 240, width: int = 156, fps: float = 120.0, seed: int = 0, frame_rate_key="mocap_framerate", gender=b"female", betas: int = 16) -> dict:
+def write_amass_npz(
+    path: Path,
+    frames: int = 240,
+    width: int = 156,
+    fps: float = 120.0,
+    seed: int = 0,
+    frame_rate_key="mocap_framerate",
+    gender=b"female",
+    betas: int = 16,
+) -> dict:
     rng = np.random.default_rng(seed)
     data = {
         "poses": rng.normal(0, 0.3, (frames, width)),
@@ -99,4 +108,6 @@ def write_thesis_h5(path: Path, frames: int = 30, keys=range(206), seed: int = 0
         for k in keys:
             g = f.create_group(f"{k:03d}")
             g["pose"] = rng.normal(0, 0.2, (4, frames, 1, 72)).astype(np.float32)
-            g["betas"] = (rng.normal(0, 0.5, (4, 1, 1, 10)) + rng.normal(0, 0.01, (4, frames, 1, 10))).astype(np.float32)
+            g["betas"] = (rng.normal(0, 0.5, (4, 1, 1, 10)) + rng.normal(0, 0.01, (4, frames, 1, 10))).astype(
+                np.float32
+            )

@@ -30,9 +30,21 @@ def write_synthetic_store(path: Path, actions=("walking", "jumping"), per_split=
         for split, count in per_split.items():
             for a, action in enumerate(actions):
                 for i in range(count):
-                    trans = np.stack([np.linspace(0, 1, frames), np.full(frames, 0.9), np.zeros(frames)], 1).astype(np.float32)
-                    w.add(f"{split}.{action}.{i}", synthetic_features(frames, a, seed), trans=trans, betas=np.zeros(10, np.float32),
-                          split=split, subject=f"s{i}", action=action, subaction=str(i), gender="neutral", source="synthetic")
+                    trans = np.stack([np.linspace(0, 1, frames), np.full(frames, 0.9), np.zeros(frames)], 1).astype(
+                        np.float32
+                    )
+                    w.add(
+                        f"{split}.{action}.{i}",
+                        synthetic_features(frames, a, seed),
+                        trans=trans,
+                        betas=np.zeros(10, np.float32),
+                        split=split,
+                        subject=f"s{i}",
+                        action=action,
+                        subaction=str(i),
+                        gender="neutral",
+                        source="synthetic",
+                    )
                     seed += 1
         w.finish()
     return path

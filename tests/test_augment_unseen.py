@@ -36,13 +36,19 @@ def _batch(store, augment: Augmentation, size: int = 256, step: int = 0) -> dict
 
 def _angle_deg(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """(..., 3) axis-angle pairs -> (...) degrees of a^-1 b."""
-    return torch.rad2deg(quat_to_rotvec(quat_product(quat_conjugate(rotvec_to_quat(a.double())), rotvec_to_quat(b.double()))).norm(dim=-1))
+    return torch.rad2deg(
+        quat_to_rotvec(quat_product(quat_conjugate(rotvec_to_quat(a.double())), rotvec_to_quat(b.double()))).norm(
+            dim=-1
+        )
+    )
 
 
 def test_body_shapes_are_drawn_around_the_sequences_and_change_the_bone_lengths(store):
     plain = _batch(store, Augmentation(), 2048)
     drawn = _batch(store, Augmentation(betas_spread=0.5), 2048)
-    assert torch.equal(plain["past"], drawn["past"]) and torch.equal(plain["future"], drawn["future"])  # the same windows
+    assert torch.equal(plain["past"], drawn["past"]) and torch.equal(
+        plain["future"], drawn["future"]
+    )  # the same windows
     offsets = drawn["betas"] - plain["betas"]  # the store's betas are 0
     assert abs(float(offsets.mean())) < 0.02 and abs(float(offsets.std()) - 0.5) < 0.02
     bones = lambda b: np.linalg.norm(smpl_skeleton(b).offsets_m[1:], axis=-1)  # noqa: E731
@@ -84,7 +90,7 @@ def test_windows_at_other_rates_are_resampled_and_the_store_rate_is_kept(store):
     # slerp, its steps constant, so where three frames t-1, t, t+1 fall between the same two
     # (a fraction (3.125 - 2) / 3.125 = 0.36 of them) the step does not change.
     assert ((turning(slow) < 1e-5).float().mean(1) > 0.25).all()
-    assert ((turning(plain) < 1e-5).float().mean() < 0.05)
+    assert (turning(plain) < 1e-5).float().mean() < 0.05
     mixed = _batch(store, Augmentation(rates=(8.0, 25.0)))
     kept = (whole(mixed) - whole(plain)).abs().amax((1, 2)) < 2e-6
     assert 0.3 < float(kept.float().mean()) < 0.7  # about half drawn at each rate
@@ -101,17 +107,28 @@ def test_observed_frames_get_noise_of_the_given_rms_angle_and_the_future_none(st
     r = torch.tensor([[0.0, 0.0, 3.0]])
     g = torch.Generator().manual_seed(0)
     e = torch.randn(1, 3, generator=torch.Generator().manual_seed(0)) * math.radians(10.0) / math.sqrt(3.0)
-    torch.testing.assert_close(_angle_deg(r, rotation_noise(r, 10.0, g)), torch.rad2deg(e.double().norm(dim=-1)), atol=1e-4, rtol=0)  # float32
+    torch.testing.assert_close(
+        _angle_deg(r, rotation_noise(r, 10.0, g)), torch.rad2deg(e.double().norm(dim=-1)), atol=1e-4, rtol=0
+    )  # float32
 
 
 def test_the_options_leave_validation_and_evaluation_data_untouched(store):
     def config(**data):
-        return TrainConfig.from_dict({"model": {"name": "dct_mlp"}, "data": {"store": str(store), "past_frames": 10, "future_frames": 5, **data},
-                                      "eval": {"windows": 16, "future_frames": 5}})  # fmt: skip
+        return TrainConfig.from_dict(
+            {
+                "model": {"name": "dct_mlp"},
+                "data": {"store": str(store), "past_frames": 10, "future_frames": 5, **data},
+                "eval": {"windows": 16, "future_frames": 5},
+            }
+        )
 
     plain = load_train_data(config(), torch.device("cpu"))
-    augmented = load_train_data(config(betas_spread=1.0, rates=[10.0, 15.0], observed_noise_deg=2.0), torch.device("cpu"))
-    assert torch.equal(plain.val_windows, augmented.val_windows) and torch.equal(plain.val_actions, augmented.val_actions)
+    augmented = load_train_data(
+        config(betas_spread=1.0, rates=[10.0, 15.0], observed_noise_deg=2.0), torch.device("cpu")
+    )
+    assert torch.equal(plain.val_windows, augmented.val_windows) and torch.equal(
+        plain.val_actions, augmented.val_actions
+    )
     assert torch.equal(plain.mean, augmented.mean) and torch.equal(plain.std, augmented.std)
     data = load_eval_data(store, "test")
     assert all(np.array_equal(data.features[n], load_eval_data(store, "test").features[n]) for n in data.features)
@@ -126,7 +143,9 @@ def test_bad_options_are_refused(store, tmp_path):
             Augmentation(**bad)
     joints = tmp_path / "joints.h5"
     with StoreWriter(joints, kind="h36m", representation="h36m_joints66", fps=25.0, compression=None) as w:
-        w.add("train.a", np.random.default_rng(0).standard_normal((40, 66)).astype(np.float32), split="train", action="a")
+        w.add(
+            "train.a", np.random.default_rng(0).standard_normal((40, 66)).astype(np.float32), split="train", action="a"
+        )
         w.finish()
     with pytest.raises(InputError, match="without betas"):
         WindowDataset(joints, "train", 10, 5, augment=Augmentation(betas_spread=1.0))

@@ -98,8 +98,14 @@ def store_h5(path: Path, frames: int = 40) -> Path:
     rng = np.random.default_rng(2)
     with StoreWriter(path, kind="amass", representation="smpl72", fps=25) as w:
         for i, split in enumerate(("train", "test")):
-            w.add(f"seq{i}", rng.normal(0, 0.1, (frames, 72)).astype(np.float32), trans=np.zeros((frames, 3)),
-                  betas=np.zeros(10), split=split, action="walking")  # fmt: skip
+            w.add(
+                f"seq{i}",
+                rng.normal(0, 0.1, (frames, 72)).astype(np.float32),
+                trans=np.zeros((frames, 3)),
+                betas=np.zeros(10),
+                split=split,
+                action="walking",
+            )
         w.finish()
     return path
 
@@ -168,7 +174,9 @@ def bvh_short_frames(path: Path) -> Path:
 
 def bvh_nan(path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(BVH_HEAD + "MOTION\nFrames: 2\nFrame Time: 0.0333333\n" + "0 " * 9 + "\n" + "0 nan " + "0 " * 7 + "\n")
+    path.write_text(
+        BVH_HEAD + "MOTION\nFrames: 2\nFrame Time: 0.0333333\n" + "0 " * 9 + "\n" + "0 nan " + "0 " * 7 + "\n"
+    )
     return path
 
 
@@ -249,17 +257,45 @@ CASES = {
     "info-unknown-format": lambda t: (["info", str(garbage(t / "blob.xyz"))], "blob.xyz"),
     "info-truncated-npz": lambda t: (["info", str(truncated(good_npz(t / "a.npz"), t / "cut.npz"))], "cut.npz"),
     "info-npz-missing-key": lambda t: (["info", str(amass_npz(t / "nokey.npz", poses=None))], "nokey.npz"),
-    "info-npz-wrong-shape": lambda t: (["info", str(amass_npz(t / "shape.npz", poses=np.zeros((10, 50))))], "shape.npz"),
+    "info-npz-wrong-shape": lambda t: (
+        ["info", str(amass_npz(t / "shape.npz", poses=np.zeros((10, 50))))],
+        "shape.npz",
+    ),
     "info-npz-nan": lambda t: (["info", str(nan_npz(t / "nan.npz"))], "nan.npz"),
-    "info-npz-foreign": lambda t: (["info", str(amass_npz(t / "other.npz", poses=None, trans=None, betas=None, mocap_framerate=None, gender=None, image=np.zeros(3)))], "other.npz"),
+    "info-npz-foreign": lambda t: (
+        [
+            "info",
+            str(
+                amass_npz(
+                    t / "other.npz",
+                    poses=None,
+                    trans=None,
+                    betas=None,
+                    mocap_framerate=None,
+                    gender=None,
+                    image=np.zeros(3),
+                )
+            ),
+        ],
+        "other.npz",
+    ),
     "info-zip-not-npz": lambda t: (["info", str(zip_not_npz(t / "z.npz"))], "z.npz"),
     "info-pickle-with-class": lambda t: (["info", str(pickle_with_class(t / "vibe.pkl"))], "vibe.pkl"),
     "info-truncated-h5": lambda t: (["info", str(truncated(store_h5(t / "s.h5"), t / "cut.h5"))], "cut.h5"),
-    "info-store-other-version": lambda t: (["info", str(store_with(t / "v2.h5", lambda f: f.attrs.modify("version", 2)))], "v2.h5"),
-    "info-store-unfinished": lambda t: (["info", str(store_with(t / "u.h5", lambda f: f.__delitem__("splits")))], "u.h5"),
+    "info-store-other-version": lambda t: (
+        ["info", str(store_with(t / "v2.h5", lambda f: f.attrs.modify("version", 2)))],
+        "v2.h5",
+    ),
+    "info-store-unfinished": lambda t: (
+        ["info", str(store_with(t / "u.h5", lambda f: f.__delitem__("splits")))],
+        "u.h5",
+    ),
     "info-foreign-h5": lambda t: (["info", str(foreign_h5(t / "images.h5"))], "images.h5"),
     "info-thesis-missing-betas": lambda t: (["info", str(thesis_h5(t / "th.h5", drop_betas=True))], "th.h5"),
-    "info-h36m-nan": lambda t: (["info", str(text_table(t / "S1" / "walking_1.txt", 99, nan_at=(3, 10)))], "walking_1.txt"),
+    "info-h36m-nan": lambda t: (
+        ["info", str(text_table(t / "S1" / "walking_1.txt", 99, nan_at=(3, 10)))],
+        "walking_1.txt",
+    ),
     "info-h36m-ragged": lambda t: (["info", str(ragged_table(t / "S1" / "walking_1.txt", 99))], "walking_1.txt"),
     "info-cmu-ragged": lambda t: (["info", str(ragged_table(t / "walking_1.txt", 117))], "walking_1.txt"),
     "info-bvh-truncated": lambda t: (["info", str(bvh_truncated_hierarchy(t / "cut.bvh"))], "cut.bvh"),
@@ -269,99 +305,460 @@ CASES = {
     # pack
     "pack-unknown-kind": lambda t: (["pack", "nosuchkind", str(t), "-o", _o(t, "x.h5")], None),
     "pack-missing-source": lambda t: (["pack", "amass", str(t / "nodir"), "-o", _o(t, "x.h5")], "nodir"),
-    "pack-bad-fps": lambda t: (["pack", "amass", str(t / "amass"), "-o", _o(t, "x.h5"), "--fps", "0"], (amass_npz(t / "amass" / "a.npz"), None)[1]),
-    "pack-output-is-source": lambda t: (["pack", "thesis", str(thesis_h5(t / "th.h5")), "-o", str(t / "th.h5"), "-q"], "th.h5"),
-    "pack-amass-empty-folder": lambda t: ((t / "amass").mkdir(), ["pack", "amass", str(t / "amass"), "-o", _o(t, "x.h5")], "amass")[1:],
-    "pack-amass-truncated": lambda t: (["pack", "amass", str(t / "amass"), "-o", _o(t, "x.h5"), "-q"],
-                                       truncated(amass_npz(t / "amass" / "CMU" / "01" / "a.npz"), t / "amass" / "CMU" / "01" / "cut.npz").name),
-    "pack-amass-nan": lambda t: (["pack", "amass", str(t / "amass"), "-o", _o(t, "x.h5"), "-q"],
-                                 (amass_npz(t / "amass" / "CMU" / "01" / "a_ok.npz"), nan_npz(t / "amass" / "CMU" / "01" / "z_nan.npz"))[1].name),
-    "pack-h36m-ragged": lambda t: (["pack", "h36m", str(t / "h36m"), "-o", _o(t, "x.h5"), "-q"], h36m_folder(t / "h36m", "ragged").name),
-    "pack-h36m-wrong-width": lambda t: (["pack", "h36m", str(t / "h36m"), "-o", _o(t, "x.h5"), "-q"], h36m_folder(t / "h36m", "width").name),
-    "pack-h36m-one-file-nan": lambda t: (["pack", "h36m", str(text_table(t / "S1" / "walking_1.txt", 99, nan_at=(1, 3))), "-o", _o(t, "x.h5"), "-q"], "walking_1.txt"),
-    "pack-cmu-nan": lambda t: (["pack", "cmu", str(t / "cmu"), "-o", _o(t, "x.h5"), "-q"],
-                               (text_table(t / "cmu" / "train" / "jumping" / "jumping_1.txt", 117),
-                                text_table(t / "cmu" / "train" / "walking" / "walking_1.txt", 117, nan_at=(2, 5)))[1].name),
-    "pack-thesis-foreign": lambda t: (["pack", "thesis", str(foreign_h5(t / "images.h5")), "-o", _o(t, "x.h5"), "-q"], "images.h5"),
-    "pack-thesis-wrong-shape": lambda t: (["pack", "thesis", str(thesis_h5(t / "th.h5", pose_width=70)), "-o", _o(t, "x.h5"), "-q"], "th.h5"),
-    "pack-bvh-truncated": lambda t: (["pack", "bvh", str(t / "bvh"), "-o", _o(t, "x.h5"), "-q"], bvh_truncated_hierarchy(t / "bvh" / "cut.bvh").name),
+    "pack-bad-fps": lambda t: (
+        ["pack", "amass", str(t / "amass"), "-o", _o(t, "x.h5"), "--fps", "0"],
+        (amass_npz(t / "amass" / "a.npz"), None)[1],
+    ),
+    "pack-output-is-source": lambda t: (
+        ["pack", "thesis", str(thesis_h5(t / "th.h5")), "-o", str(t / "th.h5"), "-q"],
+        "th.h5",
+    ),
+    "pack-amass-empty-folder": lambda t: (
+        (t / "amass").mkdir(),
+        ["pack", "amass", str(t / "amass"), "-o", _o(t, "x.h5")],
+        "amass",
+    )[1:],
+    "pack-amass-truncated": lambda t: (
+        ["pack", "amass", str(t / "amass"), "-o", _o(t, "x.h5"), "-q"],
+        truncated(amass_npz(t / "amass" / "CMU" / "01" / "a.npz"), t / "amass" / "CMU" / "01" / "cut.npz").name,
+    ),
+    "pack-amass-nan": lambda t: (
+        ["pack", "amass", str(t / "amass"), "-o", _o(t, "x.h5"), "-q"],
+        (amass_npz(t / "amass" / "CMU" / "01" / "a_ok.npz"), nan_npz(t / "amass" / "CMU" / "01" / "z_nan.npz"))[1].name,
+    ),
+    "pack-h36m-ragged": lambda t: (
+        ["pack", "h36m", str(t / "h36m"), "-o", _o(t, "x.h5"), "-q"],
+        h36m_folder(t / "h36m", "ragged").name,
+    ),
+    "pack-h36m-wrong-width": lambda t: (
+        ["pack", "h36m", str(t / "h36m"), "-o", _o(t, "x.h5"), "-q"],
+        h36m_folder(t / "h36m", "width").name,
+    ),
+    "pack-h36m-one-file-nan": lambda t: (
+        ["pack", "h36m", str(text_table(t / "S1" / "walking_1.txt", 99, nan_at=(1, 3))), "-o", _o(t, "x.h5"), "-q"],
+        "walking_1.txt",
+    ),
+    "pack-cmu-nan": lambda t: (
+        ["pack", "cmu", str(t / "cmu"), "-o", _o(t, "x.h5"), "-q"],
+        (
+            text_table(t / "cmu" / "train" / "jumping" / "jumping_1.txt", 117),
+            text_table(t / "cmu" / "train" / "walking" / "walking_1.txt", 117, nan_at=(2, 5)),
+        )[1].name,
+    ),
+    "pack-thesis-foreign": lambda t: (
+        ["pack", "thesis", str(foreign_h5(t / "images.h5")), "-o", _o(t, "x.h5"), "-q"],
+        "images.h5",
+    ),
+    "pack-thesis-wrong-shape": lambda t: (
+        ["pack", "thesis", str(thesis_h5(t / "th.h5", pose_width=70)), "-o", _o(t, "x.h5"), "-q"],
+        "th.h5",
+    ),
+    "pack-bvh-truncated": lambda t: (
+        ["pack", "bvh", str(t / "bvh"), "-o", _o(t, "x.h5"), "-q"],
+        bvh_truncated_hierarchy(t / "bvh" / "cut.bvh").name,
+    ),
     # convert
     "convert-missing": lambda t: (["convert", str(t / "nope.bvh"), "-o", _o(t, "x.npz"), "-q"], "nope.bvh"),
-    "convert-truncated-bvh": lambda t: (["convert", str(bvh_short_frames(t / "short.bvh")), "-o", _o(t, "x.npz"), "-q"], "short.bvh"),
-    "convert-output-is-input": lambda t: (["convert", str(bvh_nan(t / "a.bvh")), "-o", str(t / "a.bvh"), "-q"], "a.bvh"),
+    "convert-truncated-bvh": lambda t: (
+        ["convert", str(bvh_short_frames(t / "short.bvh")), "-o", _o(t, "x.npz"), "-q"],
+        "short.bvh",
+    ),
+    "convert-output-is-input": lambda t: (
+        ["convert", str(bvh_nan(t / "a.bvh")), "-o", str(t / "a.bvh"), "-q"],
+        "a.bvh",
+    ),
     "convert-not-mocap": lambda t: (["convert", str(good_npz(t / "smpl.npz")), "-o", _o(t, "x.npz"), "-q"], "smpl.npz"),
-    "convert-amc-no-asf": lambda t: (["convert", str(amc_without_asf(t / "01_01.amc")), "-o", _o(t, "x.npz"), "-q"], "01_01.amc"),
-    "convert-map-bad-yaml": lambda t: (["convert", str(text_table(t / "walking_1.txt", 117)), "-o", _o(t, "x.npz"), "-q",
-                                        "--map", str(config_yaml(t / "map.yaml", "pelvis: [unclosed\n"))], "map.yaml"),
-    "convert-map-not-a-map": lambda t: (["convert", str(text_table(t / "walking_1.txt", 117)), "-o", _o(t, "x.npz"), "-q",
-                                         "--map", str(config_yaml(t / "map.yaml", "pelvis: hips\n"))], "map.yaml"),
-    "convert-map-missing-joint": lambda t: (["convert", str(text_table(t / "walking_1.txt", 117)), "-o", _o(t, "x.npz"), "-q",
-                                             "--map", str(config_yaml(t / "map.yaml", "base: cmu38\njoints:\n  left_knee: no_such_joint\n"))], "map.yaml"),
-    "convert-map-not-smpl": lambda t: (["convert", str(text_table(t / "walking_1.txt", 117)), "-o", _o(t, "x.npz"), "-q",
-                                        "--map", str(config_yaml(t / "map.yaml", "base: cmu38\njoints:\n  tail: hips\n"))], "map.yaml"),
-    "convert-map-missing-file": lambda t: (["convert", str(text_table(t / "walking_1.txt", 117)), "-o", _o(t, "x.npz"), "-q",
-                                            "--map", str(t / "nomap.yaml")], "nomap.yaml"),
+    "convert-amc-no-asf": lambda t: (
+        ["convert", str(amc_without_asf(t / "01_01.amc")), "-o", _o(t, "x.npz"), "-q"],
+        "01_01.amc",
+    ),
+    "convert-map-bad-yaml": lambda t: (
+        [
+            "convert",
+            str(text_table(t / "walking_1.txt", 117)),
+            "-o",
+            _o(t, "x.npz"),
+            "-q",
+            "--map",
+            str(config_yaml(t / "map.yaml", "pelvis: [unclosed\n")),
+        ],
+        "map.yaml",
+    ),
+    "convert-map-not-a-map": lambda t: (
+        [
+            "convert",
+            str(text_table(t / "walking_1.txt", 117)),
+            "-o",
+            _o(t, "x.npz"),
+            "-q",
+            "--map",
+            str(config_yaml(t / "map.yaml", "pelvis: hips\n")),
+        ],
+        "map.yaml",
+    ),
+    "convert-map-missing-joint": lambda t: (
+        [
+            "convert",
+            str(text_table(t / "walking_1.txt", 117)),
+            "-o",
+            _o(t, "x.npz"),
+            "-q",
+            "--map",
+            str(config_yaml(t / "map.yaml", "base: cmu38\njoints:\n  left_knee: no_such_joint\n")),
+        ],
+        "map.yaml",
+    ),
+    "convert-map-not-smpl": lambda t: (
+        [
+            "convert",
+            str(text_table(t / "walking_1.txt", 117)),
+            "-o",
+            _o(t, "x.npz"),
+            "-q",
+            "--map",
+            str(config_yaml(t / "map.yaml", "base: cmu38\njoints:\n  tail: hips\n")),
+        ],
+        "map.yaml",
+    ),
+    "convert-map-missing-file": lambda t: (
+        [
+            "convert",
+            str(text_table(t / "walking_1.txt", 117)),
+            "-o",
+            _o(t, "x.npz"),
+            "-q",
+            "--map",
+            str(t / "nomap.yaml"),
+        ],
+        "nomap.yaml",
+    ),
     # build-sample
-    "build-sample-missing-source": lambda t: (["build-sample", "--source", str(t / "nodir"), "-o", _o(t, "s.h5"), "-q"], "nodir"),
-    "build-sample-empty-source": lambda t: ((t / "cmu").mkdir(), ["build-sample", "--source", str(t / "cmu"), "-o", _o(t, "s.h5"), "-q"], "cmu")[1:],
-    "build-sample-bad-file": lambda t: (["build-sample", "--source", str(t / "cmu"), "-o", _o(t, "s.h5"), "-q"],
-                                        ragged_table(t / "cmu" / "train" / "walking" / "walking_1.txt", 117).name),
+    "build-sample-missing-source": lambda t: (
+        ["build-sample", "--source", str(t / "nodir"), "-o", _o(t, "s.h5"), "-q"],
+        "nodir",
+    ),
+    "build-sample-empty-source": lambda t: (
+        (t / "cmu").mkdir(),
+        ["build-sample", "--source", str(t / "cmu"), "-o", _o(t, "s.h5"), "-q"],
+        "cmu",
+    )[1:],
+    "build-sample-bad-file": lambda t: (
+        ["build-sample", "--source", str(t / "cmu"), "-o", _o(t, "s.h5"), "-q"],
+        ragged_table(t / "cmu" / "train" / "walking" / "walking_1.txt", 117).name,
+    ),
     # train
     "train-missing-config": lambda t: (["train", "--config", str(t / "nocfg.yaml")], "nocfg.yaml"),
-    "train-bad-yaml": lambda t: (["train", "--config", str(config_yaml(t / "cfg.yaml", "model: {name: dct_mlp\n  data: [\n"))], "cfg.yaml"),
-    "train-not-mapping": lambda t: (["train", "--config", str(config_yaml(t / "cfg.yaml", "- just\n- a list\n"))], "cfg.yaml"),
+    "train-bad-yaml": lambda t: (
+        ["train", "--config", str(config_yaml(t / "cfg.yaml", "model: {name: dct_mlp\n  data: [\n"))],
+        "cfg.yaml",
+    ),
+    "train-not-mapping": lambda t: (
+        ["train", "--config", str(config_yaml(t / "cfg.yaml", "- just\n- a list\n"))],
+        "cfg.yaml",
+    ),
     "train-binary-config": lambda t: (["train", "--config", str(garbage(t / "cfg.yaml"))], "cfg.yaml"),
-    "train-unknown-model": lambda t: (["train", "--config", str(train_config(t, store_h5(t / "s.h5"), model="no_such_model"))], "cfg.yaml"),
-    "train-bad-set-key": lambda t: (["train", "--config", str(train_config(t, store_h5(t / "s.h5"))), "--set", "optim.no_such_key=3"], "cfg.yaml"),
-    "train-bad-set-syntax": lambda t: (["train", "--config", str(train_config(t, store_h5(t / "s.h5"))), "--set", "optim.lr"], "cfg.yaml"),
-    "train-bad-set-value": lambda t: (["train", "--config", str(train_config(t, store_h5(t / "s.h5"), model="dct_mlp")), "--set", "optim.iterations=many"], "cfg.yaml"),
-    "train-bad-set-lr": lambda t: (["train", "--config", str(train_config(t, store_h5(t / "s.h5"), model="dct_mlp")), "--set", "optim.lr=fast"], "cfg.yaml"),
-    "train-untrainable-model": lambda t: (["train", "--config", str(train_config(t, store_h5(t / "s.h5"), model="zero_velocity"))], "cfg.yaml"),
-    "train-bad-model-setting": lambda t: (["train", "--config", str(train_config(t, store_h5(t / "s.h5"), model="dct_mlp")), "--set", "model.no_such_setting=1"], "cfg.yaml"),
+    "train-unknown-model": lambda t: (
+        ["train", "--config", str(train_config(t, store_h5(t / "s.h5"), model="no_such_model"))],
+        "cfg.yaml",
+    ),
+    "train-bad-set-key": lambda t: (
+        ["train", "--config", str(train_config(t, store_h5(t / "s.h5"))), "--set", "optim.no_such_key=3"],
+        "cfg.yaml",
+    ),
+    "train-bad-set-syntax": lambda t: (
+        ["train", "--config", str(train_config(t, store_h5(t / "s.h5"))), "--set", "optim.lr"],
+        "cfg.yaml",
+    ),
+    "train-bad-set-value": lambda t: (
+        [
+            "train",
+            "--config",
+            str(train_config(t, store_h5(t / "s.h5"), model="dct_mlp")),
+            "--set",
+            "optim.iterations=many",
+        ],
+        "cfg.yaml",
+    ),
+    "train-bad-set-lr": lambda t: (
+        ["train", "--config", str(train_config(t, store_h5(t / "s.h5"), model="dct_mlp")), "--set", "optim.lr=fast"],
+        "cfg.yaml",
+    ),
+    "train-untrainable-model": lambda t: (
+        ["train", "--config", str(train_config(t, store_h5(t / "s.h5"), model="zero_velocity"))],
+        "cfg.yaml",
+    ),
+    "train-bad-model-setting": lambda t: (
+        [
+            "train",
+            "--config",
+            str(train_config(t, store_h5(t / "s.h5"), model="dct_mlp")),
+            "--set",
+            "model.no_such_setting=1",
+        ],
+        "cfg.yaml",
+    ),
     "train-data-missing": lambda t: (["train", "--config", str(train_config(t, t / "nostore.h5"))], "nostore.h5"),
-    "train-data-foreign": lambda t: (["train", "--config", str(train_config(t, foreign_h5(t / "images.h5")))], "images.h5"),
-    "train-sequences-too-short": lambda t: (["train", "--config", str(train_config(t, store_h5(t / "s.h5", frames=8)))], "s.h5"),
+    "train-data-foreign": lambda t: (
+        ["train", "--config", str(train_config(t, foreign_h5(t / "images.h5")))],
+        "images.h5",
+    ),
+    "train-sequences-too-short": lambda t: (
+        ["train", "--config", str(train_config(t, store_h5(t / "s.h5", frames=8)))],
+        "s.h5",
+    ),
     # predict
-    "predict-missing-input": lambda t: (["predict", "-i", str(t / "nope.npz"), "-o", _o(t, "p.npz"), "-m", "zero_velocity"], "nope.npz"),
-    "predict-nan-input": lambda t: (["predict", "-i", str(nan_npz(t / "nan.npz")), "-o", _o(t, "p.npz"), "-m", "zero_velocity"], "nan.npz"),
-    "predict-wrong-shape": lambda t: (["predict", "-i", str(amass_npz(t / "shape.npz", poses=np.zeros((60, 70)))), "-o", _o(t, "p.npz")], "shape.npz"),
-    "predict-too-short": lambda t: (["predict", "-i", str(good_npz(t / "short.npz", frames=10)), "-o", _o(t, "p.npz")], "short.npz"),
-    "predict-missing-checkpoint": lambda t: (["predict", "-i", str(good_npz(t / "m.npz")), "-o", _o(t, "p.npz"), "-c", str(t / "no.pt")], "no.pt"),
-    "predict-corrupt-checkpoint": lambda t: (["predict", "-i", str(good_npz(t / "m.npz")), "-o", _o(t, "p.npz"), "-c", str(garbage(t / "bad.pt"))], "bad.pt"),
-    "predict-truncated-checkpoint": lambda t: (["predict", "-i", str(good_npz(t / "m.npz")), "-o", _o(t, "p.npz"), "-c",
-                                                str(truncated(foreign_checkpoint(t / "f.pt"), t / "cut.pt"))], "cut.pt"),
-    "predict-empty-checkpoint": lambda t: (["predict", "-i", str(good_npz(t / "m.npz")), "-o", _o(t, "p.npz"), "-c", str(garbage(t / "e.pt", b""))], "e.pt"),
-    "predict-npz-as-checkpoint": lambda t: (["predict", "-i", str(good_npz(t / "m.npz")), "-o", _o(t, "p.npz"), "-c", str(good_npz(t / "x.npz").rename(t / "x.pt"))], "x.pt"),
-    "predict-incomplete-checkpoint": lambda t: (["predict", "-i", str(good_npz(t / "m.npz")), "-o", _o(t, "p.npz"), "-c", str(incomplete_checkpoint(t / "i.pt"))], "i.pt"),
-    "predict-foreign-checkpoint": lambda t: (["predict", "-i", str(good_npz(t / "m.npz")), "-o", _o(t, "p.npz"), "-c", str(foreign_checkpoint(t / "f.pt"))], "f.pt"),
-    "predict-code-checkpoint": lambda t: (["predict", "-i", str(good_npz(t / "m.npz")), "-o", _o(t, "p.npz"), "-c", str(code_checkpoint(t / "c.pt"))], "c.pt"),
-    "predict-store-nan-sequence": lambda t: (["predict", "-i", str(store_with(t / "s.h5", _nan_first_sequence)), "--sequence", "seq0", "-o", _o(t, "p.npz"),
-                                              "-m", "zero_velocity"], "s.h5"),
-    "predict-store-no-sequence": lambda t: (["predict", "-i", str(store_h5(t / "s.h5")), "-o", _o(t, "p.npz"), "-m", "zero_velocity"], "s.h5"),
-    "predict-output-is-input": lambda t: (["predict", "-i", str(good_npz(t / "m.npz")), "-o", str(t / "m.npz"), "-m", "zero_velocity"], "m.npz"),
-    "predict-bad-render-suffix": lambda t: (["predict", "-i", str(good_npz(t / "m.npz")), "-o", _o(t, "p.npz"), "-m", "zero_velocity", "--render", _o(t, "r.xyz")], "r.xyz"),
-    "predict-unknown-device": lambda t: (["predict", "-i", str(good_npz(t / "m.npz")), "-o", _o(t, "p.npz"), "--device", "tpu"], None),
-    "predict-unknown-model": lambda t: (["predict", "-i", str(good_npz(t / "m.npz")), "-o", _o(t, "p.npz"), "-m", "no_such_model"], None),
-    "predict-wrong-representation": lambda t: (["predict", "-i", str(text_table(t / "S1" / "walking_1.txt", 99, frames=60)), "-o", _o(t, "p.npz")], "walking_1.txt"),
+    "predict-missing-input": lambda t: (
+        ["predict", "-i", str(t / "nope.npz"), "-o", _o(t, "p.npz"), "-m", "zero_velocity"],
+        "nope.npz",
+    ),
+    "predict-nan-input": lambda t: (
+        ["predict", "-i", str(nan_npz(t / "nan.npz")), "-o", _o(t, "p.npz"), "-m", "zero_velocity"],
+        "nan.npz",
+    ),
+    "predict-wrong-shape": lambda t: (
+        ["predict", "-i", str(amass_npz(t / "shape.npz", poses=np.zeros((60, 70)))), "-o", _o(t, "p.npz")],
+        "shape.npz",
+    ),
+    "predict-too-short": lambda t: (
+        ["predict", "-i", str(good_npz(t / "short.npz", frames=10)), "-o", _o(t, "p.npz")],
+        "short.npz",
+    ),
+    "predict-missing-checkpoint": lambda t: (
+        ["predict", "-i", str(good_npz(t / "m.npz")), "-o", _o(t, "p.npz"), "-c", str(t / "no.pt")],
+        "no.pt",
+    ),
+    "predict-corrupt-checkpoint": lambda t: (
+        ["predict", "-i", str(good_npz(t / "m.npz")), "-o", _o(t, "p.npz"), "-c", str(garbage(t / "bad.pt"))],
+        "bad.pt",
+    ),
+    "predict-truncated-checkpoint": lambda t: (
+        [
+            "predict",
+            "-i",
+            str(good_npz(t / "m.npz")),
+            "-o",
+            _o(t, "p.npz"),
+            "-c",
+            str(truncated(foreign_checkpoint(t / "f.pt"), t / "cut.pt")),
+        ],
+        "cut.pt",
+    ),
+    "predict-empty-checkpoint": lambda t: (
+        ["predict", "-i", str(good_npz(t / "m.npz")), "-o", _o(t, "p.npz"), "-c", str(garbage(t / "e.pt", b""))],
+        "e.pt",
+    ),
+    "predict-npz-as-checkpoint": lambda t: (
+        [
+            "predict",
+            "-i",
+            str(good_npz(t / "m.npz")),
+            "-o",
+            _o(t, "p.npz"),
+            "-c",
+            str(good_npz(t / "x.npz").rename(t / "x.pt")),
+        ],
+        "x.pt",
+    ),
+    "predict-incomplete-checkpoint": lambda t: (
+        [
+            "predict",
+            "-i",
+            str(good_npz(t / "m.npz")),
+            "-o",
+            _o(t, "p.npz"),
+            "-c",
+            str(incomplete_checkpoint(t / "i.pt")),
+        ],
+        "i.pt",
+    ),
+    "predict-foreign-checkpoint": lambda t: (
+        ["predict", "-i", str(good_npz(t / "m.npz")), "-o", _o(t, "p.npz"), "-c", str(foreign_checkpoint(t / "f.pt"))],
+        "f.pt",
+    ),
+    "predict-code-checkpoint": lambda t: (
+        ["predict", "-i", str(good_npz(t / "m.npz")), "-o", _o(t, "p.npz"), "-c", str(code_checkpoint(t / "c.pt"))],
+        "c.pt",
+    ),
+    "predict-store-nan-sequence": lambda t: (
+        [
+            "predict",
+            "-i",
+            str(store_with(t / "s.h5", _nan_first_sequence)),
+            "--sequence",
+            "seq0",
+            "-o",
+            _o(t, "p.npz"),
+            "-m",
+            "zero_velocity",
+        ],
+        "s.h5",
+    ),
+    "predict-store-no-sequence": lambda t: (
+        ["predict", "-i", str(store_h5(t / "s.h5")), "-o", _o(t, "p.npz"), "-m", "zero_velocity"],
+        "s.h5",
+    ),
+    "predict-output-is-input": lambda t: (
+        ["predict", "-i", str(good_npz(t / "m.npz")), "-o", str(t / "m.npz"), "-m", "zero_velocity"],
+        "m.npz",
+    ),
+    "predict-bad-render-suffix": lambda t: (
+        [
+            "predict",
+            "-i",
+            str(good_npz(t / "m.npz")),
+            "-o",
+            _o(t, "p.npz"),
+            "-m",
+            "zero_velocity",
+            "--render",
+            _o(t, "r.xyz"),
+        ],
+        "r.xyz",
+    ),
+    "predict-unknown-device": lambda t: (
+        ["predict", "-i", str(good_npz(t / "m.npz")), "-o", _o(t, "p.npz"), "--device", "tpu"],
+        None,
+    ),
+    "predict-unknown-model": lambda t: (
+        ["predict", "-i", str(good_npz(t / "m.npz")), "-o", _o(t, "p.npz"), "-m", "no_such_model"],
+        None,
+    ),
+    "predict-wrong-representation": lambda t: (
+        ["predict", "-i", str(text_table(t / "S1" / "walking_1.txt", 99, frames=60)), "-o", _o(t, "p.npz")],
+        "walking_1.txt",
+    ),
     # evaluate
-    "evaluate-missing-data": lambda t: (["evaluate", "-d", str(t / "nostore.h5"), "-m", "zero_velocity", "-o", _o(t, "res"), "--renders", "0"], "nostore.h5"),
-    "evaluate-foreign-h5": lambda t: (["evaluate", "-d", str(foreign_h5(t / "images.h5")), "-m", "zero_velocity", "-o", _o(t, "res"), "--renders", "0"], "images.h5"),
-    "evaluate-not-h5": lambda t: (["evaluate", "-d", str(good_npz(t / "m.npz")), "-m", "zero_velocity", "-o", _o(t, "res"), "--renders", "0"], "m.npz"),
-    "evaluate-unknown-protocol": lambda t: (["evaluate", "-d", str(store_h5(t / "s.h5")), "-m", "zero_velocity", "-p", "no_such_protocol", "-o", _o(t, "res"), "--renders", "0"], None),
-    "evaluate-bad-horizons": lambda t: (["evaluate", "-d", str(store_h5(t / "s.h5")), "-m", "zero_velocity", "--horizons", "80,soon", "-o", _o(t, "res"), "--renders", "0"], None),
-    "evaluate-too-short": lambda t: (["evaluate", "-d", str(store_h5(t / "s.h5", frames=8)), "-m", "zero_velocity", "-p", "all", "-o", _o(t, "res"), "--renders", "0"], "s.h5"),
-    "evaluate-corrupt-checkpoint": lambda t: (["evaluate", "-d", str(store_h5(t / "s.h5")), "-c", str(garbage(t / "bad.pt")), "-o", _o(t, "res"), "--renders", "0"], "bad.pt"),
+    "evaluate-missing-data": lambda t: (
+        ["evaluate", "-d", str(t / "nostore.h5"), "-m", "zero_velocity", "-o", _o(t, "res"), "--renders", "0"],
+        "nostore.h5",
+    ),
+    "evaluate-foreign-h5": lambda t: (
+        [
+            "evaluate",
+            "-d",
+            str(foreign_h5(t / "images.h5")),
+            "-m",
+            "zero_velocity",
+            "-o",
+            _o(t, "res"),
+            "--renders",
+            "0",
+        ],
+        "images.h5",
+    ),
+    "evaluate-not-h5": lambda t: (
+        ["evaluate", "-d", str(good_npz(t / "m.npz")), "-m", "zero_velocity", "-o", _o(t, "res"), "--renders", "0"],
+        "m.npz",
+    ),
+    "evaluate-unknown-protocol": lambda t: (
+        [
+            "evaluate",
+            "-d",
+            str(store_h5(t / "s.h5")),
+            "-m",
+            "zero_velocity",
+            "-p",
+            "no_such_protocol",
+            "-o",
+            _o(t, "res"),
+            "--renders",
+            "0",
+        ],
+        None,
+    ),
+    "evaluate-bad-horizons": lambda t: (
+        [
+            "evaluate",
+            "-d",
+            str(store_h5(t / "s.h5")),
+            "-m",
+            "zero_velocity",
+            "--horizons",
+            "80,soon",
+            "-o",
+            _o(t, "res"),
+            "--renders",
+            "0",
+        ],
+        None,
+    ),
+    "evaluate-too-short": lambda t: (
+        [
+            "evaluate",
+            "-d",
+            str(store_h5(t / "s.h5", frames=8)),
+            "-m",
+            "zero_velocity",
+            "-p",
+            "all",
+            "-o",
+            _o(t, "res"),
+            "--renders",
+            "0",
+        ],
+        "s.h5",
+    ),
+    "evaluate-corrupt-checkpoint": lambda t: (
+        [
+            "evaluate",
+            "-d",
+            str(store_h5(t / "s.h5")),
+            "-c",
+            str(garbage(t / "bad.pt")),
+            "-o",
+            _o(t, "res"),
+            "--renders",
+            "0",
+        ],
+        "bad.pt",
+    ),
     # render
     "render-missing": lambda t: (["render", str(t / "nope.npz"), "-o", _o(t, "r.png")], "nope.npz"),
     "render-nan": lambda t: (["render", str(nan_npz(t / "nan.npz")), "-o", _o(t, "r.png")], "nan.npz"),
-    "render-bad-compare": lambda t: (["render", str(good_npz(t / "m.npz")), "-c", str(garbage(t / "pred.npz", b"PK\x03\x04broken")), "-o", _o(t, "r.png")], "pred.npz"),
+    "render-bad-compare": lambda t: (
+        [
+            "render",
+            str(good_npz(t / "m.npz")),
+            "-c",
+            str(garbage(t / "pred.npz", b"PK\x03\x04broken")),
+            "-o",
+            _o(t, "r.png"),
+        ],
+        "pred.npz",
+    ),
     # build-pose-prior
-    "prior-missing-store": lambda t: (["build-pose-prior", "--store", str(t / "nope.h5"), "-o", _o(t, "p.npz")], "nope.h5"),
-    "prior-not-a-store": lambda t: (["build-pose-prior", "--store", str(garbage(t / "g.h5")), "-o", _o(t, "p.npz")], "g.h5"),
-    "prior-empty-split": lambda t: (["build-pose-prior", "--store", str(store_h5(t / "s.h5")), "--split", "val", "-o", _o(t, "p.npz")], "s.h5"),
-    "prior-too-few-frames": lambda t: (["build-pose-prior", "--store", str(store_h5(t / "s.h5")), "-o", _o(t, "p.npz")], "s.h5"),
-    "prior-nan-poses": lambda t: (["build-pose-prior", "--store", str(store_with(t / "s.h5", _nan_first_sequence)), "--components", "1", "-o", _o(t, "p.npz")], "s.h5"),
-    "prior-bad-suffix": lambda t: (["build-pose-prior", "--store", str(store_h5(t / "s.h5")), "-o", _o(t, "p.txt")], "p.txt"),
+    "prior-missing-store": lambda t: (
+        ["build-pose-prior", "--store", str(t / "nope.h5"), "-o", _o(t, "p.npz")],
+        "nope.h5",
+    ),
+    "prior-not-a-store": lambda t: (
+        ["build-pose-prior", "--store", str(garbage(t / "g.h5")), "-o", _o(t, "p.npz")],
+        "g.h5",
+    ),
+    "prior-empty-split": lambda t: (
+        ["build-pose-prior", "--store", str(store_h5(t / "s.h5")), "--split", "val", "-o", _o(t, "p.npz")],
+        "s.h5",
+    ),
+    "prior-too-few-frames": lambda t: (
+        ["build-pose-prior", "--store", str(store_h5(t / "s.h5")), "-o", _o(t, "p.npz")],
+        "s.h5",
+    ),
+    "prior-nan-poses": lambda t: (
+        [
+            "build-pose-prior",
+            "--store",
+            str(store_with(t / "s.h5", _nan_first_sequence)),
+            "--components",
+            "1",
+            "-o",
+            _o(t, "p.npz"),
+        ],
+        "s.h5",
+    ),
+    "prior-bad-suffix": lambda t: (
+        ["build-pose-prior", "--store", str(store_h5(t / "s.h5")), "-o", _o(t, "p.txt")],
+        "p.txt",
+    ),
     # video
     "video-missing": lambda t: (["video", str(t / "nope.mp4"), "-o", _o(t, "v.mp4")], "nope.mp4"),
     "video-not-a-video": lambda t: (["video", str(garbage(t / "clip.mp4")), "-o", _o(t, "v.mp4")], "clip.mp4"),
@@ -369,7 +766,11 @@ CASES = {
 
 
 def _snapshot(root: Path) -> dict[str, str]:
-    return {str(p.relative_to(root)): hashlib.sha1(p.read_bytes()).hexdigest() for p in sorted(root.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(root)): hashlib.sha1(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
 
 
 @pytest.mark.parametrize("case", list(CASES))

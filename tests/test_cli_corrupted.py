@@ -169,7 +169,11 @@ def test_damaged_real_files_exit_0_or_2_without_traceback(kind, originals, tmp_p
         for command, argv in _commands(motion, out).items():
             code, err = _run(argv, capsys)
             lines = [line for line in err.splitlines() if line.strip()]
-            if code not in (0, 2) or "Traceback" in err or (code == 2 and (len(lines) != 1 or not lines[0].startswith("error:"))):
+            if (
+                code not in (0, 2)
+                or "Traceback" in err
+                or (code == 2 and (len(lines) != 1 or not lines[0].startswith("error:")))
+            ):
                 failures.append(f"{kind} {name} {command}: exit {code}\n{err}")
             elif name == "intact" and command == "info" and code != 0:
                 failures.append(f"{kind}: the undamaged file fails: {err}")
@@ -205,7 +209,11 @@ def test_npz_with_broken_compressed_data_is_one_line_error(originals, tmp_path, 
     every command that reads it, reported in one line naming the file."""
     bad = tmp_path / "motion.npz"
     bad.write_bytes(_broken_deflate(originals["npz"]))
-    for argv in (["info", str(bad)], ["predict", "-i", str(bad), "-o", str(tmp_path / "p.npz")], ["render", str(bad), "-o", str(tmp_path / "r.png")]):
+    for argv in (
+        ["info", str(bad)],
+        ["predict", "-i", str(bad), "-o", str(tmp_path / "p.npz")],
+        ["render", str(bad), "-o", str(tmp_path / "r.png")],
+    ):
         code, err = _run(argv, capsys)
         lines = [line for line in err.splitlines() if line.strip()]
         assert code == 2 and len(lines) == 1, err

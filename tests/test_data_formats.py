@@ -53,7 +53,15 @@ def test_amass_frame_rate_key_variants_and_str_gender(tmp_path):
 def test_amass_split_root_orient_pose_body_layout(tmp_path):
     rng = np.random.default_rng(4)
     root, body = rng.normal(0, 0.3, (9, 3)), rng.normal(0, 0.3, (9, 63))
-    np.savez(tmp_path / "s.npz", root_orient=root, pose_body=body, trans=np.zeros((9, 3)), betas=np.zeros(16), mocap_frame_rate=30.0, gender="neutral")
+    np.savez(
+        tmp_path / "s.npz",
+        root_orient=root,
+        pose_body=body,
+        trans=np.zeros((9, 3)),
+        betas=np.zeros(16),
+        mocap_frame_rate=30.0,
+        gender="neutral",
+    )
     assert detect_format(tmp_path / "s.npz") == "amass"
     m = read_amass_npz(tmp_path / "s.npz", up="y")  # the layout alone, without the Z-up -> Y-up turn
     np.testing.assert_allclose(m.poses[:, 0], root, rtol=1e-6)
@@ -63,12 +71,27 @@ def test_amass_split_root_orient_pose_body_layout(tmp_path):
 
 def test_own_motion_npz_round_trip(tmp_path):
     rng = np.random.default_rng(0)
-    m = Motion(rng.normal(0, 0.3, (20, 24, 3)), rng.normal(0, 1, 10), rng.normal(0, 1, (20, 3)), fps=25, gender="female", subject="S9", action="walking", predicted_from=10)
+    m = Motion(
+        rng.normal(0, 0.3, (20, 24, 3)),
+        rng.normal(0, 1, 10),
+        rng.normal(0, 1, (20, 3)),
+        fps=25,
+        gender="female",
+        subject="S9",
+        action="walking",
+        predicted_from=10,
+    )
     m.save(tmp_path / "m.npz")
     back = Motion.load(tmp_path / "m.npz")
     np.testing.assert_array_equal(back.poses, m.poses)
     np.testing.assert_array_equal(back.trans, m.trans)
-    assert (back.fps, back.gender, back.subject, back.action, back.predicted_from) == (25, "female", "S9", "walking", 10)
+    assert (back.fps, back.gender, back.subject, back.action, back.predicted_from) == (
+        25,
+        "female",
+        "S9",
+        "walking",
+        10,
+    )
     # AMASS-style keys: other tools read our files; up_axis "y" keeps ours from being turned as AMASS
     with np.load(tmp_path / "m.npz") as z:
         assert z["poses"].shape == (20, 72) and float(z["mocap_framerate"]) == 25 and str(z["up_axis"]) == "y"
@@ -87,12 +110,16 @@ def _upright_amass(path, frames=6):
     poses[:, 0] = np.pi / 2
     poses[:, 3:66] = np.random.default_rng(3).normal(0, 0.05, (frames, 63))
     trans = np.stack([np.linspace(0, 0.5, frames), np.full(frames, 0.2), np.full(frames, 0.9)], 1)
-    np.savez(path, poses=poses, trans=trans, betas=np.zeros(16), mocap_framerate=np.float64(120), gender=np.str_("male"))
+    np.savez(
+        path, poses=poses, trans=trans, betas=np.zeros(16), mocap_framerate=np.float64(120), gender=np.str_("male")
+    )
     return poses, trans
 
 
 def _joints(m: Motion) -> np.ndarray:
-    return smpl_joints_m(torch.as_tensor(m.poses), torch.as_tensor(m.betas), torch.as_tensor(m.trans), gender=m.gender).numpy()
+    return smpl_joints_m(
+        torch.as_tensor(m.poses), torch.as_tensor(m.betas), torch.as_tensor(m.trans), gender=m.gender
+    ).numpy()
 
 
 def test_amass_z_up_is_read_standing_along_y(tmp_path):
@@ -188,7 +215,13 @@ def test_cmu_text_reader_fixture(tmp_path):
     path = tmp_path / "train" / "basketball_signal" / "basketball_signal_3.txt"
     write_text_table(path, 30, 117)
     m = read_any(path)
-    assert (m.representation, m.action, m.subaction, m.meta["split"], m.fps) == ("cmu117", "basketball_signal", "3", "train", 120.0)
+    assert (m.representation, m.action, m.subaction, m.meta["split"], m.fps) == (
+        "cmu117",
+        "basketball_signal",
+        "3",
+        "train",
+        120.0,
+    )
     assert m.local_rotmats().shape == (30, 38, 3, 3) and m.joints_m().shape == (30, 38, 3)
 
 

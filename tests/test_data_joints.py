@@ -51,13 +51,17 @@ def _copy_cmu(dst: Path, files: dict[str, list[str]]) -> Path:
     return dst
 
 
-needs_cmu = pytest.mark.skipif(not (CMU / "test" / "jumping" / "jumping_1.txt").exists(), reason="needs ../shared/data/cmu-li2018")
+needs_cmu = pytest.mark.skipif(
+    not (CMU / "test" / "jumping" / "jumping_1.txt").exists(), reason="needs ../shared/data/cmu-li2018"
+)
 
 
 def test_pack_h36m_joints_equals_fk_of_the_files(tmp_path, run_cli):
     data = _write_h36m_tree(tmp_path / "h36m")
     store = tmp_path / "joints.h5"
-    code, output = run_cli(["pack", "h36m", tmp_path / "h36m", "-o", store, "--split", "mao", "--representation", "joints", "-q"])
+    code, output = run_cli(
+        ["pack", "h36m", tmp_path / "h36m", "-o", store, "--split", "mao", "--representation", "joints", "-q"]
+    )
     assert code == 0, output
     assert "h36m_joints66" in output
     skel = h36m_skeleton()
@@ -77,7 +81,14 @@ def test_pack_h36m_joints_equals_fk_of_the_files(tmp_path, run_cli):
 
 @needs_cmu
 def test_pack_cmu_joints_equals_fk_of_the_real_files(tmp_path, run_cli):
-    src = _copy_cmu(tmp_path / "cmu", {"train/jumping": ["jumping_1.txt"], "test/jumping": ["jumping_1.txt"], "test/walking_extra": ["walking_10.txt"]})
+    src = _copy_cmu(
+        tmp_path / "cmu",
+        {
+            "train/jumping": ["jumping_1.txt"],
+            "test/jumping": ["jumping_1.txt"],
+            "test/walking_extra": ["walking_10.txt"],
+        },
+    )
     store = tmp_path / "cmu_joints.h5"
     code, output = run_cli(["pack", "cmu", src, "-o", store, "--representation", "joints", "-q"])
     assert code == 0, output
@@ -87,7 +98,10 @@ def test_pack_cmu_joints_equals_fk_of_the_real_files(tmp_path, run_cli):
     assert tuple(kept) == CMU_MAO_PREDICTED and len(kept) == 25
     with Store(store) as s:
         assert (s.representation, s.skeleton_name, s.feature_dim, s.fps) == ("cmu_joints75", "cmu25", 75, 120.0)
-        for name, path in (("test.jumping_1", "test/jumping/jumping_1.txt"), ("test.walking_10", "test/walking_extra/walking_10.txt")):
+        for name, path in (
+            ("test.jumping_1", "test/jumping/jumping_1.txt"),
+            ("test.walking_10", "test/walking_extra/walking_10.txt"),
+        ):
             x = np.loadtxt(CMU / path, delimiter=",")
             got = s.features(name)
             assert got.shape == (len(x), 75)
@@ -105,7 +119,11 @@ def test_joints_at_another_rate_come_from_resampled_rotations(tmp_path, run_cli)
         assert code == 0, output
     with Store(tmp_path / "rot.h5") as rot, Store(tmp_path / "pos.h5") as pos:
         for name in rot.sequence_names():
-            expected = get_representation("cmu_joints75").from_source(torch.as_tensor(rot.features(name), dtype=torch.float64)).numpy()
+            expected = (
+                get_representation("cmu_joints75")
+                .from_source(torch.as_tensor(rot.features(name), dtype=torch.float64))
+                .numpy()
+            )
             np.testing.assert_allclose(pos.features(name), expected, atol=2e-3)
 
 
@@ -115,8 +133,19 @@ def test_joint_representations_metadata():
         ("cmu_joints75", "cmu117", 75, "cmu25", CMU_MAO_PREDICTED),
     ):
         rep = get_representation(name)
-        assert (rep.dim, rep.num_joints, rep.source, rep.skeleton_name, rep.source_joints) == (dim, dim // 3, source, skeleton, joints)
-        assert rep.is_positions and rep.rotation_dims == () and rep.translation_dims == () and rep.root_orientation_dims == ()
+        assert (rep.dim, rep.num_joints, rep.source, rep.skeleton_name, rep.source_joints) == (
+            dim,
+            dim // 3,
+            source,
+            skeleton,
+            joints,
+        )
+        assert (
+            rep.is_positions
+            and rep.rotation_dims == ()
+            and rep.translation_dims == ()
+            and rep.root_orientation_dims == ()
+        )
         sk = rep.skeleton()
         src = get_representation(source).skeleton()
         np.testing.assert_allclose(sk.rest_positions_m(), src.rest_positions_m()[list(joints)], atol=1e-12)
@@ -178,33 +207,87 @@ def test_evaluate_on_joints_store_scores_mpjpe_as_the_expmap_store(tmp_path, run
     rows = {}
     for label, store in (("rot", rot), ("pos", pos)):
         out = tmp_path / f"res_{label}"
-        code, output = run_cli(["evaluate", "-m", "zero_velocity", "-m", "constant_velocity", "--data", store, "--protocol", "mao256", "-o", out, "--renders", "1"])
+        code, output = run_cli(
+            [
+                "evaluate",
+                "-m",
+                "zero_velocity",
+                "-m",
+                "constant_velocity",
+                "--data",
+                store,
+                "--protocol",
+                "mao256",
+                "-o",
+                out,
+                "--renders",
+                "1",
+            ]
+        )
         assert code == 0, output
         rows[label] = json.loads((out / "results.json").read_text())
     assert {r["metric"] for r in rows["pos"]} == {"mpjpe_mm"}
-    mpjpe = {label: {(r["model"], r["action"], r["horizon_ms"]): r["value"] for r in rs if r["metric"] == "mpjpe_mm"} for label, rs in rows.items()}
+    mpjpe = {
+        label: {(r["model"], r["action"], r["horizon_ms"]): r["value"] for r in rs if r["metric"] == "mpjpe_mm"}
+        for label, rs in rows.items()
+    }
     assert mpjpe["rot"].keys() == mpjpe["pos"].keys()
     # Zero-velocity predicts the same motion on both (constant velocity extrapolates other values).
     for key, value in mpjpe["rot"].items():
         if key[0] == "zero_velocity":
             assert mpjpe["pos"][key] == pytest.approx(value, rel=1e-4, abs=1e-3), key
     report = (tmp_path / "res_pos" / "report.md").read_text()
-    assert "do not apply" in report and "## euler" not in report and (tmp_path / "res_pos" / "samples" / "walking_0.gif").exists()
+    assert (
+        "do not apply" in report
+        and "## euler" not in report
+        and (tmp_path / "res_pos" / "samples" / "walking_0.gif").exists()
+    )
     cfg = json.loads((tmp_path / "res_pos" / "config.json").read_text())
     assert cfg["primary_metric"] == "mpjpe_mm" and cfg["metrics"] == ["mpjpe_mm"]
     # Euler protocols on a joint store: MPJPE alone, no angle error pretending to be one.
-    code, output = run_cli(["evaluate", "-m", "zero_velocity", "--data", pos, "--protocol", "martinez8", "-o", tmp_path / "m8", "--renders", "0"])
+    code, output = run_cli(
+        [
+            "evaluate",
+            "-m",
+            "zero_velocity",
+            "--data",
+            pos,
+            "--protocol",
+            "martinez8",
+            "-o",
+            tmp_path / "m8",
+            "--renders",
+            "0",
+        ]
+    )
     assert code == 0, output
     assert {r["metric"] for r in json.loads((tmp_path / "m8" / "results.json").read_text())} == {"mpjpe_mm"}
 
 
 @needs_cmu
 def test_cmu256_on_a_joints_store_of_the_real_files(tmp_path, run_cli):
-    src = _copy_cmu(tmp_path / "cmu", {"train/jumping": ["jumping_1.txt"], "test/jumping": ["jumping_1.txt"], "test/running": ["running_1.txt"]})
+    src = _copy_cmu(
+        tmp_path / "cmu",
+        {"train/jumping": ["jumping_1.txt"], "test/jumping": ["jumping_1.txt"], "test/running": ["running_1.txt"]},
+    )
     store = tmp_path / "cmu.h5"
     code, output = run_cli(["pack", "cmu", src, "-o", store, "--fps", "25", "--representation", "joints", "-q"])
     assert code == 0, output
-    code, output = run_cli(["evaluate", "-m", "zero_velocity", "--data", store, "--protocol", "cmu256", "-o", tmp_path / "res", "--renders", "0"])
+    code, output = run_cli(
+        [
+            "evaluate",
+            "-m",
+            "zero_velocity",
+            "--data",
+            store,
+            "--protocol",
+            "cmu256",
+            "-o",
+            tmp_path / "res",
+            "--renders",
+            "0",
+        ]
+    )
     assert code == 0, output
     assert "skipping 'running'" in output  # 1.4 s of motion: no 3 s window
     cfg = json.loads((tmp_path / "res" / "config.json").read_text())
@@ -224,7 +307,15 @@ def test_train_on_joints_store_validates_by_mpjpe(tmp_path, run_cli):
     _, pos, _ = _joint_store(tmp_path, run_cli)
     cfg = {
         "model": {"name": "dct_mlp", "num_blocks": 2, "output_frames": 10},
-        "data": {"store": str(pos), "val_split": "test", "past_frames": 50, "future_frames": 10, "std_floor": 1.0, "mirror": 0.5, "speed": [0.8, 1.25]},
+        "data": {
+            "store": str(pos),
+            "val_split": "test",
+            "past_frames": 50,
+            "future_frames": 10,
+            "std_floor": 1.0,
+            "mirror": 0.5,
+            "speed": [0.8, 1.25],
+        },
         "optim": {"iterations": 2, "batch_size": 4},
         "eval": {"every": 2, "windows": 8, "future_frames": 25},
         "run": {"out_dir": str(tmp_path / "run"), "progress": False},
@@ -233,13 +324,29 @@ def test_train_on_joints_store_validates_by_mpjpe(tmp_path, run_cli):
     code, output = run_cli(["train", "--config", tmp_path / "c.yaml"])
     assert code == 0, output
     assert "mpjpe_mm_80ms=" in output and "Euler" not in output
-    code, output = run_cli(["evaluate", "-c", tmp_path / "run" / "last.pt", "--data", pos, "--protocol", "mao256", "-o", tmp_path / "res", "--renders", "0"])
+    code, output = run_cli(
+        [
+            "evaluate",
+            "-c",
+            tmp_path / "run" / "last.pt",
+            "--data",
+            pos,
+            "--protocol",
+            "mao256",
+            "-o",
+            tmp_path / "res",
+            "--renders",
+            "0",
+        ]
+    )
     assert code == 0, output
 
 
 def test_bad_representation_is_one_line_exit_2(tmp_path, run_cli):
     _write_h36m_tree(tmp_path / "h36m")
-    code, output = run_cli(["pack", "h36m", tmp_path / "h36m", "-o", tmp_path / "x.h5", "--representation", "quaternions", "-q"])
+    code, output = run_cli(
+        ["pack", "h36m", tmp_path / "h36m", "-o", tmp_path / "x.h5", "--representation", "quaternions", "-q"]
+    )
     assert code == 2 and "has no representation 'quaternions'" in output and "Traceback" not in output
     assert len(output.strip().splitlines()) == 1
 
@@ -253,6 +360,16 @@ def test_simlpe_joints_config_builds_the_published_size():
     model = build_model(settings.pop("name"), input_dim=66, past_frames=cfg.data.past_frames, **settings)
     params = sum(p.numel() for p in model.parameters())
     assert 135_000 <= params <= 145_000, params  # siMLPe: 0.14M
-    assert (cfg.model["num_blocks"], cfg.model["output_frames"], cfg.data.past_frames, cfg.data.time_reversal) == (48, 10, 50, True)
-    assert (cfg.optim.lr, cfg.optim.weight_decay, cfg.optim.batch_size, cfg.optim.iterations) == (3e-4, 1e-4, 256, 40000)
+    assert (cfg.model["num_blocks"], cfg.model["output_frames"], cfg.data.past_frames, cfg.data.time_reversal) == (
+        48,
+        10,
+        50,
+        True,
+    )
+    assert (cfg.optim.lr, cfg.optim.weight_decay, cfg.optim.batch_size, cfg.optim.iterations) == (
+        3e-4,
+        1e-4,
+        256,
+        40000,
+    )
     assert cfg.schedule.milestones == [30000] and cfg.model["velocity_weight"] > 0 and cfg.eval.future_frames == 25

@@ -22,18 +22,44 @@ def test_store_round_trip_schema_and_stats(tmp_path):
     path = tmp_path / "d.h5"
     with StoreWriter(path, kind="amass", representation="smpl72", fps=25, compression="gzip") as w:
         for i, (name, f) in enumerate(seqs.items()):
-            w.add(name, f, trans=trans[name], betas=np.full(10, i), split="train" if i < 3 else "test", subject=f"P{i}", action="walk" if i % 2 else "run", gender="male", source=f"/x/{name}.npz")
+            w.add(
+                name,
+                f,
+                trans=trans[name],
+                betas=np.full(10, i),
+                split="train" if i < 3 else "test",
+                subject=f"P{i}",
+                action="walk" if i % 2 else "run",
+                gender="male",
+                source=f"/x/{name}.npz",
+            )
         w.finish()
     with h5py.File(path) as f:  # the schema of docs/architecture.md
         assert f.attrs["format"] == "shapecast-store" and f.attrs["version"] == 1
-        for key in ("kind", "representation", "skeleton", "fps", "feature_dim", "stats_over", "acknowledgement", "created_by"):
+        for key in (
+            "kind",
+            "representation",
+            "skeleton",
+            "fps",
+            "feature_dim",
+            "stats_over",
+            "acknowledgement",
+            "created_by",
+        ):
             assert key in f.attrs
         assert f["sequences/s1/features"].dtype == np.float32 and f["sequences/s1/trans"].shape == (37, 3)
         assert f["sequences/s1/betas"].shape == (10,)
         assert set(f["sequences/s1"].attrs) >= {"subject", "action", "subaction", "gender", "source", "fps"}
         assert f["stats/constant_dims"].dtype == bool
     with Store(path) as s:
-        assert (s.fps, s.kind, s.representation, s.feature_dim, s.skeleton_name, s.stats_over) == (25.0, "amass", "smpl72", 72, "smpl24", "train")
+        assert (s.fps, s.kind, s.representation, s.feature_dim, s.skeleton_name, s.stats_over) == (
+            25.0,
+            "amass",
+            "smpl72",
+            72,
+            "smpl24",
+            "train",
+        )
         assert s.splits == {"train": ["s0", "s1", "s2"], "test": ["s3"]}
         for name, f in seqs.items():
             np.testing.assert_array_equal(s.features(name), f)
@@ -99,7 +125,9 @@ def _h36m_folder(root, subjects=("S1", "S5", "S6", "S7", "S8", "S9", "S11"), fra
 
 @pytest.fixture(scope="module")
 def h36m_root(tmp_path_factory):
-    return _h36m_folder(tmp_path_factory.mktemp("h36m"), subjects=("S1", "S5", "S6", "S7", "S8", "S9", "S11"), frames=21)
+    return _h36m_folder(
+        tmp_path_factory.mktemp("h36m"), subjects=("S1", "S5", "S6", "S7", "S8", "S9", "S11"), frames=21
+    )
 
 
 def test_pack_h36m_default_and_mao_splits(h36m_root, tmp_path):
@@ -149,9 +177,15 @@ def test_pack_thesis_amass_and_cli(tmp_path, capsys):
     report = pack("amass", root, tmp_path / "a.h5", progress=False, warn=warnings.append)
     assert report.sequences == 3 and any("no split" in w for w in warnings)
     with Store(tmp_path / "a.h5") as s:
-        assert s.fps == 25 and s.splits == {"train": ["ACCAD.Female1.walk_poses"], "test": ["BioMotionLab_NTroje.rub001.jog_poses"]}
+        assert s.fps == 25 and s.splits == {
+            "train": ["ACCAD.Female1.walk_poses"],
+            "test": ["BioMotionLab_NTroje.rub001.jog_poses"],
+        }
         # 240 frames at 120 Hz span 239/120 s -> frames at 0, 1/25 .. 1.96 s: 50 (slerp); 100 Hz -> every 4th
-        assert s.num_frames("ACCAD.Female1.walk_poses") == 50 and s.num_frames("BioMotionLab_NTroje.rub001.jog_poses") == 25
+        assert (
+            s.num_frames("ACCAD.Female1.walk_poses") == 50
+            and s.num_frames("BioMotionLab_NTroje.rub001.jog_poses") == 25
+        )
         assert s.attrs("BioMotionLab_NTroje.rub001.jog_poses")["dataset"] == "BMLrub"
         assert s.attrs("ACCAD.Female1.walk_poses")["body_model"] == "smplh"
     assert run_cli("info", tmp_path / "a.h5") == 0
@@ -171,7 +205,9 @@ def test_pack_real_cmu_folders(tmp_path):
     report = pack("cmu", SHARED / "data/cmu-li2018", tmp_path / "c.h5", fps=30, progress=False)
     with Store(tmp_path / "c.h5") as s:
         assert s.representation == "cmu117" and s.fps == 30 and "mocap.cs.cmu.edu" in s.acknowledgement
-        assert all(n.startswith("train.") for n in s.split("train")) and all(n.startswith("test.") for n in s.split("test"))
+        assert all(n.startswith("train.") for n in s.split("train")) and all(
+            n.startswith("test.") for n in s.split("test")
+        )
         assert {s.attrs(n)["action"] for n in s.split("test")} >= {"walking", "jumping", "soccer"}
         raw = np.loadtxt(SHARED / "data/cmu-li2018/test/running/running_1.txt", delimiter=",")
         np.testing.assert_allclose(s.features("test.running_1"), raw[::4], rtol=1e-6)  # 120 -> 30: every 4th
@@ -186,10 +222,14 @@ def test_pack_kind_registry_plugs_in_new_kinds(tmp_path):
     for i in range(3):
         write_text_table(tmp_path / "src" / f"clip_{i}.txt", 12, 117, seed=i)
     kind = PackKind(
-        "toy", "cmu117", "test kind", lambda src, warn: sorted(src.glob("*.txt")),
+        "toy",
+        "cmu117",
+        "test kind",
+        lambda src, warn: sorted(src.glob("*.txt")),
         lambda path, src, warn: iter([PackItem(path.stem, read_cmu_txt(path), {"tag": "x"})]),
-        {"default": lambda item: "test" if item.name.endswith("2") else "train"}, default_fps=60.0,
-    )  # fmt: skip
+        {"default": lambda item: "test" if item.name.endswith("2") else "train"},
+        default_fps=60.0,
+    )
     register_pack_kind(kind)
     try:
         assert "toy" in packing.pack_kinds()

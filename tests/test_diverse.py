@@ -33,7 +33,15 @@ from shapecast.training.trainer import train
 from test_data_joints import _rowvec_fk
 from test_eval_h36m import _synthetic_sequence
 
-TINY_SAMPLER = dict(hidden=16, encoder_blocks=1, decoder_blocks=1, latent_dim=4, past_coefficients=4, dct_coefficients=4, train_samples=3)
+TINY_SAMPLER = dict(
+    hidden=16,
+    encoder_blocks=1,
+    decoder_blocks=1,
+    latent_dim=4,
+    past_coefficients=4,
+    dct_coefficients=4,
+    train_samples=3,
+)
 
 
 # --- metrics ---------------------------------------------------------------------------------------
@@ -50,10 +58,15 @@ def test_apd_of_identical_samples_is_zero_and_of_three_is_the_mean_pair_distance
 
 def test_best_of_k_errors_hand_computed():
     truth = torch.zeros(1, 1, 2, 3, dtype=torch.float64)  # two frames of one flat 3-value pose
-    samples = torch.tensor([[
-        [[1.0, 0, 0], [1.0, 0, 0]],  # per-frame distances 1, 1: ADE 1, FDE 1
-        [[0.0, 0, 0], [0.0, 3, 4]],  # 0, 5: ADE 2.5, FDE 5
-    ]], dtype=torch.float64)  # fmt: skip
+    samples = torch.tensor(
+        [
+            [
+                [[1.0, 0, 0], [1.0, 0, 0]],  # per-frame distances 1, 1: ADE 1, FDE 1
+                [[0.0, 0, 0], [0.0, 3, 4]],  # 0, 5: ADE 2.5, FDE 5
+            ]
+        ],
+        dtype=torch.float64,
+    )
     ade, fde = best_of_k_errors_m(samples, truth)
     assert float(ade[0, 0]) == pytest.approx(1.0) and float(fde[0, 0]) == pytest.approx(1.0)
     # A sampler that contains the ground truth scores 0.
@@ -64,6 +77,7 @@ def test_best_of_k_errors_hand_computed():
 
 def _dlow_stats(pred: np.ndarray, gt: np.ndarray, gt_multi: np.ndarray) -> dict[str, float]:
     """DLow's compute_diversity / compute_ade / compute_fde / compute_mmade / compute_mmfde, as written."""
+
     def ade(p, g):
         return np.linalg.norm(p - g, axis=2).mean(axis=1).min()
 
@@ -72,9 +86,11 @@ def _dlow_stats(pred: np.ndarray, gt: np.ndarray, gt_multi: np.ndarray) -> dict[
 
     return {
         "apd": pdist(pred.reshape(pred.shape[0], -1)).mean() if len(pred) > 1 else 0.0,
-        "ade": ade(pred, gt), "fde": fde(pred, gt),
-        "mmade": np.mean([ade(pred, g) for g in gt_multi]), "mmfde": np.mean([fde(pred, g) for g in gt_multi]),
-    }  # fmt: skip
+        "ade": ade(pred, gt),
+        "fde": fde(pred, gt),
+        "mmade": np.mean([ade(pred, g) for g in gt_multi]),
+        "mmfde": np.mean([fde(pred, g) for g in gt_multi]),
+    }
 
 
 def test_metrics_equal_dlow_on_random_samples():
@@ -84,8 +100,13 @@ def test_metrics_equal_dlow_on_random_samples():
     p = torch.as_tensor(pred)[None]
     ade, fde = best_of_k_errors_m(p, torch.as_tensor(gt)[None, None])
     mm_ade, mm_fde = best_of_k_errors_m(p, torch.as_tensor(multi)[None])
-    got = {"apd": float(average_pairwise_distance_m(p)[0]), "ade": float(ade[0, 0]), "fde": float(fde[0, 0]),
-           "mmade": float(mm_ade.mean()), "mmfde": float(mm_fde.mean())}  # fmt: skip
+    got = {
+        "apd": float(average_pairwise_distance_m(p)[0]),
+        "ade": float(ade[0, 0]),
+        "fde": float(fde[0, 0]),
+        "mmade": float(mm_ade.mean()),
+        "mmfde": float(mm_fde.mean()),
+    }
     assert got == pytest.approx(ref, rel=1e-9)
 
 
@@ -118,7 +139,15 @@ def _joints_store(path: Path, lengths=(160, 190, 140), fps: float = 50.0) -> Pat
         for n, t in enumerate(lengths):
             base = rng.normal(0, 300, (1, 48))
             x = base + np.cumsum(rng.normal(0, 8, (t, 48)), axis=0)
-            w.add(f"test.seq{n}", x.astype(np.float32), split="test", action="a", subject="", subaction=str(n), source="synthetic")
+            w.add(
+                f"test.seq{n}",
+                x.astype(np.float32),
+                split="test",
+                action="a",
+                subject="",
+                subaction=str(n),
+                source="synthetic",
+            )
         w.finish(stats_over="all")
     return path
 
@@ -137,7 +166,16 @@ class _Fixed:
 def test_evaluate_diversity_equals_dlow_compute_stats(tmp_path):
     store = _joints_store(tmp_path / "j.h5")
     data = load_eval_data(store)
-    proto = DiversityProtocol("tiny", "cmu_joints48", fps=50.0, observed_frames=5, predicted_frames=20, stride=7, samples=4, multimodal_threshold_m=1.2)
+    proto = DiversityProtocol(
+        "tiny",
+        "cmu_joints48",
+        fps=50.0,
+        observed_frames=5,
+        predicted_frames=20,
+        stride=7,
+        samples=4,
+        multimodal_threshold_m=1.2,
+    )
     offsets = np.random.default_rng(3).normal(0, 30, (4, 20, 48))
     got = evaluate_diversity([_Fixed(offsets)], data, proto, batch_size=3)[0]
     # Literal: every window, positions in metres, DLow's per-window stats averaged.
@@ -149,7 +187,11 @@ def test_evaluate_diversity_equals_dlow_compute_stats(tmp_path):
         pred = (data.features[n][i + 4].astype(np.float64) + offsets.astype(np.float32).astype(np.float64)) / 1000
         stats.append(_dlow_stats(pred, traj[w, 5:], traj[np.nonzero(pd[w] < 1.2)][:, 5:]))
     assert got.windows == len(windows)
-    spread = [pdist(traj[np.nonzero(pd[w] < 1.2)][:, 5:].reshape(-1, 20 * 48)).mean() for w in range(len(windows)) if (pd[w] < 1.2).sum() > 1]
+    spread = [
+        pdist(traj[np.nonzero(pd[w] < 1.2)][:, 5:].reshape(-1, 20 * 48)).mean()
+        for w in range(len(windows))
+        if (pd[w] < 1.2).sum() > 1
+    ]
     assert spread and got.ground_truth_apd == pytest.approx(np.mean(spread), rel=1e-9)
     for m in ("apd", "ade", "fde", "mmade", "mmfde"):
         assert got.metrics[m] == pytest.approx(np.mean([s[m] for s in stats]), rel=1e-5), m
@@ -185,7 +227,22 @@ def test_h36m_recipe_packs_at_50hz_with_the_dlow_split_and_scores(tmp_path, run_
             path.parent.mkdir(parents=True, exist_ok=True)
             np.savetxt(path, x, delimiter=",", fmt="%.8f")
     store = tmp_path / "dlow.h5"
-    code, out = run_cli(["pack", "h36m", tmp_path / "h36m", "-o", store, "--fps", "50", "--split", "dlow", "--representation", "h36m_joints48", "-q"])
+    code, out = run_cli(
+        [
+            "pack",
+            "h36m",
+            tmp_path / "h36m",
+            "-o",
+            store,
+            "--fps",
+            "50",
+            "--split",
+            "dlow",
+            "--representation",
+            "h36m_joints48",
+            "-q",
+        ]
+    )
     assert code == 0, out
     with Store(store) as s:
         assert (s.representation, s.skeleton_name, s.fps) == ("h36m_joints48", "h36m16", 50.0)
@@ -197,9 +254,25 @@ def test_h36m_recipe_packs_at_50hz_with_the_dlow_split_and_scores(tmp_path, run_
         skel = h36m_skeleton()
         offsets_mm = skel.offsets_m * 1000
         for t in (0, 17, len(x) - 1):
-            ref = _rowvec_fk(x[t], skel.parents, offsets_mm, keep_root_rotation=True)[list(H36M_DLOW_JOINTS)].reshape(-1)
+            ref = _rowvec_fk(x[t], skel.parents, offsets_mm, keep_root_rotation=True)[list(H36M_DLOW_JOINTS)].reshape(
+                -1
+            )
             np.testing.assert_allclose(got[t], ref, atol=2e-3)
-    code, out = run_cli(["evaluate", "-m", "zero_velocity", "-d", store, "--protocol", "diverse_h36m", "-o", tmp_path / "res", "--samples", "3"])
+    code, out = run_cli(
+        [
+            "evaluate",
+            "-m",
+            "zero_velocity",
+            "-d",
+            store,
+            "--protocol",
+            "diverse_h36m",
+            "-o",
+            tmp_path / "res",
+            "--samples",
+            "3",
+        ]
+    )
     assert code == 0, out
     rows = json.loads((tmp_path / "res" / "results.json").read_text())
     # 4 test files of 190 and 200 frames: windows start at 0, 25, 50 (< 65 and < 75), 3 each.
@@ -212,13 +285,15 @@ def test_h36m_recipe_packs_at_50hz_with_the_dlow_split_and_scores(tmp_path, run_
 
 
 def _sampler_config(store: Path, out_dir: Path) -> TrainConfig:
-    return TrainConfig.from_dict({
-        "model": {"name": "sampler", **TINY_SAMPLER, "dropout": 0.1},
-        "data": {"store": str(store), "past_frames": 10, "future_frames": 8},
-        "optim": {"iterations": 6, "batch_size": 8, "lr": 1e-3},
-        "eval": {"every": 3, "windows": 8, "future_frames": 8},
-        "run": {"out_dir": str(out_dir), "progress": False, "log_every": 2, "seed": 0},
-    })  # fmt: skip
+    return TrainConfig.from_dict(
+        {
+            "model": {"name": "sampler", **TINY_SAMPLER, "dropout": 0.1},
+            "data": {"store": str(store), "past_frames": 10, "future_frames": 8},
+            "optim": {"iterations": 6, "batch_size": 8, "lr": 1e-3},
+            "eval": {"every": 3, "windows": 8, "future_frames": 8},
+            "run": {"out_dir": str(out_dir), "progress": False, "log_every": 2, "seed": 0},
+        }
+    )
 
 
 @pytest.fixture(scope="module")
@@ -271,7 +346,9 @@ def test_predictor_sample_shapes_seeds_and_the_deterministic_mode(sampler_run):
     with torch.no_grad():
         norm = (torch.as_tensor(x) - p.mean) / p.std
         z0 = (p.model(norm[None], 8) * p.std + p.mean)[0].numpy()
-    free = [c for c in range(72) if c not in p.hold_dims]  # held columns (root orientation, constant ones) stay at the last frame
+    free = [
+        c for c in range(72) if c not in p.hold_dims
+    ]  # held columns (root orientation, constant ones) stay at the last frame
     np.testing.assert_allclose(mode.features[12:, free], z0[:, free], atol=1e-5)
     np.testing.assert_array_equal(mode.features[12:, p.hold_dims], np.repeat(x[-1:, p.hold_dims], 8, 0))
 
@@ -283,7 +360,9 @@ def test_predict_samples_cli_writes_a_sample_axis_and_render_samples_draws_them(
     src = tmp_path / "in.npz"
     Motion(x.reshape(-1, 24, 3), fps=25.0, trans=np.zeros((12, 3), np.float32)).save(src)
     out = tmp_path / "out.npz"
-    code, text = run_cli(["predict", "-i", src, "-o", out, "-c", ckpt, "-n", "6", "--samples", "4", "--seed", "3", "--no-range-check"])
+    code, text = run_cli(
+        ["predict", "-i", src, "-o", out, "-c", ckpt, "-n", "6", "--samples", "4", "--seed", "3", "--no-range-check"]
+    )
     assert code == 0, text
     assert "4 sampled" in " ".join(text.split())
     z = np.load(out)

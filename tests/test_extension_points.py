@@ -26,7 +26,10 @@ from test_diverse import _joints_store
 def registries():
     """Every registry back as it was after the test: what the test registered is gone."""
     packing.pack_kinds(), registry.available_models()  # every built-in one registered before the copies
-    saved = [(r, r.copy()) for r in (evaluate._METRICS, protocols.PROTOCOLS, packing._KINDS, formats._READERS, registry._MODELS)]
+    saved = [
+        (r, r.copy())
+        for r in (evaluate._METRICS, protocols.PROTOCOLS, packing._KINDS, formats._READERS, registry._MODELS)
+    ]
     yield
     for live, before in saved:
         live.clear()
@@ -57,7 +60,12 @@ def read_toy(path: Path) -> Motion:
     """A toy file -> Motion: poses (T, 24, 3), trans (T, 3)."""
     lines = Path(path).read_text().splitlines()
     values = np.loadtxt(lines[1:], dtype=np.float32, ndmin=2)
-    return Motion(values[:, :72].reshape(-1, 24, 3), trans=values[:, 72:], fps=float(lines[0][len(TOY_HEADER) :]), source=str(path))
+    return Motion(
+        values[:, :72].reshape(-1, 24, 3),
+        trans=values[:, 72:],
+        fps=float(lines[0][len(TOY_HEADER) :]),
+        source=str(path),
+    )
 
 
 def test_a_new_metric_appears_in_the_report(store, tmp_path, run_cli):
@@ -68,8 +76,30 @@ def test_a_new_metric_appears_in_the_report(store, tmp_path, run_cli):
         return (pred - gt).abs().amax(-1)
 
     # Step 2: its registration.
-    register_metric(Metric("max_abs", lambda c: max_abs_error(c.future, c.truth.future), "largest feature error of the predicted frame", decimals=3))
-    code, out = run_cli(["evaluate", "--data", store, "-m", "zero_velocity", "--protocol", "all", "--renders", "0", "--no-baselines", "-o", tmp_path])
+    register_metric(
+        Metric(
+            "max_abs",
+            lambda c: max_abs_error(c.future, c.truth.future),
+            "largest feature error of the predicted frame",
+            decimals=3,
+        )
+    )
+    code, out = run_cli(
+        [
+            "evaluate",
+            "--data",
+            store,
+            "-m",
+            "zero_velocity",
+            "--protocol",
+            "all",
+            "--renders",
+            "0",
+            "--no-baselines",
+            "-o",
+            tmp_path,
+        ]
+    )
     assert code == 0, out
     report = (tmp_path / "report.md").read_text()
     assert "## max_abs: largest feature error of the predicted frame" in report
@@ -83,9 +113,13 @@ def test_a_new_protocol_is_found_by_name_and_scored(store, tmp_path, run_cli):
     from shapecast.evaluation.protocols import Protocol, get_protocol, register_protocol
 
     # Step 1: its registration (a window rule of Protocol: strided, here every 10th frame).
-    register_protocol(Protocol("every10", "strided", 25, 10, horizons_ms=(80, 400), stride=10, description="a test protocol"))
+    register_protocol(
+        Protocol("every10", "strided", 25, 10, horizons_ms=(80, 400), stride=10, description="a test protocol")
+    )
     assert get_protocol("every10", stochastic=False).stride == 10
-    code, out = run_cli(["evaluate", "--data", store, "-m", "zero_velocity", "--protocol", "every10", "--renders", "0", "-o", tmp_path])
+    code, out = run_cli(
+        ["evaluate", "--data", store, "-m", "zero_velocity", "--protocol", "every10", "--renders", "0", "-o", tmp_path]
+    )
     assert code == 0, out
     assert "Protocol `every10`" in (tmp_path / "report.md").read_text()
     config = json.loads((tmp_path / "config.json").read_text())
@@ -96,9 +130,23 @@ def test_a_new_protocol_is_found_by_name_and_scored(store, tmp_path, run_cli):
 def test_a_new_stochastic_protocol_is_found_by_name_and_scored(tmp_path, run_cli):
     from shapecast.evaluation.protocols import DiversityProtocol, get_protocol, register_protocol
 
-    register_protocol(DiversityProtocol("tiny_diverse", "cmu_joints48", observed_frames=5, predicted_frames=20, stride=9, samples=3))
+    register_protocol(
+        DiversityProtocol("tiny_diverse", "cmu_joints48", observed_frames=5, predicted_frames=20, stride=9, samples=3)
+    )
     assert get_protocol("tiny_diverse", stochastic=True).samples == 3
-    code, out = run_cli(["evaluate", "--data", _joints_store(tmp_path / "j.h5"), "-m", "zero_velocity", "--protocol", "tiny_diverse", "-o", tmp_path / "out"])
+    code, out = run_cli(
+        [
+            "evaluate",
+            "--data",
+            _joints_store(tmp_path / "j.h5"),
+            "-m",
+            "zero_velocity",
+            "--protocol",
+            "tiny_diverse",
+            "-o",
+            tmp_path / "out",
+        ]
+    )
     assert code == 0, out
     (result,) = json.loads((tmp_path / "out" / "results.json").read_text())
     assert result["protocol"] == "tiny_diverse" and result["samples"] == 3 and result["metrics"]["apd"] == 0.0
@@ -117,10 +165,14 @@ def test_a_new_pack_kind_packs_a_made_up_source(tmp_path, run_cli):
     # Step 2: its registration (step 3, the import in data/packs/__init__.py, is this test's own import).
     register_pack_kind(
         PackKind(
-            "toy", "smpl72", "made-up text motion", lambda source, warn: sorted(source.glob("*.toy")), read,
+            "toy",
+            "smpl72",
+            "made-up text motion",
+            lambda source, warn: sorted(source.glob("*.toy")),
+            read,
             {"default": lambda item: "test" if item.name.endswith("2") else "train"},
         )
-    )  # fmt: skip
+    )
     code, out = run_cli(["pack", "toy", tmp_path / "src", "-o", tmp_path / "toy.h5", "-q"])
     assert code == 0, out
     with Store(tmp_path / "toy.h5") as s:
@@ -167,13 +219,15 @@ def test_a_new_model_trains_a_step_and_predicts_through_the_registry(store, tmp_
             last = past[:, -1:]
             return last + self.step(last) * torch.arange(1, frames + 1, dtype=past.dtype, device=past.device)[:, None]
 
-    config = TrainConfig.from_dict({
-        "model": {"name": "last_frame_plus"},
-        "data": {"store": str(store), "past_frames": 4, "future_frames": 5},
-        "optim": {"iterations": 1, "batch_size": 4, "lr": 1e-3},
-        "eval": {"every": 1, "windows": 4, "future_frames": 5},
-        "run": {"out_dir": str(tmp_path), "progress": False, "seed": 0},
-    })  # fmt: skip
+    config = TrainConfig.from_dict(
+        {
+            "model": {"name": "last_frame_plus"},
+            "data": {"store": str(store), "past_frames": 4, "future_frames": 5},
+            "optim": {"iterations": 1, "batch_size": 4, "lr": 1e-3},
+            "eval": {"every": 1, "windows": 4, "future_frames": 5},
+            "run": {"out_dir": str(tmp_path), "progress": False, "seed": 0},
+        }
+    )
     result = train(config)
     assert result.step == 1
     predictor = shapecast.Predictor.load(tmp_path / "best.pt", device="cpu")

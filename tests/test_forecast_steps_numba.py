@@ -82,7 +82,13 @@ def test_the_push_slerp_equals_geometrys(representation):
 
 
 def test_the_kernels_are_compiled_when_the_forecaster_is_made(predictor, walk):
-    kernels = (steps_numba._frame_terms, steps_numba._observe, steps_numba._median_nll, steps_numba._finish, stream._between)
+    kernels = (
+        steps_numba._frame_terms,
+        steps_numba._observe,
+        steps_numba._median_nll,
+        steps_numba._finish,
+        stream._between,
+    )
     f = Forecaster(predictor, input_fps=30.0)
     compiled = [len(k.signatures) for k in kernels]
     assert all(compiled)

@@ -78,13 +78,17 @@ def test_batched_leading_dims_and_sixd_round_trip():
 
 
 def test_gradients_finite_at_zero_and_pi():
-    rv = torch.tensor([[0.0, 0.0, 0.0], [0.3, -0.2, 0.1], [math.pi - 1e-4, 0, 0]], dtype=torch.float64, requires_grad=True)
+    rv = torch.tensor(
+        [[0.0, 0.0, 0.0], [0.3, -0.2, 0.1], [math.pi - 1e-4, 0, 0]], dtype=torch.float64, requires_grad=True
+    )
     rot.rotvec_to_rotmat(rv).sum().backward()
     assert torch.isfinite(rv.grad).all()
     # d R / d r at zero is the hat operator: R ~ I + [r]x
     eps = torch.tensor([1e-7, 0, 0], dtype=torch.float64)
     d = (rot.rotvec_to_rotmat(eps) - torch.eye(3, dtype=torch.float64)) / 1e-7
-    torch.testing.assert_close(d, torch.tensor([[0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]], dtype=torch.float64), atol=1e-6, rtol=0)
+    torch.testing.assert_close(
+        d, torch.tensor([[0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]], dtype=torch.float64), atol=1e-6, rtol=0
+    )
 
 
 def _protocol_euler_reference(m: np.ndarray) -> np.ndarray:
@@ -111,12 +115,20 @@ def test_protocol_euler_gimbal_lock_special_case():
     plus = torch.tensor([[0.0, 0, 1], [s, c, 0], [-c, s, 0]], dtype=torch.float64)
     minus = torch.tensor([[0.0, 0, -1], [s, c, 0], [c, -s, 0]], dtype=torch.float64)
     for m in (plus, minus):
-        assert torch.allclose(m @ m.T, torch.eye(3, dtype=torch.float64)) and torch.isclose(torch.linalg.det(m), torch.tensor(1.0, dtype=torch.float64))
+        assert torch.allclose(m @ m.T, torch.eye(3, dtype=torch.float64)) and torch.isclose(
+            torch.linalg.det(m), torch.tensor(1.0, dtype=torch.float64)
+        )
     # special case: E3 = 0, E2 = -pi/2 and E1 = atan2(R01, R02) for +1; E2 = +pi/2 for -1
-    torch.testing.assert_close(rot.rotmat_to_euler_protocol(plus), torch.tensor([0.0, -math.pi / 2, 0.0], dtype=torch.float64))
-    torch.testing.assert_close(rot.rotmat_to_euler_protocol(minus), torch.tensor([math.pi, math.pi / 2, 0.0], dtype=torch.float64))
+    torch.testing.assert_close(
+        rot.rotmat_to_euler_protocol(plus), torch.tensor([0.0, -math.pi / 2, 0.0], dtype=torch.float64)
+    )
+    torch.testing.assert_close(
+        rot.rotmat_to_euler_protocol(minus), torch.tensor([math.pi, math.pi / 2, 0.0], dtype=torch.float64)
+    )
     # batched with ordinary matrices, no NaN anywhere, gradient finite
-    batch = torch.stack([plus, minus, rot.rotvec_to_rotmat(torch.tensor([0.1, 0.2, 0.3], dtype=torch.float64))]).requires_grad_(True)
+    batch = torch.stack(
+        [plus, minus, rot.rotvec_to_rotmat(torch.tensor([0.1, 0.2, 0.3], dtype=torch.float64))]
+    ).requires_grad_(True)
     e = rot.rotmat_to_euler_protocol(batch)
     assert torch.isfinite(e).all()
     e.sum().backward()
@@ -179,7 +191,11 @@ def test_numba_kernels_equal_scipy_including_near_zero_and_near_pi():
     # The smallest such rotation: about a x b, by the angle between them.
     axis = np.cross(ua, ub)
     angle = np.arctan2(np.linalg.norm(axis, axis=-1), (ua * ub).sum(-1))
-    np.testing.assert_allclose(r, Rotation.from_rotvec(axis / np.linalg.norm(axis, axis=-1, keepdims=True) * angle[:, None]).as_matrix(), atol=1e-12)
+    np.testing.assert_allclose(
+        r,
+        Rotation.from_rotvec(axis / np.linalg.norm(axis, axis=-1, keepdims=True) * angle[:, None]).as_matrix(),
+        atol=1e-12,
+    )
 
 
 def test_numba_products_equal_numpys():
@@ -201,7 +217,11 @@ def test_numba_slerp_equals_geometrys_and_scipys():
     r0, r1 = r[:30], r[30:]
     r1[:5] = r0[:5]  # identical endpoints: stays put
     r1[5:10] = r0[5:10] + 1e-9  # nearly identical: the linear branch
-    r1[10:15] = -r0[10:15] * (2 * np.pi - np.linalg.norm(r0[10:15], axis=-1, keepdims=True)) / np.linalg.norm(r0[10:15], axis=-1, keepdims=True)  # same rotations the long way round
+    r1[10:15] = (
+        -r0[10:15]
+        * (2 * np.pi - np.linalg.norm(r0[10:15], axis=-1, keepdims=True))
+        / np.linalg.norm(r0[10:15], axis=-1, keepdims=True)
+    )  # same rotations the long way round
     t = np.random.default_rng(8).uniform(0, 1, 30)
     t[:3] = [0.0, 1.0, 0.5]
     out = _per_rotation(rn.rotvec_slerp, (3,), r0, r1, t)
@@ -219,7 +239,9 @@ def test_numba_rotmat_gradient_equals_torch_autograd_including_near_zero():
     axes = rng.normal(size=(60, 3))
     axes /= np.linalg.norm(axes, axis=-1, keepdims=True)
     # Both sides of the Taylor branches (1e-6 for R, 1e-2 for its derivative) and up to pi.
-    angles = np.concatenate([rng.uniform(0, np.pi, 40), [0.0, 1e-8, 9e-7, 1.1e-6, 1e-4, 9e-3, 1.1e-2, 0.1], np.pi - np.logspace(-6, -1, 12)])
+    angles = np.concatenate(
+        [rng.uniform(0, np.pi, 40), [0.0, 1e-8, 9e-7, 1.1e-6, 1e-4, 9e-3, 1.1e-2, 0.1], np.pi - np.logspace(-6, -1, 12)]
+    )
     rv = axes * angles[:, None]
     g = rng.normal(size=(60, 3, 3))
     got = _per_rotation(rn.rotvec_to_rotmat_vjp, (3,), rv, g)
@@ -230,7 +252,20 @@ def test_numba_rotmat_gradient_equals_torch_autograd_including_near_zero():
     np.testing.assert_allclose(got[tiny], want.numpy()[tiny], atol=1e-5)
     # and against central differences of the numba rotation itself
     eps = 1e-6
-    fd = np.stack([((_per_rotation(rn.rotvec_to_rotmat, (3, 3), rv + eps * e) - _per_rotation(rn.rotvec_to_rotmat, (3, 3), rv - eps * e)) * g).sum((1, 2)) / (2 * eps) for e in np.eye(3)], -1)
+    fd = np.stack(
+        [
+            (
+                (
+                    _per_rotation(rn.rotvec_to_rotmat, (3, 3), rv + eps * e)
+                    - _per_rotation(rn.rotvec_to_rotmat, (3, 3), rv - eps * e)
+                )
+                * g
+            ).sum((1, 2))
+            / (2 * eps)
+            for e in np.eye(3)
+        ],
+        -1,
+    )
     np.testing.assert_allclose(got, fd, atol=1e-7)
 
 

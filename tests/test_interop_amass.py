@@ -27,7 +27,9 @@ def _own_fits(folder, count: int = 3, frames: int = 120) -> None:
     rng = np.random.default_rng(0)
     for i in range(count):
         poses = np.cumsum(rng.normal(0, 0.01, (frames, 72)), axis=0)
-        Motion(poses=poses, trans=np.cumsum(rng.normal(0, 0.01, (frames, 3)), axis=0), fps=30.0).save(folder / f"take{i}.npz")
+        Motion(poses=poses, trans=np.cumsum(rng.normal(0, 0.01, (frames, 3)), axis=0), fps=30.0).save(
+            folder / f"take{i}.npz"
+        )
 
 
 def test_foreign_npz_join_test_and_split_all_holds_everything(tmp_path):
@@ -35,12 +37,16 @@ def test_foreign_npz_join_test_and_split_all_holds_everything(tmp_path):
     (root / "my_fits").mkdir(parents=True)
     _own_fits(root / "my_fits")
     write_amass_npz(root / "ACCAD" / "Female1" / "walk_poses.npz", frames=240, fps=120)  # a known sub-dataset: train
-    write_amass_npz(root / "Transitions_mocap" / "mazen" / "t_poses.npz", frames=60, width=72, fps=60)  # AMASS, outside the protocol
+    write_amass_npz(
+        root / "Transitions_mocap" / "mazen" / "t_poses.npz", frames=60, width=72, fps=60
+    )  # AMASS, outside the protocol
     warnings: list[str] = []
     report = pack("amass", root, tmp_path / "d.h5", progress=False, warn=warnings.append)
     assert report.split_sizes == {"train": 1, "test": 3}
     with Store(tmp_path / "d.h5") as s:
-        assert s.split("test") == [f"my_fits.take{i}" for i in range(3)] and s.split("train") == ["ACCAD.Female1.walk_poses"]
+        assert s.split("test") == [f"my_fits.take{i}" for i in range(3)] and s.split("train") == [
+            "ACCAD.Female1.walk_poses"
+        ]
         assert sorted(s.split("all")) == sorted(s.sequence_names()) and len(s) == 5  # "all": the whole store
         assert s.stats_over == "train"
     assert any("no split" in w for w in warnings)  # Transitions_mocap stays out of the benchmark splits
@@ -54,13 +60,49 @@ def test_only_own_fits_pack_without_options_and_evaluate_split_all(tmp_path, cap
     _own_fits(tmp_path)
     assert _run("pack", "amass", tmp_path, "-o", tmp_path / "fits.h5", "-q") == 0
     captured = capsys.readouterr()
-    assert "splits: test 3" in captured.out and "statistics over all sequences" in captured.err  # no train split to take them from
+    assert (
+        "splits: test 3" in captured.out and "statistics over all sequences" in captured.err
+    )  # no train split to take them from
     with Store(tmp_path / "fits.h5") as s:
         assert s.stats_over == "all"
         frames = [s.num_frames(n) for n in s.sequence_names()]
-    assert _run("evaluate", "-d", tmp_path / "fits.h5", "--split", "all", "-m", "zero_velocity", "-p", "all", "--renders", "0", "-o", tmp_path / "ev") == 0
+    assert (
+        _run(
+            "evaluate",
+            "-d",
+            tmp_path / "fits.h5",
+            "--split",
+            "all",
+            "-m",
+            "zero_velocity",
+            "-p",
+            "all",
+            "--renders",
+            "0",
+            "-o",
+            tmp_path / "ev",
+        )
+        == 0
+    )
     config = json.loads((tmp_path / "ev" / "config.json").read_text())
     stride, window = 5, 75  # protocol all: 50 observed + 25 predicted frames, every 5th start
-    assert config["split"] == "all" and config["windows_per_action"] == {"": sum((t - window) // stride + 1 for t in frames)}
-    assert _run("evaluate", "-d", tmp_path / "fits.h5", "--split", "val", "-m", "zero_velocity", "--renders", "0", "-o", tmp_path / "ev2") == 2
+    assert config["split"] == "all" and config["windows_per_action"] == {
+        "": sum((t - window) // stride + 1 for t in frames)
+    }
+    assert (
+        _run(
+            "evaluate",
+            "-d",
+            tmp_path / "fits.h5",
+            "--split",
+            "val",
+            "-m",
+            "zero_velocity",
+            "--renders",
+            "0",
+            "-o",
+            tmp_path / "ev2",
+        )
+        == 2
+    )
     assert "no split 'val' (has: test)" in capsys.readouterr().err

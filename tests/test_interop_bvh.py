@@ -40,17 +40,27 @@ def _angle_deg(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 
 
 def _reference_joints_m(motion: Motion) -> np.ndarray:
-    return smpl_joints_m(torch.as_tensor(motion.poses, dtype=torch.float64), motion.betas, torch.as_tensor(motion.trans, dtype=torch.float64)).numpy()
+    return smpl_joints_m(
+        torch.as_tensor(motion.poses, dtype=torch.float64),
+        motion.betas,
+        torch.as_tensor(motion.trans, dtype=torch.float64),
+    ).numpy()
 
 
 @pytest.mark.parametrize("unit", ["m", "cm"])
 def test_export_reads_back_to_1mm_and_001deg(tmp_path, unit):
     motion = _real_motion()
-    motion = motion.replace(poses=(motion.poses + np.random.default_rng(0).normal(0, 0.3, motion.poses.shape)).astype(np.float32))
+    motion = motion.replace(
+        poses=(motion.poses + np.random.default_rng(0).normal(0, 0.3, motion.poses.shape)).astype(np.float32)
+    )
     path = tmp_path / "take.bvh"
     export_bvh(motion, path, unit_m={"m": 1.0, "cm": 0.01}[unit])
     rig = read_bvh(path)  # the unit is guessed from the height: metres or centimetres
-    assert rig.meta["file_unit_m"] == {"m": 1.0, "cm": 0.01}[unit] and rig.fps == motion.fps and rig.num_frames == motion.num_frames
+    assert (
+        rig.meta["file_unit_m"] == {"m": 1.0, "cm": 0.01}[unit]
+        and rig.fps == motion.fps
+        and rig.num_frames == motion.num_frames
+    )
     idx = [rig.skeleton.index(n) for n in SMPL_JOINT_NAMES]
     _, positions = rig.forward()
     assert np.abs(positions[:, idx].numpy() - _reference_joints_m(motion)).max() < 1e-3
@@ -174,7 +184,9 @@ def test_stretching_bones_warn_and_keep_every_frame(tmp_path, capsys):
         rig = read_bvh(tmp_path / "stretch.bvh")
     k = names.index("left_knee")
     np.testing.assert_allclose(rig.skeleton.offsets_m[k, 1], knee[1] - 0.01, atol=1e-6)  # the skeleton: the mean
-    np.testing.assert_allclose(rig.joint_offsets_m[:, k, 1].numpy(), knee[1] - 0.02 * np.arange(10) / 9, atol=1e-6)  # FK: every frame
+    np.testing.assert_allclose(
+        rig.joint_offsets_m[:, k, 1].numpy(), knee[1] - 0.02 * np.arange(10) / 9, atol=1e-6
+    )  # FK: every frame
     moved = rig.forward()[1] - three.forward()[1]
     assert float(moved[:, names.index("left_hip")].abs().max()) < 1e-6 and float(moved[-1, k].norm()) > 0.019
     with pytest.raises(SystemExit) as code:
@@ -188,17 +200,26 @@ def test_root_motion_on_the_child_of_a_static_root_is_kept(tmp_path, recwarn):
     """A MotionBuilder-style file: a static joint_Root at the origin, six channels on every joint, the
     walk in the Hips' translation channels. The path is the file's, and nothing is called stretching."""
     motion = _real_motion(frames=20)
-    motion = motion.replace(trans=motion.trans + np.linspace(0, 4, 20, dtype=np.float32)[:, None] * np.float32([1, 0, 0]))
+    motion = motion.replace(
+        trans=motion.trans + np.linspace(0, 4, 20, dtype=np.float32)[:, None] * np.float32([1, 0, 0])
+    )
     export_bvh(motion, tmp_path / "three.bvh")
     three = read_bvh(tmp_path / "three.bvh")
     six = _motionbuilder_style((tmp_path / "three.bvh").read_text()).splitlines()
     head = six.index("MOTION") + 3
     top = next(i for i, ln in enumerate(six) if ln.strip().startswith("ROOT"))
     # The old root becomes a JOINT with six channels under a static ROOT joint_Root.
-    placeholder = ["ROOT joint_Root", "{", "OFFSET 0 0 0", "CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation"]
+    placeholder = [
+        "ROOT joint_Root",
+        "{",
+        "OFFSET 0 0 0",
+        "CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation",
+    ]
     body = ["JOINT" + six[top].strip()[4:]] + six[top + 1 : head - 3]
     rows = ["0 0 0 0 0 0 " + row for row in six[head:]]
-    (tmp_path / "child.bvh").write_text("\n".join(six[:top] + placeholder + body + ["}"] + six[head - 3 : head] + rows) + "\n")
+    (tmp_path / "child.bvh").write_text(
+        "\n".join(six[:top] + placeholder + body + ["}"] + six[head - 3 : head] + rows) + "\n"
+    )
     rig = read_bvh(tmp_path / "child.bvh")
     assert rig.skeleton.joint_names[:2] == ("joint_Root", three.skeleton.joint_names[0])
     assert not [w for w in recwarn if "stretch" in str(w.message)]

@@ -22,8 +22,17 @@ TINY = {
     "erd_residual": dict(hidden_size=32, num_layers=1, future_frames=4),
     "dct_mlp": dict(num_blocks=2, output_frames=4),
     # The diversity term trades reconstruction for spread: off here, where one batch is to be fitted.
-    "sampler": dict(hidden=32, encoder_blocks=1, decoder_blocks=1, past_coefficients=4, dct_coefficients=4, future_frames=4, latent_dim=4,
-                    train_samples=3, diversity_weight=0.0),
+    "sampler": dict(
+        hidden=32,
+        encoder_blocks=1,
+        decoder_blocks=1,
+        past_coefficients=4,
+        dct_coefficients=4,
+        future_frames=4,
+        latent_dim=4,
+        train_samples=3,
+        diversity_weight=0.0,
+    ),
 }
 TRAINABLE = [n for n in TINY if n not in ("zero_velocity", "constant_velocity", "damped_velocity")]
 REPRESENTATION = {72: "smpl72", 99: "h36m99", 117: "cmu117"}
@@ -138,7 +147,15 @@ def test_martinez_published_size():
 @pytest.mark.parametrize("input_type", ["hidden", "repeated"])
 def test_full_sequence_networks_see_the_input_type(input_type):
     # simple_residual adds its input: with a zero readout the output IS the full input sequence.
-    model = build_model("simple_residual", input_dim=3, past_frames=4, hidden_size=4, num_layers=1, future_frames=2, input_type=input_type)
+    model = build_model(
+        "simple_residual",
+        input_dim=3,
+        past_frames=4,
+        hidden_size=4,
+        num_layers=1,
+        future_frames=2,
+        input_type=input_type,
+    )
     torch.nn.init.zeros_(model.readout.weight)
     torch.nn.init.zeros_(model.readout.bias)
     past = torch.arange(1.0, 13.0).reshape(1, 4, 3)
@@ -210,13 +227,18 @@ def test_relative_input_sees_motion_not_posture(name):
     (the network reads frames relative to the last one); without it the forecast changes otherwise.
     The training loss is shift-invariant too (the full-sequence losses included)."""
     torch.manual_seed(0)
-    settings = {**TINY[name], **({"init_gain": 1.0} if name == "dct_mlp" else {})}  # siMLPe's near-zero init is zero-velocity
+    settings = {
+        **TINY[name],
+        **({"init_gain": 1.0} if name == "dct_mlp" else {}),
+    }  # siMLPe's near-zero init is zero-velocity
     model = build_model(name, input_dim=72, past_frames=8, relative_input=True, **settings).eval()
     past, future = torch.randn(3, 8, 72), torch.randn(3, 4, 72)
     shift = torch.randn(1, 1, 72)
     with torch.no_grad():
         assert torch.allclose(model(past + shift, 11), model(past, 11) + shift, atol=1e-5)
-        losses = [(torch.manual_seed(1), model.loss(p, f)[0])[1] for p, f in ((past + shift, future + shift), (past, future))]  # a sampler's codes alike
+        losses = [
+            (torch.manual_seed(1), model.loss(p, f)[0])[1] for p, f in ((past + shift, future + shift), (past, future))
+        ]  # a sampler's codes alike
         assert torch.allclose(*losses, atol=1e-5)
         plain = build_model(name, input_dim=72, past_frames=8, **settings).eval()
         plain.load_state_dict(model.state_dict())

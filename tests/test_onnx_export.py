@@ -37,7 +37,11 @@ SMALL = {
 def _real_windows(frames: int, stride: int = 60, limit: int = 40) -> np.ndarray:
     """(N, frames, 72) windows of the bundled store's test sequences, every ``stride`` frames."""
     with Store(CMU_SMPL) as s:
-        wins = [s.features(n)[i : i + frames] for n in s.split("test") for i in range(0, s.num_frames(n) - frames + 1, stride)]
+        wins = [
+            s.features(n)[i : i + frames]
+            for n in s.split("test")
+            for i in range(0, s.num_frames(n) - frames + 1, stride)
+        ]
     return np.stack(wins[:limit]).astype(np.float32)
 
 
@@ -92,7 +96,9 @@ def test_every_registered_model_matches_torch(name, tmp_path):
     report = export_predictor(p, path, frames=FRAMES, progress=False)
     assert report.max_abs_diff <= TOL
     f = OnnxForecaster(path)
-    rand = (0.3 * torch.randn(3, p.past_frames, 72, generator=torch.Generator().manual_seed(5))).numpy()  # batch 3: not the export's 2
+    rand = (
+        0.3 * torch.randn(3, p.past_frames, 72, generator=torch.Generator().manual_seed(5))
+    ).numpy()  # batch 3: not the export's 2
     real = _real_windows(p.past_frames)
     for x in (rand, real):
         got, want = f.predict(x), p.predict_features(x, FRAMES)
@@ -109,7 +115,9 @@ def test_metadata_and_dynamic_batch(small_dct):
     assert meta["representation"] == "smpl72" and meta["fps"] == "25" and meta["model"] == "dct_mlp"
     assert (meta["past_frames"], meta["frames"], meta["feature_dim"]) == ("10", str(FRAMES), "72")
     assert meta["shapecast_version"] and "NaN" in meta["outside_graph"] and "range_check" in meta
-    dims = [[d.dim_param or d.dim_value for d in v.type.tensor_type.shape.dim] for v in (*m.graph.input, *m.graph.output)]
+    dims = [
+        [d.dim_param or d.dim_value for d in v.type.tensor_type.shape.dim] for v in (*m.graph.input, *m.graph.output)
+    ]
     assert dims == [["batch", 10, 72], ["batch", FRAMES, 72]]
     assert not any(n.metadata_props for n in m.graph.node)  # no stack traces with this machine's paths
     f = OnnxForecaster(path)
@@ -124,10 +132,12 @@ def test_wrong_inputs_are_refused(small_dct, tmp_path):
     f = OnnxForecaster(path)
     good = _real_windows(10)[:2]
     for bad, problem in [
-        (good[:, :9], r"past must be \(B, 10, 72\)"), (good[..., :71], r"past must be \(B, 10, 72\)"),
-        (good[None], r"past must be \(B, 10, 72\)"), (good.astype(np.int32), "floating-point"),
+        (good[:, :9], r"past must be \(B, 10, 72\)"),
+        (good[..., :71], r"past must be \(B, 10, 72\)"),
+        (good[None], r"past must be \(B, 10, 72\)"),
+        (good.astype(np.int32), "floating-point"),
         (np.where(np.arange(72) == 3, np.nan, good), "NaN"),
-    ]:  # fmt: skip
+    ]:
         with pytest.raises(InputError, match=problem) as e:
             f.predict(bad)
         assert str(path) in str(e.value)
@@ -139,11 +149,18 @@ def test_wrong_inputs_are_refused(small_dct, tmp_path):
     truncated = tmp_path / "cut.onnx"
     truncated.write_bytes(path.read_bytes()[:5000])
     foreign = tmp_path / "foreign.onnx"
-    graph = onnx.helper.make_graph([onnx.helper.make_node("Identity", ["x"], ["y"])], "g",
-                                   [onnx.helper.make_tensor_value_info("x", onnx.TensorProto.FLOAT, [1])],
-                                   [onnx.helper.make_tensor_value_info("y", onnx.TensorProto.FLOAT, [1])])  # fmt: skip
+    graph = onnx.helper.make_graph(
+        [onnx.helper.make_node("Identity", ["x"], ["y"])],
+        "g",
+        [onnx.helper.make_tensor_value_info("x", onnx.TensorProto.FLOAT, [1])],
+        [onnx.helper.make_tensor_value_info("y", onnx.TensorProto.FLOAT, [1])],
+    )
     onnx.save(onnx.helper.make_model(graph, opset_imports=[onnx.helper.make_opsetid("", 18)]), foreign)
-    for bad, problem in [(truncated, "not an ONNX model"), (foreign, "not a forecast exported by shapecast"), (tmp_path / "none.onnx", "not found")]:
+    for bad, problem in [
+        (truncated, "not an ONNX model"),
+        (foreign, "not a forecast exported by shapecast"),
+        (tmp_path / "none.onnx", "not found"),
+    ]:
         with pytest.raises(InputError, match=problem):
             OnnxForecaster(bad)
 
@@ -151,7 +168,15 @@ def test_wrong_inputs_are_refused(small_dct, tmp_path):
 def test_action_model_takes_a_one_hot(tmp_path):
     torch.manual_seed(0)
     model = build_model("dct_mlp", input_dim=72, num_actions=2, **SMALL["dct_mlp"])
-    p = Predictor(model, torch.zeros(72), torch.ones(72), actions=["walk", "run"], device="cpu", source="<test>", range_check=False)
+    p = Predictor(
+        model,
+        torch.zeros(72),
+        torch.ones(72),
+        actions=["walk", "run"],
+        device="cpu",
+        source="<test>",
+        range_check=False,
+    )
     export_predictor(p, tmp_path / "a.onnx", frames=FRAMES, progress=False)
     f = OnnxForecaster(tmp_path / "a.onnx")
     assert [i.name for i in f.session.get_inputs()] == ["past", "action"] and f.actions == ["walk", "run"]
@@ -208,7 +233,7 @@ def test_cli_refuses_bad_exports(tmp_path):
         (["--checkpoint", tmp_path / "none.pt", "-o", out], "checkpoint not found"),
         (["--checkpoint", bundled_checkpoint("dct_mlp"), "-o", tmp_path / "m.bvh"], "must end in .onnx"),
         (["--checkpoint", bundled_checkpoint("dct_mlp"), "-o", out, "--frames", 0], "frames must be >= 1"),
-    ]:  # fmt: skip
+    ]:
         code, text = _cli(["export", *args])
         assert code == 2 and problem in text and "Traceback" not in text, text
     assert not out.exists()
@@ -234,7 +259,9 @@ def test_bundled_checkpoints_match_predict_features(bundled):
     f = OnnxForecaster(path)
     assert f.meta["canonical_smpl"] == f.meta["canonical_yaw"] == f.meta["range_check"] == "true"
     real = _real_windows(50)
-    rand = (0.3 * torch.randn(3, 50, 72, generator=torch.Generator().manual_seed(7))).numpy()  # out of the prior's range
+    rand = (
+        0.3 * torch.randn(3, 50, 72, generator=torch.Generator().manual_seed(7))
+    ).numpy()  # out of the prior's range
     # Real windows held 0.3 rad off in every column: some in range, some partly out (a partial blend).
     offset = real[:8] + 0.3 * np.random.default_rng(0).standard_normal((8, 1, 72)).astype(np.float32)
     for x in (real, rand, offset):
@@ -249,7 +276,12 @@ def test_bundled_checkpoints_match_predict_features(bundled):
     # Real motion is in range: the graph equals predict_features with the range check off.
     f.predict(real)
     assert not f.last_range_check.flagged.any()
-    np.testing.assert_allclose(f.predict(real), Predictor.load(bundled_checkpoint(name), device="cpu", range_check=False).predict_features(real, 25), rtol=0, atol=TOL)
+    np.testing.assert_allclose(
+        f.predict(real),
+        Predictor.load(bundled_checkpoint(name), device="cpu", range_check=False).predict_features(real, 25),
+        rtol=0,
+        atol=TOL,
+    )
     # The blend is exercised: random poses far out of range (all zero-velocity), the offset ones partly.
     f.predict(rand)
     assert (f.last_range_check.weight == 1).all()

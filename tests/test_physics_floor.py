@@ -35,7 +35,9 @@ def _spin(first: float, speed: float, frames: int, joint: int = 4, dim: int = 72
 
 def _expected_angles(last: float, speed: float, d: float, frames: int) -> torch.Tensor:
     """The k-th predicted angle of a constant spin damped by d per frame: last + w (d + ... + d^k)."""
-    return torch.tensor([last + speed * sum(d**i for i in range(1, k + 1)) for k in range(1, frames + 1)], dtype=torch.float64)
+    return torch.tensor(
+        [last + speed * sum(d**i for i in range(1, k + 1)) for k in range(1, frames + 1)], dtype=torch.float64
+    )
 
 
 def _zero_residual(model) -> None:
@@ -47,18 +49,23 @@ def _zero_residual(model) -> None:
             torch.nn.init.zeros_(layer.bias)
 
 
-@pytest.mark.parametrize("name, settings", [
-    ("damped_velocity", {}),
-    ("dct_mlp", dict(num_blocks=2, output_frames=4)),  # 4-frame chunks: 10 frames are three passes
-    ("martinez", dict(hidden_size=8)),
-    ("simple_residual", dict(hidden_size=8, num_layers=1, future_frames=4)),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "name, settings",
+    [
+        ("damped_velocity", {}),
+        ("dct_mlp", dict(num_blocks=2, output_frames=4)),  # 4-frame chunks: 10 frames are three passes
+        ("martinez", dict(hidden_size=8)),
+        ("simple_residual", dict(hidden_size=8, num_layers=1, future_frames=4)),
+    ],
+)
 def test_with_the_residual_zeroed_the_forecast_is_the_damped_extrapolation(name, settings):
     """A joint spinning about a fixed axis at w rad per frame, damping d: the k-th predicted angle
     is last + w (d + d^2 + ... + d^k) about the same axis; the still joints stay still."""
     w, d, frames = 0.1, 0.7, 10
     past = _spin(0.4, w, 8)
-    model = build_model(name, input_dim=72, past_frames=8, representation="smpl72", physics_floor=True, floor_frames=6, **settings)
+    model = build_model(
+        name, input_dim=72, past_frames=8, representation="smpl72", physics_floor=True, floor_frames=6, **settings
+    )
     model.floor.set_steps(damping_steps(d, 6, 24))
     _zero_residual(model)
     with torch.no_grad():
@@ -93,7 +100,9 @@ def test_an_exp_map_past_pi_stays_in_its_chart():
     model = build_model("damped_velocity", input_dim=99, representation="h36m99")
     model.floor.set_steps(damping_steps(0.5, 25, floor_layout("h36m99").groups))
     out = model(past, 3)
-    torch.testing.assert_close(out[0, :, 9:12], (_expected_angles(3.6, 0.1, 0.5, 3)[:, None] * AXIS.double()).float(), atol=1e-5, rtol=0)
+    torch.testing.assert_close(
+        out[0, :, 9:12], (_expected_angles(3.6, 0.1, 0.5, 3)[:, None] * AXIS.double()).float(), atol=1e-5, rtol=0
+    )
 
 
 @pytest.mark.parametrize("name", [n for n in available_models() if model_class(n).trainable])
@@ -142,7 +151,9 @@ def test_the_damped_baseline_is_fitted_on_the_train_split():
     p = damped_velocity_predictor(CMU_SMPL)
     with Store(CMU_SMPL) as s:
         sequences = [torch.as_tensor(s.features(n)) for n in s.split("train")]
-    torch.testing.assert_close(p.model.floor.steps, fit_steps(sequences, "smpl72", 25).clamp(-0.999, 0.999), atol=1e-6, rtol=0)
+    torch.testing.assert_close(
+        p.model.floor.steps, fit_steps(sequences, "smpl72", 25).clamp(-0.999, 0.999), atol=1e-6, rtol=0
+    )
     assert "cmu_smpl.h5:train" in p.source and not p.model.trainable
     with pytest.raises(Exception, match="no split 'val'"):
         damped_velocity_predictor(CMU_SMPL, split="val")
@@ -152,13 +163,15 @@ def test_the_damped_baseline_is_fitted_on_the_train_split():
 def floor_run(tmp_path_factory):
     store = write_synthetic_store(tmp_path_factory.mktemp("floor") / "s.h5")
     out = tmp_path_factory.mktemp("floor_run")
-    cfg = TrainConfig.from_dict({
-        "model": {"name": "dct_mlp", "num_blocks": 2, "output_frames": 5, "physics_floor": True, "floor_frames": 5},
-        "data": {"store": str(store), "past_frames": 10, "future_frames": 5},
-        "optim": {"iterations": 6, "batch_size": 8, "lr": 3e-3},
-        "eval": {"every": 6, "windows": 8, "future_frames": 5},
-        "run": {"out_dir": str(out), "progress": False, "num_threads": 1, "seed": 1},
-    })  # fmt: skip
+    cfg = TrainConfig.from_dict(
+        {
+            "model": {"name": "dct_mlp", "num_blocks": 2, "output_frames": 5, "physics_floor": True, "floor_frames": 5},
+            "data": {"store": str(store), "past_frames": 10, "future_frames": 5},
+            "optim": {"iterations": 6, "batch_size": 8, "lr": 3e-3},
+            "eval": {"every": 6, "windows": 8, "future_frames": 5},
+            "run": {"out_dir": str(out), "progress": False, "num_threads": 1, "seed": 1},
+        }
+    )
     return store, out, cfg
 
 
@@ -166,7 +179,13 @@ def test_training_starts_from_the_fitted_floor_and_learns_it(floor_run):
     from shapecast.data.windows import WindowDataset
 
     store, out, cfg = floor_run
-    frozen = TrainConfig.from_dict({**cfg.to_dict(), "optim": {**cfg.to_dict()["optim"], "lr": 0.0}, "run": {**cfg.to_dict()["run"], "out_dir": str(out / "start")}})
+    frozen = TrainConfig.from_dict(
+        {
+            **cfg.to_dict(),
+            "optim": {**cfg.to_dict()["optim"], "lr": 0.0},
+            "run": {**cfg.to_dict()["run"], "out_dir": str(out / "start")},
+        }
+    )
     train(frozen, max_steps=1)  # lr 0: the checkpoint holds the start
     first = load_checkpoint(out / "start" / "last.pt")
     with Store(store) as s:
@@ -195,7 +214,9 @@ def test_a_checkpoint_from_before_the_floor_loads_without_it():
 def _shuffled_real_windows(frames: int) -> torch.Tensor:
     """Real test windows with joints 1-21 permuted among themselves: far outside the pose prior."""
     with Store(CMU_SMPL) as s:
-        wins = [s.features(n)[i : i + frames] for n in s.split("test") for i in range(0, s.num_frames(n) - frames + 1, 40)][:16]
+        wins = [
+            s.features(n)[i : i + frames] for n in s.split("test") for i in range(0, s.num_frames(n) - frames + 1, 40)
+        ][:16]
     x = torch.as_tensor(np.stack(wins)).reshape(len(wins), frames, 24, 3).clone()
     x[:, :, 1:22] = x[:, :, torch.randperm(21, generator=torch.Generator().manual_seed(0)) + 1]
     return x.reshape(len(wins), frames, 72)
@@ -203,7 +224,16 @@ def _shuffled_real_windows(frames: int) -> torch.Tensor:
 
 def test_the_range_check_falls_back_towards_the_damped_extrapolation():
     torch.manual_seed(0)
-    model = build_model("dct_mlp", input_dim=72, past_frames=20, num_blocks=2, output_frames=10, init_gain=1.0, representation="smpl72", physics_floor=True)
+    model = build_model(
+        "dct_mlp",
+        input_dim=72,
+        past_frames=20,
+        num_blocks=2,
+        output_frames=10,
+        init_gain=1.0,
+        representation="smpl72",
+        physics_floor=True,
+    )
     model.floor.set_steps(damping_steps(0.8, 25, 24))
     past = _shuffled_real_windows(20)
     checked = Predictor(model, torch.zeros(72), torch.ones(72), device="cpu", range_check=True)
@@ -213,7 +243,9 @@ def test_the_range_check_falls_back_towards_the_damped_extrapolation():
     assert (weight > 0).all()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        raw = Predictor(model, torch.zeros(72), torch.ones(72), device="cpu", range_check=False).predict_features(past, 10)
+        raw = Predictor(model, torch.zeros(72), torch.ones(72), device="cpu", range_check=False).predict_features(
+            past, 10
+        )
         extrapolation = model.floor.extrapolate(past, 10)
     far = lambda f: (f - extrapolation).norm(dim=-1).mean(-1)  # noqa: E731  (B,)
     assert (far(fallback) < far(raw)).all()

@@ -28,7 +28,13 @@ def test_nll_is_the_max_mixture_negative_log_likelihood_scipy_gives():
     prior = _random_mixture(3)
     poses = np.random.default_rng(1).normal(0, 0.3, (6, 24, 3))
     x = poses[:, list(PRIOR_JOINTS)].reshape(6, D)
-    expected = np.min([-np.log(w) - multivariate_normal(m, c).logpdf(x) for w, m, c in zip(prior.weights, prior.means, prior.covariances)], axis=0)
+    expected = np.min(
+        [
+            -np.log(w) - multivariate_normal(m, c).logpdf(x)
+            for w, m, c in zip(prior.weights, prior.means, prior.covariances)
+        ],
+        axis=0,
+    )
     got = prior.nll(torch.as_tensor(poses, dtype=torch.float64)).numpy()
     np.testing.assert_allclose(got, expected, rtol=1e-9)
     # Root and hand joints are not the prior's business.

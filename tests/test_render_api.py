@@ -85,6 +85,7 @@ def test_antialias_keeps_the_silhouette_and_smooths_its_edge():
     smooth = render_frames(_motion(["left_up"]), size=SIZE, labels=False, antialias=2)[0]
     hard, soft = _blue(sharp), _blue(smooth)
     assert (hard & soft).sum() / (hard | soft).sum() > 0.85
+
     # Edge pixels mix body and floor: fewer hard jumps of blueness between neighbouring pixels.
     def jumps(im):
         b = im[..., 2].astype(int) - im[..., 0].astype(int)
@@ -214,7 +215,17 @@ def test_skeletons_of_other_rigs():
         rest = rest - [0, rest[:, 1].min(), 0]
         moved = rest.copy()
         moved[:, 0] += 0.02 * np.arange(len(rest))  # a shear: not the rest pose
-        frames = render_skeletons(np.stack([rest, moved]), {}, skel.parents, None, fps=25, predicted_from=0, size=SIZE, labels=False, progress=False)
+        frames = render_skeletons(
+            np.stack([rest, moved]),
+            {},
+            skel.parents,
+            None,
+            fps=25,
+            predicted_from=0,
+            size=SIZE,
+            labels=False,
+            progress=False,
+        )
         assert frames.shape == (2, SIZE, SIZE, 3)
         m = _blue(frames[0])
         assert 0.005 < m.mean() < 0.3
@@ -237,9 +248,32 @@ def test_skeleton_facing_from_named_hips():
     parents = (-1, 0, 1, 0, 3, 0, 5, 5, 5)
     assert hips_of(names) == (1, 3)
     # Facing +X: left is -Z. Left hand raised above the head.
-    pose = np.array([[0, 0.9, 0], [0, 0.9, -0.1], [0, 0.0, -0.1], [0, 0.9, 0.1], [0, 0.0, 0.1],
-                     [0, 1.4, 0], [0, 1.7, 0], [0, 2.0, -0.25], [0, 1.0, 0.25]], np.float32)  # fmt: skip
-    frames = render_skeletons(pose[None], {}, parents, None, fps=25, predicted_from=0, hips=hips_of(names), size=SIZE, labels=False, progress=False)
+    pose = np.array(
+        [
+            [0, 0.9, 0],
+            [0, 0.9, -0.1],
+            [0, 0.0, -0.1],
+            [0, 0.9, 0.1],
+            [0, 0.0, 0.1],
+            [0, 1.4, 0],
+            [0, 1.7, 0],
+            [0, 2.0, -0.25],
+            [0, 1.0, 0.25],
+        ],
+        np.float32,
+    )
+    frames = render_skeletons(
+        pose[None],
+        {},
+        parents,
+        None,
+        fps=25,
+        predicted_from=0,
+        hips=hips_of(names),
+        size=SIZE,
+        labels=False,
+        progress=False,
+    )
     ys, xs = np.nonzero(_blue(frames[0]))
     assert xs[ys <= ys.min() + 2].mean() > np.median(xs) + 2
 
@@ -261,7 +295,18 @@ def test_cli_render(tmp_path):
     gt.save(tmp_path / "gt.npz")
     gt.replace(poses=np.repeat(gt.poses[1:2], 4, 0)).save(tmp_path / "pred.npz")
     with pytest.raises(SystemExit) as e:
-        main(["render", str(tmp_path / "gt.npz"), "-c", f"zero={tmp_path / 'pred.npz'}", "-o", str(tmp_path / "o.gif"), "--size", "64"])
+        main(
+            [
+                "render",
+                str(tmp_path / "gt.npz"),
+                "-c",
+                f"zero={tmp_path / 'pred.npz'}",
+                "-o",
+                str(tmp_path / "o.gif"),
+                "--size",
+                "64",
+            ]
+        )
     assert e.value.code == 0
     assert iio.imread(tmp_path / "o.gif", index=None).shape[:3] == (4, 64, 128)
     (tmp_path / "bad.npz").write_bytes(b"garbage")
@@ -269,7 +314,18 @@ def test_cli_render(tmp_path):
         main(["render", str(tmp_path / "bad.npz"), "-o", str(tmp_path / "x.gif")])
     assert e.value.code == 2
     with pytest.raises(SystemExit) as e:
-        main(["render", str(tmp_path / "gt.npz"), "-o", str(tmp_path / "x.gif"), "--body", "smpl", "--smpl-model", str(tmp_path / "missing")])
+        main(
+            [
+                "render",
+                str(tmp_path / "gt.npz"),
+                "-o",
+                str(tmp_path / "x.gif"),
+                "--body",
+                "smpl",
+                "--smpl-model",
+                str(tmp_path / "missing"),
+            ]
+        )
     assert e.value.code == 2
 
 

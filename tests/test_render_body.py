@@ -73,7 +73,9 @@ def _smpl_like_model(tmp_path):
     skinned one-hot to the nearest of the mannequin's SMPL joints."""
     v, f = uv_sphere(82, 84)
     v = v * np.array([0.25, 0.85, 0.15]) + np.array([0.0, -0.35, 0.0])
-    joints = MannequinBody().joints(np.zeros((1, 24, 3), np.float32), np.zeros((1, 3), np.float32))[0].astype(np.float64)
+    joints = (
+        MannequinBody().joints(np.zeros((1, 24, 3), np.float32), np.zeros((1, 3), np.float32))[0].astype(np.float64)
+    )
     nearest = np.argmin(((v[:, None] - joints[None]) ** 2).sum(-1), axis=1)
     weights = np.eye(24)[nearest]
     regressor = np.zeros((24, len(v)))
@@ -84,10 +86,14 @@ def _smpl_like_model(tmp_path):
     shapedirs = np.zeros((len(v), 3, 10))
     shapedirs[:, 1, 0] = 0.06 * v[:, 1]  # beta 0 stretches the height
     model = {
-        "v_template": v, "shapedirs": shapedirs, "posedirs": np.zeros((len(v), 3, 207)),
-        "J_regressor": regressor, "weights": weights,
-        "kintree_table": np.array([[4294967295] + parents[1:], list(range(24))], np.int64), "f": f,
-    }  # fmt: skip
+        "v_template": v,
+        "shapedirs": shapedirs,
+        "posedirs": np.zeros((len(v), 3, 207)),
+        "J_regressor": regressor,
+        "weights": weights,
+        "kintree_table": np.array([[4294967295] + parents[1:], list(range(24))], np.int64),
+        "f": f,
+    }
     path = tmp_path / "SMPL_NEUTRAL.pkl"
     with open(path, "wb") as fh:
         pickle.dump(model, fh)

@@ -106,7 +106,9 @@ def test_perspective_correct_depth_of_a_tilted_plane():
 
 def test_deterministic_and_device_agnostic_shapes():
     rng = np.random.default_rng(0)
-    v = torch.as_tensor(np.c_[rng.uniform(0, W, (60, 1)), rng.uniform(0, H, (60, 1)), rng.uniform(1, 3, (60, 1))], dtype=torch.float32)
+    v = torch.as_tensor(
+        np.c_[rng.uniform(0, W, (60, 1)), rng.uniform(0, H, (60, 1)), rng.uniform(1, 3, (60, 1))], dtype=torch.float32
+    )
     f = torch.as_tensor(rng.integers(0, 60, (80, 3)))
     a = rasterize(v, f, H, W, cull_backfaces=False)
     b = rasterize(v, f, H, W, cull_backfaces=False)
@@ -139,7 +141,9 @@ def test_cpu_kernel_matches_the_tensor_rasteriser():
     assert cpu.pixel.numel() > 5000 and torch.equal(cpu.pixel, ref.pixel)
     same = cpu.face == ref.face
     assert float(same.float().mean()) > 0.999
-    assert torch.allclose(cpu.bary[same], ref.bary[same], atol=2e-3) and torch.allclose(cpu.depth[same], ref.depth[same], atol=1e-3)  # metres
+    assert torch.allclose(cpu.bary[same], ref.bary[same], atol=2e-3) and torch.allclose(
+        cpu.depth[same], ref.depth[same], atol=1e-3
+    )  # metres
     cov = _rasterize_torch(pv, faces, 256, 256, False, 1e-3, False)
     assert torch.equal(coverage(pv, faces, 256, 256), cov.mask)
 

@@ -25,27 +25,76 @@ SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
 
 # A humanoid's rest joints (metres, Y up, facing +Z, left on +X, T-pose), by role; right = mirrored.
 _CENTRE = {
-    "floor": (0, 0, 0), "hips": (0, 0.95, 0), "spine_a": (0, 1.05, -0.01), "spine_b": (0, 1.17, -0.01), "chest": (0, 1.32, 0),
-    "neck": (0, 1.50, 0), "head": (0, 1.60, 0.01), "head_end": (0, 1.78, 0.01),
-}  # fmt: skip
+    "floor": (0, 0, 0),
+    "hips": (0, 0.95, 0),
+    "spine_a": (0, 1.05, -0.01),
+    "spine_b": (0, 1.17, -0.01),
+    "chest": (0, 1.32, 0),
+    "neck": (0, 1.50, 0),
+    "head": (0, 1.60, 0.01),
+    "head_end": (0, 1.78, 0.01),
+}
 _LEFT = {
-    "upleg": (0.09, 0.88, 0), "knee": (0.09, 0.48, 0.01), "ankle": (0.09, 0.08, -0.02), "toe": (0.09, 0.01, 0.12), "toe_end": (0.09, 0.01, 0.20),
-    "clavicle": (0.04, 1.42, 0), "upperarm": (0.17, 1.44, 0), "forearm": (0.45, 1.44, 0), "hand": (0.70, 1.44, 0),
-    "middle1": (0.79, 1.44, 0), "middle2": (0.83, 1.44, 0), "middle_end": (0.87, 1.44, 0), "index1": (0.79, 1.44, 0.03),
-    "index_end": (0.86, 1.44, 0.03), "thumb1": (0.72, 1.43, 0.04), "thumb_end": (0.76, 1.43, 0.07),
-}  # fmt: skip
+    "upleg": (0.09, 0.88, 0),
+    "knee": (0.09, 0.48, 0.01),
+    "ankle": (0.09, 0.08, -0.02),
+    "toe": (0.09, 0.01, 0.12),
+    "toe_end": (0.09, 0.01, 0.20),
+    "clavicle": (0.04, 1.42, 0),
+    "upperarm": (0.17, 1.44, 0),
+    "forearm": (0.45, 1.44, 0),
+    "hand": (0.70, 1.44, 0),
+    "middle1": (0.79, 1.44, 0),
+    "middle2": (0.83, 1.44, 0),
+    "middle_end": (0.87, 1.44, 0),
+    "index1": (0.79, 1.44, 0.03),
+    "index_end": (0.86, 1.44, 0.03),
+    "thumb1": (0.72, 1.43, 0.04),
+    "thumb_end": (0.76, 1.43, 0.07),
+}
 _PARENT = {
-    "hips": "floor", "spine_a": "hips", "spine_b": "spine_a", "chest": "spine_b", "neck": "chest", "head": "neck", "head_end": "head",
-    "upleg": "hips", "knee": "upleg", "ankle": "knee", "toe": "ankle", "toe_end": "toe", "clavicle": "chest", "upperarm": "clavicle",
-    "forearm": "upperarm", "hand": "forearm", "middle1": "hand", "middle2": "middle1", "middle_end": "middle2", "index1": "hand",
-    "index_end": "index1", "thumb1": "hand", "thumb_end": "thumb1",
-}  # fmt: skip
+    "hips": "floor",
+    "spine_a": "hips",
+    "spine_b": "spine_a",
+    "chest": "spine_b",
+    "neck": "chest",
+    "head": "neck",
+    "head_end": "head",
+    "upleg": "hips",
+    "knee": "upleg",
+    "ankle": "knee",
+    "toe": "ankle",
+    "toe_end": "toe",
+    "clavicle": "chest",
+    "upperarm": "clavicle",
+    "forearm": "upperarm",
+    "hand": "forearm",
+    "middle1": "hand",
+    "middle2": "middle1",
+    "middle_end": "middle2",
+    "index1": "hand",
+    "index_end": "index1",
+    "thumb1": "hand",
+    "thumb_end": "thumb1",
+}
 # The SMPL joint each role drives (the map a person would write for these names).
 _SMPL = {
-    "hips": "pelvis", "spine_a": "spine1", "spine_b": "spine2", "chest": "spine3", "neck": "neck", "head": "head",
-    "upleg": "hip", "knee": "knee", "ankle": "ankle", "toe": "foot", "clavicle": "collar", "upperarm": "shoulder",
-    "forearm": "elbow", "hand": "wrist", "middle1": "hand",
-}  # fmt: skip
+    "hips": "pelvis",
+    "spine_a": "spine1",
+    "spine_b": "spine2",
+    "chest": "spine3",
+    "neck": "neck",
+    "head": "head",
+    "upleg": "hip",
+    "knee": "knee",
+    "ankle": "ankle",
+    "toe": "foot",
+    "clavicle": "collar",
+    "upperarm": "shoulder",
+    "forearm": "elbow",
+    "hand": "wrist",
+    "middle1": "hand",
+}
 
 
 def _position(role: str, side: str | None) -> np.ndarray:
@@ -122,45 +171,93 @@ def _table(table: dict[str, str], sides=("Left", "Right")):
 
 
 HUMANIK = {
-    "hips": "Hips", "spine_a": "Spine", "spine_b": "Spine1", "chest": "Spine2", "neck": "Neck", "head": "Head", "head_end": "HeadTop_End",
-    "upleg": "{S}UpLeg", "knee": "{S}Leg", "ankle": "{S}Foot", "toe": "{S}ToeBase", "toe_end": "{S}Toe_End",
-    "clavicle": "{S}Shoulder", "upperarm": "{S}Arm", "forearm": "{S}ForeArm", "hand": "{S}Hand", "middle1": "{S}HandMiddle1",
-    "middle2": "{S}HandMiddle2", "middle_end": "{S}HandMiddle4", "index1": "{S}HandIndex1", "index_end": "{S}HandIndex4",
-    "thumb1": "{S}HandThumb1", "thumb_end": "{S}HandThumb4",
-}  # fmt: skip
+    "hips": "Hips",
+    "spine_a": "Spine",
+    "spine_b": "Spine1",
+    "chest": "Spine2",
+    "neck": "Neck",
+    "head": "Head",
+    "head_end": "HeadTop_End",
+    "upleg": "{S}UpLeg",
+    "knee": "{S}Leg",
+    "ankle": "{S}Foot",
+    "toe": "{S}ToeBase",
+    "toe_end": "{S}Toe_End",
+    "clavicle": "{S}Shoulder",
+    "upperarm": "{S}Arm",
+    "forearm": "{S}ForeArm",
+    "hand": "{S}Hand",
+    "middle1": "{S}HandMiddle1",
+    "middle2": "{S}HandMiddle2",
+    "middle_end": "{S}HandMiddle4",
+    "index1": "{S}HandIndex1",
+    "index_end": "{S}HandIndex4",
+    "thumb1": "{S}HandThumb1",
+    "thumb_end": "{S}HandThumb4",
+}
 
 
 def _mixamo():
-    return humanoid("mixamo", lambda role, side: None if (n := _table(HUMANIK)(role, side)) is None else f"mixamorig:{n}")
+    return humanoid(
+        "mixamo", lambda role, side: None if (n := _table(HUMANIK)(role, side)) is None else f"mixamorig:{n}"
+    )
 
 
 def _humanik():
     # MotionBuilder: a Reference joint on the floor, roll bones beside the limbs.
-    extras = [(f"{s}{b}Roll", f"{s}{b}", _position(r, s[0])) for s in ("Left", "Right") for b, r in (("Arm", "upperarm"), ("ForeArm", "forearm"), ("UpLeg", "upleg"))]
+    extras = [
+        (f"{s}{b}Roll", f"{s}{b}", _position(r, s[0]))
+        for s in ("Left", "Right")
+        for b, r in (("Arm", "upperarm"), ("ForeArm", "forearm"), ("UpLeg", "upleg"))
+    ]
     return humanoid("humanik", _table({**HUMANIK, "floor": "Reference"}), extras)
 
 
 def _character_creator():
     t = {
-        "floor": "CC_Base_BoneRoot", "hips": "CC_Base_Hip", "spine_a": "CC_Base_Waist", "spine_b": "CC_Base_Spine01", "chest": "CC_Base_Spine02",
-        "neck": "CC_Base_NeckTwist02", "head": "CC_Base_Head", "upleg": "CC_Base_{S}_Thigh", "knee": "CC_Base_{S}_Calf",
-        "ankle": "CC_Base_{S}_Foot", "toe": "CC_Base_{S}_ToeBase", "clavicle": "CC_Base_{S}_Clavicle", "upperarm": "CC_Base_{S}_Upperarm",
-        "forearm": "CC_Base_{S}_Forearm", "hand": "CC_Base_{S}_Hand", "middle1": "CC_Base_{S}_Mid1", "middle2": "CC_Base_{S}_Mid2",
-        "index1": "CC_Base_{S}_Index1", "thumb1": "CC_Base_{S}_Thumb1",
-    }  # fmt: skip
+        "floor": "CC_Base_BoneRoot",
+        "hips": "CC_Base_Hip",
+        "spine_a": "CC_Base_Waist",
+        "spine_b": "CC_Base_Spine01",
+        "chest": "CC_Base_Spine02",
+        "neck": "CC_Base_NeckTwist02",
+        "head": "CC_Base_Head",
+        "upleg": "CC_Base_{S}_Thigh",
+        "knee": "CC_Base_{S}_Calf",
+        "ankle": "CC_Base_{S}_Foot",
+        "toe": "CC_Base_{S}_ToeBase",
+        "clavicle": "CC_Base_{S}_Clavicle",
+        "upperarm": "CC_Base_{S}_Upperarm",
+        "forearm": "CC_Base_{S}_Forearm",
+        "hand": "CC_Base_{S}_Hand",
+        "middle1": "CC_Base_{S}_Mid1",
+        "middle2": "CC_Base_{S}_Mid2",
+        "index1": "CC_Base_{S}_Index1",
+        "thumb1": "CC_Base_{S}_Thumb1",
+    }
     naming = _table(t, sides=("L", "R"))
-    extras = [("CC_Base_NeckTwist01", "CC_Base_Spine02", (0, 1.45, 0)), ("CC_Base_FacialBone", "CC_Base_Head", (0, 1.66, 0.06)),
-              ("CC_Base_JawRoot", "CC_Base_FacialBone", (0, 1.62, 0.04)), ("CC_Base_Tongue01", "CC_Base_JawRoot", (0, 1.61, 0.07))]  # fmt: skip
+    extras = [
+        ("CC_Base_NeckTwist01", "CC_Base_Spine02", (0, 1.45, 0)),
+        ("CC_Base_FacialBone", "CC_Base_Head", (0, 1.66, 0.06)),
+        ("CC_Base_JawRoot", "CC_Base_FacialBone", (0, 1.62, 0.04)),
+        ("CC_Base_Tongue01", "CC_Base_JawRoot", (0, 1.61, 0.07)),
+    ]
     for s, side in (("L", "L"), ("R", "R")):
         extras += [
             (f"CC_Base_{s}_ThighTwist01", f"CC_Base_{s}_Thigh", _position("upleg", side)),
             (f"CC_Base_{s}_KneeShareBone", f"CC_Base_{s}_Calf", _position("knee", side) + (0, 0, 0.05)),
             (f"CC_Base_{s}_UpperarmTwist01", f"CC_Base_{s}_Upperarm", _position("upperarm", side)),
-            (f"CC_Base_{s}_UpperarmTwist02", f"CC_Base_{s}_Upperarm", (_position("upperarm", side) + _position("forearm", side)) / 2),
+            (
+                f"CC_Base_{s}_UpperarmTwist02",
+                f"CC_Base_{s}_Upperarm",
+                (_position("upperarm", side) + _position("forearm", side)) / 2,
+            ),
             (f"CC_Base_{s}_ElbowShareBone", f"CC_Base_{s}_Forearm", _position("forearm", side)),
         ]
 
-    def edit(names, parents, positions):  # the neck chain Spine02 -> NeckTwist01 -> NeckTwist02 -> Head; the legs hang off a Pelvis under the Hip
+    def edit(
+        names, parents, positions
+    ):  # the neck chain Spine02 -> NeckTwist01 -> NeckTwist02 -> Head; the legs hang off a Pelvis under the Hip
         parents[names.index("CC_Base_NeckTwist02")] = names.index("CC_Base_NeckTwist01")
         names.append("CC_Base_Pelvis")
         parents.append(names.index("CC_Base_Hip"))
@@ -173,41 +270,100 @@ def _character_creator():
 
 def _unreal():
     t = {
-        "floor": "root", "hips": "pelvis", "spine_a": "spine_01", "spine_b": "spine_02", "chest": "spine_03", "neck": "neck_01", "head": "head",
-        "upleg": "thigh_{s}", "knee": "calf_{s}", "ankle": "foot_{s}", "toe": "ball_{s}", "clavicle": "clavicle_{s}", "upperarm": "upperarm_{s}",
-        "forearm": "lowerarm_{s}", "hand": "hand_{s}", "middle1": "middle_01_{s}", "middle2": "middle_02_{s}", "index1": "index_01_{s}",
+        "floor": "root",
+        "hips": "pelvis",
+        "spine_a": "spine_01",
+        "spine_b": "spine_02",
+        "chest": "spine_03",
+        "neck": "neck_01",
+        "head": "head",
+        "upleg": "thigh_{s}",
+        "knee": "calf_{s}",
+        "ankle": "foot_{s}",
+        "toe": "ball_{s}",
+        "clavicle": "clavicle_{s}",
+        "upperarm": "upperarm_{s}",
+        "forearm": "lowerarm_{s}",
+        "hand": "hand_{s}",
+        "middle1": "middle_01_{s}",
+        "middle2": "middle_02_{s}",
+        "index1": "index_01_{s}",
         "thumb1": "thumb_01_{s}",
-    }  # fmt: skip
-    extras = [("ik_foot_root", "root", (0, 0, 0)), ("ik_foot_l", "ik_foot_root", _position("ankle", "L")), ("ik_foot_r", "ik_foot_root", _position("ankle", "R")),
-              ("ik_hand_root", "root", (0, 0, 0)), ("ik_hand_gun", "ik_hand_root", _position("hand", "R")),
-              ("ik_hand_l", "ik_hand_gun", _position("hand", "L")), ("ik_hand_r", "ik_hand_gun", _position("hand", "R"))]  # fmt: skip
+    }
+    extras = [
+        ("ik_foot_root", "root", (0, 0, 0)),
+        ("ik_foot_l", "ik_foot_root", _position("ankle", "L")),
+        ("ik_foot_r", "ik_foot_root", _position("ankle", "R")),
+        ("ik_hand_root", "root", (0, 0, 0)),
+        ("ik_hand_gun", "ik_hand_root", _position("hand", "R")),
+        ("ik_hand_l", "ik_hand_gun", _position("hand", "L")),
+        ("ik_hand_r", "ik_hand_gun", _position("hand", "R")),
+    ]
     for s, side in (("l", "L"), ("r", "R")):
-        extras += [(f"upperarm_twist_01_{s}", f"upperarm_{s}", _position("upperarm", side)), (f"calf_twist_01_{s}", f"calf_{s}", _position("knee", side))]
+        extras += [
+            (f"upperarm_twist_01_{s}", f"upperarm_{s}", _position("upperarm", side)),
+            (f"calf_twist_01_{s}", f"calf_{s}", _position("knee", side)),
+        ]
     return humanoid("unreal", _table(t), extras, up="z")  # Unreal is Z up
 
 
 def _vroid():
     t = {
-        "floor": "Root", "hips": "J_Bip_C_Hips", "spine_a": "J_Bip_C_Spine", "spine_b": "J_Bip_C_Chest", "chest": "J_Bip_C_UpperChest",
-        "neck": "J_Bip_C_Neck", "head": "J_Bip_C_Head", "upleg": "J_Bip_{S}_UpperLeg", "knee": "J_Bip_{S}_LowerLeg", "ankle": "J_Bip_{S}_Foot",
-        "toe": "J_Bip_{S}_ToeBase", "clavicle": "J_Bip_{S}_Shoulder", "upperarm": "J_Bip_{S}_UpperArm", "forearm": "J_Bip_{S}_LowerArm",
-        "hand": "J_Bip_{S}_Hand", "middle1": "J_Bip_{S}_Middle1", "middle2": "J_Bip_{S}_Middle2", "index1": "J_Bip_{S}_Index1", "thumb1": "J_Bip_{S}_Thumb1",
-    }  # fmt: skip
+        "floor": "Root",
+        "hips": "J_Bip_C_Hips",
+        "spine_a": "J_Bip_C_Spine",
+        "spine_b": "J_Bip_C_Chest",
+        "chest": "J_Bip_C_UpperChest",
+        "neck": "J_Bip_C_Neck",
+        "head": "J_Bip_C_Head",
+        "upleg": "J_Bip_{S}_UpperLeg",
+        "knee": "J_Bip_{S}_LowerLeg",
+        "ankle": "J_Bip_{S}_Foot",
+        "toe": "J_Bip_{S}_ToeBase",
+        "clavicle": "J_Bip_{S}_Shoulder",
+        "upperarm": "J_Bip_{S}_UpperArm",
+        "forearm": "J_Bip_{S}_LowerArm",
+        "hand": "J_Bip_{S}_Hand",
+        "middle1": "J_Bip_{S}_Middle1",
+        "middle2": "J_Bip_{S}_Middle2",
+        "index1": "J_Bip_{S}_Index1",
+        "thumb1": "J_Bip_{S}_Thumb1",
+    }
     # VRoid's secondary (spring) bones: hair strands from the head and a skirt from the hips, as long as limbs.
-    extras = [("J_Adj_L_FaceEye", "J_Bip_C_Head", (0.03, 1.65, 0.08)), ("J_Sec_Hair1_01", "J_Bip_C_Head", (0.05, 1.7, -0.05)),
-              ("J_Sec_Hair2_01", "J_Sec_Hair1_01", (0.08, 1.3, -0.1)), ("J_Sec_Hair3_01", "J_Bip_C_Head", (-0.05, 1.7, -0.05)),
-              ("J_Sec_Hair4_01", "J_Sec_Hair3_01", (-0.08, 1.3, -0.1)), ("J_Sec_L_SkirtBack0_01", "J_Bip_C_Hips", (0.1, 0.9, -0.1)),
-              ("J_Sec_L_SkirtBack1_01", "J_Sec_L_SkirtBack0_01", (0.15, 0.5, -0.15))]  # fmt: skip
+    extras = [
+        ("J_Adj_L_FaceEye", "J_Bip_C_Head", (0.03, 1.65, 0.08)),
+        ("J_Sec_Hair1_01", "J_Bip_C_Head", (0.05, 1.7, -0.05)),
+        ("J_Sec_Hair2_01", "J_Sec_Hair1_01", (0.08, 1.3, -0.1)),
+        ("J_Sec_Hair3_01", "J_Bip_C_Head", (-0.05, 1.7, -0.05)),
+        ("J_Sec_Hair4_01", "J_Sec_Hair3_01", (-0.08, 1.3, -0.1)),
+        ("J_Sec_L_SkirtBack0_01", "J_Bip_C_Hips", (0.1, 0.9, -0.1)),
+        ("J_Sec_L_SkirtBack1_01", "J_Sec_L_SkirtBack0_01", (0.15, 0.5, -0.15)),
+    ]
     return humanoid("vroid", _table(t, sides=("L", "R")), extras)
 
 
 def _vrm_humanoid():
     t = {
-        "hips": "hips", "spine_a": "spine", "spine_b": "chest", "chest": "upperChest", "neck": "neck", "head": "head",
-        "upleg": "{x}UpperLeg", "knee": "{x}LowerLeg", "ankle": "{x}Foot", "toe": "{x}Toes", "clavicle": "{x}Shoulder",
-        "upperarm": "{x}UpperArm", "forearm": "{x}LowerArm", "hand": "{x}Hand", "middle1": "{x}MiddleProximal",
-        "middle2": "{x}MiddleIntermediate", "middle_end": "{x}MiddleDistal", "index1": "{x}IndexProximal", "thumb1": "{x}ThumbMetacarpal",
-    }  # fmt: skip
+        "hips": "hips",
+        "spine_a": "spine",
+        "spine_b": "chest",
+        "chest": "upperChest",
+        "neck": "neck",
+        "head": "head",
+        "upleg": "{x}UpperLeg",
+        "knee": "{x}LowerLeg",
+        "ankle": "{x}Foot",
+        "toe": "{x}Toes",
+        "clavicle": "{x}Shoulder",
+        "upperarm": "{x}UpperArm",
+        "forearm": "{x}LowerArm",
+        "hand": "{x}Hand",
+        "middle1": "{x}MiddleProximal",
+        "middle2": "{x}MiddleIntermediate",
+        "middle_end": "{x}MiddleDistal",
+        "index1": "{x}IndexProximal",
+        "thumb1": "{x}ThumbMetacarpal",
+    }
 
     def naming(role, side):
         n = t.get(role)
@@ -218,9 +374,23 @@ def _vrm_humanoid():
 
 def _upperleg_l():
     # Unity / Blender style, no fingers, no upper chest, arms in an A-pose (45 degrees down).
-    t = {"hips": "Hips", "spine_a": "Spine", "chest": "Chest", "neck": "Neck", "head": "Head", "head_end": "Head_end",
-         "upleg": "UpperLeg_{S}", "knee": "LowerLeg_{S}", "ankle": "Foot_{S}", "toe": "Toes_{S}", "toe_end": "Toes_{S}_end",
-         "clavicle": "Shoulder_{S}", "upperarm": "UpperArm_{S}", "forearm": "LowerArm_{S}", "hand": "Hand_{S}"}  # fmt: skip
+    t = {
+        "hips": "Hips",
+        "spine_a": "Spine",
+        "chest": "Chest",
+        "neck": "Neck",
+        "head": "Head",
+        "head_end": "Head_end",
+        "upleg": "UpperLeg_{S}",
+        "knee": "LowerLeg_{S}",
+        "ankle": "Foot_{S}",
+        "toe": "Toes_{S}",
+        "toe_end": "Toes_{S}_end",
+        "clavicle": "Shoulder_{S}",
+        "upperarm": "UpperArm_{S}",
+        "forearm": "LowerArm_{S}",
+        "hand": "Hand_{S}",
+    }
 
     def edit(names, parents, positions):  # fingertip ends, each arm swung 45 degrees down about its shoulder
         for s, sign in (("L", 1), ("R", -1)):
@@ -255,9 +425,15 @@ def _nameless():
 
 
 CONVENTIONS = {
-    "mixamo": _mixamo, "humanik": _humanik, "character_creator": _character_creator, "unreal_z_up": _unreal,
-    "vroid": _vroid, "vrm_humanoid": _vrm_humanoid, "upperleg_l_a_pose": _upperleg_l, "nameless": _nameless,
-}  # fmt: skip
+    "mixamo": _mixamo,
+    "humanik": _humanik,
+    "character_creator": _character_creator,
+    "unreal_z_up": _unreal,
+    "vroid": _vroid,
+    "vrm_humanoid": _vrm_humanoid,
+    "upperleg_l_a_pose": _upperleg_l,
+    "nameless": _nameless,
+}
 
 
 @pytest.mark.parametrize("convention", CONVENTIONS)
@@ -273,7 +449,9 @@ def test_inferred_map_retargets_the_rest_pose_to_smpl_standing_upright():
     for make in (_mixamo, _unreal):
         skeleton, _ = make()
         t = 3
-        rig = RigMotion(skeleton, torch.eye(3, dtype=torch.float64).repeat(t, skeleton.num_joints, 1, 1), torch.zeros(t, 3), 30.0)
+        rig = RigMotion(
+            skeleton, torch.eye(3, dtype=torch.float64).repeat(t, skeleton.num_joints, 1, 1), torch.zeros(t, 3), 30.0
+        )
         _, result = retarget(rig)
         from shapecast.body.smpl import smpl_joints_m
 
@@ -286,7 +464,11 @@ def test_inferred_map_retargets_the_rest_pose_to_smpl_standing_upright():
 @pytest.mark.skipif(not SHARED.exists(), reason="../shared absent")
 @pytest.mark.parametrize(
     "file, shipped",
-    [("cmu-bvh/01_01.bvh", "cmu_bvh30"), ("cmu-bvh/131_01.bvh", "cmu_bvh30b"), ("cmu-bvh/salsa/60_01_scaled.bvh", "salsa42")],
+    [
+        ("cmu-bvh/01_01.bvh", "cmu_bvh30"),
+        ("cmu-bvh/131_01.bvh", "cmu_bvh30b"),
+        ("cmu-bvh/salsa/60_01_scaled.bvh", "salsa42"),
+    ],
 )
 def test_inferred_maps_of_the_real_cmu_rigs_equal_the_shipped_maps(file, shipped):
     skeleton = read_bvh(SHARED / file).skeleton
@@ -310,16 +492,33 @@ def test_inferred_maps_of_the_cmu_asf_and_38_joint_skeletons_equal_the_shipped_m
 
 @pytest.mark.parametrize(
     "name, side",
-    [("mixamorig:LeftUpLeg", "left"), ("CC_Base_R_Thigh", "right"), ("thigh_l", "left"), ("J_Bip_R_UpperLeg", "right"),
-     ("leftUpperLeg", "left"), ("UpperLeg_R", "right"), ("LHipJoint", "left"), ("lfemur", "left"), ("rShin", "right"),
-     ("Bip01 L Thigh", "left"), ("lowerback", None), ("Spine1", None), ("ring_01_r", "right"), ("LowerLeg", None)],
-)  # fmt: skip
+    [
+        ("mixamorig:LeftUpLeg", "left"),
+        ("CC_Base_R_Thigh", "right"),
+        ("thigh_l", "left"),
+        ("J_Bip_R_UpperLeg", "right"),
+        ("leftUpperLeg", "left"),
+        ("UpperLeg_R", "right"),
+        ("LHipJoint", "left"),
+        ("lfemur", "left"),
+        ("rShin", "right"),
+        ("Bip01 L Thigh", "left"),
+        ("lowerback", None),
+        ("Spine1", None),
+        ("ring_01_r", "right"),
+        ("LowerLeg", None),
+    ],
+)
 def test_side_from_the_name(name, side):
     assert name_side(name) == side
 
 
 def _drop(skeleton: Skeleton, names: set[str]) -> Skeleton:
-    keep = [j for j, n in enumerate(skeleton.joint_names) if n not in names and not any(a in names for a in _ancestor_names(skeleton, j))]
+    keep = [
+        j
+        for j, n in enumerate(skeleton.joint_names)
+        if n not in names and not any(a in names for a in _ancestor_names(skeleton, j))
+    ]
     return skeleton.subset(keep, skeleton.name)
 
 
@@ -337,7 +536,9 @@ def test_refuses_where_it_cannot_decide():
     with pytest.raises(InputError, match="cannot infer a joint map.*no joint has the three branches of a chest.*--map"):
         infer_map(armless)
     nameless, _ = _nameless()  # no side names and, without toes, nothing says which way it faces
-    toeless = _drop(nameless, {n for n in nameless.joint_names if nameless.joint_names.index(n) in _toe_joints(nameless)})
+    toeless = _drop(
+        nameless, {n for n in nameless.joint_names if nameless.joint_names.index(n) in _toe_joints(nameless)}
+    )
     with pytest.raises(InputError, match="cannot tell the left leg from the right"):
         infer_map(toeless)
     lying = Skeleton("lying", mixamo.joint_names, mixamo.parents, mixamo.offsets_m @ _turn_x_deg(50).T)
@@ -362,8 +563,16 @@ def _bvh_text(skeleton: Skeleton, frames: int) -> str:
     def block(j, depth):
         kind = "ROOT" if depth == 0 else "JOINT"
         pad = "\t" * depth
-        lines.extend([f"{pad}{kind} {skeleton.joint_names[j]}", f"{pad}{{", f"{pad}\tOFFSET {' '.join(f'{v * 100:.4f}' for v in skeleton.offsets_m[j])}"])
-        lines.append(f"{pad}\tCHANNELS {6 if depth == 0 else 3} {'Xposition Yposition Zposition ' if depth == 0 else ''}Zrotation Xrotation Yrotation")
+        lines.extend(
+            [
+                f"{pad}{kind} {skeleton.joint_names[j]}",
+                f"{pad}{{",
+                f"{pad}\tOFFSET {' '.join(f'{v * 100:.4f}' for v in skeleton.offsets_m[j])}",
+            ]
+        )
+        lines.append(
+            f"{pad}\tCHANNELS {6 if depth == 0 else 3} {'Xposition Yposition Zposition ' if depth == 0 else ''}Zrotation Xrotation Yrotation"
+        )
         kids = skeleton.children(j)
         for c in kids:
             block(c, depth + 1)
@@ -393,7 +602,9 @@ def test_convert_prints_the_inferred_map_and_save_map_reads_back(tmp_path, capsy
     with pytest.raises(SystemExit) as code:
         main(["convert", str(bvh), "-o", str(tmp_path / "cc2.npz"), "--map", str(saved), "-q"])
     assert code.value.code == 0
-    np.testing.assert_allclose(Motion.load(tmp_path / "cc2.npz").poses, Motion.load(tmp_path / "cc.npz").poses, atol=1e-6)
+    np.testing.assert_allclose(
+        Motion.load(tmp_path / "cc2.npz").poses, Motion.load(tmp_path / "cc.npz").poses, atol=1e-6
+    )
 
 
 def test_pack_bvh_prints_each_inferred_map_once(tmp_path, capsys):

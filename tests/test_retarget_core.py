@@ -62,7 +62,9 @@ def test_shortest_arc_matches_scipy_alignment():
         assert np.allclose(r @ (a / np.linalg.norm(a)), b / np.linalg.norm(b), atol=1e-12)
         # the smallest rotation: its angle equals the angle between the vectors
         angle = np.linalg.norm(Rotation.from_matrix(r).as_rotvec())
-        assert angle == pytest.approx(np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1, 1)), abs=1e-9)
+        assert angle == pytest.approx(
+            np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1, 1)), abs=1e-9
+        )
     flipped = shortest_arc(np.array([0, 1.0, 0]), np.array([0, -1.0, 0]))
     assert np.allclose(flipped @ [0, 1, 0], [0, -1, 0])
 
@@ -88,7 +90,10 @@ def test_smpl_rig_to_smpl_is_exact():
     assert np.allclose(rt.rest_reference.trunk_align, np.eye(3), atol=1e-9)
     assert rt.scale == pytest.approx(1.0)
     out = rt(rig, fit_ground=False).motion
-    err = _geodesic(rotvec_to_rotmat(torch.as_tensor(out.poses, dtype=torch.float64)), rotvec_to_rotmat(torch.as_tensor(poses, dtype=torch.float64)))
+    err = _geodesic(
+        rotvec_to_rotmat(torch.as_tensor(out.poses, dtype=torch.float64)),
+        rotvec_to_rotmat(torch.as_tensor(poses, dtype=torch.float64)),
+    )
     assert err.max() < 1e-5  # float32 storage of the poses
     assert np.allclose(out.trans, rig.root_position_m.numpy(), atol=1e-6)
 
@@ -123,7 +128,10 @@ def test_rig_with_a_turned_rest_pose_keeps_twist():
     smpl_rig = RigMotion(sk, smpl_local, torch.zeros(4, 3, dtype=torch.float64), 30.0)
     a = Retargeter(rig_sk, IDENTITY_MAP)(rig, fit_ground=False).motion
     b = Retargeter(sk, IDENTITY_MAP)(smpl_rig, fit_ground=False).motion
-    err = _geodesic(rotvec_to_rotmat(torch.as_tensor(a.poses, dtype=torch.float64)), rotvec_to_rotmat(torch.as_tensor(b.poses, dtype=torch.float64)))
+    err = _geodesic(
+        rotvec_to_rotmat(torch.as_tensor(a.poses, dtype=torch.float64)),
+        rotvec_to_rotmat(torch.as_tensor(b.poses, dtype=torch.float64)),
+    )
     assert err.max() < 1e-5
 
 
@@ -149,7 +157,10 @@ def test_round_trip_smpl_rig_smpl_is_identity(map_name):
     motion = Motion(poses=poses, trans=trans, fps=30.0)
     rig = rt.to_rig(motion)
     back = rt(rig, fit_ground=False).motion
-    err = _geodesic(rotvec_to_rotmat(torch.as_tensor(back.poses, dtype=torch.float64)), rotvec_to_rotmat(torch.as_tensor(poses, dtype=torch.float64)))
+    err = _geodesic(
+        rotvec_to_rotmat(torch.as_tensor(back.poses, dtype=torch.float64)),
+        rotvec_to_rotmat(torch.as_tensor(poses, dtype=torch.float64)),
+    )
     assert err.max() < 1e-4
     assert np.abs(back.trans - trans).max() < 1e-5
 
@@ -230,7 +241,9 @@ def test_fit_betas_recovers_bone_lengths_of_a_shaped_smpl_rig():
 
 def test_retarget_with_fitted_betas_scales_legs_about_one():
     sk = smpl_skeleton(np.array([2.0] + [0] * 9, np.float32))
-    rig = RigMotion(sk, torch.eye(3, dtype=torch.float64).repeat(4, 24, 1, 1), torch.zeros(4, 3, dtype=torch.float64), 30.0)
+    rig = RigMotion(
+        sk, torch.eye(3, dtype=torch.float64).repeat(4, 24, 1, 1), torch.zeros(4, 3, dtype=torch.float64), 30.0
+    )
     _, zero = retarget(rig, IDENTITY_MAP)
     _, fit = retarget(rig, IDENTITY_MAP, betas="fit")
     assert zero.retargeter.scale < 0.95 and abs(fit.retargeter.scale - 1) < 0.02
@@ -279,7 +292,12 @@ def test_same_body_through_rigs_with_other_bone_roll_and_rest_pose():
     poses = _random_poses(12, 6, 0.6)
     g_a = locals_to_globals(rotvec_to_rotmat(torch.as_tensor(poses, dtype=torch.float64)), SMPL_PARENTS)
     # G_B[j] @ rest_B[c] = G_A[j] @ rest_A[c] for every child c: G_B[j] = G_A[j] @ W[c]^T, W the rest turn of j's children.
-    turn_of_children = torch.stack([torch.as_tensor(world[c]) for c in [next((c for c, p in enumerate(SMPL_PARENTS) if p == k), k) for k in range(24)]])
+    turn_of_children = torch.stack(
+        [
+            torch.as_tensor(world[c])
+            for c in [next((c for c, p in enumerate(SMPL_PARENTS) if p == k), k) for k in range(24)]
+        ]
+    )
     g_b = g_a @ turn_of_children.transpose(-1, -2)
     root = torch.as_tensor(np.random.default_rng(7).normal(size=(12, 3)) * 0.2)
     rig_a = RigMotion(sk, globals_to_locals(g_a, SMPL_PARENTS), root, 30.0)
@@ -289,7 +307,10 @@ def test_same_body_through_rigs_with_other_bone_roll_and_rest_pose():
     assert torch.allclose(pa, pb, atol=1e-9)  # the construction: one body, two rigs
     a = Retargeter(sk, IDENTITY_MAP)(rig_a, fit_ground=False).motion
     b = Retargeter(other, IDENTITY_MAP)(rig_b, fit_ground=False).motion
-    err = _geodesic(rotvec_to_rotmat(torch.as_tensor(a.poses, dtype=torch.float64)), rotvec_to_rotmat(torch.as_tensor(b.poses, dtype=torch.float64)))
+    err = _geodesic(
+        rotvec_to_rotmat(torch.as_tensor(a.poses, dtype=torch.float64)),
+        rotvec_to_rotmat(torch.as_tensor(b.poses, dtype=torch.float64)),
+    )
     assert err.max() < 1e-4
     assert np.abs(a.trans - b.trans).max() < 1e-5
 
@@ -299,9 +320,18 @@ def test_a_neutral_stance_has_a_straight_spine_and_the_source_trunk(rig):
     """A rig standing in its rest pose converts to an upright pelvis and a straight SMPL spine and
     neck (as real SMPL fits of a standing person have them), by the motion's reference (its standing
     frames stand upright) as by the rest's."""
-    skeleton, jm = (cmu_skeleton(), builtin_map("cmu38")) if rig == "cmu38" else (_rig_with_other_rest_and_roll(1)[0], IDENTITY_MAP)
+    skeleton, jm = (
+        (cmu_skeleton(), builtin_map("cmu38"))
+        if rig == "cmu38"
+        else (_rig_with_other_rest_and_roll(1)[0], IDENTITY_MAP)
+    )
     n = skeleton.num_joints
-    rest = RigMotion(skeleton, torch.eye(3, dtype=torch.float64).expand(3, n, 3, 3).clone(), torch.zeros(3, 3, dtype=torch.float64), 30.0)
+    rest = RigMotion(
+        skeleton,
+        torch.eye(3, dtype=torch.float64).expand(3, n, 3, 3).clone(),
+        torch.zeros(3, 3, dtype=torch.float64),
+        30.0,
+    )
     trunk = [SMPL_JOINT_NAMES.index(j) for j in ("spine1", "spine2", "spine3", "neck", "head")]
     for reference in ("rest", "motion"):
         poses = Retargeter(skeleton, jm, reference=reference)(rest, fit_ground=False).motion.poses

@@ -28,17 +28,39 @@ ORDERS = {"Hips": "ZXY", "Chest": "YXZ", "Arm": "XYZ"}
 
 def _bvh_text(frames: np.ndarray, newline: str = "\n", frame_time: str = "0.0333333") -> str:
     h = [
-        "HIERARCHY", "ROOT Hips", "{", "  OFFSET 0.0 90.0 0.0",
+        "HIERARCHY",
+        "ROOT Hips",
+        "{",
+        "  OFFSET 0.0 90.0 0.0",
         "  CHANNELS 6 Xposition Yposition Zposition " + " ".join(f"{a}rotation" for a in ORDERS["Hips"]),
-        "  JOINT Chest", "  {", "    OFFSET 0 20 1",
+        "  JOINT Chest",
+        "  {",
+        "    OFFSET 0 20 1",
         "    CHANNELS 3 " + " ".join(f"{a}rotation" for a in ORDERS["Chest"]),
-        "    JOINT Arm", "    {", "      OFFSET 15 5 0",
+        "    JOINT Arm",
+        "    {",
+        "      OFFSET 15 5 0",
         "      CHANNELS 3 " + " ".join(f"{a}rotation" for a in ORDERS["Arm"]),
-        "      End Site", "      {", "        OFFSET 25 0 0", "      }", "    }", "  }",
-        "  JOINT Leg", "  {", "    OFFSET -10 -85 0", "    CHANNELS 1 Xrotation",
-        "    End Site", "    {", "      OFFSET 0 -5 8", "    }", "  }", "}",
-        "MOTION", f"Frames: {len(frames)}", f"Frame Time: {frame_time}",
-    ]  # fmt: skip
+        "      End Site",
+        "      {",
+        "        OFFSET 25 0 0",
+        "      }",
+        "    }",
+        "  }",
+        "  JOINT Leg",
+        "  {",
+        "    OFFSET -10 -85 0",
+        "    CHANNELS 1 Xrotation",
+        "    End Site",
+        "    {",
+        "      OFFSET 0 -5 8",
+        "    }",
+        "  }",
+        "}",
+        "MOTION",
+        f"Frames: {len(frames)}",
+        f"Frame Time: {frame_time}",
+    ]
     h += [" ".join(f"{v:.6f}" for v in row) for row in frames]
     return newline.join(h) + newline
 
@@ -60,7 +82,13 @@ def _bvh_reference_positions_cm(frames: np.ndarray) -> dict[str, np.ndarray]:
         hips = f[:3] + [0, 90, 0]
         chest = hips + r_hips.apply([0, 20, 1])
         arm = chest + r_chest.apply([15, 5, 0])
-        pts = {"Hips": hips, "Chest": chest, "Arm": arm, "Arm_end": arm + r_arm.apply([25, 0, 0]), "Leg": hips + r_hips.apply([-10, -85, 0])}
+        pts = {
+            "Hips": hips,
+            "Chest": chest,
+            "Arm": arm,
+            "Arm_end": arm + r_arm.apply([25, 0, 0]),
+            "Leg": hips + r_hips.apply([-10, -85, 0]),
+        }
         pts["Leg_end"] = pts["Leg"] + r_leg.apply([0, -5, 8])
         for k, v in pts.items():
             out.setdefault(k, []).append(v)
@@ -125,12 +153,35 @@ ASF_BONES = {  # name: (parent, direction, length, axis angles xyz (deg), axis o
 
 def _asf_text(angle: str) -> str:
     conv = (lambda d: d) if angle == "deg" else np.radians
-    lines = [":version 1.10", ":name fixture", ":units", "  mass 1.0", "  length 0.5", f"  angle {angle}", ":documentation", "  test",
-             ":root", "   order TX TY TZ RZ RX RY", "   axis XYZ", "   position 0 0 0", "   orientation 0 0 0", ":bonedata"]  # fmt: skip
+    lines = [
+        ":version 1.10",
+        ":name fixture",
+        ":units",
+        "  mass 1.0",
+        "  length 0.5",
+        f"  angle {angle}",
+        ":documentation",
+        "  test",
+        ":root",
+        "   order TX TY TZ RZ RX RY",
+        "   axis XYZ",
+        "   position 0 0 0",
+        "   orientation 0 0 0",
+        ":bonedata",
+    ]
     for i, (name, (_, d, length, axis, order, dofs)) in enumerate(ASF_BONES.items()):
         a = conv(np.asarray(axis, float))
-        lines += ["  begin", f"     id {i + 1}", f"     name {name}", f"     direction {d[0]} {d[1]} {d[2]}", f"     length {length}",
-                  f"     axis {a[0]} {a[1]} {a[2]} {order}", f"    dof {' '.join(dofs)}", "    limits (-180.0, 180.0)", "  end"]  # fmt: skip
+        lines += [
+            "  begin",
+            f"     id {i + 1}",
+            f"     name {name}",
+            f"     direction {d[0]} {d[1]} {d[2]}",
+            f"     length {length}",
+            f"     axis {a[0]} {a[1]} {a[2]} {order}",
+            f"    dof {' '.join(dofs)}",
+            "    limits (-180.0, 180.0)",
+            "  end",
+        ]
     lines += [":hierarchy", "  begin", "    root spine leg", "    spine arm", "    arm hand", "  end"]
     return "\r\n".join(lines) + "\r\n"
 

@@ -40,7 +40,10 @@ def test_missing_joint_gives_a_clear_error(tmp_path):
         ("joints: [1, 2]", "'joints' mapping"),
         ("joints: {pelvis: root, knee_left: ltibia}", "not SMPL joints"),
         ("joints: {pelvis: root}", "must map"),
-        ("joints: {pelvis: root, left_hip: lfemur, right_hip: lfemur, left_knee: a, right_knee: b, left_ankle: c, right_ankle: d}", "several"),
+        (
+            "joints: {pelvis: root, left_hip: lfemur, right_hip: lfemur, left_knee: a, right_knee: b, left_ankle: c, right_ankle: d}",
+            "several",
+        ),
         ("up: w\njoints: {pelvis: root}", "up must be"),
         ("joints: {pelvis: [unclosed", "not valid YAML"),
     ],
@@ -82,14 +85,34 @@ def test_convert_cli_writes_motion_and_report(tmp_path, capsys):
     _cmu_text_fixture(clip)
     out, report = tmp_path / "walk.npz", tmp_path / "walk.json"
     with pytest.raises(SystemExit) as code:
-        main(["convert", str(clip), "-o", str(out), "--report", str(report), "--fps", "30", "--contact-sheet", str(tmp_path / "s.png")])
+        main(
+            [
+                "convert",
+                str(clip),
+                "-o",
+                str(out),
+                "--report",
+                str(report),
+                "--fps",
+                "30",
+                "--contact-sheet",
+                str(tmp_path / "s.png"),
+            ]
+        )
     assert code.value.code == 0
     printed = capsys.readouterr().out
     assert "retarget quality" in printed and "limbs" in printed and "skating" in printed
     motion = Motion.load(out)
     assert motion.fps == 30.0 and motion.poses.shape[1:] == (24, 3)
     data = json.loads(report.read_text())
-    for key in ("limb_mean_deg", "limb_p99_deg", "torso_mean_deg", "skate_source_cm_s", "skate_converted_cm_s", "penetration_cm"):
+    for key in (
+        "limb_mean_deg",
+        "limb_p99_deg",
+        "torso_mean_deg",
+        "skate_source_cm_s",
+        "skate_converted_cm_s",
+        "penetration_cm",
+    ):
         assert key in data
     assert data["limb_mean_deg"] < 1e-3 and data["frames"] == 40
     assert (tmp_path / "s.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -117,7 +140,10 @@ def test_retarget_report_cli_writes_markdown(tmp_path, capsys):
         main(["retarget-report", *map(str, clips), "--markdown", str(md), "--json", str(js)])
     assert code.value.code == 0
     lines = md.read_text().splitlines()
-    assert lines[0].startswith("| file | map | frames | trunk vs source deg | head height vs source | limb mean deg") and len(lines) == 4
+    assert (
+        lines[0].startswith("| file | map | frames | trunk vs source deg | head height vs source | limb mean deg")
+        and len(lines) == 4
+    )
     assert lines[0].endswith("| misses | gate |")
     assert "a_1.txt" in lines[2] and "cmu38" in lines[2] and lines[2].endswith("| pass |")
     assert len(json.loads(js.read_text())) == 2

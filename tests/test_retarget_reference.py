@@ -49,7 +49,15 @@ def reframed(rig: RigMotion, seed: int, along_x: bool = True) -> RigMotion:
         if p >= 0:
             offsets[j] = q[p].numpy().T @ sk.offsets_m[j]
     local = globals_to_locals(g2, sk.parents)
-    return RigMotion(Skeleton(sk.name, sk.joint_names, sk.parents, offsets), local, rig.root_position_m, rig.fps, rig.up_axis, rig.source, dict(rig.meta))
+    return RigMotion(
+        Skeleton(sk.name, sk.joint_names, sk.parents, offsets),
+        local,
+        rig.root_position_m,
+        rig.fps,
+        rig.up_axis,
+        rig.source,
+        dict(rig.meta),
+    )
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -116,7 +124,9 @@ def test_standing_frames_stand_upright_facing_the_hips_and_shoulders():
         assert np.degrees(np.linalg.norm(Rotation.from_matrix(out.reference.trunk_align[1] @ turn).as_rotvec())) < 1.0
         assert np.abs(out.motion.poses[10:, 0]).max() < 1e-6  # the pelvis upright
         by_rest = Retargeter(smpl_skeleton(), IDENTITY_MAP, reference="rest")(_smpl_motion(lo), fit_ground=False).motion
-        assert np.degrees(_angle(out.motion.poses, by_rest.poses)[10:, 0]).max() == pytest.approx(0 if turn is not lean else 12, abs=1e-4)
+        assert np.degrees(_angle(out.motion.poses, by_rest.poses)[10:, 0]).max() == pytest.approx(
+            0 if turn is not lean else 12, abs=1e-4
+        )
 
 
 def test_a_clip_that_never_bends_a_knee_takes_its_hinge_from_the_reference_whatever_the_rig():
@@ -146,5 +156,7 @@ def test_globals_of_the_rewrite_differ_by_a_constant_turn():
     g, _ = rig.forward()
     g2, _ = other.forward()
     q = g.transpose(-1, -2) @ g2
-    assert float((q - q[:1]).abs().max()) < 1e-9 and not torch.allclose(q[0], torch.eye(3, dtype=torch.float64).expand_as(q[0]))
+    assert float((q - q[:1]).abs().max()) < 1e-9 and not torch.allclose(
+        q[0], torch.eye(3, dtype=torch.float64).expand_as(q[0])
+    )
     assert locals_to_globals(other.local_rotmats, SMPL_PARENTS).shape == g.shape

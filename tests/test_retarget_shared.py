@@ -53,7 +53,10 @@ def test_salsa_meets_the_targets_its_hip_angle_is_rig_geometry():
     assert report["joint_map"] == "salsa42"
     assert check_targets(report) == []
     hips = [b for b in report["bones"] if b["bone"] in ("pelvis->left_hip", "pelvis->right_hip")]
-    assert all(b["mean_deg"] > 60 and b["mean_deg"] == pytest.approx(b["reference_deg"], abs=1e-3) and b["moving_deg"] < 1e-3 for b in hips)
+    assert all(
+        b["mean_deg"] > 60 and b["mean_deg"] == pytest.approx(b["reference_deg"], abs=1e-3) and b["moving_deg"] < 1e-3
+        for b in hips
+    )
 
 
 def _amc_and_bvh_01_01(frames: int | None = None):
@@ -70,7 +73,9 @@ def test_amc_and_bvh_of_the_same_clip_agree_at_every_joint():
     a, b = _amc_and_bvh_01_01()
     ra = rotvec_to_rotmat(torch.as_tensor(a.poses, dtype=torch.float64))
     rb = rotvec_to_rotmat(torch.as_tensor(b.poses, dtype=torch.float64))
-    angle = torch.rad2deg(torch.arccos((((ra.transpose(-1, -2) @ rb).diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1, 1)))
+    angle = torch.rad2deg(
+        torch.arccos((((ra.transpose(-1, -2) @ rb).diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1, 1))
+    )
     assert angle.median(dim=0).values.max() <= 5.0
     assert np.abs(a.trans - b.trans).max() < 1e-3
 
@@ -79,22 +84,47 @@ def test_amc_and_bvh_of_the_same_clip_agree_at_every_joint():
 def test_sample_dataset_contract():
     with h5py.File(CMU_SMPL) as f:
         a = f.attrs
-        assert (a["format"], a["representation"], a["skeleton"], float(a["fps"])) == ("shapecast-store", "smpl72", "smpl24", 25.0)
+        assert (a["format"], a["representation"], a["skeleton"], float(a["fps"])) == (
+            "shapecast-store",
+            "smpl72",
+            "smpl24",
+            25.0,
+        )
         assert "mocap.cs.cmu.edu" in a["acknowledgement"] and "NSF EIA-0196217" in a["acknowledgement"]
         assert set(f["splits"]) == {"train", "test"}
         actions = {f["sequences"][n].attrs["action"] for n in f["sequences"]}
-        assert actions == {"basketball", "basketball_signal", "directing_traffic", "jumping", "running", "salsa", "soccer", "walking", "washwindow"}
+        assert actions == {
+            "basketball",
+            "basketball_signal",
+            "directing_traffic",
+            "jumping",
+            "running",
+            "salsa",
+            "soccer",
+            "walking",
+            "washwindow",
+        }
         groups = {f["sequences"][n].attrs["source_group"] for n in f["sequences"]}
         assert groups == {"li2018", "asfamc", "bvh131", "salsa"}
         test = set(f["splits"]["test"].asstr())
-        assert test and all(f["sequences"][n].attrs["source_group"] == "li2018" for n in test)  # li2018 test kept for evaluation
+        assert test and all(
+            f["sequences"][n].attrs["source_group"] == "li2018" for n in test
+        )  # li2018 test kept for evaluation
         walking = [n for n in f["sequences"] if f["sequences"][n].attrs["action"] == "walking"]
         poses = np.concatenate([f["sequences"][n]["features"][()] for n in walking]).reshape(-1, 24, 3)
-        for joint in (3, 6, 9):  # spine1-3 stay near zero while walking, as in real SMPL fits (the rig zig-zag gave -0.52 / +0.75 rad)
+        for joint in (
+            3,
+            6,
+            9,
+        ):  # spine1-3 stay near zero while walking, as in real SMPL fits (the rig zig-zag gave -0.52 / +0.75 rad)
             assert np.abs(poses[:, joint].mean(0)).max() < 0.05
         for name in list(f["sequences"])[:10]:
             g = f["sequences"][name]
-            assert g["features"].shape[1] == 72 and g["trans"].shape == (g["features"].shape[0], 3) and g["betas"].shape == (10,)
+            assert (
+                g["features"].shape[1] == 72
+                and g["trans"].shape == (g["features"].shape[0], 3)
+                and g["betas"].shape == (10,)
+            )
     assert CMU_SMPL.stat().st_size <= 20 * 2**20
 
 
@@ -111,7 +141,9 @@ def test_sample_dataset_rebuilds_identically(tmp_path):
             assert list(old["splits"][split].asstr()) == list(new["splits"][split].asstr())
         for name in old["sequences"]:
             for key in ("features", "trans", "betas"):
-                np.testing.assert_allclose(new["sequences"][name][key][()], old["sequences"][name][key][()], atol=1e-5, err_msg=f"{name}/{key}")
+                np.testing.assert_allclose(
+                    new["sequences"][name][key][()], old["sequences"][name][key][()], atol=1e-5, err_msg=f"{name}/{key}"
+                )
         for key in ("mean", "std"):
             np.testing.assert_allclose(new["stats"][key][()], old["stats"][key][()], atol=1e-5)
 
@@ -137,7 +169,9 @@ def test_pack_bvh_kind_retargets_a_folder(tmp_path):
 
 
 @needs_shared
-@pytest.mark.parametrize("rel", ["cmu-bvh/01_01.bvh", "cmu-bvh/131_01.bvh", "cmu-bvh/salsa/60_01_scaled.bvh", "cmu-asfamc/11_01.amc"])
+@pytest.mark.parametrize(
+    "rel", ["cmu-bvh/01_01.bvh", "cmu-bvh/131_01.bvh", "cmu-bvh/salsa/60_01_scaled.bvh", "cmu-asfamc/11_01.amc"]
+)
 def test_round_trip_on_the_real_rigs(rel):
     """Canonical SMPL -> each shared rig -> SMPL is the identity (``to_rig`` inverts the conversion
     by the rest reference: these rigs' rest poses stand upright)."""

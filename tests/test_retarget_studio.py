@@ -72,7 +72,9 @@ def test_each_zoo_rig_converts_without_a_map_to_its_takes_own_pose(name, zoo, or
     assert per_joint.max() <= 2.0, f"{name}: worst joint median {per_joint.max():.2f} deg"
     assert 100 * np.abs(result.motion.trans - expected.motion.trans).max() <= 1.0
     assert gate_failures(quality_report(rig, result), load_gate()) == []
-    assert not [w for w in recwarn if "stretch" in str(w.message)]  # animated leaves and root motion are not stretching bones
+    assert not [
+        w for w in recwarn if "stretch" in str(w.message)
+    ]  # animated leaves and root motion are not stretching bones
 
 
 def _rest_trusted(tmp_path: Path, file: Path) -> Path:
@@ -110,7 +112,9 @@ def test_pack_skips_a_file_that_fails_the_gate_with_one_line_and_counts_it(tmp_p
         (takes / f"{name}.bvh").write_bytes((written / f"{name}.bvh").read_bytes())
     broken = _rest_trusted(tmp_path, takes / "humanik_messy.bvh")
     capsys.readouterr()
-    assert _run(["pack", "bvh", str(takes), "-o", str(tmp_path / "t.h5"), "--map", str(broken), "--fps", "30", "-q"]) == 0
+    assert (
+        _run(["pack", "bvh", str(takes), "-o", str(tmp_path / "t.h5"), "--map", str(broken), "--fps", "30", "-q"]) == 0
+    )
     captured = capsys.readouterr()
     out = captured.out + captured.err
     skipped = [line for line in out.splitlines() if line.startswith("warning: skipped")]
@@ -129,7 +133,10 @@ def test_the_maps_length_unit_reaches_the_reader(tmp_path, zoo, written, capsys)
     assert _run(["convert", str(feet), "-o", str(tmp_path / "f.npz"), "-q"]) == 2
     assert "cannot tell this BVH's length unit" in capsys.readouterr().err
     saved = tmp_path / "mixamo.yaml"
-    assert _run(["convert", str(written / "mixamo.bvh"), "-o", str(tmp_path / "cm.npz"), "--save-map", str(saved), "-q"]) == 0
+    assert (
+        _run(["convert", str(written / "mixamo.bvh"), "-o", str(tmp_path / "cm.npz"), "--save-map", str(saved), "-q"])
+        == 0
+    )
     data = yaml.safe_load(saved.read_text())
     data["length_unit_m"] = 0.3048
     saved.write_text(yaml.safe_dump(data))

@@ -20,7 +20,15 @@ from shapecast.geometry.rotations import rotvec_to_rotmat
 from shapecast.geometry.skeleton import Skeleton
 from shapecast.retarget.core import resolve_map
 from shapecast.retarget.joint_map import builtin_map, builtin_map_names
-from shapecast.retarget.zoo import UNITS_M, build_rig, original_take, position_error_m, world_matrix, write_zoo, zoo_specs
+from shapecast.retarget.zoo import (
+    UNITS_M,
+    build_rig,
+    original_take,
+    position_error_m,
+    world_matrix,
+    write_zoo,
+    zoo_specs,
+)
 from shapecast.retarget.zoo_conventions import CONVENTIONS, TAKES
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -67,7 +75,9 @@ def test_the_zoo_has_every_convention_twice_every_take_and_unit(zoo):
     uses = {take: sum(z.take == take for z in zoo) for take in TAKES}
     assert min(uses.values()) >= 4, uses
     assert {z.unit for z in zoo if z.name.endswith("_messy")} == {"mm", "cm", "inch", "m"}
-    assert {z.name for z in zoo if z.up == "z"} == {f"{k}{v}" for k in ("unreal", "vicon", "rigify") for v in ("", "_messy")}
+    assert {z.name for z in zoo if z.up == "z"} == {
+        f"{k}{v}" for k in ("unreal", "vicon", "rigify") for v in ("", "_messy")
+    }
     assert all(z.rig.up_axis == z.up for z in zoo)
     sizes = [z.rig.skeleton.num_joints for z in zoo]
     assert min(sizes) >= 38 and max(sizes) >= 130  # the messy ones: 3-4 times the take's joints
@@ -122,7 +132,9 @@ def test_messy_rigs_carry_every_rewrite(zoo, originals):
             kids = [sk.offsets_m[c] for c in sk.children(j)]
             longest = max((np.linalg.norm(o) for o in kids), default=0.0)
             if longest > 1e-6:
-                along = [o for o in kids if np.linalg.norm(o) > longest - 1e-9 and o[0] > 0 and np.abs(o[1:]).max() < 1e-9]
+                along = [
+                    o for o in kids if np.linalg.norm(o) > longest - 1e-9 and o[0] > 0 and np.abs(o[1:]).max() < 1e-9
+                ]
                 assert along, (z.name, sk.joint_names[j])
         # Five fingers on each hand, a joint in the chain between shoulder and elbow, a 0.5-1 m prop.
         _, x = z.rig.forward()
@@ -159,7 +171,10 @@ def test_rest_poses_of_the_tools(zoo):
         z = zoos[name]
         rest = z.rig.skeleton.rest_positions_m() @ world_matrix(z.up)  # back to the take's Y up
         for side in ("left", "right"):
-            arm = rest[z.rig.skeleton.index(z.expected_map[f"{side}_elbow"])] - rest[z.rig.skeleton.index(z.expected_map[f"{side}_shoulder"])]
+            arm = (
+                rest[z.rig.skeleton.index(z.expected_map[f"{side}_elbow"])]
+                - rest[z.rig.skeleton.index(z.expected_map[f"{side}_shoulder"])]
+            )
             assert np.degrees(np.arcsin(-arm[1] / np.linalg.norm(arm))) == pytest.approx(45.0, abs=1e-6)
     z = zoos["humanik"]
     spine = z.rig.skeleton.offsets_m[z.rig.skeleton.index(z.expected_map["spine2"])]
@@ -216,7 +231,9 @@ def test_every_file_parses_with_bvhio_to_01mm(zoo, originals, written):
         for frame in (0, FRAMES // 2, FRAMES - 1):
             root.loadPose(frame)
             world = np.array([list(joints[z.renamed[names[i]]].PositionWorld) for i in kept]) * z.unit_m
-            np.testing.assert_allclose(world @ world_matrix(z.up), reference[frame, kept].numpy(), atol=1e-4, err_msg=z.name)
+            np.testing.assert_allclose(
+                world @ world_matrix(z.up), reference[frame, kept].numpy(), atol=1e-4, err_msg=z.name
+            )
 
 
 @needs_shared
@@ -231,7 +248,10 @@ def test_write_zoo_writes_the_files_and_a_manifest(zoo, written):
         assert (set(channels) == {"6"}) == (z.position_channels == "all")
         order = z.rotation_order[z.expected_map["left_elbow"]]
         assert f"{' '.join(f'{a}rotation' for a in order)}" in text
-    assert "CHANNELS 6 Xposition Yposition Zposition Xrotation Zrotation Yrotation" in (written / "daz_messy.bvh").read_text()  # Daz's forearm: XZY
+    assert (
+        "CHANNELS 6 Xposition Yposition Zposition Xrotation Zrotation Yrotation"
+        in (written / "daz_messy.bvh").read_text()
+    )  # Daz's forearm: XZY
 
 
 def _small_rig(frames: int = 7, seed: int = 0) -> RigMotion:
@@ -255,13 +275,23 @@ def test_write_bvh_rotation_orders_position_channels_and_per_frame_offsets(tmp_p
     bvhio = pytest.importorskip("bvhio")
     rig = _small_rig()
     _, reference = rig.forward()
-    for k, (order, channels, unit) in enumerate([("ZXY", "root", 1.0), ("XYZ", "all", 0.0254), ({"a": "YXZ", "b": "XZY"}, "root", 0.01)]):
-        path = write_bvh(tmp_path / f"{k}.bvh", rig, unit, rotation_order=order, position_channels=channels, length_decimals=9)
+    for k, (order, channels, unit) in enumerate(
+        [("ZXY", "root", 1.0), ("XYZ", "all", 0.0254), ({"a": "YXZ", "b": "XZY"}, "root", 0.01)]
+    ):
+        path = write_bvh(
+            tmp_path / f"{k}.bvh", rig, unit, rotation_order=order, position_channels=channels, length_decimals=9
+        )
         text = path.read_text()
-        assert text.count("CHANNELS 6") == (3 if channels == "all" else 2)  # the root, b (translating), a too with "all"
+        assert text.count("CHANNELS 6") == (
+            3 if channels == "all" else 2
+        )  # the root, b (translating), a too with "all"
         assert "OFFSET 0.000000000 0.000000000 0.000000000" in text  # lengths with 9 decimals
         if isinstance(order, dict):
-            assert "Yrotation Xrotation Zrotation" in text and "Xrotation Zrotation Yrotation" in text and "Zrotation Yrotation Xrotation" in text
+            assert (
+                "Yrotation Xrotation Zrotation" in text
+                and "Xrotation Zrotation Yrotation" in text
+                and "Zrotation Yrotation Xrotation" in text
+            )
         root = bvhio.readAsHierarchy(str(path))
         joints = {j.Name: j for j, _, _ in root.layout()}
         for frame in range(rig.num_frames):
@@ -277,7 +307,9 @@ def test_write_bvh_constant_offsets_read_back_with_read_bvh(tmp_path):
     rig = rig.replace(joint_offsets_m=None)
     _, reference = rig.forward()
     for order in ("ZYX", "ZXY", "YXZ", "YZX", "XYZ", "XZY"):
-        path = write_bvh(tmp_path / f"{order}.bvh", rig, 0.01, rotation_order=order, position_channels="all", length_decimals=8)
+        path = write_bvh(
+            tmp_path / f"{order}.bvh", rig, 0.01, rotation_order=order, position_channels="all", length_decimals=8
+        )
         back = read_bvh(path, unit_m=0.01)
         assert back.skeleton.joint_names == rig.skeleton.joint_names
         np.testing.assert_allclose(back.forward()[1].numpy(), reference.numpy(), atol=1e-8)

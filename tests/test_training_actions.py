@@ -26,7 +26,9 @@ def action_checkpoint(tmp_path_factory):
     torch.manual_seed(0)
     model = build_model("martinez", input_dim=72, past_frames=10, hidden_size=8, num_actions=len(ACTIONS))
     ckpt = load_checkpoint(bundled_checkpoint("martinez"))
-    ckpt.update(model={"name": "martinez", "config": model.config.to_dict(), "state": model.state_dict()}, actions=ACTIONS)
+    ckpt.update(
+        model={"name": "martinez", "config": model.config.to_dict(), "state": model.state_dict()}, actions=ACTIONS
+    )
     path = tmp_path_factory.mktemp("actions") / "martinez_actions.pt"
     save_checkpoint(path, ckpt)
     return path
@@ -78,8 +80,25 @@ def _unlabelled_store(path):
 def test_evaluate_scores_an_unlabelled_store_with_one_warning(action_checkpoint, tmp_path, run_cli):
     store = _unlabelled_store(tmp_path / "bvh.h5")
     out = tmp_path / "res"
-    code, output = run_cli(["evaluate", "-c", action_checkpoint, "--data", store, "--split", "train", "-p", "all", "--stride", "10",
-                            "-o", out, "--renders", "0"])  # fmt: skip
+    code, output = run_cli(
+        [
+            "evaluate",
+            "-c",
+            action_checkpoint,
+            "--data",
+            store,
+            "--split",
+            "train",
+            "-p",
+            "all",
+            "--stride",
+            "10",
+            "-o",
+            out,
+            "--renders",
+            "0",
+        ]
+    )
     assert code == 0, output
     assert output.count("warning: unlabelled motion: martinez") == 1  # once, not once per batch
     assert "unlabelled motion" in (out / "report.md").read_text()  # the report says so too
@@ -87,7 +106,9 @@ def test_evaluate_scores_an_unlabelled_store_with_one_warning(action_checkpoint,
 
 def test_predict_forecasts_an_unlabelled_motion_with_a_warning(action_checkpoint, tmp_path, run_cli):
     _motion().save(tmp_path / "m.npz")
-    code, output = run_cli(["predict", "-c", action_checkpoint, "-i", tmp_path / "m.npz", "-o", tmp_path / "p.npz", "-n", "5"])
+    code, output = run_cli(
+        ["predict", "-c", action_checkpoint, "-i", tmp_path / "m.npz", "-o", tmp_path / "p.npz", "-n", "5"]
+    )
     assert code == 0, output
     assert output.count("warning: unlabelled motion: martinez") == 1
     assert Motion.load(tmp_path / "p.npz").num_frames == 45

@@ -55,7 +55,10 @@ def test_position_term_is_mpjpe_of_the_zero_rooted_joints():
     # Independent reference: SMPL FK of the un-normalised poses with the root rotation zeroed.
     term = _term("smpl72", position=1.0, velocity=0.0)
     gen = torch.Generator().manual_seed(2)
-    future, pred = torch.randn(2, 4, 72, generator=gen, dtype=torch.float64), torch.randn(2, 4, 72, generator=gen, dtype=torch.float64)
+    future, pred = (
+        torch.randn(2, 4, 72, generator=gen, dtype=torch.float64),
+        torch.randn(2, 4, 72, generator=gen, dtype=torch.float64),
+    )
     last = torch.randn(2, 1, 72, generator=gen, dtype=torch.float64)
     betas = torch.randn(2, 10, generator=gen, dtype=torch.float64)
 
@@ -121,17 +124,17 @@ def _config(store: Path, out_dir: Path, name: str, **loss) -> TrainConfig:
         "dct_mlp": {"num_blocks": 2, "output_frames": 5},
         "martinez": {"hidden_size": 16},
         "sampler": {"hidden": 16, "latent_dim": 4, "future_frames": 5, "dct_coefficients": 5, "train_samples": 2},
-    }.get(
-        name, {"hidden_size": 16, "num_layers": 1, "future_frames": 5}
+    }.get(name, {"hidden_size": 16, "num_layers": 1, "future_frames": 5})
+    return TrainConfig.from_dict(
+        {
+            "model": {"name": name, **small},
+            "data": {"store": str(store), "past_frames": 10, "future_frames": 5},
+            "optim": {"iterations": 3, "batch_size": 4, "lr": 1e-3},
+            "loss": loss,
+            "eval": {"every": 3, "windows": 8, "future_frames": 5},
+            "run": {"out_dir": str(out_dir), "progress": False, "log_every": 1, "seed": 0},
+        }
     )
-    return TrainConfig.from_dict({
-        "model": {"name": name, **small},
-        "data": {"store": str(store), "past_frames": 10, "future_frames": 5},
-        "optim": {"iterations": 3, "batch_size": 4, "lr": 1e-3},
-        "loss": loss,
-        "eval": {"every": 3, "windows": 8, "future_frames": 5},
-        "run": {"out_dir": str(out_dir), "progress": False, "log_every": 1, "seed": 0},
-    })
 
 
 @pytest.mark.parametrize("name", [n for n in available_models() if model_class(n).trainable])
@@ -151,7 +154,9 @@ def test_every_model_trains_with_the_position_terms(store, tmp_path: Path, name)
 
 def test_bf16_and_compiled_training_runs_and_bad_precision_is_refused(store, tmp_path: Path):
     cfg = _config(store, tmp_path / "fast", "dct_mlp", position_weight=10.0, position_velocity_weight=5.0)
-    fast = TrainConfig.from_dict({**cfg.to_dict(), "run": {**cfg.to_dict()["run"], "precision": "bf16", "compile": True}})
+    fast = TrainConfig.from_dict(
+        {**cfg.to_dict(), "run": {**cfg.to_dict()["run"], "precision": "bf16", "compile": True}}
+    )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         result = train(fast)
@@ -161,7 +166,9 @@ def test_bf16_and_compiled_training_runs_and_bad_precision_is_refused(store, tmp
     assert result.step == 3 and all(np.isfinite(float(r["loss"])) for r in rows)
     # The position terms are computed (in float32, outside the autocast) and logged.
     assert all(0 < float(r["position_m"]) < 2 for r in rows)
-    bad = TrainConfig.from_dict({**cfg.to_dict(), "run": {**cfg.to_dict()["run"], "precision": "fp16", "out_dir": str(tmp_path / "bad")}})
+    bad = TrainConfig.from_dict(
+        {**cfg.to_dict(), "run": {**cfg.to_dict()["run"], "precision": "fp16", "out_dir": str(tmp_path / "bad")}}
+    )
     with pytest.raises(InputError, match="run.precision"):
         train(bad)
 

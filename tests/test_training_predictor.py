@@ -26,13 +26,15 @@ REPO = Path(__file__).resolve().parents[1]
 def checkpoint(tmp_path_factory):
     root = tmp_path_factory.mktemp("pred")
     store = write_synthetic_store(root / "s.h5")
-    cfg = TrainConfig.from_dict({
-        "model": {"name": "dct_mlp", "num_blocks": 2, "output_frames": 5},
-        "data": {"store": str(store), "past_frames": 10, "future_frames": 5},
-        "optim": {"iterations": 4, "batch_size": 8},
-        "eval": {"every": 4, "windows": 8, "future_frames": 5},
-        "run": {"out_dir": str(root / "run"), "progress": False},
-    })  # fmt: skip
+    cfg = TrainConfig.from_dict(
+        {
+            "model": {"name": "dct_mlp", "num_blocks": 2, "output_frames": 5},
+            "data": {"store": str(store), "past_frames": 10, "future_frames": 5},
+            "optim": {"iterations": 4, "batch_size": 8},
+            "eval": {"every": 4, "windows": 8, "future_frames": 5},
+            "run": {"out_dir": str(root / "run"), "progress": False},
+        }
+    )
     train(cfg)
     return root / "run" / "best.pt"
 
@@ -119,8 +121,13 @@ def test_foreign_corrupt_and_malicious_checkpoints_are_input_errors(checkpoint, 
 
     evil = tmp_path / "evil.pt"
     torch.save({"format": "shapecast-checkpoint", "payload": Exploit()}, evil)
-    for path, message in [(truncated, "truncated"), (foreign, "no 'format"), (text, "truncated"), (evil, "other than tensors"),
-                          (tmp_path / "missing.pt", "not found")]:
+    for path, message in [
+        (truncated, "truncated"),
+        (foreign, "no 'format"),
+        (text, "truncated"),
+        (evil, "other than tensors"),
+        (tmp_path / "missing.pt", "not found"),
+    ]:
         with pytest.raises(InputError, match=message) as e:
             Predictor.load(path)
         assert e.value.path == str(path)
@@ -131,7 +138,9 @@ def test_predict_cli(checkpoint, tmp_path):
     src = tmp_path / "in.npz"
     _motion().save(src)
     out = tmp_path / "out.npz"
-    run = lambda *a: subprocess.run([sys.executable, "-m", "shapecast", "predict", *map(str, a)], capture_output=True, text=True, timeout=120)
+    run = lambda *a: subprocess.run(
+        [sys.executable, "-m", "shapecast", "predict", *map(str, a)], capture_output=True, text=True, timeout=120
+    )
     proc = run("--checkpoint", checkpoint, "--input", src, "--frames", 6, "-o", out)
     assert proc.returncode == 0, proc.stderr
     result = Motion.load(out)

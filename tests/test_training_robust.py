@@ -14,7 +14,15 @@ from scipy.spatial.transform import Rotation
 
 from models_synthetic import write_synthetic_store
 from shapecast import Predictor
-from shapecast.data.augment import Augmentation, canonical_yaw, change_speed, heading, mirror_columns, mirror_features, rotate_yaw
+from shapecast.data.augment import (
+    Augmentation,
+    canonical_yaw,
+    change_speed,
+    heading,
+    mirror_columns,
+    mirror_features,
+    rotate_yaw,
+)
 from shapecast.data.representation import get_representation
 from shapecast.data.store import Store
 from shapecast.data.windows import WindowBatchSampler, WindowDataset, floored_std, normalise
@@ -33,13 +41,15 @@ def store(tmp_path_factory):
 
 
 def _train(store: Path, out: Path, steps: int, **data) -> Path:
-    cfg = TrainConfig.from_dict({
-        "model": {"name": "dct_mlp", "num_blocks": 2, "output_frames": 5},
-        "data": {"store": str(store), "past_frames": 10, "future_frames": 5, **data},
-        "optim": {"iterations": steps, "batch_size": 32, "lr": 3e-3},
-        "eval": {"every": steps, "windows": 8, "future_frames": 5},
-        "run": {"out_dir": str(out), "progress": False, "num_threads": 1, "seed": 1},
-    })  # fmt: skip
+    cfg = TrainConfig.from_dict(
+        {
+            "model": {"name": "dct_mlp", "num_blocks": 2, "output_frames": 5},
+            "data": {"store": str(store), "past_frames": 10, "future_frames": 5, **data},
+            "optim": {"iterations": steps, "batch_size": 32, "lr": 3e-3},
+            "eval": {"every": steps, "windows": 8, "future_frames": 5},
+            "run": {"out_dir": str(out), "progress": False, "num_threads": 1, "seed": 1},
+        }
+    )
     train(cfg)
     return out / "last.pt"
 
@@ -47,7 +57,15 @@ def _train(store: Path, out: Path, steps: int, **data) -> Path:
 @pytest.fixture(scope="module")
 def robust_checkpoint(store, tmp_path_factory):
     """Every option on; trained briefly (the yaw test needs a model, not a good one)."""
-    return _train(store, tmp_path_factory.mktemp("robust_run"), 30, std_floor=0.1, canonical_yaw=True, mirror=0.5, speed=[0.8, 1.25])
+    return _train(
+        store,
+        tmp_path_factory.mktemp("robust_run"),
+        30,
+        std_floor=0.1,
+        canonical_yaw=True,
+        mirror=0.5,
+        speed=[0.8, 1.25],
+    )
 
 
 def _random_rotvecs(n: int, seed: int, scale: float = 1.0) -> np.ndarray:
@@ -61,7 +79,9 @@ def test_a_column_constant_in_training_gives_bounded_inputs(store, robust_checkp
         raw_std, constant = torch.as_tensor(s.std), torch.as_tensor(s.constant_dims)
     assert constant[-3:].all()  # the synthetic store's last joint never moves
     scale = floored_std(raw_std, SMPL, floor, constant)
-    assert (scale >= floor).all() and torch.equal(scale.reshape(24, 3)[:, 0:1].expand(24, 3), scale.reshape(24, 3))  # one per joint
+    assert (scale >= floor).all() and torch.equal(
+        scale.reshape(24, 3)[:, 0:1].expand(24, 3), scale.reshape(24, 3)
+    )  # one per joint
     # The trainer uses and stores exactly this normalisation; the Predictor takes it from there.
     p = Predictor.load(robust_checkpoint, range_check=False)
     torch.testing.assert_close(p.std, scale)
@@ -96,7 +116,9 @@ def test_old_checkpoints_keep_their_statistics(tmp_path):
     assert Predictor.load(device="cpu").canonical_smpl  # the bundled one is trained on canonical poses
 
 
-@pytest.mark.parametrize("data, problem", [({"mirror": 1.5}, "mirror"), ({"speed": [1.25, 0.8]}, "speed"), ({"speed": [1.0]}, "speed")])
+@pytest.mark.parametrize(
+    "data, problem", [({"mirror": 1.5}, "mirror"), ({"speed": [1.25, 0.8]}, "speed"), ({"speed": [1.0]}, "speed")]
+)
 def test_bad_settings_are_input_errors(store, tmp_path, data, problem):
     from shapecast.errors import InputError
 
@@ -114,7 +136,9 @@ def test_canonical_yaw_is_refused_where_it_is_not_implemented(tmp_path):
         w.finish()
     with pytest.raises(InputError, match="smpl72 only"):
         WindowDataset(path, past_frames=5, future_frames=5, canonical_yaw=True)
-    ds = WindowDataset(path, past_frames=5, future_frames=5, std_floor=0.1, augment=Augmentation(mirror=0.5))  # these work for h36m99
+    ds = WindowDataset(
+        path, past_frames=5, future_frames=5, std_floor=0.1, augment=Augmentation(mirror=0.5)
+    )  # these work for h36m99
     assert torch.all(ds.std[:3] == 100.0) and torch.all(ds.std[3:] >= 0.1)  # translation floor 0.1 m = 100 mm
 
 
@@ -129,8 +153,16 @@ def test_mirror_is_an_involution_and_the_reflection_of_every_rotation(name):
     assert torch.equal(mirror_features(mirrored, rep), x)
     source, _ = mirror_columns(name)
     twin = [(int(source[rep.rotation_start + 3 * j]) - rep.rotation_start) // 3 for j in range(rep.num_joints)]
-    got = Rotation.from_rotvec(rep.features_to_rotvecs(mirrored).reshape(-1, 3).numpy()).as_matrix().reshape(6, rep.num_joints, 3, 3)
-    orig = Rotation.from_rotvec(rep.features_to_rotvecs(x).reshape(-1, 3).numpy()).as_matrix().reshape(6, rep.num_joints, 3, 3)
+    got = (
+        Rotation.from_rotvec(rep.features_to_rotvecs(mirrored).reshape(-1, 3).numpy())
+        .as_matrix()
+        .reshape(6, rep.num_joints, 3, 3)
+    )
+    orig = (
+        Rotation.from_rotvec(rep.features_to_rotvecs(x).reshape(-1, 3).numpy())
+        .as_matrix()
+        .reshape(6, rep.num_joints, 3, 3)
+    )
     np.testing.assert_allclose(got, M @ orig[:, twin] @ M, atol=1e-12)  # M R M of the other side's joint
     if rep.translation_dims:
         t = list(rep.translation_dims)
@@ -237,7 +269,9 @@ def test_canonical_yaw_zeroes_the_last_heading_and_is_undone():
     back = rotate_yaw(canon, yaw, SMPL)
     torch.testing.assert_close(rotvec_to_rotmat(back[..., :3]), rotvec_to_rotmat(x[..., :3]), rtol=0, atol=1e-9)
     # A turn about +Y keeps the y row of the root's matrix: its tilt is unchanged, only the heading moves.
-    torch.testing.assert_close(rotvec_to_rotmat(canon[..., :3])[..., 1, :], rotvec_to_rotmat(x[..., :3])[..., 1, :], rtol=0, atol=1e-9)
+    torch.testing.assert_close(
+        rotvec_to_rotmat(canon[..., :3])[..., 1, :], rotvec_to_rotmat(x[..., :3])[..., 1, :], rtol=0, atol=1e-9
+    )
     with pytest.raises(ValueError, match="smpl72"):
         canonical_yaw(torch.zeros(2, 99), get_representation("h36m99"))
 
@@ -252,7 +286,11 @@ def test_forecast_is_heading_equivariant(robust_checkpoint, angle):
     def gap(predictor: Predictor) -> float:
         of_turned = predictor.predict_features(rotate_yaw(x, turn, SMPL), 8)
         turned = rotate_yaw(predictor.predict_features(x, 8), turn, SMPL)
-        return float((rotvec_to_rotmat(of_turned.reshape(4, 8, 24, 3)) - rotvec_to_rotmat(turned.reshape(4, 8, 24, 3))).abs().max())
+        return float(
+            (rotvec_to_rotmat(of_turned.reshape(4, 8, 24, 3)) - rotvec_to_rotmat(turned.reshape(4, 8, 24, 3)))
+            .abs()
+            .max()
+        )
 
     assert gap(p) < 1e-4
     # The same network fed the inputs as they come is far from equivariant (0.07-0.48 measured).
@@ -263,7 +301,9 @@ def test_forecast_is_heading_equivariant(robust_checkpoint, angle):
 def _real_test_windows(frames: int = 50) -> torch.Tensor:
     """(N, frames, 72): the first ``frames`` frames of each test sequence of the bundled store."""
     with Store(CMU_SMPL) as s:
-        return torch.stack([torch.as_tensor(s.features(n)[:frames]) for n in s.split("test") if s.num_frames(n) >= frames])
+        return torch.stack(
+            [torch.as_tensor(s.features(n)[:frames]) for n in s.split("test") if s.num_frames(n) >= frames]
+        )
 
 
 def _shuffled(real: torch.Tensor) -> torch.Tensor:
@@ -283,8 +323,10 @@ def test_range_check_passes_real_test_motion():
     with Store(CMU_SMPL) as s:
         train_frames = sum(s.num_frames(n) for n in s.sequence_names("train"))
     if train_frames != fitted_on:
-        pytest.skip(f"the bundled pose prior was fitted on {fitted_on} train frames, the sample store now has "
-                    f"{train_frames}: refit it (make pose-prior) before calibrating against it")  # fmt: skip
+        pytest.skip(
+            f"the bundled pose prior was fitted on {fitted_on} train frames, the sample store now has "
+            f"{train_frames}: refit it (make pose-prior) before calibrating against it"
+        )
     p = Predictor.load()
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # real motion: no warning
@@ -317,9 +359,10 @@ def test_predict_cli_prints_the_range_note(tmp_path, run_cli):
     Motion(poses=shuffled, fps=25.0, source="shuffled").save(tmp_path / "in.npz")
     code, out = run_cli(["predict", "-i", tmp_path / "in.npz", "-o", tmp_path / "out.npz", "-n", "5"])
     assert code == 0 and "note:" in out and "zero-velocity" in out
-    code, out = run_cli(["predict", "-i", tmp_path / "in.npz", "-o", tmp_path / "out2.npz", "-n", "5", "--no-range-check"])
+    code, out = run_cli(
+        ["predict", "-i", tmp_path / "in.npz", "-o", tmp_path / "out2.npz", "-n", "5", "--no-range-check"]
+    )
     assert code == 0 and "note:" not in out
-
 
 
 # --- canonical inputs ---------------------------------------------------------------------------
@@ -331,7 +374,16 @@ def _twisted(poses: np.ndarray, seed: int) -> np.ndarray:
     sk = smpl_skeleton()
     rng = np.random.default_rng(seed)
     local = Rotation.from_rotvec(poses.reshape(-1, 3)).as_matrix().reshape(*poses.shape[:2], 3, 3)
-    for name in ("left_hip", "right_hip", "left_knee", "right_knee", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow"):
+    for name in (
+        "left_hip",
+        "right_hip",
+        "left_knee",
+        "right_knee",
+        "left_shoulder",
+        "right_shoulder",
+        "left_elbow",
+        "right_elbow",
+    ):
         k = SMPL_JOINT_NAMES.index(name)
         child = SMPL_PARENTS.index(k)
         axis = sk.offsets_m[child] / np.linalg.norm(sk.offsets_m[child])
@@ -353,7 +405,9 @@ def test_canonical_inputs_make_the_forecast_independent_of_bone_twist():
         name = s.split("test")[0]
         poses = canonical_smpl_poses(s.features(name)[:50].reshape(50, 24, 3))
     torch.manual_seed(0)
-    model = build_model("martinez", input_dim=72, past_frames=50, hidden_size=32)  # random weights: a non-trivial forecaster
+    model = build_model(
+        "martinez", input_dim=72, past_frames=50, hidden_size=32
+    )  # random weights: a non-trivial forecaster
     predictor = Predictor(model, torch.zeros(72), torch.ones(72), canonical_smpl=True, range_check=False, device="cpu")
     twisted = _twisted(poses, 4)
     a = predictor.predict_features(poses.reshape(50, 72), 10)

@@ -68,7 +68,11 @@ def test_resume_equals_uninterrupted_run(store, tmp_path, model):
             assert torch.equal(torch.as_tensor(va[name]), torch.as_tensor(vb[name]))
     assert a["scheduler"] == b["scheduler"]
     # The logs of the resumed run equal the uninterrupted ones (apart from the timing column).
-    strip = lambda p: [",".join(c for i, c in enumerate(line.split(",")) if i != idx) for line in p.read_text().splitlines() for idx in [p.read_text().splitlines()[0].split(",").index("it_per_s")]]
+    strip = lambda p: [
+        ",".join(c for i, c in enumerate(line.split(",")) if i != idx)
+        for line in p.read_text().splitlines()
+        for idx in [p.read_text().splitlines()[0].split(",").index("it_per_s")]
+    ]
     assert strip(tmp_path / "full" / "train.csv") == strip(tmp_path / "split" / "train.csv")
     assert (tmp_path / "full" / "val.csv").read_text() == (tmp_path / "split" / "val.csv").read_text()
 
@@ -106,10 +110,17 @@ def test_a_run_from_before_a_model_setting_existed_resumes(store, tmp_path):
     ckpt = load_checkpoint(tmp_path / "last.pt")
     for key in ("physics_floor", "floor_frames", "representation"):
         del ckpt["train_config"]["model"][key]
-    save_checkpoint(tmp_path / "last.pt", {k: v for k, v in ckpt.items() if k not in ("format", "version", "package_version")})
+    save_checkpoint(
+        tmp_path / "last.pt", {k: v for k, v in ckpt.items() if k not in ("format", "version", "package_version")}
+    )
     assert train(config(store, tmp_path), resume=True).step == config(store, tmp_path).optim.iterations
     with pytest.raises(InputError, match="model.physics_floor"):
-        train(config(store, tmp_path, model={"name": "dct_mlp", "num_blocks": 2, "output_frames": 5, "physics_floor": True}), resume=True)
+        train(
+            config(
+                store, tmp_path, model={"name": "dct_mlp", "num_blocks": 2, "output_frames": 5, "physics_floor": True}
+            ),
+            resume=True,
+        )
 
 
 def test_baselines_are_not_trained(store, tmp_path):
@@ -138,7 +149,9 @@ def test_validation_reads_each_horizon_at_its_frame():
     actions, mean, std = torch.tensor([0, 1]), torch.zeros(rep.dim), torch.ones(rep.dim)
     per_frame = euler_error(pred, gt, rep.rotation_start, list(rep.root_orientation_dims)).mean(0)  # (25,)
     at = validation_scores(pred, gt, actions, rep, mean, std, 25.0, [80, 160, 320, 400, 560, 1000])
-    assert [at[f"euler_{ms}ms"] for ms in (80, 160, 320, 400, 560, 1000)] == pytest.approx([float(per_frame[k]) for k in (1, 3, 7, 9, 13, 24)])
+    assert [at[f"euler_{ms}ms"] for ms in (80, 160, 320, 400, 560, 1000)] == pytest.approx(
+        [float(per_frame[k]) for k in (1, 3, 7, 9, 13, 24)]
+    )
     short = validation_scores(pred[:, :10], gt[:, :10], actions, rep, mean, std, 25.0, [80, 1000])
     assert set(short) == {"euler_80ms", "euler_mean"} and short["euler_mean"] == short["euler_80ms"]
 
@@ -169,27 +182,63 @@ def test_shipped_configs_are_valid():
         model = build_model(resolved.pop("name"), resolved)  # every model setting is known and valid
         assert model.config.past_frames == cfg.data.past_frames and cfg.optim.iterations > 0, path
     thesis = load_config(REPO / "configs/thesis/srivastava.yaml")
-    assert (thesis.optim.lr, thesis.optim.weight_decay, thesis.model["num_layers"], thesis.model["hidden_size"]) == (1e-3, 5e-5, 3, 512)
+    assert (thesis.optim.lr, thesis.optim.weight_decay, thesis.model["num_layers"], thesis.model["hidden_size"]) == (
+        1e-3,
+        5e-5,
+        3,
+        512,
+    )
     assert (thesis.data.past_frames + thesis.data.future_frames, thesis.data.subsample) == (99, "window-2")
     ma = load_config(REPO / "configs/h36m/martinez_ma.yaml")
-    assert (ma.optim.optimizer, ma.optim.lr, ma.optim.clip_grad_norm, ma.optim.batch_size, ma.optim.iterations) == ("sgd", 0.005, 5.0, 16, 100000)
-    assert (ma.schedule.kind, ma.schedule.step_every, ma.schedule.gamma, ma.model["hidden_size"], ma.data.use_actions) == ("step", 10000, 0.95, 1024, True)
+    assert (ma.optim.optimizer, ma.optim.lr, ma.optim.clip_grad_norm, ma.optim.batch_size, ma.optim.iterations) == (
+        "sgd",
+        0.005,
+        5.0,
+        16,
+        100000,
+    )
+    assert (
+        ma.schedule.kind,
+        ma.schedule.step_every,
+        ma.schedule.gamma,
+        ma.model["hidden_size"],
+        ma.data.use_actions,
+    ) == ("step", 10000, 0.95, 1024, True)
 
 
 def test_ddp_two_processes_on_gloo(store, tmp_path):
     """torchrun with 2 CPU processes: DDP averages the two ranks' gradients, so the result equals
     one process stepping on both ranks' batches together (SGD makes that comparison exact up to
     float rounding); only rank 0 writes."""
-    cfg = config(store, tmp_path / "ddp", optim={"optimizer": "sgd", "lr": 0.05, "iterations": 4, "clip_grad_norm": None},
-                 schedule={"kind": "constant"}, eval={"every": 4})
+    cfg = config(
+        store,
+        tmp_path / "ddp",
+        optim={"optimizer": "sgd", "lr": 0.05, "iterations": 4, "clip_grad_norm": None},
+        schedule={"kind": "constant"},
+        eval={"every": 4},
+    )
     cfg_path = tmp_path / "ddp.yaml"
     cfg_path.write_text(yaml.safe_dump(cfg.to_dict()))
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(REPO / "src")}
     proc = subprocess.run(
-        [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2",
-         "-m", "shapecast", "train", "--config", str(cfg_path)],
-        capture_output=True, text=True, env=env, timeout=240,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "torch.distributed.run",
+            "--standalone",
+            "--nproc_per_node",
+            "2",
+            "-m",
+            "shapecast",
+            "train",
+            "--config",
+            str(cfg_path),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=240,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = tmp_path / "ddp"
     assert sorted(p.name for p in out.glob("*.pt")) == ["best.pt", "last.pt"]
@@ -219,7 +268,10 @@ def test_ddp_two_processes_on_gloo(store, tmp_path):
         opt.step()
     for k, v in model.state_dict().items():
         torch.testing.assert_close(ddp_state[k], v, atol=1e-6, rtol=1e-5)
-    assert not torch.equal(ddp_state["fc_out.weight"], build_model("dct_mlp", {k: v for k, v in resolved.items() if k != "name"}).fc_out.weight)
+    assert not torch.equal(
+        ddp_state["fc_out.weight"],
+        build_model("dct_mlp", {k: v for k, v in resolved.items() if k != "name"}).fc_out.weight,
+    )
 
 
 def test_ctrl_c_saves_last_checkpoint_and_resume_continues(store, tmp_path):
@@ -231,8 +283,13 @@ def test_ctrl_c_saves_last_checkpoint_and_resume_continues(store, tmp_path):
     cfg_path = tmp_path / "c.yaml"
     cfg_path.write_text(yaml.safe_dump(cfg.to_dict()))
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    proc = subprocess.Popen([sys.executable, "-m", "shapecast", "train", "--config", str(cfg_path)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "shapecast", "train", "--config", str(cfg_path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     deadline = time.time() + 120
     while not (tmp_path / "run" / "config.yaml").exists() and time.time() < deadline and proc.poll() is None:
         time.sleep(0.2)
@@ -243,7 +300,9 @@ def test_ctrl_c_saves_last_checkpoint_and_resume_continues(store, tmp_path):
     assert "interrupted" in out
     step = _state(tmp_path / "run" / "last.pt")["step"]
     assert 0 < step < 1_000_000
-    resumed = train(config(store, tmp_path / "run", optim={"iterations": step + 2}, eval={"every": 1_000_000}), resume=True)
+    resumed = train(
+        config(store, tmp_path / "run", optim={"iterations": step + 2}, eval={"every": 1_000_000}), resume=True
+    )
     assert resumed.step == step + 2
 
 
@@ -251,8 +310,14 @@ def test_time_budget_stops_on_time_and_the_schedule_reaches_its_end(store, tmp_p
     """optim.minutes: the loop stops within 2% of the budget (a step of this tiny model takes ~5 ms
     of the 12 s; 2% leaves room for a step slowed 50x by the other test worker, as seen in CI) and
     the linear decay, laid over the budget, ends near 0 (within the last 5% of the schedule)."""
-    cfg = config(store, tmp_path, optim={"minutes": 0.2, "iterations": 20}, schedule={"kind": "constant_then_linear", "constant_steps": 10},
-                 data={"val_split": "none"}, eval={"every": 10**9})  # fmt: skip
+    cfg = config(
+        store,
+        tmp_path,
+        optim={"minutes": 0.2, "iterations": 20},
+        schedule={"kind": "constant_then_linear", "constant_steps": 10},
+        data={"val_split": "none"},
+        eval={"every": 10**9},
+    )
     result = train(cfg)
     ckpt = _state(tmp_path / "last.pt")
     assert ckpt["elapsed_s"] == pytest.approx(12.0, rel=0.02)

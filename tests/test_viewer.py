@@ -101,7 +101,9 @@ def test_baked_bodies_and_frame_selection(clip):
     layers, _ = motion_layers(gt, {"model": pred}, opts)
     for body, layer in zip(scene["bodies"], layers):
         assert body["mesh"]["kind"] == "baked" and body["offset"] == [0.0, 0.0, 0.0]
-        verts = _array(data, body["origin"])[:, None] + body["offset_scale"] * _array(data, body["offsets"]).astype(np.float64)
+        verts = _array(data, body["origin"])[:, None] + body["offset_scale"] * _array(data, body["offsets"]).astype(
+            np.float64
+        )
         want = layer.vertices(np.arange(10, 70, 2))[0].numpy()
         np.testing.assert_allclose(verts, want, atol=body["offset_scale"] + 1e-6)
         np.testing.assert_array_equal(_array(data, body["mesh"]["faces"]).reshape(-1, 3), layer.faces.numpy())
@@ -111,7 +113,9 @@ def test_view_cli_writes_a_page_and_refuses_bad_input(clip, tmp_path, run_cli):
     gt, pred = clip
     gt.save(tmp_path / "gt.npz")
     pred.save(tmp_path / "pred.npz")
-    code, out = run_cli(["view", tmp_path / "gt.npz", "--compare", f"dct={tmp_path / 'pred.npz'}", "--html", tmp_path / "v.html"])
+    code, out = run_cli(
+        ["view", tmp_path / "gt.npz", "--compare", f"dct={tmp_path / 'pred.npz'}", "--html", tmp_path / "v.html"]
+    )
     assert code == 0 and "wrote" in out, out
     scene = _data((tmp_path / "v.html").read_text())["scenes"][0]
     assert [b["name"] for b in scene["bodies"]] == ["ground truth", "dct"]
@@ -120,7 +124,7 @@ def test_view_cli_writes_a_page_and_refuses_bad_input(clip, tmp_path, run_cli):
         ([tmp_path / "gt.npz", "--html", tmp_path / "x.png"], ".html"),
         ([tmp_path / "gt.npz", "--layout", "grid", "--html", tmp_path / "x.html"], "layout"),
         ([tmp_path / "gt.npz", "--samples", "--html", tmp_path / "x.html"], "gt.npz"),
-    ]:  # fmt: skip
+    ]:
         code, out = run_cli(["view", *args])
         assert code == 2 and problem in out and "Traceback" not in out, out
     assert not (tmp_path / "x.html").exists()
@@ -145,7 +149,9 @@ def test_view_samples_shows_each_future_translucent(clip, tmp_path, run_cli):
     first, second = (_skin(data, b, 60) for b in scene["bodies"][:2])
     assert np.abs(first - second).max() > 0.01
     np.testing.assert_allclose(_skin(data, scene["bodies"][0], 10), _skin(data, scene["bodies"][3], 10), atol=1e-6)
-    code, out = run_cli(["view", tmp_path / "s.npz", "--samples", "--compare", tmp_path / "s.npz", "--html", tmp_path / "t.html"])
+    code, out = run_cli(
+        ["view", tmp_path / "s.npz", "--samples", "--compare", tmp_path / "s.npz", "--html", tmp_path / "t.html"]
+    )
     assert code == 2 and "no --compare" in out
 
 
@@ -157,15 +163,38 @@ def test_evaluate_html_writes_every_sample_window(tmp_path, run_cli):
     store = write_synthetic_store(tmp_path / "s.h5")
     protocol = get_protocol("all", 40).at_fps(25.0)
     out = tmp_path / "res"
-    code, output = run_cli(["evaluate", "-d", store, "-m", "constant_velocity", "-p", "all", "--stride", "40", "-o", out, "--renders", "1", "--html", "--no-baselines"])
+    code, output = run_cli(
+        [
+            "evaluate",
+            "-d",
+            store,
+            "-m",
+            "constant_velocity",
+            "-p",
+            "all",
+            "--stride",
+            "40",
+            "-o",
+            out,
+            "--renders",
+            "1",
+            "--html",
+            "--no-baselines",
+        ]
+    )
     assert code == 0, output
     data = _data((out / "samples" / "samples.html").read_text())
     assert sorted(s["title"].split()[0] for s in data["scenes"]) == ["jumping", "walking"]  # one window per action
     for scene in data["scenes"]:
         assert [b["name"] for b in scene["bodies"]] == ["ground truth", "constant_velocity"]
-        assert scene["observed"] == protocol.observed_frames and scene["frames"] == protocol.observed_frames + protocol.predicted_frames
+        assert (
+            scene["observed"] == protocol.observed_frames
+            and scene["frames"] == protocol.observed_frames + protocol.predicted_frames
+        )
     assert "samples/samples.html" in (out / "report.md").read_text()
-    code, output = run_cli(["evaluate", "-d", store, "-m", "zero_velocity", "-o", tmp_path / "r0", "--renders", "0", "--html"])
+    code, output = run_cli(
+        ["evaluate", "-d", store, "-m", "zero_velocity", "-o", tmp_path / "r0", "--renders", "0", "--html"]
+    )
     assert code == 2 and "--renders" in output
 
 
@@ -191,8 +220,18 @@ def test_server_serves_the_page_on_localhost(clip):
 
 def _chromium(url: str, *args: str) -> subprocess.CompletedProcess:
     """Headless Chromium, WebGL on SwiftShader (no GPU), 3 s of virtual time for the page to draw."""
-    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-           "--window-size=1000,650", "--virtual-time-budget=3000", *args, url]  # fmt: skip
+    cmd = [
+        CHROMIUM,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader",
+        "--window-size=1000,650",
+        "--virtual-time-budget=3000",
+        *args,
+        url,
+    ]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
 
 

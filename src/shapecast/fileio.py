@@ -25,7 +25,9 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".tmp-{path.name}.", suffix=suffix if suffix is not None else path.suffix, dir=path.parent)
+    fd, tmp = tempfile.mkstemp(
+        prefix=f".tmp-{path.name}.", suffix=suffix if suffix is not None else path.suffix, dir=path.parent
+    )
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -80,7 +82,17 @@ def read_yaml(path: str | Path, what: str = "YAML file") -> Any:
 # data (zlib.error), a flipped compression method (NotImplementedError), a bad array header
 # (ValueError, KeyError), a wrong CRC (BadZipFile), a cut file (EOFError, OSError); an encrypted
 # entry (RuntimeError) or a header that asks for an impossibly large array (MemoryError).
-_NPZ_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError, NotImplementedError, RuntimeError, MemoryError)
+_NPZ_ERRORS = (
+    zipfile.BadZipFile,
+    zlib.error,
+    EOFError,
+    OSError,
+    ValueError,
+    KeyError,
+    NotImplementedError,
+    RuntimeError,
+    MemoryError,
+)
 
 
 def read_npz(path: str | Path, keys: Iterable[str] | None = None, what: str = "npz") -> dict[str, np.ndarray]:

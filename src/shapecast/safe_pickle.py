@@ -105,7 +105,9 @@ class _RestrictedUnpickler(pickle._Unpickler):
         if found is None and self._allow is not None:
             found = self._allow(module, name)
         if found is None:
-            raise pickle.UnpicklingError(f"refusing to load {module}.{name}: only numpy arrays and plain containers are allowed")
+            raise pickle.UnpicklingError(
+                f"refusing to load {module}.{name}: only numpy arrays and plain containers are allowed"
+            )
         return found
 
     def _load_build(self):

@@ -26,7 +26,15 @@ import torch
 
 from shapecast.errors import InputError
 
-__all__ = ["MannequinBody", "SkinWeights", "SmplBody", "skeleton_mesh", "cluster_faces", "vertex_normals", "SMPL_DIR_ENV"]
+__all__ = [
+    "MannequinBody",
+    "SkinWeights",
+    "SmplBody",
+    "skeleton_mesh",
+    "cluster_faces",
+    "vertex_normals",
+    "SMPL_DIR_ENV",
+]
 
 SMPL_DIR_ENV = "SHAPECAST_SMPL_DIR"
 
@@ -123,13 +131,23 @@ class MannequinBody:
         """poses: (T, 24, 3), trans: (T, 3) -> (T, V, 3) float32 on ``self.device``."""
         return self.vertices_and_normals(poses, trans, with_normals=False)[0]
 
-    def vertices_and_normals(self, poses: np.ndarray, trans: np.ndarray, with_normals: bool = True) -> tuple[torch.Tensor, torch.Tensor | None]:
+    def vertices_and_normals(
+        self, poses: np.ndarray, trans: np.ndarray, with_normals: bool = True
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
         """(T, V, 3) vertices and (T, V, 3) unit normals: the rest normals turned by each vertex's
         blended rotation (the usual skinning approximation; exact on the rigid parts)."""
         affine = self._affine(poses, trans)
         if self.device.type != "cpu":
             return self._skin_dense(affine, with_normals)
-        verts, normals = _skin(affine.numpy(), self._rest.numpy(), self._rest_normals.numpy(), self._ptr, self._joint, self._joint_weight, with_normals)
+        verts, normals = _skin(
+            affine.numpy(),
+            self._rest.numpy(),
+            self._rest_normals.numpy(),
+            self._ptr,
+            self._joint,
+            self._joint_weight,
+            with_normals,
+        )
         return torch.from_numpy(verts), (torch.from_numpy(normals) if with_normals else None)
 
     def _affine(self, poses: np.ndarray, trans: np.ndarray) -> torch.Tensor:
@@ -166,9 +184,15 @@ def _skin(affine, rest, rest_normals, ptr, joint, weight, with_normals):
             px = py = pz = qx = qy = qz = np.float32(0.0)
             for k in range(ptr[v], ptr[v + 1]):
                 j, w = joint[k], weight[k]
-                px += w * (affine[t, j, 0, 0] * sx + affine[t, j, 0, 1] * sy + affine[t, j, 0, 2] * sz + affine[t, j, 0, 3])
-                py += w * (affine[t, j, 1, 0] * sx + affine[t, j, 1, 1] * sy + affine[t, j, 1, 2] * sz + affine[t, j, 1, 3])
-                pz += w * (affine[t, j, 2, 0] * sx + affine[t, j, 2, 1] * sy + affine[t, j, 2, 2] * sz + affine[t, j, 2, 3])
+                px += w * (
+                    affine[t, j, 0, 0] * sx + affine[t, j, 0, 1] * sy + affine[t, j, 0, 2] * sz + affine[t, j, 0, 3]
+                )
+                py += w * (
+                    affine[t, j, 1, 0] * sx + affine[t, j, 1, 1] * sy + affine[t, j, 1, 2] * sz + affine[t, j, 1, 3]
+                )
+                pz += w * (
+                    affine[t, j, 2, 0] * sx + affine[t, j, 2, 1] * sy + affine[t, j, 2, 2] * sz + affine[t, j, 2, 3]
+                )
                 if with_normals:
                     qx += w * (affine[t, j, 0, 0] * nx + affine[t, j, 0, 1] * ny + affine[t, j, 0, 2] * nz)
                     qy += w * (affine[t, j, 1, 0] * nx + affine[t, j, 1, 1] * ny + affine[t, j, 1, 2] * nz)
@@ -185,7 +209,9 @@ def _skin(affine, rest, rest_normals, ptr, joint, weight, with_normals):
 class SmplBody:
     """The SMPL mesh through ``smplx`` from the user's model file (never shipped with shapecast)."""
 
-    def __init__(self, model_path: str | Path | None, betas: np.ndarray | None = None, gender: str = "neutral", device="cpu"):
+    def __init__(
+        self, model_path: str | Path | None, betas: np.ndarray | None = None, gender: str = "neutral", device="cpu"
+    ):
         from shapecast.body.smpl import resolve_smpl_model_path, smplx_layer
 
         self.device = torch.device(device)
@@ -247,11 +273,42 @@ def cluster_faces(rest_verts: np.ndarray, faces: np.ndarray, cell_m: float) -> n
 def _unit_sphere(subdivisions: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """An icosphere: (V, 3) unit vertices, (F, 3) outward counter-clockwise faces."""
     phi = (1 + 5**0.5) / 2
-    v = [(-1, phi, 0), (1, phi, 0), (-1, -phi, 0), (1, -phi, 0), (0, -1, phi), (0, 1, phi),
-         (0, -1, -phi), (0, 1, -phi), (phi, 0, -1), (phi, 0, 1), (-phi, 0, -1), (-phi, 0, 1)]  # fmt: skip
-    f = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4), (11, 10, 2),
-         (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9), (4, 9, 5),
-         (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1)]  # fmt: skip
+    v = [
+        (-1, phi, 0),
+        (1, phi, 0),
+        (-1, -phi, 0),
+        (1, -phi, 0),
+        (0, -1, phi),
+        (0, 1, phi),
+        (0, -1, -phi),
+        (0, 1, -phi),
+        (phi, 0, -1),
+        (phi, 0, 1),
+        (-phi, 0, -1),
+        (-phi, 0, 1),
+    ]
+    f = [
+        (0, 11, 5),
+        (0, 5, 1),
+        (0, 1, 7),
+        (0, 7, 10),
+        (0, 10, 11),
+        (1, 5, 9),
+        (5, 11, 4),
+        (11, 10, 2),
+        (10, 7, 6),
+        (7, 1, 8),
+        (3, 9, 4),
+        (3, 4, 2),
+        (3, 2, 6),
+        (3, 6, 8),
+        (3, 8, 9),
+        (4, 9, 5),
+        (2, 4, 11),
+        (6, 2, 10),
+        (8, 6, 7),
+        (9, 8, 1),
+    ]
     verts = [np.asarray(p, float) / np.linalg.norm(p) for p in v]
     faces = f
     for _ in range(subdivisions):

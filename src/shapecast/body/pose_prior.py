@@ -53,12 +53,16 @@ class PosePrior:
         cols = np.array([3 * j + k for j in PRIOR_JOINTS for k in range(3)], np.int64)
         order = np.arange(len(cols)) if order is None else np.asarray(order)
         chol = torch.linalg.cholesky(torch.as_tensor(self.covariances[:, order][:, :, order], dtype=torch.float64))
-        const = -torch.log(torch.as_tensor(self.weights, dtype=torch.float64)) + torch.log(torch.diagonal(chol, dim1=-2, dim2=-1)).sum(-1)
+        const = -torch.log(torch.as_tensor(self.weights, dtype=torch.float64)) + torch.log(
+            torch.diagonal(chol, dim1=-2, dim2=-1)
+        ).sum(-1)
         const = const + 0.5 * len(cols) * math.log(2 * math.pi)
         whiten = torch.tril(torch.linalg.inv(chol))
         return cols[order], whiten.numpy(), np.asarray(self.means, np.float64)[:, order], const.numpy()
 
-    def nll_function(self, device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32) -> Callable[[torch.Tensor], torch.Tensor]:
+    def nll_function(
+        self, device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32
+    ) -> Callable[[torch.Tensor], torch.Tensor]:
         """``nll`` with the mixture's tensors made once, on ``device`` (for use inside a loop)."""
         _, whiten, means, const = (torch.as_tensor(a, device=device) for a in self.whitened())
         whiten, means, const = whiten.to(dtype), means.to(dtype), const.to(dtype)
@@ -93,7 +97,10 @@ class PosePrior:
         d = 3 * len(PRIOR_JOINTS)
         k = prior.num_components
         if prior.means.shape != (k, d) or prior.covariances.shape != (k, d, d):
-            raise InputError(f"pose prior must have means (K, {d}) and covariances (K, {d}, {d}), got {prior.means.shape} and {prior.covariances.shape}", path)
+            raise InputError(
+                f"pose prior must have means (K, {d}) and covariances (K, {d}, {d}), got {prior.means.shape} and {prior.covariances.shape}",
+                path,
+            )
         return prior
 
 
@@ -102,5 +109,7 @@ def fit_pose_prior(poses: np.ndarray, components: int = 8, reg_covar: float = 0.
     from sklearn.mixture import GaussianMixture
 
     x = np.asarray(poses, np.float64)[:, list(PRIOR_JOINTS)].reshape(len(poses), -1)
-    gmm = GaussianMixture(components, covariance_type="full", reg_covar=reg_covar, random_state=seed, max_iter=500, n_init=3).fit(x)
+    gmm = GaussianMixture(
+        components, covariance_type="full", reg_covar=reg_covar, random_state=seed, max_iter=500, n_init=3
+    ).fit(x)
     return PosePrior(weights=gmm.weights_, means=gmm.means_, covariances=gmm.covariances_)

@@ -43,11 +43,31 @@ __all__ = [
 ]
 
 SMPL_JOINT_NAMES = (
-    "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee", "spine2",
-    "left_ankle", "right_ankle", "spine3", "left_foot", "right_foot", "neck", "left_collar",
-    "right_collar", "head", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow",
-    "left_wrist", "right_wrist", "left_hand", "right_hand",
-)  # fmt: skip
+    "pelvis",
+    "left_hip",
+    "right_hip",
+    "spine1",
+    "left_knee",
+    "right_knee",
+    "spine2",
+    "left_ankle",
+    "right_ankle",
+    "spine3",
+    "left_foot",
+    "right_foot",
+    "neck",
+    "left_collar",
+    "right_collar",
+    "head",
+    "left_shoulder",
+    "right_shoulder",
+    "left_elbow",
+    "right_elbow",
+    "left_wrist",
+    "right_wrist",
+    "left_hand",
+    "right_hand",
+)
 SMPL_PARENTS = (-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21)
 NUM_BETAS = 10
 
@@ -61,9 +81,24 @@ _REQUIRED_KEYS = {
     "f": (None, 3),
 }
 _MODEL_FILE_NAMES = {
-    "neutral": ("SMPL_NEUTRAL.pkl", "SMPL_NEUTRAL.npz", "basicmodel_neutral_lbs_10_207_0_v1.1.0.pkl", "basicModel_neutral_lbs_10_207_0_v1.0.0.pkl"),
-    "male": ("SMPL_MALE.pkl", "SMPL_MALE.npz", "basicmodel_m_lbs_10_207_0_v1.1.0.pkl", "basicModel_m_lbs_10_207_0_v1.0.0.pkl"),
-    "female": ("SMPL_FEMALE.pkl", "SMPL_FEMALE.npz", "basicmodel_f_lbs_10_207_0_v1.1.0.pkl", "basicModel_f_lbs_10_207_0_v1.0.0.pkl"),
+    "neutral": (
+        "SMPL_NEUTRAL.pkl",
+        "SMPL_NEUTRAL.npz",
+        "basicmodel_neutral_lbs_10_207_0_v1.1.0.pkl",
+        "basicModel_neutral_lbs_10_207_0_v1.0.0.pkl",
+    ),
+    "male": (
+        "SMPL_MALE.pkl",
+        "SMPL_MALE.npz",
+        "basicmodel_m_lbs_10_207_0_v1.1.0.pkl",
+        "basicModel_m_lbs_10_207_0_v1.0.0.pkl",
+    ),
+    "female": (
+        "SMPL_FEMALE.pkl",
+        "SMPL_FEMALE.npz",
+        "basicmodel_f_lbs_10_207_0_v1.1.0.pkl",
+        "basicModel_f_lbs_10_207_0_v1.0.0.pkl",
+    ),
 }
 
 
@@ -101,7 +136,11 @@ def _smpl_globals(module: str, name: str) -> object:
         import scipy.sparse
 
         found = getattr(scipy.sparse, name, None)
-        return found if isinstance(found, type) and issubclass(found, (scipy.sparse.spmatrix, scipy.sparse.sparray)) else None
+        return (
+            found
+            if isinstance(found, type) and issubclass(found, (scipy.sparse.spmatrix, scipy.sparse.sparray))
+            else None
+        )
     return {("copyreg", "_reconstructor"): copyreg._reconstructor, ("builtins", "object"): object}.get((module, name))
 
 
@@ -288,11 +327,15 @@ def smpl_joints_m(
         poses = poses.reshape(*poses.shape[:-1], 24, 3)
     if poses.shape[-2:] != (24, 3) or poses.ndim < 3:
         raise InputError(f"poses must be (..., T, 24, 3), got {tuple(poses.shape)}")
-    rest = smpl_rest_joints_m(betas if betas is None else torch.as_tensor(betas, dtype=poses.dtype, device=poses.device), model_path, gender)
+    rest = smpl_rest_joints_m(
+        betas if betas is None else torch.as_tensor(betas, dtype=poses.dtype, device=poses.device), model_path, gender
+    )
     rest = rest.to(poses.device, poses.dtype)
     offsets = torch.cat([rest[..., :1, :], rest[..., 1:, :] - rest[..., list(SMPL_PARENTS[1:]), :]], dim=-2)
     offsets = offsets.unsqueeze(-3)  # one shape over the T frames: (..., 1, 24, 3)
     if trans is not None:
         trans = torch.as_tensor(trans, dtype=poses.dtype, device=poses.device)
-    _, positions = forward_kinematics(rotvec_to_rotmat(poses), offsets.expand(*poses.shape[:-2], 24, 3), SMPL_PARENTS, trans)
+    _, positions = forward_kinematics(
+        rotvec_to_rotmat(poses), offsets.expand(*poses.shape[:-2], 24, 3), SMPL_PARENTS, trans
+    )
     return positions

@@ -34,16 +34,58 @@ def report_table(report: dict, title: str | None = None) -> Table:
     table.add_column("at ref.", justify="right")
     table.add_column("moving", justify="right")
     for b in report["bones"]:
-        table.add_row(b["bone"], b["source"], b["group"], f"{b['mean_deg']:.2f}", f"{b['p99_deg']:.2f}", f"{b['reference_deg']:.2f}", f"{b['moving_deg']:.2f}")
+        table.add_row(
+            b["bone"],
+            b["source"],
+            b["group"],
+            f"{b['mean_deg']:.2f}",
+            f"{b['p99_deg']:.2f}",
+            f"{b['reference_deg']:.2f}",
+            f"{b['moving_deg']:.2f}",
+        )
     table.add_section()
     table.add_row("limbs", "", "", f"{report['limb_mean_deg']:.2f}", f"{report['limb_p99_deg']:.2f}")
-    table.add_row("torso/neck", "", "", f"{report['torso_mean_deg']:.2f}", f"{report['torso_p99_deg']:.2f}", "", f"{report['torso_moving_deg']:.2f}")
+    table.add_row(
+        "torso/neck",
+        "",
+        "",
+        f"{report['torso_mean_deg']:.2f}",
+        f"{report['torso_p99_deg']:.2f}",
+        "",
+        f"{report['torso_moving_deg']:.2f}",
+    )
     table.add_section()
-    table.add_row("skating cm/s (planted)", f"source {report['skate_source_cm_s']:.2f}", "", f"conv {report['skate_converted_cm_s']:.2f}", "")
-    table.add_row("lowest sole cm", f"source {report['lowest_sole_source_cm']:.2f}", "", f"conv {report['lowest_sole_converted_cm']:.2f}", "")
-    table.add_row("head height m", f"source {report['head_height_source_m']:.2f}", "", f"conv {report['head_height_converted_m']:.2f}", "")
-    table.add_row("body (gate)", f"trunk {report['trunk_diff_deg']:.1f} deg", "", f"head {100 * report['head_height_diff']:.0f} %", f"path {report['root_path_cm']:.1f} cm")
-    table.add_row("ground lift cm", f"max {report['ground_lift_max_cm']:.2f}", "", f"mean {report['ground_lift_mean_cm']:.2f}", "")
+    table.add_row(
+        "skating cm/s (planted)",
+        f"source {report['skate_source_cm_s']:.2f}",
+        "",
+        f"conv {report['skate_converted_cm_s']:.2f}",
+        "",
+    )
+    table.add_row(
+        "lowest sole cm",
+        f"source {report['lowest_sole_source_cm']:.2f}",
+        "",
+        f"conv {report['lowest_sole_converted_cm']:.2f}",
+        "",
+    )
+    table.add_row(
+        "head height m",
+        f"source {report['head_height_source_m']:.2f}",
+        "",
+        f"conv {report['head_height_converted_m']:.2f}",
+        "",
+    )
+    table.add_row(
+        "body (gate)",
+        f"trunk {report['trunk_diff_deg']:.1f} deg",
+        "",
+        f"head {100 * report['head_height_diff']:.0f} %",
+        f"path {report['root_path_cm']:.1f} cm",
+    )
+    table.add_row(
+        "ground lift cm", f"max {report['ground_lift_max_cm']:.2f}", "", f"mean {report['ground_lift_mean_cm']:.2f}", ""
+    )
     misses = check_targets(report)
     table.caption = "targets met" if not misses else "targets missed: " + "; ".join(misses)
     return table
@@ -56,18 +98,44 @@ def _json_default(value):
 
 
 def convert_command(
-    file: Path = typer.Argument(..., help="Motion file: BVH, ASF/AMC (.amc; its .asf beside it or --asf), CMU exponential-map text (.txt)."),
+    file: Path = typer.Argument(
+        ..., help="Motion file: BVH, ASF/AMC (.amc; its .asf beside it or --asf), CMU exponential-map text (.txt)."
+    ),
     output: Path = typer.Option(..., "-o", "--output", help="SMPL motion to write (.npz, AMASS-style keys)."),
-    joint_map: Optional[Path] = typer.Option(None, "--map", help="YAML joint map (SMPL joint: source joint); default: the shipped map that fits, else one inferred."),
+    joint_map: Optional[Path] = typer.Option(
+        None,
+        "--map",
+        help="YAML joint map (SMPL joint: source joint); default: the shipped map that fits, else one inferred.",
+    ),
     fps: Optional[float] = typer.Option(None, "--fps", help="Output frame rate (default: the source's)."),
     report_path: Optional[Path] = typer.Option(None, "--report", help="Write the quality report as JSON."),
-    asf: Optional[Path] = typer.Option(None, "--asf", help="ASF skeleton of an .amc file (default: <subject>.asf beside it)."),
-    sheet: Optional[Path] = typer.Option(None, "--contact-sheet", help="Also draw source beside SMPL for 6 frames (PNG), to check a map by eye."),
-    betas: str = typer.Option("zero", "--betas", help="SMPL shape: 'zero' (mean shape, translation scaled to its legs) or 'fit' (fitted to the source's bone lengths)."),
-    save_map: Optional[Path] = typer.Option(None, "--save-map", help="Also write the joint map used (e.g. the inferred one) as YAML, for --map."),
-    reference: Optional[str] = typer.Option(None, "--reference", help="Trunk reference: motion (the clip's standing frames, default) or rest (the rig's rest pose stands upright)."),
-    gate_file: Optional[Path] = typer.Option(None, "--gate", help="YAML file overriding the gate's thresholds (trunk_deg, head_height, limb_deg, root_path_cm)."),
-    no_gate: bool = typer.Option(False, "--no-gate", help="Write the motion even where the conversion fails the gate (it still warns)."),
+    asf: Optional[Path] = typer.Option(
+        None, "--asf", help="ASF skeleton of an .amc file (default: <subject>.asf beside it)."
+    ),
+    sheet: Optional[Path] = typer.Option(
+        None, "--contact-sheet", help="Also draw source beside SMPL for 6 frames (PNG), to check a map by eye."
+    ),
+    betas: str = typer.Option(
+        "zero",
+        "--betas",
+        help="SMPL shape: 'zero' (mean shape, translation scaled to its legs) or 'fit' (fitted to the source's bone lengths).",
+    ),
+    save_map: Optional[Path] = typer.Option(
+        None, "--save-map", help="Also write the joint map used (e.g. the inferred one) as YAML, for --map."
+    ),
+    reference: Optional[str] = typer.Option(
+        None,
+        "--reference",
+        help="Trunk reference: motion (the clip's standing frames, default) or rest (the rig's rest pose stands upright).",
+    ),
+    gate_file: Optional[Path] = typer.Option(
+        None,
+        "--gate",
+        help="YAML file overriding the gate's thresholds (trunk_deg, head_height, limb_deg, root_path_cm).",
+    ),
+    no_gate: bool = typer.Option(
+        False, "--no-gate", help="Write the motion even where the conversion fails the gate (it still warns)."
+    ),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Do not print the report table."),
 ) -> None:
     """Retarget a mocap file to SMPL-24 and report how well it carried over. Without --map, a
@@ -108,7 +176,10 @@ def convert_command(
         _console.print(report_table(report))
     failures = gate_failures(report, gate)
     if failures and not no_gate:
-        raise InputError(f"the converted body is not the source's (gate failed: {'; '.join(failures)}); nothing written. Check the map (--save-map, --map), or --no-gate", file)
+        raise InputError(
+            f"the converted body is not the source's (gate failed: {'; '.join(failures)}); nothing written. Check the map (--save-map, --map), or --no-gate",
+            file,
+        )
     for failure in failures:
         warn(f"gate failed, written anyway (--no-gate): {failure}", _console)
     motion = resample(result.motion, fps) if fps else result.motion
@@ -119,7 +190,9 @@ def convert_command(
         from shapecast.retarget.contact_sheet import contact_sheet
 
         contact_sheet([(file.name, rig, result)], sheet, frames_per_clip=6)
-    print(f"wrote {output}: {motion.num_frames} frames at {motion.fps:g} fps ({rig.num_frames} source frames at {rig.fps:g})")
+    print(
+        f"wrote {output}: {motion.num_frames} frames at {motion.fps:g} fps ({rig.num_frames} source frames at {rig.fps:g})"
+    )
 
 
 SUMMARY_COLUMNS = (
@@ -167,7 +240,9 @@ def retarget_report_command(
     common = Path(os.path.commonpath([str(Path(f).resolve().parent) for f in files]))
     for r in rows:
         misses = check_targets(r)
-        cells = [str(Path(r["source"]).resolve().relative_to(common)), r["joint_map"], str(r["frames"])] + [fmt.format(r[k]) for k, _, fmt in SUMMARY_COLUMNS]
+        cells = [str(Path(r["source"]).resolve().relative_to(common)), r["joint_map"], str(r["frames"])] + [
+            fmt.format(r[k]) for k, _, fmt in SUMMARY_COLUMNS
+        ]
         cells.append("; ".join(m.split(" ")[0] for m in misses) or "-")
         cells.append("; ".join(gate_failures(r, gate)) or "pass")
         table.add_row(*cells)
@@ -180,11 +255,19 @@ def retarget_report_command(
 
 
 def build_sample_command(
-    source: Path = typer.Option(..., "--source", help="CMU Li et al. 2018 folder (train/, test/); the ASF/AMC and BVH takes are looked for beside it."),
+    source: Path = typer.Option(
+        ...,
+        "--source",
+        help="CMU Li et al. 2018 folder (train/, test/); the ASF/AMC and BVH takes are looked for beside it.",
+    ),
     output: Path = typer.Option(CMU_SMPL, "-o", "--output", help="Store to write (default: the bundled one)."),
     fps: float = typer.Option(25.0, "--fps", help="Frame rate of the store."),
-    sheet: Optional[Path] = typer.Option(None, "--contact-sheet", help="Also draw the contact sheet PNG (source beside SMPL)."),
-    extras: bool = typer.Option(True, "--extras/--no-extras", help="Also the ASF/AMC, BVH 131 and salsa takes beside the source folder (train)."),
+    sheet: Optional[Path] = typer.Option(
+        None, "--contact-sheet", help="Also draw the contact sheet PNG (source beside SMPL)."
+    ),
+    extras: bool = typer.Option(
+        True, "--extras/--no-extras", help="Also the ASF/AMC, BVH 131 and salsa takes beside the source folder (train)."
+    ),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """Build the bundled sample dataset: every free CMU capture retargeted to canonical SMPL, packed as a store."""
@@ -207,6 +290,12 @@ def build_sample_command(
 
 
 def register(app: typer.Typer) -> None:
-    app.command("convert", help="Retarget a BVH / ASF-AMC / CMU text file to SMPL (.npz) with a quality report.")(convert_command)
-    app.command("retarget-report", help="Convert several mocap files and print one quality-summary row per file.")(retarget_report_command)
-    app.command("build-sample", help="Build the bundled CMU -> SMPL sample dataset (make sample-data).")(build_sample_command)
+    app.command("convert", help="Retarget a BVH / ASF-AMC / CMU text file to SMPL (.npz) with a quality report.")(
+        convert_command
+    )
+    app.command("retarget-report", help="Convert several mocap files and print one quality-summary row per file.")(
+        retarget_report_command
+    )
+    app.command("build-sample", help="Build the bundled CMU -> SMPL sample dataset (make sample-data).")(
+        build_sample_command
+    )

@@ -42,33 +42,53 @@ def register(app: typer.Typer) -> None:
         started = time.perf_counter()
         forecasters = [name for name in BUNDLED if name != "sampler"]  # the sampler draws futures: its picture below
         predictors = [load_predictor(bundled_checkpoint(name), device) for name in forecasters]
-        _out.print(f"data: {CMU_SMPL.name} (CMU motion capture retargeted to SMPL), models: {', '.join(forecasters)} + {', '.join(BASELINES)}")
-        run = _evaluate(CMU_SMPL, predictors, protocol, out, device, f"shapecast demo: {protocol} on the bundled CMU-SMPL test split")
+        _out.print(
+            f"data: {CMU_SMPL.name} (CMU motion capture retargeted to SMPL), models: {', '.join(forecasters)} + {', '.join(BASELINES)}"
+        )
+        run = _evaluate(
+            CMU_SMPL,
+            predictors,
+            protocol,
+            out,
+            device,
+            f"shapecast demo: {protocol} on the bundled CMU-SMPL test split",
+        )
         print_summary(run, "euler")
         print_summary(run, "mpjpe_mm")
         _out.print(
             f"\n[bold]Outside the training data:[/] {VIDEO_SMPL.name}, motion from real videos (SMPL fitted by shapecast's "
             "video pipeline), a source none of the models was trained on"
-        )  # fmt: skip
+        )
         # An action-conditioned model needs one of its training actions; video motion has none.
         left_out = [f"{p.model_name} ({Path(p.source).name})" for p in predictors if p.actions]
         intro = (
             f"Motion from a source outside the models' training data: SMPL fitted by shapecast's video pipeline to real videos "
             f"({VIDEO_SMPL.name}; pose_squats is a 5 fps video, upsampled to 25 fps by slerp)."
-        )  # fmt: skip
+        )
         if left_out:
-            note = f"{', '.join(left_out)}: conditioned on the CMU action labels, which video motion lacks: left out here"
+            note = (
+                f"{', '.join(left_out)}: conditioned on the CMU action labels, which video motion lacks: left out here"
+            )
             _out.print(f"[yellow]note:[/] {note}", highlight=False)
             intro += f" {note}."
         outside = _evaluate(
-            VIDEO_SMPL, [p for p in predictors if not p.actions], protocol, Path(out) / "outside", device,
-            f"shapecast demo: {protocol} on the bundled video sample (real videos, outside the training data)", intro=intro,
-        )  # fmt: skip
+            VIDEO_SMPL,
+            [p for p in predictors if not p.actions],
+            protocol,
+            Path(out) / "outside",
+            device,
+            f"shapecast demo: {protocol} on the bundled video sample (real videos, outside the training data)",
+            intro=intro,
+        )
         print_summary(outside, "mpjpe_mm")
         from shapecast.tasks.diverse import render_sampled_futures
 
-        render_sampled_futures(CMU_SMPL, SAMPLED_CLIP, Path(out) / "sampled_futures.gif", start=SAMPLED_START, device=device)
-        _out.print(f"\n[bold]Many futures:[/] the bundled sampler's 8 futures of 2 s after 1 s of {SAMPLED_CLIP} (docs/diverse.md)")
+        render_sampled_futures(
+            CMU_SMPL, SAMPLED_CLIP, Path(out) / "sampled_futures.gif", start=SAMPLED_START, device=device
+        )
+        _out.print(
+            f"\n[bold]Many futures:[/] the bundled sampler's 8 futures of 2 s after 1 s of {SAMPLED_CLIP} (docs/diverse.md)"
+        )
         gifs = sorted(Path(out).rglob("*.gif"))
         _out.print(f"report: {run.paths['md']}, outside the training data: {outside.paths['md']}")
         for g in gifs:
@@ -85,8 +105,19 @@ def _evaluate(data: Path, predictors: list, protocol: str, out: Path, device: st
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        run = run_evaluation(data, [], list(BASELINES), protocol, out, renders=1, device=device, predictors=predictors, title=title, intro=intro,
-                             fit_data=CMU_SMPL)  # fmt: skip
+        run = run_evaluation(
+            data,
+            [],
+            list(BASELINES),
+            protocol,
+            out,
+            renders=1,
+            device=device,
+            predictors=predictors,
+            title=title,
+            intro=intro,
+            fit_data=CMU_SMPL,
+        )
     for w in caught:
         warn(w.message, _out)
     return run

@@ -19,28 +19,57 @@ def register(app: typer.Typer) -> None:
     @app.command("evaluate")
     def evaluate(
         data: Path = typer.Option(..., "--data", "-d", help="Packed store (.h5) whose test split is scored."),
-        checkpoint: list[Path] = typer.Option([], "--checkpoint", "-c", help="A trained checkpoint; repeat for several."),
-        model: list[str] = typer.Option([], "--model", "-m", help="A parameter-free baseline by name (zero_velocity, constant_velocity, damped_velocity); repeat for several."),
-        protocol: str = typer.Option("martinez8", "--protocol", "-p", help="martinez8 | mao256 | cmu256 | thesis1000 | all (all:STRIDE); "
-                                     "or the stochastic diverse_h36m | diverse_cmu (K futures per window: APD, ADE, FDE, MMADE, MMFDE; docs/diverse.md)."),
+        checkpoint: list[Path] = typer.Option(
+            [], "--checkpoint", "-c", help="A trained checkpoint; repeat for several."
+        ),
+        model: list[str] = typer.Option(
+            [],
+            "--model",
+            "-m",
+            help="A parameter-free baseline by name (zero_velocity, constant_velocity, damped_velocity); repeat for several.",
+        ),
+        protocol: str = typer.Option(
+            "martinez8",
+            "--protocol",
+            "-p",
+            help="martinez8 | mao256 | cmu256 | thesis1000 | all (all:STRIDE); "
+            "or the stochastic diverse_h36m | diverse_cmu (K futures per window: APD, ADE, FDE, MMADE, MMFDE; docs/diverse.md).",
+        ),
         stride: int = typer.Option(None, "--stride", help="Window stride of protocol 'all' (default 5)."),
         split: str = typer.Option("test", "--split", help="Store split to evaluate; all: every sequence of the store."),
-        horizons: str = typer.Option(None, "--horizons", help="Comma-separated horizons in ms (default: the protocol's)."),
+        horizons: str = typer.Option(
+            None, "--horizons", help="Comma-separated horizons in ms (default: the protocol's)."
+        ),
         out: Path = typer.Option(Path("results"), "--out", "-o", help="Output folder."),
-        renders: int = typer.Option(1, "--renders", help="Sample renders per action (GT beside every model), 0 for none."),
-        html: bool = typer.Option(False, "--html", help="Also write samples/samples.html: the sample windows in 3D, one self-contained page (no server)."),
+        renders: int = typer.Option(
+            1, "--renders", help="Sample renders per action (GT beside every model), 0 for none."
+        ),
+        html: bool = typer.Option(
+            False,
+            "--html",
+            help="Also write samples/samples.html: the sample windows in 3D, one self-contained page (no server).",
+        ),
         device: str = typer.Option("cpu", "--device", help="cpu, cuda, cuda:1, ..."),
         batch_size: int = typer.Option(256, "--batch-size", help="Windows per forward pass."),
         std_filter: str = typer.Option(
-            "truth", "--std-filter",
+            "truth",
+            "--std-filter",
             help="Euler columns kept by the std over the scored frames of the ground truth (truth: the protocol as stated, "
             "the published zero-velocity rows) or of the prediction (prediction: Martinez et al.'s translate.py, the published model rows).",
-        ),  # fmt: skip
-        samples: int = typer.Option(None, "--samples", help="Stochastic protocols: futures drawn per window (default: the protocol's K, 50)."),
+        ),
+        samples: int = typer.Option(
+            None, "--samples", help="Stochastic protocols: futures drawn per window (default: the protocol's K, 50)."
+        ),
         seed: int = typer.Option(0, "--seed", help="Stochastic protocols: seed of the drawn futures."),
-        baselines: bool = typer.Option(True, "--baselines/--no-baselines", help="Where the table is MPJPE (mao256, cmu256, all; joint "
-                                       "positions): zero_velocity, constant_velocity and damped_velocity beside the models."),
-        fit_data: Path = typer.Option(None, "--fit-data", help="Store whose train split damped_velocity is fitted on (default: --data)."),
+        baselines: bool = typer.Option(
+            True,
+            "--baselines/--no-baselines",
+            help="Where the table is MPJPE (mao256, cmu256, all; joint "
+            "positions): zero_velocity, constant_velocity and damped_velocity beside the models.",
+        ),
+        fit_data: Path = typer.Option(
+            None, "--fit-data", help="Store whose train split damped_velocity is fitted on (default: --data)."
+        ),
     ) -> None:
         """Per action x horizon tables (Markdown, CSV, results.json), rank tables and error curves;
         for a stochastic protocol, one table of APD / ADE / FDE / MMADE / MMFDE."""
@@ -55,14 +84,28 @@ def register(app: typer.Typer) -> None:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             run = run_evaluation(
-                data, list(checkpoint), list(model), protocol, out, stride=stride, split=split,
-                horizons_ms=None if horizons is None else _parse_horizons(horizons), renders=renders,
-                device=device, batch_size=batch_size, std_filter=std_filter, html=html, baselines=baselines, fit_data=fit_data,
-            )  # fmt: skip
+                data,
+                list(checkpoint),
+                list(model),
+                protocol,
+                out,
+                stride=stride,
+                split=split,
+                horizons_ms=None if horizons is None else _parse_horizons(horizons),
+                renders=renders,
+                device=device,
+                batch_size=batch_size,
+                std_filter=std_filter,
+                html=html,
+                baselines=baselines,
+                fit_data=fit_data,
+            )
         for message in dict.fromkeys(str(w.message) for w in caught):  # each once, however many batches raised it
             warn(message, _out)
         print_summary(run)
-        _out.print(f"wrote {run.paths['md']}, {run.paths['csv'].name}, {run.paths['json'].name} and plots in {Path(out)}")
+        _out.print(
+            f"wrote {run.paths['md']}, {run.paths['csv'].name}, {run.paths['json'].name} and plots in {Path(out)}"
+        )
 
     @app.command("benchmark")
     def benchmark(
@@ -90,7 +133,9 @@ def _evaluate_diverse(data, checkpoints, models, protocol, out, split, samples, 
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        run = run_diverse_evaluation(data, checkpoints, models, protocol, out, split, samples, seed, device)  # batches of 32: the draws' seeds
+        run = run_diverse_evaluation(
+            data, checkpoints, models, protocol, out, split, samples, seed, device
+        )  # batches of 32: the draws' seeds
     for message in dict.fromkeys(str(w.message) for w in caught):
         warn(message, _out)
     first = run.results[0]

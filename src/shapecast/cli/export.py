@@ -18,13 +18,23 @@ BVH_UNITS_M = {"m": 1.0, "cm": 0.01}
 def register(app: typer.Typer) -> None:
     @app.command("export")
     def export(
-        input: Optional[Path] = typer.Argument(None, help="SMPL motion (.npz: converted, fitted from video, predicted, sampled) to write as BVH."),
-        output: Path = typer.Option(..., "-o", "--output", help="File to write: .bvh (the motion INPUT) or .onnx (the model of --checkpoint)."),
-        split_predicted: bool = typer.Option(
-            False, "--split-predicted", help="BVH: write the observed and the predicted frames as two takes, NAME_observed.bvh and NAME_predicted.bvh."
+        input: Optional[Path] = typer.Argument(
+            None, help="SMPL motion (.npz: converted, fitted from video, predicted, sampled) to write as BVH."
         ),
-        unit: str = typer.Option("m", "--unit", help="BVH length unit: m (Blender's importer at scale 1) or cm (Maya, MotionBuilder)."),
-        checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", "-c", help="Trained checkpoint to export as ONNX (-o model.onnx)."),
+        output: Path = typer.Option(
+            ..., "-o", "--output", help="File to write: .bvh (the motion INPUT) or .onnx (the model of --checkpoint)."
+        ),
+        split_predicted: bool = typer.Option(
+            False,
+            "--split-predicted",
+            help="BVH: write the observed and the predicted frames as two takes, NAME_observed.bvh and NAME_predicted.bvh.",
+        ),
+        unit: str = typer.Option(
+            "m", "--unit", help="BVH length unit: m (Blender's importer at scale 1) or cm (Maya, MotionBuilder)."
+        ),
+        checkpoint: Optional[Path] = typer.Option(
+            None, "--checkpoint", "-c", help="Trained checkpoint to export as ONNX (-o model.onnx)."
+        ),
         frames: int = typer.Option(25, "--frames", "-n", help="ONNX: frames the exported graph predicts."),
     ) -> None:
         """Write a motion as BVH (SMPL-24 skeleton of its betas, root translation, its frame rate), or a model as ONNX."""
@@ -40,13 +50,17 @@ def register(app: typer.Typer) -> None:
             _out.print(f"wrote {output}", highlight=False, soft_wrap=True)
             return
         if input is None:
-            raise InputError("give the motion to export (shapecast export motion.npz -o motion.bvh), or --checkpoint for ONNX")
+            raise InputError(
+                "give the motion to export (shapecast export motion.npz -o motion.bvh), or --checkpoint for ONNX"
+            )
         if output.resolve() == input.resolve():
             raise InputError("the output would overwrite the input; choose another --output", output)
         if suffix == ".onnx":
             raise InputError("an .onnx output is a model: give its --checkpoint (a motion exports as .bvh)", output)
         if suffix != ".bvh":
-            raise InputError(f"cannot export a motion as {suffix or 'a suffix-less file'}: the output must end in .bvh", output)
+            raise InputError(
+                f"cannot export a motion as {suffix or 'a suffix-less file'}: the output must end in .bvh", output
+            )
         if unit not in BVH_UNITS_M:
             raise InputError(f"--unit must be one of {', '.join(BVH_UNITS_M)}, got {unit!r}")
         from shapecast.cli._console import read_motion_file
@@ -54,8 +68,14 @@ def register(app: typer.Typer) -> None:
 
         motion = read_motion_file(input, None, _out)
         if motion.representation != "smpl72":
-            raise InputError(f"{motion.representation} motion, not SMPL: only SMPL motion exports as SMPL-24 BVH", input)
+            raise InputError(
+                f"{motion.representation} motion, not SMPL: only SMPL motion exports as SMPL-24 BVH", input
+            )
         pf = motion.predicted_from
         for path, first, n in export_bvh(motion, output, BVH_UNITS_M[unit], split_predicted):
             predicted = "" if pf is None or split_predicted else f", predicted from frame {pf}"
-            _out.print(f"wrote {path}: {n} frames (from frame {first}) at {motion.fps:g} fps, SMPL-24 in {unit}{predicted}", highlight=False, soft_wrap=True)
+            _out.print(
+                f"wrote {path}: {n} frames (from frame {first}) at {motion.fps:g} fps, SMPL-24 in {unit}{predicted}",
+                highlight=False,
+                soft_wrap=True,
+            )

@@ -18,7 +18,12 @@ _out = Console()
 
 
 def _motion_rows(kind: str, motion: Motion | SkeletonMotion) -> list[tuple[str, str]]:
-    rows = [("kind", kind), ("frames", str(motion.num_frames)), ("fps", f"{motion.fps:g}"), ("duration", f"{motion.duration_s:.2f} s")]
+    rows = [
+        ("kind", kind),
+        ("frames", str(motion.num_frames)),
+        ("fps", f"{motion.fps:g}"),
+        ("duration", f"{motion.duration_s:.2f} s"),
+    ]
     if motion.representation == Motion.representation:
         rows += [
             ("representation", "smpl72"),
@@ -65,8 +70,14 @@ def _store_rows(path: Path) -> list[tuple[str, str]]:
             ("representation", f"{s.representation} (D={s.feature_dim})"),
             ("skeleton", f"{s.skeleton_name} ({s.skeleton.num_joints} joints)"),
             *(
-                [("features", f"{s.rep.num_joints} joint positions x y z (mm), FK of {s.rep.source} with the global rotation and translation zeroed")]
-                if s.rep.is_positions else []
+                [
+                    (
+                        "features",
+                        f"{s.rep.num_joints} joint positions x y z (mm), FK of {s.rep.source} with the global rotation and translation zeroed",
+                    )
+                ]
+                if s.rep.is_positions
+                else []
             ),
             ("fps", f"{s.fps:g}"),
             ("sequences", str(len(frames))),

@@ -15,21 +15,47 @@ _out = Console()
 def register(app: typer.Typer) -> None:
     @app.command("predict")
     def predict(
-        input: Path = typer.Option(..., "--input", "-i", help="Observed motion: any file shapecast reads (AMASS .npz, H3.6M/CMU text, ...)."),
-        output: Path = typer.Option(..., "--output", "-o", help="Output .npz: the input motion with the predicted frames appended."),
-        checkpoint: Path = typer.Option(None, "--checkpoint", "-c", help="Trained checkpoint, or a bundled one by name: dct_mlp (the default), martinez, sampler."),
-        model: str = typer.Option(None, "--model", "-m", help="Use a baseline instead (zero_velocity, constant_velocity)."),
+        input: Path = typer.Option(
+            ..., "--input", "-i", help="Observed motion: any file shapecast reads (AMASS .npz, H3.6M/CMU text, ...)."
+        ),
+        output: Path = typer.Option(
+            ..., "--output", "-o", help="Output .npz: the input motion with the predicted frames appended."
+        ),
+        checkpoint: Path = typer.Option(
+            None,
+            "--checkpoint",
+            "-c",
+            help="Trained checkpoint, or a bundled one by name: dct_mlp (the default), martinez, sampler.",
+        ),
+        model: str = typer.Option(
+            None, "--model", "-m", help="Use a baseline instead (zero_velocity, constant_velocity)."
+        ),
         frames: int = typer.Option(25, "--frames", "-n", help="Frames to predict."),
-        action: str = typer.Option(None, "--action", help="Action label, for models trained with action one-hots (default: the motion's own; none: the no-action input, with a warning)."),
-        sequence: str = typer.Option(None, "--sequence", help="Sequence name, for files that hold several (stores, thesis HDF5)."),
+        action: str = typer.Option(
+            None,
+            "--action",
+            help="Action label, for models trained with action one-hots (default: the motion's own; none: the no-action input, with a warning).",
+        ),
+        sequence: str = typer.Option(
+            None, "--sequence", help="Sequence name, for files that hold several (stores, thesis HDF5)."
+        ),
         render: Path = typer.Option(None, "--render", help="Also render the result (.gif / .mp4 / .png)."),
         device: str = typer.Option("cpu", "--device", help="cpu, cuda, cuda:1, mps or auto."),
-        range_check: bool = typer.Option(True, "--range-check/--no-range-check",
-                                         help="Score the observed SMPL poses with the bundled pose prior; out of range, blend the "
-                                              "checkpoint's forecast towards zero-velocity (baselines are not checked)."),
-        samples: int = typer.Option(0, "--samples", help="Also draw K futures (a sampler checkpoint; without --checkpoint, the bundled sampler): "
-                                    "the output gets sample_features (K, FRAMES, D) beside the deterministic forecast (docs/diverse.md)."),
-        seed: int = typer.Option(0, "--seed", help="Seed of the --samples futures (the same seed draws the same futures)."),
+        range_check: bool = typer.Option(
+            True,
+            "--range-check/--no-range-check",
+            help="Score the observed SMPL poses with the bundled pose prior; out of range, blend the "
+            "checkpoint's forecast towards zero-velocity (baselines are not checked).",
+        ),
+        samples: int = typer.Option(
+            0,
+            "--samples",
+            help="Also draw K futures (a sampler checkpoint; without --checkpoint, the bundled sampler): "
+            "the output gets sample_features (K, FRAMES, D) beside the deterministic forecast (docs/diverse.md).",
+        ),
+        seed: int = typer.Option(
+            0, "--seed", help="Seed of the --samples futures (the same seed draws the same futures)."
+        ),
     ) -> None:
         """Predict FRAMES frames after the end of the input and save observed + predicted frames
         (with --samples K, also K sampled futures of them)."""
@@ -77,11 +103,15 @@ def register(app: typer.Typer) -> None:
             from shapecast.data.forecast_samples import save_forecast_samples
 
             save_forecast_samples(result, np.stack([m.features[m.predicted_from :] for m in drawn]), output, seed)
-            _out.print(f"{predictor.model_name}: {result.predicted_from} observed + {frames} predicted frames at {result.fps:g} fps, "
-                       f"the mode and {samples} sampled futures (seed {seed}) -> {output}")  # fmt: skip
+            _out.print(
+                f"{predictor.model_name}: {result.predicted_from} observed + {frames} predicted frames at {result.fps:g} fps, "
+                f"the mode and {samples} sampled futures (seed {seed}) -> {output}"
+            )
         else:
             result.save(output)
-            _out.print(f"{predictor.model_name}: {result.predicted_from} observed + {frames} predicted frames at {result.fps:g} fps -> {output}")
+            _out.print(
+                f"{predictor.model_name}: {result.predicted_from} observed + {frames} predicted frames at {result.fps:g} fps -> {output}"
+            )
         if note:
             _out.print(f"[yellow]note:[/] {note}", highlight=False)
         if render is not None:

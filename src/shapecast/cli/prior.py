@@ -13,7 +13,12 @@ from shapecast.sample_data import CMU_SMPL
 def build_pose_prior_command(
     store: Path = typer.Option(CMU_SMPL, "--store", help="Store whose poses it learns (default: the bundled sample)."),
     split: str = typer.Option("train", "--split", help="Split of the store to use."),
-    output: Path = typer.Option(BUNDLED_POSE_PRIOR, "-o", "--output", help="Prior .npz to write (default: the bundled one); settings go to <stem>.yaml."),
+    output: Path = typer.Option(
+        BUNDLED_POSE_PRIOR,
+        "-o",
+        "--output",
+        help="Prior .npz to write (default: the bundled one); settings go to <stem>.yaml.",
+    ),
     components: int = typer.Option(8, "--components", help="Gaussians in the mixture."),
     reg_covar: float = typer.Option(0.04, "--reg-covar", help="Variance floor added to every covariance (rad^2)."),
     seed: int = typer.Option(0, "--seed"),
@@ -44,10 +49,22 @@ def build_pose_prior_command(
         raise InputError(f"{len(x)} frames are too few for {components} components", store)
     prior = fit_pose_prior(x, components=components, reg_covar=reg_covar, seed=seed)
     prior.save(output)
-    settings = {"store": "bundled sample (sample_data/cmu_smpl.h5)" if store == CMU_SMPL else str(store), "split": split, "sequences": len(names), "frames": int(len(x)), "components": components, "reg_covar": reg_covar, "seed": seed}
+    settings = {
+        "store": "bundled sample (sample_data/cmu_smpl.h5)" if store == CMU_SMPL else str(store),
+        "split": split,
+        "sequences": len(names),
+        "frames": int(len(x)),
+        "components": components,
+        "reg_covar": reg_covar,
+        "seed": seed,
+    }
     atomic_write_text(output.with_suffix(".yaml"), yaml.safe_dump(settings, sort_keys=False))
-    print(f"wrote {output} ({components} components from {len(x)} frames of {len(names)} {split} sequences) and {output.with_suffix('.yaml')}")
+    print(
+        f"wrote {output} ({components} components from {len(x)} frames of {len(names)} {split} sequences) and {output.with_suffix('.yaml')}"
+    )
 
 
 def register(app: typer.Typer) -> None:
-    app.command("build-pose-prior", help="Fit the SMPL body-pose prior used by the video fit (make pose-prior).")(build_pose_prior_command)
+    app.command("build-pose-prior", help="Fit the SMPL body-pose prior used by the video fit (make pose-prior).")(
+        build_pose_prior_command
+    )

@@ -59,20 +59,34 @@ def register(app: typer.Typer) -> None:
     @app.command("render")
     def render(
         motion: MotionFile,
-        output: Path = typer.Option(..., "--output", "-o", help="Output: .gif or .mp4 (animation), .png (frame strip)."),
+        output: Path = typer.Option(
+            ..., "--output", "-o", help="Output: .gif or .mp4 (animation), .png (frame strip)."
+        ),
         compare: Compare = None,
         body: Body = "mannequin",
         smpl_model: SmplModel = None,
         layout: str = typer.Option("side", "--layout", help="side (one panel each) or overlay (one panel)."),
         size: int = typer.Option(None, "--size", help="Panel height in pixels (default 512; 256 for strips)."),
         fps: float = typer.Option(None, "--fps", help="Output frame rate (frames are skipped to reach it)."),
-        frames: str = typer.Option(None, "--frames", help="Only frames START:STOP of the ground truth (default for a forecast: its last observed "
-                                   "second, then the forecast; ':' for every frame)."),
+        frames: str = typer.Option(
+            None,
+            "--frames",
+            help="Only frames START:STOP of the ground truth (default for a forecast: its last observed "
+            "second, then the forecast; ':' for every frame).",
+        ),
         observed: Observed = None,
         sequence: Sequence = None,
-        antialias: int = typer.Option(None, "--antialias", help="Draw N times larger and average down: 1 (off, default for animations), 2 (default for strips), 3, 4."),
-        samples: bool = typer.Option(False, "--samples", help="MOTION is a file of shapecast predict --samples K: draw its K futures as translucent "
-                                     "bodies fanning out from the observed motion (one panel; a .png is a strip of them)."),
+        antialias: int = typer.Option(
+            None,
+            "--antialias",
+            help="Draw N times larger and average down: 1 (off, default for animations), 2 (default for strips), 3, 4.",
+        ),
+        samples: bool = typer.Option(
+            False,
+            "--samples",
+            help="MOTION is a file of shapecast predict --samples K: draw its K futures as translucent "
+            "bodies fanning out from the observed motion (one panel; a .png is a strip of them).",
+        ),
     ) -> None:
         """Render MOTION (with --compare predictions beside it): ground truth, predictions and
         observed frames in their own colours, labelled with frame, time and status."""
@@ -85,7 +99,15 @@ def register(app: typer.Typer) -> None:
             if compare:
                 raise InputError("--samples draws one file's futures; it takes no --compare", motion)
             _, futures = read_forecast_samples(motion)
-            options = RenderOptions(size=size, fps=fps, frames=_frames(frames), body=body, smpl_model=smpl_model, observed_frames=observed, antialias=antialias)
+            options = RenderOptions(
+                size=size,
+                fps=fps,
+                frames=_frames(frames),
+                body=body,
+                smpl_model=smpl_model,
+                observed_frames=observed,
+                antialias=antialias,
+            )
             _out.print(f"wrote {render_samples(futures, output, options)}")
             return
         gt = _read(motion, sequence)
@@ -97,8 +119,14 @@ def register(app: typer.Typer) -> None:
         else:
             shown = _frames(frames)
         options = RenderOptions(
-            size=size, fps=fps, frames=shown, body=body, smpl_model=smpl_model, layout=layout, observed_frames=observed,
+            size=size,
+            fps=fps,
+            frames=shown,
+            body=body,
+            smpl_model=smpl_model,
+            layout=layout,
+            observed_frames=observed,
             antialias=antialias,
-        )  # fmt: skip
+        )
         result = render_motion(gt, predictions, output, options)
         _out.print(f"wrote {result}")

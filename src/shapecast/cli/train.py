@@ -18,9 +18,15 @@ def register(app: typer.Typer) -> None:
     @app.command("train")
     def train(
         config: Path = typer.Option(..., "--config", "-c", help="Training config YAML (see configs/)."),
-        overrides: list[str] = typer.Option([], "--set", help="Override one setting: section.key=value (repeatable), e.g. optim.lr=1e-4."),
+        overrides: list[str] = typer.Option(
+            [], "--set", help="Override one setting: section.key=value (repeatable), e.g. optim.lr=1e-4."
+        ),
         resume: bool = typer.Option(False, "--resume", help="Continue exactly from run.out_dir/last.pt."),
-        minutes: Optional[float] = typer.Option(None, "--minutes", help="Wall-clock budget: stop after M minutes, the lr schedule laid over them (optim.minutes)."),
+        minutes: Optional[float] = typer.Option(
+            None,
+            "--minutes",
+            help="Wall-clock budget: stop after M minutes, the lr schedule laid over them (optim.minutes).",
+        ),
     ) -> None:
         """Train a model; writes best.pt, last.pt, config.yaml, train/val CSV and TensorBoard logs to run.out_dir.
 
@@ -45,10 +51,14 @@ def register(app: typer.Typer) -> None:
                 raise InputError(e.problem, config) from None
         if result.out_dir is not None and _is_rank0():
             # Joint-position stores validate by MPJPE (their "euler_mean" is only the selection key).
-            prefix, title = ("mpjpe_mm_", "val MPJPE (mm):") if "mpjpe_mm_mean" in result.val else ("euler_", "val Euler error:")
+            prefix, title = (
+                ("mpjpe_mm_", "val MPJPE (mm):") if "mpjpe_mm_mean" in result.val else ("euler_", "val Euler error:")
+            )
             val = "  ".join(f"{k}={v:.4f}" for k, v in result.val.items() if k.startswith(prefix))
             zv = "  ".join(f"{k}={v:.4f}" for k, v in result.zero_velocity.items() if k.startswith(prefix))
-            _out.print(f"{'interrupted' if result.interrupted else 'done'} at step {result.step} in {result.wall_s:.1f} s; checkpoints in {result.out_dir}")
+            _out.print(
+                f"{'interrupted' if result.interrupted else 'done'} at step {result.step} in {result.wall_s:.1f} s; checkpoints in {result.out_dir}"
+            )
             if val:
                 _out.print(f"{title:<18} {val}")
             if zv:

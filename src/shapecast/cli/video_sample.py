@@ -10,7 +10,11 @@ from shapecast.sample_data import VIDEO_SMPL
 
 
 def build_video_sample_command(
-    videos: Path = typer.Option(..., "--videos", help="Folder of the videos (*.mp4, *.mov, ...); a LICENSE* file beside them is stored with the motion."),
+    videos: Path = typer.Option(
+        ...,
+        "--videos",
+        help="Folder of the videos (*.mp4, *.mov, ...); a LICENSE* file beside them is stored with the motion.",
+    ),
     output: Path = typer.Option(VIDEO_SMPL, "-o", "--output", help="Store to write (default: the bundled one)."),
     fps: float = typer.Option(25.0, "--fps", help="Frame rate of the store."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
@@ -19,9 +23,14 @@ def build_video_sample_command(
     from shapecast.tasks.video.sample import build_video_sample, list_videos
 
     summary = build_video_sample(list_videos(videos), output, fps=fps, progress=not quiet)
-    clips = ", ".join(f"{name} {n} frames (from {summary['source_fps'][name]:g} fps, fit {summary['seconds'][name]:.0f} s)" for name, n in summary["frames"].items())
+    clips = ", ".join(
+        f"{name} {n} frames (from {summary['source_fps'][name]:g} fps, fit {summary['seconds'][name]:.0f} s)"
+        for name, n in summary["frames"].items()
+    )
     print(f"wrote {output}: {summary['sequences']} sequences at {fps:g} fps: {clips}")
 
 
 def register(app: typer.Typer) -> None:
-    app.command("build-video-sample", help="Build the bundled video sample: SMPL fitted to real videos (make sample-data).")(build_video_sample_command)
+    app.command(
+        "build-video-sample", help="Build the bundled video sample: SMPL fitted to real videos (make sample-data)."
+    )(build_video_sample_command)

@@ -19,15 +19,23 @@ def register(app: typer.Typer) -> None:
     def view(
         motion: MotionFile,
         compare: Compare = None,
-        samples: bool = typer.Option(False, "--samples", help="MOTION is a file of shapecast predict --samples K: show its K futures as translucent bodies."),
+        samples: bool = typer.Option(
+            False,
+            "--samples",
+            help="MOTION is a file of shapecast predict --samples K: show its K futures as translucent bodies.",
+        ),
         body: Body = "mannequin",
         smpl_model: SmplModel = None,
-        layout: str = typer.Option("side", "--layout", help="side (each body beside the last) or overlay (all in one place)."),
+        layout: str = typer.Option(
+            "side", "--layout", help="side (each body beside the last) or overlay (all in one place)."
+        ),
         fps: float = typer.Option(None, "--fps", help="Playback frame rate (frames are skipped to reach it)."),
         frames: str = typer.Option(None, "--frames", help="Only frames START:STOP of the ground truth."),
         observed: Observed = None,
         sequence: Sequence = None,
-        html: Path = typer.Option(None, "--html", help="Write the page to this .html file (opens from disk) instead of serving it."),
+        html: Path = typer.Option(
+            None, "--html", help="Write the page to this .html file (opens from disk) instead of serving it."
+        ),
         host: str = typer.Option("127.0.0.1", "--host", help="Address to serve on (default: this machine only)."),
         port: int = typer.Option(8765, "--port", help="Port to serve on (0: any free one)."),
     ) -> None:
@@ -37,7 +45,15 @@ def register(app: typer.Typer) -> None:
         from shapecast.rendering import RenderOptions
         from shapecast.rendering.web import ViewerPage, make_server
 
-        options = RenderOptions(fps=fps, frames=_frames(frames), body=body, smpl_model=smpl_model, layout=layout, observed_frames=observed, progress=False)
+        options = RenderOptions(
+            fps=fps,
+            frames=_frames(frames),
+            body=body,
+            smpl_model=smpl_model,
+            layout=layout,
+            observed_frames=observed,
+            progress=False,
+        )
         page = ViewerPage(f"shapecast view: {motion.name}")
         if samples:
             from shapecast.data.forecast_samples import read_forecast_samples

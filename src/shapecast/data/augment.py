@@ -29,7 +29,15 @@ from functools import lru_cache
 import torch
 
 from shapecast.data.representation import Representation, get_representation
-from shapecast.geometry.rotations import quat_product, quat_to_rotvec, rotmat_to_rotvec, rotvec_nearest, rotvec_slerp, rotvec_to_quat, rotvec_to_rotmat
+from shapecast.geometry.rotations import (
+    quat_product,
+    quat_to_rotvec,
+    rotmat_to_rotvec,
+    rotvec_nearest,
+    rotvec_slerp,
+    rotvec_to_quat,
+    rotvec_to_rotmat,
+)
 
 __all__ = [
     "Augmentation",
@@ -164,7 +172,9 @@ def blend_frames(a: torch.Tensor, b: torch.Tensor, weight: torch.Tensor, rep: Re
     return torch.where((weight == 0)[..., None], a, out)
 
 
-def change_speed(features: torch.Tensor, factor: torch.Tensor | float, frames: int, rep: Representation) -> torch.Tensor:
+def change_speed(
+    features: torch.Tensor, factor: torch.Tensor | float, frames: int, rep: Representation
+) -> torch.Tensor:
     """features (..., T, D), factor (...) -> (..., frames, D): frame t is the input at time factor * t
     (in input frames); factor 2 keeps every other frame, 1 the first ``frames`` frames.
 
@@ -173,7 +183,9 @@ def change_speed(features: torch.Tensor, factor: torch.Tensor | float, frames: i
     t = features.shape[-2]
     factor = torch.as_tensor(factor, dtype=torch.float64, device=features.device)
     if bool((factor * (frames - 1) > t - 1 + 1e-9).any()):
-        raise ValueError(f"{frames} frames at speed {float(factor.max()):g} need {float(factor.max()) * (frames - 1) + 1:g} input frames, got {t}")
+        raise ValueError(
+            f"{frames} frames at speed {float(factor.max()):g} need {float(factor.max()) * (frames - 1) + 1:g} input frames, got {t}"
+        )
     batch = features.shape[:-2]
     first = torch.arange(batch.numel(), device=features.device).reshape(batch) * t  # each sequence's first row
     positions = first[..., None] + factor[..., None] * torch.arange(frames, device=features.device)
@@ -181,7 +193,9 @@ def change_speed(features: torch.Tensor, factor: torch.Tensor | float, frames: i
 
 
 # --- capture rate -------------------------------------------------------------------------------
-def capture_rate_positions(positions: torch.Tensor, rate: torch.Tensor, fps: float, phase: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def capture_rate_positions(
+    positions: torch.Tensor, rate: torch.Tensor, fps: float, phase: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Where the frames of a motion captured at ``rate`` and resampled to ``fps`` come from.
 
     positions (B, F) fractional frames (at ``fps``) of a window; rate (B,) capture rates (fps),

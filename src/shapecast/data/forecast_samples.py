@@ -24,7 +24,9 @@ __all__ = ["SAMPLES_KEY", "save_forecast_samples", "sampled_motions", "read_fore
 SAMPLES_KEY = "sample_features"
 
 
-def save_forecast_samples(forecast: Motion | SkeletonMotion, futures: np.ndarray, path: str | Path, seed: int = 0) -> None:
+def save_forecast_samples(
+    forecast: Motion | SkeletonMotion, futures: np.ndarray, path: str | Path, seed: int = 0
+) -> None:
     """forecast: observed + deterministic forecast (``predicted_from`` set); futures: (K, F, D) raw,
     F the forecast's predicted frames -> ``path`` (.npz)."""
     futures = np.asarray(futures, np.float32)
@@ -53,6 +55,9 @@ def _check(forecast, futures: np.ndarray, path) -> None:
         raise InputError("the motion has no predicted frames to sample (predicted_from is not set)", path)
     shape = (forecast.num_frames - forecast.predicted_from, forecast.features.shape[1])
     if futures.ndim != 3 or futures.shape[1:] != shape or len(futures) < 1:
-        raise InputError(f"{SAMPLES_KEY} must be (K, {shape[0]}, {shape[1]}) futures of the forecast's frames, got {futures.shape}", path)
+        raise InputError(
+            f"{SAMPLES_KEY} must be (K, {shape[0]}, {shape[1]}) futures of the forecast's frames, got {futures.shape}",
+            path,
+        )
     if not np.isfinite(futures).all():
         raise InputError(f"{SAMPLES_KEY} holds NaN or Inf", path)

@@ -126,7 +126,9 @@ class Motion(MotionBase):
         if poses.ndim == 2 and poses.shape[1] == NUM_JOINTS * 3:
             poses = poses.reshape(-1, NUM_JOINTS, 3)
         if poses.ndim != 3 or poses.shape[1:] != (NUM_JOINTS, 3):
-            raise InputError(f"poses must be (T, 24, 3) or (T, 72), got {tuple(np.shape(self.poses))}", self.source or None)
+            raise InputError(
+                f"poses must be (T, 24, 3) or (T, 72), got {tuple(np.shape(self.poses))}", self.source or None
+            )
         t = poses.shape[0]
         if t < 1:
             raise InputError("motion has no frames", self.source or None)
@@ -226,7 +228,9 @@ class SkeletonMotion(MotionBase):
         with np.errstate(over="ignore"):  # beyond float32 becomes Inf, refused just below
             f = np.asarray(self.features, dtype=np.float32)
         if f.ndim != 2 or f.shape[1] != rep.dim:
-            raise InputError(f"{rep.name} motion must be (T, {rep.dim}), got {tuple(np.shape(self.features))}", self.source or None)
+            raise InputError(
+                f"{rep.name} motion must be (T, {rep.dim}), got {tuple(np.shape(self.features))}", self.source or None
+            )
         if f.shape[0] < 1:
             raise InputError("motion has no frames", self.source or None)
         if not np.isfinite(f).all():
@@ -290,7 +294,9 @@ class SkeletonMotion(MotionBase):
         if not rep.is_positions or rep.source != self.representation:
             raise InputError(f"{self.representation} motion cannot become {representation}", self.source or None)
         features = rep.from_source(self._features64()).numpy().astype(np.float32)
-        return replace(self, features=features, representation=rep.name, meta={**self.meta, "positions_from": self.representation})
+        return replace(
+            self, features=features, representation=rep.name, meta={**self.meta, "positions_from": self.representation}
+        )
 
     def extended(self, future: np.ndarray) -> "SkeletonMotion":
         """The motion with ``future`` (F, D) frames appended, ``predicted_from`` at the first."""
@@ -355,16 +361,24 @@ class RigMotion(MotionBase):
         if self.joint_offsets_m is not None:
             offsets = torch.as_tensor(self.joint_offsets_m, dtype=torch.float64)
             if offsets.shape != (rot.shape[0], j, 3):
-                raise InputError(f"per-frame joint offsets must be ({rot.shape[0]}, {j}, 3), got {tuple(offsets.shape)}", self.source or None)
+                raise InputError(
+                    f"per-frame joint offsets must be ({rot.shape[0]}, {j}, 3), got {tuple(offsets.shape)}",
+                    self.source or None,
+                )
             if not torch.isfinite(offsets).all():
                 raise InputError("per-frame joint offsets contain NaN or Inf", self.source or None)
             object.__setattr__(self, "joint_offsets_m", offsets)
         longest = float(np.abs(self.skeleton.offsets_m).max(initial=0.0))
         if longest > MAX_OFFSET_M:
-            raise InputError(f"a skeleton offset of {longest:.3g} m: no body is that large (is the length unit right?)", self.source or None)
+            raise InputError(
+                f"a skeleton offset of {longest:.3g} m: no body is that large (is the length unit right?)",
+                self.source or None,
+            )
         up = self.up_axis.strip().lower()
         if up.lstrip("+-") not in AXES:
-            raise InputError(f"up axis must be one of x, y, z (optionally signed), got {self.up_axis!r}", self.source or None)
+            raise InputError(
+                f"up axis must be one of x, y, z (optionally signed), got {self.up_axis!r}", self.source or None
+            )
         object.__setattr__(self, "local_rotmats", rot)
         object.__setattr__(self, "root_position_m", pos)
         object.__setattr__(self, "up_axis", up)
@@ -388,11 +402,20 @@ class RigMotion(MotionBase):
         if "file_unit_m" in meta:
             meta["file_unit_m"] = meta["file_unit_m"] * factor
         offsets = None if self.joint_offsets_m is None else self.joint_offsets_m * factor
-        return replace(self, skeleton=skeleton, root_position_m=self.root_position_m * factor, meta=meta, joint_offsets_m=offsets)
+        return replace(
+            self, skeleton=skeleton, root_position_m=self.root_position_m * factor, meta=meta, joint_offsets_m=offsets
+        )
 
     def _frames(self, frames: slice) -> dict:
         offsets = None if self.joint_offsets_m is None else self.joint_offsets_m[frames]
-        return {"local_rotmats": self.local_rotmats[frames], "root_position_m": self.root_position_m[frames], "meta": dict(self.meta), "joint_offsets_m": offsets}
+        return {
+            "local_rotmats": self.local_rotmats[frames],
+            "root_position_m": self.root_position_m[frames],
+            "meta": dict(self.meta),
+            "joint_offsets_m": offsets,
+        }
 
     def to_npz_dict(self) -> dict[str, np.ndarray]:
-        raise InputError("a mocap rig's motion has no .npz form: retarget it to SMPL first (shapecast convert)", self.source or None)
+        raise InputError(
+            "a mocap rig's motion has no .npz form: retarget it to SMPL first (shapecast convert)", self.source or None
+        )

@@ -48,6 +48,7 @@ ALL_SPLIT = "all"
 """The split scheme every kind has: each sequence in one split of this name (``shapecast evaluate
 --split all`` scores every sequence of any store, this split or not)."""
 
+
 @dataclass
 class PackItem:
     """One sequence to store: its name (no '/'), motion, split-relevant info and extra attributes."""
@@ -194,7 +195,9 @@ def pack(
     options = options or {}
     unknown = sorted(set(options) - set(k.options))
     if unknown:
-        raise InputError(f"kind {kind} takes no {', '.join(unknown)} (it takes: {', '.join(k.options) or 'no options'})")
+        raise InputError(
+            f"kind {kind} takes no {', '.join(unknown)} (it takes: {', '.join(k.options) or 'no options'})"
+        )
     rep_name = pack_representation(k, representation)
     source = Path(source)
     if not source.exists():
@@ -239,12 +242,23 @@ def pack(
                     if writer is None:
                         report.fps = motion.fps
                         writer = StoreWriter(
-                            output, kind=kind, representation=rep_name, fps=motion.fps,
-                            acknowledgement=k.acknowledgement, compression=compression, actions=k.actions,
-                            attrs={"split_scheme": split, "source_root": str(source), "canonical_smpl": k.canonical_smpl},
-                        )  # fmt: skip
+                            output,
+                            kind=kind,
+                            representation=rep_name,
+                            fps=motion.fps,
+                            acknowledgement=k.acknowledgement,
+                            compression=compression,
+                            actions=k.actions,
+                            attrs={
+                                "split_scheme": split,
+                                "source_root": str(source),
+                                "canonical_smpl": k.canonical_smpl,
+                            },
+                        )
                     elif abs(motion.fps - writer.fps) > 1e-6:
-                        raise InputError(f"frame rate {motion.fps} differs from the store's {writer.fps}; pass --fps", path)
+                        raise InputError(
+                            f"frame rate {motion.fps} differs from the store's {writer.fps}; pass --fps", path
+                        )
                     s = assign(item)
                     unassigned += s is None
                     extra = {k2: v for k2, v in item.attrs.items() if k2 != "split_folder"}

@@ -192,24 +192,30 @@ class Representation:
         return (joints / self.position_unit_m).reshape(*features.shape[:-1], self.dim)
 
 
+def _joint_positions(name: str, skeleton_name: str, source: str, joints: tuple[int, ...], keeps_orientation=False):
+    """A joint-position layout in mm: the kept ``joints`` of the ``source`` rotation layout's skeleton."""
+    no_rotations = dict(translation_dims=(), root_orientation_dims=(), rotation_start=0, rowvec=False)
+    return Representation(
+        name,
+        3 * len(joints),
+        skeleton_name,
+        len(joints),
+        **no_rotations,
+        source=source,
+        source_joints=joints,
+        position_unit_m=1e-3,
+        keeps_orientation=keeps_orientation,
+    )
+
+
 REPRESENTATIONS: dict[str, Representation] = {
     "smpl72": Representation("smpl72", 72, "smpl24", 24, (), (0, 1, 2), 0, False),
     "h36m99": Representation("h36m99", 99, "h36m32", 32, (0, 1, 2), (3, 4, 5), 3, True, H36M_UNIT_M),
     "cmu117": Representation("cmu117", 117, "cmu38", 38, (0, 1, 2), (3, 4, 5), 3, True, CMU_UNIT_M),
-    "h36m_joints66": Representation(
-        "h36m_joints66", 66, "h36m22", 22, (), (), 0, False, source="h36m99", source_joints=H36M_MAO_PREDICTED, position_unit_m=1e-3
-    ),
-    "cmu_joints75": Representation(
-        "cmu_joints75", 75, "cmu25", 25, (), (), 0, False, source="cmu117", source_joints=CMU_MAO_PREDICTED, position_unit_m=1e-3
-    ),
-    "h36m_joints48": Representation(
-        "h36m_joints48", 48, "h36m16", 16, (), (), 0, False, source="h36m99", source_joints=H36M_DLOW_JOINTS, position_unit_m=1e-3,
-        keeps_orientation=True,
-    ),
-    "cmu_joints48": Representation(
-        "cmu_joints48", 48, "cmu16", 16, (), (), 0, False, source="cmu117", source_joints=CMU_DLOW_JOINTS, position_unit_m=1e-3,
-        keeps_orientation=True,
-    ),
+    "h36m_joints66": _joint_positions("h36m_joints66", "h36m22", "h36m99", H36M_MAO_PREDICTED),
+    "cmu_joints75": _joint_positions("cmu_joints75", "cmu25", "cmu117", CMU_MAO_PREDICTED),
+    "h36m_joints48": _joint_positions("h36m_joints48", "h36m16", "h36m99", H36M_DLOW_JOINTS, keeps_orientation=True),
+    "cmu_joints48": _joint_positions("cmu_joints48", "cmu16", "cmu117", CMU_DLOW_JOINTS, keeps_orientation=True),
 }
 JOINT_REPRESENTATIONS = {"h36m99": "h36m_joints66", "cmu117": "cmu_joints75"}
 """The joint-position layout of each exponential-map layout (``shapecast pack --representation joints``)."""
@@ -229,7 +235,9 @@ def _source_fill(name: str) -> tuple[np.ndarray, tuple[int, ...]]:
     for d, p in enumerate(skeleton.parents):
         if d in kept or p < 0:
             continue
-        twins = [q for q in kept if skeleton.parents[q] == p and np.allclose(skeleton.offsets_m[q], skeleton.offsets_m[d])]
+        twins = [
+            q for q in kept if skeleton.parents[q] == p and np.allclose(skeleton.offsets_m[q], skeleton.offsets_m[d])
+        ]
         if zero[d] or (rep.keeps_orientation and not twins):  # on its parent, which precedes it
             source_of[d] = p if p in kept else source_of[p]
             if rep.keeps_orientation and source_of[d] < 0:

@@ -16,7 +16,15 @@ from shapecast.data.representation import Representation
 from shapecast.errors import InputError
 from shapecast.geometry.rotations import rotvec_slerp
 
-__all__ = ["integer_step", "sample_times", "resample_rotvecs", "resample_linear", "resample_features", "resample_motion", "resample"]
+__all__ = [
+    "integer_step",
+    "sample_times",
+    "resample_rotvecs",
+    "resample_linear",
+    "resample_features",
+    "resample_motion",
+    "resample",
+]
 
 
 def integer_step(src_fps: float, dst_fps: float) -> int | None:
@@ -50,7 +58,11 @@ def resample_rotvecs(rotvecs: np.ndarray, src_fps: float, dst_fps: float) -> np.
     if len(mid):
         upper = np.minimum(lower[mid] + 1, rotvecs.shape[0] - 1)
         r = torch.from_numpy(np.ascontiguousarray(rotvecs))  # float32 input stays float32 (2x faster)
-        w = torch.as_tensor(weight[mid], dtype=r.dtype).reshape(-1, *([1] * (r.ndim - 2))).expand(len(mid), *r.shape[1:-1])
+        w = (
+            torch.as_tensor(weight[mid], dtype=r.dtype)
+            .reshape(-1, *([1] * (r.ndim - 2)))
+            .expand(len(mid), *r.shape[1:-1])
+        )
         out[mid] = rotvec_slerp(r[lower[mid]], r[upper], w).numpy()
     return out
 
@@ -91,7 +103,12 @@ def resample_motion(motion: Motion, fps: float) -> Motion:
         raise InputError(f"target fps must be > 0, got {fps}", motion.source or None)
     poses = resample_rotvecs(motion.poses, motion.fps, fps)
     trans = resample_linear(motion.trans, motion.fps, fps)
-    return motion.replace(poses=poses, trans=trans, fps=fps, predicted_from=_resampled_index(motion.predicted_from, motion.fps, fps, len(poses)))
+    return motion.replace(
+        poses=poses,
+        trans=trans,
+        fps=fps,
+        predicted_from=_resampled_index(motion.predicted_from, motion.fps, fps, len(poses)),
+    )
 
 
 def _resampled_index(predicted_from: int | None, src_fps: float, fps: float, num_frames: int) -> int | None:
@@ -108,4 +125,8 @@ def resample(motion: Motion | SkeletonMotion, fps: float | None) -> Motion | Ske
     if not fps > 0:
         raise InputError(f"target fps must be > 0, got {fps}", motion.source or None)
     features = resample_features(motion.features, motion.rep, motion.fps, fps)
-    return motion.replace(features=features, fps=fps, predicted_from=_resampled_index(motion.predicted_from, motion.fps, fps, len(features)))
+    return motion.replace(
+        features=features,
+        fps=fps,
+        predicted_from=_resampled_index(motion.predicted_from, motion.fps, fps, len(features)),
+    )

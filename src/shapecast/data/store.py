@@ -169,7 +169,12 @@ class StoreWriter:
         if not np.isfinite(features).all():
             raise InputError("features contain NaN or Inf", where)
         g = self._seq.create_group(name)
-        g.create_dataset("features", data=features, chunks=(min(len(features), 1024), self.rep.dim) if self._compression else None, **self._compression)
+        g.create_dataset(
+            "features",
+            data=features,
+            chunks=(min(len(features), 1024), self.rep.dim) if self._compression else None,
+            **self._compression,
+        )
         if self.rep.skeleton_name == "smpl24":
             t = features.shape[0]
             trans = np.zeros((t, 3), np.float32) if trans is None else np.asarray(trans, np.float32)
@@ -226,7 +231,9 @@ class StoreWriter:
                     self._stats["train"].add(self._seq[n]["features"][()])
         stats = self._stats[stats_over]
         if stats.n == 0:
-            raise InputError(f"no sequence in the '{stats_over}' split to compute statistics over (use --stats all?)", self.path)
+            raise InputError(
+                f"no sequence in the '{stats_over}' split to compute statistics over (use --stats all?)", self.path
+            )
         g = self._file.create_group("splits")
         for split, names in self._splits.items():
             g.create_dataset(split, data=names, dtype=_STR)
@@ -334,7 +341,9 @@ class Store:
             raise InputError(f"store lacks or has an unknown {e}", self.path) from None
         if self.feature_dim != self.rep.dim:
             self._file.close()
-            raise InputError(f"feature_dim {self.feature_dim} does not match {self.representation} ({self.rep.dim})", self.path)
+            raise InputError(
+                f"feature_dim {self.feature_dim} does not match {self.representation} ({self.rep.dim})", self.path
+            )
         self.stats_over = _text(a.get("stats_over", ""))
         self.acknowledgement = _text(a.get("acknowledgement", ""))
         self.created_by = _text(a.get("created_by", ""))
@@ -358,7 +367,9 @@ class Store:
         try:
             return self.splits[name]
         except KeyError:
-            raise InputError(f"store has no split {name!r} (has: {', '.join(self.splits) or 'none'})", self.path) from None
+            raise InputError(
+                f"store has no split {name!r} (has: {', '.join(self.splits) or 'none'})", self.path
+            ) from None
 
     def sequence_names(self, split: str | None = None) -> list[str]:
         return list(self._names) if split is None else self.split(split)
@@ -417,7 +428,14 @@ class Store:
 
     def attrs(self, name: str) -> dict:
         if name not in self._attrs_cache:
-            self._attrs_cache[name] = {k: (_text(v) if isinstance(v, (bytes, str)) else (v.item() if hasattr(v, "item") and np.ndim(v) == 0 else v)) for k, v in self._group(name).attrs.items()}
+            self._attrs_cache[name] = {
+                k: (
+                    _text(v)
+                    if isinstance(v, (bytes, str))
+                    else (v.item() if hasattr(v, "item") and np.ndim(v) == 0 else v)
+                )
+                for k, v in self._group(name).attrs.items()
+            }
         return dict(self._attrs_cache[name])
 
     def sequence(self, name: str) -> StoredSequence:
@@ -435,13 +453,24 @@ class Store:
         try:
             if self.is_smpl:
                 return Motion(
-                    poses=feats.reshape(-1, 24, 3), betas=self.betas(name), trans=self.trans(name), fps=self.fps,
-                    gender=a.get("gender") or "neutral", subject=a.get("subject", ""), action=a.get("action", ""), source=a.get("source", ""),
-                )  # fmt: skip
+                    poses=feats.reshape(-1, 24, 3),
+                    betas=self.betas(name),
+                    trans=self.trans(name),
+                    fps=self.fps,
+                    gender=a.get("gender") or "neutral",
+                    subject=a.get("subject", ""),
+                    action=a.get("action", ""),
+                    source=a.get("source", ""),
+                )
             return SkeletonMotion(
-                feats, self.representation, self.fps, subject=a.get("subject", ""), action=a.get("action", ""),
-                subaction=str(a.get("subaction", "")), source=a.get("source", ""),
-            )  # fmt: skip
+                feats,
+                self.representation,
+                self.fps,
+                subject=a.get("subject", ""),
+                action=a.get("action", ""),
+                subaction=str(a.get("subaction", "")),
+                source=a.get("source", ""),
+            )
         except InputError as e:  # the bad values are in this store, not in the file the sequence came from
             raise InputError(f"sequence {name!r}: {e.problem}", self.path) from None
 

@@ -30,7 +30,15 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from shapecast.data.augment import Augmentation, blend_frames, canonical_yaw, capture_rate_positions, mirror_features, rotation_noise, sample_frames
+from shapecast.data.augment import (
+    Augmentation,
+    blend_frames,
+    canonical_yaw,
+    capture_rate_positions,
+    mirror_features,
+    rotation_noise,
+    sample_frames,
+)
 from shapecast.data.representation import Representation
 from shapecast.data.store import Store
 from shapecast.errors import InputError
@@ -46,6 +54,7 @@ __all__ = [
     "WindowBatchSampler",
 ]
 
+
 def normalise(x: torch.Tensor, mean: torch.Tensor, std: torch.Tensor) -> torch.Tensor:
     """(..., D) -> (x - mean) / std."""
     return (x - mean) / std
@@ -60,7 +69,9 @@ TRANSLATION_STD_FLOOR_M = 0.1
 """Floor of the root-translation columns' scale (h36m99 / cmu117), in metres: 100 mm, 1.77 CMU units."""
 
 
-def floored_std(std: torch.Tensor, rep: Representation, floor: float, constant: torch.Tensor | None = None) -> torch.Tensor:
+def floored_std(
+    std: torch.Tensor, rep: Representation, floor: float, constant: torch.Tensor | None = None
+) -> torch.Tensor:
     """(D,) store std -> (D,) normalisation scale with a variance floor (``floor`` <= 0: ``std`` itself).
 
     Each joint's 3 exponential-map values share one scale, the larger of ``floor`` (radians) and
@@ -175,13 +186,20 @@ class WindowDataset(Dataset):
         self.weighting, self.seed, self.epoch = weighting, int(seed), 0
         self.normalised = normalise
         if canonical_yaw and self.rep.name != "smpl72":
-            raise InputError(f"canonical yaw is implemented for smpl72 only, this store is {self.rep.name}", self.store_path)
+            raise InputError(
+                f"canonical yaw is implemented for smpl72 only, this store is {self.rep.name}", self.store_path
+            )
         self.canonical_yaw = canonical_yaw
         self.augment = augment or Augmentation()
         if self.augment.betas_spread and self._all_betas is None:
-            raise InputError(f"betas_spread draws SMPL body shapes; this store is {self.rep.name}, without betas", self.store_path)
+            raise InputError(
+                f"betas_spread draws SMPL body shapes; this store is {self.rep.name}, without betas", self.store_path
+            )
         if self.augment.observed_noise_deg and not self.rep.rotation_dims:
-            raise InputError(f"observed_noise_deg turns rotations; this store holds joint positions ({self.rep.name})", self.store_path)
+            raise InputError(
+                f"observed_noise_deg turns rotations; this store holds joint positions ({self.rep.name})",
+                self.store_path,
+            )
         # Mirroring, speed, capture rates, noise and yaw act on rotations: then batches are
         # normalised after them. Else the frames are normalised once, in place (large splits are
         # held once; batches stay cheap).
@@ -210,7 +228,9 @@ class WindowDataset(Dataset):
         for name, start, length in zip(names, np.cumsum(lengths) - lengths, lengths):
             flat[start : start + length] = store.features(name)
         data = torch.from_numpy(flat)
-        dims = (list(self.rep.root_orientation_dims) if zero_root else []) + (list(self.rep.translation_dims) if zero_translation else [])
+        dims = (list(self.rep.root_orientation_dims) if zero_root else []) + (
+            list(self.rep.translation_dims) if zero_translation else []
+        )
         if dims:
             data[:, dims] = 0
         self.data = data
@@ -227,9 +247,15 @@ class WindowDataset(Dataset):
         keep = nvalid > 0
         short = [n for n, k in zip(self.all_names, keep) if not k]
         if short:
-            warnings.warn(f"{len(short)} sequence(s) shorter than a window of {self.span} frames skipped (e.g. {short[0]})", stacklevel=3)
+            warnings.warn(
+                f"{len(short)} sequence(s) shorter than a window of {self.span} frames skipped (e.g. {short[0]})",
+                stacklevel=3,
+            )
         if not keep.any():
-            raise InputError(f"no sequence in split {self.split!r} is long enough for a window of {self.span} frames", self.store_path)
+            raise InputError(
+                f"no sequence in split {self.split!r} is long enough for a window of {self.span} frames",
+                self.store_path,
+            )
         idx = np.flatnonzero(keep)
         self.names = [self.all_names[i] for i in idx]
         self.sequence_ids = idx  # index into all_names
@@ -257,7 +283,11 @@ class WindowDataset(Dataset):
     def raw_sequences(self) -> list[torch.Tensor]:
         """Every sequence of the split that holds a window, (T_i, D) in store units, as stored (no
         augmentation; the physics floor's damping is fitted to them)."""
-        frames = self.data if self._normalise_batches or not self.normalised else denormalise(self.data, self._t_mean, self._t_std)
+        frames = (
+            self.data
+            if self._normalise_batches or not self.normalised
+            else denormalise(self.data, self._t_mean, self._t_std)
+        )
         return [frames[o : o + n] for o, n in zip(self.offsets.tolist(), self.lengths.tolist())]
 
     # --- sizes ------------------------------------------------------------------------------
@@ -272,7 +302,9 @@ class WindowDataset(Dataset):
         return int(sum((nv + self.stride - 1) // self.stride for nv in self.nvalid))
 
     # --- drawing ----------------------------------------------------------------------------
-    def _starts_to_index(self, seq: torch.Tensor, k: torch.Tensor, gen: torch.Generator | None) -> tuple[torch.Tensor, torch.Tensor]:
+    def _starts_to_index(
+        self, seq: torch.Tensor, k: torch.Tensor, gen: torch.Generator | None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """seq (B,), k-th valid start (B,) -> first store frame (B,), gather index (B, frames):
         int64 rows of ``data``, or float64 fractional rows when ``augment.speed`` is set."""
         if self.kind in ("even", "odd"):
@@ -280,15 +312,23 @@ class WindowDataset(Dataset):
             offs = 2 * self._arange
         elif self.kind == "window":
             start = k
-            pick = torch.randint(0, self.n, (len(seq), self.frames), generator=gen, device=self.device) if self.n > 1 else 0
+            pick = (
+                torch.randint(0, self.n, (len(seq), self.frames), generator=gen, device=self.device)
+                if self.n > 1
+                else 0
+            )
             offs = self.n * self._arange + pick
         else:
             start, offs = k, self._arange
         if self.augment.speed is None:
             return start, self._t_offsets[seq, None] + start[:, None] + offs
         lo, hi = (math.log(v) for v in self.augment.speed)
-        factor = torch.exp(lo + (hi - lo) * torch.rand(len(seq), generator=gen, device=self.device, dtype=torch.float64))
-        reach = torch.as_tensor(offs, device=self.device).expand(len(seq), self.frames)[:, -1].double()  # store frames after the first
+        factor = torch.exp(
+            lo + (hi - lo) * torch.rand(len(seq), generator=gen, device=self.device, dtype=torch.float64)
+        )
+        reach = (
+            torch.as_tensor(offs, device=self.device).expand(len(seq), self.frames)[:, -1].double()
+        )  # store frames after the first
         last = (self._t_lengths[seq] - 1).double()
         factor = torch.minimum(factor, last / reach)
         first = torch.clamp(torch.minimum(start.double(), last - factor * reach), min=0.0)
@@ -307,12 +347,19 @@ class WindowDataset(Dataset):
         a, b, weight = capture_rate_positions(index.double() - first, rate, self.fps, phase)
         last = (self._t_lengths[seq, None] - 1).double()
         a, b = (first + p.clamp(min=0.0).minimum(last) for p in (a, b))  # the sequence's ends held
-        resampled = blend_frames(sample_frames(self.data, a, self.rep), sample_frames(self.data, b, self.rep), weight.to(self.data.dtype), self.rep)
+        resampled = blend_frames(
+            sample_frames(self.data, a, self.rep),
+            sample_frames(self.data, b, self.rep),
+            weight.to(self.data.dtype),
+            self.rep,
+        )
         # At or above the store's rate resampling gives the frames back (to the slerp's rounding): kept as they are.
         plain = sample_frames(self.data, index, self.rep) if index.is_floating_point() else self.data[index]
         return torch.where((rate < self.fps)[:, None, None], resampled, plain)
 
-    def _pack(self, seq: torch.Tensor, start: torch.Tensor, index: torch.Tensor, gen: torch.Generator | None) -> dict[str, torch.Tensor]:
+    def _pack(
+        self, seq: torch.Tensor, start: torch.Tensor, index: torch.Tensor, gen: torch.Generator | None
+    ) -> dict[str, torch.Tensor]:
         window = self._transform(self._gather(seq, index, gen), gen)
         out = {
             "past": window[:, : self.past_frames],
@@ -324,7 +371,9 @@ class WindowDataset(Dataset):
         if self._t_betas is not None:
             betas = self._t_betas[seq]
             if self.augment.betas_spread:
-                betas = betas + self.augment.betas_spread * torch.randn(betas.shape, generator=gen, device=self.device, dtype=betas.dtype)
+                betas = betas + self.augment.betas_spread * torch.randn(
+                    betas.shape, generator=gen, device=self.device, dtype=betas.dtype
+                )
             out["betas"] = betas
         return out
 
@@ -342,7 +391,9 @@ class WindowDataset(Dataset):
         if a.observed_noise_deg > 0:
             rot = slice(self.rep.rotation_start, self.rep.rotation_start + 3 * self.rep.num_joints)
             observed = window[:, : self.past_frames, rot]
-            noisy = rotation_noise(observed.reshape(*observed.shape[:2], -1, 3), a.observed_noise_deg, gen).reshape(observed.shape)
+            noisy = rotation_noise(observed.reshape(*observed.shape[:2], -1, 3), a.observed_noise_deg, gen).reshape(
+                observed.shape
+            )
             window = window.clone()
             window[:, : self.past_frames, rot] = noisy
         if self.canonical_yaw:

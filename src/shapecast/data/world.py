@@ -61,4 +61,3 @@ def motion_to_y_up(motion: Motion, up: str) -> Motion:
         return motion
     poses, trans = change_world_frame(motion.poses, motion.trans, motion.betas, f, motion.gender)
     return motion.replace(poses=poses, trans=trans)
-

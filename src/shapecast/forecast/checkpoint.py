@@ -50,12 +50,18 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
         payload = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as e:  # torch raises UnpicklingError, RuntimeError, EOFError, ... for bad files
         # Every weights_only failure mentions weights_only; only a refused class is an "Unsupported global".
-        reason = "it holds objects other than tensors and plain values" if "Unsupported global" in str(e) else "truncated or not a torch file"
+        reason = (
+            "it holds objects other than tensors and plain values"
+            if "Unsupported global" in str(e)
+            else "truncated or not a torch file"
+        )
         raise InputError(f"not a shapecast checkpoint ({reason})", path) from None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise InputError("not a shapecast checkpoint (no 'format: shapecast-checkpoint')", path)
     if payload.get("version") != VERSION:
-        raise InputError(f"unsupported checkpoint version {payload.get('version')!r} (this shapecast reads {VERSION})", path)
+        raise InputError(
+            f"unsupported checkpoint version {payload.get('version')!r} (this shapecast reads {VERSION})", path
+        )
     missing = [k for k in _REQUIRED if k not in payload]
     if missing:
         raise InputError(f"checkpoint lacks {', '.join(missing)}", path)

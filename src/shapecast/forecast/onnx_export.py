@@ -43,7 +43,15 @@ from shapecast.forecast.predictor import Predictor, load_predictor
 from shapecast.forecast.steps import RangeCheck
 from shapecast.progress import progress_bar
 
-__all__ = ["ForecastGraph", "ExportReport", "OnnxForecaster", "export_onnx", "export_predictor", "OUTSIDE_GRAPH", "OPSET"]
+__all__ = [
+    "ForecastGraph",
+    "ExportReport",
+    "OnnxForecaster",
+    "export_onnx",
+    "export_predictor",
+    "OUTSIDE_GRAPH",
+    "OPSET",
+]
 
 TOLERANCE = 1e-5  # onnxruntime vs torch, max abs difference on the check at export
 OUTSIDE_GRAPH = (
@@ -80,7 +88,9 @@ def _atan2(y, x):
     zero32 = op.Constant(value_float=0.0)
     atan = op.Atan(op.Div(y32, x32))
     pi = op.Constant(value_float=math.pi)
-    t = op.Where(op.Less(x32, zero32), op.Where(op.GreaterOrEqual(y32, zero32), op.Add(atan, pi), op.Sub(atan, pi)), atan)
+    t = op.Where(
+        op.Less(x32, zero32), op.Where(op.GreaterOrEqual(y32, zero32), op.Add(atan, pi), op.Sub(atan, pi)), atan
+    )
     t = op.CastLike(op.Where(op.IsNaN(t), zero32, t), y)  # atan2(0, 0) = 0, as torch
     sin, cos = op.Sin(t), op.Cos(t)
     num = op.Sub(op.Mul(y, cos), op.Mul(x, sin))  # 0 where x = y = 0
@@ -112,7 +122,12 @@ def _check_input(predictor: Predictor, batch: int, seed: int) -> tuple[torch.Ten
 
 
 def export_predictor(
-    predictor: Predictor, out_path: str | Path, frames: int = 25, range_check: bool | None = None, progress: bool = True, seed: int = 0
+    predictor: Predictor,
+    out_path: str | Path,
+    frames: int = 25,
+    range_check: bool | None = None,
+    progress: bool = True,
+    seed: int = 0,
 ) -> ExportReport:
     """Write ``predictor``'s forecast of ``frames`` frames as an ONNX model (module doc) at
     ``out_path``, then run it with onnxruntime on a seeded input and compare with torch
@@ -121,13 +136,18 @@ def export_predictor(
     import onnxruntime as ort
 
     if getattr(predictor.model, "stochastic", False):
-        raise InputError(f"{predictor.model_name} draws many futures from random codes: ONNX export covers the deterministic "
-                         "models only", predictor.source or None)  # fmt: skip
+        raise InputError(
+            f"{predictor.model_name} draws many futures from random codes: ONNX export covers the deterministic "
+            "models only",
+            predictor.source or None,
+        )
     if frames < 1:
         raise InputError(f"frames must be >= 1, got {frames}")
     range_check = predictor.range_check if range_check is None else bool(range_check)
     if range_check and predictor.representation != "smpl72":
-        raise InputError(f"the range check scores SMPL poses: not for {predictor.representation}", predictor.source or None)
+        raise InputError(
+            f"the range check scores SMPL poses: not for {predictor.representation}", predictor.source or None
+        )
     out_path = Path(out_path)
     graph = ForecastGraph(predictor, frames, range_check).eval()
     example = _check_input(predictor, 2, seed)  # batch 2: torch.export would pin a batch of 1
@@ -145,9 +165,16 @@ def export_predictor(
         # No onnxscript optimisation pass: it took as long as the translation and onnxruntime's own
         # graph optimisation at load gives the same latency.
         program = torch.onnx.export(
-            exported, example, input_names=names, output_names=outputs, opset_version=OPSET, dynamo=True, optimize=False,
-            custom_translation_table={torch.ops.aten.atan2.default: _atan2}, verbose=False,
-        )  # fmt: skip
+            exported,
+            example,
+            input_names=names,
+            output_names=outputs,
+            opset_version=OPSET,
+            dynamo=True,
+            optimize=False,
+            custom_translation_table={torch.ops.aten.atan2.default: _atan2},
+            verbose=False,
+        )
         model = program.model
         _tidy(model)
         model.doc_string = __doc__.split("\n\n")[1]
@@ -160,10 +187,20 @@ def export_predictor(
             want = {n: r.cpu().numpy() for n, r in zip(outputs, reference)}
             diff = float(np.abs(got["forecast"] - want["forecast"]).max())
             # The nll sums Mahalanobis terms of some 100 nats: compared relative to that (float32 keeps 7 digits).
-            nll_diff = float((np.abs(got["median_nll"] - want["median_nll"]) / np.maximum(np.abs(want["median_nll"]), 100.0)).max()) if range_check else 0.0
+            nll_diff = (
+                float(
+                    (
+                        np.abs(got["median_nll"] - want["median_nll"]) / np.maximum(np.abs(want["median_nll"]), 100.0)
+                    ).max()
+                )
+                if range_check
+                else 0.0
+            )
             if not (diff <= TOLERANCE and nll_diff <= TOLERANCE):
-                raise RuntimeError(f"the exported graph disagrees with torch on the check input: forecast by {diff:.3g}, "
-                                   f"median nll by {nll_diff:.3g} relative (tolerance {TOLERANCE:g})")  # fmt: skip
+                raise RuntimeError(
+                    f"the exported graph disagrees with torch on the check input: forecast by {diff:.3g}, "
+                    f"median nll by {nll_diff:.3g} relative (tolerance {TOLERANCE:g})"
+                )
         bar.update(task, advance=1, description=f"done, onnxruntime = torch to {diff:.1g}")
     return ExportReport(out_path, len(model.graph), diff)
 
@@ -180,7 +217,9 @@ def _tidy(model) -> None:
         value.shape = ir.Shape(["batch", *value.shape[1:]])
 
 
-def _metadata(predictor: Predictor, frames: int, range_check: bool, inputs: list[str], outputs: list[str]) -> dict[str, str]:
+def _metadata(
+    predictor: Predictor, frames: int, range_check: bool, inputs: list[str], outputs: list[str]
+) -> dict[str, str]:
     p = predictor
     shape = f"(B, {p.past_frames}, {p.rep.dim})"
     return {
@@ -192,8 +231,10 @@ def _metadata(predictor: Predictor, frames: int, range_check: bool, inputs: list
         "past_frames": str(p.past_frames),
         "frames": str(frames),
         "feature_dim": str(p.rep.dim),
-        "inputs": f"past {shape} float32 raw {p.representation} features" + (f"; action (B, {len(p.actions)}) float32 one-hot" if "action" in inputs else ""),
-        "outputs": f"forecast (B, {frames}, {p.rep.dim}) float32 raw" + ("; median_nll (B,) nats; fallback_weight (B,)" if range_check else ""),
+        "inputs": f"past {shape} float32 raw {p.representation} features"
+        + (f"; action (B, {len(p.actions)}) float32 one-hot" if "action" in inputs else ""),
+        "outputs": f"forecast (B, {frames}, {p.rep.dim}) float32 raw"
+        + ("; median_nll (B,) nats; fallback_weight (B,)" if range_check else ""),
         "fallback": p.steps.fallback_name if range_check else "",
         "actions": ",".join(p.actions),
         "canonical_smpl": str(p.canonical_smpl).lower(),
@@ -206,7 +247,13 @@ def _metadata(predictor: Predictor, frames: int, range_check: bool, inputs: list
     }
 
 
-def export_onnx(checkpoint_path: str | Path | None, out_path: str | Path, frames: int = 25, range_check: bool | None = None, progress: bool = True) -> ExportReport:
+def export_onnx(
+    checkpoint_path: str | Path | None,
+    out_path: str | Path,
+    frames: int = 25,
+    range_check: bool | None = None,
+    progress: bool = True,
+) -> ExportReport:
     """A checkpoint (None: the bundled dct_mlp) as ONNX at ``out_path`` (``export_predictor``)."""
     return export_predictor(load_predictor(checkpoint_path, device="cpu"), out_path, frames, range_check, progress)
 
@@ -229,10 +276,14 @@ class OnnxForecaster:
         try:
             self.session = ort.InferenceSession(str(self.path), options, providers=["CPUExecutionProvider"])
         except Exception as e:  # onnxruntime raises its own Fail / InvalidProtobuf / InvalidGraph for bad files
-            raise InputError(f"not an ONNX model onnxruntime can load ({str(e).splitlines()[0][:200]})", self.path) from None
+            raise InputError(
+                f"not an ONNX model onnxruntime can load ({str(e).splitlines()[0][:200]})", self.path
+            ) from None
         self.meta = dict(self.session.get_modelmeta().custom_metadata_map)
         if self.meta.get("format") != "shapecast-forecast":
-            raise InputError("not a forecast exported by shapecast (no 'format: shapecast-forecast' in its metadata)", self.path)
+            raise InputError(
+                "not a forecast exported by shapecast (no 'format: shapecast-forecast' in its metadata)", self.path
+            )
         self.representation = self.meta["representation"]
         self.past_frames = int(self.meta["past_frames"])
         self.frames = int(self.meta["frames"])
@@ -250,8 +301,11 @@ class OnnxForecaster:
         x = x[None] if single else x
         want = f"(B, {self.past_frames}, {self.dim})"
         if x.ndim != 3 or x.shape[1:] != (self.past_frames, self.dim):
-            raise InputError(f"past must be {want} {self.representation} features (the last {self.past_frames} frames at {self.fps:g} fps), "
-                             f"got {np.shape(past)}", self.path)  # fmt: skip
+            raise InputError(
+                f"past must be {want} {self.representation} features (the last {self.past_frames} frames at {self.fps:g} fps), "
+                f"got {np.shape(past)}",
+                self.path,
+            )
         if not np.issubdtype(x.dtype, np.floating):
             raise InputError(f"past must be floating-point features, got {x.dtype}", self.path)
         if not np.isfinite(x).all():
@@ -260,7 +314,9 @@ class OnnxForecaster:
         if self.actions:
             feeds["action"] = self._one_hot(action, x.shape[0])
         out = self.session.run(None, feeds)
-        self.last_range_check = RangeCheck(out[1], out[2], fallback=self.meta.get("fallback") or "zero-velocity") if len(out) == 3 else None
+        self.last_range_check = (
+            RangeCheck(out[1], out[2], fallback=self.meta.get("fallback") or "zero-velocity") if len(out) == 3 else None
+        )
         if self.last_range_check is not None and self.last_range_check.flagged.any():
             warnings.warn(self.last_range_check.note(), stacklevel=2)
         return out[0][0] if single else out[0]
@@ -270,7 +326,9 @@ class OnnxForecaster:
         names = [action] * batch if action is None or isinstance(action, str) else list(action)
         unknown = sorted({a for a in names if a and a not in self.actions})
         if unknown or len(names) != batch:
-            raise InputError(f"actions must be {batch} of: {', '.join(self.actions)} (got {unknown or len(names)})", self.path)
+            raise InputError(
+                f"actions must be {batch} of: {', '.join(self.actions)} (got {unknown or len(names)})", self.path
+            )
         one_hot = np.zeros((batch, len(self.actions)), np.float32)
         for i, a in enumerate(names):
             if a:

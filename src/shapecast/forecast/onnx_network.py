@@ -57,10 +57,15 @@ class OnnxNetwork:
 
     def __init__(self, predictor, threads: int = 1):
         if predictor.actions:
-            raise InputError(f"the onnx backend runs networks without action labels; {predictor.model_name} has {len(predictor.actions)}",
-                             predictor.source or None)  # fmt: skip
+            raise InputError(
+                f"the onnx backend runs networks without action labels; {predictor.model_name} has {len(predictor.actions)}",
+                predictor.source or None,
+            )
         if getattr(predictor.model, "stochastic", False):
-            raise InputError(f"{predictor.model_name} draws futures from random codes: the onnx backend covers deterministic models", predictor.source or None)
+            raise InputError(
+                f"{predictor.model_name} draws futures from random codes: the onnx backend covers deterministic models",
+                predictor.source or None,
+            )
         self.predictor, self.threads = predictor, threads
         self.sessions: dict[int, object] = {}
         self.export_s: dict[int, float] = {}
@@ -73,11 +78,21 @@ class OnnxNetwork:
             p = self.predictor
             example = torch.zeros(1, p.past_frames, p.rep.dim)
             with quiet_exporter():
-                program = torch.onnx.export(_Rollout(p.model, frames).eval(), (example,), input_names=["past"], output_names=["forecast"],
-                                            opset_version=OPSET, dynamo=True, optimize=False, verbose=False)  # fmt: skip
+                program = torch.onnx.export(
+                    _Rollout(p.model, frames).eval(),
+                    (example,),
+                    input_names=["past"],
+                    output_names=["forecast"],
+                    opset_version=OPSET,
+                    dynamo=True,
+                    optimize=False,
+                    verbose=False,
+                )
             options = ort.SessionOptions()
             options.intra_op_num_threads = options.inter_op_num_threads = self.threads
-            self.sessions[frames] = ort.InferenceSession(program.model_proto.SerializeToString(), options, providers=["CPUExecutionProvider"])
+            self.sessions[frames] = ort.InferenceSession(
+                program.model_proto.SerializeToString(), options, providers=["CPUExecutionProvider"]
+            )
             self.export_s[frames] = time.perf_counter() - t0
         return self.sessions[frames]
 

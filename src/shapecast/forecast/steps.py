@@ -28,7 +28,15 @@ from torch import nn
 from shapecast.body.pose_prior import PosePrior
 from shapecast.body.smpl import SMPL_PARENTS
 from shapecast.data.augment import canonical_yaw, rotate_yaw
-from shapecast.geometry.rotations import quat_conjugate, quat_product, quat_to_rotvec, rotmat_to_quat, rotvec_slerp, rotvec_to_quat, rotvec_to_rotmat
+from shapecast.geometry.rotations import (
+    quat_conjugate,
+    quat_product,
+    quat_to_rotvec,
+    rotmat_to_quat,
+    rotvec_slerp,
+    rotvec_to_quat,
+    rotvec_to_rotmat,
+)
 from shapecast.models.base import MotionModel
 from shapecast.retarget.core import canonical_smpl_poses, locals_to_globals
 
@@ -76,8 +84,10 @@ class RangeCheck:
         n = int(self.flagged.sum())
         if not n:
             return ""
-        return (f"{n} of {len(self.weight)} input(s) outside the pose prior's range (median nll {float(self.median_nll.max()):.1f} > "
-                f"{self.threshold:.1f} nats): forecast blended towards {self.fallback}, weight up to {float(self.weight.max()):.2f}")
+        return (
+            f"{n} of {len(self.weight)} input(s) outside the pose prior's range (median nll {float(self.median_nll.max()):.1f} > "
+            f"{self.threshold:.1f} nats): forecast blended towards {self.fallback}, weight up to {float(self.weight.max()):.2f}"
+        )
 
 
 @lru_cache(maxsize=4)
@@ -112,8 +122,18 @@ class ForecastSteps(nn.Module):
     columns copied from the last observed frame. ``skeleton``: SMPL's, made beforehand for tracing
     (None: ``canonical_smpl_poses`` makes it per call)."""
 
-    def __init__(self, model: MotionModel, mean: torch.Tensor, std: torch.Tensor, rep, canonical_smpl: bool = False,
-                 canonical_yaw: bool = False, range_check: bool = False, hold_dims: Sequence[int] = (), skeleton=None):  # fmt: skip
+    def __init__(
+        self,
+        model: MotionModel,
+        mean: torch.Tensor,
+        std: torch.Tensor,
+        rep,
+        canonical_smpl: bool = False,
+        canonical_yaw: bool = False,
+        range_check: bool = False,
+        hold_dims: Sequence[int] = (),
+        skeleton=None,
+    ):
         super().__init__()
         self.model = model  # a submodule: its weights become an exported graph's initialisers
         self.register_buffer("mean", mean)
@@ -124,7 +144,11 @@ class ForecastSteps(nn.Module):
         self.skeleton = skeleton
 
     def observe(self, past: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
-        canon = canonical_smpl_poses(past.reshape(*past.shape[:2], 24, 3), skeleton=self.skeleton).reshape(past.shape) if self.canonical_smpl else past
+        canon = (
+            canonical_smpl_poses(past.reshape(*past.shape[:2], 24, 3), skeleton=self.skeleton).reshape(past.shape)
+            if self.canonical_smpl
+            else past
+        )
         seen, yaw = canonical_yaw(canon, self.rep) if self.canonical_yaw else (canon, None)
         return canon, (seen - self.mean) / self.std, yaw
 
@@ -136,7 +160,14 @@ class ForecastSteps(nn.Module):
         nll = frame_nll.sort(dim=1).values[:, (frame_nll.shape[1] - 1) // 2]
         return nll, ((nll - RANGE_NLL_THRESHOLD) / RANGE_NLL_RAMP).clamp(0.0, 1.0)
 
-    def finish(self, pred: torch.Tensor, past: torch.Tensor, canon: torch.Tensor, yaw: torch.Tensor | None, weight: torch.Tensor | None) -> torch.Tensor:
+    def finish(
+        self,
+        pred: torch.Tensor,
+        past: torch.Tensor,
+        canon: torch.Tensor,
+        yaw: torch.Tensor | None,
+        weight: torch.Tensor | None,
+    ) -> torch.Tensor:
         pred = pred * self.std + self.mean
         if yaw is not None:
             pred = rotate_yaw(pred, yaw, self.rep)
@@ -166,7 +197,9 @@ class ForecastSteps(nn.Module):
         a = self.rep.features_to_rotvecs(pred)
         b = self.rep.features_to_rotvecs(target)
         w = weight[:, None, None].expand(a.shape[:-1]).to(a.dtype)
-        blended = torch.where((w > 0)[..., None], rotvec_slerp(a, b, w), a)  # weight 0 keeps the model's numbers exactly
+        blended = torch.where(
+            (w > 0)[..., None], rotvec_slerp(a, b, w), a
+        )  # weight 0 keeps the model's numbers exactly
         return blended.reshape(*pred.shape[:-1], 3 * j)
 
     def forward(self, past: torch.Tensor, frames: int, action: torch.Tensor | None = None):

@@ -29,13 +29,26 @@ import numpy as np
 from shapecast.body.pose_prior import PRIOR_JOINTS, PosePrior
 from shapecast.body.smpl import SMPL_JOINT_NAMES, SMPL_PARENTS, smpl_skeleton
 from shapecast.forecast.steps import RANGE_NLL_RAMP, RANGE_NLL_THRESHOLD, RangeCheck
-from shapecast.geometry.rotations_numba import cross, forward_kinematics, matmul, matmul_tn, matvec, matvec_tn, rotmat_to_rotvec, rotvec_to_rotmat, shortest_arc, unit
+from shapecast.geometry.rotations_numba import (
+    cross,
+    forward_kinematics,
+    matmul,
+    matmul_tn,
+    matvec,
+    matvec_tn,
+    rotmat_to_rotvec,
+    rotvec_to_rotmat,
+    shortest_arc,
+    unit,
+)
 from shapecast.retarget.canonical import HINGE_MIN_BEND_DEG, HINGE_MIN_WEIGHT, HINGE_REST_AXES, LIMBS
 
 __all__ = ["WindowForecast"]
 
 _TRUNK = (0, 3, 6, 9, 12, 15, 13, 14)  # pelvis, spine1-3, neck, head, collars: no hinge in their locals
-_TRUNK_PARENT_SLOT = tuple(_TRUNK.index(max(SMPL_PARENTS[j], 0)) for j in _TRUNK)  # each one's parent, as its index in _TRUNK
+_TRUNK_PARENT_SLOT = tuple(
+    _TRUNK.index(max(SMPL_PARENTS[j], 0)) for j in _TRUNK
+)  # each one's parent, as its index in _TRUNK
 # One model-rate frame's terms, one row of WindowForecast.terms: the offset of each, then the width.
 # _G (24, 3, 3) source globals, _C (8, 3, 3) canonical globals of _TRUNK, _TR (8, 3) their canonical
 # locals (axis-angle), per limb (LIMBS) _UA, _UB (4, 3) unit upper and lower bones, _W (4,) hinge
@@ -72,11 +85,19 @@ def _smpl_rig() -> _Rig:
     feet = limbs[0::2]  # LIMBS: left leg, left arm, right leg, right arm
     f0_feet = _frames_of(rest[feet[:, 3]] - rest[feet[:, 2]], rest[feet[:, 1]] - rest[feet[:, 2]])
     return _Rig(
-        np.array([max(q, 0) for q in SMPL_PARENTS], np.int64), np.asarray(skeleton.offsets_m, np.float64), limbs,
-        np.array([_TRUNK.index(SMPL_PARENTS[j]) for j in up], np.int64), n0,
-        _frames_of(rest[mid] - rest[up], n0).transpose(0, 2, 1).copy(), _frames_of(rest[end] - rest[mid], n0).transpose(0, 2, 1).copy(),
-        f0_feet.transpose(0, 2, 1).copy(), rest_distal, rest[[16, 17]] - rest[[13, 14]], float(np.sin(np.deg2rad(HINGE_MIN_BEND_DEG))), float(HINGE_MIN_WEIGHT),
-    )  # fmt: skip
+        np.array([max(q, 0) for q in SMPL_PARENTS], np.int64),
+        np.asarray(skeleton.offsets_m, np.float64),
+        limbs,
+        np.array([_TRUNK.index(SMPL_PARENTS[j]) for j in up], np.int64),
+        n0,
+        _frames_of(rest[mid] - rest[up], n0).transpose(0, 2, 1).copy(),
+        _frames_of(rest[end] - rest[mid], n0).transpose(0, 2, 1).copy(),
+        f0_feet.transpose(0, 2, 1).copy(),
+        rest_distal,
+        rest[[16, 17]] - rest[[13, 14]],
+        float(np.sin(np.deg2rad(HINGE_MIN_BEND_DEG))),
+        float(HINGE_MIN_WEIGHT),
+    )
 
 
 def _frames_of(primary: np.ndarray, secondary: np.ndarray) -> np.ndarray:
@@ -121,11 +142,15 @@ class WindowForecast:
 
     def __init__(self, predictor, capacity: int, network):
         self.p, self.capacity, self.network = predictor, capacity, network
-        self.mean, self.std = (v.cpu().numpy().astype(np.float64) for v in (predictor.mean, predictor.std))  # (72,) each
+        self.mean, self.std = (
+            v.cpu().numpy().astype(np.float64) for v in (predictor.mean, predictor.std)
+        )  # (72,) each
         self.rig = _smpl_rig()
         self.prior = _bundled_prior()
         self.hold = np.array(predictor.hold_dims, np.int64)
-        self.free = np.array([j for j in range(24) if not {3 * j, 3 * j + 1, 3 * j + 2} <= set(predictor.hold_dims)], np.int64)
+        self.free = np.array(
+            [j for j in range(24) if not {3 * j, 3 * j + 1, 3 * j + 2} <= set(predictor.hold_dims)], np.int64
+        )
         # Each frame's terms at f % capacity and again capacity later; the pose prior's share apart (_Prior).
         self.terms = np.zeros((2 * capacity, _K))
         k, d = self.prior.shift.shape
@@ -135,9 +160,31 @@ class WindowForecast:
         # Compile the kernels (or load them from numba's cache) now, not at the first forecast: on a rest pose.
         rest = np.zeros((1, 75), np.float32)  # poses, trans
         self.add(rest, 0)
-        yaw = _observe(self.terms[:1], self.rig, predictor.canonical_yaw, self.mean, self.std, self.canon[:1], self.norm[:1], self.last)
+        yaw = _observe(
+            self.terms[:1],
+            self.rig,
+            predictor.canonical_yaw,
+            self.mean,
+            self.std,
+            self.canon[:1],
+            self.norm[:1],
+            self.last,
+        )
         _median_nll(self.canon[:1], self.prior_terms[:1], self.prior)
-        _finish(self.norm[:1], self.mean, self.std, yaw, predictor.canonical_yaw, self.last, self.terms[0], self.rig, self.free, self.hold, rest[0], np.empty((1, 72), np.float32))
+        _finish(
+            self.norm[:1],
+            self.mean,
+            self.std,
+            yaw,
+            predictor.canonical_yaw,
+            self.last,
+            self.terms[0],
+            self.rig,
+            self.free,
+            self.hold,
+            rest[0],
+            np.empty((1, 72), np.float32),
+        )
         self.done = 0  # model-rate frames of the segment whose terms are in
 
     def add(self, rows: np.ndarray, first: int) -> None:
@@ -161,12 +208,27 @@ class WindowForecast:
         if p.range_check:
             nll = _median_nll(self.canon[:n], prior_terms, self.prior)
             weight = min(max((nll - RANGE_NLL_THRESHOLD) / RANGE_NLL_RAMP, 0.0), 1.0)
-            p.last_range_check = RangeCheck(np.array([nll], np.float32), np.array([weight], np.float32), fallback=p.steps.fallback_name)
+            p.last_range_check = RangeCheck(
+                np.array([nll], np.float32), np.array([weight], np.float32), fallback=p.steps.fallback_name
+            )
             if p.last_range_check.flagged.any():
                 return None
         pred = np.ascontiguousarray(self.network(self.norm[:n], frames, action), np.float32)
         out = np.empty((frames, 72), np.float32)
-        _finish(pred, self.mean, self.std, yaw, p.canonical_yaw, self.last, terms[n - 1], self.rig, self.free, self.hold, rows[-1], out)
+        _finish(
+            pred,
+            self.mean,
+            self.std,
+            yaw,
+            p.canonical_yaw,
+            self.last,
+            terms[n - 1],
+            self.rig,
+            self.free,
+            self.hold,
+            rows[-1],
+            out,
+        )
         return out
 
 
@@ -204,7 +266,12 @@ def _frame_terms(rows, first, terms, prior_terms, rig, prior):
         slot = (first + i) % cap
         row = terms[slot]
         g, c, tr = row[_G:_C].reshape((24, 3, 3)), row[_C:_TR].reshape((8, 3, 3)), row[_TR:_UA].reshape((8, 3))
-        ua, ub, w, wl = row[_UA:_UB].reshape((4, 3)), row[_UB:_W].reshape((4, 3)), row[_W:_WL], row[_WL:_FEET].reshape((4, 3))
+        ua, ub, w, wl = (
+            row[_UA:_UB].reshape((4, 3)),
+            row[_UB:_W].reshape((4, 3)),
+            row[_W:_WL],
+            row[_WL:_FEET].reshape((4, 3)),
+        )
         feet, hand = row[_FEET:_HAND].reshape((2, 3, 3)), row[_HAND:_K].reshape((2, 3))
         for j in range(24):  # float64 before any arithmetic
             for k in range(3):
@@ -220,7 +287,9 @@ def _frame_terms(rows, first, terms, prior_terms, rig, prior):
         _fraction(tmp, 2.0, rv, step)
         for s in range(4, 6):
             matmul(c[s - 1], step, c[s])
-        for s in range(2):  # collars (joints 13, 14): the rest bone to the shoulder turned onto the frame's, in the chest's frame
+        for s in range(
+            2
+        ):  # collars (joints 13, 14): the rest bone to the shoulder turned onto the frame's, in the chest's frame
             for k in range(3):
                 v[k] = pos[16 + s, k] - pos[13 + s, k]
             matvec_tn(c[3], v, v2)
@@ -303,7 +372,13 @@ def _observe(terms, rig, canonical_yaw, mean, std, canon, norm, last):
             unit(v, axis[m])
         else:
             axis[m] = rig.n0[m]
-    normal, tmp, upper, middle, end_g = np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    normal, tmp, upper, middle, end_g = (
+        np.empty(3),
+        np.empty((3, 3)),
+        np.empty((3, 3)),
+        np.empty((3, 3)),
+        np.empty((3, 3)),
+    )
     for t in range(n):
         row = terms[t]
         g, c, tr = row[_G:_C].reshape((24, 3, 3)), row[_C:_TR].reshape((8, 3, 3)), row[_TR:_UA].reshape((8, 3))

@@ -63,7 +63,14 @@ class Forecaster:
     frames by repeating the first; backend: the network's, "torch" (exact) or "onnx" (onnxruntime,
     exported on the first forecast of each length; equal to torch to ~1e-5, docs/live.md)."""
 
-    def __init__(self, predictor, input_fps: float | None = None, max_gap_s: float = 0.5, pad: bool = False, backend: str = "torch"):
+    def __init__(
+        self,
+        predictor,
+        input_fps: float | None = None,
+        max_gap_s: float = 0.5,
+        pad: bool = False,
+        backend: str = "torch",
+    ):
         if input_fps is not None and not (np.isfinite(input_fps) and input_fps > 0):
             raise InputError(f"input_fps must be > 0, got {input_fps}")
         if not max_gap_s >= 0:
@@ -82,7 +89,9 @@ class Forecaster:
         # Each frame is written twice, at i and i + capacity: the last ``capacity`` frames are
         # always one contiguous slice, read without a copy.
         self._buf = np.zeros((2 * self.capacity, width), np.float32)
-        self._rot = np.array(self.rep.rotation_dims, np.int64).reshape(-1, 3)  # slerped; the other columns (and trans) linearly
+        self._rot = np.array(self.rep.rotation_dims, np.int64).reshape(
+            -1, 3
+        )  # slerped; the other columns (and trans) linearly
         self.betas = np.zeros(10, np.float32)
         self.pushed = 0  # frames pushed since construction
         self.resets = 0  # segments started after a long gap
@@ -97,7 +106,10 @@ class Forecaster:
         # smpl72 windows of a canonical-pose model on the CPU take the fast path (below); others predict_features.
         fast = self.smpl and predictor.canonical_smpl and predictor.device.type == "cpu"
         if backend == "onnx" and not fast:
-            raise InputError("the onnx backend is for smpl72 models trained on canonical SMPL poses, on the CPU", predictor.source or None)
+            raise InputError(
+                "the onnx backend is for smpl72 models trained on canonical SMPL poses, on the CPU",
+                predictor.source or None,
+            )
         if backend == "onnx":
             from shapecast.forecast.onnx_network import OnnxNetwork
 
@@ -106,7 +118,9 @@ class Forecaster:
             network = _torch_network(predictor)
         self.network = network
         self._fast = WindowForecast(predictor, self.capacity, network) if fast else None
-        _between(self._buf[0], self._buf[0], 0.5, self._rot, np.empty(width, np.float32))  # compiled (or loaded) now, not at a push
+        _between(
+            self._buf[0], self._buf[0], 0.5, self._rot, np.empty(width, np.float32)
+        )  # compiled (or loaded) now, not at a push
 
     def __repr__(self) -> str:
         return f"Forecaster({self.predictor!r}, capacity={self.capacity}, buffered={self.buffered})"
@@ -225,7 +239,9 @@ class Forecaster:
         win = self.window()
         if self._count < past:
             if not self.pad:
-                raise InputError(f"{self.predictor.model_name} needs {past} frames at {self.fps:g} fps, the stream has {self._count} so far")
+                raise InputError(
+                    f"{self.predictor.model_name} needs {past} frames at {self.fps:g} fps, the stream has {self._count} so far"
+                )
             win = np.concatenate([np.repeat(win[:1], past - len(win), 0), win])
         feats = win[:, : self.dim]
         pred = self._fast_forecast(win, frames, action) if self._fast is not None else None

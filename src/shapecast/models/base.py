@@ -66,7 +66,9 @@ class ModelConfig:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:
-            raise ValueError(f"unknown settings for {cls.__name__}: {', '.join(unknown)} (known: {', '.join(sorted(known))})")
+            raise ValueError(
+                f"unknown settings for {cls.__name__}: {', '.join(unknown)} (known: {', '.join(sorted(known))})"
+            )
         return cls(**values)
 
 
@@ -116,7 +118,9 @@ class MotionModel(nn.Module):
                 raise ValueError("physics_floor needs the model's representation (the trainer sets it from the store)")
             self.floor = PhysicsFloor(config.representation, config.floor_frames)
             if self.floor.layout.rep.dim != config.input_dim:
-                raise ValueError(f"representation {config.representation} has {self.floor.layout.rep.dim} values per frame, input_dim is {config.input_dim}")
+                raise ValueError(
+                    f"representation {config.representation} has {self.floor.layout.rep.dim} values per frame, input_dim is {config.input_dim}"
+                )
 
     @property
     def native_frames(self) -> int | None:

@@ -88,7 +88,9 @@ class DCTMLP(MotionModel):
             raise ValueError(f"dct_mlp output_frames must be in 1..past_frames={t}, got {config.output_frames}")
         self.register_buffer("dct", dct_matrix(t), persistent=False)
         self.fc_in = nn.Linear(d + config.num_actions, d)
-        self.blocks = nn.Sequential(*[_Block(t, d, config.layer_norm, config.init_gain) for _ in range(config.num_blocks)])
+        self.blocks = nn.Sequential(
+            *[_Block(t, d, config.layer_norm, config.init_gain) for _ in range(config.num_blocks)]
+        )
         self.fc_out = nn.Linear(d, d)
         nn.init.xavier_uniform_(self.fc_out.weight, gain=config.init_gain)
         nn.init.zeros_(self.fc_out.bias)
@@ -112,6 +114,8 @@ class DCTMLP(MotionModel):
         pred = self(past, future.shape[1], action)
         last = self._check_past(past)[:, -1:]
         value = grouped_l2(pred - future, dim_weights)
-        velocity = grouped_l2(torch.diff(pred, dim=1, prepend=last) - torch.diff(future, dim=1, prepend=last), dim_weights)
+        velocity = grouped_l2(
+            torch.diff(pred, dim=1, prepend=last) - torch.diff(future, dim=1, prepend=last), dim_weights
+        )
         total = value + self.config.velocity_weight * velocity
         return with_future_term(total, {"l2": value.detach(), "l2_velocity": velocity.detach()}, pred, future_term)

@@ -29,7 +29,9 @@ class ERD(FullSequenceModel):
         h = config.hidden_size
         self.encoder = nn.Sequential(nn.Linear(self.in_size, h), nn.LeakyReLU(config.negative_slope), nn.Linear(h, h))
         self.rnn = make_rnn(config.cell, h, h, config.num_layers, config.dropout)
-        self.decoder = nn.Sequential(nn.Linear(h, h), nn.LeakyReLU(config.negative_slope), nn.Linear(h, config.input_dim))
+        self.decoder = nn.Sequential(
+            nn.Linear(h, h), nn.LeakyReLU(config.negative_slope), nn.Linear(h, config.input_dim)
+        )
 
     def sequence(self, full, past, one_hot):
         """full: (B, T, D) -> (B, T, D)."""

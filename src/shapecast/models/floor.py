@@ -28,7 +28,15 @@ from torch import nn
 from shapecast.data.representation import Representation, get_representation
 from shapecast.geometry.rotations import quat_conjugate, quat_product, quat_to_rotvec, rotvec_nearest, rotvec_to_quat
 
-__all__ = ["FloorLayout", "PhysicsFloor", "floor_layout", "extrapolation_coefficients", "damped_extrapolation", "fit_steps", "damping_steps"]
+__all__ = [
+    "FloorLayout",
+    "PhysicsFloor",
+    "floor_layout",
+    "extrapolation_coefficients",
+    "damped_extrapolation",
+    "fit_steps",
+    "damping_steps",
+]
 
 # Fitted step factors are kept inside (-1, 1) by this margin, so their atanh stays finite and learnable.
 _STEP_MARGIN = 1e-3
@@ -44,8 +52,12 @@ class FloorLayout:
         rot = list(rep.rotation_dims)
         lin = list(rep.translation_dims) + (list(range(rep.dim)) if rep.is_positions else [])
         runs = [(cols[0] if cols else 0, len(cols) // 3) for cols in (rot, lin)]
-        if any(cols != list(range(start, start + 3 * n)) for cols, (start, n) in zip((rot, lin), runs)) or sorted(rot + lin) != list(range(rep.dim)):
-            raise ValueError(f"{rep.name}: the physics floor needs every column in a run of rotation or position triples")
+        if any(cols != list(range(start, start + 3 * n)) for cols, (start, n) in zip((rot, lin), runs)) or sorted(
+            rot + lin
+        ) != list(range(rep.dim)):
+            raise ValueError(
+                f"{rep.name}: the physics floor needs every column in a run of rotation or position triples"
+            )
         self.rep = rep
         self.rotation, self.linear = runs
 
@@ -95,7 +107,9 @@ def damped_extrapolation(past: torch.Tensor, coefficients: torch.Tensor, layout:
         phi = c * torch.atan2(sin_half, step[:, None, :, 3:])  # (B, F, R, 1): s a / 2
         # R_t exp(s a n) = cos(s a / 2) q_t + sin(s a / 2) q_t (n, 0), q_t (n, 0) orthogonal to q_t:
         # broadcasts instead of a quaternion chain per frame (the batch-1 forecast's cost).
-        across = quat_product(q[:, 1], torch.cat([step[..., :3], torch.zeros_like(step[..., 3:])], dim=-1))[:, None]  # sin(a/2) q_t (n, 0)
+        across = quat_product(q[:, 1], torch.cat([step[..., :3], torch.zeros_like(step[..., 3:])], dim=-1))[
+            :, None
+        ]  # sin(a/2) q_t (n, 0)
         ratio = torch.where(sin_half > 1e-12, torch.sin(phi) / sin_half.clamp_min(1e-12), c)
         turned = torch.cos(phi) * q[:, 1:] + ratio * across  # (B, F, R, 4)
         parts.append((layout.rotation[0], rotvec_nearest(quat_to_rotvec(turned), r[:, 1:]).flatten(-2)))

@@ -77,7 +77,9 @@ class _Block(nn.Module):
 
 
 def _mlp(n_in: int, width: int, blocks: int, n_out: int, dropout: float = 0.0) -> nn.Sequential:
-    return nn.Sequential(nn.Linear(n_in, width), *[_Block(width, dropout) for _ in range(blocks)], nn.GELU(), nn.Linear(width, n_out))
+    return nn.Sequential(
+        nn.Linear(n_in, width), *[_Block(width, dropout) for _ in range(blocks)], nn.GELU(), nn.Linear(width, n_out)
+    )
 
 
 @register_model("sampler")
@@ -91,16 +93,24 @@ class Sampler(MotionModel):
         if c.objective not in OBJECTIVES:
             raise ValueError(f"sampler objective must be one of {', '.join(OBJECTIVES)}, got {c.objective!r}")
         if not 0 <= c.past_coefficients <= c.past_frames:
-            raise ValueError(f"past_coefficients must be in 0..past_frames={c.past_frames} (0: all), got {c.past_coefficients}")
+            raise ValueError(
+                f"past_coefficients must be in 0..past_frames={c.past_frames} (0: all), got {c.past_coefficients}"
+            )
         past_coefficients = c.past_coefficients or c.past_frames
         if not 1 <= c.dct_coefficients <= c.future_frames:
-            raise ValueError(f"dct_coefficients must be in 1..future_frames={c.future_frames}, got {c.dct_coefficients}")
+            raise ValueError(
+                f"dct_coefficients must be in 1..future_frames={c.future_frames}, got {c.dct_coefficients}"
+            )
         if c.train_samples < 1 or (c.objective == "best_of_k" and c.train_samples < 2):
             raise ValueError(f"train_samples must be >= 2 for best_of_k (>= 1 for cvae), got {c.train_samples}")
         d = c.input_dim
         self.register_buffer("past_dct", dct_matrix(c.past_frames)[:past_coefficients], persistent=False)  # (Cp, T_in)
-        self.register_buffer("future_idct", dct_matrix(c.future_frames)[: c.dct_coefficients].T.contiguous(), persistent=False)  # (F, C)
-        self.encoder = _mlp((past_coefficients + 1) * d + c.num_actions, c.hidden, c.encoder_blocks, c.hidden, c.dropout)
+        self.register_buffer(
+            "future_idct", dct_matrix(c.future_frames)[: c.dct_coefficients].T.contiguous(), persistent=False
+        )  # (F, C)
+        self.encoder = _mlp(
+            (past_coefficients + 1) * d + c.num_actions, c.hidden, c.encoder_blocks, c.hidden, c.dropout
+        )
         self.decoder = _mlp(c.hidden + c.latent_dim, c.hidden, c.decoder_blocks, c.dct_coefficients * d, c.dropout)
         if c.objective == "cvae":
             self.posterior = _mlp(c.hidden + c.dct_coefficients * d, c.hidden, 1, 2 * c.latent_dim)
@@ -136,7 +146,12 @@ class Sampler(MotionModel):
 
     @torch.no_grad()
     def sample(
-        self, past: torch.Tensor, frames: int, k: int, generator: torch.Generator | None = None, action: torch.Tensor | None = None
+        self,
+        past: torch.Tensor,
+        frames: int,
+        k: int,
+        generator: torch.Generator | None = None,
+        action: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """past: (B, T_in >= past_frames, D) normalised -> (B, k, frames, D) normalised futures, the
         codes drawn from ``generator`` (None: torch's global one). Past ``future_frames`` each
@@ -218,7 +233,9 @@ class Sampler(MotionModel):
             total = recon + c.diversity_weight * spread + c.sample_weight * held
             terms.update(best_of_k=recon.detach(), diversity=spread.detach(), every_sample=held.detach())
         else:
-            mu, log_var = self.posterior(torch.cat([h, (truth / w.clamp_min(1e-12)).flatten(1)], dim=-1)).chunk(2, dim=-1)
+            mu, log_var = self.posterior(torch.cat([h, (truth / w.clamp_min(1e-12)).flatten(1)], dim=-1)).chunk(
+                2, dim=-1
+            )
             z = mu + torch.randn_like(mu) * (0.5 * log_var).exp()
             recon = distance(self.coefficients(h, z)).mean()
             kl = 0.5 * (mu.square() + log_var.exp() - 1.0 - log_var).sum(-1).mean()

@@ -32,6 +32,7 @@ class Srivastava(FullSequenceModel):
 
     def __init__(self, config: SrivastavaConfig):
         super().__init__(config)
+
         def make():
             return make_rnn(config.cell, self.in_size, config.hidden_size, config.num_layers, config.dropout)
 

@@ -76,7 +76,9 @@ def _frame_of(rest: np.ndarray, idx: list[int | None]) -> np.ndarray:
     return body_frame(rest[lhip] - rest[rhip], up)
 
 
-def _pairs(k: int, smpl_rest: np.ndarray, src_rest: np.ndarray, idx: list[int | None]) -> list[tuple[np.ndarray, np.ndarray]]:
+def _pairs(
+    k: int, smpl_rest: np.ndarray, src_rest: np.ndarray, idx: list[int | None]
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """(SMPL rest vector, source rest vector) for each child bone of k, primary first.
 
     A child unmapped or at zero distance in either rig is replaced by its own primary mapped

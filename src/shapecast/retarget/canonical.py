@@ -31,7 +31,16 @@ from shapecast.body.smpl import SMPL_JOINT_NAMES, SMPL_PARENTS
 from shapecast.geometry.rotations import rotmat_to_rotvec, rotvec_to_rotmat
 from shapecast.retarget.align import body_frame
 
-__all__ = ["frame_rotation", "shortest_arc_batch", "hinge_axis", "body_alignment", "canonical_globals", "HINGE_REST_AXES", "LIMBS", "TRUNK_JOINTS"]
+__all__ = [
+    "frame_rotation",
+    "shortest_arc_batch",
+    "hinge_axis",
+    "body_alignment",
+    "canonical_globals",
+    "HINGE_REST_AXES",
+    "LIMBS",
+    "TRUNK_JOINTS",
+]
 
 _J = {n: i for i, n in enumerate(SMPL_JOINT_NAMES)}
 _EPS = 1e-9
@@ -44,9 +53,11 @@ HINGE_MIN_WEIGHT = 2.0
 # The rest hinge axis of each limb in SMPL's T-pose (a bent knee swings the shin backwards: +x; a bent
 # elbow swings the forearm forwards, palms down: -y on the left arm, +y on the right).
 HINGE_REST_AXES = {
-    "left_hip": (1.0, 0.0, 0.0), "right_hip": (1.0, 0.0, 0.0),
-    "left_shoulder": (0.0, -1.0, 0.0), "right_shoulder": (0.0, 1.0, 0.0),
-}  # fmt: skip
+    "left_hip": (1.0, 0.0, 0.0),
+    "right_hip": (1.0, 0.0, 0.0),
+    "left_shoulder": (0.0, -1.0, 0.0),
+    "right_shoulder": (0.0, 1.0, 0.0),
+}
 # Joints whose rotation is the rig segment's own turn from its upright rest (``G_smpl = G_src @ B``).
 TRUNK_JOINTS = frozenset(_J[n] for n in ("pelvis", "spine1", "spine2", "spine3", "neck", "head"))
 # (upper joint, middle joint, end joint, distal joint): thigh/shin/foot and upper arm/forearm/hand.
@@ -131,7 +142,9 @@ class _Source:
     """A source motion as the steps of ``canonical_globals`` read it (shapes there): ``g`` global
     rotations, ``p`` joints, ``idx`` the source joint per SMPL joint, ``ref_m`` one pose (numpy)."""
 
-    def __init__(self, g: torch.Tensor, p: torch.Tensor, idx: list[int | None], smpl_rest_m: torch.Tensor, ref_m: np.ndarray):
+    def __init__(
+        self, g: torch.Tensor, p: torch.Tensor, idx: list[int | None], smpl_rest_m: torch.Tensor, ref_m: np.ndarray
+    ):
         self.g, self.p, self.idx, self.smpl_rest_m, self.ref_m = g, p, idx, smpl_rest_m, ref_m
         self.lead = g.shape[:-3]
 
@@ -205,9 +218,10 @@ def _collars(out: list, src: _Source) -> None:
     for k in collars:
         out[k] = out[SMPL_PARENTS[k]]  # unmapped or bone-less: no turn
     mapped = [
-        (k, _J[n]) for k, n in zip(collars, ("left_shoulder", "right_shoulder"))
+        (k, _J[n])
+        for k, n in zip(collars, ("left_shoulder", "right_shoulder"))
         if idx[k] is not None and idx[_J[n]] is not None and src.bone_m(k, _J[n]) > _MIN_BONE_M
-    ]  # fmt: skip
+    ]
     if mapped:
         ks, shs = [k for k, _ in mapped], [sh for _, sh in mapped]
         chest_g = torch.stack([out[SMPL_PARENTS[k]] for k in ks], dim=-3)  # (..., C, 3, 3)
@@ -232,9 +246,13 @@ def _limbs(out: list, src: _Source, hinge_fallback: dict[int, torch.Tensor]) -> 
     upper_g = src.g[..., [idx[j] for j in upper], :, :]  # (..., L, 3, 3)
     # hinge_axis sums over the frames: the limb axis goes in front of the frame axis there.
     fallback = torch.stack([hinge_fallback[j].to(src.g) for j in upper])
-    axis_local = hinge_axis(upper_g.movedim(-3, -4), a.movedim(-2, -3), b.movedim(-2, -3), fallback)  # (..., L, 3) over clips
+    axis_local = hinge_axis(
+        upper_g.movedim(-3, -4), a.movedim(-2, -3), b.movedim(-2, -3), fallback
+    )  # (..., L, 3) over clips
     n = (upper_g @ axis_local.unsqueeze(-3)[..., None])[..., 0]
-    n0 = torch.as_tensor([HINGE_REST_AXES[SMPL_JOINT_NAMES[j]] for j in upper], dtype=src.g.dtype, device=src.g.device).expand(*src.lead, -1, 3)
+    n0 = torch.as_tensor(
+        [HINGE_REST_AXES[SMPL_JOINT_NAMES[j]] for j in upper], dtype=src.g.dtype, device=src.g.device
+    ).expand(*src.lead, -1, 3)
     upper_r, mid_g = frame_rotation(src.rest(upper, middle), n0, a, n), frame_rotation(src.rest(middle, end), n0, b, n)
     end_r = _limb_ends(src, middle, end, distal, mid_g)
     for i, limb in enumerate(whole):
@@ -242,20 +260,29 @@ def _limbs(out: list, src: _Source, hinge_fallback: dict[int, torch.Tensor]) -> 
         out[limb[2]] = out[limb[3]] = end_r[i]
 
 
-def _limb_ends(src: _Source, middle: list[int], end: list[int], distal: list[int], mid_g: torch.Tensor) -> list[torch.Tensor]:
+def _limb_ends(
+    src: _Source, middle: list[int], end: list[int], distal: list[int], mid_g: torch.Tensor
+) -> list[torch.Tensor]:
     """The end joints' rotations (ankle, wrist) of the limbs ``middle`` -> ``end`` -> ``distal``,
     mid_g: (..., L, 3, 3) their middle joints' -> L of (..., 3, 3)."""
     end_r = list(mid_g.unbind(-3))  # a missing hand / foot bone: the end joint follows the middle one
-    has_distal = [i for i, (e, d) in enumerate(zip(end, distal)) if src.idx[d] is not None and src.bone_m(e, d) >= _MIN_BONE_M]
+    has_distal = [
+        i for i, (e, d) in enumerate(zip(end, distal)) if src.idx[d] is not None and src.bone_m(e, d) >= _MIN_BONE_M
+    ]
     feet = [i for i in has_distal if distal[i] in (_J["left_foot"], _J["right_foot"])]
     hands = [i for i in has_distal if i not in feet]
     if feet:  # the shin stays in the foot's sagittal plane
         e, d, m = ([c[i] for i in feet] for c in (end, distal, middle))
-        for i, r in zip(feet, frame_rotation(src.rest(e, d), src.rest(e, m), src.pos(d) - src.pos(e), src.pos(m) - src.pos(e)).unbind(-3)):
+        for i, r in zip(
+            feet,
+            frame_rotation(src.rest(e, d), src.rest(e, m), src.pos(d) - src.pos(e), src.pos(m) - src.pos(e)).unbind(-3),
+        ):
             end_r[i] = r
     if hands:
         e, d = [end[i] for i in hands], [distal[i] for i in hands]
         g = mid_g[..., hands, :, :]
-        for i, r in zip(hands, (shortest_arc_batch((g @ src.rest(e, d)[..., None])[..., 0], src.pos(d) - src.pos(e)) @ g).unbind(-3)):
+        for i, r in zip(
+            hands, (shortest_arc_batch((g @ src.rest(e, d)[..., None])[..., 0], src.pos(d) - src.pos(e)) @ g).unbind(-3)
+        ):
             end_r[i] = r
     return end_r

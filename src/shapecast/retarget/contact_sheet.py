@@ -50,7 +50,9 @@ def _pelvis_heading_deg(rotmat: np.ndarray) -> float:
     return float(np.degrees(np.arctan2(fwd[0], fwd[2])))
 
 
-def contact_sheet(clips: list[tuple[str, RigMotion, Retargeted]], path: str | Path, frames_per_clip: int = 4, dpi: int = 80) -> Path:
+def contact_sheet(
+    clips: list[tuple[str, RigMotion, Retargeted]], path: str | Path, frames_per_clip: int = 4, dpi: int = 80
+) -> Path:
     """clips: (label, source rig motion, its conversion) -> PNG at ``path``. Frames are evenly
     spaced; the camera looks at each frame's body 30 degrees off its facing, so poses read well."""
     import matplotlib
@@ -88,6 +90,8 @@ def contact_sheet(clips: list[tuple[str, RigMotion, Retargeted]], path: str | Pa
             ax.set_yticks([])
             ax.set_title(f"t = {t / rig.fps:.1f} s", fontsize=8)
         axes[r, 0].set_ylabel(label, fontsize=8)
-    fig.suptitle("source rig (light) beside converted SMPL-24 (dark); blue = left side, red = right; same camera", fontsize=10)
+    fig.suptitle(
+        "source rig (light) beside converted SMPL-24 (dark); blue = left side, red = right; same camera", fontsize=10
+    )
     fig.tight_layout(rect=(0, 0, 1, 0.98))
     return save_figure(fig, path, dpi=dpi)

@@ -31,7 +31,15 @@ from shapecast.retarget.contact import FOOT_JOINTS, ground_lift_m, lowest_sole_m
 from shapecast.retarget.joint_map import JointMap, builtin_map, detect_map
 from shapecast.retarget.reference import Reference, motion_reference, rest_reference
 
-__all__ = ["Retargeter", "Retargeted", "retarget", "canonical_smpl_poses", "globals_to_locals", "locals_to_globals", "chain_length_m"]
+__all__ = [
+    "Retargeter",
+    "Retargeted",
+    "retarget",
+    "canonical_smpl_poses",
+    "globals_to_locals",
+    "locals_to_globals",
+    "chain_length_m",
+]
 
 _J = {n: i for i, n in enumerate(SMPL_JOINT_NAMES)}
 GROUND_QUANTILE = 0.05
@@ -72,7 +80,9 @@ def chain_length_m(skeleton: Skeleton, a: int, b: int) -> float:
 
 
 def _leg_length_m(skeleton: Skeleton, idx: list[int]) -> float:
-    return float(np.mean([sum(chain_length_m(skeleton, idx[_J[a]], idx[_J[b]]) for a, b in zip(leg, leg[1:])) for leg in _LEGS]))
+    return float(
+        np.mean([sum(chain_length_m(skeleton, idx[_J[a]], idx[_J[b]]) for a, b in zip(leg, leg[1:])) for leg in _LEGS])
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,7 +109,13 @@ class Retargeter:
     map's, else "motion"."""
 
     def __init__(
-        self, skeleton: Skeleton, joint_map: JointMap, up_axis: str = "y", betas=None, source: str | None = None, reference: str | None = None
+        self,
+        skeleton: Skeleton,
+        joint_map: JointMap,
+        up_axis: str = "y",
+        betas=None,
+        source: str | None = None,
+        reference: str | None = None,
     ):
         reference = reference or joint_map.reference or "motion"
         if reference not in REFERENCES:
@@ -117,7 +133,9 @@ class Retargeter:
         self._check_source_ancestry(source)
         src_leg = _leg_length_m(skeleton, self.idx)
         if src_leg < 1e-3:
-            raise InputError("the mapped hip, knee and ankle joints of the source coincide: cannot scale the legs", source)
+            raise InputError(
+                "the mapped hip, knee and ankle joints of the source coincide: cannot scale the legs", source
+            )
         self.scale = _leg_length_m(self.smpl_skeleton, list(range(24))) / src_leg
         hips = [_J["left_hip"], _J["right_hip"]]
         self.smpl_hip_centre_rel_m = self.smpl_rest_m[hips].mean(0) - self.smpl_rest_m[0]
@@ -167,23 +185,32 @@ class Retargeter:
             and np.allclose(rig.skeleton.offsets_m, self.source_skeleton.offsets_m, atol=1e-9)
         )
         if not same:
-            raise InputError("motion is of another skeleton than this retargeter's (build one per skeleton)", rig.source or None)
+            raise InputError(
+                "motion is of another skeleton than this retargeter's (build one per skeleton)", rig.source or None
+            )
         if self.joint_map.up is None and rig.up_axis != self.up_axis:
-            raise InputError(f"motion's up axis {rig.up_axis!r} is not this retargeter's {self.up_axis!r}", rig.source or None)
+            raise InputError(
+                f"motion's up axis {rig.up_axis!r} is not this retargeter's {self.up_axis!r}", rig.source or None
+            )
         src_g, src_p = self.source_fk(rig)
         dev, dt = src_g.device, src_g.dtype
         ref = reference if reference is not None else self.reference_of(src_g, src_p)
         g = canonical_globals(
-            src_g, src_p, self.idx,
-            torch.as_tensor(self.smpl_rest_m, dtype=dt, device=dev), ref.src_ref_m,
+            src_g,
+            src_p,
+            self.idx,
+            torch.as_tensor(self.smpl_rest_m, dtype=dt, device=dev),
+            ref.src_ref_m,
             torch.as_tensor(ref.trunk_align, dtype=dt, device=dev),
             {k: torch.as_tensor(v, dtype=dt, device=dev) for k, v in ref.hinge_fallback.items()},
-        )  # fmt: skip
+        )
         local = globals_to_locals(g, SMPL_PARENTS)
         hips = [self.idx[_J["left_hip"]], self.idx[_J["right_hip"]]]
         hip_centre = self.scale * src_p[:, hips].mean(1)
         rel = torch.as_tensor(self.smpl_hip_centre_rel_m, dtype=dt, device=dev)
-        trans = hip_centre - (g[:, 0] @ rel[:, None])[..., 0] - torch.as_tensor(self.smpl_rest_m[0], dtype=dt, device=dev)
+        trans = (
+            hip_centre - (g[:, 0] @ rel[:, None])[..., 0] - torch.as_tensor(self.smpl_rest_m[0], dtype=dt, device=dev)
+        )
         ground = self.ground_offset_m(src_p, local, trans, rig.fps) if fit_ground else 0.0
         trans = trans + torch.tensor([0.0, ground, 0.0], dtype=dt, device=dev)
         lift = None
@@ -214,7 +241,9 @@ class Retargeter:
                 planted[:, i % 2] |= planted_mask(src_positions_m[:, [self.idx[k]]], fps)[:, 0]
         return planted
 
-    def ground_offset_m(self, src_positions_m: torch.Tensor, local: torch.Tensor, trans: torch.Tensor, fps: float) -> float:
+    def ground_offset_m(
+        self, src_positions_m: torch.Tensor, local: torch.Tensor, trans: torch.Tensor, fps: float
+    ) -> float:
         """Vertical shift putting the converted soles on the floor y = 0 where the source's feet are
         planted: GROUND_QUANTILE of the planted soles lies on it (mocap feet bob by a few cm while
         planted; the median would sink half of those frames into the floor)."""
@@ -253,7 +282,9 @@ class Retargeter:
         # Root: put the source's hip centre where the scaled-back SMPL hip centre is.
         trans = torch.as_tensor(motion.trans, dtype=dt)
         rel = torch.as_tensor(self.smpl_hip_centre_rel_m, dtype=dt)
-        hip_centre = (trans + torch.as_tensor(self.smpl_rest_m[0], dtype=dt) + (g[:, 0] @ rel[:, None])[..., 0]) / self.scale
+        hip_centre = (
+            trans + torch.as_tensor(self.smpl_rest_m[0], dtype=dt) + (g[:, 0] @ rel[:, None])[..., 0]
+        ) / self.scale
         hips = [self.idx[_J["left_hip"]], self.idx[_J["right_hip"]]]
         # The hips' place relative to the root joint, from FK with the root at its rest offset.
         _, p0 = self.source_skeleton.forward(src_local, None)
@@ -282,7 +313,9 @@ def canonical_smpl_poses(poses, betas=None, skeleton: Skeleton | None = None):
     eye = torch.eye(3, dtype=work, device=x.device)
     fallback = {_J[n]: torch.as_tensor(a, dtype=work, device=x.device) for n, a in HINGE_REST_AXES.items()}
     canon = canonical_globals(g, p, list(range(24)), rest, rest_m, eye, fallback)
-    out = rotmat_to_rotvec(globals_to_locals(canon, SMPL_PARENTS)).to(x.dtype if x.dtype.is_floating_point else torch.float32)
+    out = rotmat_to_rotvec(globals_to_locals(canon, SMPL_PARENTS)).to(
+        x.dtype if x.dtype.is_floating_point else torch.float32
+    )
     return out.cpu().numpy() if is_numpy else out
 
 
@@ -307,7 +340,9 @@ def apply_map_unit(rig: RigMotion, joint_map: JointMap) -> RigMotion:
     return rig.rescaled(joint_map.length_unit_m / unit)
 
 
-def retarget(rig: RigMotion, joint_map: JointMap | None = None, betas=None, reference: str | None = None) -> tuple[RigMotion, Retargeted]:
+def retarget(
+    rig: RigMotion, joint_map: JointMap | None = None, betas=None, reference: str | None = None
+) -> tuple[RigMotion, Retargeted]:
     """Convert one rig motion to SMPL-24 with ``joint_map`` (default: the map the reader suggests, the
     shipped map that fits, else the inferred one). ``betas``: None (zero, SMPL's mean shape), (10,)
     values, or "fit" (fitted to the source's bone lengths, ``retarget.shape.fit_betas``);

@@ -65,7 +65,9 @@ def gate_failures(report: dict, gate: Gate) -> list[str]:
             f"{report['trunk_inclination_source_deg']:.1f}, converted {report['trunk_inclination_converted_deg']:.1f})"
         )
     if not math.isnan(report["head_height_diff"]) and report["head_height_diff"] > gate.head_height:
-        out.append(f"head height differs by {100 * report['head_height_diff']:.0f} % (limit {100 * gate.head_height:g} %)")
+        out.append(
+            f"head height differs by {100 * report['head_height_diff']:.0f} % (limit {100 * gate.head_height:g} %)"
+        )
     if report["limb_mean_deg"] > gate.limb_deg:
         out.append(f"limbs point {report['limb_mean_deg']:.1f} deg off (limit {gate.limb_deg:g})")
     if report["root_path_cm"] > gate.root_path_cm:

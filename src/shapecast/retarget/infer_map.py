@@ -60,23 +60,128 @@ _TOKEN = re.compile(r"[A-Z]+(?=[A-Z][a-z])|[A-Z]?[a-z]+|[A-Z]+|\d+")
 _HELPER_WORDS = {"twist", "roll", "share", "corrective", "metatarsal", "metatarsals"}
 # Subtrees that are not the body, by a word of their top joint's name.
 _NOT_BODY = {
-    "ik", "pole", "target", "goal", "effector", "prop", "props", "weapon", "sword", "gun", "shield", "attach", "socket", "grip", "camera",
-    "sec", "hair", "skirt", "tail", "cloth", "cape", "breast", "bust", "eye", "eyes", "eyelid", "jaw", "tongue", "teeth", "tooth", "brow",
-    "lip", "lips", "cheek", "nose", "ear", "facial", "face", "mouth", "chin",
-}  # fmt: skip
+    "ik",
+    "pole",
+    "target",
+    "goal",
+    "effector",
+    "prop",
+    "props",
+    "weapon",
+    "sword",
+    "gun",
+    "shield",
+    "attach",
+    "socket",
+    "grip",
+    "camera",
+    "sec",
+    "hair",
+    "skirt",
+    "tail",
+    "cloth",
+    "cape",
+    "breast",
+    "bust",
+    "eye",
+    "eyes",
+    "eyelid",
+    "jaw",
+    "tongue",
+    "teeth",
+    "tooth",
+    "brow",
+    "lip",
+    "lips",
+    "cheek",
+    "nose",
+    "ear",
+    "facial",
+    "face",
+    "mouth",
+    "chin",
+}
 _NOT_HEAD = {"top", "end", "nub", "tip", "site"}
 _MIDDLE = {"middle", "mid", "third"}  # Xsens counts the fingers: First (thumb) .. Fifth
 # Body words that a lower-case side letter may stand before, glued: CMU's lfemur, rhand, Daz's lThighBend.
 _BODY_WORDS = (
-    "hip", "thigh", "femur", "upleg", "knee", "shin", "tibia", "calf", "leg", "ankle", "foot", "toe", "ball", "buttock",
-    "collar", "clavicle", "shoulder", "shldr", "humerus", "arm", "elbow", "forearm", "radius", "wrist", "hand", "finger",
-    "thumb", "index", "mid", "ring", "pinky", "eye", "big", "metatarsal",
-)  # fmt: skip
-_LEG_WORDS = {"hip", "thigh", "femur", "upleg", "leg", "knee", "shin", "tibia", "calf", "ankle", "foot", "toe", "toes", "ball", "buttock", "metatarsals"}
+    "hip",
+    "thigh",
+    "femur",
+    "upleg",
+    "knee",
+    "shin",
+    "tibia",
+    "calf",
+    "leg",
+    "ankle",
+    "foot",
+    "toe",
+    "ball",
+    "buttock",
+    "collar",
+    "clavicle",
+    "shoulder",
+    "shldr",
+    "humerus",
+    "arm",
+    "elbow",
+    "forearm",
+    "radius",
+    "wrist",
+    "hand",
+    "finger",
+    "thumb",
+    "index",
+    "mid",
+    "ring",
+    "pinky",
+    "eye",
+    "big",
+    "metatarsal",
+)
+_LEG_WORDS = {
+    "hip",
+    "thigh",
+    "femur",
+    "upleg",
+    "leg",
+    "knee",
+    "shin",
+    "tibia",
+    "calf",
+    "ankle",
+    "foot",
+    "toe",
+    "toes",
+    "ball",
+    "buttock",
+    "metatarsals",
+}
 _ARM_WORDS = {
-    "collar", "clavicle", "shoulder", "shldr", "humerus", "arm", "upperarm", "forearm", "lowerarm", "elbow", "radius", "wrist", "hand",
-    "finger", "fingers", "thumb", "index", "middle", "mid", "ring", "pinky", "little",
-}  # fmt: skip
+    "collar",
+    "clavicle",
+    "shoulder",
+    "shldr",
+    "humerus",
+    "arm",
+    "upperarm",
+    "forearm",
+    "lowerarm",
+    "elbow",
+    "radius",
+    "wrist",
+    "hand",
+    "finger",
+    "fingers",
+    "thumb",
+    "index",
+    "middle",
+    "mid",
+    "ring",
+    "pinky",
+    "little",
+}
 _HEAD_WORDS = {"head", "neck", "skull"}
 _WRIST_REACH = 0.15  # the hand and fingers beyond the wrist: shorter than this fraction of the height
 _SAME_PLACE_M = 1e-3  # a bone shorter than this joins two joints at one place
@@ -249,7 +354,9 @@ def _outside(x: float, lo: float, hi: float) -> float:
     return max(lo - x, 0.0, x - hi) / (hi - lo)
 
 
-def _score(rig: _Rig, pelvis: int, chest: int, fork: int, legs: tuple[int, int], arms: tuple[int, int], head: int) -> _Hypothesis:
+def _score(
+    rig: _Rig, pelvis: int, chest: int, fork: int, legs: tuple[int, int], arms: tuple[int, int], head: int
+) -> _Hypothesis:
     leg = tuple(rig.length(pelvis, e) for e in legs)
     arm = tuple(rig.length(chest, e) for e in arms)
     head_len, trunk = rig.length(chest, head), rig.length(pelvis, chest)
@@ -354,7 +461,12 @@ def _arm(rig: _Rig, chest: int, end: int, height: float) -> dict[str, int]:
         out["hand"] = middle[0]
     elif fingers:
         forearm = rig.median_direction(out["elbow"], wrist)
-        out["hand"] = max(fingers, key=lambda c: float(rig.median_direction(wrist, rig.far[c]) @ forearm) if rig.reach[c] + rig.bone[c] > 0 else -2.0)
+        out["hand"] = max(
+            fingers,
+            key=lambda c: (
+                float(rig.median_direction(wrist, rig.far[c]) @ forearm) if rig.reach[c] + rig.bone[c] > 0 else -2.0
+            ),
+        )
     return out
 
 
@@ -384,7 +496,9 @@ def _head(rig: _Rig, chest: int, end: int) -> dict[str, int]:
     return out
 
 
-def _assign_sides(rig: _Rig, chains: list[list[int]], anchors: list[int], left_dir: np.ndarray | None, what: str) -> tuple[int, int]:
+def _assign_sides(
+    rig: _Rig, chains: list[list[int]], anchors: list[int], left_dir: np.ndarray | None, what: str
+) -> tuple[int, int]:
     """Indices (left, right) into ``chains`` (two limbs), by names, else by ``anchors`` along ``left_dir``."""
     by_name = [_side_by_names(rig, c) for c in chains]
     if sorted(s or "" for s in by_name) == ["left", "right"]:
@@ -422,7 +536,9 @@ def infer_map(rig, path: str | None = None) -> JointMap:
     found = sorted(_hypotheses(r), key=lambda h: h.score)
     if not found:
         shown = ", ".join(repr(r.names[j]) for j in range(len(r.names)) if len(r.kids[j]) >= 2)
-        raise r.refuse(f"no joint has the three branches of a chest (two arms and a head) above two legs (branching joints: {shown or 'none'})")
+        raise r.refuse(
+            f"no joint has the three branches of a chest (two arms and a head) above two legs (branching joints: {shown or 'none'})"
+        )
     best = found[0]
     if best.score > 6:
         raise r.refuse(f"no reading of its tree looks like a body (best: {best.describe(r)})")
@@ -435,14 +551,18 @@ def infer_map(rig, path: str | None = None) -> JointMap:
         raise r.refuse("its head end and feet coincide")
     axis = int(np.argmax(np.abs(up_vec)))
     if abs(up_vec[axis]) < np.cos(np.radians(_MAX_TILT_DEG)) * norm:
-        raise r.refuse(f"it stands more than {_MAX_TILT_DEG:g} degrees off every axis (feet -> head {np.round(up_vec / norm, 2)})")
+        raise r.refuse(
+            f"it stands more than {_MAX_TILT_DEG:g} degrees off every axis (feet -> head {np.round(up_vec / norm, 2)})"
+        )
     up = np.zeros(3)
     up[axis] = np.sign(up_vec[axis])
     up_name = ("-" if up_vec[axis] < 0 else "") + "xyz"[axis]
 
     leg = [_leg(r, pelvis, e) for e in best.legs]
     arm = [_arm(r, chest, e, height) for e in best.arms]
-    toes = np.stack([positions[:, e] - positions[:, lg["ankle"]] for e, lg in zip(best.legs, leg)]).mean(axis=0)  # (F, 3)
+    toes = np.stack([positions[:, e] - positions[:, lg["ankle"]] for e, lg in zip(best.legs, leg)]).mean(
+        axis=0
+    )  # (F, 3)
     forward = np.median(toes - (toes @ up)[:, None] * up, axis=0)
     left_dir = np.cross(up, forward / np.linalg.norm(forward)) if np.linalg.norm(forward) > 0.02 * height else None
     hips = np.linalg.norm(positions[:, leg[0]["hip"]] - positions[:, leg[1]["hip"]], axis=1)
@@ -451,7 +571,12 @@ def infer_map(rig, path: str | None = None) -> JointMap:
     li, ri = _assign_sides(r, [r.chain(pelvis, e) for e in best.legs], [lg["hip"] for lg in leg], left_dir, "leg")
     la, ra = _assign_sides(r, [r.chain(chest, e) for e in best.arms], [a["shoulder"] for a in arm], left_dir, "arm")
 
-    joints: dict[str, int] = {"pelvis": pelvis, "spine3": chest, **_spine(r, pelvis, chest), **_head(r, chest, best.head)}
+    joints: dict[str, int] = {
+        "pelvis": pelvis,
+        "spine3": chest,
+        **_spine(r, pelvis, chest),
+        **_head(r, chest, best.head),
+    }
     for side, i in (("left", li), ("right", ri)):
         joints.update({f"{side}_{role}": j for role, j in leg[i].items()})
     for side, i in (("left", la), ("right", ra)):

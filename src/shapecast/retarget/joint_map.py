@@ -30,7 +30,16 @@ from shapecast.errors import InputError
 from shapecast.fileio import atomic_write_text, read_yaml
 from shapecast.geometry.skeleton import Skeleton
 
-__all__ = ["JointMap", "load_joint_map", "save_joint_map", "map_summary", "builtin_map", "builtin_map_names", "detect_map", "REQUIRED_SMPL_JOINTS"]
+__all__ = [
+    "JointMap",
+    "load_joint_map",
+    "save_joint_map",
+    "map_summary",
+    "builtin_map",
+    "builtin_map_names",
+    "detect_map",
+    "REQUIRED_SMPL_JOINTS",
+]
 
 MAPS_DIR = Path(__file__).with_name("maps")
 REQUIRED_SMPL_JOINTS = ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle")
@@ -55,7 +64,9 @@ class JointMap:
     def __post_init__(self):
         unknown = [k for k in self.joints if k not in SMPL_JOINT_NAMES]
         if unknown:
-            raise InputError(f"joint map: {', '.join(unknown)} are not SMPL joints (known: {', '.join(SMPL_JOINT_NAMES)})", self.path)
+            raise InputError(
+                f"joint map: {', '.join(unknown)} are not SMPL joints (known: {', '.join(SMPL_JOINT_NAMES)})", self.path
+            )
         missing = [k for k in REQUIRED_SMPL_JOINTS if k not in self.joints]
         if missing:
             raise InputError(f"joint map must map {', '.join(missing)}", self.path)
@@ -88,7 +99,13 @@ class JointMap:
 def _parse(data, path: str | None) -> JointMap:
     if isinstance(data, dict) and data.get("base") is not None:
         base = builtin_map(str(data["base"]))  # a map that differs from a shipped one only in a few joints
-        data = {"up": base.up, "length_unit_m": base.length_unit_m, "reference": base.reference, **data, "joints": {**base.joints, **(data.get("joints") or {})}}
+        data = {
+            "up": base.up,
+            "length_unit_m": base.length_unit_m,
+            "reference": base.reference,
+            **data,
+            "joints": {**base.joints, **(data.get("joints") or {})},
+        }
     if not isinstance(data, dict) or not isinstance(data.get("joints"), dict):
         raise InputError("joint map must be a YAML mapping with a 'joints' mapping (SMPL joint: source joint)", path)
     joints = {str(k): str(v) for k, v in data["joints"].items() if v is not None}
@@ -174,4 +191,6 @@ def map_summary(joint_map: JointMap) -> str:
         return f"joint map {joint_map.name} ({where})"
     pairs = ", ".join(f"{k}={joint_map.joints[k]}" for k in SMPL_JOINT_NAMES if k in joint_map.joints)
     why = joint_map.extra.get("why")
-    return f"joint map inferred from the rig's tree, names and motion (up {joint_map.up}): {pairs}" + (f"; chosen: {why}" if why else "")
+    return f"joint map inferred from the rig's tree, names and motion (up {joint_map.up}): {pairs}" + (
+        f"; chosen: {why}" if why else ""
+    )

@@ -17,7 +17,9 @@ from shapecast.retarget.report import quality_report
 __all__ = ["load_motion"]
 
 
-def load_motion(path: str | Path, sequence: str | None = None, joint_map: JointMap | None = None, gate: Gate | None = None) -> tuple[MotionBase, str | None]:
+def load_motion(
+    path: str | Path, sequence: str | None = None, joint_map: JointMap | None = None, gate: Gate | None = None
+) -> tuple[MotionBase, str | None]:
     """(the motion in ``path``, None), or for a mocap rig (its SMPL conversion, source the file
     given; a one-line quality summary); a conversion past the gate raises InputError with its figures."""
     motion = read_any(path, sequence=sequence)

@@ -43,7 +43,9 @@ def _split(path: Path, root: Path) -> str:
     return next((p for p in parts if p in _SPLITS), "train")
 
 
-def read_mocap_items(path: Path, source: Path, warn: Callable[[str], None], joint_map: JointMap | None = None, gate: Gate | None = None) -> Iterator[PackItem]:
+def read_mocap_items(
+    path: Path, source: Path, warn: Callable[[str], None], joint_map: JointMap | None = None, gate: Gate | None = None
+) -> Iterator[PackItem]:
     """The SMPL conversion of one mocap file (``joint_map``: for the files of its rig, the others take
     the map that fits or the inferred one); SkipFile where it fails ``gate`` (None: the shipped thresholds)."""
     with warnings.catch_warnings(record=True) as caught:
@@ -59,16 +61,20 @@ def read_mocap_items(path: Path, source: Path, warn: Callable[[str], None], join
     report = quality_report(rig, result)
     failures = gate_failures(report, gate if gate is not None else load_gate())
     if failures:
-        raise SkipFile(f"its conversion to SMPL ({report['joint_map']} joint map) failed the gate: {'; '.join(failures)}")
+        raise SkipFile(
+            f"its conversion to SMPL ({report['joint_map']} joint map) failed the gate: {'; '.join(failures)}"
+        )
     root = source if source.is_dir() else path.parent
     rel = path.relative_to(root)
     name = ".".join(rel.with_suffix("").parts)
     folder = path.parent.name if path.parent != root else ""
     motion = result.motion.replace(source=str(rel), action="" if folder in _SPLITS else folder)
     attrs = {
-        "split_folder": _split(path, root), "joint_map": report["joint_map"], "retarget_reference": report["reference"],
+        "split_folder": _split(path, root),
+        "joint_map": report["joint_map"],
+        "retarget_reference": report["reference"],
         **{f"retarget_{k}": float(report[k]) for k in SUMMARY_KEYS},
-    }  # fmt: skip
+    }
     yield PackItem(name, motion, attrs)
 
 

@@ -36,7 +36,17 @@ from shapecast.body.smpl import SMPL_JOINT_NAMES
 from shapecast.retarget.align import rest_alignment, shortest_arc
 from shapecast.retarget.canonical import body_alignment
 
-__all__ = ["Reference", "motion_reference", "rest_reference", "standing_scores", "STANDING_LIMITS_DEG", "TRUNK_TOP", "trunk_line", "TRUNK_SEGMENTS", "trunk_source_joints"]
+__all__ = [
+    "Reference",
+    "motion_reference",
+    "rest_reference",
+    "standing_scores",
+    "STANDING_LIMITS_DEG",
+    "TRUNK_TOP",
+    "trunk_line",
+    "TRUNK_SEGMENTS",
+    "trunk_source_joints",
+]
 
 _J = {n: i for i, n in enumerate(SMPL_JOINT_NAMES)}
 STANDING_LIMITS_DEG = {"knee": 20.0, "trunk": 20.0, "twist": 20.0, "head": 30.0}
@@ -47,7 +57,12 @@ TRUNK_SEGMENTS = {"pelvis": ("pelvis",), "chest": ("spine3", "spine2", "spine1")
 # upper arms'), else the first mapped of these. Rigs place their chest, neck and head joints anywhere.
 TRUNK_TOP = ("spine3", "spine2", "spine1", "neck", "head")
 _LEGS = (("left_hip", "left_knee", "left_ankle"), ("right_hip", "right_knee", "right_ankle"))
-_UPPER = {"left_hip": "left_knee", "right_hip": "right_knee", "left_shoulder": "left_elbow", "right_shoulder": "right_elbow"}
+_UPPER = {
+    "left_hip": "left_knee",
+    "right_hip": "right_knee",
+    "left_shoulder": "left_elbow",
+    "right_shoulder": "right_elbow",
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,7 +95,9 @@ class Reference:
 
 def trunk_source_joints(idx: list[int | None]) -> dict[str, int | None]:
     """The source joint whose rotation carries each trunk segment (None: unmapped)."""
-    return {seg: next((idx[_J[n]] for n in names if idx[_J[n]] is not None), None) for seg, names in TRUNK_SEGMENTS.items()}
+    return {
+        seg: next((idx[_J[n]] for n in names if idx[_J[n]] is not None), None) for seg, names in TRUNK_SEGMENTS.items()
+    }
 
 
 def _deg(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -133,7 +150,11 @@ def standing_scores(src_p: torch.Tensor, idx: list[int | None]) -> torch.Tensor:
     v = _vectors(src_p, idx, lines)
     up = torch.tensor([0.0, 1.0, 0.0], dtype=src_p.dtype, device=src_p.device)
     knees = torch.stack(
-        [_deg(src_p[:, idx[_J[k]]] - src_p[:, idx[_J[h]]], src_p[:, idx[_J[a]]] - src_p[:, idx[_J[k]]]) for h, k, a in _LEGS], dim=-1
+        [
+            _deg(src_p[:, idx[_J[k]]] - src_p[:, idx[_J[h]]], src_p[:, idx[_J[a]]] - src_p[:, idx[_J[k]]])
+            for h, k, a in _LEGS
+        ],
+        dim=-1,
     ).amax(-1)
     flat = torch.tensor([1.0, 0.0, 1.0], dtype=src_p.dtype, device=src_p.device)
     figures = {
@@ -182,7 +203,11 @@ def _shortest_arcs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def motion_reference(
-    src_g: torch.Tensor, src_p: torch.Tensor, idx: list[int | None], smpl_rest_m: np.ndarray, hinge_rest_axes: dict[str, tuple]
+    src_g: torch.Tensor,
+    src_p: torch.Tensor,
+    idx: list[int | None],
+    smpl_rest_m: np.ndarray,
+    hinge_rest_axes: dict[str, tuple],
 ) -> Reference:
     """The reference of one motion (module docstring). src_g: (T, J, 3, 3) source global rotations,
     src_p: (T, J, 3) joints, both in SMPL axes; idx: (24,) source joint per SMPL joint;
@@ -194,7 +219,12 @@ def motion_reference(
     g = src_g[standing].double().cpu().numpy()
     u = _frames(src_p[standing].double().cpu(), idx, smpl_rest_m)
     seg = trunk_source_joints(idx)
-    align = np.stack([_rotation_mean(np.swapaxes(g[:, seg[s]], -1, -2) @ u[s]) if seg[s] is not None else np.eye(3) for s in TRUNK_SEGMENTS])
+    align = np.stack(
+        [
+            _rotation_mean(np.swapaxes(g[:, seg[s]], -1, -2) @ u[s]) if seg[s] is not None else np.eye(3)
+            for s in TRUNK_SEGMENTS
+        ]
+    )
 
     p = src_p[standing].double().cpu().numpy()
     fallback = {}
@@ -213,7 +243,9 @@ def motion_reference(
     return Reference("motion", align, fallback, src_ref, frames, is_standing, int(src_p.shape[0]))
 
 
-def rest_reference(src_rest_m: np.ndarray, smpl_rest_m: np.ndarray, idx: list[int | None], hinge_rest_axes: dict[str, tuple]) -> Reference:
+def rest_reference(
+    src_rest_m: np.ndarray, smpl_rest_m: np.ndarray, idx: list[int | None], hinge_rest_axes: dict[str, tuple]
+) -> Reference:
     """The reference of a rig whose rest pose is the standing body facing forward (SMPL's own, or a
     rig known to be such): every trunk segment turns as ``body_alignment``, hinges fall back to the
     rest alignment of SMPL's rest axes. src_rest_m: (J, 3) the rig's rest joints in SMPL axes."""

@@ -43,15 +43,34 @@ __all__ = ["quality_report", "LIMB_JOINTS", "SUMMARY_KEYS", "TARGETS", "check_ta
 LIMB_JOINTS = frozenset(
     SMPL_JOINT_NAMES.index(n)
     for n in (
-        "left_knee", "right_knee", "left_ankle", "right_ankle", "left_foot", "right_foot",
-        "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist",
-        "left_hand", "right_hand",
+        "left_knee",
+        "right_knee",
+        "left_ankle",
+        "right_ankle",
+        "left_foot",
+        "right_foot",
+        "left_shoulder",
+        "right_shoulder",
+        "left_elbow",
+        "right_elbow",
+        "left_wrist",
+        "right_wrist",
+        "left_hand",
+        "right_hand",
     )
-)  # fmt: skip
+)
 SUMMARY_KEYS = (
-    "limb_mean_deg", "limb_p99_deg", "torso_mean_deg", "torso_moving_deg", "skate_source_cm_s", "skate_converted_cm_s", "penetration_cm",
-    "trunk_diff_deg", "head_height_diff", "root_path_cm",
-)  # fmt: skip
+    "limb_mean_deg",
+    "limb_p99_deg",
+    "torso_mean_deg",
+    "torso_moving_deg",
+    "skate_source_cm_s",
+    "skate_converted_cm_s",
+    "penetration_cm",
+    "trunk_diff_deg",
+    "head_height_diff",
+    "root_path_cm",
+)
 TARGETS = "limbs mean <= 2 deg, p99 <= 5 deg; torso moving <= 10 deg; converted skating <= 1.2 x source + 1 cm/s; penetration <= 2 cm"
 _MIN_BONE_M = 1e-3
 
@@ -75,7 +94,13 @@ def _reference_pose(rig: RigMotion, result: Retargeted, src_p, smpl_g, smpl_p):
     reference frame of the clip, or the rig's rest pose converted with the same reference."""
     if result.reference is None or result.reference.kind == "rest":
         n = rig.skeleton.num_joints
-        rest = RigMotion(rig.skeleton, torch.eye(3, dtype=torch.float64).expand(1, n, 3, 3), torch.zeros(1, 3, dtype=torch.float64), rig.fps, rig.up_axis)
+        rest = RigMotion(
+            rig.skeleton,
+            torch.eye(3, dtype=torch.float64).expand(1, n, 3, 3),
+            torch.zeros(1, 3, dtype=torch.float64),
+            rig.fps,
+            rig.up_axis,
+        )
         return fk_positions(rest, result.retargeter(rest, fit_ground=False, reference=result.reference))
     t = [result.reference.middle_frame]
     return src_p[t], smpl_g[t], smpl_p[t]
@@ -86,7 +111,9 @@ def _head_heights(p: torch.Tensor, skeleton, idx: list[int]) -> torch.Tensor:
     length along the bones (both legs' mean)."""
     feet = [idx[k] for k in FOOT_JOINTS if idx[k] is not None]
     head = idx[SMPL_JOINT_NAMES.index("head")]
-    length = np.mean([chain_length_m(skeleton, idx[SMPL_JOINT_NAMES.index(a)], head) for a in ("left_ankle", "right_ankle")])
+    length = np.mean(
+        [chain_length_m(skeleton, idx[SMPL_JOINT_NAMES.index(a)], head) for a in ("left_ankle", "right_ankle")]
+    )
     return (p[:, head, 1] - p[:, feet, 1].amin(-1)) / max(float(length), 1e-6)
 
 
@@ -108,7 +135,9 @@ def body_figures(src_p: torch.Tensor, smpl_p: torch.Tensor, rt: Retargeter) -> d
     }
     if idx[head] is not None:
         smpl_idx = [k if idx[k] is not None else None for k in range(24)]
-        ratio = _head_heights(smpl_p, rt.smpl_skeleton, smpl_idx) / _head_heights(src_p, rt.source_skeleton, idx).clamp_min(1e-6)
+        ratio = _head_heights(smpl_p, rt.smpl_skeleton, smpl_idx) / _head_heights(
+            src_p, rt.source_skeleton, idx
+        ).clamp_min(1e-6)
         out["head_height_ratio"] = float(ratio.median())
         out["head_height_diff"] = float((ratio - 1).abs().median())
     hips = [SMPL_JOINT_NAMES.index(n) for n in ("left_hip", "right_hip")]
@@ -135,7 +164,13 @@ def quality_report(rig: RigMotion, result: Retargeted) -> dict:
         if parent < 0 or idx[k] is None or idx[parent] is None:
             continue
         ref = rest_src_p[0]
-        if min(float((ref[idx[k]] - ref[idx[parent]]).norm()), np.linalg.norm(rt.smpl_rest_m[k] - rt.smpl_rest_m[parent])) < _MIN_BONE_M:
+        if (
+            min(
+                float((ref[idx[k]] - ref[idx[parent]]).norm()),
+                np.linalg.norm(rt.smpl_rest_m[k] - rt.smpl_rest_m[parent]),
+            )
+            < _MIN_BONE_M
+        ):
             continue  # a zero-length bone in either rig has no direction
         src_bone = src_p[:, idx[k]] - src_p[:, idx[parent]]
         rest_src_bone = rest_src_p[0, idx[k]] - rest_src_p[0, idx[parent]]
@@ -144,7 +179,8 @@ def quality_report(rig: RigMotion, result: Retargeted) -> dict:
         # The source bone's turn away from its place at the reference, seen from the SMPL joint carrying
         # it: the motion the SMPL body does not follow (0 for a rigidly followed bone, whatever the rig's geometry).
         moving = _angles_deg(
-            (smpl_g[:, parent].transpose(-1, -2) @ src_bone[..., None])[..., 0], (rest_smpl_g[0, parent].T @ rest_src_bone).expand_as(src_bone)
+            (smpl_g[:, parent].transpose(-1, -2) @ src_bone[..., None])[..., 0],
+            (rest_smpl_g[0, parent].T @ rest_src_bone).expand_as(src_bone),
         )
         group = "limb" if k in LIMB_JOINTS else "torso"
         (limb if group == "limb" else torso).append(ang)
@@ -162,7 +198,9 @@ def quality_report(rig: RigMotion, result: Retargeted) -> dict:
             }
         )
 
-    feet = [(FOOT_JOINTS[i], idx[FOOT_JOINTS[i]], i) for i in range(len(FOOT_JOINTS)) if idx[FOOT_JOINTS[i]] is not None]
+    feet = [
+        (FOOT_JOINTS[i], idx[FOOT_JOINTS[i]], i) for i in range(len(FOOT_JOINTS)) if idx[FOOT_JOINTS[i]] is not None
+    ]
     src_feet = src_p[:, [s for _, s, _ in feet]]
     smpl_feet = smpl_p[:, [k for k, _, _ in feet]]
     planted = planted_mask(src_feet, rig.fps)
@@ -171,7 +209,10 @@ def quality_report(rig: RigMotion, result: Retargeted) -> dict:
     has_plant = bool(planted.any())
 
     src_sole = torch.stack(
-        [src_feet[planted[:, f], f, 1].median() if planted[:, f].any() else src_feet[:, f, 1].min() for f in range(len(feet))]
+        [
+            src_feet[planted[:, f], f, 1].median() if planted[:, f].any() else src_feet[:, f, 1].min()
+            for f in range(len(feet))
+        ]
     )
     src_lowest = (src_feet[..., 1] - src_sole).min()
     smpl_lowest_t = lowest_sole_m(smpl_g, smpl_p, motion.betas).min(dim=-1).values
@@ -196,7 +237,8 @@ def quality_report(rig: RigMotion, result: Retargeted) -> dict:
         "ground_offset_cm": 100 * result.ground_offset_m,
         "ground_lift_max_cm": 100 * float(result.lift_m.max()) if result.lift_m is not None else 0.0,
         "ground_lift_mean_cm": 100 * float(result.lift_m.mean()) if result.lift_m is not None else 0.0,
-        "penetration_before_lift_cm": 100 * max(0.0, -float(smpl_lowest_t.min() if result.lift_m is None else (smpl_lowest_t - result.lift_m).min())),
+        "penetration_before_lift_cm": 100
+        * max(0.0, -float(smpl_lowest_t.min() if result.lift_m is None else (smpl_lowest_t - result.lift_m).min())),
         "limb_mean_deg": pooled(limb),
         "limb_p99_deg": pooled(limb, 0.99),
         "torso_mean_deg": pooled(torso),
@@ -231,7 +273,9 @@ def check_targets(report: dict) -> list[str]:
     # A body scaled up by the leg ratio slides its feet faster by that ratio: compare at SMPL size.
     source_skate = report["skate_source_at_smpl_size_cm_s"]
     if not report["skate_converted_cm_s"] <= 1.2 * source_skate + 1:
-        misses.append(f"skating {report['skate_converted_cm_s']:.2f} cm/s > 1.2 x {source_skate:.2f} (source at SMPL size) + 1")
+        misses.append(
+            f"skating {report['skate_converted_cm_s']:.2f} cm/s > 1.2 x {source_skate:.2f} (source at SMPL size) + 1"
+        )
     if not report["penetration_cm"] <= 2:
         misses.append(f"penetration {report['penetration_cm']:.2f} cm > 2")
     return misses

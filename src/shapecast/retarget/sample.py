@@ -41,10 +41,29 @@ from shapecast.retarget.core import Retargeter
 from shapecast.retarget.joint_map import builtin_map
 from shapecast.retarget.report import SUMMARY_KEYS, quality_report
 
-__all__ = ["build_sample", "draw_sample_sheet", "list_cmu_files", "list_extra_files", "SAMPLE_FPS", "SAMPLE_ACTIONS", "SAMPLE_EXTRAS", "SOURCE_GROUPS"]
+__all__ = [
+    "build_sample",
+    "draw_sample_sheet",
+    "list_cmu_files",
+    "list_extra_files",
+    "SAMPLE_FPS",
+    "SAMPLE_ACTIONS",
+    "SAMPLE_EXTRAS",
+    "SOURCE_GROUPS",
+]
 
 SAMPLE_FPS = 25.0
-SAMPLE_ACTIONS = ("basketball", "basketball_signal", "directing_traffic", "jumping", "running", "salsa", "soccer", "walking", "washwindow")
+SAMPLE_ACTIONS = (
+    "basketball",
+    "basketball_signal",
+    "directing_traffic",
+    "jumping",
+    "running",
+    "salsa",
+    "soccer",
+    "walking",
+    "washwindow",
+)
 # Beside the li2018 folder: (glob under the shared data root, action, source group), all train.
 SAMPLE_EXTRAS = (
     ("cmu-asfamc/01_01.amc", "jumping", "asfamc"),
@@ -73,7 +92,9 @@ def root_jumps(rig: RigMotion, limit_deg: float = ROOT_JUMP_DEG) -> int:
     return int((torch.rad2deg(torch.arccos(cos)) > limit_deg).sum())
 
 
-def build_sample(source: str | Path, output: str | Path, fps: float = SAMPLE_FPS, progress: bool = True, extras: bool = True) -> dict:
+def build_sample(
+    source: str | Path, output: str | Path, fps: float = SAMPLE_FPS, progress: bool = True, extras: bool = True
+) -> dict:
     """Retarget every li2018 clip under ``source`` and, with ``extras``, the ``SAMPLE_EXTRAS`` found
     beside it (``source``'s parent folder), and write the store ``output``; returns a summary
     (sequences, frames per split and per source group, mean quality figures)."""
@@ -101,19 +122,35 @@ def build_sample(source: str | Path, output: str | Path, fps: float = SAMPLE_FPS
     quality: dict[str, list[float]] = {k: [] for k in SUMMARY_KEYS}
     frames: dict[str, int] = {}
     groups: dict[str, int] = {}
-    with StoreWriter(
-        output, kind="cmu", representation="smpl72", fps=fps, acknowledgement=CMU_ACKNOWLEDGEMENT, actions=SAMPLE_ACTIONS, attrs=attrs
-    ) as writer, progress_bar("retarget CMU -> SMPL", progress) as bar:
+    with (
+        StoreWriter(
+            output,
+            kind="cmu",
+            representation="smpl72",
+            fps=fps,
+            acknowledgement=CMU_ACKNOWLEDGEMENT,
+            actions=SAMPLE_ACTIONS,
+            attrs=attrs,
+        ) as writer,
+        progress_bar("retarget CMU -> SMPL", progress) as bar,
+    ):
         task = bar.add_task("clips", total=len(files) + len(extra_files))
 
         def add(name: str, rig: RigMotion, result, split: str, group: str, rel: Path, action: str, **more) -> None:
             report = quality_report(rig, result)
             motion = resample(result.motion.replace(action=action, source=str(rel)), fps)
             writer.add_motion(
-                name, motion, split=split, source_group=group, source_fps=rig.fps, source_root_jumps=root_jumps(rig),
-                joint_map=result.retargeter.joint_map.name, retarget_reference=report["reference"], **more,
+                name,
+                motion,
+                split=split,
+                source_group=group,
+                source_fps=rig.fps,
+                source_root_jumps=root_jumps(rig),
+                joint_map=result.retargeter.joint_map.name,
+                retarget_reference=report["reference"],
+                **more,
                 **{f"retarget_{k}": float(report[k]) for k in SUMMARY_KEYS},
-            )  # fmt: skip
+            )
             for k in SUMMARY_KEYS:
                 quality[k].append(float(report[k]))
             frames[split] = frames.get(split, 0) + motion.num_frames
@@ -124,12 +161,29 @@ def build_sample(source: str | Path, output: str | Path, fps: float = SAMPLE_FPS
             rig = read_cmu_rig(path)
             info = rig.meta
             add(
-                f"{info['split']}.{path.stem}", rig, retargeter(rig), info["split"], "li2018", path.relative_to(source.parent), info["action"],
-                subaction=info["subaction"], folder=info["folder"], dropped_frames=info["dropped_frames"],
-            )  # fmt: skip
+                f"{info['split']}.{path.stem}",
+                rig,
+                retargeter(rig),
+                info["split"],
+                "li2018",
+                path.relative_to(source.parent),
+                info["action"],
+                subaction=info["subaction"],
+                folder=info["folder"],
+                dropped_frames=info["dropped_frames"],
+            )
         for path, action, group in extra_files:
             rig, result = retarget(read_rig(path))
-            add(f"train.{group}.{path.stem}", rig, result, "train", group, path.relative_to(source.parent), action, subject=path.stem.split("_")[0])
+            add(
+                f"train.{group}.{path.stem}",
+                rig,
+                result,
+                "train",
+                group,
+                path.relative_to(source.parent),
+                action,
+                subject=path.stem.split("_")[0],
+            )
         writer.finish(stats_over="train")
     return {
         "output": str(output),

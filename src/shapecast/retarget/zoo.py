@@ -52,12 +52,27 @@ from shapecast.retarget.core import resolve_map
 from shapecast.retarget.sources import read_rig
 from shapecast.retarget.zoo_conventions import CONVENTIONS, FINGERS, TAKE_ROLES, TAKES, Convention
 
-__all__ = ["ZooRig", "ZooSpec", "build_zoo", "zoo_specs", "build_rig", "original_take", "write_zoo", "position_error_m", "world_matrix", "CLUTTER", "UNITS_M"]
+__all__ = [
+    "ZooRig",
+    "ZooSpec",
+    "build_zoo",
+    "zoo_specs",
+    "build_rig",
+    "original_take",
+    "write_zoo",
+    "position_error_m",
+    "world_matrix",
+    "CLUTTER",
+    "UNITS_M",
+]
 
 CLUTTER = ("fingers", "face", "toes", "breasts", "twists", "props", "ik", "top")
 UNITS_M = {"mm": 0.001, "cm": 0.01, "inch": 0.0254, "m": 1.0}
 MESSY_UNITS = ("mm", "cm", "inch", "m")
-_SIDES = (("left", dict(Left="Left", L="L", l="l", left="left"), 1.0), ("right", dict(Left="Right", L="R", l="r", left="right"), -1.0))
+_SIDES = (
+    ("left", dict(Left="Left", L="L", l="l", left="left"), 1.0),
+    ("right", dict(Left="Right", L="R", l="r", left="right"), -1.0),
+)
 _UP, _FORWARD = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])  # the takes' rest axes: x left, y up, z forward
 _A_POSE_DEG = 45.0
 
@@ -137,7 +152,11 @@ class _Tree:
 
     def __init__(self, rig: RigMotion):
         g, x = (a.double().numpy() for a in rig.forward())
-        offsets = rig.skeleton.offsets_m if rig.joint_offsets_m is None else rig.joint_offsets_m.double().numpy().transpose(1, 0, 2)
+        offsets = (
+            rig.skeleton.offsets_m
+            if rig.joint_offsets_m is None
+            else rig.joint_offsets_m.double().numpy().transpose(1, 0, 2)
+        )
         self.frames = rig.num_frames
         self.names = list(rig.skeleton.joint_names)
         self.parent = list(rig.skeleton.parents)
@@ -221,17 +240,34 @@ class _Tree:
             todo.extend(reversed(self.children(j)))
         new = {j: k for k, j in enumerate(order)}
         per_frame = np.stack([np.broadcast_to(self.offset[j], (self.frames, 3)) for j in order], axis=1)
-        local = np.stack([np.broadcast_to(np.eye(3), (self.frames, 3, 3)) if self.rot[j] is None else self.rot[j] for j in order], axis=1)
+        local = np.stack(
+            [np.broadcast_to(np.eye(3), (self.frames, 3, 3)) if self.rot[j] is None else self.rot[j] for j in order],
+            axis=1,
+        )
         parents = tuple(new[self.parent[j]] if self.parent[j] >= 0 else -1 for j in order)
         skeleton = Skeleton(name, tuple(self.names[j] for j in order), parents, per_frame.mean(0), {"format": "zoo"})
         animated = any(self.offset[j].ndim == 2 for j in order)
         return RigMotion(
-            skeleton, torch.as_tensor(local.copy()), torch.as_tensor(self.root_position.copy()), fps, "y", f"zoo:{name}", {"zoo": name},
+            skeleton,
+            torch.as_tensor(local.copy()),
+            torch.as_tensor(self.root_position.copy()),
+            fps,
+            "y",
+            f"zoo:{name}",
+            {"zoo": name},
             joint_offsets_m=torch.as_tensor(per_frame.copy()) if animated else None,
-        )  # fmt: skip
+        )
 
 
-def _swing(axis: np.ndarray, frames: int, fps: float, amplitude: float, bias: float = 0.0, period_s: float = 1.3, phase: float = 0.0) -> np.ndarray:
+def _swing(
+    axis: np.ndarray,
+    frames: int,
+    fps: float,
+    amplitude: float,
+    bias: float = 0.0,
+    period_s: float = 1.3,
+    phase: float = 0.0,
+) -> np.ndarray:
     """(T, 3, 3) rotations about ``axis`` by bias + amplitude sin(2 pi t / period + phase): animated clutter."""
     angle = bias + amplitude * np.sin(2 * np.pi * np.arange(frames) / fps / period_s + phase)
     return Rotation.from_rotvec(angle[:, None] * axis / np.linalg.norm(axis)).as_matrix()
@@ -248,7 +284,14 @@ def _style(conv: Convention, word: str, side: dict[str, str] | None = None) -> s
     return conv.style[0].format(**side, **words) if side is not None else conv.style[1].format(**words)
 
 
-def _chain(tree: _Tree, parent: str, names: list[str], offsets: list[np.ndarray], rots: list[np.ndarray | None], tip: np.ndarray | None) -> bool:
+def _chain(
+    tree: _Tree,
+    parent: str,
+    names: list[str],
+    offsets: list[np.ndarray],
+    rots: list[np.ndarray | None],
+    tip: np.ndarray | None,
+) -> bool:
     """Joints ``names`` one below the other from ``parent`` (an End Site ``tip`` below the last);
     nothing where the first exists (the take or the tool has it already). True if added."""
     if names[0] in tree or parent not in tree:
@@ -266,11 +309,17 @@ def _fingers(tree: _Tree, conv: Convention, fps: float, top: str) -> None:
     for side, keys, _ in _SIDES:
         hand = conv.names[f"{side}.hand"]
         along = _unit(tree.bone(conv.names[f"{side}.forearm"], hand))
-        across = _unit(_FORWARD - (_FORWARD @ along) * along) if abs(_FORWARD @ along) < 0.9 else _unit(_UP - (_UP @ along) * along)
+        across = (
+            _unit(_FORWARD - (_FORWARD @ along) * along)
+            if abs(_FORWARD @ along) < 0.9
+            else _unit(_UP - (_UP @ along) * along)
+        )
         curl = np.cross(along, across)
         for k, (finger, word) in enumerate(zip(FINGERS, finger_words)):
             direction = _unit(along + across) if finger == "thumb" else along
-            base = 0.025 * (along + across) if finger == "thumb" else 0.085 * along + (0.026 - 0.0175 * (k - 1)) * across
+            base = (
+                0.025 * (along + across) if finger == "thumb" else 0.085 * along + (0.026 - 0.0175 * (k - 1)) * across
+            )
             lengths = (0.035, 0.03, 0.025) if finger == "thumb" else (0.04, 0.025, 0.02)
             segs = [template.format(**keys, Finger=word, Seg=s) for s in segments]
             rots = [_swing(curl, tree.frames, fps, 0.25, 0.3, phase=0.4 * k + s) for s in range(3)]
@@ -281,12 +330,31 @@ def _face(tree: _Tree, conv: Convention, fps: float, top: str) -> None:
     """Eyes, jaw with a three-joint tongue, upper teeth under the head."""
     head = conv.names["head"]
     for side, keys, sign in _SIDES:
-        _chain(tree, head, [_style(conv, "Eye", keys)], [np.array([sign * 0.032, 0.07, 0.075])],
-               [_swing(_UP, tree.frames, fps, 0.2, phase=sign)], np.array([0.0, 0.0, 0.012]))  # fmt: skip
+        _chain(
+            tree,
+            head,
+            [_style(conv, "Eye", keys)],
+            [np.array([sign * 0.032, 0.07, 0.075])],
+            [_swing(_UP, tree.frames, fps, 0.2, phase=sign)],
+            np.array([0.0, 0.0, 0.012]),
+        )
     tongue = [_style(conv, f"Tongue{k}") for k in (1, 2, 3)]
-    if _chain(tree, head, [_style(conv, "Jaw")], [np.array([0.0, -0.02, 0.03])], [_swing(np.array([1.0, 0, 0]), tree.frames, fps, 0.1, 0.1)], None):
-        _chain(tree, tree.names[-1], tongue, [np.array([0.0, -0.01, 0.03]), np.array([0, 0, 0.02]), np.array([0, 0, 0.02])],
-               [None, _swing(np.array([1.0, 0, 0]), tree.frames, fps, 0.15), None], np.array([0.0, 0.0, 0.015]))  # fmt: skip
+    if _chain(
+        tree,
+        head,
+        [_style(conv, "Jaw")],
+        [np.array([0.0, -0.02, 0.03])],
+        [_swing(np.array([1.0, 0, 0]), tree.frames, fps, 0.1, 0.1)],
+        None,
+    ):
+        _chain(
+            tree,
+            tree.names[-1],
+            tongue,
+            [np.array([0.0, -0.01, 0.03]), np.array([0, 0, 0.02]), np.array([0, 0, 0.02])],
+            [None, _swing(np.array([1.0, 0, 0]), tree.frames, fps, 0.15), None],
+            np.array([0.0, 0.0, 0.015]),
+        )
     _chain(tree, head, [_style(conv, "UpperTeeth")], [np.array([0.0, -0.01, 0.07])], [None], None)
 
 
@@ -295,32 +363,70 @@ def _toes(tree: _Tree, conv: Convention, fps: float, top: str) -> None:
     for side, keys, sign in _SIDES:
         toe = conv.names[f"{side}.toe"]
         curl = _swing(np.array([1.0, 0, 0]), tree.frames, fps, 0.2, phase=sign)
-        _chain(tree, toe, [_style(conv, "BigToe1", keys), _style(conv, "BigToe2", keys)],
-               [np.array([-sign * 0.012, 0.0, 0.02]), np.array([0.0, 0.0, 0.025])], [curl, None], np.array([0.0, 0.0, 0.015]))  # fmt: skip
-        _chain(tree, toe, [_style(conv, "SmallToe1", keys)], [np.array([sign * 0.025, 0.0, 0.0])], [curl], np.array([0.0, 0.0, 0.015]))
+        _chain(
+            tree,
+            toe,
+            [_style(conv, "BigToe1", keys), _style(conv, "BigToe2", keys)],
+            [np.array([-sign * 0.012, 0.0, 0.02]), np.array([0.0, 0.0, 0.025])],
+            [curl, None],
+            np.array([0.0, 0.0, 0.015]),
+        )
+        _chain(
+            tree,
+            toe,
+            [_style(conv, "SmallToe1", keys)],
+            [np.array([sign * 0.025, 0.0, 0.0])],
+            [curl],
+            np.array([0.0, 0.0, 0.015]),
+        )
 
 
 def _breasts(tree: _Tree, conv: Convention, fps: float, top: str) -> None:
     """A breast under the chest on each side, its translation bouncing a few millimetres."""
     bounce = 0.004 * np.sin(2 * np.pi * np.arange(tree.frames) / fps / 0.7)[:, None] * _UP
     for side, keys, sign in _SIDES:
-        _chain(tree, conv.names["chest"], [_style(conv, "Breast", keys)], [np.array([sign * 0.09, -0.06, 0.11]) + bounce], [None], np.array([0.0, 0.0, 0.04]))
+        _chain(
+            tree,
+            conv.names["chest"],
+            [_style(conv, "Breast", keys)],
+            [np.array([sign * 0.09, -0.06, 0.11]) + bounce],
+            [None],
+            np.array([0.0, 0.0, 0.04]),
+        )
 
 
 def _twists(tree: _Tree, conv: Convention, fps: float, top: str) -> None:
     """Roll bones in the chain (at the upper arm, halfway down the calf, no rotation), twist and
     corrective bones as leaves (twisting about the bone, or still)."""
     for side, keys, sign in _SIDES:
-        role = {r: conv.names[f"{side}.{r}"] for r in ("thigh", "shin", "foot", "upperarm", "forearm", "hand", "collar")}
-        for word, parent, child, fraction in (("UpperArmRoll", "upperarm", "forearm", 0.0), ("CalfRoll", "shin", "foot", 0.5)):
+        role = {
+            r: conv.names[f"{side}.{r}"] for r in ("thigh", "shin", "foot", "upperarm", "forearm", "hand", "collar")
+        }
+        for word, parent, child, fraction in (
+            ("UpperArmRoll", "upperarm", "forearm", 0.0),
+            ("CalfRoll", "shin", "foot", 0.5),
+        ):
             name = _style(conv, word, keys)
             if name not in tree and tree.parent[tree.index(role[child])] == tree.index(role[parent]):
                 tree.insert(name, role[parent], (role[child],), fraction)
-        for word, parent, child, fraction in (("WristTwist", "forearm", "hand", 0.85), ("ThighRoll", "thigh", "shin", 0.5)):
+        for word, parent, child, fraction in (
+            ("WristTwist", "forearm", "hand", 0.85),
+            ("ThighRoll", "thigh", "shin", 0.5),
+        ):
             bone = tree.bone(role[parent], role[child])
-            _chain(tree, role[parent], [_style(conv, word, keys)], [fraction * bone], [_swing(bone, tree.frames, fps, 0.4, phase=sign)], None)
-        for word, parent, offset in (("KneeCorrective", "shin", (0.0, 0.0, 0.05)), ("ElbowCorrective", "forearm", (0.0, 0.0, -0.04)),
-                                     ("ShoulderCorrective", "collar", (sign * 0.1, 0.03, 0.0))):  # fmt: skip
+            _chain(
+                tree,
+                role[parent],
+                [_style(conv, word, keys)],
+                [fraction * bone],
+                [_swing(bone, tree.frames, fps, 0.4, phase=sign)],
+                None,
+            )
+        for word, parent, offset in (
+            ("KneeCorrective", "shin", (0.0, 0.0, 0.05)),
+            ("ElbowCorrective", "forearm", (0.0, 0.0, -0.04)),
+            ("ShoulderCorrective", "collar", (sign * 0.1, 0.03, 0.0)),
+        ):
             _chain(tree, role[parent], [_style(conv, word, keys)], [np.array(offset)], [None], None)
 
 
@@ -331,13 +437,23 @@ def _props(tree: _Tree, conv: Convention, fps: float, top: str) -> None:
     along = _unit(tree.bone(conv.names["right.forearm"], hand))
     blade = _unit(np.cross(along, _FORWARD if abs(_FORWARD @ along) < 0.9 else _UP))
     words = ("WeaponRoot", "Weapon1", "Weapon2")
-    _chain(tree, hand, [_style(conv, w, keys) for w in words], [0.06 * along, 0.35 * blade, 0.35 * blade], [None] * 3, 0.2 * blade)
+    _chain(
+        tree,
+        hand,
+        [_style(conv, w, keys) for w in words],
+        [0.06 * along, 0.35 * blade, 0.35 * blade],
+        [None] * 3,
+        0.2 * blade,
+    )
 
 
 def _ik(tree: _Tree, conv: Convention, fps: float, top: str) -> None:
     """IK targets at the feet and hands and pole targets at the knees and elbows, under two static
     group joints below the top root: animated translations, each its joint's exact world position."""
-    for group, pairs in (("IKFootRoot", (("IKFoot", "foot"), ("PoleKnee", "shin"))), ("IKHandRoot", (("IKHand", "hand"), ("PoleElbow", "forearm")))):
+    for group, pairs in (
+        ("IKFootRoot", (("IKFoot", "foot"), ("PoleKnee", "shin"))),
+        ("IKHandRoot", (("IKHand", "hand"), ("PoleElbow", "forearm"))),
+    ):
         root = _style(conv, group)
         if root not in tree:
             tree.add(root, top, np.zeros(3))
@@ -355,7 +471,16 @@ def _top(tree: _Tree, conv: Convention, fps: float, top: str) -> None:
         tree.follow(_style(conv, "CameraTarget"), _style(conv, "Camera"), conv.names["head"])
 
 
-_CLUTTER = {"fingers": _fingers, "face": _face, "toes": _toes, "breasts": _breasts, "twists": _twists, "props": _props, "ik": _ik, "top": _top}
+_CLUTTER = {
+    "fingers": _fingers,
+    "face": _face,
+    "toes": _toes,
+    "breasts": _breasts,
+    "twists": _twists,
+    "props": _props,
+    "ik": _ik,
+    "top": _top,
+}
 
 
 def _rename(tree: _Tree, roles: dict[str, str], conv: Convention) -> dict[str, str]:
@@ -368,7 +493,9 @@ def _rename(tree: _Tree, roles: dict[str, str], conv: Convention) -> dict[str, s
         side, _, bare = role.rpartition(".")
         finger = re.fullmatch(r"([a-z]+)(\d)", bare)
         if finger and finger[1] in FINGERS:
-            return template.format(**keys[side], Finger=finger_words[FINGERS.index(finger[1])], Seg=segments[int(finger[2]) - 1])
+            return template.format(
+                **keys[side], Finger=finger_words[FINGERS.index(finger[1])], Seg=segments[int(finger[2]) - 1]
+            )
         return conv.names[role]
 
     renamed = {}
@@ -385,7 +512,9 @@ def _rename(tree: _Tree, roles: dict[str, str], conv: Convention) -> dict[str, s
     return renamed
 
 
-def _rest_frames(rig: RigMotion, rest: str, conv: Convention, placeholder: str | None, rng: np.random.Generator) -> np.ndarray:
+def _rest_frames(
+    rig: RigMotion, rest: str, conv: Convention, placeholder: str | None, rng: np.random.Generator
+) -> np.ndarray:
     """(J, 3, 3) the constant frame change Q_j of each joint (see the module docstring): "original"
     W^T (the take's rest turned into the rig's world, what W alone does), "apose" A W^T on the arms
     (A turning each arm's rest 45 degrees below horizontal), "local_x" a frame whose x is along the
@@ -431,27 +560,45 @@ def _reframe(rig: RigMotion, q: np.ndarray, w: np.ndarray, up: str) -> RigMotion
     q_t = torch.as_tensor(q)
     q_parent = torch.as_tensor(np.stack([q[p] if p >= 0 else w.T for p in parents]))  # the root's "parent frame" is W^T
     local = q_parent.transpose(-1, -2) @ rig.local_rotmats @ q_t
-    per_frame = rig.joint_offsets_m if rig.joint_offsets_m is not None else torch.as_tensor(rig.skeleton.offsets_m).expand(rig.num_frames, -1, -1)
+    per_frame = (
+        rig.joint_offsets_m
+        if rig.joint_offsets_m is not None
+        else torch.as_tensor(rig.skeleton.offsets_m).expand(rig.num_frames, -1, -1)
+    )
     offsets = (q_parent.transpose(-1, -2) @ per_frame[..., None])[..., 0]
     sk = rig.skeleton
     skeleton = Skeleton(sk.name, sk.joint_names, sk.parents, offsets.mean(0).numpy(), dict(sk.meta))
     root = rig.root_position_m @ torch.as_tensor(w).T
-    return RigMotion(skeleton, local, root, rig.fps, up, rig.source, dict(rig.meta), joint_offsets_m=offsets if rig.joint_offsets_m is not None else None)
+    return RigMotion(
+        skeleton,
+        local,
+        root,
+        rig.fps,
+        up,
+        rig.source,
+        dict(rig.meta),
+        joint_offsets_m=offsets if rig.joint_offsets_m is not None else None,
+    )
 
 
 def _tool_joints(tree: _Tree, conv: Convention, fps: float) -> list[str]:
     """The convention's own joints the take lacks (``Convention.inserts``, ``leaves``, ``follows``);
     returns notes saying which."""
     inserted = [
-        tree.insert(name, parent, children, fraction) for name, parent, children, fraction in conv.inserts
-        if name not in tree and parent in tree and all(c in tree and tree.parent[tree.index(c)] == tree.index(parent) for c in children)
-    ]  # fmt: skip
+        tree.insert(name, parent, children, fraction)
+        for name, parent, children, fraction in conv.inserts
+        if name not in tree
+        and parent in tree
+        and all(c in tree and tree.parent[tree.index(c)] == tree.index(parent) for c in children)
+    ]
     leaves = 0
     for name, parent, child, fraction, offset in conv.leaves:
         if name in tree or parent not in tree or (child and child not in tree):
             continue
         bone = tree.bone(parent, child) if child else np.zeros(3)
-        rot = _swing(bone, tree.frames, fps, 0.3 * fraction) if child else None  # a twist bone turns with its share of the twist
+        rot = (
+            _swing(bone, tree.frames, fps, 0.3 * fraction) if child else None
+        )  # a twist bone turns with its share of the twist
         tree.add(name, parent, fraction * bone + np.asarray(offset), rot)
         leaves += 1
     follows = []
@@ -485,17 +632,42 @@ def build_rig(spec: ZooSpec, original: RigMotion, first_frame: int = 0) -> ZooRi
     if clutter:
         notes.append(f"clutter: {', '.join(clutter)} ({len(tree.names) - before} joints)")
     rest = "local_x" if spec.messy else conv.rest
-    notes.append({"original": "the take's rest pose", "apose": "A-pose rest (arms 45 deg down)", "local_x": "rest offsets along each joint's local +x, the pose in the channels"}[rest])
+    notes.append(
+        {
+            "original": "the take's rest pose",
+            "apose": "A-pose rest (arms 45 deg down)",
+            "local_x": "rest offsets along each joint's local +x, the pose in the channels",
+        }[rest]
+    )
     rig = tree.to_rig(spec.name, original.fps)
     rng = np.random.default_rng(zlib.crc32(spec.name.encode()))
     rig = _reframe(rig, _rest_frames(rig, rest, conv, placeholder, rng), world_matrix(conv.up), conv.up)
     unit = _unit_name(spec.unit_m)
     channels = "all" if spec.messy else conv.channels
-    notes.append(f"{conv.up.upper()} up, {unit}, {conv.euler}{' (per joint)' if conv.euler_roles else ''}{', six channels on every joint' if channels == 'all' else ''}")
-    by_role = {name: conv.euler_roles[role.rpartition(".")[2]] for role, name in conv.names.items() if role.rpartition(".")[2] in conv.euler_roles}
+    notes.append(
+        f"{conv.up.upper()} up, {unit}, {conv.euler}{' (per joint)' if conv.euler_roles else ''}{', six channels on every joint' if channels == 'all' else ''}"
+    )
+    by_role = {
+        name: conv.euler_roles[role.rpartition(".")[2]]
+        for role, name in conv.names.items()
+        if role.rpartition(".")[2] in conv.euler_roles
+    }
     orders = {n: by_role.get(n, conv.euler) for n in rig.skeleton.joint_names}
     expected = {k: renamed[v] for k, v in resolve_map(original, None).joints.items()}
-    return ZooRig(spec.name, conv.key, spec.take, first_frame, rig, spec.unit_m, conv.up, expected, "; ".join(notes), renamed, orders, channels)
+    return ZooRig(
+        spec.name,
+        conv.key,
+        spec.take,
+        first_frame,
+        rig,
+        spec.unit_m,
+        conv.up,
+        expected,
+        "; ".join(notes),
+        renamed,
+        orders,
+        channels,
+    )
 
 
 def build_zoo(shared_data: str | Path, frames: slice | None = None) -> list[ZooRig]:
@@ -528,14 +700,28 @@ def write_zoo(out_dir: str | Path, zoo: list[ZooRig]) -> list[Path]:
     paths, manifest = [], []
     for z in zoo:
         path = write_bvh(
-            out / f"{z.name}.bvh", z.rig, z.unit_m, rotation_order=z.rotation_order, position_channels=z.position_channels,
+            out / f"{z.name}.bvh",
+            z.rig,
+            z.unit_m,
+            rotation_order=z.rotation_order,
+            position_channels=z.position_channels,
             length_decimals=_length_decimals(z.unit_m),
-        )  # fmt: skip
+        )
         paths.append(path)
-        manifest.append({
-            "name": z.name, "convention": z.convention, "take": z.take, "frames": [z.first_frame, z.first_frame + z.rig.num_frames],
-            "unit": z.unit, "unit_m": z.unit_m, "up": z.up, "expected_map": z.expected_map, "notes": z.notes, "file": path.name,
-        })  # fmt: skip
+        manifest.append(
+            {
+                "name": z.name,
+                "convention": z.convention,
+                "take": z.take,
+                "frames": [z.first_frame, z.first_frame + z.rig.num_frames],
+                "unit": z.unit,
+                "unit_m": z.unit_m,
+                "up": z.up,
+                "expected_map": z.expected_map,
+                "notes": z.notes,
+                "file": path.name,
+            }
+        )
     atomic_write_text(out / "zoo.json", json.dumps(manifest, indent=1) + "\n")
     return [*paths, out / "zoo.json"]
 

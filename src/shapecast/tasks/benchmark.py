@@ -49,7 +49,20 @@ from shapecast.training.trainer import train
 
 __all__ = ["load_suite", "run_suite"]
 
-_SUITE_KEYS = {"name", "data", "protocol", "horizons_ms", "out_dir", "runs_dir", "baselines", "renders", "train", "models", "split", "batch_size"}
+_SUITE_KEYS = {
+    "name",
+    "data",
+    "protocol",
+    "horizons_ms",
+    "out_dir",
+    "runs_dir",
+    "baselines",
+    "renders",
+    "train",
+    "models",
+    "split",
+    "batch_size",
+}
 _MODEL_KEYS = {"label", "model", "train", "checkpoint"}
 
 
@@ -104,7 +117,12 @@ def _train_or_load(entry: dict, suite: dict, retrain: bool, device: str) -> tupl
         ckpt = Path(entry["checkpoint"])
         if not ckpt.is_file():
             raise InputError(f"checkpoint of {label} not found", ckpt)
-        return ckpt, {"label": label, "source": f"loaded {ckpt}", "steps": load_checkpoint(ckpt).get("step", ""), "train_s": 0.0}
+        return ckpt, {
+            "label": label,
+            "source": f"loaded {ckpt}",
+            "steps": load_checkpoint(ckpt).get("step", ""),
+            "train_s": 0.0,
+        }
     values = _merge(suite["train"], entry.get("train") or {})
     values["model"] = copy.deepcopy(entry["model"])
     values.setdefault("data", {})["store"] = str(suite["data"])
@@ -115,11 +133,18 @@ def _train_or_load(entry: dict, suite: dict, retrain: bool, device: str) -> tupl
     last = Path(run["out_dir"]) / "last.pt"
     if last.is_file() and not retrain:
         ckpt = load_checkpoint(last)
-        if int(ckpt.get("step", -1)) == config.optim.iterations and _same_config(ckpt.get("train_config", {}), config.to_dict()):
+        if int(ckpt.get("step", -1)) == config.optim.iterations and _same_config(
+            ckpt.get("train_config", {}), config.to_dict()
+        ):
             return last, {"label": label, "source": f"reused {last}", "steps": ckpt["step"], "train_s": 0.0}
     started = time.perf_counter()
     result = train(config)
-    return last, {"label": label, "source": f"trained into {run['out_dir']}", "steps": result.step, "train_s": time.perf_counter() - started}
+    return last, {
+        "label": label,
+        "source": f"trained into {run['out_dir']}",
+        "steps": result.step,
+        "train_s": time.perf_counter() - started,
+    }
 
 
 def _same_config(saved: dict, wanted: dict) -> bool:
@@ -134,7 +159,9 @@ def _same_config(saved: dict, wanted: dict) -> bool:
     return True
 
 
-def run_suite(config_path: str | Path, out_dir: str | Path | None = None, retrain: bool = False, device: str = "cpu") -> Path:
+def run_suite(
+    config_path: str | Path, out_dir: str | Path | None = None, retrain: bool = False, device: str = "cpu"
+) -> Path:
     """Train/load every suite model, evaluate all with the baselines, write the report. Returns report.md."""
     suite = load_suite(config_path)
     out = Path(out_dir or suite["out_dir"])
@@ -150,10 +177,16 @@ def run_suite(config_path: str | Path, out_dir: str | Path | None = None, retrai
         predictors.append(p)
     train_s = time.perf_counter() - started
 
-    command = "shapecast benchmark --config " + shlex.quote(str(config_path)) + (f" -o {shlex.quote(str(out_dir))}" if out_dir else "")
+    command = (
+        "shapecast benchmark --config "
+        + shlex.quote(str(config_path))
+        + (f" -o {shlex.quote(str(out_dir))}" if out_dir else "")
+    )
     table = ["| model | parameters | training steps | training time (s) | source |", "|---|---|---|---|---|"]
     table += [f"| {r['label']} | {r['params']:,} | {r['steps']} | {r['train_s']:.0f} | {r['source']} |" for r in rows]
-    machine = f"{os.cpu_count()}-core {platform.machine()} CPU" + (f", {torch.cuda.get_device_name()}" if torch.cuda.is_available() else ", no GPU")
+    machine = f"{os.cpu_count()}-core {platform.machine()} CPU" + (
+        f", {torch.cuda.get_device_name()}" if torch.cuda.is_available() else ", no GPU"
+    )
     intro = (
         f"Regenerate with `{command}` (from the repository root). Trained and evaluated on a {machine}, "
         f"device `{device}`; training took {train_s / 60:.1f} min in all.\n\n"
@@ -163,11 +196,28 @@ def run_suite(config_path: str | Path, out_dir: str | Path | None = None, retrai
         + "\n"
     )
     run = run_evaluation(
-        suite["data"], [], list(suite["baselines"]), suite["protocol"], out, split=suite["split"],
-        horizons_ms=tuple(suite["horizons_ms"]) if suite.get("horizons_ms") else None, renders=int(suite["renders"]),
-        device=device, batch_size=int(suite["batch_size"]), predictors=predictors, title=suite["name"], intro=intro,
-    )  # fmt: skip
+        suite["data"],
+        [],
+        list(suite["baselines"]),
+        suite["protocol"],
+        out,
+        split=suite["split"],
+        horizons_ms=tuple(suite["horizons_ms"]) if suite.get("horizons_ms") else None,
+        renders=int(suite["renders"]),
+        device=device,
+        batch_size=int(suite["batch_size"]),
+        predictors=predictors,
+        title=suite["name"],
+        intro=intro,
+    )
     total_s = time.perf_counter() - started
-    resolved = {"suite": suite, "command": command, "argv": sys.argv, "models": rows, "train_s": round(train_s, 1), "total_s": round(total_s, 1)}
+    resolved = {
+        "suite": suite,
+        "command": command,
+        "argv": sys.argv,
+        "models": rows,
+        "train_s": round(train_s, 1),
+        "total_s": round(total_s, 1),
+    }
     atomic_write_text(out / "suite.yaml", yaml.safe_dump(resolved, sort_keys=False, default_flow_style=None))
     return run.paths["md"]

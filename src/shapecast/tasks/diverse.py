@@ -46,7 +46,12 @@ def diversity_table_md(results: list[DiversityResult], extra: dict[str, dict[str
     best = {m: min(r.metrics[m] for r in results) for m in DIVERSITY_METRICS if m != "apd"}
     rows = []
     for r in results:
-        cells = [f"**{r.metrics[m]:.3f}**" if m in best and r.metrics[m] == best[m] and len(results) > 1 else f"{r.metrics[m]:.3f}" for m in DIVERSITY_METRICS]
+        cells = [
+            f"**{r.metrics[m]:.3f}**"
+            if m in best and r.metrics[m] == best[m] and len(results) > 1
+            else f"{r.metrics[m]:.3f}"
+            for m in DIVERSITY_METRICS
+        ]
         cells += [(extra or {}).get(r.model, {}).get(c, "") for c in columns]
         rows.append(f"| {r.model} | " + " | ".join(cells) + " |")
     return "\n".join([head, rule, *rows])
@@ -83,7 +88,9 @@ def run_diverse_evaluation(
     samplers = [as_sampler(p) for p in preds]
     with progress_bar() as progress:
         results = evaluate_diversity(samplers, data, protocol, samples, seed, device=device, progress=progress)
-    kind = {r.model: {"kind": "sampler" if s is p else "one future, K copies"} for r, s, p in zip(results, samplers, preds)}
+    kind = {
+        r.model: {"kind": "sampler" if s is p else "one future, K copies"} for r, s, p in zip(results, samplers, preds)
+    }
     first = results[0]
     intro = (
         f"{protocol.description}.\n\nStore `{data_path}` (split {split}, {data.representation.name}, {data.fps:g} fps): "
@@ -95,21 +102,40 @@ def run_diverse_evaluation(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"md": out / "report.md", "json": out / "results.json", "config": out / "config.json"}
-    atomic_write_text(paths["md"], f"# shapecast evaluate: {protocol.name} on {Path(data_path).name}\n\n{intro}\n\n{diversity_table_md(results, kind)}\n")
+    atomic_write_text(
+        paths["md"],
+        f"# shapecast evaluate: {protocol.name} on {Path(data_path).name}\n\n{intro}\n\n{diversity_table_md(results, kind)}\n",
+    )
     atomic_write_text(paths["json"], json.dumps([asdict(r) for r in results], indent=2))
     config = {
-        "command": "evaluate", "data": str(data_path), "split": split, "representation": data.representation.name, "fps": data.fps,
-        "protocol": {k: v for k, v in asdict(protocol).items() if k != "description"}, "samples": first.samples, "seed": seed,
+        "command": "evaluate",
+        "data": str(data_path),
+        "split": split,
+        "representation": data.representation.name,
+        "fps": data.fps,
+        "protocol": {k: v for k, v in asdict(protocol).items() if k != "description"},
+        "samples": first.samples,
+        "seed": seed,
         "models": [{"name": p.name, "source": s, "scored_as": kind[p.name]["kind"]} for p, s in zip(preds, sources)],
-        "device": device, "shapecast": __version__, "torch": torch.__version__, "python": platform.python_version(),
-    }  # fmt: skip
+        "device": device,
+        "shapecast": __version__,
+        "torch": torch.__version__,
+        "python": platform.python_version(),
+    }
     atomic_write_text(paths["config"], json.dumps(config, indent=2))
     return DiverseRun(results, paths, protocol.name)
 
 
 def render_sampled_futures(
-    store: str | Path, sequence: str, out_path: str | Path, start: int = 0, k: int = 8, seed: int = 0, size: int = 320,
-    checkpoint: str | Path | None = None, device: str = "cpu",
+    store: str | Path,
+    sequence: str,
+    out_path: str | Path,
+    start: int = 0,
+    k: int = 8,
+    seed: int = 0,
+    size: int = 320,
+    checkpoint: str | Path | None = None,
+    device: str = "cpu",
 ) -> Path:
     """``k`` futures of ``sequence`` of ``store`` drawn by a sampler (default: the bundled one) from
     its ``past_frames`` frames at ``start``, 2 s each, drawn as translucent bodies to ``out_path``

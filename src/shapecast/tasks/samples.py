@@ -20,7 +20,9 @@ from shapecast.rendering.web import ViewerPage
 __all__ = ["render_samples"]
 
 
-def _window_predictions(predictors, data: EvalData, protocol: Protocol, window: Window, action: str, device) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def _window_predictions(
+    predictors, data: EvalData, protocol: Protocol, window: Window, action: str, device
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """-> gt (O + P, D) and {model: (O + P, D)} observed frames followed by the prediction."""
     obs, fut = protocol.observed_frames, protocol.predicted_frames
     x = data.features[window.sequence]
@@ -35,7 +37,14 @@ def _window_predictions(predictors, data: EvalData, protocol: Protocol, window: 
 
 
 def render_samples(
-    predictors, data: EvalData, protocol: Protocol, windows: dict[str, list[Window]], out_dir, per_action: int = 1, device="cpu", html: bool = False
+    predictors,
+    data: EvalData,
+    protocol: Protocol,
+    windows: dict[str, list[Window]],
+    out_dir,
+    per_action: int = 1,
+    device="cpu",
+    html: bool = False,
 ) -> dict[str, Path]:
     """Render ``per_action`` windows of each action into ``out_dir/samples/``. Returns {label: path};
     with ``html`` also {"html": samples/samples.html}, every window in the browser viewer."""
@@ -53,17 +62,30 @@ def render_samples(
 
             def motion(f: np.ndarray) -> Motion | SkeletonMotion:
                 if smpl:
-                    return Motion(poses=f.reshape(len(f), 24, 3), betas=betas, fps=data.fps, action=action, predicted_from=obs)
+                    return Motion(
+                        poses=f.reshape(len(f), 24, 3), betas=betas, fps=data.fps, action=action, predicted_from=obs
+                    )
                 return SkeletonMotion(f, rep.name, data.fps, action=action, predicted_from=obs)
 
             gt_motion, pred_motions = motion(gt), {m: motion(f) for m, f in preds.items()}
             options = RenderOptions(observed_frames=obs, progress=False)
             if page is not None:
-                page.add(gt_motion, pred_motions, options, title=f"{action} {k} (sequence {w.sequence}, frame {w.start})")
+                page.add(
+                    gt_motion, pred_motions, options, title=f"{action} {k} (sequence {w.sequence}, frame {w.start})"
+                )
             if smpl:
-                paths[f"strip_{label}"] = render_motion(gt_motion, pred_motions, out / f"{label}_strip.png", options, size=160)
+                paths[f"strip_{label}"] = render_motion(
+                    gt_motion, pred_motions, out / f"{label}_strip.png", options, size=160
+                )
                 if k == 0:
-                    paths[f"gif_{label}"] = render_motion(gt_motion, pred_motions, out / f"{label}.gif", options, size=256, frames=forecast_frames(obs, data.fps))
+                    paths[f"gif_{label}"] = render_motion(
+                        gt_motion,
+                        pred_motions,
+                        out / f"{label}.gif",
+                        options,
+                        size=256,
+                        frames=forecast_frames(obs, data.fps),
+                    )
             else:
                 # Joint positions are drawn on their source skeleton, the dropped joints filled in.
                 paths[f"gif_{label}"] = render_motion(gt_motion, pred_motions, out / f"{label}.gif", options, size=320)

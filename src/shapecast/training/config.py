@@ -182,7 +182,9 @@ class TrainConfig:
             known = {f.name for f in fields(section_cls)}
             bad = sorted(set(given) - known)
             if bad:
-                raise InputError(f"unknown key(s) in {name}: {', '.join(bad)} (known: {', '.join(sorted(known))})", source)
+                raise InputError(
+                    f"unknown key(s) in {name}: {', '.join(bad)} (known: {', '.join(sorted(known))})", source
+                )
             sections[name] = section_cls(**_coerce(section_cls, name, given, source))
         return cls(model=model, **sections)
 

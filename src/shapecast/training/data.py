@@ -46,23 +46,52 @@ def load_train_data(config: TrainConfig, device: torch.device) -> TrainData:
     except ValueError as e:
         raise InputError(str(e)) from None
     try:
-        augment = Augmentation(d.time_reversal, d.mirror, None if d.speed is None else tuple(d.speed), d.betas_spread,
-                               None if d.rates is None else tuple(d.rates), d.observed_noise_deg)  # fmt: skip
+        augment = Augmentation(
+            d.time_reversal,
+            d.mirror,
+            None if d.speed is None else tuple(d.speed),
+            d.betas_spread,
+            None if d.rates is None else tuple(d.rates),
+            d.observed_noise_deg,
+        )
     except ValueError as e:
         raise InputError(f"data: {e}") from None
     inputs = {"std_floor": d.std_floor, "canonical_yaw": d.canonical_yaw}
     with Store(d.store) as store:
-        train = WindowDataset(store, d.train_split, d.past_frames, d.future_frames, subsample=d.subsample,
-                              weighting=d.weighting, augment=augment, seed=config.run.seed, device=device, **inputs)
+        train = WindowDataset(
+            store,
+            d.train_split,
+            d.past_frames,
+            d.future_frames,
+            subsample=d.subsample,
+            weighting=d.weighting,
+            augment=augment,
+            seed=config.run.seed,
+            device=device,
+            **inputs,
+        )
         if no_validation(d.val_split):
-            windows, val_actions = torch.zeros(0, d.past_frames + config.eval.future_frames, store.rep.dim), torch.zeros(0, dtype=torch.long)
+            windows, val_actions = (
+                torch.zeros(0, d.past_frames + config.eval.future_frames, store.rep.dim),
+                torch.zeros(0, dtype=torch.long),
+            )
         else:
             # Validation windows do not depend on how training samples: every window equally likely,
             # not augmented, but normalised and canonicalised as the model's inputs are.
-            val = WindowDataset(store, d.val_split, d.past_frames, config.eval.future_frames, subsample=d.subsample, **inputs)
+            val = WindowDataset(
+                store, d.val_split, d.past_frames, config.eval.future_frames, subsample=d.subsample, **inputs
+            )
             batch = val.draw(config.eval.windows, torch.Generator().manual_seed(config.eval.seed))
             windows, val_actions = torch.cat([batch["past"], batch["future"]], dim=1), batch["action"]
         return TrainData(
-            train, windows, val_actions, store.rep, store.fps / stride,
-            train.mean, train.std, torch.as_tensor(store.constant_dims), list(store.actions), store.canonical_smpl,
+            train,
+            windows,
+            val_actions,
+            store.rep,
+            store.fps / stride,
+            train.mean,
+            train.std,
+            torch.as_tensor(store.constant_dims),
+            list(store.actions),
+            store.canonical_smpl,
         )

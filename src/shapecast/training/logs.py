@@ -54,7 +54,9 @@ class RunLogs:
             self.writer.close()
 
 
-def plot_curves(path: Path, train: list[dict[str, Any]], val: list[dict[str, Any]], reference: dict[str, float]) -> None:
+def plot_curves(
+    path: Path, train: list[dict[str, Any]], val: list[dict[str, Any]], reference: dict[str, float]
+) -> None:
     """Training loss and lr (left), validation Euler error per horizon with the zero-velocity
     level dashed (right), written atomically to ``path``."""
     import matplotlib
@@ -108,7 +110,14 @@ class TrainProgress:
         self.every = max(total // 20, 1)
         if not enabled:
             return
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
 
         self.progress = Progress(
             TextColumn("[bold]train"),

@@ -109,9 +109,11 @@ class LossModule(nn.Module):
     def forward(self, past, future, action, dim_weights, betas):
         term = None
         if self.positions is not None:
+
             def term(pred):
                 # FK multiplies ~24 rotations down each chain: in float32 even under bf16 autocast.
                 with torch.autocast(pred.device.type, enabled=False):
                     return self.positions(pred.float(), future.float(), past[:, -1:].float(), betas)
+
         loss, terms = self.model.loss(past, future, action, dim_weights, term)
         return loss.float(), terms

@@ -17,7 +17,9 @@ def lr_factor(schedule, iterations: int):
         return lambda step: 1.0
     if kind == "constant_then_linear":
         decay = max(iterations - schedule.constant_steps, 1)
-        return lambda step: 1.0 if step < schedule.constant_steps else max(0.0, 1.0 - (step - schedule.constant_steps) / decay)
+        return lambda step: (
+            1.0 if step < schedule.constant_steps else max(0.0, 1.0 - (step - schedule.constant_steps) / decay)
+        )
     if kind == "step":
         return lambda step: schedule.gamma ** (step // schedule.step_every)
     if kind == "piecewise":

@@ -44,7 +44,16 @@ from shapecast.training.validation import validate
 __all__ = ["train", "TrainResult"]
 
 # Settings that may change between a run and its --resume without breaking exactness.
-_RESUMABLE_CHANGES = {"optim.iterations", "optim.minutes", "eval.every", "run.log_every", "run.progress", "run.device", "run.num_threads", "run.compile"}
+_RESUMABLE_CHANGES = {
+    "optim.iterations",
+    "optim.minutes",
+    "eval.every",
+    "run.log_every",
+    "run.progress",
+    "run.device",
+    "run.num_threads",
+    "run.compile",
+}
 
 
 @dataclass
@@ -98,22 +107,29 @@ def _resume_state(out_dir: Path, resolved: dict[str, Any], model, optimizer, sch
     began = {**ckpt["train_config"], "model": {**type(model.config)().to_dict(), **ckpt["train_config"]["model"]}}
     changed = [k for k in _config_changes(began, resolved) if k not in _RESUMABLE_CHANGES]
     if changed:
-        raise InputError(f"--resume with a different config ({', '.join(changed)}); use a new run.out_dir", out_dir / "last.pt")
+        raise InputError(
+            f"--resume with a different config ({', '.join(changed)}); use a new run.out_dir", out_dir / "last.pt"
+        )
     model.load_state_dict(ckpt["model"]["state"])
     optimizer.load_state_dict(ckpt["optimizer"])
     scheduler.load_state_dict(ckpt["scheduler"])
     set_rng_state(ckpt["rng"])
     return {
-        "step": int(ckpt["step"]), "best": float(ckpt["best_metric"]), "spent_s": float(ckpt.get("elapsed_s", 0.0)),
+        "step": int(ckpt["step"]),
+        "best": float(ckpt["best_metric"]),
+        "spent_s": float(ckpt.get("elapsed_s", 0.0)),
         "log_window": ckpt.get("log_window", {"steps": 0, "sums": {}}),
-    }  # fmt: skip
+    }
 
 
 def _position_term(config: TrainConfig, data: TrainData) -> PositionTerm | None:
     if not (config.loss.position_weight or config.loss.position_velocity_weight):
         return None
     if not data.rep.rotation_dims:
-        raise InputError(f"loss.position_weight needs a representation with rotations; {data.rep.name} holds joint positions already", config.data.store)
+        raise InputError(
+            f"loss.position_weight needs a representation with rotations; {data.rep.name} holds joint positions already",
+            config.data.store,
+        )
     loss = config.loss
     return PositionTerm(
         data.rep, data.mean, data.std, loss.position_weight, loss.position_velocity_weight, loss.early_frames_power
@@ -139,7 +155,9 @@ def train(config: TrainConfig, resume: bool = False, max_steps: int | None = Non
             signal.signal(signal.SIGINT, previous_handler)
     if run.world > 1:
         dist.barrier()
-    return TrainResult(run.out_dir, run.step, run.best, run.val, run.zero_velocity, time.perf_counter() - t0, run.interrupted)
+    return TrainResult(
+        run.out_dir, run.step, run.best, run.val, run.zero_velocity, time.perf_counter() - t0, run.interrupted
+    )
 
 
 class _Run:
@@ -158,9 +176,13 @@ class _Run:
         if config.data.use_actions and not data.actions:
             raise InputError("data.use_actions is set but the store has no action labels", config.data.store)
         self.resolved = config.to_dict()
-        self.resolved["model"] = _resolve_model(config, data.rep.dim, len(data.actions) if config.data.use_actions else 0, data.rep.name)
+        self.resolved["model"] = _resolve_model(
+            config, data.rep.dim, len(data.actions) if config.data.use_actions else 0, data.rep.name
+        )
         if config.optim.batch_size % self.world:
-            raise InputError(f"optim.batch_size {config.optim.batch_size} is not divisible by the {self.world} processes")
+            raise InputError(
+                f"optim.batch_size {config.optim.batch_size} is not divisible by the {self.world} processes"
+            )
         self.sampler = WindowBatchSampler(data.train, config.optim.batch_size // self.world, config.run.seed, self.rank)
         self.model = _build_model(config, self.resolved["model"], data, self.device)
         self.weights = loss_dim_weights(data.rep, data.constant_dims, config.loss)
@@ -175,7 +197,9 @@ class _Run:
         self.net, self.bf16 = _network(config, self.model, _position_term(config, data), self.device, self.world)
         self.zero_velocity: dict[str, float] = {}
         if self.main and self.validating:
-            self.zero_velocity = self.validation(build_model("zero_velocity", input_dim=data.rep.dim), False, torch.device("cpu"))
+            self.zero_velocity = self.validation(
+                build_model("zero_velocity", input_dim=data.rep.dim), False, torch.device("cpu")
+            )
         self.logs = RunLogs(self.out_dir, self.start_step, self.main, self.zero_velocity)
         stop_at = config.optim.iterations if self.budget_s is None else math.inf
         self.stop_at = stop_at if max_steps is None else min(max_steps, stop_at)
@@ -188,7 +212,9 @@ class _Run:
 
     def validation(self, model: nn.Module, use_actions: bool, on: torch.device) -> dict[str, float]:
         c = self.config
-        return validate(model, self.data, use_actions, c.data.past_frames, self.weights, c.eval.horizons_ms, c.eval.batch_size, on)
+        return validate(
+            model, self.data, use_actions, c.data.past_frames, self.weights, c.eval.horizons_ms, c.eval.batch_size, on
+        )
 
     def elapsed_s(self) -> float:
         return self.spent_before_s + time.perf_counter() - self.loop_t0
@@ -203,7 +229,10 @@ class _Run:
     def start(self):
         """The zero-velocity line, the Ctrl-C handler, out_dir and config.yaml -> the previous handler (or None)."""
         if self.main and self.zero_velocity:
-            self.progress.log("zero-velocity on val: " + "  ".join(f"{k}={v:.3f}" for k, v in self.zero_velocity.items() if k.startswith("euler_")))
+            self.progress.log(
+                "zero-velocity on val: "
+                + "  ".join(f"{k}={v:.3f}" for k, v in self.zero_velocity.items() if k.startswith("euler_"))
+            )
 
         def on_sigint(*_):
             # First Ctrl-C: finish the step, save last.pt, stop. Second: stop at once.
@@ -237,7 +266,9 @@ class _Run:
                 self.interrupted = bool(flag.item())
             if self.interrupted and not final:
                 self.save(None)
-                self.progress.log(f"interrupted: saved {self.out_dir / 'last.pt'} at step {self.step}; continue with --resume")
+                self.progress.log(
+                    f"interrupted: saved {self.out_dir / 'last.pt'} at step {self.step}; continue with --resume"
+                )
                 break
             if final:
                 break
@@ -274,7 +305,9 @@ class _Run:
         self.progress.update(at, values["loss"], values["lr"], speed)
         self.running, self.window_t, self.window_steps = {}, now, 0
         if not math.isfinite(values["loss"]):
-            raise RuntimeError(f"training loss became {values['loss']} at step {step}; lower optim.lr or set optim.clip_grad_norm")
+            raise RuntimeError(
+                f"training loss became {values['loss']} at step {step}; lower optim.lr or set optim.clip_grad_norm"
+            )
 
     def validate_or_save(self) -> bool:
         """Validate and save where due, save where the run ends -> whether it ends after this step."""
@@ -282,7 +315,9 @@ class _Run:
         # Under a budget the last step is the one after which the budget is spent.
         budget_spent = self.budget_s is not None and self.budget_fraction() >= 1.0
         final = step == self.stop_at or budget_spent
-        if self.validating and (step % c.eval.every == 0 or (self.budget_s is None and step == c.optim.iterations) or budget_spent):
+        if self.validating and (
+            step % c.eval.every == 0 or (self.budget_s is None and step == c.optim.iterations) or budget_spent
+        ):
             if self.main:
                 self.val = self.validation(self.model, c.data.use_actions, self.device)
                 self.logs.add("val", step, self.val)
@@ -332,7 +367,9 @@ def _build_model(config: TrainConfig, settings: dict[str, Any], data: TrainData,
     model = build_model(settings["name"], {k: v for k, v in settings.items() if k != "name"})
     if not model.trainable:
         raise InputError(f"model {model.name!r} has no trainable parameters; use Predictor.from_model({model.name!r})")
-    if model.floor is not None:  # its start: the step factors that best extrapolate the training motion (resume loads them)
+    if (
+        model.floor is not None
+    ):  # its start: the step factors that best extrapolate the training motion (resume loads them)
         model.floor.set_normalisation(data.mean, data.std)
         model.floor.set_steps(fit_steps(data.train.raw_sequences(), data.rep.name, model.config.floor_frames))
     return model.to(device)
@@ -347,11 +384,15 @@ def _schedule(config: TrainConfig, optimizer) -> tuple[float | None, dict[str, i
     if budget_s is not None and not budget_s > 0:
         raise InputError(f"optim.minutes must be > 0, got {config.optim.minutes}")
     position = {"step": 0}
-    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, factor if budget_s is None else lambda _: factor(position["step"]))
+    scheduler = torch.optim.lr_scheduler.LambdaLR(
+        optimizer, factor if budget_s is None else lambda _: factor(position["step"])
+    )
     return budget_s, position, scheduler
 
 
-def _network(config: TrainConfig, model: nn.Module, positions: PositionTerm | None, device: torch.device, world: int) -> tuple[nn.Module, bool]:
+def _network(
+    config: TrainConfig, model: nn.Module, positions: PositionTerm | None, device: torch.device, world: int
+) -> tuple[nn.Module, bool]:
     """The module a step runs (model and loss; DDP over ``world`` processes; compiled with
     ``run.compile``) and whether it runs in bfloat16."""
     net: nn.Module = LossModule(model, None if positions is None else positions.to(device))
@@ -360,9 +401,16 @@ def _network(config: TrainConfig, model: nn.Module, positions: PositionTerm | No
     if config.run.precision not in ("fp32", "bf16"):
         raise InputError(f"run.precision must be fp32 or bf16, got {config.run.precision!r}")
     bf16 = config.run.precision == "bf16"
-    if bf16 and device.type == "cpu" and not (torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported()):
+    if (
+        bf16
+        and device.type == "cpu"
+        and not (torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported())
+    ):
         # Measured on an AVX2-only CPU (docs/performance.md): the siMLPe-size step took 5-7x as long as in fp32.
-        warnings.warn("run.precision bf16 on a CPU without AVX512-BF16 or AMX: bfloat16 is emulated there and slower than fp32", stacklevel=4)
+        warnings.warn(
+            "run.precision bf16 on a CPU without AVX512-BF16 or AMX: bfloat16 is emulated there and slower than fp32",
+            stacklevel=4,
+        )
     if config.run.compile:
         # Dynamo notes every lru_cache-wrapped call it traces; ours (skeleton tables, FK's depth
         # levels) are pure functions of constants, so tracing through them gives the same graph.

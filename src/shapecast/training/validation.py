@@ -13,7 +13,16 @@ __all__ = ["validate"]
 
 
 @torch.no_grad()
-def validate(model, data: TrainData, use_actions: bool, past: int, weights: torch.Tensor, horizons_ms: list[int], batch: int, device) -> dict[str, float]:
+def validate(
+    model,
+    data: TrainData,
+    use_actions: bool,
+    past: int,
+    weights: torch.Tensor,
+    horizons_ms: list[int],
+    batch: int,
+    device,
+) -> dict[str, float]:
     """{"loss": normalised weighted MSE, then the validation scores} of ``model`` on
     ``data.val_windows`` (N, past + F, D), predicted ``batch`` windows at a time on ``device``."""
     was_training = model.training
@@ -26,4 +35,6 @@ def validate(model, data: TrainData, use_actions: bool, past: int, weights: torc
         preds.append(model(w[:, :past], w.shape[1] - past, a).float().cpu())
     model.train(was_training)
     pred, gt = torch.cat(preds), windows[:, past:]
-    return {"loss": float(weighted_mse(pred, gt, weights))} | validation_scores(pred, gt, actions, data.rep, data.mean, data.std, data.fps, horizons_ms)
+    return {"loss": float(weighted_mse(pred, gt, weights))} | validation_scores(
+        pred, gt, actions, data.rep, data.mean, data.std, data.fps, horizons_ms
+    )

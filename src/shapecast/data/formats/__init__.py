@@ -102,7 +102,9 @@ def _cmu_rig(path: Path, unit_m: float | None = None, asf: Path | None = None) -
 
 def _is_amc(path: Path, head: bytes) -> bool:
     text = head.lstrip().upper()
-    return path.suffix.lower() == ".amc" or (text.startswith((b"#", b":FULLY-SPECIFIED", b":DEGREES")) and b":DEGREES" in head.upper())
+    return path.suffix.lower() == ".amc" or (
+        text.startswith((b"#", b":FULLY-SPECIFIED", b":DEGREES")) and b":DEGREES" in head.upper()
+    )
 
 
 def _iter_store(path: Path):
@@ -246,6 +248,7 @@ def read_motion(path: str | Path, sequence: str | None = None) -> Motion:
         raise InputError(f"{type(motion).__name__} of a mocap rig, not SMPL motion (retarget it first)", path)
     if motion.representation != Motion.representation:
         raise InputError(
-            f"{motion.representation} motion of the {motion.rep.skeleton_name} skeleton, not SMPL (retarget it first)", path
+            f"{motion.representation} motion of the {motion.rep.skeleton_name} skeleton, not SMPL (retarget it first)",
+            path,
         )
     return motion

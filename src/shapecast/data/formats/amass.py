@@ -61,7 +61,23 @@ def smpl_poses_from_amass(poses: np.ndarray, source=None) -> tuple[np.ndarray, s
 
 
 # The arrays read; others (e.g. dmpls) are not.
-_KEYS = ("poses", "root_orient", "pose_body", "trans", "betas", "mocap_framerate", "mocap_frame_rate", "fps", "gender", "subject", "action", "source", "predicted_from", "surface_model_type", "up_axis")
+_KEYS = (
+    "poses",
+    "root_orient",
+    "pose_body",
+    "trans",
+    "betas",
+    "mocap_framerate",
+    "mocap_frame_rate",
+    "fps",
+    "gender",
+    "subject",
+    "action",
+    "source",
+    "predicted_from",
+    "surface_model_type",
+    "up_axis",
+)
 
 
 def _float32(values, key: str, path) -> np.ndarray:
@@ -191,5 +207,10 @@ def save_amass(motion: Motion, path: str | Path, body_model: str = "smplh") -> N
     betas[:10] = motion.betas
     with atomic_path(path, suffix=".npz") as tmp:
         np.savez_compressed(
-            tmp, poses=flat, trans=trans, betas=betas, mocap_framerate=np.float64(motion.fps), gender=np.str_(motion.gender)
+            tmp,
+            poses=flat,
+            trans=trans,
+            betas=betas,
+            mocap_framerate=np.float64(motion.fps),
+            gender=np.str_(motion.gender),
         )

@@ -51,7 +51,16 @@ class AsfBone:
 class AsfSkeleton:
     """A parsed ASF: bones (root first, parents before children), units and the root's fields."""
 
-    def __init__(self, path: Path, bones: dict[str, AsfBone], unit_m: float, degrees: bool, root_order: list[str], root: AsfBone, root_position: np.ndarray):
+    def __init__(
+        self,
+        path: Path,
+        bones: dict[str, AsfBone],
+        unit_m: float,
+        degrees: bool,
+        root_order: list[str],
+        root: AsfBone,
+        root_position: np.ndarray,
+    ):
         self.path = path
         self.bones = bones
         self.unit_m = unit_m
@@ -285,7 +294,9 @@ def read_amc(asf: AsfSkeleton, path: str | Path) -> tuple[np.ndarray, dict[str, 
     return root, values, degrees
 
 
-def read_asf_amc(asf_path: str | Path, amc_path: str | Path, fps: float = CMU_AMC_FPS, unit_m: float | None = None) -> RigMotion:
+def read_asf_amc(
+    asf_path: str | Path, amc_path: str | Path, fps: float = CMU_AMC_FPS, unit_m: float | None = None
+) -> RigMotion:
     """ASF + AMC -> RigMotion (metres, column-convention local rotations, world Y up)."""
     asf = read_asf(asf_path, unit_m)
     root_vals, bone_vals, degrees = read_amc(asf, amc_path)

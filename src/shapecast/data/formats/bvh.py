@@ -42,7 +42,13 @@ __all__ = ["read_bvh", "parse_bvh_hierarchy", "guess_length_unit_m", "BvhJoint"]
 
 CMU_ASF_UNIT_M = 0.0254 / 0.45
 # (lowest, highest) plausible extent of a person in each unit (up to 3.2 m: a prop held up), and metres per unit.
-_UNIT_RANGES = ((0.8, 3.2, 1.0), (14.0, 46.0, CMU_ASF_UNIT_M), (30.0, 100.0, 0.0254), (80.0, 320.0, 0.01), (800.0, 3200.0, 0.001))
+_UNIT_RANGES = (
+    (0.8, 3.2, 1.0),
+    (14.0, 46.0, CMU_ASF_UNIT_M),
+    (30.0, 100.0, 0.0254),
+    (80.0, 320.0, 0.01),
+    (800.0, 3200.0, 0.001),
+)
 _CHANNELS = {"xposition", "yposition", "zposition", "xrotation", "yrotation", "zrotation"}
 
 
@@ -206,7 +212,9 @@ def read_bvh(path: str | Path, unit_m: float | None = None) -> RigMotion:
     if frames < 1:
         raise InputError("BVH file has no frames", path)
     if values.size < frames * width:
-        raise InputError(f"BVH motion is truncated: {values.size // max(width, 1)} of {frames} frames ({width} channels each)", path)
+        raise InputError(
+            f"BVH motion is truncated: {values.size // max(width, 1)} of {frames} frames ({width} channels each)", path
+        )
     if values.size > frames * width:
         raise InputError(f"BVH motion has {values.size} numbers, more than {frames} frames x {width} channels", path)
     data = values.reshape(frames, width)
@@ -260,17 +268,34 @@ def read_bvh(path: str | Path, unit_m: float | None = None) -> RigMotion:
         height = body_height_units(positions, parents)
         unit_m = guess_length_unit_m(height)
         if unit_m is None:
-            raise InputError(f"cannot tell this BVH's length unit from its body's height ({height:.3g} units); give the unit (map length_unit_m)", path)
+            raise InputError(
+                f"cannot tell this BVH's length unit from its body's height ({height:.3g} units); give the unit (map length_unit_m)",
+                path,
+            )
     if not unit_m > 0:
         raise InputError(f"length unit must be > 0, got {unit_m}", path)
     skeleton = Skeleton(path.stem, names, parents, offsets * unit_m, {"format": "bvh"})
-    meta = {"file_unit_m": unit_m, "unit_guessed": guessed, "frame_time_s": frame_time, "channels": {j.name: j.channels for j in joints}}
+    meta = {
+        "file_unit_m": unit_m,
+        "unit_guessed": guessed,
+        "frame_time_s": frame_time,
+        "channels": {j.name: j.channels for j in joints},
+    }
     return RigMotion(
-        skeleton, rot, root_pos * unit_m, fps, "y", str(path), meta, joint_offsets_m=None if joint_offsets is None else joint_offsets * unit_m
+        skeleton,
+        rot,
+        root_pos * unit_m,
+        fps,
+        "y",
+        str(path),
+        meta,
+        joint_offsets_m=None if joint_offsets is None else joint_offsets * unit_m,
     )
 
 
-def _warn_stretching(path: Path, joints: list[BvhJoint], per_frame: np.ndarray, moved: list[int], turning: np.ndarray, scale: float) -> None:
+def _warn_stretching(
+    path: Path, joints: list[BvhJoint], per_frame: np.ndarray, moved: list[int], turning: np.ndarray, scale: float
+) -> None:
     """Warn about the joints whose animated offset changes length below a rotating joint and that
     carry other joints: bones that stretch. An offset animated below static joints only (a
     placeholder root's child carrying the root motion) is the body's path, not a bone; an animated

@@ -74,7 +74,12 @@ def _joint_offsets_m(rig: RigMotion) -> np.ndarray:
 
 def _is_end_site(skeleton: Skeleton, j: int, animated: np.ndarray) -> bool:
     p = skeleton.parents[j]
-    return p >= 0 and not skeleton.children(j) and not animated[j] and skeleton.joint_names[j] == f"{skeleton.joint_names[p]}_end"
+    return (
+        p >= 0
+        and not skeleton.children(j)
+        and not animated[j]
+        and skeleton.joint_names[j] == f"{skeleton.joint_names[p]}_end"
+    )
 
 
 def write_bvh(
@@ -96,7 +101,13 @@ def write_bvh(
     sk = rig.skeleton
     if sk.parents.count(-1) != 1:
         raise InputError(f"a BVH file holds one hierarchy; this skeleton has {sk.parents.count(-1)} roots", path)
-    orders = {n: _check_order(rotation_order.get(n, DEFAULT_ROTATION_ORDER) if isinstance(rotation_order, Mapping) else rotation_order, path) for n in sk.joint_names}
+    orders = {
+        n: _check_order(
+            rotation_order.get(n, DEFAULT_ROTATION_ORDER) if isinstance(rotation_order, Mapping) else rotation_order,
+            path,
+        )
+        for n in sk.joint_names
+    }
     length_decimals = decimals if length_decimals is None else length_decimals
     per_frame = _joint_offsets_m(rig) / unit_m  # (T, J, 3) file units
     offsets = sk.offsets_m / unit_m
@@ -165,10 +176,14 @@ def smpl_rig(motion: Motion) -> RigMotion:
     local = torch.eye(3, dtype=torch.float64).repeat(t, len(names), 1, 1)
     local[:, :24] = rotvec_to_rotmat(torch.as_tensor(np.asarray(motion.poses), dtype=torch.float64))
     trans = np.zeros((t, 3)) if motion.trans is None else np.asarray(motion.trans, np.float64)
-    return RigMotion(skeleton, local, torch.as_tensor(trans), motion.fps, "y", motion.source, predicted_from=motion.predicted_from)
+    return RigMotion(
+        skeleton, local, torch.as_tensor(trans), motion.fps, "y", motion.source, predicted_from=motion.predicted_from
+    )
 
 
-def export_bvh(motion: Motion, path: str | Path, unit_m: float = 1.0, split_predicted: bool = False) -> list[tuple[Path, int, int]]:
+def export_bvh(
+    motion: Motion, path: str | Path, unit_m: float = 1.0, split_predicted: bool = False
+) -> list[tuple[Path, int, int]]:
     """Write SMPL ``motion`` as BVH: one take at ``path``, or with ``split_predicted`` two,
     ``<stem>_observed.bvh`` (frames before ``predicted_from``) and ``<stem>_predicted.bvh`` (from
     it on). Returns [(path, first frame, frame count)] of the files written."""
@@ -180,8 +195,16 @@ def export_bvh(motion: Motion, path: str | Path, unit_m: float = 1.0, split_pred
         return [(write_bvh(path, rig, unit_m), 0, rig.num_frames)]
     start = motion.predicted_from
     if start is None:
-        raise InputError("--split-predicted: this motion has no predicted frames (no predicted_from)", motion.source or None)
+        raise InputError(
+            "--split-predicted: this motion has no predicted frames (no predicted_from)", motion.source or None
+        )
     if not 0 < start < rig.num_frames:
-        raise InputError(f"--split-predicted: predicted_from is {start} of {rig.num_frames} frames, so one take would be empty", motion.source or None)
-    takes = [(path.with_name(f"{path.stem}_observed.bvh"), 0, start), (path.with_name(f"{path.stem}_predicted.bvh"), start, rig.num_frames - start)]
+        raise InputError(
+            f"--split-predicted: predicted_from is {start} of {rig.num_frames} frames, so one take would be empty",
+            motion.source or None,
+        )
+    takes = [
+        (path.with_name(f"{path.stem}_observed.bvh"), 0, start),
+        (path.with_name(f"{path.stem}_predicted.bvh"), start, rig.num_frames - start),
+    ]
     return [(write_bvh(p, rig.slice(first, first + n), unit_m), first, n) for p, first, n in takes]

@@ -50,7 +50,13 @@ def list_cmu_files(source: str | Path) -> list[Path]:
 
     def key(p: Path):
         stem, _, num = p.stem.rpartition("_")
-        return (("train", "test").index(p.parent.parent.name), p.parent.name, stem, int(num) if num.isdigit() else -1, p.name)
+        return (
+            ("train", "test").index(p.parent.parent.name),
+            p.parent.name,
+            stem,
+            int(num) if num.isdigit() else -1,
+            p.name,
+        )
 
     return sorted(files, key=key)
 
@@ -84,8 +90,13 @@ def read_cmu_rig(path: str | Path, drop_rest_frame: bool = True, unit_m: float |
     skeleton = cmu_skeleton()
     factor = 1.0 if unit_m is None else unit_m / CMU_UNIT_M
     meta = {
-        "split": sm.meta["split"], "folder": sm.meta["folder"], "action": sm.action, "subaction": sm.subaction, "dropped_frames": start,
-        "joint_map": "cmu38", "file_unit_m": CMU_UNIT_M,
-    }  # fmt: skip
+        "split": sm.meta["split"],
+        "folder": sm.meta["folder"],
+        "action": sm.action,
+        "subaction": sm.subaction,
+        "dropped_frames": start,
+        "joint_map": "cmu38",
+        "file_unit_m": CMU_UNIT_M,
+    }
     rig = RigMotion(skeleton, sm.local_rotmats()[start:], sm.root_position_m()[start:], sm.fps, "y", str(path), meta)
     return rig if factor == 1.0 else rig.rescaled(factor)

@@ -77,7 +77,9 @@ def hip_centre_to_trans(poses: np.ndarray, hips_m: np.ndarray, betas: np.ndarray
     return hips_m - j0 - root @ (hips - j0)
 
 
-def fill_missing_frames(frame_ids, poses: np.ndarray, trans_m: np.ndarray, source=None) -> tuple[np.ndarray, np.ndarray]:
+def fill_missing_frames(
+    frame_ids, poses: np.ndarray, trans_m: np.ndarray, source=None
+) -> tuple[np.ndarray, np.ndarray]:
     """Samples at integer ``frame_ids`` (N,) -> every frame from the first to the last id.
 
     poses: (N, 24, 3) -> (T, 24, 3) by slerp between the neighbouring samples; trans (N, 3) linearly.
@@ -100,7 +102,9 @@ def fill_missing_frames(frame_ids, poses: np.ndarray, trans_m: np.ndarray, sourc
     return p.numpy(), t
 
 
-def _motion(poses, betas_per_frame, trans_m, frame_ids, fps, source, action, camera_frame: bool, hip_centre: bool = False) -> Motion:
+def _motion(
+    poses, betas_per_frame, trans_m, frame_ids, fps, source, action, camera_frame: bool, hip_centre: bool = False
+) -> Motion:
     poses = _poses_from_any(poses, source)
     t = poses.shape[0]
     betas_per_frame = np.asarray(betas_per_frame, np.float64).reshape(-1, np.shape(betas_per_frame)[-1])
@@ -153,7 +157,17 @@ def wham_to_motion(data: dict, track=None, fps: float = 30.0, source="") -> Moti
     pose_key, trans_key = ("pose_world", "trans_world") if world else ("pose", "trans")
     _need(d, (pose_key, "betas"), source, f"track {key}")
     trans = d.get(trans_key)
-    return _motion(d[pose_key], d["betas"], trans, d.get("frame_ids"), fps, source, f"wham track {key}", camera_frame=not world, hip_centre=world and trans is not None)
+    return _motion(
+        d[pose_key],
+        d["betas"],
+        trans,
+        d.get("frame_ids"),
+        fps,
+        source,
+        f"wham track {key}",
+        camera_frame=not world,
+        hip_centre=world and trans is not None,
+    )
 
 
 def _rotmats(x, n: int, source) -> np.ndarray:
@@ -190,7 +204,9 @@ def phalp_to_motion(data: dict, track=None, fps: float = 30.0, source="") -> Mot
         betas.append(np.asarray(smpl["betas"], np.float64).reshape(-1))
         trans.append(np.zeros(3) if cam is None else np.asarray(cam, np.float64).reshape(3))
         ids.append(time)
-    return _motion(np.stack(poses), np.stack(betas), np.stack(trans), ids, fps, source, f"phalp track {key}", camera_frame=True)
+    return _motion(
+        np.stack(poses), np.stack(betas), np.stack(trans), ids, fps, source, f"phalp track {key}", camera_frame=True
+    )
 
 
 def _detect_layout(data) -> str:

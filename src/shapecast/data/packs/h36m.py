@@ -16,12 +16,18 @@ def _h36m_list(source: Path, warn) -> list[Path]:
         return [source]
     if not any(source.glob("S*/*.txt")) and any(source.glob("*/S*/*.txt")):  # e.g. h3.6m/dataset/S1/...
         source = next(p.parent.parent for p in source.glob("*/S*/*.txt"))
-    files = sorted(source.glob("S*/*.txt"), key=lambda p: (int(p.parent.name[1:]) if p.parent.name[1:].isdigit() else 99, p.name))
+    files = sorted(
+        source.glob("S*/*.txt"), key=lambda p: (int(p.parent.name[1:]) if p.parent.name[1:].isdigit() else 99, p.name)
+    )
     if not files:
         raise InputError("no S*/<action>_<subaction>.txt files (Human3.6M exponential-map layout)", source)
     present = {(p.parent.name, p.stem.lower()) for p in files}
-    subjects = sorted({p.parent.name for p in files} | set(H36M_SUBJECTS), key=lambda s: int(s[1:]) if s[1:].isdigit() else 99)
-    missing = [f"{s}/{a}_{k}.txt" for s in subjects for a in H36M_ACTIONS for k in (1, 2) if (s, f"{a}_{k}") not in present]
+    subjects = sorted(
+        {p.parent.name for p in files} | set(H36M_SUBJECTS), key=lambda s: int(s[1:]) if s[1:].isdigit() else 99
+    )
+    missing = [
+        f"{s}/{a}_{k}.txt" for s in subjects for a in H36M_ACTIONS for k in (1, 2) if (s, f"{a}_{k}") not in present
+    ]
     if missing:
         shown = ", ".join(missing[:40]) + (f", ... ({len(missing)} in all)" if len(missing) > 40 else "")
         warn(f"partial Human3.6M copy: {len(missing)} of {len(subjects) * 30} expected files missing: {shown}")
@@ -38,9 +44,13 @@ def _h36m_read(path: Path, source: Path, warn) -> Iterator[PackItem]:
 
 register_pack_kind(
     PackKind(
-        "h36m", "h36m99", "Human3.6M exponential-map text folder S*/<action>_<subaction>.txt (50 Hz)",
-        _h36m_list, _h36m_read,
+        "h36m",
+        "h36m99",
+        "Human3.6M exponential-map text folder S*/<action>_<subaction>.txt (50 Hz)",
+        _h36m_list,
+        _h36m_read,
         {name: subject_split(scheme) for name, scheme in H36M_SPLITS.items()},
-        default_fps=25.0, actions=H36M_ACTIONS,
+        default_fps=25.0,
+        actions=H36M_ACTIONS,
     )
-)  # fmt: skip
+)

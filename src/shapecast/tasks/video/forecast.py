@@ -11,7 +11,15 @@ from shapecast.errors import InputError
 from shapecast.forecast.predictor import Predictor, load_predictor
 from shapecast.video.fit import FitResult
 
-__all__ = ["video_predictor", "forecast_latest", "forecast_sliding", "latest_segment", "in_training_range", "HELD_BELOW_STD", "CLIP_AT_STD"]
+__all__ = [
+    "video_predictor",
+    "forecast_latest",
+    "forecast_sliding",
+    "latest_segment",
+    "in_training_range",
+    "HELD_BELOW_STD",
+    "CLIP_AT_STD",
+]
 
 
 def video_predictor(checkpoint: str | None) -> tuple[Predictor, str]:

@@ -25,7 +25,9 @@ __all__ = ["write_video", "save_npz"]
 
 
 def _joints(poses: np.ndarray, betas: np.ndarray, trans: np.ndarray) -> np.ndarray:
-    return smpl_joints_m(torch.as_tensor(poses, dtype=torch.float32), torch.as_tensor(betas), torch.as_tensor(trans, dtype=torch.float32)).numpy()
+    return smpl_joints_m(
+        torch.as_tensor(poses, dtype=torch.float32), torch.as_tensor(betas), torch.as_tensor(trans, dtype=torch.float32)
+    ).numpy()
 
 
 @dataclass
@@ -86,12 +88,21 @@ def _right_panels(result: VideoResult, disp: _Display, cfg: VideoConfig, size: i
     if cfg.body == "mannequin":
         from shapecast.rendering import iter_motion_frames
 
-        shown = result.motion.replace(poses=disp.poses, trans=disp.trans, predicted_from=disp.first_predicted if disp.predicted.any() else None)
+        shown = result.motion.replace(
+            poses=disp.poses, trans=disp.trans, predicted_from=disp.first_predicted if disp.predicted.any() else None
+        )
         return iter_motion_frames(shown, size=size, body="mannequin", labels=False, progress=False)
     raise InputError(f"body must be 'skeleton' or 'mannequin', got {cfg.body!r}")
 
 
-def write_video(result: VideoResult, input_path: Path, out_path: Path, cfg: VideoConfig, stages: Stages, info: VideoInfo | None = None) -> None:
+def write_video(
+    result: VideoResult,
+    input_path: Path,
+    out_path: Path,
+    cfg: VideoConfig,
+    stages: Stages,
+    info: VideoInfo | None = None,
+) -> None:
     """Input frames on the left, fitted then predicted body on the right, into ``out_path`` (.mp4);
     ``info``: the input's stream description when known (saves probing it again)."""
     import cv2
@@ -114,7 +125,14 @@ def write_video(result: VideoResult, input_path: Path, out_path: Path, cfg: Vide
         # Frames go to ffmpeg as yuv420p (OpenCV converts them in a fraction of the time ffmpeg's
         # own rgb24 conversion takes, and the pipe carries half the bytes).
         writer = imageio_ffmpeg.write_frames(
-            str(tmp), size, fps=info.fps, quality=7, macro_block_size=1, ffmpeg_log_level="error", pix_fmt_in="yuv420p", output_params=["-preset", "ultrafast"]
+            str(tmp),
+            size,
+            fps=info.fps,
+            quality=7,
+            macro_block_size=1,
+            ffmpeg_log_level="error",
+            pix_fmt_in="yuv420p",
+            output_params=["-preset", "ultrafast"],
         )
         writer.send(None)
         last_left = np.zeros((height, left_w, 3), np.uint8)

@@ -27,7 +27,9 @@ from shapecast.video.tracking import select_track
 __all__ = ["run_video"]
 
 
-def run_video(input_path: str | Path, out_path: str | Path | None, cfg: VideoConfig | None = None, progress=None) -> VideoResult:
+def run_video(
+    input_path: str | Path, out_path: str | Path | None, cfg: VideoConfig | None = None, progress=None
+) -> VideoResult:
     """The whole pipeline. ``out_path`` (.mp4) also gets ``<stem>.npz`` beside it; None writes nothing."""
     cfg = cfg or VideoConfig()
     if not cfg.seconds > 0:
@@ -40,9 +42,13 @@ def run_video(input_path: str | Path, out_path: str | Path | None, cfg: VideoCon
     info, frames = iter_frames(input_path)
     with stages.stage("landmarks (MediaPipe)", info.num_frames_estimate or None) as advance:
         if cfg.mirror_view:
-            lm_all, disagreed = combine_views(*detect_landmarks_two_views(frames, info.width, info.height, info.fps, on_frame=advance))
+            lm_all, disagreed = combine_views(
+                *detect_landmarks_two_views(frames, info.width, info.height, info.fps, on_frame=advance)
+            )
             if disagreed:
-                notes.append(f"MediaPipe read front and back differently in the frame and its mirror image in {disagreed} frames: kept the steadier view there")
+                notes.append(
+                    f"MediaPipe read front and back differently in the frame and its mirror image in {disagreed} frames: kept the steadier view there"
+                )
         else:
             lm_all = detect_landmarks(frames, info.width, info.height, info.fps, on_frame=advance)
     if lm_all.num_frames == 0:
@@ -62,7 +68,9 @@ def run_video(input_path: str | Path, out_path: str | Path | None, cfg: VideoCon
         notes.append(f"left/right labels of MediaPipe corrected: whole body in {flipped} frames, legs in {legs}")
     with stages.stage("fit SMPL", cfg.fit.iterations) as advance, torch_threads(1):
         fit = fit_landmarks(lm, cfg.fit, on_step=lambda step, loss: advance())
-    motion = Motion(poses=fit.poses, betas=fit.betas, trans=fit.trans_m, fps=info.fps, source=str(input_path), action="video")
+    motion = Motion(
+        poses=fit.poses, betas=fit.betas, trans=fit.trans_m, fps=info.fps, source=str(input_path), action="video"
+    )
     n_seg = int(fit.segment.max()) + 1
     gaps = int(((~lm.detected) & fit.fitted).sum())
     if gaps:

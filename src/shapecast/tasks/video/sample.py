@@ -36,7 +36,14 @@ from shapecast.errors import InputError
 from shapecast.progress import progress_bar
 from shapecast.tasks.video import VideoConfig, run_video
 
-__all__ = ["build_video_sample", "list_videos", "longest_segment", "VIDEO_EXTENSIONS", "TFJS_ACKNOWLEDGEMENT", "SOURCE_GROUP"]
+__all__ = [
+    "build_video_sample",
+    "list_videos",
+    "longest_segment",
+    "VIDEO_EXTENSIONS",
+    "TFJS_ACKNOWLEDGEMENT",
+    "SOURCE_GROUP",
+]
 
 VIDEO_EXTENSIONS = (".mp4", ".mov", ".avi", ".mkv", ".webm")
 SOURCE_GROUP = "video"
@@ -104,9 +111,18 @@ def build_video_sample(
     frames: dict[str, int] = {}
     source_fps: dict[str, float] = {}
     seconds: dict[str, float] = {}
-    with StoreWriter(
-        output, kind="video", representation="smpl72", fps=fps, acknowledgement=acknowledgement, actions=[v.stem for v in videos], attrs=attrs
-    ) as writer, progress_bar("fit video -> SMPL", progress) as bar:
+    with (
+        StoreWriter(
+            output,
+            kind="video",
+            representation="smpl72",
+            fps=fps,
+            acknowledgement=acknowledgement,
+            actions=[v.stem for v in videos],
+            attrs=attrs,
+        ) as writer,
+        progress_bar("fit video -> SMPL", progress) as bar,
+    ):
         task = bar.add_task("clips", total=len(videos))
         for video in videos:
             result = run_video(video, None, cfg)
@@ -114,15 +130,29 @@ def build_video_sample(
             motion = resample(result.motion.slice(start, stop).replace(action=video.stem, source=video.name), fps)
             name = f"test.{video.stem}"
             writer.add_motion(
-                name, motion, split="test", source_group=SOURCE_GROUP, source_fps=result.motion.fps,
-                video_frames=result.motion.num_frames, detected_frames=int(result.detected.sum()),
-                fitted_frames=int(result.fitted.sum()), segments=int(result.segment.max()) + 1,
-                segment_start=start, segment_stop=stop, notes="; ".join(result.notes),
-            )  # fmt: skip
+                name,
+                motion,
+                split="test",
+                source_group=SOURCE_GROUP,
+                source_fps=result.motion.fps,
+                video_frames=result.motion.num_frames,
+                detected_frames=int(result.detected.sum()),
+                fitted_frames=int(result.fitted.sum()),
+                segments=int(result.segment.max()) + 1,
+                segment_start=start,
+                segment_stop=stop,
+                notes="; ".join(result.notes),
+            )
             frames[name] = motion.num_frames
             source_fps[name] = result.motion.fps
             seconds[name] = sum(result.timings_s.values())
             bar.advance(task)
         # No train split: the statistics are over the clips themselves (the models bring their own).
         writer.finish(stats_over="all")
-    return {"output": str(output), "sequences": len(videos), "frames": frames, "source_fps": source_fps, "seconds": seconds}
+    return {
+        "output": str(output),
+        "sequences": len(videos),
+        "frames": frames,
+        "source_fps": source_fps,
+        "seconds": seconds,
+    }
