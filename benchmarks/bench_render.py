@@ -107,8 +107,8 @@ def main() -> None:
     if args.threads:
         os.environ["SHAPECAST_RENDER_THREADS"] = str(args.threads)
     from shapecast.rendering import render_frames
-    from shapecast.rendering.output import write_frames
     from shapecast.rendering.loop import render_threads
+    from shapecast.rendering.output import write_frames
 
     load_start = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     gt, source = _motion(args.frames)

@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 import torch
-
 from models_synthetic import write_synthetic_store
+
 from shapecast.body.smpl import smpl_skeleton
 from shapecast.data.augment import Augmentation, blend_frames, capture_rate_positions, rotation_noise, sample_frames
 from shapecast.data.representation import get_representation

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from fixtures_data import SHARED
+
 from shapecast.cli.main import main
 
 DATA = SHARED / "data"

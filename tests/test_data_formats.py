@@ -5,6 +5,7 @@ import pytest
 import torch
 from fixtures_data import SHARED, write_amass_npz, write_text_table, write_thesis_h5
 
+from shapecast.body.smpl import smpl_joints_m
 from shapecast.data.formats import (
     SkeletonMotion,
     detect_format,
@@ -13,7 +14,6 @@ from shapecast.data.formats import (
     read_any,
     read_motion,
 )
-from shapecast.body.smpl import smpl_joints_m
 from shapecast.data.formats.amass import save_amass
 from shapecast.data.formats.thesis import thesis_key_info
 from shapecast.data.motion import Motion

@@ -12,12 +12,11 @@ import numpy as np
 import pytest
 import torch
 from scipy.spatial.transform import Rotation
+from test_eval_h36m import _write_h36m_tree
 
-from fixtures_data import SHARED
 from shapecast.body.skeletons import CMU_MAO_PREDICTED, CMU_UNIT_M, H36M_MAO_PREDICTED, h36m_skeleton
 from shapecast.data.representation import get_representation
 from shapecast.data.store import Store
-from test_eval_h36m import _write_h36m_tree
 
 REPO = Path(__file__).resolve().parents[1]
 CMU = REPO.parent / "shared" / "data" / "cmu-li2018"

@@ -10,9 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from scipy.spatial.distance import pdist, squareform
-
 from models_synthetic import write_synthetic_store
+from scipy.spatial.distance import pdist, squareform
+from test_data_joints import _rowvec_fk
+from test_eval_h36m import _synthetic_sequence
+
 from shapecast.body.skeletons import H36M_DLOW_JOINTS, h36m_skeleton
 from shapecast.data.forecast_samples import SAMPLES_KEY, read_forecast_samples
 from shapecast.data.motion import Motion
@@ -30,8 +32,6 @@ from shapecast.evaluation.protocols import PROTOCOLS, DiversityProtocol
 from shapecast.forecast.predictor import Predictor
 from shapecast.training.config import TrainConfig
 from shapecast.training.trainer import train
-from test_data_joints import _rowvec_fk
-from test_eval_h36m import _synthetic_sequence
 
 TINY_SAMPLER = dict(
     hidden=16,

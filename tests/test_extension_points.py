@@ -10,16 +10,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from models_synthetic import write_synthetic_store
+from test_diverse import _joints_store
 
 import shapecast
 import shapecast.retarget  # noqa: F401  (registers the bvh pack kind before the registries are saved)
-from models_synthetic import write_synthetic_store
 from shapecast.data import formats, packing
 from shapecast.data.motion import Motion
 from shapecast.data.store import Store
 from shapecast.evaluation import evaluate, protocols
 from shapecast.models import registry
-from test_diverse import _joints_store
 
 
 @pytest.fixture(autouse=True)

@@ -8,8 +8,8 @@ import json
 
 import numpy as np
 import pytest
-
 from fixtures_data import write_amass_npz
+
 from shapecast.cli.main import main
 from shapecast.data.motion import Motion
 from shapecast.data.packing import pack

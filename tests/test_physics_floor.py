@@ -10,8 +10,8 @@ import warnings
 import numpy as np
 import pytest
 import torch
-
 from models_synthetic import write_synthetic_store
+
 from shapecast.data.store import Store
 from shapecast.forecast.checkpoint import load_checkpoint
 from shapecast.forecast.predictor import Predictor, bundled_checkpoint, damped_velocity_predictor

@@ -9,11 +9,10 @@ import pickle
 import numpy as np
 import pytest
 import torch
+from fixtures_data import uv_sphere
 from scipy.spatial.transform import Rotation
 
 from shapecast.body.mesh import MannequinBody, SmplBody, cluster_faces, skeleton_mesh, vertex_normals
-
-from fixtures_data import uv_sphere
 
 
 def _random_motion(t: int, seed: int, scale: float = 0.4):

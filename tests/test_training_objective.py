@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-
 from models_synthetic import write_synthetic_store
+
 from shapecast.body.smpl import smpl_joints_m
-from shapecast.errors import InputError
 from shapecast.data.representation import get_representation
+from shapecast.errors import InputError
 from shapecast.models.registry import available_models, model_class
 from shapecast.training.config import TrainConfig
 from shapecast.training.objective import PositionTerm

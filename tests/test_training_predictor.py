@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-
 from models_synthetic import write_synthetic_store
+
 from shapecast import Motion, Predictor
 from shapecast.data.motion import SkeletonMotion
 from shapecast.errors import InputError

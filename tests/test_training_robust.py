@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from models_synthetic import write_synthetic_store
 from scipy.spatial.transform import Rotation
 
-from models_synthetic import write_synthetic_store
 from shapecast import Predictor
 from shapecast.data.augment import (
     Augmentation,

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 import torch
 import yaml
-
 from models_synthetic import write_synthetic_store
+
 from shapecast.errors import InputError
 from shapecast.training.config import ScheduleConfig, TrainConfig, load_config
 from shapecast.training.optim import lr_factor
@@ -246,9 +246,8 @@ def test_ddp_two_processes_on_gloo(store, tmp_path):
 
     # Reference: a single process, each step on the concatenation of rank 0's and rank 1's windows.
     from shapecast.data.store import Store
-    from shapecast.data.windows import WindowDataset
+    from shapecast.data.windows import WindowBatchSampler, WindowDataset
     from shapecast.models import build_model
-    from shapecast.data.windows import WindowBatchSampler
     from shapecast.training.objective import loss_dim_weights
     from shapecast.training.trainer import _resolve_model
 

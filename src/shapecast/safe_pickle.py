@@ -25,8 +25,8 @@ import io
 import lzma
 import pickle
 import zlib
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 

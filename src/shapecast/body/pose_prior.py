@@ -15,9 +15,9 @@ no elbow twist and fixed toes) from becoming hard constraints.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import torch
@@ -82,7 +82,7 @@ class PosePrior:
             np.savez(tmp, weights=self.weights, means=self.means, covariances=self.covariances)
 
     @classmethod
-    def load(cls, path: str | Path | None = None) -> "PosePrior":
+    def load(cls, path: str | Path | None = None) -> PosePrior:
         """The prior saved at ``path`` (default: the bundled one)."""
         from shapecast.fileio import read_npz
 

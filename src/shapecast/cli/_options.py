@@ -4,7 +4,7 @@ signature (the default stays with the command, where it differs)."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -27,24 +27,24 @@ MotionFile = Annotated[
     typer.Argument(help="Ground-truth motion: any file shapecast reads (AMASS/shapecast .npz, H3.6M/CMU text, ...)."),
 ]
 Compare = Annotated[
-    Optional[list[str]],
+    list[str] | None,
     typer.Option("--compare", "-c", help="A prediction to show beside it: PATH or NAME=PATH (repeatable)."),
 ]
 Body = Annotated[
     str, typer.Option("--body", "-b", help="mannequin (free, default), smpl (needs model files) or skeleton.")
 ]
 SmplModel = Annotated[
-    Optional[Path], typer.Option("--smpl-model", help="SMPL model file or folder (default: $SHAPECAST_SMPL_DIR).")
+    Path | None, typer.Option("--smpl-model", help="SMPL model file or folder (default: $SHAPECAST_SMPL_DIR).")
 ]
 Observed = Annotated[
-    Optional[int], typer.Option("--observed", help="Frames of observed input (default: the file's predicted_from).")
+    int | None, typer.Option("--observed", help="Frames of observed input (default: the file's predicted_from).")
 ]
-Sequence = Annotated[Optional[str], typer.Option("--sequence", help="Sequence name, for files that hold several.")]
+Sequence = Annotated[str | None, typer.Option("--sequence", help="Sequence name, for files that hold several.")]
 
 # A person's body fitted from video and forecast (video, live).
 ForecastSeconds = Annotated[float, typer.Option("--seconds", "-s", help="Forecast horizon in seconds.")]
 BundledCheckpoint = Annotated[
-    Optional[Path], typer.Option("--checkpoint", "-c", help="Trained checkpoint (default: the bundled one).")
+    Path | None, typer.Option("--checkpoint", "-c", help="Trained checkpoint (default: the bundled one).")
 ]
 PanelBody = Annotated[
     str, typer.Option("--body", help="Right panel: skeleton (fast) or mannequin (shaded mesh, slower).")

@@ -7,7 +7,6 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Optional
 
 import typer
 from rich.console import Console
@@ -102,17 +101,17 @@ def convert_command(
         ..., help="Motion file: BVH, ASF/AMC (.amc; its .asf beside it or --asf), CMU exponential-map text (.txt)."
     ),
     output: Path = typer.Option(..., "-o", "--output", help="SMPL motion to write (.npz, AMASS-style keys)."),
-    joint_map: Optional[Path] = typer.Option(
+    joint_map: Path | None = typer.Option(
         None,
         "--map",
         help="YAML joint map (SMPL joint: source joint); default: the shipped map that fits, else one inferred.",
     ),
-    fps: Optional[float] = typer.Option(None, "--fps", help="Output frame rate (default: the source's)."),
-    report_path: Optional[Path] = typer.Option(None, "--report", help="Write the quality report as JSON."),
-    asf: Optional[Path] = typer.Option(
+    fps: float | None = typer.Option(None, "--fps", help="Output frame rate (default: the source's)."),
+    report_path: Path | None = typer.Option(None, "--report", help="Write the quality report as JSON."),
+    asf: Path | None = typer.Option(
         None, "--asf", help="ASF skeleton of an .amc file (default: <subject>.asf beside it)."
     ),
-    sheet: Optional[Path] = typer.Option(
+    sheet: Path | None = typer.Option(
         None, "--contact-sheet", help="Also draw source beside SMPL for 6 frames (PNG), to check a map by eye."
     ),
     betas: str = typer.Option(
@@ -120,15 +119,15 @@ def convert_command(
         "--betas",
         help="SMPL shape: 'zero' (mean shape, translation scaled to its legs) or 'fit' (fitted to the source's bone lengths).",
     ),
-    save_map: Optional[Path] = typer.Option(
+    save_map: Path | None = typer.Option(
         None, "--save-map", help="Also write the joint map used (e.g. the inferred one) as YAML, for --map."
     ),
-    reference: Optional[str] = typer.Option(
+    reference: str | None = typer.Option(
         None,
         "--reference",
         help="Trunk reference: motion (the clip's standing frames, default) or rest (the rig's rest pose stands upright).",
     ),
-    gate_file: Optional[Path] = typer.Option(
+    gate_file: Path | None = typer.Option(
         None,
         "--gate",
         help="YAML file overriding the gate's thresholds (trunk_deg, head_height, limb_deg, root_path_cm).",
@@ -216,8 +215,8 @@ SUMMARY_COLUMNS = (
 
 def retarget_report_command(
     files: list[Path] = typer.Argument(..., help="Motion files (BVH, AMC, CMU text) to convert and report on."),
-    markdown: Optional[Path] = typer.Option(None, "--markdown", help="Also write the table as Markdown."),
-    reports: Optional[Path] = typer.Option(None, "--json", help="Also write all reports as one JSON list."),
+    markdown: Path | None = typer.Option(None, "--markdown", help="Also write the table as Markdown."),
+    reports: Path | None = typer.Option(None, "--json", help="Also write all reports as one JSON list."),
 ) -> None:
     """Quality-report summary of many conversions, one row per file, with the targets each misses."""
     from rich.progress import track
@@ -262,7 +261,7 @@ def build_sample_command(
     ),
     output: Path = typer.Option(CMU_SMPL, "-o", "--output", help="Store to write (default: the bundled one)."),
     fps: float = typer.Option(25.0, "--fps", help="Frame rate of the store."),
-    sheet: Optional[Path] = typer.Option(
+    sheet: Path | None = typer.Option(
         None, "--contact-sheet", help="Also draw the contact sheet PNG (source beside SMPL)."
     ),
     extras: bool = typer.Option(

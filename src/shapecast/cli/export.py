@@ -4,7 +4,6 @@ as ONNX (``export --checkpoint C -o model.onnx``); the output's suffix says whic
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 from rich.console import Console
@@ -18,7 +17,7 @@ BVH_UNITS_M = {"m": 1.0, "cm": 0.01}
 def register(app: typer.Typer) -> None:
     @app.command("export")
     def export(
-        input: Optional[Path] = typer.Argument(
+        input: Path | None = typer.Argument(
             None, help="SMPL motion (.npz: converted, fitted from video, predicted, sampled) to write as BVH."
         ),
         output: Path = typer.Option(
@@ -32,7 +31,7 @@ def register(app: typer.Typer) -> None:
         unit: str = typer.Option(
             "m", "--unit", help="BVH length unit: m (Blender's importer at scale 1) or cm (Maya, MotionBuilder)."
         ),
-        checkpoint: Optional[Path] = typer.Option(
+        checkpoint: Path | None = typer.Option(
             None, "--checkpoint", "-c", help="Trained checkpoint to export as ONNX (-o model.onnx)."
         ),
         frames: int = typer.Option(25, "--frames", "-n", help="ONNX: frames the exported graph predicts."),

@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 from rich.console import Console
 
-from shapecast.cli._console import warn
-
 import shapecast.retarget.pack  # noqa: F401  (registers the bvh kind)
+from shapecast.cli._console import warn
 from shapecast.data.packing import pack, pack_kinds
 
 _console = Console(stderr=True)
@@ -24,7 +22,7 @@ def pack_command(
     kind: str = typer.Argument(..., help="Dataset kind (amass, thesis, h36m, cmu, ...)."),
     source: Path = typer.Argument(..., help="Dataset folder (or file for thesis / single files)."),
     output: Path = typer.Option(..., "-o", "--output", help="Store to write (.h5)."),
-    fps: Optional[float] = typer.Option(
+    fps: float | None = typer.Option(
         None,
         "--fps",
         help="Target frame rate (default: the kind's benchmark rate; h36m/amass 25, thesis/cmu keep their own).",
@@ -47,12 +45,12 @@ def pack_command(
         "--compression",
         help="none, lzf (h5py only) or gzip / gzip:LEVEL; motion compresses only to ~0.9 of its size.",
     ),
-    joint_map: Optional[Path] = typer.Option(
+    joint_map: Path | None = typer.Option(
         None,
         "--map",
         help="bvh: a YAML joint map for the files of its rig (the others: the shipped map that fits, else one inferred per rig).",
     ),
-    gate: Optional[Path] = typer.Option(
+    gate: Path | None = typer.Option(
         None,
         "--gate",
         help="bvh: a YAML file overriding the gate's thresholds; files whose conversion fails it are skipped.",

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
-from typing import Optional
 
 import typer
 from rich.console import Console
@@ -22,7 +21,7 @@ def register(app: typer.Typer) -> None:
             [], "--set", help="Override one setting: section.key=value (repeatable), e.g. optim.lr=1e-4."
         ),
         resume: bool = typer.Option(False, "--resume", help="Continue exactly from run.out_dir/last.pt."),
-        minutes: Optional[float] = typer.Option(
+        minutes: float | None = typer.Option(
             None,
             "--minutes",
             help="Wall-clock budget: stop after M minutes, the lr schedule laid over them (optim.minutes).",

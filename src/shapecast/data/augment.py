@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import torch
 
@@ -109,7 +109,7 @@ def _twin(name: str, names: tuple[str, ...]) -> str:
     return name
 
 
-@lru_cache(maxsize=None)
+@cache
 def mirror_columns(rep_name: str) -> tuple[torch.Tensor, torch.Tensor]:
     """The mirror as a column permutation and signs: mirrored[..., j] = features[..., source[j]] * sign[j].
 

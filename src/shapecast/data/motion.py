@@ -159,7 +159,7 @@ class Motion(MotionBase):
         """(T, 72) the smpl72 feature vectors: the poses, root first."""
         return self.poses.reshape(self.num_frames, NUM_JOINTS * 3)
 
-    def extended(self, future: np.ndarray) -> "Motion":
+    def extended(self, future: np.ndarray) -> Motion:
         """The motion with ``future`` (F, 72) smpl72 frames appended, ``predicted_from`` at the first.
         The root translation continues at the mean velocity of the last 0.2 s (features hold
         rotations only)."""
@@ -197,7 +197,7 @@ class Motion(MotionBase):
         }
 
     @classmethod
-    def load(cls, path: str | Path) -> "Motion":
+    def load(cls, path: str | Path) -> Motion:
         """Read any motion file shapecast knows (see ``shapecast.data.formats.read_motion``)."""
         from shapecast.data.formats import read_motion
 
@@ -285,7 +285,7 @@ class SkeletonMotion(MotionBase):
             return rep.full_joints_m(self._features64()), get_representation(rep.source).skeleton()
         return self.joints_m(), self.skeleton
 
-    def as_joint_positions(self, representation: str) -> "SkeletonMotion":
+    def as_joint_positions(self, representation: str) -> SkeletonMotion:
         """The motion in a joint-position layout computed from its own (``h36m_joints66`` from
         h36m99, ``cmu_joints75`` from cmu117): FK with the global rotation and translation zeroed."""
         from shapecast.data.representation import get_representation
@@ -298,7 +298,7 @@ class SkeletonMotion(MotionBase):
             self, features=features, representation=rep.name, meta={**self.meta, "positions_from": self.representation}
         )
 
-    def extended(self, future: np.ndarray) -> "SkeletonMotion":
+    def extended(self, future: np.ndarray) -> SkeletonMotion:
         """The motion with ``future`` (F, D) frames appended, ``predicted_from`` at the first."""
         return replace(self, features=np.concatenate([self.features, future]), predicted_from=self.num_frames)
 
@@ -392,7 +392,7 @@ class RigMotion(MotionBase):
         """Global rotations (T, J, 3, 3) and joint positions (T, J, 3) in metres, rig axes."""
         return self.skeleton.forward(self.local_rotmats, self.root_position_m, self.joint_offsets_m)
 
-    def rescaled(self, factor: float) -> "RigMotion":
+    def rescaled(self, factor: float) -> RigMotion:
         """The same motion with every length (offsets, root positions) multiplied by ``factor``."""
         from shapecast.geometry.skeleton import Skeleton
 

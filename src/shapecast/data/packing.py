@@ -17,9 +17,9 @@ sequence takes its normalisation statistics over all sequences (warned, unless t
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterator
 
 from shapecast.data.motion import Motion, SkeletonMotion
 from shapecast.data.representation import JOINT_REPRESENTATIONS, REPRESENTATIONS

@@ -30,7 +30,7 @@ the translation is zeroed), of the 16 joints it scores, millimetres as the other
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import torch
@@ -221,7 +221,7 @@ JOINT_REPRESENTATIONS = {"h36m99": "h36m_joints66", "cmu117": "cmu_joints75"}
 """The joint-position layout of each exponential-map layout (``shapecast pack --representation joints``)."""
 
 
-@lru_cache(maxsize=None)
+@cache
 def _source_fill(name: str) -> tuple[np.ndarray, tuple[int, ...]]:
     """For ``full_joints_m`` of position layout ``name``: the source skeleton's rest positions
     (J_source, 3) metres and, per source joint, the kept source joint it is copied from (-1: none,

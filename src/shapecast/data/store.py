@@ -247,7 +247,7 @@ class StoreWriter:
         self._stack.close()  # closes the HDF5 file, then renames it onto path
         return self.path
 
-    def __enter__(self) -> "StoreWriter":
+    def __enter__(self) -> StoreWriter:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
@@ -275,7 +275,7 @@ def _text(value) -> str:
 class StoredSequence:
     """One stored sequence; arrays are read on first access."""
 
-    store: "Store"
+    store: Store
     name: str
     attrs: dict = field(default_factory=dict)
 
@@ -477,7 +477,7 @@ class Store:
     def close(self) -> None:
         self._file.close()
 
-    def __enter__(self) -> "Store":
+    def __enter__(self) -> Store:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -23,8 +23,8 @@ from __future__ import annotations
 import math
 import re
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 import torch
@@ -266,7 +266,7 @@ class WindowDataset(Dataset):
         self.betas = None if self._all_betas is None else self._all_betas[idx]
         self._cum = np.concatenate([[0], np.cumsum(self.nvalid)])
 
-    def to(self, device) -> "WindowDataset":
+    def to(self, device) -> WindowDataset:
         """Move the frames (and index tables) to ``device``; batches are then gathered there."""
         self.device = torch.device(device)
         self.data = self.data.to(self.device)

@@ -40,7 +40,7 @@ loading (a process's first) ~0.45 s, mostly numba's own start.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numba
 import numpy as np

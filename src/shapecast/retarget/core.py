@@ -90,7 +90,7 @@ class Retargeted:
     """The converted motion and what the conversion used (the quality report reads it)."""
 
     motion: Motion
-    retargeter: "Retargeter"
+    retargeter: Retargeter
     ground_offset_m: float
     lift_m: torch.Tensor | None = None
     """(T,) the smooth upward shift that kept the soles out of the floor (None: not applied)."""

@@ -46,7 +46,6 @@ from functools import lru_cache
 from itertools import combinations
 
 import numpy as np
-import torch
 
 from shapecast.errors import InputError
 from shapecast.geometry.skeleton import Skeleton

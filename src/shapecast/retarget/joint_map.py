@@ -21,9 +21,8 @@ and ankles must be mapped: they carry the root and the legs that scale the trans
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
-
 
 from shapecast.body.smpl import SMPL_JOINT_NAMES
 from shapecast.errors import InputError
@@ -141,7 +140,7 @@ def builtin_map_names() -> tuple[str, ...]:
     return tuple(sorted(p.stem for p in MAPS_DIR.glob("*.yaml")))
 
 
-@lru_cache(maxsize=None)
+@cache
 def builtin_map(name: str) -> JointMap:
     """One of the shipped maps: ``cmu38``, ``cmu_asf``, ``cmu_bvh30``, ``cmu_bvh30b``, ``salsa42``, ``smpl24``."""
     path = MAPS_DIR / f"{name}.yaml"

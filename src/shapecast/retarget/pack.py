@@ -13,8 +13,8 @@ into each sequence's attributes.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Callable, Iterator
 
 from shapecast.data.packing import PackItem, PackKind, SkipFile, register_pack_kind
 from shapecast.errors import InputError

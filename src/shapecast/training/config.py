@@ -165,7 +165,7 @@ class TrainConfig:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, values: dict[str, Any], source: str | Path | None = None) -> "TrainConfig":
+    def from_dict(cls, values: dict[str, Any], source: str | Path | None = None) -> TrainConfig:
         if not isinstance(values, dict):
             raise InputError("config must be a mapping of sections", source)
         unknown = sorted(set(values) - {"model", *_SECTIONS})

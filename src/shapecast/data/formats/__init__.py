@@ -18,9 +18,9 @@ CMU text) also has ``rig``, which takes the length unit (a joint map's ``length_
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterator
 
 from shapecast.data.formats._text import first_line_width
 from shapecast.data.formats.amass import read_amass_npz

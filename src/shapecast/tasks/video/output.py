@@ -4,9 +4,9 @@ video, and the ``.npz`` of the fitted motion and its forecast."""
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 import torch
