@@ -13,6 +13,8 @@ from shapecast.data.representation import get_representation
 from shapecast.data.store import StoreWriter
 from shapecast.evaluation.evaluate import evaluate_predictors, load_eval_data
 from shapecast.evaluation.protocols import PROTOCOLS, SequenceRef, get_protocol, horizon_frames
+from shapecast.forecast.predictor import Predictor
+from shapecast.models.base import ModelConfig, MotionModel
 from test_eval_h36m import ACTIONS, _pack_with_store_writer, _reference_euler, _reference_zero_velocity, _write_h36m_tree
 
 
@@ -104,26 +106,34 @@ _STEP = np.full(99, 0.02)
 _STEP[9:12] = 0.0  # joint 2 held still by the predictor: the prediction-side filter drops it
 
 
-class _Drift:
-    """The last observed frame plus a steady drift (a predictor whose prediction is constant in some
-    columns where the ground truth moves)."""
+class _DriftModel(MotionModel):
+    """The last observed frame plus a steady drift (a model whose prediction is constant in some
+    columns where the ground truth moves). Not registered: it lives in this test only."""
 
     name = "drift"
+    trainable = False
 
-    def predict_features(self, past: torch.Tensor, frames: int) -> torch.Tensor:
+    def predict_native(self, past: torch.Tensor, frames: int, action: torch.Tensor | None) -> torch.Tensor:
         k = torch.arange(1, frames + 1, dtype=past.dtype)[None, :, None]
         return past[:, -1:] + k * torch.as_tensor(_STEP, dtype=past.dtype)
 
 
+def _drift() -> Predictor:
+    """``_DriftModel`` as a Predictor on raw h36m99 features (identity normalisation: the drift is
+    in raw units)."""
+    model = _DriftModel(ModelConfig(input_dim=99, past_frames=1))
+    return Predictor(model, torch.zeros(99), torch.ones(99), "h36m99", 25.0, device="cpu")
+
+
 def _reference_drift(data, std_filter: str) -> dict[str, list[float]]:
-    """The Euler recipe written out for ``_Drift``, with either std filter."""
+    """The Euler recipe written out for ``_DriftModel``, with either std filter."""
     return _reference_euler(data, lambda sel: sel[49] + np.arange(1, 26)[:, None] * _STEP, std_filter)
 
 
 def test_both_std_filters_equal_their_recipes(tmp_path):
     data = _write_h36m_tree(tmp_path / "h36m")
     ev = load_eval_data(_pack_with_store_writer(data, tmp_path / "h36m.h5"))
-    results = {f: evaluate_predictors([_Drift()], ev, PROTOCOLS["martinez8"], std_filter=f)[0] for f in ("truth", "prediction")}
+    results = {f: evaluate_predictors([_drift()], ev, PROTOCOLS["martinez8"], std_filter=f)[0] for f in ("truth", "prediction")}
     for std_filter, result in results.items():
         ref = _reference_drift(data, std_filter)
         for action in ACTIONS:

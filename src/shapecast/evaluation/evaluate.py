@@ -31,7 +31,6 @@ Root columns (translation and orientation) never count. Results: mean over windo
 
 from __future__ import annotations
 
-import inspect
 from collections import Counter
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -45,6 +44,7 @@ from shapecast.data.representation import Representation, get_representation
 from shapecast.errors import InputError
 from shapecast.evaluation.metrics import STD_FILTERS, euler_features, expmap_error, kept_columns, masked_l2, mpjpe_mm, normalised_mse
 from shapecast.evaluation.protocols import Protocol, SequenceRef, horizon_frames
+from shapecast.forecast.predictor import Predictor
 
 __all__ = [
     "Metric",
@@ -183,18 +183,15 @@ class EvalResult:
         return float(curve[horizon_frames(horizon_ms, self.fps, nearest=self.nearest_horizons) - 1])
 
 
-def model_label(predictor) -> str:
-    """The name a predictor is reported under (a Predictor's model name unless one was set)."""
-    return getattr(predictor, "name", None) or getattr(predictor, "model_name", None) or "model"
+def model_label(predictor: Predictor) -> str:
+    """The name a predictor is reported under: its ``name`` where one was set, else its model's."""
+    return predictor.name or predictor.model_name
 
 
-def _predict(predictor, past: torch.Tensor, frames: int, action: str) -> torch.Tensor:
-    """past: (B, T, D) -> (B, frames, D); the action label goes to predictors that take one."""
-    kwargs = {}
-    if "action" in inspect.signature(predictor.predict_features).parameters:
-        kwargs["action"] = [action] * past.shape[0]
-    with torch.no_grad():
-        return predictor.predict_features(past, frames, **kwargs)
+def _predict(predictor: Predictor, past: torch.Tensor, frames: int, action: str) -> torch.Tensor:
+    """past: (B, T, D) -> (B, frames, D), every window labelled ``action`` (a model trained without
+    action labels ignores it)."""
+    return predictor.predict_features(past, frames, action=[action] * past.shape[0])
 
 
 class GroundTruth:
@@ -211,10 +208,10 @@ class GroundTruth:
         rep = data.representation
         self.observed, self.rep, self.betas, self.std_filter = observed, rep, betas, std_filter
         self.joints_m = self.joints_of(raw[:, observed:])
+        self.future = gt[:, observed:]
         if rep.is_positions:
             return
         self.ignored = list(rep.translation_dims) + list(rep.root_orientation_dims)
-        self.future = gt[:, observed:]
         euler = euler_features(gt.double(), rep.rotation_start)
         self.euler_observed, self.euler_future = euler[:, :observed], euler[:, observed:]
         self.keep_future = kept_columns(self.euler_future, self.ignored)  # the protocol: std over predicted frames
@@ -308,14 +305,14 @@ def _scores(truth: GroundTruth, raw_future: torch.Tensor, future: torch.Tensor, 
     return out
 
 
-def _check_predictor(predictor, data: EvalData) -> None:
-    pred_fps = getattr(predictor, "fps", None)
-    if pred_fps is not None and abs(pred_fps - data.fps) > 1e-6:
-        raise InputError(f"model {model_label(predictor)} runs at {pred_fps:g} fps, the store at {data.fps:g} fps", data.path)
+def _check_predictor(predictor: Predictor, data: EvalData) -> None:
+    if abs(predictor.fps - data.fps) > 1e-6:
+        label, fps = model_label(predictor), predictor.fps
+        raise InputError(f"model {label} runs at {fps:g} fps, the store at {data.fps:g} fps", data.path)
 
 
 def evaluate_predictors(
-    predictors: list,
+    predictors: list[Predictor],
     data: EvalData,
     protocol: Protocol,
     windows: dict[str, list] | None = None,
@@ -324,11 +321,12 @@ def evaluate_predictors(
     progress=None,
     std_filter: str = "truth",
 ) -> list[EvalResult]:
-    """Run every predictor (``predict_features(past (B, T_in, D) un-normalised, frames)``,
-    ``past_frames``, ``fps``) on the protocol's windows of ``data``; the ground truth side of every
-    metric is computed once per batch of windows. ``progress``: an optional rich Progress.
-    An any-fps protocol runs at the store's rate (``Protocol.at_fps``); ``windows``, if given,
-    must be of that protocol. std_filter: ``truth`` | ``prediction``, see ``STD_FILTERS``."""
+    """Run every ``Predictor`` (a checkpoint or a baseline: ``predict_features`` on un-normalised
+    features, from its ``past_frames``, at its ``fps``) on the protocol's windows of ``data``; the
+    ground truth side of every metric is computed once per batch of windows. ``progress``: an
+    optional rich Progress. An any-fps protocol runs at the store's rate (``Protocol.at_fps``);
+    ``windows``, if given, must be of that protocol. std_filter: ``truth`` | ``prediction``, see
+    ``STD_FILTERS``."""
     if protocol.fps is not None and abs(data.fps - protocol.fps) > 1e-6:
         raise InputError(f"protocol {protocol.name} is defined at {protocol.fps:g} fps, the store has {data.fps:g} fps", data.path)
     if std_filter not in STD_FILTERS:
@@ -341,7 +339,7 @@ def evaluate_predictors(
     if not windows:
         raise InputError(f"protocol {protocol.name} found no test window", data.path)
     obs, fut = protocol.observed_frames, protocol.predicted_frames
-    contexts = [max(int(getattr(p, "past_frames", obs)), obs) for p in predictors]
+    contexts = [max(p.past_frames, obs) for p in predictors]
     context = max(contexts)
     device = torch.device(device)
     const = torch.as_tensor(data.constant_dims, dtype=torch.bool, device=device)
@@ -398,6 +396,6 @@ def evaluate_predictors(
     ]
 
 
-def evaluate_predictor(predictor, data: EvalData, protocol: Protocol, **kwargs) -> EvalResult:
+def evaluate_predictor(predictor: Predictor, data: EvalData, protocol: Protocol, **kwargs) -> EvalResult:
     """One predictor; see ``evaluate_predictors``."""
     return evaluate_predictors([predictor], data, protocol, **kwargs)[0]

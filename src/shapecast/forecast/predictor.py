@@ -102,7 +102,8 @@ class Predictor:
     canonical_smpl: it was trained on canonical SMPL poses (smpl72: inputs are canonicalised);
     range_check: score smpl72 inputs with the bundled pose prior and fall back towards the
     model's damped extrapolation (zero-velocity without the physics floor) where they are out of
-    range (``last_range_check`` holds the last result)."""
+    range (``last_range_check`` holds the last result); name: what reports call it, set by whoever
+    scores it beside others (empty: its model's name, ``evaluation.evaluate.model_label``)."""
 
     def __init__(
         self,
@@ -131,6 +132,7 @@ class Predictor:
         self.actions = list(actions)
         self.hold_dims = list(hold_dims)
         self.source = source
+        self.name = ""
         self.train_config = train_config or {}
         if canonical_yaw and self.rep.name != "smpl72":
             raise InputError(f"canonical yaw is implemented for smpl72 only, not {representation}", source or None)
