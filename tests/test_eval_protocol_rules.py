@@ -8,6 +8,13 @@ import json
 import numpy as np
 import pytest
 import torch
+from test_eval_h36m import (
+    ACTIONS,
+    _pack_with_store_writer,
+    _reference_euler,
+    _reference_zero_velocity,
+    _write_h36m_tree,
+)
 
 from shapecast.data.representation import get_representation
 from shapecast.data.store import StoreWriter
@@ -15,8 +22,6 @@ from shapecast.evaluation.evaluate import evaluate_predictors, load_eval_data
 from shapecast.evaluation.protocols import PROTOCOLS, SequenceRef, get_protocol, horizon_frames
 from shapecast.forecast.predictor import Predictor
 from shapecast.models.base import ModelConfig, MotionModel
-from test_eval_h36m import ACTIONS, _pack_with_store_writer, _reference_euler, _reference_zero_velocity, _write_h36m_tree
-
 
 # --- cmu256 ------------------------------------------------------------------------------------
 
@@ -71,22 +76,33 @@ def _cmu_store(path, fps: float, frames: int = 200):
 def test_all_protocol_at_30_fps(tmp_path, run_cli):
     store = _cmu_store(tmp_path / "cmu30.h5", 30.0)
     out = tmp_path / "res"
-    code, output = run_cli(["evaluate", "-m", "zero_velocity", "--data", store, "--protocol", "all:10", "-o", out, "--renders", "0"])
+    code, output = run_cli(
+        ["evaluate", "-m", "zero_velocity", "--data", store, "--protocol", "all:10", "-o", out, "--renders", "0"]
+    )
     assert code == 0, output
     cfg = json.loads((out / "config.json").read_text())
     # 2 s observed + 1 s predicted at 30 fps: 60 + 30 frames; starts 0, 10, ..., 110 of 200 frames
     assert (cfg["protocol"]["observed_frames"], cfg["protocol"]["predicted_frames"]) == (60, 30)
     assert cfg["windows_per_action"] == {"jumping": 12, "running": 12}
-    rows = [r for r in json.loads((out / "results.json").read_text()) if r["model"] == "zero_velocity" and r["metric"] == "mpjpe_mm"]
+    rows = [
+        r
+        for r in json.loads((out / "results.json").read_text())
+        if r["model"] == "zero_velocity" and r["metric"] == "mpjpe_mm"
+    ]
     assert sorted({r["horizon_ms"] for r in rows}) == [80, 160, 320, 400, 560, 1000]
-    assert "nearest predicted frame" in (out / "report.md").read_text() and "80 ms -> frame 2 (66.7 ms)" in (out / "report.md").read_text()
+    assert (
+        "nearest predicted frame" in (out / "report.md").read_text()
+        and "80 ms -> frame 2 (66.7 ms)" in (out / "report.md").read_text()
+    )
     # The value at a horizon is the error of its nearest frame, computed here directly.
     rep = get_representation("cmu117")
     x = torch.as_tensor(load_eval_data(store).features["test.jumping_1"], dtype=torch.float64)
     joints = rep.joints_m(rep.zero_root(x, translation=True))
     for h in (80, 1000):
         k = horizon_frames(h, 30.0, nearest=True)  # 80 ms -> 2, 1000 ms -> 30
-        ref = np.mean([(joints[s + 59 + k] - joints[s + 59]).norm(dim=-1).mean().item() * 1000 for s in range(0, 111, 10)])
+        ref = np.mean(
+            [(joints[s + 59 + k] - joints[s + 59]).norm(dim=-1).mean().item() * 1000 for s in range(0, 111, 10)]
+        )
         got = next(r["value"] for r in rows if r["action"] == "jumping" and r["horizon_ms"] == h)
         assert got == pytest.approx(ref, rel=1e-4)
     assert get_protocol("all").at_fps(25.0) == get_protocol("all")
@@ -96,7 +112,21 @@ def test_all_protocol_at_30_fps(tmp_path, run_cli):
 
 def test_fixed_rate_protocols_still_refuse_another_rate(tmp_path, run_cli):
     store = _cmu_store(tmp_path / "cmu30.h5", 30.0)
-    code, output = run_cli(["evaluate", "-m", "zero_velocity", "--data", store, "--protocol", "cmu256", "-o", tmp_path / "o", "--renders", "0"])
+    code, output = run_cli(
+        [
+            "evaluate",
+            "-m",
+            "zero_velocity",
+            "--data",
+            store,
+            "--protocol",
+            "cmu256",
+            "-o",
+            tmp_path / "o",
+            "--renders",
+            "0",
+        ]
+    )
     assert code == 2 and "defined at 25 fps" in output
 
 
@@ -133,7 +163,9 @@ def _reference_drift(data, std_filter: str) -> dict[str, list[float]]:
 def test_both_std_filters_equal_their_recipes(tmp_path):
     data = _write_h36m_tree(tmp_path / "h36m")
     ev = load_eval_data(_pack_with_store_writer(data, tmp_path / "h36m.h5"))
-    results = {f: evaluate_predictors([_drift()], ev, PROTOCOLS["martinez8"], std_filter=f)[0] for f in ("truth", "prediction")}
+    results = {
+        f: evaluate_predictors([_drift()], ev, PROTOCOLS["martinez8"], std_filter=f)[0] for f in ("truth", "prediction")
+    }
     for std_filter, result in results.items():
         ref = _reference_drift(data, std_filter)
         for action in ACTIONS:
@@ -141,7 +173,9 @@ def test_both_std_filters_equal_their_recipes(tmp_path):
             np.testing.assert_allclose(got, ref[action], rtol=1e-5, atol=1e-6)
     # The filters differ here (joint 2 moves in the truth, not in the prediction); MPJPE does not care.
     assert results["prediction"].value("walking", "euler", 1000) < results["truth"].value("walking", "euler", 1000)
-    np.testing.assert_array_equal(results["prediction"].curves["walking"]["mpjpe_mm"], results["truth"].curves["walking"]["mpjpe_mm"])
+    np.testing.assert_array_equal(
+        results["prediction"].curves["walking"]["mpjpe_mm"], results["truth"].curves["walking"]["mpjpe_mm"]
+    )
 
 
 def test_std_filter_option_of_evaluate(tmp_path, run_cli):
@@ -150,18 +184,55 @@ def test_std_filter_option_of_evaluate(tmp_path, run_cli):
     rows = {}
     for std_filter in ("truth", "prediction"):
         out = tmp_path / std_filter
-        code, output = run_cli(["evaluate", "-m", "zero_velocity", "--data", store, "--protocol", "martinez8", "--std-filter", std_filter, "-o", out, "--renders", "0"])
+        code, output = run_cli(
+            [
+                "evaluate",
+                "-m",
+                "zero_velocity",
+                "--data",
+                store,
+                "--protocol",
+                "martinez8",
+                "--std-filter",
+                std_filter,
+                "-o",
+                out,
+                "--renders",
+                "0",
+            ]
+        )
         assert code == 0, output
         rows[std_filter] = json.loads((out / "results.json").read_text())
         assert json.loads((out / "config.json").read_text())["std_filter"] == std_filter
     ref = _reference_zero_velocity(data)
     for action in ACTIONS:
-        got = [next(r["value"] for r in rows["truth"] if r["action"] == action and r["metric"] == "euler" and r["horizon_ms"] == h) for h in (80, 160, 320, 400, 560, 1000)]
+        got = [
+            next(
+                r["value"]
+                for r in rows["truth"]
+                if r["action"] == action and r["metric"] == "euler" and r["horizon_ms"] == h
+            )
+            for h in (80, 160, 320, 400, 560, 1000)
+        ]
         np.testing.assert_allclose(got, ref[action], rtol=1e-5, atol=1e-6)
     # Read on the prediction, zero-velocity keeps no column: an Euler error of 0 (why the published
     # zero-velocity rows must come from the ground-truth filter).
     assert all(r["value"] == 0 for r in rows["prediction"] if r["metric"] == "euler")
-    code, output = run_cli(["evaluate", "-m", "zero_velocity", "--data", store, "--std-filter", "model", "-o", tmp_path / "x", "--renders", "0"])
+    code, output = run_cli(
+        [
+            "evaluate",
+            "-m",
+            "zero_velocity",
+            "--data",
+            store,
+            "--std-filter",
+            "model",
+            "-o",
+            tmp_path / "x",
+            "--renders",
+            "0",
+        ]
+    )
     assert code == 2 and "--std-filter must be one of truth, prediction" in output
 
 
@@ -174,6 +245,8 @@ def test_euler_error_std_filter_option():
     pred[0, :, 6] = 0.3  # predicted still
     truth = euler_error(pred, gt, 3, [0, 1, 2, 3, 4, 5])
     assert torch.allclose(truth, (gt[0, :, 6] - 0.3).abs()[None])
-    assert torch.equal(euler_error(pred, gt, 3, [0, 1, 2, 3, 4, 5], std_filter="prediction"), torch.zeros(1, 5, dtype=torch.float64))
+    assert torch.equal(
+        euler_error(pred, gt, 3, [0, 1, 2, 3, 4, 5], std_filter="prediction"), torch.zeros(1, 5, dtype=torch.float64)
+    )
     with pytest.raises(ValueError, match="std_filter"):
         euler_error(pred, gt, 3, [], std_filter="both")

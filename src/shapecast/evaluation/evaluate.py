@@ -32,17 +32,25 @@ Root columns (translation and orientation) never count. Results: mean over windo
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import torch
 
 from shapecast.data.representation import Representation, get_representation
 from shapecast.errors import InputError
-from shapecast.evaluation.metrics import STD_FILTERS, euler_features, expmap_error, kept_columns, masked_l2, mpjpe_mm, normalised_mse
+from shapecast.evaluation.metrics import (
+    STD_FILTERS,
+    euler_features,
+    expmap_error,
+    kept_columns,
+    masked_l2,
+    mpjpe_mm,
+    normalised_mse,
+)
 from shapecast.evaluation.protocols import Protocol, SequenceRef, horizon_frames
 from shapecast.forecast.predictor import Predictor
 
@@ -77,7 +85,7 @@ class Metric:
     joint-position stores do not hold (they are scored by the others)."""
 
     name: str
-    compute: Callable[["Comparison"], torch.Tensor]
+    compute: Callable[[Comparison], torch.Tensor]
     description: str
     decimals: int = 2
     scope: str = "frame"
@@ -152,9 +160,22 @@ def load_eval_data(path: str | Path, split: str = "test") -> EvalData:
             if b is not None:
                 betas[name] = np.asarray(b, np.float32)
             a = store.attrs(name)
-            seqs.append(SequenceRef(name, str(a.get("action", "")), len(x), str(a.get("subject", "")), str(a.get("subaction", ""))))
+            seqs.append(
+                SequenceRef(
+                    name, str(a.get("action", "")), len(x), str(a.get("subject", "")), str(a.get("subaction", ""))
+                )
+            )
         return EvalData(
-            str(path), store.rep, store.fps, store.mean, store.std, store.constant_dims, seqs, feats, betas, tuple(store.actions)
+            str(path),
+            store.rep,
+            store.fps,
+            store.mean,
+            store.std,
+            store.constant_dims,
+            seqs,
+            feats,
+            betas,
+            tuple(store.actions),
         )
 
 
@@ -204,7 +225,15 @@ class GroundTruth:
     uses the raw values, as Mao et al.'s protocol reads the files directly. std_filter: whose
     Euler std picks the Euler columns (``STD_FILTERS``). Joint-position stores: MPJPE only."""
 
-    def __init__(self, raw: torch.Tensor, gt: torch.Tensor, observed: int, data: EvalData, betas: torch.Tensor | None, std_filter: str = "truth"):
+    def __init__(
+        self,
+        raw: torch.Tensor,
+        gt: torch.Tensor,
+        observed: int,
+        data: EvalData,
+        betas: torch.Tensor | None,
+        std_filter: str = "truth",
+    ):
         rep = data.representation
         self.observed, self.rep, self.betas, self.std_filter = observed, rep, betas, std_filter
         self.joints_m = self.joints_of(raw[:, observed:])
@@ -257,7 +286,9 @@ class Comparison:
         """(B, D) bool twice: the Euler columns of the predicted frames and of the whole window."""
         t = self.truth
         if t.std_filter == "prediction":  # the std of what the model predicted (Martinez et al.'s translate.py)
-            return kept_columns(self.pred_euler, t.ignored), kept_columns(torch.cat([t.euler_observed, self.pred_euler], dim=1), t.ignored)
+            return kept_columns(self.pred_euler, t.ignored), kept_columns(
+                torch.cat([t.euler_observed, self.pred_euler], dim=1), t.ignored
+            )
         return t.keep_future, t.keep_window
 
     @cached_property
@@ -276,25 +307,38 @@ def _normalised_mse(c: Comparison) -> torch.Tensor:
     return normalised_mse((c.future - t.mean) / t.std, (t.future - t.mean) / t.std, t.ignored)
 
 
-def _mpjpe(c: Comparison) -> torch.Tensor:
-    return mpjpe_mm(c.truth._joints_m(c.raw_future), c.truth.joints_m, c.mpjpe_joints)
-
-
 for _metric in (
     Metric("euler", lambda c: masked_l2(c.euler_squared, c.kept[0]), "Euler-angle error of the predicted frame (rad)"),
     Metric(
-        "euler_all", lambda c: masked_l2(c.euler_squared, c.kept[1]),
-        "Euler-angle error, mean over the whole window up to the horizon (rad)", scope="window",
+        "euler_all",
+        lambda c: masked_l2(c.euler_squared, c.kept[1]),
+        "Euler-angle error, mean over the whole window up to the horizon (rad)",
+        scope="window",
     ),
     Metric("expmap", lambda c: c.expmap, "exp-map error of the predicted frame"),
-    Metric("expmap_all", lambda c: c.expmap, "exp-map error, mean over the whole window up to the horizon", scope="window"),
-    Metric("expmap_norm_mse", _normalised_mse, "normalised exp-map MSE, mean over the whole window up to the horizon", scope="window"),
-    Metric("mpjpe_mm", lambda c: mpjpe_mm(c.joints_m, c.truth.joints_m, c.mpjpe_joints), "MPJPE of the predicted frame (mm)", decimals=1, rotations=False),
-):  # fmt: skip
+    Metric(
+        "expmap_all", lambda c: c.expmap, "exp-map error, mean over the whole window up to the horizon", scope="window"
+    ),
+    Metric(
+        "expmap_norm_mse",
+        _normalised_mse,
+        "normalised exp-map MSE, mean over the whole window up to the horizon",
+        scope="window",
+    ),
+    Metric(
+        "mpjpe_mm",
+        lambda c: mpjpe_mm(c.joints_m, c.truth.joints_m, c.mpjpe_joints),
+        "MPJPE of the predicted frame (mm)",
+        decimals=1,
+        rotations=False,
+    ),
+):
     register_metric(_metric)
 
 
-def _scores(truth: GroundTruth, raw_future: torch.Tensor, future: torch.Tensor, mpjpe_joints, metrics: tuple[str, ...]) -> dict[str, torch.Tensor]:
+def _scores(
+    truth: GroundTruth, raw_future: torch.Tensor, future: torch.Tensor, mpjpe_joints, metrics: tuple[str, ...]
+) -> dict[str, torch.Tensor]:
     """raw_future, future: (B, P, D) prediction as returned and round-tripped -> {metric: (B, P) float64}."""
     c = Comparison(truth, raw_future, future, mpjpe_joints)
     out = {}
@@ -328,7 +372,9 @@ def evaluate_predictors(
     ``windows``, if given, must be of that protocol. std_filter: ``truth`` | ``prediction``, see
     ``STD_FILTERS``."""
     if protocol.fps is not None and abs(data.fps - protocol.fps) > 1e-6:
-        raise InputError(f"protocol {protocol.name} is defined at {protocol.fps:g} fps, the store has {data.fps:g} fps", data.path)
+        raise InputError(
+            f"protocol {protocol.name} is defined at {protocol.fps:g} fps, the store has {data.fps:g} fps", data.path
+        )
     if std_filter not in STD_FILTERS:
         raise InputError(f"--std-filter must be one of {', '.join(STD_FILTERS)}, got {std_filter!r}")
     protocol = protocol.at_fps(data.fps)
@@ -366,18 +412,27 @@ def evaluate_predictors(
             segs = []
             for w in chunk:
                 if w.start + obs - context < 0:
-                    raise InputError(f"a model needs {context} observed frames; window at {w.start} of {w.sequence} has {w.start + obs}", data.path)
+                    raise InputError(
+                        f"a model needs {context} observed frames; "
+                        f"window at {w.start} of {w.sequence} has {w.start + obs}",
+                        data.path,
+                    )
                 segs.append(data.features[w.sequence][w.start + obs - context : w.start + obs + fut])
             seg = torch.as_tensor(np.stack(segs), device=device)
             betas = None
             if data.representation.skeleton_name == "smpl24":
-                betas = torch.as_tensor(np.stack([data.betas.get(w.sequence, np.zeros(10, np.float32)) for w in chunk]), device=device)
+                betas = torch.as_tensor(
+                    np.stack([data.betas.get(w.sequence, np.zeros(10, np.float32)) for w in chunk]), device=device
+                )
             raw = seg[:, context - obs :]
             truth = GroundTruth(raw, roundtrip(raw), obs, data, betas, std_filter)
             for k, (p, ctx) in enumerate(zip(predictors, contexts)):
                 future = _predict(p, seg[:, context - ctx : context], fut, action)
                 if tuple(future.shape) != (len(chunk), fut, seg.shape[-1]):
-                    raise InputError(f"model {model_label(p)} returned {tuple(future.shape)}, expected {(len(chunk), fut, seg.shape[-1])}")
+                    raise InputError(
+                        f"model {model_label(p)} returned {tuple(future.shape)}, "
+                        f"expected {(len(chunk), fut, seg.shape[-1])}"
+                    )
                 if not torch.isfinite(future).all():
                     raise InputError(f"model {model_label(p)} predicted NaN or Inf for {action!r}")
                 acc = sums[k].setdefault(action, {})
@@ -389,8 +444,13 @@ def evaluate_predictors(
     counts = {a: len(w) for a, w in windows.items()}
     return [
         EvalResult(
-            model_label(p), protocol.name, data.fps, {a: {m: (s[a][m] / counts[a]).cpu().numpy() for m in metrics} for a in windows},
-            counts, {a: len(d) for a, d in distinct.items()}, nearest_horizons=protocol.fps is None,
+            model_label(p),
+            protocol.name,
+            data.fps,
+            {a: {m: (s[a][m] / counts[a]).cpu().numpy() for m in metrics} for a in windows},
+            counts,
+            {a: len(d) for a, d in distinct.items()},
+            nearest_horizons=protocol.fps is None,
         )
         for p, s in zip(predictors, sums)
     ]

@@ -14,8 +14,9 @@ around the network (``forecast.steps.ForecastSteps``).
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -30,7 +31,15 @@ from shapecast.forecast.steps import ForecastSteps, RangeCheck
 from shapecast.models import build_model, model_class
 from shapecast.models.base import MotionModel
 
-__all__ = ["Predictor", "load_predictor", "baseline_predictor", "damped_velocity_predictor", "BASELINES", "bundled_checkpoint", "BUNDLED"]
+__all__ = [
+    "Predictor",
+    "load_predictor",
+    "baseline_predictor",
+    "damped_velocity_predictor",
+    "BASELINES",
+    "bundled_checkpoint",
+    "BUNDLED",
+]
 _CHECKPOINT_DIR = Path(__file__).resolve().parents[1] / "checkpoints"
 BUNDLED = {"dct_mlp": "dct_mlp_cmu_smpl.pt", "martinez": "martinez_cmu_smpl.pt", "sampler": "sampler_cmu_smpl.pt"}
 
@@ -45,7 +54,7 @@ def bundled_checkpoint(name: str = "dct_mlp") -> Path:
     return path
 
 
-def load_predictor(path: str | Path | None = None, device: str | torch.device = "cpu") -> "Predictor":
+def load_predictor(path: str | Path | None = None, device: str | torch.device = "cpu") -> Predictor:
     """A trained checkpoint (``None``: the bundled dct_mlp) as a ``Predictor``."""
     if path is not None and not Path(path).exists():
         raise InputError("checkpoint not found", path)
@@ -56,7 +65,9 @@ BASELINES = ("zero_velocity", "constant_velocity", "damped_velocity")
 """The parameter-free baselines every table that scores positions shows (``shapecast evaluate``, ``shapecast demo``)."""
 
 
-def baseline_predictor(name: str, data, device: str | torch.device = "cpu", fitted_on: str | Path | None = None) -> "Predictor":
+def baseline_predictor(
+    name: str, data, device: str | torch.device = "cpu", fitted_on: str | Path | None = None
+) -> Predictor:
     """A parameter-free model by name, for the representation and fps of ``data`` (an ``EvalData``);
     ``damped_velocity`` with its damping fitted to the train split of the store ``fitted_on``
     (default: ``data``'s own store)."""
@@ -64,14 +75,23 @@ def baseline_predictor(name: str, data, device: str | torch.device = "cpu", fitt
         if model_class(name).trainable:
             raise InputError(f"model {name!r} must be trained: give its --checkpoint")
         if name == "damped_velocity":
-            return damped_velocity_predictor(fitted_on or data.path, representation=data.representation.name, fps=data.fps, device=device)
-        return Predictor.from_model(name, representation=data.representation.name, fps=data.fps, past_frames=2, device=device)
+            return damped_velocity_predictor(
+                fitted_on or data.path, representation=data.representation.name, fps=data.fps, device=device
+            )
+        return Predictor.from_model(
+            name, representation=data.representation.name, fps=data.fps, past_frames=2, device=device
+        )
     except ValueError as e:
         raise InputError(str(e)) from None
 
 
-def damped_velocity_predictor(store_path: str | Path, split: str = "train", representation: str | None = None, fps: float | None = None,
-                              device: str | torch.device = "cpu") -> "Predictor":  # fmt: skip
+def damped_velocity_predictor(
+    store_path: str | Path,
+    split: str = "train",
+    representation: str | None = None,
+    fps: float | None = None,
+    device: str | torch.device = "cpu",
+) -> Predictor:
     """The damped-velocity baseline (the physics floor alone) with its damping fitted to the
     ``split`` sequences of a packed store (``shapecast.models.floor.fit_steps``); representation
     and fps, when given, must be the store's (the data it will be scored on)."""
@@ -80,11 +100,15 @@ def damped_velocity_predictor(store_path: str | Path, split: str = "train", repr
 
     with Store(store_path) as store:
         if representation is not None and store.representation != representation:
-            raise InputError(f"damped_velocity fitted on {store.representation} motion cannot forecast {representation}", store_path)
+            raise InputError(
+                f"damped_velocity fitted on {store.representation} motion cannot forecast {representation}", store_path
+            )
         if fps is not None and abs(store.fps - fps) > 1e-6:
             raise InputError(f"damped_velocity fitted at {store.fps:g} fps cannot run at {fps:g} fps", store_path)
         sequences = [torch.as_tensor(store.features(n), dtype=torch.float32) for n in store.split(split)]
-        predictor = Predictor.from_model("damped_velocity", representation=store.representation, fps=store.fps, device=device)
+        predictor = Predictor.from_model(
+            "damped_velocity", representation=store.representation, fps=store.fps, device=device
+        )
         try:
             steps = fit_steps(sequences, store.representation, predictor.model.config.floor_frames)
         except ValueError as e:
@@ -145,7 +169,17 @@ class Predictor:
     def forecast_steps(self, range_check: bool | None = None, skeleton=None) -> ForecastSteps:
         """This predictor's ``ForecastSteps`` (range_check None: as the predictor does it)."""
         range_check = self.range_check if range_check is None else range_check
-        return ForecastSteps(self.model, self.mean, self.std, self.rep, self.canonical_smpl, self.canonical_yaw, range_check, self.hold_dims, skeleton)
+        return ForecastSteps(
+            self.model,
+            self.mean,
+            self.std,
+            self.rep,
+            self.canonical_smpl,
+            self.canonical_yaw,
+            range_check,
+            self.hold_dims,
+            skeleton,
+        )
 
     @property
     def representation(self) -> str:
@@ -163,7 +197,9 @@ class Predictor:
         return f"Predictor({self.model_name}, {self.representation}, {self.fps:g} fps, past_frames={self.past_frames})"
 
     @classmethod
-    def load(cls, path: str | Path | None = None, device: str | torch.device = "auto", range_check: bool = True) -> "Predictor":
+    def load(
+        cls, path: str | Path | None = None, device: str | torch.device = "auto", range_check: bool = True
+    ) -> Predictor:
         """A trained checkpoint (``None``: the bundled dct_mlp)."""
         path = bundled_checkpoint("dct_mlp") if path is None else Path(path)
         ckpt = load_checkpoint(path)
@@ -175,9 +211,18 @@ class Predictor:
             raise InputError(f"checkpoint model does not load: {str(e).splitlines()[0]}", path) from None
         data = ckpt["train_config"].get("data", {})
         return cls(
-            model, ckpt["stats"]["mean"], ckpt["stats"]["std"], ckpt["representation"], ckpt["fps"],
-            ckpt.get("actions", []), ckpt.get("loss_dims_ignored", []), device, str(path), ckpt["train_config"],
-            bool(data.get("canonical_yaw", False)), range_check,  # checkpoints from before the option: False
+            model,
+            ckpt["stats"]["mean"],
+            ckpt["stats"]["std"],
+            ckpt["representation"],
+            ckpt["fps"],
+            ckpt.get("actions", []),
+            ckpt.get("loss_dims_ignored", []),
+            device,
+            str(path),
+            ckpt["train_config"],
+            bool(data.get("canonical_yaw", False)),
+            range_check,  # checkpoints from before the option: False
             bool(ckpt.get("canonical_smpl", False)),
         )
 
@@ -193,7 +238,7 @@ class Predictor:
         device: str | torch.device = "cpu",
         range_check: bool = False,
         **settings: Any,
-    ) -> "Predictor":
+    ) -> Predictor:
         """A model made from settings, not trained (the baselines; or any model for tests). No
         range check by default: an untrained model has no training range to leave."""
         rep = get_representation(representation)
@@ -217,10 +262,16 @@ class Predictor:
         names = [action] * batch if action is None or isinstance(action, str) else list(action)
         unknown = sorted({a for a in names if a and a not in self.actions})
         if unknown or len(names) != batch:
-            raise InputError(f"actions must be {batch} of: {', '.join(self.actions)} (got {unknown or len(names)})", self.source or None)
+            raise InputError(
+                f"actions must be {batch} of: {', '.join(self.actions)} (got {unknown or len(names)})",
+                self.source or None,
+            )
         if not all(names):
-            warnings.warn(f"unlabelled motion: {self.model_name} was trained with action labels ({', '.join(self.actions)}); "
-                          "it gets the no-action input (an all-zero one-hot)", stacklevel=4)  # fmt: skip
+            warnings.warn(
+                f"unlabelled motion: {self.model_name} was trained with action labels ({', '.join(self.actions)}); "
+                "it gets the no-action input (an all-zero one-hot)",
+                stacklevel=4,
+            )
         return torch.tensor([self.actions.index(a) if a else -1 for a in names], device=self.device)
 
     @torch.no_grad()
@@ -231,15 +282,20 @@ class Predictor:
         return self._forecast(past, frames, action)
 
     @torch.no_grad()
-    def sample_features(self, past, frames: int = 25, k: int = 50, seed: int = 0, action: str | Sequence[str] | None = None):
+    def sample_features(
+        self, past, frames: int = 25, k: int = 50, seed: int = 0, action: str | Sequence[str] | None = None
+    ):
         """Futures drawn by a sampler: past (B, T_in, D) or (T_in, D) raw -> (B, k, frames, D) /
         (k, frames, D) raw, the sample axis after the batch axis; the same seed draws the same
         futures (on the same device). Inputs go through what ``predict_features`` does to them,
         each sample's forecast likewise. A deterministic model has one future: InputError (the
         diversity protocol scores one as k copies of it, ``shapecast.evaluation.diversity.Copies``)."""
         if not self.model.stochastic:
-            raise InputError(f"{self.model_name} is deterministic: it forecasts one future, it cannot draw samples "
-                             "(train a sampler: model.name sampler, docs/diverse.md)", self.source or None)  # fmt: skip
+            raise InputError(
+                f"{self.model_name} is deterministic: it forecasts one future, it cannot draw samples "
+                "(train a sampler: model.name sampler, docs/diverse.md)",
+                self.source or None,
+            )
         if k < 1:
             raise InputError(f"samples must be >= 1, got {k}", self.source or None)
         return self._forecast(past, frames, action, samples=(k, seed))
@@ -251,9 +307,15 @@ class Predictor:
         single = x.ndim == 2
         x = x[None] if single else x
         if x.ndim != 3 or x.shape[-1] != self.rep.dim:
-            raise InputError(f"past must be (B, T, {self.rep.dim}) {self.representation} features, got {tuple(np.shape(past))}", self.source or None)
+            raise InputError(
+                f"past must be (B, T, {self.rep.dim}) {self.representation} features, got {tuple(np.shape(past))}",
+                self.source or None,
+            )
         if x.shape[1] < self.past_frames:
-            raise InputError(f"{self.model_name} needs at least {self.past_frames} observed frames, got {x.shape[1]}", self.source or None)
+            raise InputError(
+                f"{self.model_name} needs at least {self.past_frames} observed frames, got {x.shape[1]}",
+                self.source or None,
+            )
         if frames < 1:
             raise InputError(f"frames must be >= 1, got {frames}", self.source or None)
         out_device, out_dtype = x.device, x.dtype
@@ -277,7 +339,9 @@ class Predictor:
             nll, w = self.steps.range_weight(canon[::k])
             self.last_range_check = RangeCheck(nll.cpu().numpy(), w.cpu().numpy(), fallback=self.steps.fallback_name)
             if self.last_range_check.flagged.any():
-                warnings.warn(self.last_range_check.note(), stacklevel=4)  # past torch.no_grad and predict_features to the caller
+                warnings.warn(
+                    self.last_range_check.note(), stacklevel=4
+                )  # past torch.no_grad and predict_features to the caller
                 weight = w.repeat_interleave(k, 0)
         pred = self.steps.finish(pred, x, canon, yaw, weight)
         if samples is not None:
@@ -295,7 +359,9 @@ class Predictor:
         motion = self._observed(motion, action)
         return motion.extended(self.predict_features(motion.features, frames, self._action_of(motion, action)))
 
-    def sample(self, motion: Motion | SkeletonMotion, frames: int = 25, k: int = 50, seed: int = 0, action: str | None = None) -> list:
+    def sample(
+        self, motion: Motion | SkeletonMotion, frames: int = 25, k: int = 50, seed: int = 0, action: str | None = None
+    ) -> list:
         """``k`` futures of the motion drawn by a sampler (``sample_features``): a list of ``k``
         motions, each the (resampled) input with its own ``frames`` predicted frames appended, as
         ``predict`` returns one; the same seed gives the same list."""
@@ -307,14 +373,22 @@ class Predictor:
         """The motion checked against the model and resampled to its fps."""
         kind = motion.representation
         if kind is None:
-            raise InputError(f"{type(motion).__name__} of a mocap rig, not motion a model reads (retarget it first: shapecast convert)",
-                             motion.source or None)  # fmt: skip
+            raise InputError(
+                f"{type(motion).__name__} of a mocap rig, not motion a model reads "
+                "(retarget it first: shapecast convert)",
+                motion.source or None,
+            )
         if kind != self.representation:
-            raise InputError(f"this model predicts {self.representation} motion, the input is {kind}", motion.source or None)
+            raise InputError(
+                f"this model predicts {self.representation} motion, the input is {kind}", motion.source or None
+            )
         motion = resample(motion, self.fps)
         if motion.num_frames < self.past_frames:
-            raise InputError(f"{self.model_name} needs at least {self.past_frames} observed frames at {self.fps:g} fps, "
-                             f"the motion has {motion.num_frames}", motion.source or None)  # fmt: skip
+            raise InputError(
+                f"{self.model_name} needs at least {self.past_frames} observed frames at {self.fps:g} fps, "
+                f"the motion has {motion.num_frames}",
+                motion.source or None,
+            )
         return motion
 
     def _action_of(self, motion: Motion | SkeletonMotion, action: str | None) -> str | None:
