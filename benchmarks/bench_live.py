@@ -1,7 +1,13 @@
 """Speed of ``shapecast live`` and of the streaming API, on this machine.
 
-    .venv/bin/python benchmarks/bench_live.py [--input ../shared/data/video/pose_1.mp4] [--repeats 1] [--bodies skeleton] [--views 1,2] [--ahead 0,1] [--json out.json]
+    .venv/bin/python benchmarks/bench_live.py [--input ../shared/data/video/pose_1.mp4] [--repeats 1] [--bodies skeleton] [--views 1,2] [--ahead 0,1] [--cold-repeats 1] [--json out.json]
 
+0. The cold start: a fresh ``python`` process running ``run_live`` (the defaults of ``shapecast
+   live``) on the input, from the process's start to its first forecast (the first frame written
+   with a forecast ghost; target <= 5 s), first with an empty numba cache (a machine's first run:
+   the kernels compile), then ``--cold-repeats`` times with the cache it left (every later
+   start); with the second each stage of the start began at (``run_live``'s ``on_status``). The
+   numba cache of these rows is a temporary ``NUMBA_CACHE_DIR``: the package's is left alone.
 1. The live pipeline (``run_live``: reader thread, MediaPipe, causal fit, streaming forecast,
    drawing, encoding) on the input played in real time, as if a camera: frames processed per second
    of the run, frames dropped, and the latency from a frame's arrival to its forecast (median, p95;
@@ -22,6 +28,7 @@ import argparse
 import json
 import os
 import platform
+import subprocess
 import sys
 import tempfile
 import time
@@ -31,6 +38,29 @@ import numpy as np
 import torch
 
 DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "data" / "video" / "pose_1.mp4"
+
+
+# The child of a cold-start row: T0 is the parent's clock just before it started the process.
+_COLD_START = """
+import json, math, os, sys, time
+t0 = float(os.environ["SHAPECAST_BENCH_T0"])
+stages, frames = {}, []
+from shapecast.tasks.live import LiveConfig, run_live
+res = run_live(sys.argv[1], sys.argv[2], LiveConfig(max_seconds=2.0), on_frame=lambda processed, dropped: frames.append(time.time() - t0),
+               on_status=lambda text: stages.setdefault(text, time.time() - t0))
+first = next(i for i, t in enumerate(res.forecast_from_s) if math.isfinite(t))
+print(json.dumps({"first_forecast_s": frames[first], "stages_s": stages}))
+"""
+
+
+def cold_start_rows(path: Path, repeats: int) -> list[dict]:
+    rows = []
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as tmp:
+        for run in ["empty numba cache"] + ["warm numba cache"] * repeats:
+            env = {**os.environ, "NUMBA_CACHE_DIR": cache, "SHAPECAST_BENCH_T0": repr(time.time())}
+            out = subprocess.run([sys.executable, "-c", _COLD_START, str(path), str(Path(tmp) / "cold.mp4")], env=env, capture_output=True, text=True, check=True)
+            rows.append({"run": run, **json.loads(out.stdout.strip().splitlines()[-1])})
+    return rows
 
 
 def live_rows(path: Path, bodies: list[str], views: list[int], repeats: int, ahead: list[int] = (1,)) -> list[dict]:
@@ -108,6 +138,7 @@ def main() -> int:
     ap.add_argument("--stream-frames", type=int, default=600, help="frames pushed per model for the streaming API's cost")
     ap.add_argument("--stream-only", action="store_true", help="only the streaming API's cost (no live run, no video needed)")
     ap.add_argument("--backends", default="torch,onnx", help="Forecaster network backends to time: torch, onnx or both")
+    ap.add_argument("--cold-repeats", type=int, default=1, help="cold starts with a warm numba cache (after the one with an empty cache); 0: no cold start")
     ap.add_argument("--json", type=Path, default=None, help="also write the numbers here")
     args = ap.parse_args()
     from rich.console import Console
@@ -117,6 +148,7 @@ def main() -> int:
 
     console = Console(width=160)
     machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus, torch {torch.__version__}"
+    cold = [] if args.stream_only or not args.cold_repeats else _cold_table(args, console, machine)
     live = [] if args.stream_only else _live_table(args, console, machine)
     with progress_bar(console=console) as progress:
         stream = stream_rows(args.stream_frames, progress, args.backends.split(","))
@@ -131,8 +163,25 @@ def main() -> int:
     if args.json is not None:
         from shapecast.fileio import atomic_write_text
 
-        atomic_write_text(args.json, json.dumps({"command": " ".join(sys.argv), "machine": machine, "live": live, "stream": stream}, indent=1))
+        atomic_write_text(args.json, json.dumps({"command": " ".join(sys.argv), "machine": machine, "cold_start": cold, "live": live, "stream": stream}, indent=1))
     return 0
+
+
+def _cold_table(args, console, machine: str) -> list[dict]:
+    from rich.table import Table
+
+    if not args.input.is_file():
+        print(f"input video not found: {args.input}", file=sys.stderr)
+        raise SystemExit(2)
+    rows = cold_start_rows(args.input, args.cold_repeats)
+    table = Table(title=f"cold start of run_live on {args.input.name}: a fresh process to its first forecast; {machine}")
+    stages = ("loading the model", "starting MediaPipe", "compiling kernels (first run only)")
+    for col in ("run", "first forecast s (<= 5)", *(f"{s} from s" for s in stages)):
+        table.add_column(col, justify="right")
+    for r in rows:
+        table.add_row(r["run"], f"{r['first_forecast_s']:.2f}", *(f"{r['stages_s'][s]:.2f}" if s in r["stages_s"] else "-" for s in stages))
+    console.print(table)
+    return rows
 
 
 def _live_table(args, console, machine: str) -> list[dict]:

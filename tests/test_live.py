@@ -3,6 +3,8 @@ source under a slow consumer, and ``shapecast live`` ending cleanly however its 
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import threading
 import time
 
@@ -11,6 +13,7 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation, Slerp
 
+from fixtures_video import hip_centred, synthetic_clip
 from shapecast import Forecaster, Motion
 from shapecast.data.motion import SkeletonMotion
 from shapecast.data.store import Store
@@ -20,7 +23,6 @@ from shapecast.sample_data import CMU_SMPL
 from shapecast.video.causal_fit import CausalFitConfig, fit_landmarks_causal, frame_of
 from shapecast.video.landmarks import Landmarks
 from shapecast.video.live_source import FrameSource
-from test_video_fit import _hip_centred, _landmarks, _motion
 
 ATOL = 1e-5
 
@@ -229,17 +231,13 @@ def test_bad_pushes_raise_input_error(walk):
 
 @pytest.fixture(scope="module")
 def clip():
-    poses = _motion(40)
-    betas = np.zeros(10)
-    betas[0] = 0.8
-    lm, joints = _landmarks(poses, betas)
-    return poses, betas, lm, joints
+    return synthetic_clip(40)
 
 
 def test_causal_fit_uses_past_frames_only_and_tracks_the_body(clip):
     poses, betas, lm, joints = clip
     res = fit_landmarks_causal(lm)
-    err_mm = 1000 * np.linalg.norm(_hip_centred(res.poses, res.betas)[:, :22] - joints[:, :22], axis=-1).mean()
+    err_mm = 1000 * np.linalg.norm(hip_centred(res.poses, res.betas)[:, :22] - joints[:, :22], axis=-1).mean()
     assert err_mm < 35, err_mm  # the offline fit's test asks < 30 mm of it after 200 steps over the whole clip; 28.5 measured
     assert abs(res.betas[0] - betas[0]) < 0.35  # height from the bone lengths of the frames seen
     assert res.fitted.all() and (res.segment == 0).all()
@@ -289,7 +287,7 @@ def test_the_queue_stays_bounded_when_the_consumer_is_slower():
 
 
 def test_landmarks_are_found_one_frame_ahead_never_more():
-    from shapecast.tasks.live import _DetectAhead
+    from shapecast.video.live_detection import DetectAhead
 
     state = {"calls": 0, "taken": 0, "busy": False, "overlapped": 0, "ahead": 0}
 
@@ -303,7 +301,7 @@ def test_landmarks_are_found_one_frame_ahead_never_more():
     src = FrameSource(_frames(12), 32, 32, fps=30.0, realtime=False, queue_size=1000)
     seen = []
     with src:
-        ahead = _DetectAhead(src, detector, 2.0)
+        ahead = DetectAhead(src, detector, 2.0)
         while (item := ahead.next()) is not None:
             state["taken"] += 1
             state["busy"] = True  # the consumer fits, forecasts and draws this frame
@@ -390,7 +388,7 @@ def test_a_source_without_a_person_writes_nothing(tmp_path, clip):
 @pytest.mark.parametrize("body", ["skeleton", "mannequin"])
 def test_the_panel_draws_the_body_and_its_forecast_ghost(body):
     from shapecast.body.smpl import smpl_joints_m
-    from shapecast.tasks.live import LivePanel
+    from shapecast.video.live_panel import LivePanel
     from shapecast.video.causal_fit import FrameFit
 
     poses = np.zeros((24, 3), np.float32)
@@ -404,6 +402,18 @@ def test_the_panel_draws_the_body_and_its_forecast_ghost(body):
     assert img.shape == (96, 96, 3)
     assert ((b > r + 40) & (b > g)).sum() > 50  # the fitted body, blue
     assert ((r > b + 40) & (r > g)).sum() > 50  # its forecast, orange
+
+
+def test_the_live_path_never_imports_roma_or_torch_dynamo():
+    """Their import is ~1.5 s of a cold start: the live modules and the skeleton panel's ghost do
+    without them (a fresh process: this one has imported both)."""
+    code = (
+        "import sys, numpy as np; import shapecast.tasks.live; from shapecast.video.live_panel import ghost_joints; "
+        "ghost_joints((np.zeros((1, 24, 3), np.float32), np.zeros((1, 3), np.float32)), np.zeros(10, np.float32)); "
+        "print('roma' in sys.modules, 'torch._dynamo' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]
 
 
 # ---------------------------------------------------------------------------------------------

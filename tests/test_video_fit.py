@@ -6,69 +6,13 @@ import numpy as np
 import pytest
 import torch
 
-from shapecast.body.smpl import SMPL_PARENTS, smpl_joints_m, smpl_rest_joints_m
+from fixtures_video import FPS, hip_centred, synthetic_clip
+from shapecast.body.smpl import smpl_joints_m, smpl_rest_joints_m
 from shapecast.errors import InputError
-from shapecast.geometry.rotations import rotvec_to_rotmat
-from shapecast.geometry.skeleton import forward_kinematics
 from shapecast.video import landmarks as L
 from shapecast.video.fit import FitConfig, find_segments, fit_landmarks, hip_centre_in_camera, smooth_along_time
 from shapecast.video.landmarks import MEDIAPIPE_TO_WORLD, Landmarks
 from shapecast.video.tracking import select_track
-
-FPS = 30.0
-# SMPL joint standing in for each MediaPipe landmark of the synthetic "detector".
-_STAND_IN = {
-    L.L_SHOULDER: 16, L.R_SHOULDER: 17, L.L_ELBOW: 18, L.R_ELBOW: 19, L.L_WRIST: 20, L.R_WRIST: 21,
-    L.L_HIP: 1, L.R_HIP: 2, L.L_KNEE: 4, L.R_KNEE: 5, L.L_ANKLE: 7, L.R_ANKLE: 8,
-    L.L_FOOT_INDEX: 10, L.R_FOOT_INDEX: 11, L.L_INDEX: 22, L.R_INDEX: 23, L.L_PINKY: 22, L.R_PINKY: 23,
-}  # fmt: skip
-
-
-def _motion(t: int) -> np.ndarray:
-    s = np.arange(t) / FPS
-    p = np.zeros((t, 24, 3))
-    p[:, 0, 1] = 0.4 * np.sin(s)
-    p[:, 1, 0] = -0.6 * np.sin(2 * np.pi * s)
-    p[:, 2, 0] = 0.6 * np.sin(2 * np.pi * s)
-    p[:, 4, 0] = 0.4 + 0.4 * np.sin(2 * np.pi * s)
-    p[:, 5, 0] = 0.4 - 0.4 * np.sin(2 * np.pi * s)
-    p[:, 16, 2] = -1.0 + 0.3 * np.sin(3 * s)
-    p[:, 17, 2] = 1.0
-    p[:, 18, 1] = -0.6 - 0.5 * np.sin(4 * s)
-    p[:, 19, 1] = 0.8
-    p[:, 15, 1] = 0.4 * np.sin(2 * s)
-    return p
-
-
-def _landmarks(poses, betas, noise_m=0.005, seed=0):
-    """MediaPipe-like landmarks of a known SMPL body: joints, plus ears/nose on the head's frame."""
-    rng = np.random.default_rng(seed)
-    t = poses.shape[0]
-    p = torch.as_tensor(poses, dtype=torch.float32)
-    b = torch.as_tensor(betas, dtype=torch.float32)
-    joints = smpl_joints_m(p, b).numpy()
-    joints -= (joints[:, 1:2] + joints[:, 2:3]) / 2
-    rest = smpl_rest_joints_m(b)
-    offsets = torch.cat([rest[:1], rest[1:] - rest[list(SMPL_PARENTS[1:])]])
-    glob = forward_kinematics(rotvec_to_rotmat(p), offsets, SMPL_PARENTS)[0].numpy()
-    world = np.zeros((t, 33, 3))
-    for lm, j in _STAND_IN.items():
-        world[:, lm] = joints[:, j]
-    head, rot = joints[:, 15], glob[:, 15]
-    world[:, L.L_EAR] = head + rot @ [0.07, 0.0, 0.0]
-    world[:, L.R_EAR] = head + rot @ [-0.07, 0.0, 0.0]
-    world[:, L.NOSE] = head + rot @ [0.0, -0.02, 0.1]
-    world += rng.normal(0, noise_m, world.shape)
-    # The image: a pinhole camera (60 degrees across 512 px) 3 m in front of the hips.
-    cam = world * MEDIAPIPE_TO_WORLD + [0.0, 0.0, 3.0]
-    f = 256 / np.tan(np.radians(30))
-    image = (f * cam[..., :2] / cam[..., 2:] + 256) / 512
-    return Landmarks(world, image, np.ones((t, 33)), np.ones(t, bool), np.ones(t), 512, 512, FPS), joints
-
-
-def _hip_centred(poses, betas):
-    j = smpl_joints_m(torch.as_tensor(poses, dtype=torch.float32), torch.as_tensor(betas, dtype=torch.float32)).numpy()
-    return j - (j[:, 1:2] + j[:, 2:3]) / 2
 
 
 def test_find_segments_joins_short_gaps_only():
@@ -103,17 +47,13 @@ def test_hip_centre_from_projection_recovers_the_translation():
 
 @pytest.fixture(scope="module")
 def clip():
-    poses = _motion(45)
-    betas = np.zeros(10)
-    betas[0] = 0.8
-    lm, joints = _landmarks(poses, betas)
-    return poses, betas, lm, joints
+    return synthetic_clip(45)
 
 
 def test_fit_recovers_pose_and_height(clip):
     poses, betas, lm, joints = clip
     res = fit_landmarks(lm, FitConfig(iterations=200))
-    fitted = _hip_centred(res.poses, res.betas)
+    fitted = hip_centred(res.poses, res.betas)
     err_mm = 1000 * np.linalg.norm(fitted[:, :22] - joints[:, :22], axis=-1)
     assert err_mm.mean() < 30, err_mm.mean()
     assert abs(res.betas[0] - betas[0]) < 0.35  # height from bone lengths
@@ -133,7 +73,7 @@ def test_short_gap_is_interpolated_long_gap_splits(clip):
     short = lm.without(np.isin(np.arange(45), np.arange(20, 28)))  # 8 frames < 0.5 s
     res = fit_landmarks(short, FitConfig(iterations=150), betas=betas)
     assert res.fitted.all() and (res.segment == 0).all()
-    fitted = _hip_centred(res.poses, res.betas)
+    fitted = hip_centred(res.poses, res.betas)
     gap_mm = 1000 * np.linalg.norm(fitted[20:28, :22] - joints[20:28, :22], axis=-1).mean()
     assert gap_mm < 80, gap_mm
     long = lm.without(np.isin(np.arange(45), np.arange(10, 30)))  # 20 frames > 0.5 s
@@ -224,14 +164,14 @@ def test_front_back_reading_is_chosen_by_anatomy_not_majority(clip):
 def test_widened_hips_map_smpl_hips_onto_wider_landmarks():
     """SMPL's hip joints, widened by the clip's width ratio, land on landmarks 1.8x as wide about the
     same centre (and the other rows are untouched)."""
-    from shapecast.video.fit import _POSITIONS, _matrices, _widened_hips
+    from shapecast.video.fit_terms import POSITIONS, correspondence_matrix, widened_hips
 
     rest = smpl_rest_joints_m(torch.zeros(10, dtype=torch.float64))
     centre, half = (rest[1] + rest[2]) / 2, (rest[1] - rest[2]) / 2
     world = torch.zeros(3, 33, 3, dtype=torch.float64)
     world[:, L.L_HIP], world[:, L.R_HIP] = centre + 1.8 * half, centre - 1.8 * half
-    pos_s = _matrices([p[0] for p in _POSITIONS], 24, "cpu", torch.float64)
-    out = _widened_hips(pos_s, world, rest)
+    pos_s = correspondence_matrix([p[0] for p in POSITIONS], 24, "cpu", torch.float64)
+    out = widened_hips(pos_s, world, rest)
     torch.testing.assert_close(out[-2] @ rest, world[0, L.L_HIP])
     torch.testing.assert_close(out[-1] @ rest, world[0, L.R_HIP])
     torch.testing.assert_close(out[:-2], pos_s[:-2])

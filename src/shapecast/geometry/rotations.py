@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 
-import roma
 import torch
 
 __all__ = [
@@ -37,39 +36,45 @@ __all__ = [
 ]
 
 
+def _roma():
+    import roma  # imported when a rotation is first asked for: its import loads torch._dynamo (~1.5 s)
+
+    return roma
+
+
 def rotvec_to_rotmat(rotvec: torch.Tensor) -> torch.Tensor:
     """(..., 3) axis-angle -> (..., 3, 3) rotation matrix (Rodrigues)."""
-    return roma.rotvec_to_rotmat(rotvec)
+    return _roma().rotvec_to_rotmat(rotvec)
 
 
 def rotmat_to_rotvec(rotmat: torch.Tensor) -> torch.Tensor:
     """(..., 3, 3) -> (..., 3) axis-angle with angle in [0, pi]."""
-    return roma.rotmat_to_rotvec(rotmat)
+    return _roma().rotmat_to_rotvec(rotmat)
 
 
 def rotvec_to_quat(rotvec: torch.Tensor) -> torch.Tensor:
     """(..., 3) axis-angle -> (..., 4) unit quaternion, XYZW."""
-    return roma.rotvec_to_unitquat(rotvec)
+    return _roma().rotvec_to_unitquat(rotvec)
 
 
 def quat_to_rotvec(quat: torch.Tensor) -> torch.Tensor:
     """(..., 4) unit quaternion XYZW -> (..., 3) axis-angle, angle in [0, pi]."""
-    return roma.unitquat_to_rotvec(quat)
+    return _roma().unitquat_to_rotvec(quat)
 
 
 def rotmat_to_quat(rotmat: torch.Tensor) -> torch.Tensor:
     """(..., 3, 3) -> (..., 4) unit quaternion XYZW."""
-    return roma.rotmat_to_unitquat(rotmat)
+    return _roma().rotmat_to_unitquat(rotmat)
 
 
 def quat_to_rotmat(quat: torch.Tensor) -> torch.Tensor:
     """(..., 4) unit quaternion XYZW -> (..., 3, 3)."""
-    return roma.unitquat_to_rotmat(quat)
+    return _roma().unitquat_to_rotmat(quat)
 
 
 def quat_product(p: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
     """(..., 4), (..., 4) XYZW, broadcast -> (..., 4): the rotation q, then p (as rotmat(p) @ rotmat(q))."""
-    return roma.quat_product(p, q)
+    return _roma().quat_product(p, q)
 
 
 def quat_conjugate(quat: torch.Tensor) -> torch.Tensor:
@@ -85,7 +90,7 @@ def rotmat_to_sixd(rotmat: torch.Tensor) -> torch.Tensor:
 def sixd_to_rotmat(sixd: torch.Tensor) -> torch.Tensor:
     """(..., 6) -> (..., 3, 3) by Gram-Schmidt; any non-degenerate input maps to a rotation."""
     columns = torch.stack([sixd[..., :3], sixd[..., 3:]], dim=-1)  # (..., 3, 2)
-    return roma.special_gramschmidt(columns)
+    return _roma().special_gramschmidt(columns)
 
 
 def rotvec_to_sixd(rotvec: torch.Tensor) -> torch.Tensor:

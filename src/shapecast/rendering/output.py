@@ -1,7 +1,11 @@
-"""Writing rendered frames: GIF, MP4 (imageio / imageio-ffmpeg) and PNG, always atomically."""
+"""Writing rendered frames: GIF, MP4 (imageio / imageio-ffmpeg) and PNG, always atomically; and an MP4
+written frame by frame as a stream produces them, on a thread of its own (``Mp4Writer``)."""
 
 from __future__ import annotations
 
+import logging
+import queue
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -68,3 +72,57 @@ def write_png(image: np.ndarray, path: str | Path) -> Path:
     with atomic_path(path) as tmp:
         iio.imwrite(tmp, np.ascontiguousarray(image), extension=".png")
     return path
+
+
+class Mp4Writer:
+    """An MP4 encoder fed from its own thread through a bounded queue (``maxsize`` frames; a full
+    queue makes ``send`` wait), so that the pipe to ffmpeg does not hold up the next frame. Opened
+    before a live source starts: ffmpeg's start (~0.15 s) would otherwise stall the first frames."""
+
+    def __init__(self, path: Path, size: tuple[int, int], fps: float, maxsize: int = 8):
+        import imageio_ffmpeg
+
+        self._out = imageio_ffmpeg.write_frames(str(path), size, fps=fps, quality=7, macro_block_size=1, ffmpeg_log_level="error", output_params=["-preset", "ultrafast"])
+        self._out.send(None)
+        self._queue: queue.Queue = queue.Queue(maxsize=maxsize)
+        self._failed: list[BaseException] = []
+        self.sent = 0
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name="shapecast-mp4-writer", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while (frame := self._queue.get()) is not None:
+            if not self._failed:
+                try:
+                    self._out.send(frame)
+                except Exception as e:  # noqa: BLE001 - re-raised by close() in the caller's thread
+                    self._failed.append(e)
+
+    def send(self, frame: np.ndarray) -> None:
+        self.sent += 1
+        self._queue.put(frame)
+
+    def __enter__(self) -> "Mp4Writer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Idempotent: flushes the queue, ends ffmpeg, re-raises the encoder thread's error."""
+        if self._closed:
+            return
+        self._closed = True
+        self._queue.put(None)
+        self._thread.join()
+        # No frame sent: the run fails and the file is discarded; the encoder's warning is noise.
+        quiet = logging.getLogger("imageio_ffmpeg")
+        level = quiet.level
+        quiet.setLevel(logging.ERROR if not self.sent else level)
+        try:
+            self._out.close()
+        finally:
+            quiet.setLevel(level)
+        if self._failed:
+            raise self._failed[0]

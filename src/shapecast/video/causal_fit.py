@@ -9,13 +9,13 @@ frames fitted before it, which stay fixed: a causal smoother in the objective it
 revised later.
 
 Cost: the objective, its gradient (by hand, reverse mode) and Adam's update are numba kernels in
-float64 (``video.fit_kernels``), so a step takes ~20 µs instead of the ~3 ms of torch
+float64 (``video.fit_terms_numba``, the twin of ``video.fit_terms``), so a step takes ~20 µs instead of the ~3 ms of torch
 autograd on one frame's tiny tensors; they are compiled, or loaded from numba's cache, when a
 ``CausalFit`` is made. They run on the CPU whatever ``FitConfig.device`` says.
 
 Shape: the betas of the offline fit (``fit_betas``: bone lengths' medians) over the detected frames
 seen so far, re-estimated when their count reaches 1, 2, 4, ... ``betas_frames``, then fixed. The
-hip widening of ``_widened_hips`` follows the same frames.
+hip widening of ``widened_hips`` follows the same frames.
 
 Camera: the hip centre's camera position starts from the frame's linear estimate
 (``hip_centre_in_camera``) blended with the previous frame's fitted position (exponential
@@ -37,20 +37,9 @@ from shapecast.body.smpl import smpl_rest_joints_m
 from shapecast.errors import InputError
 from shapecast.geometry.rotations_numba import rotmat_to_rotvec
 from shapecast.threads import torch_threads
-from shapecast.video import fit_kernels as K
-from shapecast.video.fit import (
-    FitConfig,
-    FitResult,
-    FitTargets,
-    FitTerms,
-    _root_from_torso,
-    _widened_hips,
-    centred_px,
-    fit_betas,
-    focal_px,
-    hip_centre_in_camera,
-    smpl_offsets,
-)
+from shapecast.video import fit_terms_numba as K
+from shapecast.video.fit import FitResult, centred_px, fit_betas, focal_px, hip_centre_in_camera, root_from_torso
+from shapecast.video.fit_terms import FitConfig, FitTargets, FitTerms, smpl_offsets, widened_hips
 from shapecast.video.label_repair import StreamRepair, StreamViews
 from shapecast.video.landmarks import BODY_LANDMARKS, NUM_LANDMARKS, Landmarks
 
@@ -97,7 +86,7 @@ class CausalFit:
         if self.cfg.steps < 1:
             raise InputError(f"steps must be >= 1, got {self.cfg.steps}")
         self.width, self.height, self.fps = int(width), int(height), float(fps)
-        # The kernels (``video.fit_kernels``) run on the CPU in float64; the terms are built once in it.
+        # The kernels (``video.fit_terms_numba``) run on the CPU in float64; the terms are built once in it.
         self.terms = FitTerms.build(self.cfg.fit, torch.device("cpu"), torch.float64)
         self.f_px = focal_px(self.width, self.height, self.cfg.fit.field_of_view_deg)
         self._weights = K.weights_of(self.cfg.fit, self.f_px, self.fps)
@@ -123,7 +112,7 @@ class CausalFit:
             vis = torch.as_tensor(np.stack(self._shape_vis))
             betas = fit_betas(world, vis, self.cfg.fit)
             self.rest = smpl_rest_joints_m(betas).double()
-            pos_s = _widened_hips(self.terms.pos_s, world, self.rest)
+            pos_s = widened_hips(self.terms.pos_s, world, self.rest)
             self.betas = betas.numpy()
         else:
             self.rest = smpl_rest_joints_m(torch.as_tensor(self.betas)).double()
@@ -191,7 +180,7 @@ class CausalFit:
         if self._history:
             x[:72] = self._history[-1][1].ravel()
         else:
-            rotmat_to_rotvec(_root_from_torso(lm.world_m)[0], x[:3])
+            rotmat_to_rotvec(root_from_torso(lm.world_m)[0], x[:3])
         cam0 = cam_lin[0] if w_cam[0] > 0 else np.array([0.0, 0.0, 3.0])
         if self._hip_cam is not None:
             cam0 = self.cfg.cam_smoothing * self._hip_cam + (1 - self.cfg.cam_smoothing) * cam0 if w_cam[0] > 0 else self._hip_cam

@@ -1,5 +1,7 @@
-"""The causal fit's compiled objective (``video.fit_kernels``) against torch autograd of video.fit's
-terms, built as the causal fit poses them (float64), and its Adam against torch.optim.Adam."""
+"""The twin pair ``video.fit_terms`` (torch, the reference) and ``video.fit_terms_numba`` (the causal
+fit's compiled objective): each compiled term's value and the objective's gradient against torch
+autograd of the reference terms, built as the causal fit poses them (float64), on random poses
+around the landmarks of a known body; and its Adam against torch.optim.Adam."""
 
 from __future__ import annotations
 
@@ -7,65 +9,62 @@ import numpy as np
 import pytest
 import torch
 
+from fixtures_video import synthetic_landmarks, walking_poses
 from shapecast.body.smpl import smpl_rest_joints_m
+from shapecast.data.store import Store
 from shapecast.geometry.rotations import rotvec_to_rotmat
-from shapecast.video import fit_kernels as K
-from shapecast.video.fit import (
+from shapecast.sample_data import VIDEO_SMPL
+from shapecast.video import fit_terms_numba as K
+from shapecast.video.fit import centred_px, focal_px
+from shapecast.video.fit_terms import (
     FitConfig,
     FitTargets,
     FitTerms,
-    _smpl_positions,
-    _widened_hips,
-    centred_px,
+    causal_temporal_terms,
     data_terms,
-    focal_px,
     pose_terms,
     smpl_offsets,
+    smpl_positions,
+    widened_hips,
 )
-from test_video_fit import _landmarks, _motion
 
 F64 = torch.float64
 FRAME = 20
 
 
-@pytest.fixture(scope="module")
-def frame():
-    """One frame's landmarks of a known body, its visibility varied, and the shape's terms."""
-    poses = _motion(30)
-    betas = np.zeros(10)
-    betas[:2] = 0.8, -0.5
-    lm, _ = _landmarks(poses, betas, noise_m=0.01)
+@pytest.fixture(scope="module", params=["synthetic walk", "real video fit"])
+def frame(request):
+    """One frame's landmarks of a known body, its visibility varied, and the shape's terms: a
+    synthetic walk, or a body the video pipeline fitted to a real video (the bundled VIDEO_SMPL)."""
+    if request.param == "synthetic walk":
+        poses = walking_poses(30)
+        betas = np.zeros(10)
+        betas[:2] = 0.8, -0.5
+    else:
+        with Store(VIDEO_SMPL) as store:
+            motion = store.motion("test.pose_1").slice(40, 70)
+        poses, betas = motion.poses.astype(np.float64), motion.betas.astype(np.float64)
+    lm, _ = synthetic_landmarks(poses, betas, noise_m=0.01)
     vis = np.random.default_rng(0).uniform(0.2, 1.0, (1, 33))
     world = torch.as_tensor(lm.world_m[FRAME : FRAME + 1])
     rest = smpl_rest_joints_m(torch.as_tensor(betas)).double()
-    return poses[FRAME], lm, world, torch.as_tensor(vis), rest
+    return poses[FRAME], lm, world, torch.as_tensor(vis), rest, request.param
 
 
 def _reference(c, pos_s, offsets, tg, rotvec, hip_cam, f_px, fps, cfg, past, frame_index):
-    """CausalFit's objective as it was built with torch (autograd): video.fit's terms."""
+    """CausalFit's objective as it was built with torch (autograd): the reference terms."""
     rotmats = rotvec_to_rotmat(rotvec)
-    glob, joints = _smpl_positions(rotmats, None, offsets)
+    glob, joints = smpl_positions(rotmats, None, offsets)
     terms = data_terms(c, pos_s, tg, joints, glob, hip_cam, f_px, 1.0, cfg)
-    h1 = past[-1] if past else None
-    h2 = past[-2] if len(past) == 2 else None
-    k1 = frame_index - h1[0] if h1 is not None else 1
-    k0 = h1[0] - h2[0] if h2 is not None else 1
-    if h2 is not None:
-        absolute = joints[0] + hip_cam[0] * c.flip
-        acc = ((absolute - h1[2]) / k1 - (h1[2] - h2[2]) / k0) / ((k1 + k0) / 2) * fps**2
-        terms["accel"] = cfg.w_accel * (acc**2).sum(-1).mean()
-    if h1 is not None:
-        r1 = rotvec_to_rotmat(h1[1][0])
-        terms["rot_velocity"] = cfg.w_rot_velocity * (((rotvec[0] - h1[1]) / k1) ** 2).sum()
-        terms["root_velocity"] = cfg.w_root_velocity * (((rotmats[0, 0] - r1) / k1) ** 2).sum()
+    terms.update(causal_temporal_terms(c, rotvec, rotmats, joints, hip_cam, past, frame_index, fps, cfg))
     terms.update(pose_terms(c, rotvec, 1, cfg))
     return terms, joints.detach(), hip_cam.detach()
 
 
 def _setup(frame, cfg, has_cam=1.0):
-    _, lm, world, vis, rest = frame
+    _, lm, world, vis, rest, _ = frame
     c = FitTerms.build(cfg, torch.device("cpu"), F64)
-    pos_s = _widened_hips(c.pos_s, world, rest)
+    pos_s = widened_hips(c.pos_s, world, rest)
     offsets = smpl_offsets(rest)
     px = torch.as_tensor(centred_px(lm, slice(FRAME, FRAME + 1)))
     tg = FitTargets.build(c, world, vis, px, torch.tensor([has_cam], dtype=F64), cfg)
@@ -95,7 +94,7 @@ def test_objective_and_gradient_equal_torch_autograd_of_video_fits_terms(frame, 
     past = []
     for i, f in enumerate(before):
         rv = torch.as_tensor(true_pose + rng.normal(0, 0.1, (24, 3)))
-        _, joints = _smpl_positions(rotvec_to_rotmat(rv[None]), None, offsets)
+        _, joints = smpl_positions(rotvec_to_rotmat(rv[None]), None, offsets)
         past.append((f, rv, joints[0] + torch.tensor(cam, dtype=F64) * c.flip + 0.02 * i))
     rotvec = torch.as_tensor(true_pose + rng.normal(0, noise, (24, 3)))[None].requires_grad_(True)
     hip_cam = torch.tensor([cam], dtype=F64, requires_grad=True)
@@ -112,7 +111,9 @@ def test_objective_and_gradient_equal_torch_autograd_of_video_fits_terms(frame, 
     np.testing.assert_allclose(g_rv, want_rv[0].numpy(), rtol=1e-7, atol=1e-9 * scale)
     np.testing.assert_allclose(g_cam, want_cam[0].numpy(), rtol=1e-7, atol=1e-9 * max(float(want_cam.abs().max()), 1e-6))
 
-    # The case covers what it says.
+    # The case covers what it says (on the synthetic walk, which the cases were chosen on).
+    if frame[-1] != "synthetic walk":
+        return
     assert ("accel" in terms) == (len(before) == 2) and ("rot_velocity" in terms) == (len(before) >= 1)
     assert ("pose_prior" in terms) == (prior_weight > 0)
     matched = pos_s @ joints
@@ -175,14 +176,14 @@ def test_fit_steps_equal_torch_adam_on_the_reference_objective(frame):
 
 
 def test_body_and_wrapped_angles_equal_geometrys(frame):
-    _, _, _, _, rest = frame
+    _, _, _, _, rest, _ = frame
     offsets = smpl_offsets(rest)
     rv = np.random.default_rng(2).normal(0, 1.5, (24, 3))
     rv[3] *= 4.0 / np.linalg.norm(rv[3])  # past pi
     local, glob, joints = np.empty((24, 3, 3)), np.empty((24, 3, 3)), np.empty((24, 3))
     kterms = K.terms_of(FitTerms.build(FitConfig(w_pose_prior=0.0), torch.device("cpu"), F64), torch.zeros(13, 24), offsets, FitConfig(w_pose_prior=0.0))
     K.body(rv, kterms.offsets, kterms.parents, local, glob, joints)
-    want_glob, want_joints = _smpl_positions(rotvec_to_rotmat(torch.as_tensor(rv)[None]), None, offsets)
+    want_glob, want_joints = smpl_positions(rotvec_to_rotmat(torch.as_tensor(rv)[None]), None, offsets)
     np.testing.assert_allclose(glob, want_glob[0].numpy(), atol=1e-12)
     np.testing.assert_allclose(joints, want_joints[0].numpy(), atol=1e-12)
     wrapped = rv.copy()
