@@ -58,7 +58,13 @@ def cold_start_rows(path: Path, repeats: int) -> list[dict]:
     with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as tmp:
         for run in ["empty numba cache"] + ["warm numba cache"] * repeats:
             env = {**os.environ, "NUMBA_CACHE_DIR": cache, "SHAPECAST_BENCH_T0": repr(time.time())}
-            out = subprocess.run([sys.executable, "-c", _COLD_START, str(path), str(Path(tmp) / "cold.mp4")], env=env, capture_output=True, text=True, check=True)
+            out = subprocess.run(
+                [sys.executable, "-c", _COLD_START, str(path), str(Path(tmp) / "cold.mp4")],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=True,
+            )
             rows.append({"run": run, **json.loads(out.stdout.strip().splitlines()[-1])})
     return rows
 
@@ -85,10 +91,18 @@ def live_rows(path: Path, bodies: list[str], views: list[int], repeats: int, ahe
 def _live_row(res, body: str, views: int) -> dict:
     lat = res.latency_ms
     return {
-        "body": body, "views": views, "read": res.read, "processed": res.processed, "dropped": res.dropped,
-        "frames_per_s": res.frames_per_s, "latency_median_ms": float(np.median(lat)), "latency_p95_ms": float(np.percentile(lat, 95)),
-        "wall_s": res.wall_s, "end": res.end_reason, "stage_median_ms": res.stage_ms,
-    }  # fmt: skip
+        "body": body,
+        "views": views,
+        "read": res.read,
+        "processed": res.processed,
+        "dropped": res.dropped,
+        "frames_per_s": res.frames_per_s,
+        "latency_median_ms": float(np.median(lat)),
+        "latency_p95_ms": float(np.percentile(lat, 95)),
+        "wall_s": res.wall_s,
+        "end": res.end_reason,
+        "stage_median_ms": res.stage_ms,
+    }
 
 
 def stream_rows(frames: int, progress, backends: list[str]) -> list[dict]:
@@ -106,7 +120,9 @@ def stream_rows(frames: int, progress, backends: list[str]) -> list[dict]:
     for model, backend in [(m, b) for m in ("dct_mlp", "martinez") for b in backends]:
         predictor = Predictor.load(bundled_checkpoint(model), device="cpu")
         t0 = time.perf_counter()
-        f = Forecaster(predictor, input_fps=clip.fps, backend=backend)  # the process's first loads (or compiles) the kernels
+        f = Forecaster(
+            predictor, input_fps=clip.fps, backend=backend
+        )  # the process's first loads (or compiles) the kernels
         make_s = time.perf_counter() - t0
         push_ms, both_ms = [], []
         task = progress.add_task(f"stream {model} {backend}", total=frames)
@@ -120,11 +136,20 @@ def stream_rows(frames: int, progress, backends: list[str]) -> list[dict]:
                 push_ms.append(1000 * (t1 - t0))
                 both_ms.append(1000 * (time.perf_counter() - t0))
             progress.advance(task)
-        rows.append({
-            "model": model, "backend": backend, "frames": len(both_ms), "push_median_ms": float(np.median(push_ms)),
-            "push_forecast_median_ms": float(np.median(both_ms)), "push_forecast_p95_ms": float(np.percentile(both_ms, 95)),
-            "make_s": make_s, "export_s": sum(getattr(f.network, "export_s", {}).values()),  # onnx: the first forecast exports the network
-        })  # fmt: skip
+        rows.append(
+            {
+                "model": model,
+                "backend": backend,
+                "frames": len(both_ms),
+                "push_median_ms": float(np.median(push_ms)),
+                "push_forecast_median_ms": float(np.median(both_ms)),
+                "push_forecast_p95_ms": float(np.percentile(both_ms, 95)),
+                "make_s": make_s,
+                "export_s": sum(
+                    getattr(f.network, "export_s", {}).values()
+                ),  # onnx: the first forecast exports the network
+            }
+        )
     return rows
 
 
@@ -132,13 +157,34 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--input", type=Path, default=DEFAULT)
     ap.add_argument("--repeats", type=int, default=1)
-    ap.add_argument("--bodies", default="skeleton", help="right panels to run live with: skeleton, mannequin or both (comma-separated)")
-    ap.add_argument("--views", default="1,2", help="MediaPipe views to run live with: 1 (the default of shapecast live), 2 (--mirror-view) or both")
-    ap.add_argument("--ahead", default="0,1", help="live with the next frame's landmarks found on a thread: 1 (--detect-ahead, the default of shapecast live), 0 (in turn) or both")
-    ap.add_argument("--stream-frames", type=int, default=600, help="frames pushed per model for the streaming API's cost")
-    ap.add_argument("--stream-only", action="store_true", help="only the streaming API's cost (no live run, no video needed)")
+    ap.add_argument(
+        "--bodies",
+        default="skeleton",
+        help="right panels to run live with: skeleton, mannequin or both (comma-separated)",
+    )
+    ap.add_argument(
+        "--views",
+        default="1,2",
+        help="MediaPipe views to run live with: 1 (the default of shapecast live), 2 (--mirror-view) or both",
+    )
+    ap.add_argument(
+        "--ahead",
+        default="0,1",
+        help="live with the next frame's landmarks found on a thread: 1 (--detect-ahead, the default of shapecast live), 0 (in turn) or both",
+    )
+    ap.add_argument(
+        "--stream-frames", type=int, default=600, help="frames pushed per model for the streaming API's cost"
+    )
+    ap.add_argument(
+        "--stream-only", action="store_true", help="only the streaming API's cost (no live run, no video needed)"
+    )
     ap.add_argument("--backends", default="torch,onnx", help="Forecaster network backends to time: torch, onnx or both")
-    ap.add_argument("--cold-repeats", type=int, default=1, help="cold starts with a warm numba cache (after the one with an empty cache); 0: no cold start")
+    ap.add_argument(
+        "--cold-repeats",
+        type=int,
+        default=1,
+        help="cold starts with a warm numba cache (after the one with an empty cache); 0: no cold start",
+    )
     ap.add_argument("--json", type=Path, default=None, help="also write the numbers here")
     args = ap.parse_args()
     from rich.console import Console
@@ -152,18 +198,45 @@ def main() -> int:
     live = [] if args.stream_only else _live_table(args, console, machine)
     with progress_bar(console=console) as progress:
         stream = stream_rows(args.stream_frames, progress, args.backends.split(","))
-    table = Table(title="streaming API: one 30 fps frame into a 25 fps bundled model (Forecaster.push, then forecast(25)), torch 1 thread")
-    for col in ("model", "backend", "frames", "push median ms", "push + forecast median ms (<= 1)", "push + forecast p95 ms", "Forecaster() s", "onnx export s"):
+    table = Table(
+        title="streaming API: one 30 fps frame into a 25 fps bundled model (Forecaster.push, then forecast(25)), torch 1 thread"
+    )
+    for col in (
+        "model",
+        "backend",
+        "frames",
+        "push median ms",
+        "push + forecast median ms (<= 1)",
+        "push + forecast p95 ms",
+        "Forecaster() s",
+        "onnx export s",
+    ):
         table.add_column(col, justify="right")
     for r in stream:
-        table.add_row(r["model"], r["backend"], str(r["frames"]), f"{r['push_median_ms']:.3f}", f"{r['push_forecast_median_ms']:.2f}",
-                      f"{r['push_forecast_p95_ms']:.2f}", f"{r['make_s']:.2f}", f"{r['export_s']:.1f}")  # fmt: skip
+        table.add_row(
+            r["model"],
+            r["backend"],
+            str(r["frames"]),
+            f"{r['push_median_ms']:.3f}",
+            f"{r['push_forecast_median_ms']:.2f}",
+            f"{r['push_forecast_p95_ms']:.2f}",
+            f"{r['make_s']:.2f}",
+            f"{r['export_s']:.1f}",
+        )
     console.print(table)
-    console.print(f"command: {' '.join(sys.argv)}; OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}; load average {os.getloadavg()[0]:.1f}")
+    console.print(
+        f"command: {' '.join(sys.argv)}; OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}; load average {os.getloadavg()[0]:.1f}"
+    )
     if args.json is not None:
         from shapecast.fileio import atomic_write_text
 
-        atomic_write_text(args.json, json.dumps({"command": " ".join(sys.argv), "machine": machine, "cold_start": cold, "live": live, "stream": stream}, indent=1))
+        atomic_write_text(
+            args.json,
+            json.dumps(
+                {"command": " ".join(sys.argv), "machine": machine, "cold_start": cold, "live": live, "stream": stream},
+                indent=1,
+            ),
+        )
     return 0
 
 
@@ -174,12 +247,18 @@ def _cold_table(args, console, machine: str) -> list[dict]:
         print(f"input video not found: {args.input}", file=sys.stderr)
         raise SystemExit(2)
     rows = cold_start_rows(args.input, args.cold_repeats)
-    table = Table(title=f"cold start of run_live on {args.input.name}: a fresh process to its first forecast; {machine}")
+    table = Table(
+        title=f"cold start of run_live on {args.input.name}: a fresh process to its first forecast; {machine}"
+    )
     stages = ("loading the model", "starting MediaPipe", "compiling kernels (first run only)")
     for col in ("run", "first forecast s (<= 5)", *(f"{s} from s" for s in stages)):
         table.add_column(col, justify="right")
     for r in rows:
-        table.add_row(r["run"], f"{r['first_forecast_s']:.2f}", *(f"{r['stages_s'][s]:.2f}" if s in r["stages_s"] else "-" for s in stages))
+        table.add_row(
+            r["run"],
+            f"{r['first_forecast_s']:.2f}",
+            *(f"{r['stages_s'][s]:.2f}" if s in r["stages_s"] else "-" for s in stages),
+        )
     console.print(table)
     return rows
 
@@ -193,16 +272,45 @@ def _live_table(args, console, machine: str) -> list[dict]:
         print(f"input video not found: {args.input}", file=sys.stderr)
         raise SystemExit(2)
     info = probe_video(args.input)
-    live = live_rows(args.input, args.bodies.split(","), [int(v) for v in args.views.split(",")], args.repeats, [int(v) for v in args.ahead.split(",")])
-    table = Table(title=f"shapecast live on {args.input.name} ({info.width}x{info.height}, {info.fps:g} fps) played in real time; {machine}")
+    live = live_rows(
+        args.input,
+        args.bodies.split(","),
+        [int(v) for v in args.views.split(",")],
+        args.repeats,
+        [int(v) for v in args.ahead.split(",")],
+    )
+    table = Table(
+        title=f"shapecast live on {args.input.name} ({info.width}x{info.height}, {info.fps:g} fps) played in real time; {machine}"
+    )
     stages = ("wait", "detect", "fit", "forecast", "output")
-    for col in ("run", "right panel", "views", "ahead", "source frames", "processed", "dropped", "frames/s", "latency median ms", "latency p95 ms (<= 100)", *(f"{s} ms" for s in stages)):
+    for col in (
+        "run",
+        "right panel",
+        "views",
+        "ahead",
+        "source frames",
+        "processed",
+        "dropped",
+        "frames/s",
+        "latency median ms",
+        "latency p95 ms (<= 100)",
+        *(f"{s} ms" for s in stages),
+    ):
         table.add_column(col, justify="right")
     for r in live:
         table.add_row(
-            r["run"], r["body"], str(r["views"]), str(r["ahead"]), str(r["read"]), str(r["processed"]), str(r["dropped"]), f"{r['frames_per_s']:.1f}", f"{r['latency_median_ms']:.0f}",
-            f"{r['latency_p95_ms']:.0f}", *(f"{r['stage_median_ms'][s]:.0f}" for s in stages),
-        )  # fmt: skip
+            r["run"],
+            r["body"],
+            str(r["views"]),
+            str(r["ahead"]),
+            str(r["read"]),
+            str(r["processed"]),
+            str(r["dropped"]),
+            f"{r['frames_per_s']:.1f}",
+            f"{r['latency_median_ms']:.0f}",
+            f"{r['latency_p95_ms']:.0f}",
+            *(f"{r['stage_median_ms'][s]:.0f}" for s in stages),
+        )
     console.print(table)
     return live
 

@@ -61,10 +61,15 @@ def main() -> int:
                 iio.imwrite(p, frames[::step, ::4, ::4], duration=1000 * step / res.motion.fps, loop=0)
             t = res.motion.num_frames
             table.add_row(
-                clip.name, str(t), str(int(res.detected.sum())), str(int(res.fitted.sum())), f"{100 * res.fitted.mean():.1f}",
-                f"{len(res.pred_poses)} @ {res.forecast.fps:g} fps", res.predictor,
+                clip.name,
+                str(t),
+                str(int(res.detected.sum())),
+                str(int(res.fitted.sum())),
+                f"{100 * res.fitted.mean():.1f}",
+                f"{len(res.pred_poses)} @ {res.forecast.fps:g} fps",
+                res.predictor,
                 ", ".join(f"{k.split()[0]} {v:.1f}" for k, v in res.timings_s.items()),
-            )  # fmt: skip
+            )
             for note in res.notes:
                 print(f"{clip.name}: note: {note}")
     Console(width=200).print(table)

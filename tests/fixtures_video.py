@@ -15,10 +15,25 @@ from shapecast.video.landmarks import MEDIAPIPE_TO_WORLD, Landmarks
 FPS = 30.0
 # SMPL joint standing in for each MediaPipe landmark of the synthetic "detector".
 _STAND_IN = {
-    L.L_SHOULDER: 16, L.R_SHOULDER: 17, L.L_ELBOW: 18, L.R_ELBOW: 19, L.L_WRIST: 20, L.R_WRIST: 21,
-    L.L_HIP: 1, L.R_HIP: 2, L.L_KNEE: 4, L.R_KNEE: 5, L.L_ANKLE: 7, L.R_ANKLE: 8,
-    L.L_FOOT_INDEX: 10, L.R_FOOT_INDEX: 11, L.L_INDEX: 22, L.R_INDEX: 23, L.L_PINKY: 22, L.R_PINKY: 23,
-}  # fmt: skip
+    L.L_SHOULDER: 16,
+    L.R_SHOULDER: 17,
+    L.L_ELBOW: 18,
+    L.R_ELBOW: 19,
+    L.L_WRIST: 20,
+    L.R_WRIST: 21,
+    L.L_HIP: 1,
+    L.R_HIP: 2,
+    L.L_KNEE: 4,
+    L.R_KNEE: 5,
+    L.L_ANKLE: 7,
+    L.R_ANKLE: 8,
+    L.L_FOOT_INDEX: 10,
+    L.R_FOOT_INDEX: 11,
+    L.L_INDEX: 22,
+    L.R_INDEX: 23,
+    L.L_PINKY: 22,
+    L.R_PINKY: 23,
+}
 
 
 def walking_poses(t: int) -> np.ndarray:

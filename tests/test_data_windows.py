@@ -10,8 +10,8 @@ from shapecast.data.representation import get_representation
 from shapecast.data.resample import integer_step, resample, resample_features
 from shapecast.data.store import StoreWriter
 from shapecast.data.windows import WindowBatchSampler, WindowDataset, window_span
-from shapecast.models.full_sequence import make_full_input
 from shapecast.errors import InputError
+from shapecast.models.full_sequence import make_full_input
 
 
 def test_integer_ratio_keeps_every_kth_frame():

@@ -17,10 +17,15 @@ def _smpl_store(path, rng):
                 for i in range(n):
                     t = np.arange(160)[:, None] / 25.0
                     poses = 0.3 * np.sin(2 * np.pi * (0.5 + 0.3 * k) * t + rng.uniform(0, 6, (1, 72)))
-                    w.add(f"{action}_{split}_{i}", poses.astype(np.float32), betas=rng.normal(0, 1, 10), split=split, action=action, subject=f"s{i}")
+                    w.add(
+                        f"{action}_{split}_{i}",
+                        poses.astype(np.float32),
+                        betas=rng.normal(0, 1, 10),
+                        split=split,
+                        action=action,
+                        subject=f"s{i}",
+                    )
         w.finish()
-
-
 
 
 def test_benchmark_suite_end_to_end(tmp_path, run_cli, monkeypatch):

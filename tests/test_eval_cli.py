@@ -7,8 +7,6 @@ import numpy as np
 from shapecast.data.store import StoreWriter
 
 
-
-
 def _cmu_store(path):
     rng = np.random.default_rng(1)
     with StoreWriter(path, kind="cmu", representation="cmu117", fps=25, compression=None) as w:
@@ -24,13 +22,35 @@ def _cmu_store(path):
 def test_cmu_layout_all_protocol_with_stride(tmp_path, run_cli):
     store = _cmu_store(tmp_path / "cmu.h5")
     out = tmp_path / "res"
-    code, output = run_cli(["evaluate", "-m", "zero_velocity", "-m", "constant_velocity", "--data", str(store), "--protocol", "all", "--stride", "10", "-o", str(out), "--renders", "0"])
+    code, output = run_cli(
+        [
+            "evaluate",
+            "-m",
+            "zero_velocity",
+            "-m",
+            "constant_velocity",
+            "--data",
+            str(store),
+            "--protocol",
+            "all",
+            "--stride",
+            "10",
+            "-o",
+            str(out),
+            "--renders",
+            "0",
+        ]
+    )
     assert code == 0, output
     rows = json.loads((out / "results.json").read_text())
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["windows_per_action"] == {"jumping": 7, "running": 7}  # starts 0, 10, ..., 60 of 140 frames
     assert cfg["primary_metric"] == "mpjpe_mm"
-    zv = {r["horizon_ms"]: r["value"] for r in rows if r["model"] == "zero_velocity" and r["action"] == "average" and r["metric"] == "mpjpe_mm"}
+    zv = {
+        r["horizon_ms"]: r["value"]
+        for r in rows
+        if r["model"] == "zero_velocity" and r["action"] == "average" and r["metric"] == "mpjpe_mm"
+    }
     assert list(zv) == [80, 160, 320, 400, 560, 1000] and all(v > 0 for v in zv.values())
     assert zv[80] < zv[1000]
     assert "Rank of the average" in (out / "report.md").read_text()
@@ -63,7 +83,21 @@ def test_sample_renders_are_written_and_linked(tmp_path, run_cli):
             w.add(f"{split}.walk", poses.astype(np.float32), betas=rng.normal(0, 1, 10), split=split, action="walk")
         w.finish()
     out = tmp_path / "res"
-    code, output = run_cli(["evaluate", "-m", "zero_velocity", "--data", str(store), "--protocol", "thesis1000", "-o", str(out), "--renders", "1"])
+    code, output = run_cli(
+        [
+            "evaluate",
+            "-m",
+            "zero_velocity",
+            "--data",
+            str(store),
+            "--protocol",
+            "thesis1000",
+            "-o",
+            str(out),
+            "--renders",
+            "1",
+        ]
+    )
     assert code == 0, output
     strip = out / "samples" / "walk_0_strip.png"
     import imageio.v3 as iio
@@ -82,10 +116,16 @@ def test_tables_of_positions_carry_every_baseline(tmp_path, run_cli):
 
     def models(*extra):
         out = tmp_path / "r"
-        code, output = run_cli(["evaluate", "-m", "zero_velocity", "--data", str(store), "-o", str(out), "--renders", "0", *extra])
+        code, output = run_cli(
+            ["evaluate", "-m", "zero_velocity", "--data", str(store), "-o", str(out), "--renders", "0", *extra]
+        )
         assert code == 0, output
         rows = json.loads((out / "results.json").read_text())
-        return {r["model"]: r["value"] for r in rows if r["action"] == "average" and r["metric"] == "mpjpe_mm" and r["horizon_ms"] == 80}, output
+        return {
+            r["model"]: r["value"]
+            for r in rows
+            if r["action"] == "average" and r["metric"] == "mpjpe_mm" and r["horizon_ms"] == 80
+        }, output
 
     scored, _ = models("--protocol", "all", "--stride", "10")
     assert set(scored) == {"zero_velocity", "constant_velocity", "damped_velocity"}
@@ -98,7 +138,25 @@ def test_tables_of_positions_carry_every_baseline(tmp_path, run_cli):
         w.add("test.jumping_1", x, split="test", action="jumping", subaction="1")
         w.finish(stats_over="all")
     out = tmp_path / "t"
-    code, output = run_cli(["evaluate", "-m", "zero_velocity", "--data", str(test_only), "-p", "all", "-o", str(out), "--renders", "0"])
+    code, output = run_cli(
+        ["evaluate", "-m", "zero_velocity", "--data", str(test_only), "-p", "all", "-o", str(out), "--renders", "0"]
+    )
     assert code == 0 and "damped_velocity left out" in output and "--fit-data" in output, output
-    code, output = run_cli(["evaluate", "-m", "zero_velocity", "--data", str(test_only), "-p", "all", "-o", str(out), "--renders", "0", "--fit-data", str(store)])
+    code, output = run_cli(
+        [
+            "evaluate",
+            "-m",
+            "zero_velocity",
+            "--data",
+            str(test_only),
+            "-p",
+            "all",
+            "-o",
+            str(out),
+            "--renders",
+            "0",
+            "--fit-data",
+            str(store),
+        ]
+    )
     assert code == 0 and "damped_velocity" in (out / "report.md").read_text(), output

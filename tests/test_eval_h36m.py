@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from shapecast.data.store import StoreWriter
 
 ACTIONS = ("walking", "eating")
@@ -26,7 +27,9 @@ def _synthetic_sequence(rng, lines: int, still: float = 0.25) -> np.ndarray:
     return x
 
 
-def _write_h36m_tree(root: Path, lines=(420, 390), skip: tuple[str, ...] = ()) -> dict[tuple[str, str, str], np.ndarray]:
+def _write_h36m_tree(
+    root: Path, lines=(420, 390), skip: tuple[str, ...] = ()
+) -> dict[tuple[str, str, str], np.ndarray]:
     rng = np.random.default_rng(0)
     data = {}
     for subject in SUBJECTS:
@@ -62,7 +65,9 @@ def _rotmat2euler(m):
     return np.array([np.arctan2(m[1, 2] / c, m[2, 2] / c), e2, np.arctan2(m[0, 1] / c, m[0, 0] / c)])
 
 
-def _reference_euler(data, predict, std_filter="truth", horizons=(1, 3, 7, 9, 13, 24), actions=ACTIONS) -> dict[str, list[float]]:
+def _reference_euler(
+    data, predict, std_filter="truth", horizons=(1, 3, 7, 9, 13, 24), actions=ACTIONS
+) -> dict[str, list[float]]:
     """The published procedure written out: 25 fps, train stats, constant columns -> mean,
     8 seeded windows, ``predict(window (75, 99)) -> (25, 99)``, Euler of every triple from column 3,
     columns 0:6 zeroed, the columns kept by the std over the 25 predicted frames of the ground
@@ -108,7 +113,14 @@ def _pack_with_store_writer(data, path: Path, skip=()) -> Path:
         for (subject, action, sub), x in sorted(data.items()):
             if f"{subject}/{action}_{sub}" in skip:
                 continue
-            w.add(f"{subject}_{action}_{sub}", x[::2], split="test" if subject == "S5" else "train", subject=subject, action=action, subaction=sub)
+            w.add(
+                f"{subject}_{action}_{sub}",
+                x[::2],
+                split="test" if subject == "S5" else "train",
+                subject=subject,
+                action=action,
+                subaction=sub,
+            )
         w.finish()
     return path
 
@@ -119,13 +131,30 @@ def _rows(out: Path) -> list[dict]:
 
 def _evaluate_zero_velocity(run_cli, store: Path, out: Path, protocol: str = "martinez8") -> tuple[list[dict], str]:
     """``shapecast evaluate`` of zero-velocity on ``store`` -> (rows of results.json, console output)."""
-    code, output = run_cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", protocol, "-o", str(out), "--renders", "0"])
+    code, output = run_cli(
+        [
+            "evaluate",
+            "--model",
+            "zero_velocity",
+            "--data",
+            str(store),
+            "--protocol",
+            protocol,
+            "-o",
+            str(out),
+            "--renders",
+            "0",
+        ]
+    )
     assert code == 0, output
     return _rows(out), output
 
 
 def _euler_curve(rows: list[dict], action: str) -> list[float]:
-    return [next(x["value"] for x in rows if x["action"] == action and x["metric"] == "euler" and x["horizon_ms"] == h) for h in (80, 160, 320, 400, 560, 1000)]
+    return [
+        next(x["value"] for x in rows if x["action"] == action and x["metric"] == "euler" and x["horizon_ms"] == h)
+        for h in (80, 160, 320, 400, 560, 1000)
+    ]
 
 
 def test_zero_velocity_martinez8_matches_literal_recipe(tmp_path, run_cli):
@@ -184,7 +213,10 @@ def test_mao256_zero_velocity_mpjpe_against_direct_fk(tmp_path, run_cli):
             last = fk_mm(x[i + 49])
             errs.append([np.linalg.norm(fk_mm(x[i + 50 + k]) - last, axis=1).mean() for k in (1, 9, 24)])
     ref = np.mean(errs, 0)
-    got = [next(r["value"] for r in rows if r["action"] == action and r["metric"] == "mpjpe_mm" and r["horizon_ms"] == h) for h in (80, 400, 1000)]
+    got = [
+        next(r["value"] for r in rows if r["action"] == action and r["metric"] == "mpjpe_mm" and r["horizon_ms"] == h)
+        for h in (80, 400, 1000)
+    ]
     np.testing.assert_allclose(got, ref, rtol=1e-4)
     assert math.isfinite(got[0]) and got[0] < got[-1]
 
@@ -212,7 +244,9 @@ def test_pack_then_evaluate_end_to_end(tmp_path, run_cli):
     rows, output = _evaluate_zero_velocity(run_cli, store, out)
     assert "skipping 'eating'" in output
     assert {x["action"] for x in rows} == {"walking", "average"}
-    ref = _reference_zero_velocity({k: v for k, v in data.items() if k[1] == "walking" or k[0] != "S5"}, actions=("walking",))
+    ref = _reference_zero_velocity(
+        {k: v for k, v in data.items() if k[1] == "walking" or k[0] != "S5"}, actions=("walking",)
+    )
     got = _euler_curve(rows, "walking")
     np.testing.assert_allclose(got, ref["walking"], rtol=1e-4, atol=1e-5)
 
@@ -224,7 +258,9 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, run_cli):
     assert code == 2 and "x.h5" in output and "Traceback" not in output
     data = _write_h36m_tree(tmp_path / "h36m")
     store = _pack_with_store_writer(data, tmp_path / "h36m.h5")
-    code, output = run_cli(["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "nope", "-o", str(tmp_path / "o")])
+    code, output = run_cli(
+        ["evaluate", "--model", "zero_velocity", "--data", str(store), "--protocol", "nope", "-o", str(tmp_path / "o")]
+    )
     assert code == 2 and "unknown protocol" in output
 
 

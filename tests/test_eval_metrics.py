@@ -8,7 +8,14 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from shapecast.data.representation import get_representation
-from shapecast.evaluation.metrics import euler_error, euler_features, expmap_error, kept_columns, mpjpe_mm, normalised_mse
+from shapecast.evaluation.metrics import (
+    euler_error,
+    euler_features,
+    expmap_error,
+    kept_columns,
+    mpjpe_mm,
+    normalised_mse,
+)
 from shapecast.geometry.rotations import rotmat_to_euler_protocol
 
 

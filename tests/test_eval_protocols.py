@@ -75,7 +75,11 @@ def test_too_short_sequence_skips_action_with_warning():
 
 
 def test_thesis1000_is_seeded_uniform_and_valid():
-    seqs = [SequenceRef("a", "walk", 300, "s1"), SequenceRef("b", "walk", 120, "s2"), SequenceRef("c", "walk", 60, "s3")]
+    seqs = [
+        SequenceRef("a", "walk", 300, "s1"),
+        SequenceRef("b", "walk", 120, "s2"),
+        SequenceRef("c", "walk", 60, "s3"),
+    ]
     p = PROTOCOLS["thesis1000"]
     w1, w2 = p.windows(seqs)["walk"], p.windows(list(reversed(seqs)))["walk"]
     assert w1 == w2 and len(w1) == 1000

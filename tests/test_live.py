@@ -11,9 +11,9 @@ import time
 import numpy as np
 import pytest
 import torch
+from fixtures_video import hip_centred, synthetic_clip
 from scipy.spatial.transform import Rotation, Slerp
 
-from fixtures_video import hip_centred, synthetic_clip
 from shapecast import Forecaster, Motion
 from shapecast.data.motion import SkeletonMotion
 from shapecast.data.store import Store
@@ -42,12 +42,27 @@ def _on_the_floor(name: str) -> Predictor:
 
     p = Predictor.load(bundled_checkpoint(name), device="cpu")
     model = build_model(p.model.name, {**p.model.config.to_dict(), "physics_floor": True, "representation": "smpl72"})
-    missing, unexpected = model.load_state_dict(p.model.state_dict(), strict=False)  # the network's weights; the floor's below
+    missing, unexpected = model.load_state_dict(
+        p.model.state_dict(), strict=False
+    )  # the network's weights; the floor's below
     assert not unexpected and missing and all(k.startswith("floor.") for k in missing)
     model.floor.set_normalisation(p.mean, p.std)
     model.floor.set_steps(damping_steps(0.8, model.config.floor_frames, 24))
-    return Predictor(model, p.mean, p.std, p.representation, p.fps, p.actions, p.hold_dims, "cpu", p.source, p.train_config,
-                     p.canonical_yaw, True, p.canonical_smpl)  # fmt: skip
+    return Predictor(
+        model,
+        p.mean,
+        p.std,
+        p.representation,
+        p.fps,
+        p.actions,
+        p.hold_dims,
+        "cpu",
+        p.source,
+        p.train_config,
+        p.canonical_yaw,
+        True,
+        p.canonical_smpl,
+    )
 
 
 @pytest.fixture(scope="module", params=["dct_mlp", "martinez", "dct_mlp on the floor"])
@@ -59,19 +74,25 @@ def predictor(request) -> Predictor:
 
 def _stream(forecaster: Forecaster, motion: Motion, times=None, frames=None) -> None:
     for i in range(motion.num_frames) if frames is None else frames:
-        forecaster.push(motion.poses[i], t_s=None if times is None else times[i], trans=motion.trans[i], betas=motion.betas)
+        forecaster.push(
+            motion.poses[i], t_s=None if times is None else times[i], trans=motion.trans[i], betas=motion.betas
+        )
 
 
 def _assert_same_forecast(out: Motion, ref: Motion) -> None:
     np.testing.assert_allclose(out.poses[out.predicted_from :], ref.poses[ref.predicted_from :], atol=ATOL)
     np.testing.assert_allclose(out.trans[out.predicted_from :], ref.trans[ref.predicted_from :], atol=ATOL)
     # The past it returns is the end of the batch's (resampled) past.
-    np.testing.assert_allclose(out.poses[: out.predicted_from], ref.poses[: ref.predicted_from][-out.predicted_from :], atol=ATOL)
+    np.testing.assert_allclose(
+        out.poses[: out.predicted_from], ref.poses[: ref.predicted_from][-out.predicted_from :], atol=ATOL
+    )
 
 
 def test_streaming_equals_batch_on_the_same_past(predictor, walk):
     f = Forecaster(predictor, input_fps=walk.fps)
-    assert predictor.canonical_smpl and predictor.range_check and predictor.hold_dims  # the checks batch applies, applied here too
+    assert (
+        predictor.canonical_smpl and predictor.range_check and predictor.hold_dims
+    )  # the checks batch applies, applied here too
     for stop in (60, 100, 150):
         _stream(f, walk, frames=range(f.pushed, stop))
         _assert_same_forecast(f.forecast(25), predictor.predict(walk.slice(0, stop), 25))
@@ -82,7 +103,13 @@ def _slerp_motion(motion: Motion, times_s: np.ndarray, fps: float, src_t: np.nda
     """The motion (its frames at ``src_t``, default i / fps) sampled at ``times_s``: scipy's Slerp
     per joint, trans by np.interp; an independent reference for the Forecaster's resampling."""
     src_t = np.arange(motion.num_frames) / motion.fps if src_t is None else src_t
-    poses = np.stack([Slerp(src_t, Rotation.from_rotvec(motion.poses[:, j].astype(np.float64)))(times_s).as_rotvec() for j in range(24)], axis=1)
+    poses = np.stack(
+        [
+            Slerp(src_t, Rotation.from_rotvec(motion.poses[:, j].astype(np.float64)))(times_s).as_rotvec()
+            for j in range(24)
+        ],
+        axis=1,
+    )
     trans = np.stack([np.interp(times_s, src_t, motion.trans[:, k]) for k in range(3)], axis=1)
     return Motion(poses=poses, trans=trans, betas=motion.betas, fps=fps)
 
@@ -136,14 +163,22 @@ def test_the_buffer_and_the_model_input_stay_the_same_size(walk, monkeypatch):
     buffer, terms, prior_terms = f._buf, f._fast.terms, f._fast.prior_terms
     seen = []
     real = predictor.model.forward
-    monkeypatch.setattr(predictor.model, "forward", lambda past, frames, action=None: seen.append(tuple(past.shape)) or real(past, frames, action))
+    monkeypatch.setattr(
+        predictor.model,
+        "forward",
+        lambda past, frames, action=None: seen.append(tuple(past.shape)) or real(past, frames, action),
+    )
     for k in range(1200):  # 48 s of stream
         i = k % walk.num_frames
         f.push(walk.poses[i], trans=walk.trans[i])
         if k in (60, 1199):
             f.forecast(5)
     assert f._buf is buffer and buffer.shape == (2 * f.capacity, 75)
-    assert f._fast.terms is terms and f._fast.prior_terms is prior_terms and len(terms) == len(prior_terms) == 2 * f.capacity  # the per-frame terms too
+    assert (
+        f._fast.terms is terms
+        and f._fast.prior_terms is prior_terms
+        and len(terms) == len(prior_terms) == 2 * f.capacity
+    )  # the per-frame terms too
     assert seen == [(1, f.capacity, 72), (1, f.capacity, 72)]
     assert f.forecast(5) is f.forecast(5) and len(seen) == 2  # no new frame: the forecast is not recomputed
 
@@ -238,12 +273,22 @@ def test_causal_fit_uses_past_frames_only_and_tracks_the_body(clip):
     poses, betas, lm, joints = clip
     res = fit_landmarks_causal(lm)
     err_mm = 1000 * np.linalg.norm(hip_centred(res.poses, res.betas)[:, :22] - joints[:, :22], axis=-1).mean()
-    assert err_mm < 35, err_mm  # the offline fit's test asks < 30 mm of it after 200 steps over the whole clip; 28.5 measured
+    assert err_mm < 35, (
+        err_mm
+    )  # the offline fit's test asks < 30 mm of it after 200 steps over the whole clip; 28.5 measured
     assert abs(res.betas[0] - betas[0]) < 0.35  # height from the bone lengths of the frames seen
     assert res.fitted.all() and (res.segment == 0).all()
     # Changing the future leaves every earlier frame's body as it was.
-    later = Landmarks(np.where(np.arange(40)[:, None, None] >= 25, lm.world_m[::-1], lm.world_m), lm.image_xy, lm.visibility,
-                      lm.detected, lm.confidence, lm.width, lm.height, lm.fps)  # fmt: skip
+    later = Landmarks(
+        np.where(np.arange(40)[:, None, None] >= 25, lm.world_m[::-1], lm.world_m),
+        lm.image_xy,
+        lm.visibility,
+        lm.detected,
+        lm.confidence,
+        lm.width,
+        lm.height,
+        lm.fps,
+    )
     torch.manual_seed(1)  # nothing random in the fit either
     changed = fit_landmarks_causal(later)
     np.testing.assert_array_equal(changed.poses[:25], res.poses[:25])
@@ -388,8 +433,8 @@ def test_a_source_without_a_person_writes_nothing(tmp_path, clip):
 @pytest.mark.parametrize("body", ["skeleton", "mannequin"])
 def test_the_panel_draws_the_body_and_its_forecast_ghost(body):
     from shapecast.body.smpl import smpl_joints_m
-    from shapecast.video.live_panel import LivePanel
     from shapecast.video.causal_fit import FrameFit
+    from shapecast.video.live_panel import LivePanel
 
     poses = np.zeros((24, 3), np.float32)
     ghost_poses = poses.copy()
@@ -424,8 +469,9 @@ def test_the_live_path_never_imports_roma_or_torch_dynamo():
 @pytest.fixture(scope="module")
 def mannequin_clip(tmp_path_factory):
     pytest.importorskip("mediapipe")
-    from shapecast.rendering import render_frames
     from test_video_cli import _walk, _write_mp4
+
+    from shapecast.rendering import render_frames
 
     path = tmp_path_factory.mktemp("live") / "mannequin.mp4"
     _write_mp4(path, render_frames(_walk(20), None, size=256, body="mannequin", labels=False))
@@ -437,7 +483,9 @@ def test_live_command_on_a_rendered_mannequin(mannequin_clip, tmp_path, run_cli)
     code, text = run_cli(["live", mannequin_clip, "-o", out, "--seconds", "0.4", "--steps", "3"])
     assert code == 0, text
     lines = [line for line in text.strip().splitlines() if not line.startswith("note:")]
-    assert lines[0].startswith("source ended after 20 frames: ") and "dropped" in lines[0] and "latency median" in lines[0]
+    assert (
+        lines[0].startswith("source ended after 20 frames: ") and "dropped" in lines[0] and "latency median" in lines[0]
+    )
     npz = np.load(out.with_suffix(".npz"))
     assert int(npz["read"]) == 20 and len(npz["index"]) + int(npz["dropped"]) == 20
     assert npz["detected"].mean() > 0.5 and npz["forecast_poses"].shape[1:] == (10, 24, 3)
@@ -453,7 +501,11 @@ def test_live_command_without_a_person_or_with_bad_input_exits_2(tmp_path, run_c
     code, text = run_cli(["live", clip, "-o", out])
     assert code == 2 and len(text.strip().splitlines()) == 1 and "no person found" in text and "empty.mp4" in text
     assert not out.exists() and not out.with_suffix(".npz").exists()
-    for args in ([clip, "-o", tmp_path / "o.gif"], [clip, "-o", out, "--seconds", "0"], [tmp_path / "missing.mp4", "-o", out]):
+    for args in (
+        [clip, "-o", tmp_path / "o.gif"],
+        [clip, "-o", out, "--seconds", "0"],
+        [tmp_path / "missing.mp4", "-o", out],
+    ):
         code, text = run_cli(["live", *args])
         assert code == 2 and len(text.strip().splitlines()) == 1, text
     (tmp_path / "junk.mp4").write_bytes(b"not a video\n")

@@ -12,8 +12,12 @@ from shapecast.rendering.scene import TILE_M
 def _reference(poses, trans, betas, ghost_poses, ghost_trans, size):
     """One frame the way ``shapecast live`` drew it before LiveRenderer: render_frames anew."""
     now = Motion(poses=np.stack([poses, poses]), betas=betas, trans=np.stack([trans, trans]), predicted_from=1)
-    pred = Motion(poses=np.stack([poses, ghost_poses]), betas=betas, trans=np.stack([trans, ghost_trans]), predicted_from=1)
-    return render_frames(now, {"forecast": pred}, size=size, body="mannequin", layout="overlay", frames=[1], labels=False)[0]
+    pred = Motion(
+        poses=np.stack([poses, ghost_poses]), betas=betas, trans=np.stack([trans, ghost_trans]), predicted_from=1
+    )
+    return render_frames(
+        now, {"forecast": pred}, size=size, body="mannequin", layout="overlay", frames=[1], labels=False
+    )[0]
 
 
 def _mismatch(a, b):
@@ -38,7 +42,10 @@ def test_live_renderer_frames_match_render_frames():
     # scattered pixels where the two bodies' surfaces coincide (z-fighting: the eyes differ by 1e-6 m).
     shift = np.array([2 * TILE_M, 0.0, -2 * TILE_M], np.float32)
     moved = r.draw(m.poses[0], m.trans[0] + shift, m.poses[10], m.trans[10] + shift)
-    assert _mismatch(moved, _reference(m.poses[0], m.trans[0] + shift, m.betas, m.poses[10], m.trans[10] + shift, size)) < 0.03
+    assert (
+        _mismatch(moved, _reference(m.poses[0], m.trans[0] + shift, m.betas, m.poses[10], m.trans[10] + shift, size))
+        < 0.03
+    )
     np.testing.assert_allclose(r.camera.eye - eye_m, shift, atol=1e-4)
     # Another pose draws another picture, and no ghost draws no forecast.
     other = r.draw(m.poses[40], m.trans[40], m.poses[50], m.trans[50])

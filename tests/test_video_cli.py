@@ -61,7 +61,9 @@ def _count_frames(path) -> int:
 
 def test_video_command_on_a_rendered_mannequin(mannequin_clip, tmp_path, capsys):
     out = tmp_path / "out.mp4"
-    assert _run(["video", str(mannequin_clip), "-o", str(out), "--seconds", "0.4", "--iterations", "40", "--sliding"]) == 0
+    assert (
+        _run(["video", str(mannequin_clip), "-o", str(out), "--seconds", "0.4", "--iterations", "40", "--sliding"]) == 0
+    )
     npz = np.load(out.with_suffix(".npz"))
     assert npz["poses"].shape == (FRAMES, 72) and npz["trans"].shape == (FRAMES, 3) and npz["betas"].shape == (10,)
     assert float(npz["mocap_framerate"]) == FPS

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-
 from fixtures_video import FPS, hip_centred, synthetic_clip
+
 from shapecast.body.smpl import smpl_joints_m, smpl_rest_joints_m
 from shapecast.errors import InputError
 from shapecast.video import landmarks as L
@@ -102,8 +102,8 @@ def test_select_track_keeps_the_large_central_person(clip):
 def test_forecast_holds_axes_the_model_never_saw_move():
     from shapecast.data.motion import Motion
     from shapecast.forecast.predictor import Predictor
-    from shapecast.video.fit import FitResult
     from shapecast.tasks.video import forecast_latest
+    from shapecast.video.fit import FitResult
 
     std = np.full(72, 0.5, np.float32)
     std[54] = 1e-3  # an axis the training data kept still (as the elbow twist of retargeted CMU)
@@ -195,8 +195,16 @@ def test_unmirror_maps_a_mirror_image_reading_back():
 
 def _other_view(lm: Landmarks, seed: int) -> Landmarks:
     rng = np.random.default_rng(seed)
-    return Landmarks(lm.world_m + rng.normal(0, 0.01, lm.world_m.shape), lm.image_xy + rng.normal(0, 0.002, lm.image_xy.shape),
-                     lm.visibility * 0.8, lm.detected.copy(), lm.confidence.copy(), lm.width, lm.height, lm.fps)  # fmt: skip
+    return Landmarks(
+        lm.world_m + rng.normal(0, 0.01, lm.world_m.shape),
+        lm.image_xy + rng.normal(0, 0.002, lm.image_xy.shape),
+        lm.visibility * 0.8,
+        lm.detected.copy(),
+        lm.confidence.copy(),
+        lm.width,
+        lm.height,
+        lm.fps,
+    )
 
 
 def test_views_that_agree_are_averaged(clip):
@@ -231,7 +239,16 @@ def test_where_views_disagree_the_steadier_one_is_kept(clip):
     mirror_image = mirrored.image_xy.copy()
     mirror_image[36:38] += 0.4  # someone else
     direct = Landmarks(world, image, vis, detected, direct.confidence, good.width, good.height, good.fps)
-    mirrored = Landmarks(mirrored.world_m, mirror_image, mirrored.visibility, mirrored.detected, mirrored.confidence, good.width, good.height, good.fps)
+    mirrored = Landmarks(
+        mirrored.world_m,
+        mirror_image,
+        mirrored.visibility,
+        mirrored.detected,
+        mirrored.confidence,
+        good.width,
+        good.height,
+        good.fps,
+    )
     assert label_flips(direct) == 4 and label_flips(mirrored) == 0
     combined, disagreed = combine_views(direct, mirrored)
     assert disagreed == 13

@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-
 from fixtures_video import synthetic_landmarks, walking_poses
+
 from shapecast.body.smpl import smpl_rest_joints_m
 from shapecast.data.store import Store
 from shapecast.geometry.rotations import rotvec_to_rotmat
@@ -105,11 +105,22 @@ def test_objective_and_gradient_equal_torch_autograd_of_video_fits_terms(frame, 
     kterms = K.terms_of(c, pos_s, offsets, cfg)
     hist = K.history_of([(f, rv.numpy(), a.numpy()) for f, rv, a in past], FRAME)
     g_rv, g_cam = np.empty((24, 3)), np.empty(3)
-    got = K.objective(rotvec.detach()[0].numpy().copy(), hip_cam.detach()[0].numpy().copy(), kterms, K.weights_of(cfg, f_px, fps), K.targets_of(tg), hist, g_rv, g_cam)
+    got = K.objective(
+        rotvec.detach()[0].numpy().copy(),
+        hip_cam.detach()[0].numpy().copy(),
+        kterms,
+        K.weights_of(cfg, f_px, fps),
+        K.targets_of(tg),
+        hist,
+        g_rv,
+        g_cam,
+    )
     np.testing.assert_allclose(got, float(loss.detach()), rtol=1e-9)
     scale = float(want_rv.abs().max())
     np.testing.assert_allclose(g_rv, want_rv[0].numpy(), rtol=1e-7, atol=1e-9 * scale)
-    np.testing.assert_allclose(g_cam, want_cam[0].numpy(), rtol=1e-7, atol=1e-9 * max(float(want_cam.abs().max()), 1e-6))
+    np.testing.assert_allclose(
+        g_cam, want_cam[0].numpy(), rtol=1e-7, atol=1e-9 * max(float(want_cam.abs().max()), 1e-6)
+    )
 
     # The case covers what it says (on the synthetic walk, which the cases were chosen on).
     if frame[-1] != "synthetic walk":
@@ -124,7 +135,7 @@ def test_objective_and_gradient_equal_torch_autograd_of_video_fits_terms(frame, 
     if case == 1:
         assert (err > cfg.huber_m).sum() >= 6 and (err < cfg.huber_m).any()
         assert terms["limits"] > 0 and terms["depth_order"] > 0
-        assert (tg.w_dz > 0).sum() > int((terms["depth_order"] > 0))  # some bones in order: relu inactive
+        assert (tg.w_dz > 0).sum() > int(terms["depth_order"] > 0)  # some bones in order: relu inactive
     if case == 2:
         assert (depth < 0.1).any() and (depth > 0.1).any()
     if case == 4:
@@ -169,7 +180,13 @@ def test_fit_steps_equal_torch_adam_on_the_reference_objective(frame):
     x, m, v = x0.copy(), np.zeros(75), np.zeros(75)
     rates = np.full(75, 0.04)
     rates[72:] *= 0.2
-    args = (rates, K.terms_of(c, pos_s, offsets, cfg), K.weights_of(cfg, f_px, fps), K.targets_of(tg), K.history_of([], FRAME))
+    args = (
+        rates,
+        K.terms_of(c, pos_s, offsets, cfg),
+        K.weights_of(cfg, f_px, fps),
+        K.targets_of(tg),
+        K.history_of([], FRAME),
+    )
     assert K.fit_steps(x, m, v, K.fit_steps(x, m, v, 0, 3, *args), 6, *args) == 9
     np.testing.assert_allclose(x[:72], rotvec.detach().numpy().ravel(), atol=1e-9)
     np.testing.assert_allclose(x[72:], hip.detach().numpy().ravel(), atol=1e-9)
@@ -181,7 +198,12 @@ def test_body_and_wrapped_angles_equal_geometrys(frame):
     rv = np.random.default_rng(2).normal(0, 1.5, (24, 3))
     rv[3] *= 4.0 / np.linalg.norm(rv[3])  # past pi
     local, glob, joints = np.empty((24, 3, 3)), np.empty((24, 3, 3)), np.empty((24, 3))
-    kterms = K.terms_of(FitTerms.build(FitConfig(w_pose_prior=0.0), torch.device("cpu"), F64), torch.zeros(13, 24), offsets, FitConfig(w_pose_prior=0.0))
+    kterms = K.terms_of(
+        FitTerms.build(FitConfig(w_pose_prior=0.0), torch.device("cpu"), F64),
+        torch.zeros(13, 24),
+        offsets,
+        FitConfig(w_pose_prior=0.0),
+    )
     K.body(rv, kterms.offsets, kterms.parents, local, glob, joints)
     want_glob, want_joints = smpl_positions(rotvec_to_rotmat(torch.as_tensor(rv)[None]), None, offsets)
     np.testing.assert_allclose(glob, want_glob[0].numpy(), atol=1e-12)
@@ -192,4 +214,6 @@ def test_body_and_wrapped_angles_equal_geometrys(frame):
     inside = np.linalg.norm(rv, axis=-1) <= np.pi
     assert 3 < inside.sum() < 23
     np.testing.assert_array_equal(wrapped[inside], rv[inside])  # within [0, pi]: untouched
-    np.testing.assert_allclose(rotvec_to_rotmat(torch.as_tensor(wrapped)).numpy(), local, atol=1e-12)  # the same rotations
+    np.testing.assert_allclose(
+        rotvec_to_rotmat(torch.as_tensor(wrapped)).numpy(), local, atol=1e-12
+    )  # the same rotations

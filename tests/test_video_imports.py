@@ -112,7 +112,9 @@ def _world_motion(t=12):
 
 
 def _joints(poses, betas, trans):
-    return smpl_joints_m(torch.as_tensor(poses, dtype=torch.float64), torch.as_tensor(betas), torch.as_tensor(trans, dtype=torch.float64)).numpy()
+    return smpl_joints_m(
+        torch.as_tensor(poses, dtype=torch.float64), torch.as_tensor(betas), torch.as_tensor(trans, dtype=torch.float64)
+    ).numpy()
 
 
 def _camera_body(poses, trans, betas):
@@ -126,7 +128,9 @@ def test_camera_to_world_matches_flipping_the_joints():
     poses, trans, betas = _world_motion()
     cam_poses, cam_trans = _camera_body(poses, trans, betas)
     # Independent of the J0 algebra: joints of the camera-frame body are the world joints flipped.
-    np.testing.assert_allclose(_joints(cam_poses, betas, cam_trans), _joints(poses, betas, trans) @ CAMERA_TO_WORLD.T, atol=1e-5)
+    np.testing.assert_allclose(
+        _joints(cam_poses, betas, cam_trans), _joints(poses, betas, trans) @ CAMERA_TO_WORLD.T, atol=1e-5
+    )
 
 
 def test_vibe_pkl_longest_track_and_gap_filling(tmp_path):
@@ -170,7 +174,17 @@ def test_phalp_tracklets_rotation_matrices(tmp_path):
     for t in range(6):
         people = [(7, {"global_orient": mats[t, :1], "body_pose": mats[t, 1:], "betas": betas}, cam_trans[t])]
         if t < 2:  # a second, shorter track
-            people.append((3, {"global_orient": np.eye(3)[None], "body_pose": np.tile(np.eye(3), (23, 1, 1)), "betas": np.zeros(10)}, np.zeros(3)))
+            people.append(
+                (
+                    3,
+                    {
+                        "global_orient": np.eye(3)[None],
+                        "body_pose": np.tile(np.eye(3), (23, 1, 1)),
+                        "betas": np.zeros(10),
+                    },
+                    np.zeros(3),
+                )
+            )
         frames[f"{t:06d}.jpg"] = {
             "time": t,
             "tid": [p[0] for p in people],

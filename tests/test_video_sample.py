@@ -37,7 +37,9 @@ def test_bundled_video_store_contract():
             assert x.shape[1] == 72 and x.shape[0] >= 75, x.shape  # one 50 + 25-frame window of the demo
             assert np.isfinite(x).all() and np.isfinite(trans).all() and np.isfinite(betas).all()
             assert (a["source_group"], a["source"], a["action"]) == ("video", f"{clip}.mp4", clip)
-            assert a["fitted_frames"] <= a["video_frames"] and a["segment_stop"] - a["segment_start"] <= a["fitted_frames"]
+            assert (
+                a["fitted_frames"] <= a["video_frames"] and a["segment_stop"] - a["segment_start"] <= a["fitted_frames"]
+            )
         # 30 fps -> 25: 4 s of dance; 5 fps -> 25: 13 s of squats, four frames in five interpolated.
         assert s.attrs("test.pose_1")["source_fps"] == 30.0 and s.num_frames("test.pose_1") == 100
         assert s.attrs("test.pose_squats")["source_fps"] == 5.0 and s.num_frames("test.pose_squats") == 321
@@ -51,7 +53,9 @@ def test_rebuild_of_pose_1_equals_the_bundled_arrays(tmp_path):
     with Store(VIDEO_SMPL) as s:
         stored_prior = h5py.File(VIDEO_SMPL, "r").attrs["pose_prior_sha256"]
         want = {k: getattr(s, k)("test.pose_1") for k in ("features", "trans", "betas")}
-    assert hashlib.sha256(BUNDLED_POSE_PRIOR.read_bytes()).hexdigest() == stored_prior, "pose prior refitted: rebuild the video sample (make sample-data)"
+    assert hashlib.sha256(BUNDLED_POSE_PRIOR.read_bytes()).hexdigest() == stored_prior, (
+        "pose prior refitted: rebuild the video sample (make sample-data)"
+    )
     out = build_video_sample([VIDEOS / "pose_1.mp4"], tmp_path / "v.h5", progress=False)
     with Store(out["output"]) as s:
         got = {k: getattr(s, k)("test.pose_1") for k in want}
@@ -61,8 +65,14 @@ def test_rebuild_of_pose_1_equals_the_bundled_arrays(tmp_path):
     # 1.5 mm, p95 5 mm, and a few frames where an ill-seen knee turns 10-36 degrees. So the bounds
     # are those of a rebuild, an order below the fit's own error (46 mm, docs/video.md), and
     # far below what a changed fit setting moves.
-    joints = [smpl_joints_m(torch.as_tensor(x["features"]).reshape(1, -1, 24, 3), torch.as_tensor(x["betas"])[None],
-                            torch.as_tensor(x["trans"])[None])[0].numpy() for x in (got, want)]  # fmt: skip
+    joints = [
+        smpl_joints_m(
+            torch.as_tensor(x["features"]).reshape(1, -1, 24, 3),
+            torch.as_tensor(x["betas"])[None],
+            torch.as_tensor(x["trans"])[None],
+        )[0].numpy()
+        for x in (got, want)
+    ]
     relative_mm = 1000 * np.linalg.norm((joints[0] - joints[0][:, :1]) - (joints[1] - joints[1][:, :1]), axis=-1)
     assert np.median(relative_mm) < 2.0 and relative_mm.mean() < 5.0 and np.percentile(relative_mm, 95) < 20.0
     assert np.median(np.linalg.norm(got["trans"] - want["trans"], axis=-1)) < 0.005
@@ -88,4 +98,7 @@ def test_demo_prints_the_table_outside_the_training_data(tmp_path, run_cli):
     assert "video_smpl.h5" in outside and "average over 2 actions" in outside
     assert "dct_mlp" in outside and "zero_velocity" in outside
     assert (tmp_path / "outside" / "report.md").is_file()
-    assert sorted(p.name for p in (tmp_path / "outside" / "samples").glob("*.gif")) == ["pose_1_0.gif", "pose_squats_0.gif"]
+    assert sorted(p.name for p in (tmp_path / "outside" / "samples").glob("*.gif")) == [
+        "pose_1_0.gif",
+        "pose_squats_0.gif",
+    ]

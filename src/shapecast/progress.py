@@ -10,6 +10,11 @@ __all__ = ["progress_bar"]
 def progress_bar(label: str = "{task.description}", enabled: bool = True, console=None) -> Progress:
     """label, count done / total, time spent and left; ``enabled=False``: silent."""
     return Progress(
-        TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn(),
-        disable=not enabled, console=console,
-    )  # fmt: skip
+        TextColumn(label),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        disable=not enabled,
+        console=console,
+    )

@@ -11,7 +11,7 @@ Rest pose of both: Y up, facing +Z, the subject's left side on +X (as SMPL).
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -108,7 +108,7 @@ H36M_DLOW_JOINTS = (1, 2, 3, 6, 7, 8, 12, 13, 14, 15, 17, 18, 19, 25, 26, 27)
 CMU_DLOW_JOINTS = (2, 3, 4, 8, 9, 10, 15, 17, 18, 19, 21, 22, 23, 30, 31, 32)
 
 
-@lru_cache(maxsize=None)
+@cache
 def h36m_skeleton() -> Skeleton:
     """The 32-joint Human3.6M exponential-map skeleton (offsets stored in metres)."""
     offsets = np.asarray(_H36M_OFFSETS_MM, np.float64) * H36M_UNIT_M
@@ -126,14 +126,14 @@ def h36m_skeleton() -> Skeleton:
     )
 
 
-@lru_cache(maxsize=None)
+@cache
 def cmu_skeleton() -> Skeleton:
     """The 38-joint CMU skeleton of the Li et al. 2018 exponential-map files (offsets in metres)."""
     offsets = np.asarray(_CMU_OFFSETS_UNITS, np.float64) * CMU_UNIT_M
     return Skeleton("cmu38", _CMU_NAMES, _CMU_PARENTS, offsets, meta={"file_unit_m": CMU_UNIT_M})
 
 
-@lru_cache(maxsize=None)
+@cache
 def h36m22_skeleton() -> Skeleton:
     """The 22 joints of H3.6M-32 that the 3D protocols predict (``H36M_MAO_PREDICTED``), parents
     the nearest kept ancestors: three trees (legs, and spine with arms), as joint-position stores
@@ -141,19 +141,19 @@ def h36m22_skeleton() -> Skeleton:
     return h36m_skeleton().subset(H36M_MAO_PREDICTED, "h36m22")
 
 
-@lru_cache(maxsize=None)
+@cache
 def cmu25_skeleton() -> Skeleton:
     """The 25 joints of CMU-38 of Mao et al.'s CMU 3D code (``CMU_MAO_PREDICTED``), likewise."""
     return cmu_skeleton().subset(CMU_MAO_PREDICTED, "cmu25")
 
 
-@lru_cache(maxsize=None)
+@cache
 def h36m16_skeleton() -> Skeleton:
     """The 16 joints of H3.6M-32 the stochastic protocol scores (``H36M_DLOW_JOINTS``)."""
     return h36m_skeleton().subset(H36M_DLOW_JOINTS, "h36m16")
 
 
-@lru_cache(maxsize=None)
+@cache
 def cmu16_skeleton() -> Skeleton:
     """The 16 joints of CMU-38 of this project's CMU variant of that protocol (``CMU_DLOW_JOINTS``)."""
     return cmu_skeleton().subset(CMU_DLOW_JOINTS, "cmu16")

@@ -13,17 +13,41 @@ from shapecast.cli._options import BundledCheckpoint, ForecastSeconds, MaxHeight
 def register(app: typer.Typer) -> None:
     @app.command("live")
     def live(
-        source: str = typer.Argument(..., help="A video file (played at its own frame rate, as a camera), a camera (/dev/video0 or 0), or a URL ffmpeg reads."),
-        output: Path = typer.Option(..., "--output", "-o", help="Output .mp4 (input | body + forecast ghost); <stem>.npz of every processed frame beside it."),
+        source: str = typer.Argument(
+            ...,
+            help="A video file (played at its own frame rate, as a camera), a camera (/dev/video0 or 0), or a URL ffmpeg reads.",
+        ),
+        output: Path = typer.Option(
+            ...,
+            "--output",
+            "-o",
+            help="Output .mp4 (input | body + forecast ghost); <stem>.npz of every processed frame beside it.",
+        ),
         seconds: ForecastSeconds = 1.0,
         checkpoint: BundledCheckpoint = None,
         body: PanelBody = "skeleton",
-        mirror_view: bool = typer.Option(False, "--mirror-view/--no-mirror-view", help="Also run MediaPipe on the mirrored frame (a second thread): fewer front/back mistakes, twice the detector's work."),
-        steps: int = typer.Option(None, "--steps", help="Optimiser steps of the causal fit per frame (default: CausalFitConfig's, 20)."),
-        detect_ahead: bool = typer.Option(True, "--detect-ahead/--no-detect-ahead", help="Find the next frame's landmarks on a thread while this one is fitted: more frames/s where a core is free (with --mirror-view it adds latency)."),
+        mirror_view: bool = typer.Option(
+            False,
+            "--mirror-view/--no-mirror-view",
+            help="Also run MediaPipe on the mirrored frame (a second thread): fewer front/back mistakes, twice the detector's work.",
+        ),
+        steps: int = typer.Option(
+            None, "--steps", help="Optimiser steps of the causal fit per frame (default: CausalFitConfig's, 20)."
+        ),
+        detect_ahead: bool = typer.Option(
+            True,
+            "--detect-ahead/--no-detect-ahead",
+            help="Find the next frame's landmarks on a thread while this one is fitted: more frames/s where a core is free (with --mirror-view it adds latency).",
+        ),
         max_height: MaxHeight = 480,
-        stall_timeout: float = typer.Option(5.0, "--stall-timeout", help="End when the source sends no frame for this many seconds."),
-        max_seconds: float = typer.Option(None, "--max-seconds", help="Stop after this many seconds of the source (default: its end, a stall or Ctrl-C)."),
+        stall_timeout: float = typer.Option(
+            5.0, "--stall-timeout", help="End when the source sends no frame for this many seconds."
+        ),
+        max_seconds: float = typer.Option(
+            None,
+            "--max-seconds",
+            help="Stop after this many seconds of the source (default: its end, a stall or Ctrl-C).",
+        ),
     ) -> None:
         """Forecast the person's motion while they move: MediaPipe landmarks -> causal SMPL fit -> streaming forecast, on every frame the CPU keeps up with."""
         from contextlib import nullcontext
@@ -39,27 +63,43 @@ def register(app: typer.Typer) -> None:
         if steps is not None and steps < 1:
             raise InputError(f"--steps must be >= 1, got {steps}")
         cfg = LiveConfig(
-            seconds=seconds, checkpoint=None if checkpoint is None else str(checkpoint), body=body, mirror_view=mirror_view,
-            max_height=max_height, stall_timeout_s=stall_timeout, max_seconds=max_seconds, detect_ahead=detect_ahead,
+            seconds=seconds,
+            checkpoint=None if checkpoint is None else str(checkpoint),
+            body=body,
+            mirror_view=mirror_view,
+            max_height=max_height,
+            stall_timeout_s=stall_timeout,
+            max_seconds=max_seconds,
+            detect_ahead=detect_ahead,
             fit=CausalFitConfig() if steps is None else CausalFitConfig(steps=steps),
-        )  # fmt: skip
+        )
         console = Console(stderr=True)
-        with progress_bar("{task.description:<22}", console=console) if console.is_terminal else nullcontext() as progress:
-            # Until the first frame: the model, MediaPipe and the compiled kernels load (a machine's first run compiles them, ~20 s).
+        with (
+            progress_bar("{task.description:<22}", console=console)
+            if console.is_terminal
+            else nullcontext() as progress
+        ):
+            # Until the first frame: the model, MediaPipe and the compiled kernels load, each named as it starts.
             task = progress.add_task("starting", total=None) if progress is not None else None
+
+            def on_status(text: str) -> None:
+                if progress is not None:
+                    progress.update(task, description=text)
+                else:
+                    console.print(text, highlight=False)
 
             def on_frame(processed: int, dropped: int) -> None:
                 if progress is not None:
                     progress.update(task, completed=processed, description=f"live ({dropped} dropped)")
 
-            result = run_live(source, output, cfg, on_frame=on_frame)
+            result = run_live(source, output, cfg, on_frame=on_frame, on_status=on_status)
         for note in result.notes:
             console.print(f"[yellow]note:[/] {note}", highlight=False)
         lat = result.latency_ms
         console.print(
             f"{result.end_reason}: {result.processed} frames processed, {result.dropped} dropped, {result.frames_per_s:.1f} frames/s, "
             f"latency median {float(np.median(lat)):.0f} ms, p95 {float(np.percentile(lat, 95)):.0f} ms",
-            highlight=False, soft_wrap=True,
-        )  # fmt: skip
+            highlight=False,
+            soft_wrap=True,
+        )
         console.print(f"wrote {output} and {output.with_suffix('.npz')}", highlight=False, soft_wrap=True)
-

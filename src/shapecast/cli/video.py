@@ -14,12 +14,25 @@ def register(app: typer.Typer) -> None:
     @app.command("video")
     def video(
         input: Path = typer.Argument(..., help="Input video (.mp4, .mov, ... anything ffmpeg reads) of a person."),
-        output: Path = typer.Option(..., "--output", "-o", help="Output .mp4 (input | fitted body, then forecast); <stem>.npz is written beside it."),
+        output: Path = typer.Option(
+            ...,
+            "--output",
+            "-o",
+            help="Output .mp4 (input | fitted body, then forecast); <stem>.npz is written beside it.",
+        ),
         seconds: ForecastSeconds = 1.0,
         checkpoint: BundledCheckpoint = None,
-        sliding: bool = typer.Option(False, "--sliding", help="Also forecast from every frame (shown over the fitted body; saved as sliding_pred_poses)."),
+        sliding: bool = typer.Option(
+            False,
+            "--sliding",
+            help="Also forecast from every frame (shown over the fitted body; saved as sliding_pred_poses).",
+        ),
         body: PanelBody = "skeleton",
-        mirror_view: bool = typer.Option(True, "--mirror-view/--no-mirror-view", help="Also run MediaPipe on the mirrored frames and combine both readings: more accurate (closed loop 46 vs 56 mm); on 2 free cores no extra time, on a busy machine twice the landmark stage's."),
+        mirror_view: bool = typer.Option(
+            True,
+            "--mirror-view/--no-mirror-view",
+            help="Also run MediaPipe on the mirrored frames and combine both readings: more accurate (closed loop 46 vs 56 mm); on 2 free cores no extra time, on a busy machine twice the landmark stage's.",
+        ),
         iterations: int = typer.Option(120, "--iterations", help="Optimiser steps of the SMPL fit."),
         max_height: MaxHeight = 720,
         device: str = typer.Option("cpu", "--device", help="Device of the fit: cpu, cuda, ..."),
@@ -28,9 +41,9 @@ def register(app: typer.Typer) -> None:
         from rich.console import Console
 
         from shapecast.errors import InputError
-        from shapecast.video.fit import FitConfig
         from shapecast.progress import progress_bar
         from shapecast.tasks.video import VideoConfig, run_video
+        from shapecast.video.fit import FitConfig
 
         if output.suffix.lower() != ".mp4":
             raise InputError("output must be an .mp4 file", output)
@@ -47,7 +60,11 @@ def register(app: typer.Typer) -> None:
         )
         console = Console(stderr=True)
         # Bars on a terminal; logs and pipes get the summary lines only (an error stays one line).
-        with progress_bar("{task.description:<22}", console=console) if console.is_terminal else nullcontext() as progress:
+        with (
+            progress_bar("{task.description:<22}", console=console)
+            if console.is_terminal
+            else nullcontext() as progress
+        ):
             result = run_video(input, output, cfg, progress=progress)
         for note in result.notes:
             console.print(f"[yellow]note:[/] {note}", highlight=False)

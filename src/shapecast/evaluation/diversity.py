@@ -71,7 +71,9 @@ def protocol_positions_m(features: torch.Tensor, rep: Representation, protocol: 
     if rep.name == positions.source:
         features = positions.from_source(features)
     elif rep.name != positions.name:
-        raise InputError(f"protocol {protocol.name} scores {positions.name} (or {positions.source}) stores, not {rep.name}")
+        raise InputError(
+            f"protocol {protocol.name} scores {positions.name} (or {positions.source}) stores, not {rep.name}"
+        )
     return features * positions.position_unit_m
 
 
@@ -79,7 +81,9 @@ def diversity_windows(protocol: DiversityProtocol, lengths: dict[str, int]) -> l
     """{sequence: frames} -> the windows, sequence by sequence in the given order, each starting
     at 0, stride, 2 stride, ... < T - window_frames (DLow's bound: a sequence of exactly 125
     frames gives none)."""
-    return [Window(name, i) for name, t in lengths.items() for i in range(0, t - protocol.window_frames, protocol.stride)]
+    return [
+        Window(name, i) for name, t in lengths.items() for i in range(0, t - protocol.window_frames, protocol.stride)
+    ]
 
 
 def multimodal_groups(last_poses_m: torch.Tensor, threshold_m: float) -> list[torch.Tensor]:
@@ -138,7 +142,10 @@ def evaluate_diversity(
     ``seed + n`` (so the numbers depend on ``batch_size`` too: keep the default 32 to compare).
     ``progress``: an optional rich Progress."""
     if abs(data.fps - protocol.fps) > 1e-6:
-        raise InputError(f"protocol {protocol.name} is defined at {protocol.fps:g} fps, the store has {data.fps:g} fps: pack with --fps {protocol.fps:g}", data.path)
+        raise InputError(
+            f"protocol {protocol.name} is defined at {protocol.fps:g} fps, the store has {data.fps:g} fps: pack with --fps {protocol.fps:g}",
+            data.path,
+        )
     k = protocol.samples if samples is None else int(samples)
     if k < 1:
         raise InputError(f"samples must be >= 1, got {k}")
@@ -148,16 +155,22 @@ def evaluate_diversity(
     for s in samplers:
         label = model_label(s)
         if getattr(s, "past_frames", obs) > obs:
-            raise InputError(f"model {label} reads {s.past_frames} observed frames, protocol {protocol.name} gives {obs}")
+            raise InputError(
+                f"model {label} reads {s.past_frames} observed frames, protocol {protocol.name} gives {obs}"
+            )
         fps = getattr(s, "fps", None)
         if fps is not None and abs(fps - data.fps) > 1e-6:
             raise InputError(f"model {label} runs at {fps:g} fps, the store at {data.fps:g} fps", data.path)
         if getattr(s, "representation", rep.name) != rep.name:
-            raise InputError(f"model {label} predicts {s.representation} features, the store holds {rep.name}", data.path)
+            raise InputError(
+                f"model {label} predicts {s.representation} features, the store holds {rep.name}", data.path
+            )
     windows = diversity_windows(protocol, {s.name: s.num_frames for s in data.sequences})
     if not windows:
         raise InputError(f"protocol {protocol.name} found no window of {protocol.window_frames} frames", data.path)
-    segments = torch.as_tensor(np.stack([data.features[w.sequence][w.start : w.start + protocol.window_frames] for w in windows]))
+    segments = torch.as_tensor(
+        np.stack([data.features[w.sequence][w.start : w.start + protocol.window_frames] for w in windows])
+    )
     poses = protocol_positions_m(segments.to(torch.float64), rep, protocol)  # (W, obs + fut, N)
     truth = poses[:, obs:].to(device)
     groups = multimodal_groups(poses[:, obs - 1], protocol.multimodal_threshold_m)
@@ -172,7 +185,9 @@ def evaluate_diversity(
             with torch.no_grad():
                 drawn = torch.as_tensor(s.sample_features(past, fut, k, seed + b0))
             if tuple(drawn.shape) != (len(past), k, fut, rep.dim):
-                raise InputError(f"model {model_label(s)} drew {tuple(drawn.shape)}, expected {(len(past), k, fut, rep.dim)}")
+                raise InputError(
+                    f"model {model_label(s)} drew {tuple(drawn.shape)}, expected {(len(past), k, fut, rep.dim)}"
+                )
             if not torch.isfinite(drawn).all():
                 raise InputError(f"model {model_label(s)} drew NaN or Inf futures")
             pred = protocol_positions_m(drawn.to(device, torch.float64), rep, protocol)  # (B, K, fut, N)
@@ -188,6 +203,16 @@ def evaluate_diversity(
             if progress:
                 progress.advance(task, len(past))
         metrics = {m: v / len(windows) for m, v in sums.items()}
-        results.append(DiversityResult(model_label(s), protocol.name, metrics, len(windows), k, float(np.mean([len(g) for g in groups])),
-                                       float(np.mean(spread)) if spread else 0.0, time.perf_counter() - started))  # fmt: skip
+        results.append(
+            DiversityResult(
+                model_label(s),
+                protocol.name,
+                metrics,
+                len(windows),
+                k,
+                float(np.mean([len(g) for g in groups])),
+                float(np.mean(spread)) if spread else 0.0,
+                time.perf_counter() - started,
+            )
+        )
     return results

@@ -134,7 +134,9 @@ def mpjpe_mm(
     """Mean per-joint position error. positions: (B, T, J, 3) metres -> (B, T) millimetres, the mean
     over ``joints`` (all when None) of the Euclidean distance."""
     if pred_positions_m.shape != gt_positions_m.shape or pred_positions_m.shape[-1] != 3:
-        raise ValueError(f"positions {tuple(pred_positions_m.shape)} and {tuple(gt_positions_m.shape)} must be equal (..., J, 3)")
+        raise ValueError(
+            f"positions {tuple(pred_positions_m.shape)} and {tuple(gt_positions_m.shape)} must be equal (..., J, 3)"
+        )
     dist = (pred_positions_m - gt_positions_m).norm(dim=-1)
     if joints is not None:
         dist = dist[..., list(joints)]
@@ -162,13 +164,22 @@ def best_of_k_errors_m(samples_m: torch.Tensor, futures_m: torch.Tensor) -> tupl
     samples of the mean over frames of the pose distance (ADE) and of the last frame's (FDE).
     M = 1 with the ground truth: ADE / FDE; the multi-modal ground truth: the mean over its M
     is MMADE / MMFDE."""
-    if samples_m.ndim != 4 or futures_m.ndim != 4 or samples_m.shape[0] != futures_m.shape[0] or samples_m.shape[2:] != futures_m.shape[2:]:
-        raise ValueError(f"samples (B, K, T, N) {tuple(samples_m.shape)} and futures (B, M, T, N) {tuple(futures_m.shape)} do not match")
+    if (
+        samples_m.ndim != 4
+        or futures_m.ndim != 4
+        or samples_m.shape[0] != futures_m.shape[0]
+        or samples_m.shape[2:] != futures_m.shape[2:]
+    ):
+        raise ValueError(
+            f"samples (B, K, T, N) {tuple(samples_m.shape)} and futures (B, M, T, N) {tuple(futures_m.shape)} do not match"
+        )
     (b, k, t, n), m = samples_m.shape, futures_m.shape[1]
     # Per frame, every sample against every candidate: (B * T, K, M), without a (B, K, M, T, N)
     # difference; by |a|^2 + |b|^2 - 2ab (a matrix product), in float64 so that it loses nothing.
     x = samples_m.transpose(1, 2).reshape(b * t, k, n).double()
     y = futures_m.transpose(1, 2).reshape(b * t, m, n).double()
-    squared = torch.baddbmm(x.square().sum(-1)[:, :, None] + y.square().sum(-1)[:, None, :], x, y.transpose(1, 2), alpha=-2.0)
+    squared = torch.baddbmm(
+        x.square().sum(-1)[:, :, None] + y.square().sum(-1)[:, None, :], x, y.transpose(1, 2), alpha=-2.0
+    )
     dist = squared.clamp_min(0).sqrt().view(b, t, k, m).to(samples_m.dtype)
     return dist.mean(1).amin(1), dist[:, -1].amin(1)

@@ -154,7 +154,7 @@ class Protocol:
     def window_frames(self) -> int:
         return self.observed_frames + self.predicted_frames
 
-    def at_fps(self, fps: float) -> "Protocol":
+    def at_fps(self, fps: float) -> Protocol:
         """The protocol as it runs on a store at ``fps``. A fixed-rate protocol is returned as it is
         (evaluation refuses another rate); an any-fps one keeps its durations: its observed and
         predicted frames scaled from ``frames_fps`` to ``fps`` (``all``: 50 + 25 at 25 fps ->
@@ -165,9 +165,11 @@ class Protocol:
             raise ValueError(f"fps must be > 0, got {fps}")
         scale = fps / self.frames_fps
         return replace(
-            self, observed_frames=max(1, round(self.observed_frames * scale)),
-            predicted_frames=max(1, round(self.predicted_frames * scale)), frames_fps=float(fps),
-        )  # fmt: skip
+            self,
+            observed_frames=max(1, round(self.observed_frames * scale)),
+            predicted_frames=max(1, round(self.predicted_frames * scale)),
+            frames_fps=float(fps),
+        )
 
     def horizon_indices(self, fps: float) -> dict[float, int]:
         """{horizon_ms: 0-based predicted-frame index}; every horizon must lie in the predicted window.
@@ -176,7 +178,9 @@ class Protocol:
         for h in self.horizons_ms:
             n = horizon_frames(h, fps, nearest=self.fps is None)
             if n > self.predicted_frames:
-                raise ValueError(f"protocol {self.name}: horizon {h} ms needs {n} frames, it predicts {self.predicted_frames}")
+                raise ValueError(
+                    f"protocol {self.name}: horizon {h} ms needs {n} frames, it predicts {self.predicted_frames}"
+                )
             out[h] = n - 1
         return out
 
@@ -199,12 +203,16 @@ class Protocol:
             label = f"{action!r}" + (f" of subject {subject}" if subject else "")
             missing = [k for k in ("1", "2") if k not in subs]
             if missing:
-                warnings.warn(f"{self.name}: skipping {label}: no sub-action {' or '.join(missing)} in the test set", stacklevel=3)
+                warnings.warn(
+                    f"{self.name}: skipping {label}: no sub-action {' or '.join(missing)} in the test set", stacklevel=3
+                )
                 continue
             s1, s2 = subs["1"], subs["2"]
             short = [s.name for s in (s1, s2) if s.num_frames - 150 <= 16]
             if short:
-                warnings.warn(f"{self.name}: skipping {label}: {', '.join(short)} shorter than 167 frames", stacklevel=3)
+                warnings.warn(
+                    f"{self.name}: skipping {label}: {', '.join(short)} shorter than 167 frames", stacklevel=3
+                )
                 continue
             for sub, i in srnn_draws(s1.num_frames, s2.num_frames, self.rounds, self.seed):
                 # The draw i is the first observed frame when 50 are observed; other input
@@ -217,17 +225,24 @@ class Protocol:
         usable = [s for s in order if s.num_frames > self.window_frames]
         short = [s.name for s in order if s.num_frames <= self.window_frames]
         if not usable:
-            warnings.warn(f"{self.name}: skipping {action!r}: no sequence has more than {self.window_frames} frames", stacklevel=3)
+            warnings.warn(
+                f"{self.name}: skipping {action!r}: no sequence has more than {self.window_frames} frames", stacklevel=3
+            )
             return []
         if short:
-            warnings.warn(f"{self.name}: {action!r}: {', '.join(short)} left out, not more than {self.window_frames} frames", stacklevel=3)
+            warnings.warn(
+                f"{self.name}: {action!r}: {', '.join(short)} left out, not more than {self.window_frames} frames",
+                stacklevel=3,
+            )
         draws = cycled_draws([s.num_frames for s in usable], self.count, self.window_frames, self.seed)
         return [Window(usable[k].name, i) for k, i in draws]
 
     def _windows_random(self, action: str, group: list[SequenceRef]) -> list[Window]:
         counts = np.array([max(s.num_frames - self.window_frames + 1, 0) for s in group])
         if counts.sum() == 0:
-            warnings.warn(f"{self.name}: skipping {action!r}: no sequence has {self.window_frames} frames", stacklevel=3)
+            warnings.warn(
+                f"{self.name}: skipping {action!r}: no sequence has {self.window_frames} frames", stacklevel=3
+            )
             return []
         rng = np.random.RandomState(self.seed)
         flat = rng.randint(0, counts.sum(), size=self.count)  # uniform over every window of the action
@@ -239,7 +254,9 @@ class Protocol:
     def _windows_strided(self, action: str, group: list[SequenceRef]) -> list[Window]:
         wins = [Window(s.name, i) for s in group for i in range(0, s.num_frames - self.window_frames + 1, self.stride)]
         if not wins:
-            warnings.warn(f"{self.name}: skipping {action!r}: no sequence has {self.window_frames} frames", stacklevel=3)
+            warnings.warn(
+                f"{self.name}: skipping {action!r}: no sequence has {self.window_frames} frames", stacklevel=3
+            )
         return wins
 
 
@@ -281,34 +298,62 @@ def register_protocol(protocol: Protocol | DiversityProtocol) -> Protocol | Dive
 
 for _protocol in (
     Protocol(
-        "martinez8", "srnn", 50, 25, rounds=4,
+        "martinez8",
+        "srnn",
+        50,
+        25,
+        rounds=4,
         description="Human3.6M Euler protocol of Martinez et al. 2017: 8 seeded windows per action, 50 + 25 frames",
     ),
     Protocol(
-        "mao256", "srnn", 50, 25, horizons_ms=(80, 160, 320, 400, 560, 720, 880, 1000), rounds=128,
+        "mao256",
+        "srnn",
+        50,
+        25,
+        horizons_ms=(80, 160, 320, 400, 560, 720, 880, 1000),
+        rounds=128,
         description="Human3.6M 3D protocol of Mao et al.: 256 seeded windows per action, 50 + 25 frames, MPJPE",
     ),
     Protocol(
-        "thesis1000", "random", 50, 50, horizons_ms=(80, 160, 320, 400, 560, 1000, 2000), count=1000,
+        "thesis1000",
+        "random",
+        50,
+        50,
+        horizons_ms=(80, 160, 320, 400, 560, 1000, 2000),
+        count=1000,
         description="the seed thesis's test: 1000 random windows per action, 50 + 50 frames",
     ),
     Protocol(
-        "cmu256", "cycled", 50, 25, horizons_ms=(80, 160, 320, 400, 560, 720, 880, 1000), count=256,
+        "cmu256",
+        "cycled",
+        50,
+        25,
+        horizons_ms=(80, 160, 320, 400, 560, 720, 880, 1000),
+        count=256,
         description="CMU (Li et al. 2018 files) 3D protocol of this project: 256 seeded windows per action, 50 + 25 frames, MPJPE",
     ),
     Protocol(
-        "all", "strided", 50, 25, fps=None, stride=5, mpjpe_joints={"smpl24": tuple(range(4, 22))},
+        "all",
+        "strided",
+        50,
+        25,
+        fps=None,
+        stride=5,
+        mpjpe_joints={"smpl24": tuple(range(4, 22))},
         description="every window, stride 5 frames (AMASS style), 2 s observed + 1 s predicted (50 + 25 frames at 25 fps), any fps",
     ),
     DiversityProtocol(
-        "diverse_h36m", "h36m_joints48",
+        "diverse_h36m",
+        "h36m_joints48",
         description="Human3.6M stochastic protocol (DLow and later): 16 joints, 50 Hz, 25 + 100 frames every 25th frame of S9, S11, K = 50",
     ),
     DiversityProtocol(
-        "diverse_cmu", "cmu_joints48", stride=10,
+        "diverse_cmu",
+        "cmu_joints48",
+        stride=10,
         description="CMU variant of the stochastic protocol: the 16 matching joints, 50 Hz, 25 + 100 frames every 10th frame, K = 50",
     ),
-):  # fmt: skip
+):
     register_protocol(_protocol)
 
 

@@ -49,7 +49,15 @@ def result_rows(results: list[EvalResult], horizons_ms, metrics: tuple[str, ...]
         for action in [*r.curves, "average"]:
             for m in metrics or metric_names():
                 for h in horizons_ms:
-                    rows.append({"model": r.model, "action": action, "metric": m, "horizon_ms": _horizon_key(h), "value": r.value(action, m, h)})
+                    rows.append(
+                        {
+                            "model": r.model,
+                            "action": action,
+                            "metric": m,
+                            "horizon_ms": _horizon_key(h),
+                            "value": r.value(action, m, h),
+                        }
+                    )
     return rows
 
 
@@ -95,11 +103,15 @@ def rank_table_md(results: list[EvalResult], metric: str, horizons_ms) -> str:
         "|" + "---|" * (1 + 2 * len(hs)),
     ]
     for i, m in enumerate(models):
-        lines.append(f"| {m} | " + " | ".join(str(v) for v in rank[i]) + " | " + " | ".join(str(v) for v in best[i]) + " |")
+        lines.append(
+            f"| {m} | " + " | ".join(str(v) for v in rank[i]) + " | " + " | ".join(str(v) for v in best[i]) + " |"
+        )
     return "\n".join(lines) + "\n"
 
 
-def plot_curves(results: list[EvalResult], metric: str, path: str | Path, actions: list[str] | None = None, title: str = "") -> Path:
+def plot_curves(
+    results: list[EvalResult], metric: str, path: str | Path, actions: list[str] | None = None, title: str = ""
+) -> Path:
     """Error per predicted frame (the thesis's long-term curves): one panel per action (and the
     average), one line per model. Writes a PNG."""
     import matplotlib
@@ -156,7 +168,12 @@ def write_report(
     out = Path(out_dir)
     metrics = metrics or metric_names()
     rows = result_rows(results, horizons_ms, metrics)
-    paths = {"json": out / "results.json", "csv": out / "results.csv", "md": out / "report.md", "config": out / "config.json"}
+    paths = {
+        "json": out / "results.json",
+        "csv": out / "results.csv",
+        "md": out / "report.md",
+        "config": out / "config.json",
+    }
     atomic_write_text(paths["json"], json.dumps(rows, indent=1) + "\n")
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=["model", "action", "metric", "horizon_ms", "value"])
@@ -167,8 +184,13 @@ def write_report(
 
     md = [f"# {title}\n", intro] if intro else [f"# {title}\n"]
     r0 = results[0]
-    counts = [f"{a}: {n}" + (f" ({r0.distinct[a]} distinct)" if r0.distinct.get(a, n) != n else "") for a, n in r0.windows.items()]
-    md.append(f"Protocol `{r0.protocol}`, {len(counts)} actions, windows per action: {', '.join(counts)}. Bold: lowest of each action and horizon.\n")
+    counts = [
+        f"{a}: {n}" + (f" ({r0.distinct[a]} distinct)" if r0.distinct.get(a, n) != n else "")
+        for a, n in r0.windows.items()
+    ]
+    md.append(
+        f"Protocol `{r0.protocol}`, {len(counts)} actions, windows per action: {', '.join(counts)}. Bold: lowest of each action and horizon.\n"
+    )
     md.extend(f"Note: {n}.\n" for n in notes or [])
     for metric in ("euler", "mpjpe_mm"):
         if metric in metrics:
@@ -181,7 +203,7 @@ def write_report(
         if metric == primary_metric:
             md.append(f"### Rank of the average and number of times best ({metric})\n")
             md.append(
-                "Rank 1 = lowest error averaged over actions; \"best\" = over how many actions the model has "
+                'Rank 1 = lowest error averaged over actions; "best" = over how many actions the model has '
                 "the lowest error at that horizon (the thesis's Table 9; baselines are not ranked).\n"
             )
             md.append(rank_table_md(results, metric, horizons_ms))
@@ -189,7 +211,9 @@ def write_report(
             md.append(f"![{metric} per predicted frame]({paths[f'curves_{metric}'].name})\n")
     if samples:
         md.append("## Sample predictions\n")
-        md.append("The first window of each action: ground truth, then every model (frames after the last observed one).\n")
+        md.append(
+            "The first window of each action: ground truth, then every model (frames after the last observed one).\n"
+        )
         for label, path in samples.items():
             md.append(f"![{label}]({Path(os.path.relpath(Path(path).resolve(), out.resolve())).as_posix()})\n")
     atomic_write_text(paths["md"], "\n".join(md))

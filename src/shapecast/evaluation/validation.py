@@ -20,9 +20,15 @@ __all__ = ["validation_scores"]
 
 
 def validation_scores(
-    pred: torch.Tensor, gt: torch.Tensor, actions: torch.Tensor, rep: Representation,
-    mean: torch.Tensor, std: torch.Tensor, fps: float, horizons_ms: list[int],
-) -> dict[str, float]:  # fmt: skip
+    pred: torch.Tensor,
+    gt: torch.Tensor,
+    actions: torch.Tensor,
+    rep: Representation,
+    mean: torch.Tensor,
+    std: torch.Tensor,
+    fps: float,
+    horizons_ms: list[int],
+) -> dict[str, float]:
     """pred, gt: (N, F, D) normalised predicted and true future frames; actions: (N,) action ids
     (every window one action when unlabelled); mean, std: (D,) the normalisation.
     -> {"<metric>_<ms>ms": error, "<metric>_mean": their mean, "euler_mean": ...}."""

@@ -22,7 +22,20 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["rotvec_to_rotmat", "rotmat_to_rotvec", "rotvec_slerp", "shortest_arc", "unit", "cross", "matmul", "matmul_tn", "matvec", "matvec_tn", "rotvec_to_rotmat_vjp", "forward_kinematics"]
+__all__ = [
+    "rotvec_to_rotmat",
+    "rotmat_to_rotvec",
+    "rotvec_slerp",
+    "shortest_arc",
+    "unit",
+    "cross",
+    "matmul",
+    "matmul_tn",
+    "matvec",
+    "matvec_tn",
+    "rotvec_to_rotmat_vjp",
+    "forward_kinematics",
+]
 
 _EPS = 1e-9  # retarget.canonical's: a zero vector stays ~zero
 
@@ -43,35 +56,107 @@ def cross(a, b, out):
 @numba.njit(cache=True, nogil=True)
 def matmul(a, b, out):
     """(3, 3) a @ b -> out (3, 3)."""
-    b00, b01, b02, b10, b11, b12, b20, b21, b22 = b[0, 0], b[0, 1], b[0, 2], b[1, 0], b[1, 1], b[1, 2], b[2, 0], b[2, 1], b[2, 2]
-    a00, a01, a02, a10, a11, a12, a20, a21, a22 = a[0, 0], a[0, 1], a[0, 2], a[1, 0], a[1, 1], a[1, 2], a[2, 0], a[2, 1], a[2, 2]
-    out[0, 0], out[0, 1], out[0, 2] = a00 * b00 + a01 * b10 + a02 * b20, a00 * b01 + a01 * b11 + a02 * b21, a00 * b02 + a01 * b12 + a02 * b22
-    out[1, 0], out[1, 1], out[1, 2] = a10 * b00 + a11 * b10 + a12 * b20, a10 * b01 + a11 * b11 + a12 * b21, a10 * b02 + a11 * b12 + a12 * b22
-    out[2, 0], out[2, 1], out[2, 2] = a20 * b00 + a21 * b10 + a22 * b20, a20 * b01 + a21 * b11 + a22 * b21, a20 * b02 + a21 * b12 + a22 * b22
+    b00, b01, b02, b10, b11, b12, b20, b21, b22 = (
+        b[0, 0],
+        b[0, 1],
+        b[0, 2],
+        b[1, 0],
+        b[1, 1],
+        b[1, 2],
+        b[2, 0],
+        b[2, 1],
+        b[2, 2],
+    )
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = (
+        a[0, 0],
+        a[0, 1],
+        a[0, 2],
+        a[1, 0],
+        a[1, 1],
+        a[1, 2],
+        a[2, 0],
+        a[2, 1],
+        a[2, 2],
+    )
+    out[0, 0], out[0, 1], out[0, 2] = (
+        a00 * b00 + a01 * b10 + a02 * b20,
+        a00 * b01 + a01 * b11 + a02 * b21,
+        a00 * b02 + a01 * b12 + a02 * b22,
+    )
+    out[1, 0], out[1, 1], out[1, 2] = (
+        a10 * b00 + a11 * b10 + a12 * b20,
+        a10 * b01 + a11 * b11 + a12 * b21,
+        a10 * b02 + a11 * b12 + a12 * b22,
+    )
+    out[2, 0], out[2, 1], out[2, 2] = (
+        a20 * b00 + a21 * b10 + a22 * b20,
+        a20 * b01 + a21 * b11 + a22 * b21,
+        a20 * b02 + a21 * b12 + a22 * b22,
+    )
 
 
 @numba.njit(cache=True, nogil=True)
 def matmul_tn(a, b, out):
     """(3, 3) a^T @ b -> out (3, 3)."""
-    b00, b01, b02, b10, b11, b12, b20, b21, b22 = b[0, 0], b[0, 1], b[0, 2], b[1, 0], b[1, 1], b[1, 2], b[2, 0], b[2, 1], b[2, 2]
-    a00, a01, a02, a10, a11, a12, a20, a21, a22 = a[0, 0], a[0, 1], a[0, 2], a[1, 0], a[1, 1], a[1, 2], a[2, 0], a[2, 1], a[2, 2]
-    out[0, 0], out[0, 1], out[0, 2] = a00 * b00 + a10 * b10 + a20 * b20, a00 * b01 + a10 * b11 + a20 * b21, a00 * b02 + a10 * b12 + a20 * b22
-    out[1, 0], out[1, 1], out[1, 2] = a01 * b00 + a11 * b10 + a21 * b20, a01 * b01 + a11 * b11 + a21 * b21, a01 * b02 + a11 * b12 + a21 * b22
-    out[2, 0], out[2, 1], out[2, 2] = a02 * b00 + a12 * b10 + a22 * b20, a02 * b01 + a12 * b11 + a22 * b21, a02 * b02 + a12 * b12 + a22 * b22
+    b00, b01, b02, b10, b11, b12, b20, b21, b22 = (
+        b[0, 0],
+        b[0, 1],
+        b[0, 2],
+        b[1, 0],
+        b[1, 1],
+        b[1, 2],
+        b[2, 0],
+        b[2, 1],
+        b[2, 2],
+    )
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = (
+        a[0, 0],
+        a[0, 1],
+        a[0, 2],
+        a[1, 0],
+        a[1, 1],
+        a[1, 2],
+        a[2, 0],
+        a[2, 1],
+        a[2, 2],
+    )
+    out[0, 0], out[0, 1], out[0, 2] = (
+        a00 * b00 + a10 * b10 + a20 * b20,
+        a00 * b01 + a10 * b11 + a20 * b21,
+        a00 * b02 + a10 * b12 + a20 * b22,
+    )
+    out[1, 0], out[1, 1], out[1, 2] = (
+        a01 * b00 + a11 * b10 + a21 * b20,
+        a01 * b01 + a11 * b11 + a21 * b21,
+        a01 * b02 + a11 * b12 + a21 * b22,
+    )
+    out[2, 0], out[2, 1], out[2, 2] = (
+        a02 * b00 + a12 * b10 + a22 * b20,
+        a02 * b01 + a12 * b11 + a22 * b21,
+        a02 * b02 + a12 * b12 + a22 * b22,
+    )
 
 
 @numba.njit(cache=True, nogil=True)
 def matvec(m, v, out):
     """(3, 3) m @ (3,) v -> out (3,)."""
     x, y, z = v[0], v[1], v[2]
-    out[0], out[1], out[2] = m[0, 0] * x + m[0, 1] * y + m[0, 2] * z, m[1, 0] * x + m[1, 1] * y + m[1, 2] * z, m[2, 0] * x + m[2, 1] * y + m[2, 2] * z
+    out[0], out[1], out[2] = (
+        m[0, 0] * x + m[0, 1] * y + m[0, 2] * z,
+        m[1, 0] * x + m[1, 1] * y + m[1, 2] * z,
+        m[2, 0] * x + m[2, 1] * y + m[2, 2] * z,
+    )
 
 
 @numba.njit(cache=True, nogil=True)
 def matvec_tn(m, v, out):
     """(3, 3) m^T @ (3,) v -> out (3,)."""
     x, y, z = v[0], v[1], v[2]
-    out[0], out[1], out[2] = m[0, 0] * x + m[1, 0] * y + m[2, 0] * z, m[0, 1] * x + m[1, 1] * y + m[2, 1] * z, m[0, 2] * x + m[1, 2] * y + m[2, 2] * z
+    out[0], out[1], out[2] = (
+        m[0, 0] * x + m[1, 0] * y + m[2, 0] * z,
+        m[0, 1] * x + m[1, 1] * y + m[2, 1] * z,
+        m[0, 2] * x + m[1, 2] * y + m[2, 2] * z,
+    )
 
 
 @numba.njit(cache=True, nogil=True)

@@ -42,7 +42,9 @@ class Skeleton:
     def __post_init__(self):
         j = len(self.joint_names)
         if len(self.parents) != j or self.offsets_m.shape != (j, 3):
-            raise ValueError(f"skeleton {self.name}: {j} names, {len(self.parents)} parents, offsets {self.offsets_m.shape}")
+            raise ValueError(
+                f"skeleton {self.name}: {j} names, {len(self.parents)} parents, offsets {self.offsets_m.shape}"
+            )
         for i, p in enumerate(self.parents):
             if p >= i or p < -1:
                 raise ValueError(f"skeleton {self.name}: joint {i} has parent {p}; parents must precede children")
@@ -60,7 +62,7 @@ class Skeleton:
     def children(self, i: int) -> list[int]:
         return [c for c, p in enumerate(self.parents) if p == i]
 
-    def subset(self, joints: tuple[int, ...] | list[int], name: str) -> "Skeleton":
+    def subset(self, joints: tuple[int, ...] | list[int], name: str) -> Skeleton:
         """The skeleton of ``joints`` alone (increasing indices, in that order): each joint's parent
         is its nearest kept ancestor (-1 where none is kept), its offset its rest position relative
         to that ancestor (to the origin for a root), so the rest pose is unchanged. A dropped
@@ -71,9 +73,12 @@ class Skeleton:
             raise ValueError(f"skeleton {self.name}: joints of a subset must increase within 0..{self.num_joints - 1}")
         index = {j: k for k, j in enumerate(keep)}
         twin = {
-            d: q for d in range(self.num_joints) if d not in index for q in reversed(keep)
+            d: q
+            for d in range(self.num_joints)
+            if d not in index
+            for q in reversed(keep)
             if q < d and self.parents[q] == self.parents[d] and np.allclose(self.offsets_m[q], self.offsets_m[d])
-        }  # fmt: skip
+        }
         rest = self.rest_positions_m()
         parents, offsets = [], []
         for j in keep:
@@ -83,7 +88,9 @@ class Skeleton:
             parents.append(index[p] if p >= 0 else -1)
             offsets.append(rest[j] - (rest[p] if p >= 0 else 0.0))
         meta = {"source_skeleton": self.name, "source_joints": tuple(keep)}
-        return Skeleton(name, tuple(self.joint_names[j] for j in keep), tuple(parents), np.asarray(offsets, np.float64), meta)
+        return Skeleton(
+            name, tuple(self.joint_names[j] for j in keep), tuple(parents), np.asarray(offsets, np.float64), meta
+        )
 
     def rest_positions_m(self) -> np.ndarray:
         """(J, 3) joint positions at zero rotation."""
@@ -93,7 +100,10 @@ class Skeleton:
         return pos
 
     def forward(
-        self, local_rotmats: torch.Tensor, root_position_m: torch.Tensor | None = None, offsets_m: torch.Tensor | None = None
+        self,
+        local_rotmats: torch.Tensor,
+        root_position_m: torch.Tensor | None = None,
+        offsets_m: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """FK with this skeleton's offsets (or per-batch ``offsets_m`` (..., J, 3)); see ``forward_kinematics``."""
         if offsets_m is None:
@@ -134,7 +144,9 @@ def forward_kinematics(
 
 
 @lru_cache(maxsize=64)
-def _depth_levels(parents: tuple[int, ...], device: torch.device) -> tuple[list[tuple[torch.Tensor, torch.Tensor]], torch.Tensor]:
+def _depth_levels(
+    parents: tuple[int, ...], device: torch.device
+) -> tuple[list[tuple[torch.Tensor, torch.Tensor]], torch.Tensor]:
     """Joints grouped by depth in the tree: per depth (joints (n,), each one's parent's slot in the
     previous depth (n,)); and the permutation (J,) from depth order back to joint order."""
     depth = []
@@ -143,7 +155,12 @@ def _depth_levels(parents: tuple[int, ...], device: torch.device) -> tuple[list[
     levels, slot = [], {}
     for d in range(max(depth) + 1):
         joints = [i for i in range(len(parents)) if depth[i] == d]
-        levels.append((torch.tensor(joints, device=device), torch.tensor([slot[parents[i]] for i in joints] if d else [], dtype=torch.long, device=device)))
+        levels.append(
+            (
+                torch.tensor(joints, device=device),
+                torch.tensor([slot[parents[i]] for i in joints] if d else [], dtype=torch.long, device=device),
+            )
+        )
         slot.update({i: k for k, i in enumerate(joints)})
     flat = [i for joints, _ in levels for i in joints.tolist()]
     order = torch.empty(len(flat), dtype=torch.long, device=device)

@@ -5,7 +5,24 @@ beside predictions, as GIF / MP4 / thesis-style PNG strips. No display, no GPU, 
 sampled futures of one motion as translucent bodies."""
 
 from shapecast.rendering.options import THESIS_STRIP_OFFSETS, RenderOptions
-from shapecast.rendering.render import iter_motion_frames, render_comparison, render_frames, render_motion, render_skeletons, render_strip
+from shapecast.rendering.render import (
+    iter_motion_frames,
+    render_comparison,
+    render_frames,
+    render_motion,
+    render_skeletons,
+    render_strip,
+)
 from shapecast.rendering.samples import render_samples
 
-__all__ = ["render_motion", "iter_motion_frames", "render_samples", "RenderOptions", "render_comparison", "render_frames", "render_skeletons", "render_strip", "THESIS_STRIP_OFFSETS"]
+__all__ = [
+    "render_motion",
+    "iter_motion_frames",
+    "render_samples",
+    "RenderOptions",
+    "render_comparison",
+    "render_frames",
+    "render_skeletons",
+    "render_strip",
+    "THESIS_STRIP_OFFSETS",
+]

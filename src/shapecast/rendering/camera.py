@@ -104,7 +104,9 @@ def follow_cameras(
         centre = np.array(ref, dtype=float)
         travel = np.linalg.norm(centre[:, [0, 2]] - centre[:, [0, 2]].mean(0), axis=1).max()
         still.append(travel < still_below_m)
-        centre = np.repeat(centre.mean(0, keepdims=True), len(centre), 0) if still[-1] else _smooth(centre, smooth_s * fps)
+        centre = (
+            np.repeat(centre.mean(0, keepdims=True), len(centre), 0) if still[-1] else _smooth(centre, smooth_s * fps)
+        )
         centre[:, 1] = 0.5 * (floor_y_m + top)
         targets.append(centre)
     # Bodies that stay put beside a ground truth that stays put share its view exactly.
@@ -124,4 +126,6 @@ def follow_cameras(
         cam = (p - c[:, None]) @ rotation.T
         need = np.maximum(np.abs(cam[..., 0]) / tan_x, np.abs(cam[..., 1]) / tan_y) - cam[..., 2]
         distance = max(distance, float(need.max()))
-    return [[Camera(rotation, c + distance * toward_camera, focal, height, width) for c in centre] for centre in targets]
+    return [
+        [Camera(rotation, c + distance * toward_camera, focal, height, width) for c in centre] for centre in targets
+    ]

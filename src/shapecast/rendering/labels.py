@@ -66,6 +66,15 @@ def label_panel(
     out[:top_h] = np.asarray(top)
     bottom = Image.fromarray(out[h - bottom_h :])
     d = ImageDraw.Draw(bottom)
-    draw_text(d, (m + s // 4, bottom_h - m - s // 4), status, round(s * 0.85), anchor="ld", fill=(255, 255, 255), box=to_rgb8(status_colour), bold=True)
+    draw_text(
+        d,
+        (m + s // 4, bottom_h - m - s // 4),
+        status,
+        round(s * 0.85),
+        anchor="ld",
+        fill=(255, 255, 255),
+        box=to_rgb8(status_colour),
+        bold=True,
+    )
     out[h - bottom_h :] = np.asarray(bottom)
     return out

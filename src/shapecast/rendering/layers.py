@@ -34,7 +34,9 @@ class Layer:
     predicted: np.ndarray  # (T,) bool
     faces: torch.Tensor  # (F, 3)
     shadow_faces: torch.Tensor  # (F', 3) coarse faces for the shadow
-    vertices: Callable[[np.ndarray], tuple[torch.Tensor, torch.Tensor]]  # frames (n,) -> (n, V, 3) twice: points, unit normals
+    vertices: Callable[
+        [np.ndarray], tuple[torch.Tensor, torch.Tensor]
+    ]  # frames (n,) -> (n, V, 3) twice: points, unit normals
     facing: np.ndarray | None = None  # (3,) mean facing direction (ground truth only)
 
     def albedo(self, i: int, num_vertices: int) -> torch.Tensor:
@@ -66,7 +68,9 @@ def _body_layer(motion: Motion, predicted: np.ndarray, name: str, colour, opts: 
         model = SmplBody(smpl_model, motion.betas, motion.gender, device=device)
         shadow, num_vertices = None, 0
     else:
-        model, shadow, num_vertices = _mannequin(tuple(np.asarray(motion.betas, np.float32).reshape(-1).tolist()), str(device))
+        model, shadow, num_vertices = _mannequin(
+            tuple(np.asarray(motion.betas, np.float32).reshape(-1).tolist()), str(device)
+        )
     if body == "skeleton":
         from shapecast.body.smpl import SMPL_PARENTS
 
@@ -78,7 +82,14 @@ def _body_layer(motion: Motion, predicted: np.ndarray, name: str, colour, opts: 
     def compute(idx: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         return model.vertices_and_normals(motion.poses[idx], motion.trans[idx])
 
-    return Layer(name, np.asarray(colour), predicted, model.faces, shadow, _vertex_source(compute, motion.num_frames, num_vertices))
+    return Layer(
+        name,
+        np.asarray(colour),
+        predicted,
+        model.faces,
+        shadow,
+        _vertex_source(compute, motion.num_frames, num_vertices),
+    )
 
 
 @lru_cache(maxsize=8)
@@ -109,7 +120,9 @@ def _positions_layer(joints_m: torch.Tensor, parents, predicted: np.ndarray, nam
     return Layer(name, np.asarray(colour), predicted, faces, faces, lambda idx: _frames_of(verts, normals, idx))
 
 
-def motion_layers(ground_truth: Motion, predictions: Mapping[str, Motion], opts: RenderOptions) -> tuple[list[Layer], int | None]:
+def motion_layers(
+    ground_truth: Motion, predictions: Mapping[str, Motion], opts: RenderOptions
+) -> tuple[list[Layer], int | None]:
     """SMPL motions -> bodies (ground truth first, facing set) and the number of observed frames."""
     n_obs = observed_count(ground_truth, predictions, opts.observed_frames)
     if n_obs is not None and not 0 <= n_obs <= ground_truth.num_frames:
@@ -129,13 +142,21 @@ def motion_layers(ground_truth: Motion, predictions: Mapping[str, Motion], opts:
 
 
 def skeleton_layers(
-    ground_truth_m: torch.Tensor, predictions_m: Mapping[str, torch.Tensor], parents: Sequence[int], n_obs: int | None, opts: RenderOptions
+    ground_truth_m: torch.Tensor,
+    predictions_m: Mapping[str, torch.Tensor],
+    parents: Sequence[int],
+    n_obs: int | None,
+    opts: RenderOptions,
 ) -> list[Layer]:
     """Joint positions (T, J, 3) in metres -> skeleton bodies, ground truth first, facing set
     (from ``opts.hips``; default: the root's first two children)."""
     t = ground_truth_m.shape[0]
     gt_colour, colours = opts.palette()
-    layers = [_positions_layer(ground_truth_m, parents, np.arange(t) >= (t if n_obs is None else n_obs), opts.ground_truth_label, gt_colour)]
+    layers = [
+        _positions_layer(
+            ground_truth_m, parents, np.arange(t) >= (t if n_obs is None else n_obs), opts.ground_truth_label, gt_colour
+        )
+    ]
     for j, (name, p) in enumerate(predictions_m.items()):
         full, predicted = aligned_positions(ground_truth_m, p, name, n_obs)
         layers.append(_positions_layer(full, parents, predicted, name, colours[j % len(colours)]))
@@ -155,8 +176,12 @@ def hips_of(joint_names: Sequence[str]) -> tuple[int, int] | None:
     """(left, right) hip joint indices from joint names (SMPL, H3.6M, CMU, BVH styles), or None."""
     names = [n.lower() for n in joint_names]
     for part in ("upleg", "femur", "thigh", "hip"):
-        left = [i for i, n in enumerate(names) if part in n and (n.startswith("l") or "left" in n) and "hipjoint" not in n]
-        right = [i for i, n in enumerate(names) if part in n and (n.startswith("r") or "right" in n) and "hipjoint" not in n]
+        left = [
+            i for i, n in enumerate(names) if part in n and (n.startswith("l") or "left" in n) and "hipjoint" not in n
+        ]
+        right = [
+            i for i, n in enumerate(names) if part in n and (n.startswith("r") or "right" in n) and "hipjoint" not in n
+        ]
         if left and right:
             return left[0], right[0]
     return None

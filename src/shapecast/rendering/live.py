@@ -12,7 +12,6 @@ at the first frame's soles. Per frame only the bodies' vertices are computed and
 from __future__ import annotations
 
 import numpy as np
-import torch
 
 from shapecast.data.motion import Motion
 from shapecast.rendering.camera import Camera
@@ -53,7 +52,9 @@ class LiveRenderer:
 
     def _layers(self, poses, trans, ghost_poses, ghost_trans) -> list[Layer]:
         now = _two_frame(poses, trans, self.betas)
-        preds = {} if ghost_poses is None else {"forecast": _two_frame(poses, trans, self.betas, ghost_poses, ghost_trans)}
+        preds = (
+            {} if ghost_poses is None else {"forecast": _two_frame(poses, trans, self.betas, ghost_poses, ghost_trans)}
+        )
         return motion_layers(now, preds, self.opts)[0]
 
     @staticmethod
@@ -69,7 +70,9 @@ class LiveRenderer:
             layers = self._layers(poses, trans, ghost_poses, ghost_trans)
             if self._clip is None:
                 # fps: only prepare's camera smoothing reads it, and one frame is not smoothed.
-                self._clip = prepare(layers, "overlay", np.array([1]), 25.0, 1, (self.size, self.size), azimuth_deg=self.opts.azimuth_deg)
+                self._clip = prepare(
+                    layers, "overlay", np.array([1]), 25.0, 1, (self.size, self.size), azimuth_deg=self.opts.azimuth_deg
+                )
                 self._looked_at = self._centre(layers[0]) * np.array([1.0, 0.0, 1.0])
                 self._offset_m = self._clip.cameras[0][0].eye - self._looked_at
             else:
@@ -77,7 +80,9 @@ class LiveRenderer:
                 if np.linalg.norm(centre - self._looked_at) > self.recentre_m:
                     cam = self._clip.cameras[0][0]
                     self._looked_at = centre
-                    self._clip.cameras = [[Camera(cam.rotation, centre + self._offset_m, cam.focal_px, cam.height, cam.width)]]
+                    self._clip.cameras = [
+                        [Camera(cam.rotation, centre + self._offset_m, cam.focal_px, cam.height, cam.width)]
+                    ]
             self._clip.panels = [layers]
             return _draw(self._clip, 0, 0)
 

@@ -71,7 +71,14 @@ def prepare(
     panels = [[layer] for layer in layers] if layout == "side" else [layers]
     groups = [samples[j : j + 1] for j in range(len(layers))] if layout == "side" else [samples]
     cams = follow_cameras(
-        [g[0].mean(axis=1) for g in groups], [np.concatenate(g, axis=1) for g in groups], gt.facing, floor_y, size, fps, azimuth_deg=azimuth_deg, smooth_s=smooth_s
+        [g[0].mean(axis=1) for g in groups],
+        [np.concatenate(g, axis=1) for g in groups],
+        gt.facing,
+        floor_y,
+        size,
+        fps,
+        azimuth_deg=azimuth_deg,
+        smooth_s=smooth_s,
     )
     target_dist = float(np.linalg.norm((cams[0][0].eye - groups[0][0][0].mean(axis=0))[[0, 2]]))
     stage = Stage.build(cams[0][0], floor_y, target_dist)
@@ -95,9 +102,15 @@ def _draw(clip: Clip, k: int, p: int) -> np.ndarray:
         shadow.append(layer.shadow_faces + offset)
         albedo.append(layer.albedo(i, v.shape[0]))
         offset += v.shape[0]
-    image = render_panel(clip.stage, cam, torch.cat(verts), torch.cat(normals), torch.cat(faces), torch.cat(albedo), torch.cat(shadow))
+    image = render_panel(
+        clip.stage, cam, torch.cat(verts), torch.cat(normals), torch.cat(faces), torch.cat(albedo), torch.cat(shadow)
+    )
     if clip.antialias > 1:
-        image = torch.nn.functional.avg_pool2d(image.permute(2, 0, 1)[None], clip.antialias)[0].permute(1, 2, 0).contiguous()
+        image = (
+            torch.nn.functional.avg_pool2d(image.permute(2, 0, 1)[None], clip.antialias)[0]
+            .permute(1, 2, 0)
+            .contiguous()
+        )
     return image.mul_(255).add_(0.5).to(torch.uint8).cpu().numpy()  # every term is within [0, 1]
 
 
@@ -145,7 +158,11 @@ def iter_clip(clip: Clip, labels: bool, progress: bool) -> Iterator[np.ndarray]:
 
     workers = render_threads()
     # Parallel over frames, not inside each small kernel.
-    with torch_threads(1) if workers > 1 else nullcontext(), progress_bar("rendering", enabled=progress) as bar, ThreadPoolExecutor(workers) as pool:
+    with (
+        torch_threads(1) if workers > 1 else nullcontext(),
+        progress_bar("rendering", enabled=progress) as bar,
+        ThreadPoolExecutor(workers) as pool,
+    ):
         task = bar.add_task("rendering", total=len(clip.frames))
         ahead: deque = deque()
         for k in range(len(clip.frames)):

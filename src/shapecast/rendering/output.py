@@ -40,7 +40,9 @@ def _write_gif(frames: np.ndarray, path: Path, fps: float) -> None:
     montage = Image.fromarray(np.concatenate([frames[i, ::2, ::2] for i in picks], axis=0))
     palette = montage.quantize(colors=256, method=Image.Quantize.FASTOCTREE)
     images = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
-    images[0].save(path, format="GIF", save_all=True, append_images=images[1:], duration=gif_durations_ms(len(frames), fps), loop=0)
+    images[0].save(
+        path, format="GIF", save_all=True, append_images=images[1:], duration=gif_durations_ms(len(frames), fps), loop=0
+    )
 
 
 def write_frames(frames: np.ndarray, path: str | Path, fps: float) -> Path:
@@ -55,9 +57,16 @@ def write_frames(frames: np.ndarray, path: str | Path, fps: float) -> Path:
 
             h, w = frames.shape[1:3]
             writer = imageio_ffmpeg.write_frames(
-                str(tmp), (w, h), fps=float(fps), codec="libx264", pix_fmt_out="yuv420p", quality=7,
-                macro_block_size=2, ffmpeg_log_level="error", output_params=["-movflags", "+faststart"],
-            )  # fmt: skip
+                str(tmp),
+                (w, h),
+                fps=float(fps),
+                codec="libx264",
+                pix_fmt_out="yuv420p",
+                quality=7,
+                macro_block_size=2,
+                ffmpeg_log_level="error",
+                output_params=["-movflags", "+faststart"],
+            )
             writer.send(None)
             for f in frames:
                 writer.send(f)
@@ -82,7 +91,15 @@ class Mp4Writer:
     def __init__(self, path: Path, size: tuple[int, int], fps: float, maxsize: int = 8):
         import imageio_ffmpeg
 
-        self._out = imageio_ffmpeg.write_frames(str(path), size, fps=fps, quality=7, macro_block_size=1, ffmpeg_log_level="error", output_params=["-preset", "ultrafast"])
+        self._out = imageio_ffmpeg.write_frames(
+            str(path),
+            size,
+            fps=fps,
+            quality=7,
+            macro_block_size=1,
+            ffmpeg_log_level="error",
+            output_params=["-preset", "ultrafast"],
+        )
         self._out.send(None)
         self._queue: queue.Queue = queue.Queue(maxsize=maxsize)
         self._failed: list[BaseException] = []
@@ -103,7 +120,7 @@ class Mp4Writer:
         self.sent += 1
         self._queue.put(frame)
 
-    def __enter__(self) -> "Mp4Writer":
+    def __enter__(self) -> Mp4Writer:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -125,11 +125,19 @@ def _edges(x, y, z, tri):
     s = np.float32(1.0) if area > 0 else np.float32(-1.0)
     inv_area = np.float32(1.0) / abs(area)
     return (
-        (y1 - y2) * s, (x2 - x1) * s, (x1 * y2 - x2 * y1) * s,
-        (y2 - y0) * s, (x0 - x2) * s, (x2 * y0 - x0 * y2) * s,
-        (y0 - y1) * s, (x1 - x0) * s, (x0 * y1 - x1 * y0) * s,
-        inv_area / z[i0], inv_area / z[i1], inv_area / z[i2],
-    )  # fmt: skip
+        (y1 - y2) * s,
+        (x2 - x1) * s,
+        (x1 * y2 - x2 * y1) * s,
+        (y2 - y0) * s,
+        (x0 - x2) * s,
+        (x2 * y0 - x0 * y2) * s,
+        (y0 - y1) * s,
+        (x1 - x0) * s,
+        (x0 * y1 - x1 * y0) * s,
+        inv_area / z[i0],
+        inv_area / z[i1],
+        inv_area / z[i2],
+    )
 
 
 @numba.njit(cache=True, nogil=True)
@@ -234,8 +242,12 @@ def _rasterize_torch(verts_px, faces, height, width, cull_backfaces, near, with_
     # Chunks of whole triangles with at most _MAX_CANDIDATES box pixels (a bigger triangle alone).
     ends = torch.cumsum(w * h, 0)
     total = int(ends[-1])
-    cuts = torch.searchsorted(ends, torch.arange(_MAX_CANDIDATES, max(total, _MAX_CANDIDATES), _MAX_CANDIDATES, device=device))
-    bounds = torch.unique(torch.cat([torch.zeros(1, dtype=torch.long, device=device), cuts + 1, torch.tensor([len(ends)], device=device)]))
+    cuts = torch.searchsorted(
+        ends, torch.arange(_MAX_CANDIDATES, max(total, _MAX_CANDIDATES), _MAX_CANDIDATES, device=device)
+    )
+    bounds = torch.unique(
+        torch.cat([torch.zeros(1, dtype=torch.long, device=device), cuts + 1, torch.tensor([len(ends)], device=device)])
+    )
     for a, b in zip(bounds[:-1].tolist(), bounds[1:].tolist()):
         if b <= a:
             continue
@@ -258,7 +270,9 @@ def _rasterize_torch(verts_px, faces, height, width, cull_backfaces, near, with_
     cx = (lx + bx0).to(verts_px.dtype) + 0.5
     cy = (ly + by0).to(verts_px.dtype) + 0.5
     c = [v.index_select(0, rows) for v in coef]
-    e = torch.stack([torch.addcmul(torch.addcmul(c[3 * k + 2], c[3 * k], cx), c[3 * k + 1], cy) for k in range(3)], dim=1)
+    e = torch.stack(
+        [torch.addcmul(torch.addcmul(c[3 * k + 2], c[3 * k], cx), c[3 * k + 1], cy) for k in range(3)], dim=1
+    )
     bp = e * wz.index_select(0, rows)  # e_k / (z_k |area|): sums to 1 / depth
     denom = bp.sum(dim=1, keepdim=True)
     return Fragments(height, width, pixel, ids.index_select(0, rows), bp / denom, 1.0 / denom[:, 0])
@@ -269,7 +283,9 @@ def interpolate(frags: Fragments, faces: torch.Tensor, values: torch.Tensor) -> 
     fragments' barycentrics."""
     if values.device.type == "cpu":
         v = values.detach().to(torch.float32).contiguous().numpy()
-        return torch.from_numpy(_interpolate(frags.face.numpy(), frags.bary.numpy(), faces.to(torch.int64).numpy(), v)).to(values.dtype)
+        return torch.from_numpy(
+            _interpolate(frags.face.numpy(), frags.bary.numpy(), faces.to(torch.int64).numpy(), v)
+        ).to(values.dtype)
     corners = values.index_select(0, faces.index_select(0, frags.face).reshape(-1)).view(-1, 3, values.shape[1])
     return (corners * frags.bary[..., None]).sum(dim=1)
 

@@ -25,7 +25,18 @@ from shapecast.rendering.output import GIF_MAX_FPS, check_output_path, write_fra
 from shapecast.rendering.timeline import output_frames, strip_frames
 from shapecast.threads import torch_threads
 
-__all__ = ["render_motion", "iter_motion_frames", "clip_layers", "render_frames", "render_comparison", "render_strip", "render_skeletons", "hips_of", "RenderOptions", "THESIS_STRIP_OFFSETS"]
+__all__ = [
+    "render_motion",
+    "iter_motion_frames",
+    "clip_layers",
+    "render_frames",
+    "render_comparison",
+    "render_strip",
+    "render_skeletons",
+    "hips_of",
+    "RenderOptions",
+    "THESIS_STRIP_OFFSETS",
+]
 
 
 def render_motion(
@@ -51,16 +62,23 @@ def render_motion(
     path = _checked_output(out_path, opts)
     with torch_threads(1):  # small tensors: a second intra-op thread only spins
         layers, n_obs = clip_layers(ground_truth, predictions, opts)
-        return _render(layers, n_obs, ground_truth.num_frames, ground_truth.fps, path, opts, ground_truth.source or None)
+        return _render(
+            layers, n_obs, ground_truth.num_frames, ground_truth.fps, path, opts, ground_truth.source or None
+        )
 
 
-def clip_layers(ground_truth: MotionBase, predictions: Mapping[str, MotionBase] | None, opts: RenderOptions) -> tuple[list[Layer], int | None]:
+def clip_layers(
+    ground_truth: MotionBase, predictions: Mapping[str, MotionBase] | None, opts: RenderOptions
+) -> tuple[list[Layer], int | None]:
     """The bodies ``render_motion`` draws (ground truth first) and the number of observed frames;
     the browser viewer (``shapecast.rendering.web``) shows the same."""
     predictions = dict(predictions or {})
     rep = ground_truth.representation
     if rep is None:
-        raise InputError(f"{type(ground_truth).__name__} of a mocap rig: retarget it first (shapecast convert)", ground_truth.source or None)
+        raise InputError(
+            f"{type(ground_truth).__name__} of a mocap rig: retarget it first (shapecast convert)",
+            ground_truth.source or None,
+        )
     if rep == Motion.representation:
         return motion_layers(ground_truth, predictions, opts)
     if any(p.representation != rep for p in predictions.values()):
@@ -82,7 +100,9 @@ def _checked_output(out_path: str | Path | None, opts: RenderOptions) -> Path | 
     return path
 
 
-def _render(layers: list[Layer], n_obs: int | None, num_frames: int, fps: float, path: Path | None, opts: RenderOptions, source) -> Path | np.ndarray:
+def _render(
+    layers: list[Layer], n_obs: int | None, num_frames: int, fps: float, path: Path | None, opts: RenderOptions, source
+) -> Path | np.ndarray:
     """Draw the layers (on a timeline of ``num_frames`` at ``fps``) into ``path``: a strip for .png,
     an animation for .gif / .mp4, the frames for None."""
     if path is not None and path.suffix.lower() == ".png":
@@ -90,22 +110,41 @@ def _render(layers: list[Layer], n_obs: int | None, num_frames: int, fps: float,
         size = opts.size or 256
         cell = (size, (size * 3 // 4) // 2 * 2)
         # Strip cells follow their bodies exactly: no smoothing over time.
-        clip = prepare(layers, "side", idx, fps, n_obs, cell, smooth_s=0.0, antialias=opts.antialias or 2, azimuth_deg=opts.azimuth_deg)
+        clip = prepare(
+            layers,
+            "side",
+            idx,
+            fps,
+            n_obs,
+            cell,
+            smooth_s=0.0,
+            antialias=opts.antialias or 2,
+            azimuth_deg=opts.azimuth_deg,
+        )
         return write_png(strip_image(clip, headers, opts.progress, cell), path)
     clip, rate = _animation(layers, n_obs, num_frames, fps, path, opts)
     images = render_clip(clip, opts.labels, opts.progress)
     return images if path is None else write_frames(images, path, rate)
 
 
-def _animation(layers: list[Layer], n_obs: int | None, num_frames: int, fps: float, path: Path | None, opts: RenderOptions) -> tuple[Clip, float]:
+def _animation(
+    layers: list[Layer], n_obs: int | None, num_frames: int, fps: float, path: Path | None, opts: RenderOptions
+) -> tuple[Clip, float]:
     """The clip of an animation (GIF, MP4 or frames) and its frame rate."""
     size = opts.size or 512
     max_fps = GIF_MAX_FPS if path is not None and path.suffix.lower() == ".gif" else None
     idx, rate = output_frames(num_frames, fps, opts.fps, opts.frames, max_fps)
-    return prepare(layers, opts.layout, idx, fps, n_obs, (size, size), antialias=opts.antialias or 1, azimuth_deg=opts.azimuth_deg), rate
+    return prepare(
+        layers, opts.layout, idx, fps, n_obs, (size, size), antialias=opts.antialias or 1, azimuth_deg=opts.azimuth_deg
+    ), rate
 
 
-def iter_motion_frames(ground_truth: MotionBase, predictions: Mapping[str, MotionBase] | None = None, options: RenderOptions | None = None, **changes) -> Iterator[np.ndarray]:
+def iter_motion_frames(
+    ground_truth: MotionBase,
+    predictions: Mapping[str, MotionBase] | None = None,
+    options: RenderOptions | None = None,
+    **changes,
+) -> Iterator[np.ndarray]:
     """``render_motion(ground_truth, predictions, None, options)``'s frames one at a time, each
     (size, P * size, 3) uint8, drawn a few frames ahead by the render threads: for a writer that
     streams them while they are drawn (memory stays bounded)."""
@@ -117,7 +156,9 @@ def iter_motion_frames(ground_truth: MotionBase, predictions: Mapping[str, Motio
     return iter_clip(clip, opts.labels, opts.progress)
 
 
-def _positions(ground_truth_m, predictions_m: Mapping, parents: Sequence[int]) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+def _positions(
+    ground_truth_m, predictions_m: Mapping, parents: Sequence[int]
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """Checked float32 joint positions: ground truth (T, J, 3), predictions (T', J, 3)."""
     gt = torch.as_tensor(np.asarray(ground_truth_m), dtype=torch.float32)
     if gt.ndim != 3 or gt.shape[-1] != 3 or gt.shape[1] != len(parents):
@@ -128,7 +169,9 @@ def _positions(ground_truth_m, predictions_m: Mapping, parents: Sequence[int]) -
     for name, p in predictions_m.items():
         p = torch.as_tensor(np.asarray(p), dtype=torch.float32)
         if p.ndim != 3 or p.shape[1:] != gt.shape[1:] or not torch.isfinite(p).all():
-            raise InputError(f"prediction {name!r} must be finite (T, {gt.shape[1]}, 3) positions, got {tuple(p.shape)}")
+            raise InputError(
+                f"prediction {name!r} must be finite (T, {gt.shape[1]}, 3) positions, got {tuple(p.shape)}"
+            )
         preds[name] = p
     return gt, preds
 
@@ -140,7 +183,9 @@ def render_frames(ground_truth: Motion, predictions: Mapping[str, Motion] | None
     return render_motion(_smpl(ground_truth), predictions, None, RenderOptions(progress=False), **options)
 
 
-def render_comparison(ground_truth: Motion, predictions: Mapping[str, Motion] | None, out_path: str | Path, **options) -> Path:
+def render_comparison(
+    ground_truth: Motion, predictions: Mapping[str, Motion] | None, out_path: str | Path, **options
+) -> Path:
     """Write ground truth beside each prediction (or overlaid) to ``out_path``: .gif or .mp4
     (a .png path writes the thesis frame strip, see ``render_strip``). ``options``: fields of
     ``RenderOptions`` (size and antialias default to 512 and 1, for a strip 256 and 2); GIFs
@@ -148,7 +193,9 @@ def render_comparison(ground_truth: Motion, predictions: Mapping[str, Motion] | 
     return render_motion(_smpl(ground_truth), predictions, out_path, None, **options)
 
 
-def render_strip(ground_truth: Motion, predictions: Mapping[str, Motion] | None, out_path: str | Path, **options) -> Path:
+def render_strip(
+    ground_truth: Motion, predictions: Mapping[str, Motion] | None, out_path: str | Path, **options
+) -> Path:
     """A PNG like the thesis's Figures 41-44: one row per motion (ground truth first), one column
     per frame ``offsets`` after the last observed one (offset 1 = the first predicted frame).
     Offsets beyond the ground truth's end are left out. A motion with no observed/predicted split
@@ -186,9 +233,16 @@ def render_skeletons(
     uint8; size and antialias default to 512 and 1, for a strip 256 and 2.
     """
     opts = RenderOptions(
-        size=size, fps=out_fps, frames=frames, layout=layout, antialias=antialias, ground_truth_label=ground_truth_label,
-        labels=labels, progress=progress, hips=hips,
-    )  # fmt: skip
+        size=size,
+        fps=out_fps,
+        frames=frames,
+        layout=layout,
+        antialias=antialias,
+        ground_truth_label=ground_truth_label,
+        labels=labels,
+        progress=progress,
+        hips=hips,
+    )
     path = _checked_output(out_path, opts)
     gt, preds = _positions(ground_truth_m, predictions_m or {}, parents)
     layers = skeleton_layers(gt, preds, parents, predicted_from, opts)

@@ -42,8 +42,15 @@ def checked_samples(samples: Sequence[MotionBase]) -> list[MotionBase]:
     if not samples:
         raise InputError("no sampled futures to draw")
     first = samples[0]
-    if any(s.representation != first.representation or s.num_frames != first.num_frames or s.predicted_from != first.predicted_from for s in samples):
-        raise InputError("sampled futures must be motions of one representation, length and predicted_from", first.source or None)
+    if any(
+        s.representation != first.representation
+        or s.num_frames != first.num_frames
+        or s.predicted_from != first.predicted_from
+        for s in samples
+    ):
+        raise InputError(
+            "sampled futures must be motions of one representation, length and predicted_from", first.source or None
+        )
     return samples
 
 
@@ -76,13 +83,32 @@ def render_samples(
         idx, headers = strip_frames(first.num_frames, first.fps, n_obs, opts.offsets, first.source or None)
         size = opts.size or 256
         cell = (size, (size * 3 // 4) // 2 * 2)
-        clip = prepare(layers, "overlay", idx, first.fps, n_obs, cell, smooth_s=0.0, antialias=opts.antialias or 2, azimuth_deg=opts.azimuth_deg)
+        clip = prepare(
+            layers,
+            "overlay",
+            idx,
+            first.fps,
+            n_obs,
+            cell,
+            smooth_s=0.0,
+            antialias=opts.antialias or 2,
+            azimuth_deg=opts.azimuth_deg,
+        )
     else:
         size = opts.size or 512
         max_fps = GIF_MAX_FPS if path is not None and path.suffix.lower() == ".gif" else None
         frames = opts.frames if opts.frames is not None else forecast_frames(n_obs, first.fps)
         idx, rate = output_frames(first.num_frames, first.fps, opts.fps, frames, max_fps)
-        clip = prepare(layers, "overlay", idx, first.fps, n_obs, (size, size), antialias=opts.antialias or 1, azimuth_deg=opts.azimuth_deg)
+        clip = prepare(
+            layers,
+            "overlay",
+            idx,
+            first.fps,
+            n_obs,
+            (size, size),
+            antialias=opts.antialias or 1,
+            azimuth_deg=opts.azimuth_deg,
+        )
     images = []
     with progress_bar("rendering samples", enabled=opts.progress) as bar:
         task = bar.add_task("rendering samples", total=len(idx))
@@ -104,11 +130,19 @@ def _layers(samples: list[MotionBase], n_obs: int | None, opts: RenderOptions) -
     if samples[0].representation == Motion.representation:
         return motion_layers(samples[0], rest, replace(opts, observed_frames=n_obs))[0]
     if opts.body not in ("mannequin", "skeleton"):
-        raise InputError(f"a {samples[0].representation} motion can only be drawn as a skeleton", samples[0].source or None)
+        raise InputError(
+            f"a {samples[0].representation} motion can only be drawn as a skeleton", samples[0].source or None
+        )
     first_m, skeleton = samples[0].drawn_joints_m()
     as_float = lambda j: torch.as_tensor(np.asarray(j), dtype=torch.float32)
     hips = opts.hips if opts.hips is not None else hips_of(skeleton.joint_names)
-    return skeleton_layers(as_float(first_m), {n: as_float(s.drawn_joints_m()[0]) for n, s in rest.items()}, skeleton.parents, n_obs, replace(opts, hips=hips))
+    return skeleton_layers(
+        as_float(first_m),
+        {n: as_float(s.drawn_joints_m()[0]) for n, s in rest.items()},
+        skeleton.parents,
+        n_obs,
+        replace(opts, hips=hips),
+    )
 
 
 def _composite(clip, k: int, alpha: float) -> np.ndarray:
@@ -123,7 +157,13 @@ def _composite(clip, k: int, alpha: float) -> np.ndarray:
         image = stage.floor_image(cam.eye)
         verts = torch.cat([b[0][0] for b in bodies])
         offsets = np.cumsum([0] + [b[0].shape[1] for b in bodies[:-1]])
-        shadow = shadow_mask(verts, torch.cat([layer.shadow_faces + int(o) for layer, o in zip(layers, offsets)]), cam, stage.floor_y_m, stage.light_world)
+        shadow = shadow_mask(
+            verts,
+            torch.cat([layer.shadow_faces + int(o) for layer, o in zip(layers, offsets)]),
+            cam,
+            stage.floor_y_m,
+            stage.light_world,
+        )
         if shadow is not None:
             (y0, y1, x0, x1), s = shadow
             image[y0:y1, x0:x1] *= 1 - SHADOW_STRENGTH * s[..., None]

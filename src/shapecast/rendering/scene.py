@@ -26,7 +26,9 @@ SHADOW_STRENGTH = 0.45
 KEY_LIGHT_CAMERA = np.array([-0.45, 0.8, -0.4])  # direction *towards* the light, camera axes
 
 
-def shade_vertices(normals: torch.Tensor, albedo: torch.Tensor, light: torch.Tensor, view: torch.Tensor) -> torch.Tensor:
+def shade_vertices(
+    normals: torch.Tensor, albedo: torch.Tensor, light: torch.Tensor, view: torch.Tensor
+) -> torch.Tensor:
     """Lambert key light + sky/ground ambient + a small highlight. normals: (V, 3); albedo: (V, 3)
     or (3,); light, view: (3,) unit vectors towards the light and the camera. Returns (V, 3) RGB."""
     diffuse = (normals @ light).clamp(min=0)[:, None]
@@ -72,7 +74,7 @@ class Stage:
     _floors: dict = field(default_factory=dict)  # eye bytes -> floor image, for still cameras
 
     @classmethod
-    def build(cls, camera: Camera, floor_y_m: float, target_distance_m: float) -> "Stage":
+    def build(cls, camera: Camera, floor_y_m: float, target_distance_m: float) -> Stage:
         """``target_distance_m``: horizontal distance from the eye to the body; the floor fades
         into the background over the 6 m behind it."""
         h, w = camera.height, camera.width
@@ -89,7 +91,9 @@ class Stage:
         grazing = np.abs(rays[..., 1]) / np.linalg.norm(rays, axis=-1)
         footprint = np.where(hits, t / camera.focal_px / np.maximum(grazing, 0.05), 1.0) / TILE_M
         v = np.linspace(0, 1, camera.height)[:, None, None]
-        background = np.broadcast_to((1 - v) * BACKGROUND_TOP + v * BACKGROUND_BOTTOM, (camera.height, camera.width, 3)).reshape(-1, 3)
+        background = np.broadcast_to(
+            (1 - v) * BACKGROUND_TOP + v * BACKGROUND_BOTTOM, (camera.height, camera.width, 3)
+        ).reshape(-1, 3)
         light = KEY_LIGHT_CAMERA @ camera.rotation
         light /= np.linalg.norm(light)
         seen = (hits & (fade > 0)).reshape(-1)
@@ -97,7 +101,10 @@ class Stage:
         bg = background[seen]
         f32 = torch.float32
         return cls(
-            h, w, float(floor_y_m), light,
+            h,
+            w,
+            float(floor_y_m),
+            light,
             torch.as_tensor(background.reshape(camera.height, camera.width, 3).copy(), dtype=f32),
             torch.as_tensor(np.flatnonzero(seen)),
             torch.as_tensor(offset.reshape(-1, 2)[seen] / TILE_M, dtype=f32),
@@ -105,7 +112,7 @@ class Stage:
             torch.as_tensor(bg + a * (FLOOR_LIGHT - bg), dtype=f32),
             torch.as_tensor(a * (FLOOR_DARK - FLOOR_LIGHT), dtype=f32),
             torch.as_tensor(depth.reshape(-1), dtype=f32),
-        )  # fmt: skip
+        )
 
     def floor_image(self, eye: np.ndarray) -> torch.Tensor:
         """(H, W, 3) background with the checkered floor seen from ``eye`` (a fresh tensor).
@@ -117,7 +124,9 @@ class Stage:
         if image is None:
             p = self.floor_tiles + torch.as_tensor(eye[[0, 2]] / TILE_M, dtype=torch.float32)
             half = self.background.clone()
-            half.view(-1, 3)[self.floor_pixels] = self.floor_base + _filtered_checker(p, self.floor_footprint) * self.floor_delta
+            half.view(-1, 3)[self.floor_pixels] = (
+                self.floor_base + _filtered_checker(p, self.floor_footprint) * self.floor_delta
+            )
             hh, hw = half.shape[:2]  # each colour to its 2 x 2 block: one strided copy
             image = half.view(hh, 1, hw, 1, 3).expand(hh, 2, hw, 2, 3).reshape(2 * hh, 2 * hw, 3)
             if len(self._floors) > 16:
@@ -164,7 +173,9 @@ def render_panel(
     shadow_faces: (F', 3) faces that cast the shadow (a decimated set), None for no shadow.
     Returns (H, W, 3) float RGB in [0, 1]."""
     image = stage.floor_image(camera.eye)
-    shadow = None if shadow_faces is None else shadow_mask(verts, shadow_faces, camera, stage.floor_y_m, stage.light_world)
+    shadow = (
+        None if shadow_faces is None else shadow_mask(verts, shadow_faces, camera, stage.floor_y_m, stage.light_world)
+    )
     if shadow is not None:
         (y0, y1, x0, x1), s = shadow
         image[y0:y1, x0:x1] *= 1 - SHADOW_STRENGTH * s[..., None]

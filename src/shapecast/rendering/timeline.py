@@ -32,11 +32,16 @@ def aligned(gt: Motion, pred: Motion, name: str, n_obs: int | None) -> tuple[Mot
     its last frame held (after).
     """
     if abs(pred.fps - gt.fps) > 1e-3 * gt.fps:
-        raise InputError(f"prediction {name!r} is at {pred.fps:g} fps, the ground truth at {gt.fps:g} fps", pred.source or None)
+        raise InputError(
+            f"prediction {name!r} is at {pred.fps:g} fps, the ground truth at {gt.fps:g} fps", pred.source or None
+        )
     if pred.predicted_from:
         start = 0
     elif n_obs is None:
-        raise InputError(f"prediction {name!r} holds only forecast frames: say where they start (ground truth's predicted_from or observed_frames)", pred.source or None)
+        raise InputError(
+            f"prediction {name!r} holds only forecast frames: say where they start (ground truth's predicted_from or observed_frames)",
+            pred.source or None,
+        )
     else:
         start = n_obs
     src = np.arange(gt.num_frames) - start
@@ -48,7 +53,9 @@ def aligned(gt: Motion, pred: Motion, name: str, n_obs: int | None) -> tuple[Mot
     return Motion(poses, pred.betas, trans, gt.fps, pred.gender, source=pred.source), predicted
 
 
-def aligned_positions(gt: torch.Tensor, pred: torch.Tensor, name: str, n_obs: int | None) -> tuple[torch.Tensor, np.ndarray]:
+def aligned_positions(
+    gt: torch.Tensor, pred: torch.Tensor, name: str, n_obs: int | None
+) -> tuple[torch.Tensor, np.ndarray]:
     """Joint positions ``pred`` (T, J, 3) on the ground truth's timeline ``gt`` (T, J, 3), or
     (T', J, 3) forecast-only frames starting at ``n_obs`` (the ground truth's before, the last held
     after), and its predicted mask (T,)."""
@@ -64,7 +71,9 @@ def aligned_positions(gt: torch.Tensor, pred: torch.Tensor, name: str, n_obs: in
     return full, own & (np.arange(t) >= (n_obs if n_obs is not None else 0))
 
 
-def output_frames(num_frames: int, src_fps: float, fps: float | None, frames, max_fps: float | None) -> tuple[np.ndarray, float]:
+def output_frames(
+    num_frames: int, src_fps: float, fps: float | None, frames, max_fps: float | None
+) -> tuple[np.ndarray, float]:
     """Frame indices to render and the output rate: ``fps`` below the motion's rate skips frames."""
     idx = np.arange(num_frames)
     if frames is not None:
@@ -85,7 +94,9 @@ def forecast_frames(n_obs: int | None, fps: float) -> slice | None:
     return None if not n_obs else slice(max(n_obs - round(fps), 0), None)
 
 
-def strip_frames(num_frames: int, fps: float, n_obs: int | None, offsets: Sequence[int], source) -> tuple[np.ndarray, list[tuple[str, str]]]:
+def strip_frames(
+    num_frames: int, fps: float, n_obs: int | None, offsets: Sequence[int], source
+) -> tuple[np.ndarray, list[tuple[str, str]]]:
     """The frames of a strip (N,) and their headers: ``offsets`` after the last observed frame, or,
     with nothing observed (``n_obs`` None), ``len(offsets)`` frames spread evenly over the motion."""
     if n_obs is None:

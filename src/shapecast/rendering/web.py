@@ -66,7 +66,13 @@ class ViewerPage:
             self._blobs.append(base64.b64encode(raw).decode("ascii"))
         return {"blob": self._blob_ids[key], "dtype": str(a.dtype), "shape": list(a.shape)}
 
-    def add(self, ground_truth: MotionBase, predictions: Mapping[str, MotionBase] | None = None, options: RenderOptions | None = None, title: str | None = None) -> None:
+    def add(
+        self,
+        ground_truth: MotionBase,
+        predictions: Mapping[str, MotionBase] | None = None,
+        options: RenderOptions | None = None,
+        title: str | None = None,
+    ) -> None:
         """A clip of ``ground_truth`` with ``predictions`` (as ``render_motion`` takes them)."""
         opts = options or RenderOptions()
         if opts.layout not in ("side", "overlay"):
@@ -77,9 +83,13 @@ class ViewerPage:
         if ground_truth.representation == Motion.representation and opts.body == "mannequin":
             motions = [ground_truth] + [aligned(ground_truth, p, name, n_obs)[0] for name, p in predictions.items()]
         offsets = [j * (opts.layout == "side") for j in range(len(layers))]
-        self._add_scene(layers, motions, offsets, n_obs, ground_truth, opts, title, overlay=opts.layout == "overlay", alpha=1.0)
+        self._add_scene(
+            layers, motions, offsets, n_obs, ground_truth, opts, title, overlay=opts.layout == "overlay", alpha=1.0
+        )
 
-    def add_samples(self, samples: Sequence[MotionBase], options: RenderOptions | None = None, title: str | None = None) -> None:
+    def add_samples(
+        self, samples: Sequence[MotionBase], options: RenderOptions | None = None, title: str | None = None
+    ) -> None:
         """K sampled futures of one motion (``render_samples`` takes the same): one translucent
         body each from the first predicted frame on, one opaque body before it."""
         opts = options or RenderOptions()
@@ -91,9 +101,30 @@ class ViewerPage:
         for j, layer in enumerate(layers):
             layer.name, layer.colour = "sampled futures", MODEL_COLOURS[j % len(MODEL_COLOURS)]
         motions = samples if first.representation == Motion.representation and opts.body == "mannequin" else None
-        self._add_scene(layers, motions, [0] * len(layers), n_obs, first, opts, title or f"{len(samples)} sampled futures", overlay=True, alpha=SAMPLES_ALPHA)
+        self._add_scene(
+            layers,
+            motions,
+            [0] * len(layers),
+            n_obs,
+            first,
+            opts,
+            title or f"{len(samples)} sampled futures",
+            overlay=True,
+            alpha=SAMPLES_ALPHA,
+        )
 
-    def _add_scene(self, layers, motions, offsets, n_obs, reference: MotionBase, opts: RenderOptions, title, overlay: bool, alpha: float) -> None:
+    def _add_scene(
+        self,
+        layers,
+        motions,
+        offsets,
+        n_obs,
+        reference: MotionBase,
+        opts: RenderOptions,
+        title,
+        overlay: bool,
+        alpha: float,
+    ) -> None:
         idx, rate = output_frames(reference.num_frames, reference.fps, opts.fps, opts.frames, None)
         facing = np.asarray(layers[0].facing, np.float64)
         # Side by side along the first camera's right: it stands azimuth_deg to the left of the facing.
@@ -105,18 +136,33 @@ class ViewerPage:
             if j == 0:
                 floor_y = float(verts[..., 1].min())
             body = {
-                "name": layer.name, "colour": _rgb(layer.colour), "observed_colour": _rgb(OBSERVED_COLOUR), "alpha": alpha,
-                "offset": (offsets[j] * SIDE_SPACING_M * side).tolist(), "predicted": self._ref(layer.predicted[idx].astype(np.uint8)),
+                "name": layer.name,
+                "colour": _rgb(layer.colour),
+                "observed_colour": _rgb(OBSERVED_COLOUR),
+                "alpha": alpha,
+                "offset": (offsets[j] * SIDE_SPACING_M * side).tolist(),
+                "predicted": self._ref(layer.predicted[idx].astype(np.uint8)),
                 "root": self._ref(verts.mean(axis=1).astype(np.float32)),
-            }  # fmt: skip
-            body.update(self._skinned(motions[j], idx) if motions is not None else self._baked(verts, layer.faces.cpu().numpy()))
+            }
+            body.update(
+                self._skinned(motions[j], idx) if motions is not None else self._baked(verts, layer.faces.cpu().numpy())
+            )
             bodies.append(body)
-        self.scenes.append({
-            "title": title or reference.source and Path(reference.source).name or "motion",
-            "fps": float(reference.fps), "rate": float(rate), "source_frames": idx.tolist(), "frames": int(len(idx)),
-            "observed": None if n_obs is None else int(n_obs), "floor_y": floor_y, "facing": facing.tolist(),
-            "azimuth_deg": float(opts.azimuth_deg), "overlay": overlay, "bodies": bodies,
-        })  # fmt: skip
+        self.scenes.append(
+            {
+                "title": title or reference.source and Path(reference.source).name or "motion",
+                "fps": float(reference.fps),
+                "rate": float(rate),
+                "source_frames": idx.tolist(),
+                "frames": int(len(idx)),
+                "observed": None if n_obs is None else int(n_obs),
+                "floor_y": floor_y,
+                "facing": facing.tolist(),
+                "azimuth_deg": float(opts.azimuth_deg),
+                "overlay": overlay,
+                "bodies": bodies,
+            }
+        )
 
     def _skinned(self, motion: Motion, idx: np.ndarray) -> dict:
         """The mannequin of the motion's betas, skinned in the browser as ``MannequinBody`` skins it."""
@@ -124,11 +170,13 @@ class ViewerPage:
         affine = body.skin_affine(motion.poses[idx], motion.trans[idx])  # (T, J, 3, 4)
         skin = body.skin
         mesh = {
-            "kind": "skinned", "faces": self._ref(_index_array(body.faces.cpu().numpy(), body.num_vertices)),
-            "rest": self._ref(skin.rest.astype(np.float32)), "ptr": self._ref(skin.ptr.astype(np.uint32)),
+            "kind": "skinned",
+            "faces": self._ref(_index_array(body.faces.cpu().numpy(), body.num_vertices)),
+            "rest": self._ref(skin.rest.astype(np.float32)),
+            "ptr": self._ref(skin.ptr.astype(np.uint32)),
             "joint": self._ref(skin.joint.astype(np.uint8 if affine.shape[1] <= 256 else np.uint16)),
             "weight": self._ref(skin.weight.astype(np.float32)),
-        }  # fmt: skip
+        }
         return {"mesh": mesh, "affine": self._ref(affine.reshape(len(idx), -1, 12))}
 
     def _baked(self, verts: np.ndarray, faces: np.ndarray) -> dict:
@@ -138,21 +186,32 @@ class ViewerPage:
         scale = max(float(np.abs(rel).max()), 1e-6) / 32767.0
         return {
             "mesh": {"kind": "baked", "faces": self._ref(_index_array(faces, verts.shape[1]))},
-            "origin": self._ref(origin[:, 0].astype(np.float32)), "offsets": self._ref(np.round(rel / scale).astype(np.int16)), "offset_scale": scale,
-        }  # fmt: skip
+            "origin": self._ref(origin[:, 0].astype(np.float32)),
+            "offsets": self._ref(np.round(rel / scale).astype(np.int16)),
+            "offset_scale": scale,
+        }
 
     def html(self) -> str:
         """The page: markup, the viewer script and the data, in one string."""
         if not self.scenes:
             raise InputError("the page has no clip to show")
         data = {
-            "blobs": self._blobs, "scenes": self.scenes, "autoplay": self.autoplay, "observed_colour": _rgb(OBSERVED_COLOUR),
-            "floor_light": _rgb(FLOOR_LIGHT), "floor_dark": _rgb(FLOOR_DARK), "background_bottom": _rgb(BACKGROUND_BOTTOM),
-        }  # fmt: skip
+            "blobs": self._blobs,
+            "scenes": self.scenes,
+            "autoplay": self.autoplay,
+            "observed_colour": _rgb(OBSERVED_COLOUR),
+            "floor_light": _rgb(FLOOR_LIGHT),
+            "floor_dark": _rgb(FLOOR_DARK),
+            "background_bottom": _rgb(BACKGROUND_BOTTOM),
+        }
         # "<" only inside JSON strings, escaped there: no "</script>" or "<!--" can end the script early.
         payload = json.dumps(data, separators=(",", ":")).replace("<", "\\u003c")
         return _PAGE.format(
-            title=html.escape(self.title), top=_css(BACKGROUND_TOP), bottom=_css(BACKGROUND_BOTTOM), data=payload, script=_SCRIPT.read_text()
+            title=html.escape(self.title),
+            top=_css(BACKGROUND_TOP),
+            bottom=_css(BACKGROUND_BOTTOM),
+            data=payload,
+            script=_SCRIPT.read_text(),
         )
 
     def write(self, path: str | Path) -> Path:
@@ -199,7 +258,9 @@ def make_server(page_html: str, host: str = "127.0.0.1", port: int = 8765) -> Th
     try:
         return ThreadingHTTPServer((host, port), Handler)
     except OSError as e:
-        raise InputError(f"cannot serve on {host}:{port} ({e.strerror or e}); choose another --port or --host") from None
+        raise InputError(
+            f"cannot serve on {host}:{port} ({e.strerror or e}); choose another --port or --host"
+        ) from None
 
 
 _PAGE = """<!doctype html>

@@ -17,6 +17,15 @@ from shapecast.retarget.report import quality_report
 from shapecast.retarget.sources import read_rig
 
 __all__ = [
-    "retarget", "Retargeter", "Retargeted", "JointMap", "load_joint_map", "builtin_map", "quality_report", "read_rig",
-    "load_gate", "gate_failures", "load_motion",
-]  # fmt: skip
+    "retarget",
+    "Retargeter",
+    "Retargeted",
+    "JointMap",
+    "load_joint_map",
+    "builtin_map",
+    "quality_report",
+    "read_rig",
+    "load_gate",
+    "gate_failures",
+    "load_motion",
+]

@@ -17,11 +17,18 @@ _J = {n: i for i, n in enumerate(SMPL_JOINT_NAMES)}
 FIT_BONES = tuple(
     (_J[a], _J[b])
     for a, b in (
-        ("left_hip", "left_knee"), ("right_hip", "right_knee"), ("left_knee", "left_ankle"), ("right_knee", "right_ankle"),
-        ("left_shoulder", "left_elbow"), ("right_shoulder", "right_elbow"), ("left_elbow", "left_wrist"), ("right_elbow", "right_wrist"),
-        ("left_hip", "right_hip"), ("left_shoulder", "right_shoulder"),
+        ("left_hip", "left_knee"),
+        ("right_hip", "right_knee"),
+        ("left_knee", "left_ankle"),
+        ("right_knee", "right_ankle"),
+        ("left_shoulder", "left_elbow"),
+        ("right_shoulder", "right_elbow"),
+        ("left_elbow", "left_wrist"),
+        ("right_elbow", "right_wrist"),
+        ("left_hip", "right_hip"),
+        ("left_shoulder", "right_shoulder"),
     )
-)  # fmt: skip
+)
 
 
 def fit_betas(skeleton: Skeleton, joint_map: JointMap, prior_weight: float = 1e-3, steps: int = 200) -> np.ndarray:

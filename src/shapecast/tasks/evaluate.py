@@ -13,9 +13,16 @@ from pathlib import Path
 import torch
 
 from shapecast._version import __version__
-from shapecast.errors import InputError
 from shapecast.data.representation import Representation
-from shapecast.evaluation.evaluate import EvalData, EvalResult, evaluate_predictors, load_eval_data, metrics_for, model_label
+from shapecast.errors import InputError
+from shapecast.evaluation.evaluate import (
+    EvalData,
+    EvalResult,
+    evaluate_predictors,
+    load_eval_data,
+    metrics_for,
+    model_label,
+)
 from shapecast.evaluation.metrics import STD_FILTERS
 from shapecast.evaluation.protocols import Protocol, get_protocol, horizon_frames
 from shapecast.evaluation.report import write_report
@@ -91,22 +98,47 @@ def run_evaluation(
     protocol = _on_store(protocol if horizons_ms is None else replace(protocol, horizons_ms=tuple(horizons_ms)), data)
     metric = primary_metric(protocol, data.representation)
     notes: list[str] = []
-    preds, sources = _predictors(predictors, checkpoints, models, baselines and metric == "mpjpe_mm", data, device, fit_data, notes)
+    preds, sources = _predictors(
+        predictors, checkpoints, models, baselines and metric == "mpjpe_mm", data, device, fit_data, notes
+    )
     windows = _windows(protocol, data, split, notes)
     notes += _scoring_notes(protocol, data, std_filter)
     started = time.perf_counter()
     results = _score(preds, data, protocol, windows, batch_size, device, std_filter, notes)
-    config = _run_config(data_path, split, data, protocol, preds, sources, fit_data, windows, metric, std_filter, device, time.perf_counter() - started)
+    config = _run_config(
+        data_path,
+        split,
+        data,
+        protocol,
+        preds,
+        sources,
+        fit_data,
+        windows,
+        metric,
+        std_filter,
+        device,
+        time.perf_counter() - started,
+    )
     samples: dict[str, Path] = {}
     if renders > 0:
         samples = render_samples(preds, data, protocol, windows, out_dir, per_action=renders, device=device, html=html)
     page = samples.pop("html", None)
     if page is not None:
-        notes.append(f"the sample windows in 3D: {Path(page).relative_to(Path(out_dir)).as_posix()} (opens in a browser, no server)")
+        notes.append(
+            f"the sample windows in 3D: {Path(page).relative_to(Path(out_dir)).as_posix()} (opens in a browser, no server)"
+        )
     paths = write_report(
-        results, out_dir, protocol.horizons_ms, metric, config, title=title or f"shapecast evaluate: {protocol.name} on {Path(data_path).name}",
-        metrics=metrics_for(data.representation), intro=intro, samples=samples, notes=notes,
-    )  # fmt: skip
+        results,
+        out_dir,
+        protocol.horizons_ms,
+        metric,
+        config,
+        title=title or f"shapecast evaluate: {protocol.name} on {Path(data_path).name}",
+        metrics=metrics_for(data.representation),
+        intro=intro,
+        samples=samples,
+        notes=notes,
+    )
     paths.update(samples)
     if page is not None:
         paths["html"] = page
@@ -116,7 +148,9 @@ def run_evaluation(
 def _on_store(protocol: Protocol, data: EvalData) -> Protocol:
     """``protocol`` as it runs on the store's rate; a protocol the store cannot run is refused."""
     if protocol.fps is not None and abs(data.fps - protocol.fps) > 1e-6:
-        raise InputError(f"protocol {protocol.name} is defined at {protocol.fps:g} fps, the store has {data.fps:g} fps", data.path)
+        raise InputError(
+            f"protocol {protocol.name} is defined at {protocol.fps:g} fps, the store has {data.fps:g} fps", data.path
+        )
     protocol = protocol.at_fps(data.fps)
     try:
         protocol.horizon_indices(data.fps)
@@ -126,8 +160,14 @@ def _on_store(protocol: Protocol, data: EvalData) -> Protocol:
 
 
 def _predictors(
-    predictors: list | None, checkpoints: list[Path], models: list[str], baselines: bool, data: EvalData, device: str,
-    fit_data: str | Path | None, notes: list[str],
+    predictors: list | None,
+    checkpoints: list[Path],
+    models: list[str],
+    baselines: bool,
+    data: EvalData,
+    device: str,
+    fit_data: str | Path | None,
+    notes: list[str],
 ) -> tuple[list, list[str]]:
     """The given predictors, then the checkpoints', the named baselines and (``baselines``) every
     other baseline the data can fit (one it cannot: a note), named apart -> (predictors, sources)."""
@@ -151,7 +191,9 @@ def _predictors(
     for p in preds:
         rep = getattr(p, "representation", data.representation.name)
         if rep != data.representation.name:
-            raise InputError(f"model {p.name} predicts {rep} features, the store holds {data.representation.name}", data.path)
+            raise InputError(
+                f"model {p.name} predicts {rep} features, the store holds {data.representation.name}", data.path
+            )
     return preds, sources
 
 
@@ -183,22 +225,48 @@ def _scoring_notes(protocol: Protocol, data: EvalData, std_filter: str) -> list[
             "MPJPE is over the source skeleton's joints, filled in as the 3D protocols do"
         )
     elif std_filter != "truth":
-        notes.append("Euler columns are kept by the std of the prediction (--std-filter prediction), not of the ground truth")
+        notes.append(
+            "Euler columns are kept by the std of the prediction (--std-filter prediction), not of the ground truth"
+        )
     if protocol.fps is None:
         nearest = {h: horizon_frames(h, data.fps, nearest=True) for h in protocol.horizons_ms}
-        between = [f"{h:g} ms -> frame {n} ({n * 1000 / data.fps:.1f} ms)" for h, n in nearest.items() if not math.isclose(n, h * data.fps / 1000)]
+        between = [
+            f"{h:g} ms -> frame {n} ({n * 1000 / data.fps:.1f} ms)"
+            for h, n in nearest.items()
+            if not math.isclose(n, h * data.fps / 1000)
+        ]
         if between:
-            notes.append(f"at {data.fps:g} fps these horizons fall between frames, each is read at the nearest predicted frame: {', '.join(between)}")
+            notes.append(
+                f"at {data.fps:g} fps these horizons fall between frames, each is read at the nearest predicted frame: {', '.join(between)}"
+            )
     return notes
 
 
-def _score(preds: list, data: EvalData, protocol: Protocol, windows: dict, batch_size: int, device: str, std_filter: str, notes: list[str]) -> list[EvalResult]:
+def _score(
+    preds: list,
+    data: EvalData,
+    protocol: Protocol,
+    windows: dict,
+    batch_size: int,
+    device: str,
+    std_filter: str,
+    notes: list[str],
+) -> list[EvalResult]:
     """Every model on the windows, under one progress bar; what the models warned (each once, however
     many batches raised it) is warned again and joins ``notes``."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         with progress_bar() as progress:
-            results = evaluate_predictors(preds, data, protocol, windows, batch_size=batch_size, device=device, progress=progress, std_filter=std_filter)
+            results = evaluate_predictors(
+                preds,
+                data,
+                protocol,
+                windows,
+                batch_size=batch_size,
+                device=device,
+                progress=progress,
+                std_filter=std_filter,
+            )
     for note in dict.fromkeys(str(w.message) for w in caught):
         warnings.warn(note, stacklevel=3)
         notes.append(note)
@@ -206,8 +274,18 @@ def _score(preds: list, data: EvalData, protocol: Protocol, windows: dict, batch
 
 
 def _run_config(
-    data_path, split: str, data: EvalData, protocol: Protocol, preds: list, sources: list[str], fit_data, windows: dict, metric: str,
-    std_filter: str, device: str, seconds: float,
+    data_path,
+    split: str,
+    data: EvalData,
+    protocol: Protocol,
+    preds: list,
+    sources: list[str],
+    fit_data,
+    windows: dict,
+    metric: str,
+    std_filter: str,
+    device: str,
+    seconds: float,
 ) -> dict:
     """config.json of a run: what it scored, how, in how many seconds, with which versions."""
     return {
@@ -218,7 +296,12 @@ def _run_config(
         "fps": data.fps,
         "protocol": {k: v for k, v in protocol.__dict__.items() if k != "description"},
         "models": [
-            {"name": p.name, "source": getattr(p, "source", "") or s, "train_config": getattr(p, "train_config", None) or None} for p, s in zip(preds, sources)
+            {
+                "name": p.name,
+                "source": getattr(p, "source", "") or s,
+                "train_config": getattr(p, "train_config", None) or None,
+            }
+            for p, s in zip(preds, sources)
         ],
         "baselines_fitted_on": str(fit_data or data_path),
         "windows_per_action": {a: len(w) for a, w in windows.items()},

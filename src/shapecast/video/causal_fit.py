@@ -100,7 +100,9 @@ class CausalFit:
         self.segment = -1
         self.frame = -1
         self._last_fit = -(10**9)  # frame index of the last fitted frame
-        self._history: list[tuple[int, np.ndarray, np.ndarray]] = []  # (frame, rotvec (24, 3), absolute joints (24, 3)), last two
+        self._history: list[
+            tuple[int, np.ndarray, np.ndarray]
+        ] = []  # (frame, rotvec (24, 3), absolute joints (24, 3)), last two
         self._hip_cam: np.ndarray | None = None
         self._last: FrameFit | None = None
         self._adam: tuple[np.ndarray, np.ndarray] | None = None  # Adam's moments (75,) each, carried over a segment
@@ -139,7 +141,11 @@ class CausalFit:
         return FrameFit(self._last.poses, self._last.trans_m, self._last.joints_m, self._last.betas, False, segment)
 
     def step(
-        self, world_m: np.ndarray | None, image_xy: np.ndarray | None = None, visibility: np.ndarray | None = None, index: int | None = None
+        self,
+        world_m: np.ndarray | None,
+        image_xy: np.ndarray | None = None,
+        visibility: np.ndarray | None = None,
+        index: int | None = None,
     ) -> FrameFit:
         """The next frame's landmarks: world_m (33, 3) metres (SMPL axes, hip-centred), image_xy
         (33, 2) fractions of width / height, visibility (33,); ``world_m`` None: no person. index:
@@ -153,8 +159,14 @@ class CausalFit:
         if world_m is None:
             return self._held(max_gap)
         world_m, image_xy, visibility = (np.asarray(a, np.float64) for a in (world_m, image_xy, visibility))
-        if world_m.shape != (NUM_LANDMARKS, 3) or image_xy.shape != (NUM_LANDMARKS, 2) or visibility.shape != (NUM_LANDMARKS,):
-            raise InputError(f"landmarks must be (33, 3), (33, 2), (33,), got {world_m.shape}, {image_xy.shape}, {visibility.shape}")
+        if (
+            world_m.shape != (NUM_LANDMARKS, 3)
+            or image_xy.shape != (NUM_LANDMARKS, 2)
+            or visibility.shape != (NUM_LANDMARKS,)
+        ):
+            raise InputError(
+                f"landmarks must be (33, 3), (33, 2), (33,), got {world_m.shape}, {image_xy.shape}, {visibility.shape}"
+            )
         if not (np.isfinite(world_m).all() and np.isfinite(image_xy).all() and np.isfinite(visibility).all()):
             return self._held(max_gap)
         if self.frame - self._last_fit - 1 > max_gap:  # a new segment
@@ -162,8 +174,16 @@ class CausalFit:
             self._history.clear()
             self._hip_cam = None
         self._update_shape(world_m, visibility)
-        lm = Landmarks(world_m[None], image_xy[None], visibility[None], np.ones(1, bool),
-                       visibility[None, list(BODY_LANDMARKS)].mean(1), self.width, self.height, self.fps)  # fmt: skip
+        lm = Landmarks(
+            world_m[None],
+            image_xy[None],
+            visibility[None],
+            np.ones(1, bool),
+            visibility[None, list(BODY_LANDMARKS)].mean(1),
+            self.width,
+            self.height,
+            self.fps,
+        )
         fit = self._fit(lm)
         self._last_fit = self.frame
         self._last = fit
@@ -173,7 +193,14 @@ class CausalFit:
         cfg = self.cfg.fit
         cam_lin, w_cam = hip_centre_in_camera(lm, cfg.field_of_view_deg)
         px = torch.as_tensor(centred_px(lm, slice(None)))
-        tg = FitTargets.build(self.terms, torch.as_tensor(lm.world_m), torch.as_tensor(lm.visibility), px, torch.as_tensor(w_cam > 0, dtype=torch.float64), cfg)
+        tg = FitTargets.build(
+            self.terms,
+            torch.as_tensor(lm.world_m),
+            torch.as_tensor(lm.visibility),
+            px,
+            torch.as_tensor(w_cam > 0, dtype=torch.float64),
+            cfg,
+        )
 
         # Warm start: the previous body (in this segment), else the root from the torso.
         x = np.zeros(75)  # rotvec (24, 3), then hip_cam (3,)
@@ -183,7 +210,11 @@ class CausalFit:
             rotmat_to_rotvec(root_from_torso(lm.world_m)[0], x[:3])
         cam0 = cam_lin[0] if w_cam[0] > 0 else np.array([0.0, 0.0, 3.0])
         if self._hip_cam is not None:
-            cam0 = self.cfg.cam_smoothing * self._hip_cam + (1 - self.cfg.cam_smoothing) * cam0 if w_cam[0] > 0 else self._hip_cam
+            cam0 = (
+                self.cfg.cam_smoothing * self._hip_cam + (1 - self.cfg.cam_smoothing) * cam0
+                if w_cam[0] > 0
+                else self._hip_cam
+            )
         x[72:] = cam0
 
         # Temporal terms against the two frames fitted last in this segment, which stay fixed (offline:
@@ -195,7 +226,17 @@ class CausalFit:
         # few steps from the warm start move each parameter by what its recent gradients warrant.
         if self._adam is None or not self._history:
             self._adam, self._adam_steps = (np.zeros(75), np.zeros(75)), 0
-        self._adam_steps = K.fit_steps(x, *self._adam, self._adam_steps, self.cfg.steps, self._lr, self._kterms, self._weights, K.targets_of(tg), hist)
+        self._adam_steps = K.fit_steps(
+            x,
+            *self._adam,
+            self._adam_steps,
+            self.cfg.steps,
+            self._lr,
+            self._kterms,
+            self._weights,
+            K.targets_of(tg),
+            hist,
+        )
 
         poses = x[:72].reshape(24, 3)
         K.wrap_angles(poses)  # angles into [0, pi] (the axis-angle a rotation matrix gives) only where one left it
@@ -226,7 +267,9 @@ def fit_landmarks_causal(lm: Landmarks, cfg: CausalFitConfig | None = None) -> F
     out = []
     with torch_threads(1):  # one frame's tensors are tiny
         for t in range(lm.num_frames):
-            out.append(fitter.step(lm.world_m[t], lm.image_xy[t], lm.visibility[t]) if lm.detected[t] else fitter.step(None))
+            out.append(
+                fitter.step(lm.world_m[t], lm.image_xy[t], lm.visibility[t]) if lm.detected[t] else fitter.step(None)
+            )
     first = int(np.flatnonzero(lm.detected)[0])
     for t in range(first):  # frames before the first detection repeat the first body, as the offline fit's
         out[t] = FrameFit(out[first].poses, out[first].trans_m, out[first].joints_m, out[first].betas, False, -1)
@@ -244,7 +287,16 @@ def fit_landmarks_causal(lm: Landmarks, cfg: CausalFitConfig | None = None) -> F
 def frame_of(lm: Landmarks, t: int) -> Landmarks:
     """Frame ``t`` of ``lm`` as one-frame ``Landmarks``."""
     one = slice(t, t + 1)
-    return Landmarks(lm.world_m[one], lm.image_xy[one], lm.visibility[one], lm.detected[one], lm.confidence[one], lm.width, lm.height, lm.fps)
+    return Landmarks(
+        lm.world_m[one],
+        lm.image_xy[one],
+        lm.visibility[one],
+        lm.detected[one],
+        lm.confidence[one],
+        lm.width,
+        lm.height,
+        lm.fps,
+    )
 
 
 class StreamFit:

@@ -41,8 +41,8 @@ minimises them one frame at a time through their compiled twin (``video.fit_term
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 import scipy.sparse
@@ -68,8 +68,19 @@ from shapecast.video.fit_terms import (
 )
 from shapecast.video.landmarks import MEDIAPIPE_TO_WORLD, Landmarks
 
-__all__ = ["FitConfig", "FitResult", "fit_landmarks", "fit_betas", "find_segments", "root_from_torso", "smooth_along_time", "focal_px",
-           "centred_px", "hip_centre_in_camera", "bridge_gaps"]  # fmt: skip
+__all__ = [
+    "FitConfig",
+    "FitResult",
+    "fit_landmarks",
+    "fit_betas",
+    "find_segments",
+    "root_from_torso",
+    "smooth_along_time",
+    "focal_px",
+    "centred_px",
+    "hip_centre_in_camera",
+    "bridge_gaps",
+]
 
 
 @dataclass
@@ -247,7 +258,11 @@ def fit_landmarks(
     world = torch.as_tensor(lm.world_m[frames], device=dev, dtype=dt)
     vis = torch.as_tensor(lm.visibility[frames] * lm.detected[frames, None], device=dev, dtype=dt)
     observed = torch.as_tensor(lm.detected[frames], device=dev)
-    betas_t = fit_betas(world[observed], vis[observed], cfg) if betas is None else torch.as_tensor(betas, device=dev, dtype=dt)
+    betas_t = (
+        fit_betas(world[observed], vis[observed], cfg)
+        if betas is None
+        else torch.as_tensor(betas, device=dev, dtype=dt)
+    )
     rest = smpl_rest_joints_m(betas_t).to(dev, dt)
     rotvec = _warm_start(lm, frames, init_poses, dev, dt).requires_grad_(True)
     c = FitTerms.build(cfg, dev, dt)
@@ -273,7 +288,9 @@ def _warm_start(lm: Landmarks, frames: np.ndarray, init_poses: np.ndarray | None
     return rotmat_to_rotvec(init).clone()
 
 
-def _camera_start(lm: Landmarks, segment: np.ndarray, frames: np.ndarray, cfg: FitConfig, dev, dt) -> tuple[torch.Tensor, torch.Tensor]:
+def _camera_start(
+    lm: Landmarks, segment: np.ndarray, frames: np.ndarray, cfg: FitConfig, dev, dt
+) -> tuple[torch.Tensor, torch.Tensor]:
     """The hip centre's camera position (N, 3) to start from: per frame the linear estimate
     (``hip_centre_in_camera``), smoothed and bridged over gaps (3 m ahead where it is behind or too
     close); and (N,) 1 where the frame had its own estimate (else no reprojection)."""
@@ -304,7 +321,9 @@ def _clip_objective(c: FitTerms, pos_s, tg: FitTargets, rest, lm: Landmarks, seg
     return objective
 
 
-def _optimise(rotvec: torch.Tensor, hip_cam: torch.Tensor, objective, cfg: FitConfig, on_step) -> dict[str, torch.Tensor]:
+def _optimise(
+    rotvec: torch.Tensor, hip_cam: torch.Tensor, objective, cfg: FitConfig, on_step
+) -> dict[str, torch.Tensor]:
     """``cfg.iterations`` Adam steps (cosine schedule; the camera position at 0.2 x the rate) on the
     sum of the objective's terms, in place -> the last step's terms."""
     opt = torch.optim.Adam([{"params": [rotvec]}, {"params": [hip_cam], "lr": cfg.lr * 0.2}], lr=cfg.lr)
@@ -347,7 +366,12 @@ def _result(lm: Landmarks, segment, frames, rotvec, hip_cam, betas_t, rest, term
     joints_world[frames] = joints_fit + hip_world[frames, None, :]
     # Frames outside segments repeat the nearest fitted frame (marked fitted=False).
     nearest = frames[np.abs(np.arange(t)[:, None] - frames[None, :]).argmin(axis=1)]
-    poses, hip_rel_root, joints_world, hip_world = poses[nearest], hip_rel_root[nearest], joints_world[nearest], hip_world[nearest]
+    poses, hip_rel_root, joints_world, hip_world = (
+        poses[nearest],
+        hip_rel_root[nearest],
+        joints_world[nearest],
+        hip_world[nearest],
+    )
     trans = hip_world - hip_rel_root - rest_np[0]
     return FitResult(
         poses=poses.astype(np.float32),

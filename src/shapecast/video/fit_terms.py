@@ -21,8 +21,8 @@ Everything both implementations read is defined here once: the correspondences (
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Callable
 
 import numpy as np
 import torch
@@ -35,11 +35,39 @@ from shapecast.video import landmarks as L
 from shapecast.video.landmarks import MEDIAPIPE_TO_WORLD
 
 __all__ = [
-    "FitConfig", "FitTerms", "FitTargets", "POSITIONS", "DIRECTIONS", "HEAD_VECTORS", "HEAD", "BONES", "LIMITS", "REST_JOINTS",
-    "TWIST_JOINTS", "MIN_DEPTH_M", "UNIT_EPS", "joint_limit_box", "correspondence_matrix", "widened_hips", "smpl_offsets",
-    "smpl_positions", "huber", "position_term", "reprojection_term", "direction_term", "depth_order_term", "head_term",
-    "data_terms", "temporal_terms", "causal_temporal_terms", "limits_term", "rest_term", "twist_term", "pose_prior_term", "pose_terms",
-]  # fmt: skip
+    "FitConfig",
+    "FitTerms",
+    "FitTargets",
+    "POSITIONS",
+    "DIRECTIONS",
+    "HEAD_VECTORS",
+    "HEAD",
+    "BONES",
+    "LIMITS",
+    "REST_JOINTS",
+    "TWIST_JOINTS",
+    "MIN_DEPTH_M",
+    "UNIT_EPS",
+    "joint_limit_box",
+    "correspondence_matrix",
+    "widened_hips",
+    "smpl_offsets",
+    "smpl_positions",
+    "huber",
+    "position_term",
+    "reprojection_term",
+    "direction_term",
+    "depth_order_term",
+    "head_term",
+    "data_terms",
+    "temporal_terms",
+    "causal_temporal_terms",
+    "limits_term",
+    "rest_term",
+    "twist_term",
+    "pose_prior_term",
+    "pose_terms",
+]
 
 
 @dataclass
@@ -78,14 +106,20 @@ class FitConfig:
 
 # (SMPL joints averaged, landmarks averaged, weight)
 POSITIONS = [
-    ((16,), (L.L_SHOULDER,), 1.0), ((17,), (L.R_SHOULDER,), 1.0),
-    ((18,), (L.L_ELBOW,), 1.0), ((19,), (L.R_ELBOW,), 1.0),
-    ((20,), (L.L_WRIST,), 1.0), ((21,), (L.R_WRIST,), 1.0),
-    ((4,), (L.L_KNEE,), 1.0), ((5,), (L.R_KNEE,), 1.0),
+    ((16,), (L.L_SHOULDER,), 1.0),
+    ((17,), (L.R_SHOULDER,), 1.0),
+    ((18,), (L.L_ELBOW,), 1.0),
+    ((19,), (L.R_ELBOW,), 1.0),
+    ((20,), (L.L_WRIST,), 1.0),
+    ((21,), (L.R_WRIST,), 1.0),
+    ((4,), (L.L_KNEE,), 1.0),
+    ((5,), (L.R_KNEE,), 1.0),
     ((15,), (L.L_EAR, L.R_EAR), 1.0),  # SMPL's head joint sits about between the ears
-    ((7,), (L.L_ANKLE,), 1.0), ((8,), (L.R_ANKLE,), 1.0),
-    ((1,), (L.L_HIP,), 1.0), ((2,), (L.R_HIP,), 1.0),  # compared with SMPL's hip line widened (widened_hips)
-]  # fmt: skip
+    ((7,), (L.L_ANKLE,), 1.0),
+    ((8,), (L.R_ANKLE,), 1.0),
+    ((1,), (L.L_HIP,), 1.0),
+    ((2,), (L.R_HIP,), 1.0),  # compared with SMPL's hip line widened (widened_hips)
+]
 # (SMPL from, SMPL to, landmarks from, landmarks to, weight)
 # No hip line: MediaPipe's 3D hip line turns the pelvis towards the camera; the hips' 2D positions
 # (reprojection) orient it better.
@@ -93,13 +127,19 @@ DIRECTIONS = [
     ((17,), (16,), (L.R_SHOULDER,), (L.L_SHOULDER,), 1.0),
     ((1, 2), (16, 17), (L.L_HIP, L.R_HIP), (L.L_SHOULDER, L.R_SHOULDER), 1.0),
     ((16, 17), (15,), (L.L_SHOULDER, L.R_SHOULDER), (L.L_EAR, L.R_EAR), 0.5),
-    ((1,), (4,), (L.L_HIP,), (L.L_KNEE,), 1.0), ((4,), (7,), (L.L_KNEE,), (L.L_ANKLE,), 1.0),
-    ((2,), (5,), (L.R_HIP,), (L.R_KNEE,), 1.0), ((5,), (8,), (L.R_KNEE,), (L.R_ANKLE,), 1.0),
-    ((7,), (10,), (L.L_ANKLE,), (L.L_FOOT_INDEX,), 0.5), ((8,), (11,), (L.R_ANKLE,), (L.R_FOOT_INDEX,), 0.5),
-    ((16,), (18,), (L.L_SHOULDER,), (L.L_ELBOW,), 1.0), ((18,), (20,), (L.L_ELBOW,), (L.L_WRIST,), 1.0),
-    ((17,), (19,), (L.R_SHOULDER,), (L.R_ELBOW,), 1.0), ((19,), (21,), (L.R_ELBOW,), (L.R_WRIST,), 1.0),
-    ((20,), (22,), (L.L_WRIST,), (L.L_PINKY, L.L_INDEX), 0.3), ((21,), (23,), (L.R_WRIST,), (L.R_PINKY, L.R_INDEX), 0.3),
-]  # fmt: skip
+    ((1,), (4,), (L.L_HIP,), (L.L_KNEE,), 1.0),
+    ((4,), (7,), (L.L_KNEE,), (L.L_ANKLE,), 1.0),
+    ((2,), (5,), (L.R_HIP,), (L.R_KNEE,), 1.0),
+    ((5,), (8,), (L.R_KNEE,), (L.R_ANKLE,), 1.0),
+    ((7,), (10,), (L.L_ANKLE,), (L.L_FOOT_INDEX,), 0.5),
+    ((8,), (11,), (L.R_ANKLE,), (L.R_FOOT_INDEX,), 0.5),
+    ((16,), (18,), (L.L_SHOULDER,), (L.L_ELBOW,), 1.0),
+    ((18,), (20,), (L.L_ELBOW,), (L.L_WRIST,), 1.0),
+    ((17,), (19,), (L.R_SHOULDER,), (L.R_ELBOW,), 1.0),
+    ((19,), (21,), (L.R_ELBOW,), (L.R_WRIST,), 1.0),
+    ((20,), (22,), (L.L_WRIST,), (L.L_PINKY, L.L_INDEX), 0.3),
+    ((21,), (23,), (L.R_WRIST,), (L.R_PINKY, L.R_INDEX), 0.3),
+]
 # Head orientation: (vector in the head joint's frame, landmarks from, landmarks to, weight)
 HEAD_VECTORS = [
     ((-1.0, 0.0, 0.0), (L.L_EAR,), (L.R_EAR,), 0.5),
@@ -111,19 +151,30 @@ BONES = [d[:4] for d in DIRECTIONS[0:2] + DIRECTIONS[3:7] + DIRECTIONS[9:13]]
 # Anatomical ranges of each joint's local axis-angle components (radians), SMPL axes (x left,
 # y up, z forward): knees flex about +x, the left elbow about -y and the right about +y.
 LIMITS = {
-    1: ((-2.5, 0.7), (-0.9, 0.9), (-0.6, 1.3)), 2: ((-2.5, 0.7), (-0.9, 0.9), (-1.3, 0.6)),
-    3: ((-0.5, 1.0), (-0.6, 0.6), (-0.5, 0.5)), 6: ((-0.5, 0.8), (-0.6, 0.6), (-0.5, 0.5)),
+    1: ((-2.5, 0.7), (-0.9, 0.9), (-0.6, 1.3)),
+    2: ((-2.5, 0.7), (-0.9, 0.9), (-1.3, 0.6)),
+    3: ((-0.5, 1.0), (-0.6, 0.6), (-0.5, 0.5)),
+    6: ((-0.5, 0.8), (-0.6, 0.6), (-0.5, 0.5)),
     9: ((-0.5, 0.8), (-0.6, 0.6), (-0.5, 0.5)),
-    4: ((-0.1, 2.7), (-0.3, 0.3), (-0.25, 0.25)), 5: ((-0.1, 2.7), (-0.3, 0.3), (-0.25, 0.25)),
-    7: ((-0.9, 0.9), (-0.6, 0.6), (-0.6, 0.6)), 8: ((-0.9, 0.9), (-0.6, 0.6), (-0.6, 0.6)),
-    10: ((-0.4, 0.4), (-0.3, 0.3), (-0.3, 0.3)), 11: ((-0.4, 0.4), (-0.3, 0.3), (-0.3, 0.3)),
-    12: ((-0.7, 0.9), (-1.0, 1.0), (-0.6, 0.6)), 15: ((-0.7, 0.9), (-1.0, 1.0), (-0.6, 0.6)),
-    13: ((-0.5, 0.5), (-0.5, 0.5), (-0.4, 0.6)), 14: ((-0.5, 0.5), (-0.5, 0.5), (-0.6, 0.4)),
-    16: ((-2.6, 2.6), (-2.6, 2.6), (-2.6, 2.6)), 17: ((-2.6, 2.6), (-2.6, 2.6), (-2.6, 2.6)),
-    18: ((-1.6, 1.6), (-2.7, 0.15), (-0.35, 0.35)), 19: ((-1.6, 1.6), (-0.15, 2.7), (-0.35, 0.35)),
-    20: ((-1.2, 1.2), (-1.3, 1.3), (-0.9, 0.9)), 21: ((-1.2, 1.2), (-1.3, 1.3), (-0.9, 0.9)),
-    22: ((-0.3, 0.3), (-0.3, 0.3), (-0.3, 0.3)), 23: ((-0.3, 0.3), (-0.3, 0.3), (-0.3, 0.3)),
-}  # fmt: skip
+    4: ((-0.1, 2.7), (-0.3, 0.3), (-0.25, 0.25)),
+    5: ((-0.1, 2.7), (-0.3, 0.3), (-0.25, 0.25)),
+    7: ((-0.9, 0.9), (-0.6, 0.6), (-0.6, 0.6)),
+    8: ((-0.9, 0.9), (-0.6, 0.6), (-0.6, 0.6)),
+    10: ((-0.4, 0.4), (-0.3, 0.3), (-0.3, 0.3)),
+    11: ((-0.4, 0.4), (-0.3, 0.3), (-0.3, 0.3)),
+    12: ((-0.7, 0.9), (-1.0, 1.0), (-0.6, 0.6)),
+    15: ((-0.7, 0.9), (-1.0, 1.0), (-0.6, 0.6)),
+    13: ((-0.5, 0.5), (-0.5, 0.5), (-0.4, 0.6)),
+    14: ((-0.5, 0.5), (-0.5, 0.5), (-0.6, 0.4)),
+    16: ((-2.6, 2.6), (-2.6, 2.6), (-2.6, 2.6)),
+    17: ((-2.6, 2.6), (-2.6, 2.6), (-2.6, 2.6)),
+    18: ((-1.6, 1.6), (-2.7, 0.15), (-0.35, 0.35)),
+    19: ((-1.6, 1.6), (-0.15, 2.7), (-0.35, 0.35)),
+    20: ((-1.2, 1.2), (-1.3, 1.3), (-0.9, 0.9)),
+    21: ((-1.2, 1.2), (-1.3, 1.3), (-0.9, 0.9)),
+    22: ((-0.3, 0.3), (-0.3, 0.3), (-0.3, 0.3)),
+    23: ((-0.3, 0.3), (-0.3, 0.3), (-0.3, 0.3)),
+}
 REST_JOINTS = (3, 6, 9, 10, 11, 13, 14, 22, 23)  # pulled towards rest: no landmark sees them well
 TWIST_JOINTS = (1, 2, 3, 6, 9)  # their rotation about the vertical is penalised
 MIN_DEPTH_M = 0.1  # a projected joint's depth is clamped here (the camera inside the body)
@@ -193,7 +244,7 @@ class FitTerms:
     prior_nll: Callable[[torch.Tensor], torch.Tensor] | None
 
     @classmethod
-    def build(cls, cfg: FitConfig, dev: torch.device, dt: torch.dtype) -> "FitTerms":
+    def build(cls, cfg: FitConfig, dev: torch.device, dt: torch.dtype) -> FitTerms:
         m = correspondence_matrix
         da_s, db_s, da_l, db_l = (m([d[k] for d in DIRECTIONS], 24 if k < 2 else 33, dev, dt) for k in range(4))
         ha_l, hb_l = (m([h[k] for h in HEAD_VECTORS], 33, dev, dt) for k in (1, 2))
@@ -202,15 +253,25 @@ class FitTerms:
         prior_mask = torch.zeros(24, 1, device=dev, dtype=dt)
         prior_mask[list(REST_JOINTS)] = 1.0
         return cls(
-            pos_s=m([p[0] for p in POSITIONS], 24, dev, dt), pos_l=m([p[1] for p in POSITIONS], 33, dev, dt),
+            pos_s=m([p[0] for p in POSITIONS], 24, dev, dt),
+            pos_l=m([p[1] for p in POSITIONS], 33, dev, dt),
             pos_w=torch.tensor([p[2] for p in POSITIONS], device=dev, dtype=dt),
-            da_s=da_s, db_s=db_s, da_l=da_l, db_l=db_l, dir_w=torch.tensor([d[4] for d in DIRECTIONS], device=dev, dtype=dt),
-            hv=_unit(torch.tensor([h[0] for h in HEAD_VECTORS], device=dev, dtype=dt)), ha_l=ha_l, hb_l=hb_l,
+            da_s=da_s,
+            db_s=db_s,
+            da_l=da_l,
+            db_l=db_l,
+            dir_w=torch.tensor([d[4] for d in DIRECTIONS], device=dev, dtype=dt),
+            hv=_unit(torch.tensor([h[0] for h in HEAD_VECTORS], device=dev, dtype=dt)),
+            ha_l=ha_l,
+            hb_l=hb_l,
             head_w=torch.tensor([h[3] for h in HEAD_VECTORS], device=dev, dtype=dt),
-            lo=torch.where(finite, lo, 0.0), hi=torch.where(finite, hi, 0.0), finite=finite, prior_mask=prior_mask,
+            lo=torch.where(finite, lo, 0.0),
+            hi=torch.where(finite, hi, 0.0),
+            finite=finite,
+            prior_mask=prior_mask,
             flip=torch.as_tensor(MEDIAPIPE_TO_WORLD, device=dev, dtype=dt),
             prior_nll=PosePrior.load(cfg.pose_prior or None).nll_function(dev, dt) if cfg.w_pose_prior > 0 else None,
-        )  # fmt: skip
+        )
 
 
 @dataclass
@@ -230,7 +291,15 @@ class FitTargets:
     w_px: torch.Tensor
 
     @classmethod
-    def build(cls, c: FitTerms, world: torch.Tensor, vis: torch.Tensor, px: torch.Tensor, has_cam: torch.Tensor, cfg: FitConfig) -> "FitTargets":
+    def build(
+        cls,
+        c: FitTerms,
+        world: torch.Tensor,
+        vis: torch.Tensor,
+        px: torch.Tensor,
+        has_cam: torch.Tensor,
+        cfg: FitConfig,
+    ) -> FitTargets:
         """world (N, 33, 3) metres, vis (N, 33), px (N, 33, 2) pixels from the image centre, has_cam
         (N,) 1 where the frame's camera position is known (else no reprojection)."""
         w_pos = (c.pos_l @ vis.T).T * c.pos_w
@@ -239,11 +308,17 @@ class FitTargets:
         # right in sign; only a fitted bone pointing the other way (beyond a margin) is penalised.
         dz_mp = (c.db_l @ world - c.da_l @ world)[..., 2]
         return cls(
-            pos=c.pos_l @ world, w_pos=w_pos, dir=_unit(c.db_l @ world - c.da_l @ world), w_dir=w_dir,
-            sign_dz=torch.sign(dz_mp), w_dz=w_dir * (dz_mp.abs() > cfg.depth_margin_m),
-            head=_unit(c.hb_l @ world - c.ha_l @ world), w_head=torch.minimum(c.ha_l @ vis.T, c.hb_l @ vis.T).T * c.head_w,
-            px=c.pos_l @ px, w_px=w_pos * has_cam[:, None],
-        )  # fmt: skip
+            pos=c.pos_l @ world,
+            w_pos=w_pos,
+            dir=_unit(c.db_l @ world - c.da_l @ world),
+            w_dir=w_dir,
+            sign_dz=torch.sign(dz_mp),
+            w_dz=w_dir * (dz_mp.abs() > cfg.depth_margin_m),
+            head=_unit(c.hb_l @ world - c.ha_l @ world),
+            w_head=torch.minimum(c.ha_l @ vis.T, c.hb_l @ vis.T).T * c.head_w,
+            px=c.pos_l @ px,
+            w_px=w_pos * has_cam[:, None],
+        )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -256,7 +331,9 @@ def smpl_offsets(rest: torch.Tensor) -> torch.Tensor:
     return torch.cat([rest[:1] * 0, rest[1:] - rest[list(SMPL_PARENTS[1:])]], dim=0)
 
 
-def smpl_positions(rotmats: torch.Tensor, rest: torch.Tensor | None, offsets: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+def smpl_positions(
+    rotmats: torch.Tensor, rest: torch.Tensor | None, offsets: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
     """rotmats (N, 24, 3, 3), rest joints (24, 3) (or their ``smpl_offsets``, made once by a caller
     that loops) -> global rotmats and hip-centred joints (N, 24, 3)."""
     glob, pos = forward_kinematics(rotmats, smpl_offsets(rest) if offsets is None else offsets, SMPL_PARENTS)
@@ -278,7 +355,9 @@ def position_term(matched: torch.Tensor, tg: FitTargets, norm, cfg: FitConfig) -
     return cfg.w_position * (tg.w_pos * huber(err, cfg.huber_m)).sum() / norm
 
 
-def reprojection_term(c: FitTerms, matched: torch.Tensor, tg: FitTargets, hip_cam: torch.Tensor, f_px: float, norm, cfg: FitConfig) -> torch.Tensor:
+def reprojection_term(
+    c: FitTerms, matched: torch.Tensor, tg: FitTargets, hip_cam: torch.Tensor, f_px: float, norm, cfg: FitConfig
+) -> torch.Tensor:
     """Huber distance of the matched joints (N, K, 3), seen from a pinhole (focal length f_px) with
     the hip centre at hip_cam (N, 3), to the 2D landmarks: in metres at the joint's depth, the depth
     held constant (2D landmarks are sharper than MediaPipe's 3D guesses)."""
@@ -307,13 +386,24 @@ def head_term(c: FitTerms, glob: torch.Tensor, tg: FitTargets, norm, cfg: FitCon
 
 
 def data_terms(
-    c: FitTerms, pos_s: torch.Tensor, tg: FitTargets, joints: torch.Tensor, glob: torch.Tensor, hip_cam: torch.Tensor, f_px: float, norm, cfg: FitConfig
+    c: FitTerms,
+    pos_s: torch.Tensor,
+    tg: FitTargets,
+    joints: torch.Tensor,
+    glob: torch.Tensor,
+    hip_cam: torch.Tensor,
+    f_px: float,
+    norm,
+    cfg: FitConfig,
 ) -> dict[str, torch.Tensor]:
     """The landmark terms of N frames: joints (N, 24, 3) hip-centred, glob (N, 24, 3, 3) global
     rotations, hip_cam (N, 3) the hip centre in the camera; each term summed over frames / ``norm``."""
     # In this order: autograd sums a tensor's gradients in the order its uses were made.
     matched = pos_s @ joints
-    terms = {"position": position_term(matched, tg, norm, cfg), "reprojection": reprojection_term(c, matched, tg, hip_cam, f_px, norm, cfg)}
+    terms = {
+        "position": position_term(matched, tg, norm, cfg),
+        "reprojection": reprojection_term(c, matched, tg, hip_cam, f_px, norm, cfg),
+    }
     bones = c.db_s @ joints - c.da_s @ joints
     terms["direction"] = direction_term(bones, tg, norm, cfg)
     terms["depth_order"] = depth_order_term(bones, tg, norm, cfg)
@@ -327,7 +417,16 @@ def data_terms(
 
 
 def temporal_terms(
-    c: FitTerms, rotvec: torch.Tensor, rotmats: torch.Tensor, joints: torch.Tensor, hip_cam: torch.Tensor, same1: torch.Tensor, same2: torch.Tensor, fps: float, norm, cfg: FitConfig
+    c: FitTerms,
+    rotvec: torch.Tensor,
+    rotmats: torch.Tensor,
+    joints: torch.Tensor,
+    hip_cam: torch.Tensor,
+    same1: torch.Tensor,
+    same2: torch.Tensor,
+    fps: float,
+    norm,
+    cfg: FitConfig,
 ) -> dict[str, torch.Tensor]:
     """Over N consecutive frames (rotvec (N, 24, 3), rotmats (N, 24, 3, 3), hip-centred joints
     (N, 24, 3), hip_cam (N, 3)): the absolute joints' acceleration in m/s^2, the rotations' velocity
@@ -348,7 +447,15 @@ def temporal_terms(
 
 
 def causal_temporal_terms(
-    c: FitTerms, rotvec: torch.Tensor, rotmats: torch.Tensor, joints: torch.Tensor, hip_cam: torch.Tensor, past: list, frame: int, fps: float, cfg: FitConfig
+    c: FitTerms,
+    rotvec: torch.Tensor,
+    rotmats: torch.Tensor,
+    joints: torch.Tensor,
+    hip_cam: torch.Tensor,
+    past: list,
+    frame: int,
+    fps: float,
+    cfg: FitConfig,
 ) -> dict[str, torch.Tensor]:
     """``temporal_terms`` of one frame (rotvec (1, 24, 3), ...) against up to two frames fitted
     before it, which stay fixed: past, oldest first, of (frame number, rotvec (24, 3), absolute
@@ -397,7 +504,11 @@ def pose_prior_term(c: FitTerms, rotvec: torch.Tensor, n: int, cfg: FitConfig) -
 
 def pose_terms(c: FitTerms, rotvec: torch.Tensor, n: int, cfg: FitConfig) -> dict[str, torch.Tensor]:
     """The terms on the pose alone (limits, rest pull, twist, pose prior) of rotvec (N, 24, 3), / n."""
-    terms = {"limits": limits_term(c, rotvec, n, cfg), "prior": rest_term(c, rotvec, n, cfg), "twist": twist_term(rotvec, n, cfg)}
+    terms = {
+        "limits": limits_term(c, rotvec, n, cfg),
+        "prior": rest_term(c, rotvec, n, cfg),
+        "twist": twist_term(rotvec, n, cfg),
+    }
     if c.prior_nll is not None:
         terms["pose_prior"] = pose_prior_term(c, rotvec, n, cfg)
     return terms

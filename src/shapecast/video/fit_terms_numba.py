@@ -32,15 +32,49 @@ import torch
 
 from shapecast.body.pose_prior import PRIOR_JOINTS, PosePrior
 from shapecast.body.smpl import SMPL_PARENTS
-from shapecast.geometry.rotations_numba import forward_kinematics, matmul_tn, matvec, rotmat_to_rotvec, rotvec_to_rotmat, rotvec_to_rotmat_vjp
+from shapecast.geometry.rotations_numba import (
+    forward_kinematics,
+    matmul_tn,
+    matvec,
+    rotmat_to_rotvec,
+    rotvec_to_rotmat,
+    rotvec_to_rotmat_vjp,
+)
 from shapecast.video.fit_terms import HEAD, MIN_DEPTH_M, TWIST_JOINTS, UNIT_EPS, FitConfig, FitTargets, FitTerms
 
 __all__ = [
-    "Terms", "Weights", "Targets", "History", "terms_of", "weights_of", "targets_of", "history_of", "body", "body_vjp", "huber",
-    "position_term", "reprojection_term", "direction_term", "depth_order_term", "head_term", "data_terms", "accel_term",
-    "rot_velocity_term", "root_velocity_term", "causal_temporal_terms", "limits_term", "rest_term", "twist_term", "pose_prior_term",
-    "pose_terms", "objective", "adam_step", "fit_steps", "wrap_angles", "warm_up",
-]  # fmt: skip
+    "Terms",
+    "Weights",
+    "Targets",
+    "History",
+    "terms_of",
+    "weights_of",
+    "targets_of",
+    "history_of",
+    "body",
+    "body_vjp",
+    "huber",
+    "position_term",
+    "reprojection_term",
+    "direction_term",
+    "depth_order_term",
+    "head_term",
+    "data_terms",
+    "accel_term",
+    "rot_velocity_term",
+    "root_velocity_term",
+    "causal_temporal_terms",
+    "limits_term",
+    "rest_term",
+    "twist_term",
+    "pose_prior_term",
+    "pose_terms",
+    "objective",
+    "adam_step",
+    "fit_steps",
+    "wrap_angles",
+    "warm_up",
+]
 
 _BETA1, _BETA2, _EPS = 0.9, 0.999, 1e-8  # torch.optim.Adam's defaults
 
@@ -135,17 +169,42 @@ def terms_of(c: FitTerms, pos_s: torch.Tensor, offsets: torch.Tensor, cfg: FitCo
     parents = np.array([max(p, 0) for p in SMPL_PARENTS], np.int64)
     assert (parents[1:] < np.arange(1, len(parents))).all()  # the kernels run the tree in index order
     return Terms(
-        parents, _f64(offsets), _f64(pos_s), _f64(c.da_s), _f64(c.db_s), _f64(c.hv), _f64(c.lo), _f64(c.hi), _f64(c.finite),
-        _f64(c.prior_mask[:, 0]), np.array(TWIST_JOINTS, np.int64), _f64(c.flip), cols, whiten, means, const,
-    )  # fmt: skip
+        parents,
+        _f64(offsets),
+        _f64(pos_s),
+        _f64(c.da_s),
+        _f64(c.db_s),
+        _f64(c.hv),
+        _f64(c.lo),
+        _f64(c.hi),
+        _f64(c.finite),
+        _f64(c.prior_mask[:, 0]),
+        np.array(TWIST_JOINTS, np.int64),
+        _f64(c.flip),
+        cols,
+        whiten,
+        means,
+        const,
+    )
 
 
 def weights_of(cfg: FitConfig, f_px: float, fps: float) -> Weights:
     return Weights(
-        float(cfg.w_position), float(cfg.w_reprojection), float(cfg.w_direction), float(cfg.w_depth_order), float(cfg.w_accel),
-        float(cfg.w_rot_velocity), float(cfg.w_root_velocity), float(cfg.w_limits), float(cfg.w_prior), float(cfg.w_twist),
-        float(cfg.w_pose_prior), float(cfg.huber_m), float(f_px), float(fps),
-    )  # fmt: skip
+        float(cfg.w_position),
+        float(cfg.w_reprojection),
+        float(cfg.w_direction),
+        float(cfg.w_depth_order),
+        float(cfg.w_accel),
+        float(cfg.w_rot_velocity),
+        float(cfg.w_root_velocity),
+        float(cfg.w_limits),
+        float(cfg.w_prior),
+        float(cfg.w_twist),
+        float(cfg.w_pose_prior),
+        float(cfg.huber_m),
+        float(f_px),
+        float(fps),
+    )
 
 
 def targets_of(tg: FitTargets) -> Targets:
@@ -286,11 +345,15 @@ def data_terms(joints, glob, hip_cam, terms, w, tg, g_joints, g_glob, grad_hip):
         for j in range(n):
             s = terms.pos_s[k, j]
             m0, m1, m2 = m0 + s * joints[j, 0], m1 + s * joints[j, 1], m2 + s * joints[j, 2]
-        value, gm0, gm1, gm2 = position_term(m0, m1, m2, tg.pos[k, 0], tg.pos[k, 1], tg.pos[k, 2], w.position * tg.w_pos[k], w.huber_m)
+        value, gm0, gm1, gm2 = position_term(
+            m0, m1, m2, tg.pos[k, 0], tg.pos[k, 1], tg.pos[k, 2], w.position * tg.w_pos[k], w.huber_m
+        )
         loss += value
         flip = terms.flip
         c0, c1, c2 = m0 * flip[0] + hip_cam[0], m1 * flip[1] + hip_cam[1], m2 * flip[2] + hip_cam[2]
-        value, gc0, gc1, gc2 = reprojection_term(c0, c1, c2, tg.px[k, 0], tg.px[k, 1], w.reprojection * tg.w_px[k], w.f_px, w.huber_m)
+        value, gc0, gc1, gc2 = reprojection_term(
+            c0, c1, c2, tg.px[k, 0], tg.px[k, 1], w.reprojection * tg.w_px[k], w.f_px, w.huber_m
+        )
         loss += value
         grad_hip[0] += gc0
         grad_hip[1] += gc1
@@ -302,7 +365,9 @@ def data_terms(joints, glob, hip_cam, terms, w, tg, g_joints, g_glob, grad_hip):
         for j in range(n):
             s = terms.db_s[k, j] - terms.da_s[k, j]
             b0, b1, b2 = b0 + s * joints[j, 0], b1 + s * joints[j, 1], b2 + s * joints[j, 2]
-        value, gb0, gb1, gb2 = direction_term(b0, b1, b2, tg.dir[k, 0], tg.dir[k, 1], tg.dir[k, 2], w.direction * tg.w_dir[k])
+        value, gb0, gb1, gb2 = direction_term(
+            b0, b1, b2, tg.dir[k, 0], tg.dir[k, 1], tg.dir[k, 2], w.direction * tg.w_dir[k]
+        )
         loss += value
         value, gz = depth_order_term(b2, tg.sign_dz[k], w.depth_order * tg.w_dz[k])
         loss += value
@@ -393,7 +458,12 @@ def body_vjp(rotvec, local, glob, offsets, parents, g_joints, g_glob, grad_rotve
         for a in range(3):
             g_joints[p, a] += g_joints[j, a]
             for b in range(3):
-                g_glob[p, a, b] += g_joints[j, a] * offsets[j, b] + g_glob[j, a, 0] * local[j, b, 0] + g_glob[j, a, 1] * local[j, b, 1] + g_glob[j, a, 2] * local[j, b, 2]
+                g_glob[p, a, b] += (
+                    g_joints[j, a] * offsets[j, b]
+                    + g_glob[j, a, 0] * local[j, b, 0]
+                    + g_glob[j, a, 1] * local[j, b, 1]
+                    + g_glob[j, a, 2] * local[j, b, 2]
+                )
         matmul_tn(glob[p], g_glob[j], g_local)
         rotvec_to_rotmat_vjp(rotvec[j], g_local, g_rv)
         grad_rotvec[j, 0] += g_rv[0]
@@ -503,7 +573,9 @@ def objective(rotvec, hip_cam, terms, w, tg, hist, grad_rotvec, grad_hip):
     grad_rotvec[:] = 0.0
     grad_hip[:] = 0.0
     loss = data_terms(joints, glob, hip_cam, terms, w, tg, g_joints, g_glob, grad_hip)
-    loss += causal_temporal_terms(rotvec, glob, joints, hip_cam, terms, w, hist, g_joints, g_glob, grad_hip, grad_rotvec)
+    loss += causal_temporal_terms(
+        rotvec, glob, joints, hip_cam, terms, w, hist, g_joints, g_glob, grad_hip, grad_rotvec
+    )
     body_vjp(rotvec, local, glob, terms.offsets, terms.parents, g_joints, g_glob, grad_rotvec)
     return loss + pose_terms(rotvec, terms, w, grad_rotvec)
 
@@ -545,7 +617,18 @@ def wrap_angles(rotvec):
 def warm_up(terms: Terms, w: Weights) -> None:
     """Compile every kernel (or load it from numba's cache) on a dummy frame, so that no frame waits for it."""
     kp, kd, kh = terms.pos_s.shape[0], terms.da_s.shape[0], terms.hv.shape[0]
-    tg = Targets(np.zeros((kp, 3)), np.ones(kp), np.zeros((kp, 2)), np.ones(kp), np.zeros((kd, 3)), np.ones(kd), np.ones(kd), np.ones(kd), np.zeros((kh, 3)), np.ones(kh))
+    tg = Targets(
+        np.zeros((kp, 3)),
+        np.ones(kp),
+        np.zeros((kp, 2)),
+        np.ones(kp),
+        np.zeros((kd, 3)),
+        np.ones(kd),
+        np.ones(kd),
+        np.ones(kd),
+        np.zeros((kh, 3)),
+        np.ones(kh),
+    )
     x = np.zeros(75)
     x[-1] = 3.0
     fit_steps(x, np.zeros(75), np.zeros(75), 0, 1, np.full(75, 1e-3), terms, w, tg, history_of([], 0))

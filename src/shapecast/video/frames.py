@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
-
 
 from shapecast.errors import InputError
 
@@ -32,7 +31,9 @@ def _open(path: Path):
         reader = imageio_ffmpeg.read_frames(str(path), pix_fmt="rgb24")
         meta = next(reader)
     except (OSError, RuntimeError, StopIteration) as e:
-        raise InputError(f"not a readable video ({str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__})", path) from None
+        raise InputError(
+            f"not a readable video ({str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__})", path
+        ) from None
     width, height = (int(v) for v in meta.get("size", (0, 0)))
     fps = float(meta.get("fps") or 0.0)
     if width <= 0 or height <= 0:
@@ -66,7 +67,10 @@ def iter_frames(path: str | Path) -> tuple[VideoInfo, Iterator[np.ndarray]]:
                 except StopIteration:
                     return
                 except (OSError, RuntimeError) as e:
-                    raise InputError(f"video is corrupt ({str(e).strip().splitlines()[-1] if str(e).strip() else 'decode error'})", path) from None
+                    raise InputError(
+                        f"video is corrupt ({str(e).strip().splitlines()[-1] if str(e).strip() else 'decode error'})",
+                        path,
+                    ) from None
                 if len(raw) != frame_bytes:
                     raise InputError("video is truncated (short frame)", path)
                 yield np.frombuffer(raw, np.uint8).reshape(info.height, info.width, 3)

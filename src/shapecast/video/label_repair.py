@@ -38,7 +38,18 @@ from shapecast.video.landmarks import (
     Landmarks,
 )
 
-__all__ = ["forwardness", "label_flips", "fix_front_back", "fix_leg_swaps", "unmirror", "combine_views", "StreamRepair", "StreamViews", "MIRROR_UPPER", "MIRROR_LEGS"]
+__all__ = [
+    "forwardness",
+    "label_flips",
+    "fix_front_back",
+    "fix_leg_swaps",
+    "unmirror",
+    "combine_views",
+    "StreamRepair",
+    "StreamViews",
+    "MIRROR_UPPER",
+    "MIRROR_LEGS",
+]
 
 # A front/back mistake mirrors the head, arms and torso; MediaPipe's leg labels follow the legs'
 # own image evidence (on the closed loop they were right in most such frames), so they are left
@@ -84,7 +95,10 @@ def forwardness(world_m: np.ndarray) -> np.ndarray:
     up = w[:, L_SHOULDER] + w[:, R_SHOULDER] - w[:, L_HIP] - w[:, R_HIP]
     forward = _unit_np(np.cross(lateral, up))
     score = np.zeros(w.shape[0])
-    for hip, knee, ankle, heel, toe in ((L_HIP, L_KNEE, L_ANKLE, L_HEEL, L_FOOT_INDEX), (R_HIP, R_KNEE, R_ANKLE, R_HEEL, R_FOOT_INDEX)):
+    for hip, knee, ankle, heel, toe in (
+        (L_HIP, L_KNEE, L_ANKLE, L_HEEL, L_FOOT_INDEX),
+        (R_HIP, R_KNEE, R_ANKLE, R_HEEL, R_FOOT_INDEX),
+    ):
         score += ((w[:, toe] - w[:, heel]) * forward).sum(-1)
         score += ((w[:, knee] - (w[:, hip] + w[:, ankle]) / 2) * forward).sum(-1)
     for shoulder, elbow, wrist in ((L_SHOULDER, L_ELBOW, L_WRIST), (R_SHOULDER, R_ELBOW, R_WRIST)):
@@ -222,7 +236,6 @@ def combine_views(direct: Landmarks, mirrored: Landmarks, same_person: float = 0
     return combined, int(disagree.sum())
 
 
-
 class _TorsoSide:
     """The causal part of ``fix_front_back``/``label_flips`` for one stream of detections: the sign
     of the 2D torso width, a reading state toggled (``flips`` counted) where it jumps between wide
@@ -273,7 +286,9 @@ class StreamRepair:
         self.relabelled_front_back = 0
         self.relabelled_legs = 0
 
-    def __call__(self, world_m: np.ndarray, image_xy: np.ndarray, visibility: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def __call__(
+        self, world_m: np.ndarray, image_xy: np.ndarray, visibility: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One detected frame's landmarks (33, 3), (33, 2), (33,) -> the same with repaired labels."""
         state = self._side.update(image_xy)
         self._vote += float(forwardness(world_m[None])[0]) * (1.0 if state == 0 else -1.0)
@@ -286,7 +301,9 @@ class StreamRepair:
         if self._legs_prev is None:
             self._leg_cost = np.array([0.0, self.swap_cost])
         else:
-            move = np.linalg.norm(self._legs_prev[:, None] - readings[None, :], axis=-1).mean(-1)  # (2, 2) [previous, next]
+            move = np.linalg.norm(self._legs_prev[:, None] - readings[None, :], axis=-1).mean(
+                -1
+            )  # (2, 2) [previous, next]
             self._leg_cost = (self._leg_cost[:, None] + move).min(axis=0) + [0.0, self.swap_cost]
         self._legs_prev = readings
         legs = int(self._leg_cost.argmin())

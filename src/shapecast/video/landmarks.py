@@ -20,7 +20,20 @@ L_SHOULDER, R_SHOULDER, L_ELBOW, R_ELBOW, L_WRIST, R_WRIST = 11, 12, 13, 14, 15,
 L_PINKY, R_PINKY, L_INDEX, R_INDEX = 17, 18, 19, 20
 L_HIP, R_HIP, L_KNEE, R_KNEE, L_ANKLE, R_ANKLE = 23, 24, 25, 26, 27, 28
 L_HEEL, R_HEEL, L_FOOT_INDEX, R_FOOT_INDEX = 29, 30, 31, 32
-BODY_LANDMARKS = (L_SHOULDER, R_SHOULDER, L_ELBOW, R_ELBOW, L_WRIST, R_WRIST, L_HIP, R_HIP, L_KNEE, R_KNEE, L_ANKLE, R_ANKLE)
+BODY_LANDMARKS = (
+    L_SHOULDER,
+    R_SHOULDER,
+    L_ELBOW,
+    R_ELBOW,
+    L_WRIST,
+    R_WRIST,
+    L_HIP,
+    R_HIP,
+    L_KNEE,
+    R_KNEE,
+    L_ANKLE,
+    R_ANKLE,
+)
 MEDIAPIPE_TO_WORLD = np.array([1.0, -1.0, -1.0])
 
 # Each landmark's mirror image (left <-> right).
@@ -54,7 +67,7 @@ class Landmarks:
     def num_frames(self) -> int:
         return int(self.detected.shape[0])
 
-    def without(self, frames: np.ndarray) -> "Landmarks":
+    def without(self, frames: np.ndarray) -> Landmarks:
         """Copy with the frames where ``frames`` (T,) bool is True marked as not detected."""
         keep = self.detected & ~frames
         z = ~keep

@@ -8,7 +8,7 @@ from __future__ import annotations
 import queue
 import threading
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -57,7 +57,11 @@ class DetectAhead:
                 t0 = time.perf_counter()
                 direct, mirrored = self._detector(frame.image)
                 detect_s = time.perf_counter() - t0
-                self._detect_s = detect_s if not self._detect_s else self.SMOOTHING * self._detect_s + (1 - self.SMOOTHING) * detect_s
+                self._detect_s = (
+                    detect_s
+                    if not self._detect_s
+                    else self.SMOOTHING * self._detect_s + (1 - self.SMOOTHING) * detect_s
+                )
                 self._results.put((frame, direct, mirrored, detect_s))
             except BaseException as e:  # noqa: BLE001 - raised again in the consumer's thread
                 self._results.put(e)
@@ -66,7 +70,11 @@ class DetectAhead:
     def next(self) -> tuple[LiveFrame, Landmarks, Landmarks | None, float] | None:
         if self._taken_at is not None:  # the consumer's work on the frame it took last
             consume_s = time.perf_counter() - self._taken_at
-            self._consume_s = consume_s if not self._consume_s else self.SMOOTHING * self._consume_s + (1 - self.SMOOTHING) * consume_s
+            self._consume_s = (
+                consume_s
+                if not self._consume_s
+                else self.SMOOTHING * self._consume_s + (1 - self.SMOOTHING) * consume_s
+            )
         item = self._results.get()
         if isinstance(item, BaseException):
             raise item

@@ -73,10 +73,16 @@ def ghost_joints(forecast: tuple[np.ndarray, np.ndarray], betas: np.ndarray) -> 
     return (joints + trans[-1]).astype(np.float32)
 
 
-def compose_live_frame(image: np.ndarray, body: np.ndarray, height: int, fit: FrameFit, forecasting: bool, seconds: float) -> np.ndarray:
+def compose_live_frame(
+    image: np.ndarray, body: np.ndarray, height: int, fit: FrameFit, forecasting: bool, seconds: float
+) -> np.ndarray:
     """The output frame: the input image fitted to ``height`` rows beside the panel ``body``, both labelled."""
     left = panel.label(panel.fit_height(image, height).copy(), "live input", (255, 255, 255))
     if fit.segment >= 0:
-        text = "fitted" + (f" + forecast {seconds:g} s ahead" if forecasting else "") + ("" if fit.fitted else " (held: no person)")
+        text = (
+            "fitted"
+            + (f" + forecast {seconds:g} s ahead" if forecasting else "")
+            + ("" if fit.fitted else " (held: no person)")
+        )
         panel.label(body, text)
     return np.ascontiguousarray(panel.compose(left, body))

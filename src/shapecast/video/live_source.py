@@ -18,9 +18,9 @@ import collections
 import subprocess
 import threading
 import time
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable, Iterator
 
 import numpy as np
 
@@ -41,7 +41,7 @@ class LiveFrame:
 
 
 def source_kind(source: str) -> str:
-    """"camera" (an integer or /dev/video*), "url" (scheme://...) or "file"."""
+    """ "camera" (an integer or /dev/video*), "url" (scheme://...) or "file"."""
     if source.isdigit() or source.startswith("/dev/video"):
         return "camera"
     if "://" in source:
@@ -65,11 +65,26 @@ class _FfmpegFrames:
         import imageio_ffmpeg
 
         path, options = _ffmpeg_input(source)
-        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-nostdin", "-loglevel", "error", *options, "-i", path, "-f", "rawvideo", "-pix_fmt", "rgb24", "-"]
+        cmd = [
+            imageio_ffmpeg.get_ffmpeg_exe(),
+            "-nostdin",
+            "-loglevel",
+            "error",
+            *options,
+            "-i",
+            path,
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-",
+        ]
         self.shape = (height, width, 3)
         self.source = source
         # Its own session: a Ctrl-C reaches shapecast, which ends the run cleanly, not the decoder.
-        self._proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, start_new_session=True)
+        self._proc = subprocess.Popen(
+            cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, start_new_session=True
+        )
 
     def __iter__(self) -> Iterator[np.ndarray]:
         size = int(np.prod(self.shape))
@@ -96,9 +111,16 @@ class FrameSource:
     ``close()`` from the consumer's thread to stop the decoder (so that a stalled read returns)."""
 
     def __init__(
-        self, frames: Iterable[np.ndarray], width: int, height: int, fps: float, realtime: bool, queue_size: int = 1, name: str = "",
+        self,
+        frames: Iterable[np.ndarray],
+        width: int,
+        height: int,
+        fps: float,
+        realtime: bool,
+        queue_size: int = 1,
+        name: str = "",
         on_close: Callable[[], None] | None = None,
-    ):  # fmt: skip
+    ):
         if queue_size < 1:
             raise InputError(f"queue size must be >= 1, got {queue_size}")
         self.width, self.height, self.fps, self.realtime, self.name = width, height, float(fps), realtime, name
@@ -113,7 +135,7 @@ class FrameSource:
         self._ended = False
         self._thread = threading.Thread(target=self._run, name="shapecast-live-reader", daemon=True)
 
-    def __enter__(self) -> "FrameSource":
+    def __enter__(self) -> FrameSource:
         self._thread.start()
         return self
 
@@ -139,7 +161,9 @@ class FrameSource:
                         return
                 image = np.asarray(image)
                 if image.shape != shape or image.dtype != np.uint8:
-                    self._finish(f"frame {index} is corrupt ({image.dtype} {tuple(image.shape)}, expected uint8 {shape})")
+                    self._finish(
+                        f"frame {index} is corrupt ({image.dtype} {tuple(image.shape)}, expected uint8 {shape})"
+                    )
                     return
                 frame = LiveFrame(index, index / self.fps, time.perf_counter(), image)
                 with self._cond:
@@ -152,7 +176,9 @@ class FrameSource:
         except InputError as e:
             self._finish(f"frame {self.read} is corrupt ({e.problem})")
         except (OSError, RuntimeError, ValueError) as e:
-            self._finish(f"frame {self.read} could not be read ({str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__})")
+            self._finish(
+                f"frame {self.read} could not be read ({str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__})"
+            )
 
     def get(self, timeout_s: float) -> LiveFrame | None:
         """The oldest frame not yet taken (the newest, with queue_size 1), waiting up to ``timeout_s``;
@@ -165,7 +191,10 @@ class FrameSource:
                     return None
                 left = deadline - time.perf_counter()
                 if left <= 0:
-                    self._ended, self.end_reason = True, f"source stalled: no frame for {timeout_s:g} s after {self.read} frames"
+                    self._ended, self.end_reason = (
+                        True,
+                        f"source stalled: no frame for {timeout_s:g} s after {self.read} frames",
+                    )
                     return None
                 self._cond.wait(left)
             return self._queue.popleft()
@@ -194,7 +223,9 @@ def _probe(source: str) -> tuple[int, int, float, float]:
         reader.close()
     except (OSError, RuntimeError, StopIteration) as e:
         text = str(e).strip()
-        raise InputError(f"not a readable video source ({text.splitlines()[-1] if text else type(e).__name__})", source) from None
+        raise InputError(
+            f"not a readable video source ({text.splitlines()[-1] if text else type(e).__name__})", source
+        ) from None
     width, height = (int(v) for v in meta.get("size", (0, 0)))
     fps = float(meta.get("fps") or 0.0)
     if width <= 0 or height <= 0:

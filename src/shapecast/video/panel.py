@@ -12,7 +12,7 @@ The skeleton draws predicted frames in ``PREDICTED_RGB`` (orange), fitted ones i
 
 from __future__ import annotations
 
-from typing import Iterator
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -24,7 +24,9 @@ FITTED_RGB = to_rgb8(GROUND_TRUTH_COLOUR)
 PREDICTED_RGB = to_rgb8(MODEL_COLOURS[0])
 BACKGROUND_RGB = (238, 240, 244)
 _BONE_RADIUS_M = {12: 0.05, 15: 0.07, 3: 0.08, 6: 0.08, 9: 0.08}  # child joint -> radius; else 0.035
-_BONES = np.array([(q, j) for j, q in enumerate(SMPL_PARENTS) if q >= 0 and j not in (22, 23)]).T  # (2, 21) parent, child
+_BONES = np.array(
+    [(q, j) for j, q in enumerate(SMPL_PARENTS) if q >= 0 and j not in (22, 23)]
+).T  # (2, 21) parent, child
 _BONE_RADII_M = np.array([_BONE_RADIUS_M.get(j, 0.035) for j in _BONES[1]])
 
 
@@ -51,7 +53,16 @@ def label(frame: np.ndarray, text: str, rgb=(40, 40, 40)) -> np.ndarray:
     import cv2
 
     scale = max(frame.shape[0] / 720, 0.35)
-    cv2.putText(frame, text, (int(12 * scale), int(34 * scale)), cv2.FONT_HERSHEY_SIMPLEX, 0.9 * scale, rgb, max(1, int(2 * scale)), cv2.LINE_AA)
+    cv2.putText(
+        frame,
+        text,
+        (int(12 * scale), int(34 * scale)),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.9 * scale,
+        rgb,
+        max(1, int(2 * scale)),
+        cv2.LINE_AA,
+    )
     return frame
 
 

@@ -12,9 +12,22 @@ from shapecast.data.motion import SkeletonMotion
 H36M_FPS = 50.0
 # The 15 actions in the order of the benchmark code (Martinez et al. 2017), i.e. one-hot order.
 H36M_ACTIONS = (
-    "walking", "eating", "smoking", "discussion", "directions", "greeting", "phoning", "posing",
-    "purchases", "sitting", "sittingdown", "takingphoto", "waiting", "walkingdog", "walkingtogether",
-)  # fmt: skip
+    "walking",
+    "eating",
+    "smoking",
+    "discussion",
+    "directions",
+    "greeting",
+    "phoning",
+    "posing",
+    "purchases",
+    "sitting",
+    "sittingdown",
+    "takingphoto",
+    "waiting",
+    "walkingdog",
+    "walkingtogether",
+)
 H36M_SUBJECTS = ("S1", "S5", "S6", "S7", "S8", "S9", "S11")
 H36M_SPLITS = {
     "default": {"train": ("S1", "S6", "S7", "S8", "S9", "S11"), "test": ("S5",)},

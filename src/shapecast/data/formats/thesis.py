@@ -12,8 +12,8 @@ betas are the per-camera median over frames (the per-frame estimates jitter arou
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 import h5py
 import numpy as np
@@ -23,9 +23,22 @@ from shapecast.errors import InputError
 
 THESIS_FPS = 50.0
 THESIS_ACTIONS = (
-    "directions", "discussion", "eating", "greeting", "phoning", "posing", "purchases", "sitting",
-    "sittingdown", "smoking", "takingphoto", "waiting", "walking", "walkingdog", "walkingtogether",
-)  # fmt: skip
+    "directions",
+    "discussion",
+    "eating",
+    "greeting",
+    "phoning",
+    "posing",
+    "purchases",
+    "sitting",
+    "sittingdown",
+    "smoking",
+    "takingphoto",
+    "waiting",
+    "walking",
+    "walkingdog",
+    "walkingtogether",
+)
 _S11_ACTIONS = tuple(a for a in THESIS_ACTIONS if a not in ("directions", "phoning"))
 _SUBJECT_BLOCKS = (("S1", 0), ("S6", 30), ("S7", 60), ("S8", 90), ("S9", 120), ("S11", 150), ("S5", 176))
 NUM_KEYS = 206

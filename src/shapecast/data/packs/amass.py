@@ -4,8 +4,8 @@ fits, split by sub-dataset (Mao et al. 2020 and later); files in no AMASS sub-da
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 from shapecast.data.formats.amass import read_amass_npz_with_model
 from shapecast.data.packing import PackItem, PackKind, register_pack_kind, relative_name
@@ -22,14 +22,31 @@ AMASS_SPLITS = {
     "test": ("BMLrub",),
 }
 _AMASS_ALIASES = {
-    "biomotionlab_ntroje": "BMLrub", "posepriorss": "MPI_Limits", "poseprior": "MPI_Limits",
-    "eyes_japan": "Eyes_Japan_Dataset", "tcdhands": "TCD_handMocap", "hdm05": "MPI_HDM05", "mosh": "MPI_mosh",
-}  # fmt: skip
+    "biomotionlab_ntroje": "BMLrub",
+    "posepriorss": "MPI_Limits",
+    "poseprior": "MPI_Limits",
+    "eyes_japan": "Eyes_Japan_Dataset",
+    "tcdhands": "TCD_handMocap",
+    "hdm05": "MPI_HDM05",
+    "mosh": "MPI_mosh",
+}
 # AMASS sub-datasets outside that protocol (both releases' spellings): packed, in no split.
 AMASS_UNSPLIT = (
-    "BMLhandball", "BMLmovi", "CNRS", "DanceDB", "DFaust", "DFaust_67", "GRAB", "HUMAN4D", "SOMA", "SSM",
-    "SSM_synced", "Transitions", "Transitions_mocap", "WEIZMANN",
-)  # fmt: skip
+    "BMLhandball",
+    "BMLmovi",
+    "CNRS",
+    "DanceDB",
+    "DFaust",
+    "DFaust_67",
+    "GRAB",
+    "HUMAN4D",
+    "SOMA",
+    "SSM",
+    "SSM_synced",
+    "Transitions",
+    "Transitions_mocap",
+    "WEIZMANN",
+)
 _AMASS_CANON = {d.lower(): d for names in (*AMASS_SPLITS.values(), AMASS_UNSPLIT) for d in names}
 
 
@@ -77,7 +94,12 @@ def _amass_split(item: PackItem) -> str | None:
 
 register_pack_kind(
     PackKind(
-        "amass", "smpl72", "AMASS folder (or one .npz): SMPL / SMPL-H / SMPL-X fits, splits by sub-dataset (files of no AMASS sub-dataset: test)",
-        _amass_list, _amass_read, {"default": _amass_split}, default_fps=25.0,
+        "amass",
+        "smpl72",
+        "AMASS folder (or one .npz): SMPL / SMPL-H / SMPL-X fits, splits by sub-dataset (files of no AMASS sub-dataset: test)",
+        _amass_list,
+        _amass_read,
+        {"default": _amass_split},
+        default_fps=25.0,
     )
-)  # fmt: skip
+)

@@ -3,8 +3,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 from shapecast.data.formats.cmu import CMU_ACKNOWLEDGEMENT, list_cmu_files, read_cmu_txt
 from shapecast.data.packing import PackItem, PackKind, register_pack_kind
@@ -29,8 +29,12 @@ def _cmu_read(path: Path, source: Path, warn) -> Iterator[PackItem]:
 
 register_pack_kind(
     PackKind(
-        "cmu", "cmu117", "CMU exponential-map text of Li et al. 2018: train|test/<action>/*.txt (120 Hz)",
-        _cmu_list, _cmu_read, {"default": lambda item: item.attrs["split_folder"]},
+        "cmu",
+        "cmu117",
+        "CMU exponential-map text of Li et al. 2018: train|test/<action>/*.txt (120 Hz)",
+        _cmu_list,
+        _cmu_read,
+        {"default": lambda item: item.attrs["split_folder"]},
         acknowledgement=CMU_ACKNOWLEDGEMENT,
     )
-)  # fmt: skip
+)

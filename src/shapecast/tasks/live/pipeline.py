@@ -26,9 +26,9 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import torch
@@ -49,7 +49,9 @@ from shapecast.video.live_source import FrameSource, open_source
 __all__ = ["run_live"]
 
 
-def _forecast(forecaster: Forecaster, fit: FrameFit, held: np.ndarray, horizon: int) -> tuple[np.ndarray, np.ndarray] | None:
+def _forecast(
+    forecaster: Forecaster, fit: FrameFit, held: np.ndarray, horizon: int
+) -> tuple[np.ndarray, np.ndarray] | None:
     """The forecast (poses (F, 24, 3), trans (F, 3)) after the latest frame, the held axes (72,)
     (``in_training_range``'s mask) at the fitted value; None before the first body."""
     if not forecaster.ready:
@@ -132,7 +134,16 @@ def _stream_fit(src: FrameSource, cfg: LiveConfig) -> StreamFit:
     return StreamFit(src.width, src.height, src.fps, cfg.fit)
 
 
-def _run(src: FrameSource, out_path: Path, cfg: LiveConfig, predictor, detector: Detector, stream: StreamFit, forecaster: Forecaster, on_frame) -> LiveResult:
+def _run(
+    src: FrameSource,
+    out_path: Path,
+    cfg: LiveConfig,
+    predictor,
+    detector: Detector,
+    stream: StreamFit,
+    forecaster: Forecaster,
+    on_frame,
+) -> LiveResult:
     horizon = max(1, int(round(cfg.seconds * predictor.fps)))
     height = min(src.height, cfg.max_height)
     height -= height % 2
@@ -166,16 +177,31 @@ def _run(src: FrameSource, out_path: Path, cfg: LiveConfig, predictor, detector:
                     t3 = time.perf_counter()
                     latency_ms = 1000 * (t3 - frame.arrival_s)
                     detected = bool(direct.detected[0] or (mirrored is not None and mirrored.detected[0]))
-                    rec.add(frame, latency_ms, detected, fit, forecast, forecaster.latest_time_s if forecast is not None else np.nan)
-                    ghost = (None, None, None) if forecast is None else (ghost_joints(forecast, fit.betas), forecast[0][-1], forecast[1][-1])
-                    out = compose_live_frame(frame.image, right.draw(fit, *ghost), height, fit, forecast is not None, cfg.seconds)
+                    rec.add(
+                        frame,
+                        latency_ms,
+                        detected,
+                        fit,
+                        forecast,
+                        forecaster.latest_time_s if forecast is not None else np.nan,
+                    )
+                    ghost = (
+                        (None, None, None)
+                        if forecast is None
+                        else (ghost_joints(forecast, fit.betas), forecast[0][-1], forecast[1][-1])
+                    )
+                    out = compose_live_frame(
+                        frame.image, right.draw(fit, *ghost), height, fit, forecast is not None, cfg.seconds
+                    )
                     if last_out is not None:
                         for _ in range(frame.index - last_index - 1):
                             writer.send(last_out)  # the frames dropped since the last one: hold it, in real time
                     writer.send(out)
                     last_out, last_index = out, frame.index
                     # wait: the rest of the latency, before and (detecting ahead) after the detection
-                    stages.append((detect_s, t2 - t1, t3 - t2, time.perf_counter() - t3, latency_ms / 1000 - detect_s - (t3 - t1)))
+                    stages.append(
+                        (detect_s, t2 - t1, t3 - t2, time.perf_counter() - t3, latency_ms / 1000 - detect_s - (t3 - t1))
+                    )
                     if on_frame is not None:
                         on_frame(len(rec.rows["index"]), src.dropped)
                     if max_frames is not None and frame.index + 1 >= max_frames:
@@ -196,8 +222,19 @@ def _run(src: FrameSource, out_path: Path, cfg: LiveConfig, predictor, detector:
             raise InputError("no person found in any frame", src.name or None)
         # Dropped: read but never processed (overtaken in the queue, still queued at the end, or in
         # hand at a Ctrl-C).
-        result = LiveResult(**arrays, forecast_fps=predictor.fps, fps=src.fps, read=src.read, dropped=src.read - len(arrays["index"]),
-                            end_reason=end_reason, wall_s=wall_s, notes=[], predictor=repr(predictor),
-                            stage_ms=dict(zip(("detect", "fit", "forecast", "output", "wait"), (1000 * np.median(stages, axis=0)).tolist())))  # fmt: skip
+        result = LiveResult(
+            **arrays,
+            forecast_fps=predictor.fps,
+            fps=src.fps,
+            read=src.read,
+            dropped=src.read - len(arrays["index"]),
+            end_reason=end_reason,
+            wall_s=wall_s,
+            notes=[],
+            predictor=repr(predictor),
+            stage_ms=dict(
+                zip(("detect", "fit", "forecast", "output", "wait"), (1000 * np.median(stages, axis=0)).tolist())
+            ),
+        )
         save_live_npz(result, out_path.with_suffix(".npz"), cfg)
     return result

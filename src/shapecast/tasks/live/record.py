@@ -21,10 +21,27 @@ class Recorder:
 
     def __init__(self, horizon: int):
         self.horizon = horizon
-        self.rows: dict[str, list] = {k: [] for k in ("index", "t_s", "latency_ms", "detected", "fitted", "poses", "trans", "betas", "joints_m",
-                                                       "forecast_poses", "forecast_trans", "forecast_from_s")}  # fmt: skip
+        self.rows: dict[str, list] = {
+            k: []
+            for k in (
+                "index",
+                "t_s",
+                "latency_ms",
+                "detected",
+                "fitted",
+                "poses",
+                "trans",
+                "betas",
+                "joints_m",
+                "forecast_poses",
+                "forecast_trans",
+                "forecast_from_s",
+            )
+        }
 
-    def add(self, frame: LiveFrame, latency_ms: float, detected: bool, fit: FrameFit, forecast, forecast_from_s: float) -> None:
+    def add(
+        self, frame: LiveFrame, latency_ms: float, detected: bool, fit: FrameFit, forecast, forecast_from_s: float
+    ) -> None:
         r = self.rows
         r["index"].append(frame.index)
         r["t_s"].append(frame.t_s)
@@ -44,7 +61,14 @@ class Recorder:
         r["forecast_from_s"].append(forecast_from_s)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        shapes = {"poses": (24, 3), "trans": (3,), "betas": (10,), "joints_m": (24, 3), "forecast_poses": (self.horizon, 24, 3), "forecast_trans": (self.horizon, 3)}
+        shapes = {
+            "poses": (24, 3),
+            "trans": (3,),
+            "betas": (10,),
+            "joints_m": (24, 3),
+            "forecast_poses": (self.horizon, 24, 3),
+            "forecast_trans": (self.horizon, 3),
+        }
         out = {}
         for k, v in self.rows.items():
             if k in shapes:
@@ -60,9 +84,28 @@ def save_live_npz(result: LiveResult, path: Path, cfg: LiveConfig) -> None:
     with atomic_path(path, suffix=".npz") as tmp:
         np.savez_compressed(
             tmp,
-            **{k: getattr(result, k) for k in ("index", "t_s", "latency_ms", "detected", "fitted", "poses", "trans", "betas", "joints_m",
-                                                "forecast_poses", "forecast_trans", "forecast_from_s")},  # fmt: skip
-            forecast_fps=np.float64(result.forecast_fps), fps=np.float64(result.fps), read=np.int64(result.read),
-            dropped=np.int64(result.dropped), end_reason=np.str_(result.end_reason), predictor=np.str_(result.predictor),
+            **{
+                k: getattr(result, k)
+                for k in (
+                    "index",
+                    "t_s",
+                    "latency_ms",
+                    "detected",
+                    "fitted",
+                    "poses",
+                    "trans",
+                    "betas",
+                    "joints_m",
+                    "forecast_poses",
+                    "forecast_trans",
+                    "forecast_from_s",
+                )
+            },
+            forecast_fps=np.float64(result.forecast_fps),
+            fps=np.float64(result.fps),
+            read=np.int64(result.read),
+            dropped=np.int64(result.dropped),
+            end_reason=np.str_(result.end_reason),
+            predictor=np.str_(result.predictor),
             config=np.str_(json.dumps(cfg.to_dict())),
-        )  # fmt: skip
+        )
