@@ -59,7 +59,8 @@ def _train(recipe: str, store: Path, out_dir: Path, minutes: float, seed: int, t
 
 
 def _folder(recipe: str) -> str:
-    """The run folder of a recipe with changes: ``best15:model.physics_floor=true`` -> ``best15__model.physics_floor-true``."""
+    """The run folder of a recipe with changes:
+    ``best15:model.physics_floor=true`` -> ``best15__model.physics_floor-true``."""
     return recipe.replace(":", "__").replace("=", "-").replace("/", "_")
 
 

@@ -184,9 +184,10 @@ def main() -> None:
     }
     first = results[0]
     head = (
-        f"`benchmarks/bench_diverse.py --minutes {args.minutes:g} --threads {args.threads}` ({time.strftime('%Y-%m-%d')}, "
-        f"training {trained_s / 60:.1f} min wall clock; {first.windows} test windows, K = {first.samples}, "
-        f"multi-modal ground truth {first.multimodal_mean:.1f} windows on average, its own APD {first.ground_truth_apd:.2f})"
+        f"`benchmarks/bench_diverse.py --minutes {args.minutes:g} --threads {args.threads}` "
+        f"({time.strftime('%Y-%m-%d')}, training {trained_s / 60:.1f} min wall clock; {first.windows} test windows, K "
+        f"= {first.samples}, multi-modal ground truth {first.multimodal_mean:.1f} windows on average, its own APD "
+        f"{first.ground_truth_apd:.2f})"
     )
     md = [
         head,

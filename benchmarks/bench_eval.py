@@ -99,10 +99,12 @@ def main() -> None:
         ("total (load + draw + evaluate)", t_load + t_windows + t_eval),
     ]
     print(
-        f"mao256, dct_mlp (48 blocks), {len(result.windows)} actions, {n} windows, device {args.device}, {args.threads} threads"
+        f"mao256, dct_mlp (48 blocks), {len(result.windows)} actions, {n} windows, device {args.device}, "
+        f"{args.threads} threads"
     )
     print(
-        f"machine: {platform.processor() or platform.machine()}, {torch.get_num_threads()} torch threads, torch {torch.__version__}"
+        f"machine: {platform.processor() or platform.machine()}, {torch.get_num_threads()} torch threads, torch "
+        f"{torch.__version__}"
     )
     print(f"{'step':<46} {'seconds':>8}")
     for name, sec in rows:

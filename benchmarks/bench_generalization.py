@@ -16,7 +16,8 @@ not choose the checkpoint: ``last.pt`` is scored). Protocol ``all`` (50 observed
 frames at 25 fps, every window 5 frames apart), MPJPE in mm (root zeroed), mean over actions.
 
     .venv/bin/python benchmarks/bench_generalization.py --out runs/generalization
-    .venv/bin/python benchmarks/bench_generalization.py --set model.physics_floor=false --tag "no floor" --out runs/g_nofloor
+    .venv/bin/python benchmarks/bench_generalization.py --set model.physics_floor=false --tag "no floor" \\
+        --out runs/g_nofloor
 
 ``--set`` changes every model's recipe (an ablation), ``--step-fraction F`` gives every model that
 fraction of its recipe's steps (the schedule scaled with it: shorter ablations), ``--tag`` names the
@@ -212,7 +213,8 @@ def main() -> None:
         rows = score(predictors, data)
         results["video"] = rows
         block = table(
-            f"the video sample ({VIDEO_SMPL.name}: {len(data.sequences)} clips fitted from real videos, outside every fold)",
+            f"the video sample ({VIDEO_SMPL.name}: {len(data.sequences)} clips fitted from real videos, outside every "
+            "fold)",
             rows,
         )
         print(block + "\n", flush=True)

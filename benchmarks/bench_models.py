@@ -86,7 +86,7 @@ def bench(name: str, settings: dict, past: int, future: int, dim: int, device: t
         x = torch.randn(batch, past + future, dim, device=device)
         opt = torch.optim.Adam(model.parameters(), lr=1e-4)
 
-        def step():
+        def step(x=x, opt=opt):
             loss, _ = model.loss(x[:, :past], x[:, past:])
             opt.zero_grad(set_to_none=True)
             loss.backward()
@@ -97,7 +97,7 @@ def bench(name: str, settings: dict, past: int, future: int, dim: int, device: t
     for batch in (1, 256):
         x = torch.randn(batch, past, dim, device=device)
         with torch.inference_mode():
-            s = time_call(lambda: model(x, 25), device, repeats)
+            s = time_call(lambda x=x: model(x, 25), device, repeats)
         row[f"infer_{batch}_ms"] = 1000 * s / batch
     return row
 
@@ -138,7 +138,7 @@ def step_variants(
         opt = torch.optim.Adam(model.parameters(), lr=1e-4)
         loss_fn = torch.compile(model.loss) if variant.startswith("torch.compile") else model.loss
 
-        def step():
+        def step(variant=variant, loss_fn=loss_fn, x=x, opt=opt):
             with torch.autocast(device.type, dtype=torch.bfloat16, enabled="bf16" in variant):
                 loss, _ = loss_fn(x[:, :past], x[:, past:])
             opt.zero_grad(set_to_none=True)
@@ -200,7 +200,8 @@ def main() -> None:
         Console(width=160).print(table)
         return
     table = Table(
-        title=f"shapecast models on {device} ({where}); D={args.dim}, 50 observed -> 25 predicted frames; sizes from {args.configs.name}"
+        title=f"shapecast models on {device} ({where}); D={args.dim}, 50 observed -> 25 predicted frames; sizes from "
+        f"{args.configs.name}"
     )
     onnx_cols = ("onnx ms b1", "onnx target b1") if args.onnx else ()
     for col in (

@@ -149,8 +149,9 @@ def main() -> None:
     console.print(table)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     console.print(
-        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, no GPU; torch {torch.__version__}, "
-        f"{torch.get_num_threads()} intra-op threads, {render_threads()} render threads; load average {load_start:.1f} at the start, {load:.1f} at the end"
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, no GPU; torch "
+        f"{torch.__version__}, {torch.get_num_threads()} intra-op threads, {render_threads()} render threads; load "
+        f"average {load_start:.1f} at the start, {load:.1f} at the end"
     )
 
 

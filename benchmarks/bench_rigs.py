@@ -157,7 +157,8 @@ def markdown(rows: list[dict], header: str) -> str:
     lines = [
         header,
         "",
-        "| rig | take | unit, up | map found | map = expected | median deg | worst joint median deg | worst p90 deg | root path cm | head m (source / ref / zoo) | trunk deg (ref / zoo) | reader warning |",
+        "| rig | take | unit, up | map found | map = expected | median deg | worst joint median deg | worst p90 deg "
+        "| root path cm | head m (source / ref / zoo) | trunk deg (ref / zoo) | reader warning |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     met = 0
@@ -173,13 +174,15 @@ def markdown(rows: list[dict], header: str) -> str:
         head = " / ".join(f"{h:.2f}" for h in r["head_m"])
         trunk = " / ".join(f"{t:.1f}" for t in r["trunk_deg"])
         lines.append(
-            f"| {r['name']} | {take} | {r['unit']}, {r['up']} | yes | {r['agrees']}/{len(r['expected_map'])} | {r['median_deg']:.2f} | "
-            f"{r['worst_median_deg']:.1f} ({r['worst_joint']}) | {r['worst_p90_deg']:.1f} | {r['root_cm']:.1f} | {head} | {trunk} | {r['warning']} |"
+            f"| {r['name']} | {take} | {r['unit']}, {r['up']} | yes | {r['agrees']}/{len(r['expected_map'])} | "
+            f"{r['median_deg']:.2f} | {r['worst_median_deg']:.1f} ({r['worst_joint']}) | {r['worst_p90_deg']:.1f} | "
+            f"{r['root_cm']:.1f} | {head} | {trunk} | {r['warning']} |"
         )
     found = sum("refused" not in r for r in rows)
     lines += [
         "",
-        f"{len(rows)} rigs: {found} converted without a map, {met} within the targets (worst joint median <= 2 deg, root path <= 1 cm).",
+        f"{len(rows)} rigs: {found} converted without a map, {met} within the targets (worst joint median <= 2 deg, "
+        "root path <= 1 cm).",
     ]
     return "\n".join(lines) + "\n"
 
@@ -230,7 +233,8 @@ def main() -> None:
         rows = convert_zoo(folder, args.shared)
         header = (
             f"Rig zoo without a map ({len(rows)} rigs of {folder}), converted by {_code_version()}; "
-            f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.processor() or platform.machine()}, {time.perf_counter() - t0:.0f} s."
+            f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.processor() or platform.machine()}, "
+            f"{time.perf_counter() - t0:.0f} s."
         )
         text = markdown(rows, header)
     print(text)

@@ -1,13 +1,15 @@
 """End-to-end speed of ``shapecast video`` on a 640x480 clip, per stage, on this machine.
 
-    .venv/bin/python benchmarks/bench_video.py [--input ../shared/data/video/pose_1.mp4] [--size 640x480] [--repeats 1] [--views 1,2]
+    .venv/bin/python benchmarks/bench_video.py [--input ../shared/data/video/pose_1.mp4] [--size 640x480] \\
+        [--repeats 1] [--views 1,2]
 
 Makes a ``--size`` copy of the input first (scaled to fit and padded, so the person keeps their
 proportions; ffmpeg through imageio-ffmpeg; ``--size native`` keeps the input), then runs the whole
 pipeline (decode + MediaPipe, SMPL fit, forecast, right-panel drawing, encoding of out.mp4 and
 out.npz) in this process, after one warm-up run that loads the models, and prints per stage the
 wall time and this process's CPU time (all its threads), and frames/s = input frames / wall time
-for each right-panel kind and number of MediaPipe views (2: the default, 1: ``--no-mirror-view``). The CPU times are what the work costs whatever else the machine runs;
+for each right-panel kind and number of MediaPipe views (2: the default, 1: ``--no-mirror-view``).
+The CPU times are what the work costs whatever else the machine runs;
 ffmpeg's own CPU time (decoding, encoding: child processes) is the last column. Lazily drawn
 panels count as "render body" in wall time and as "write video" in CPU time.
 Targets (issue 14): >= 25 frames/s with the skeleton panel, >= 15 with the mannequin.
@@ -93,7 +95,8 @@ def main() -> int:
         clip = args.input if args.size == "native" else resized_copy(args.input, args.size, Path(tmp))
         info = probe_video(clip)
         table = Table(
-            title=f"shapecast video on {args.input.name} as {info.width}x{info.height} ({info.fps:g} fps), {platform.machine()}, {os.cpu_count()} CPUs"
+            title=f"shapecast video on {args.input.name} as {info.width}x{info.height} ({info.fps:g} fps), "
+            f"{platform.machine()}, {os.cpu_count()} CPUs"
         )
         for col in (
             "right panel",
@@ -129,8 +132,9 @@ def main() -> int:
                 )
     console.print(table)
     console.print(
-        f"command: {' '.join(sys.argv)}; torch {torch.__version__}, {torch.get_num_threads()} threads; OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}; "
-        f"load average {load_start:.1f} at the start, {os.getloadavg()[0]:.1f} at the end"
+        f"command: {' '.join(sys.argv)}; torch {torch.__version__}, {torch.get_num_threads()} threads; "
+        f"OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}; load average {load_start:.1f} at the start, "
+        f"{os.getloadavg()[0]:.1f} at the end"
     )
     return 0
 

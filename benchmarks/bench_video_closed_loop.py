@@ -1,7 +1,8 @@
 """Closed-loop accuracy of ``shapecast video``: render the mannequin performing bundled test
 sequences, run the whole pipeline on the rendered videos, compare with the truth.
 
-    .venv/bin/python benchmarks/bench_video_closed_loop.py [--sequences 8] [--size 448] [--azimuth-deg 30] [--single-view] [--pose-prior-weight W] [--causal] [--out DIR]
+    .venv/bin/python benchmarks/bench_video_closed_loop.py [--sequences 8] [--size 448] [--azimuth-deg 30] \\
+        [--single-view] [--pose-prior-weight W] [--causal] [--out DIR]
 
 Per sequence (the bundled CMU->SMPL sample store, test split, one clip per action):
 - the observed part (``--observed-s``) is rendered by the rendering layer (mannequin, its follow
@@ -271,7 +272,8 @@ def main() -> int:
             )
             progress.advance(task)
     table = Table(
-        title=f"closed loop: {len(rows)} bundled test sequences, {args.observed_s:g} s observed, {args.size}px, {predictor!r}"
+        title=f"closed loop: {len(rows)} bundled test sequences, {args.observed_s:g} s observed, {args.size}px, "
+        f"{predictor!r}"
     )
     causal_cols = ("causal mm", "live mm", "live ms/frame") if args.causal else ()
     for col in (
@@ -312,7 +314,8 @@ def main() -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     summary = {
         "command": " ".join(sys.argv),
-        "machine": f"{platform.processor() or platform.machine()}, torch {torch.__version__}, threads {torch.get_num_threads()}",
+        "machine": f"{platform.processor() or platform.machine()}, torch {torch.__version__}, threads "
+        f"{torch.get_num_threads()}",
         "predictor": repr(predictor),
         "config": cfg.to_dict(),
         "rows": rows,

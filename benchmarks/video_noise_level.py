@@ -92,7 +92,8 @@ def main() -> int:
             rms = step_err.square().mean(0).sqrt()
             rows.append((name, float(rms.median()), float(rms.median()) / np.sqrt(2), float(offset.median())))
             print(
-                f"{name}: step error RMS {rows[-1][1]:.2f} deg (white-noise level {rows[-1][2]:.2f} deg), offset {rows[-1][3]:.1f} deg (medians over joints 1-21)",
+                f"{name}: step error RMS {rows[-1][1]:.2f} deg (white-noise level {rows[-1][2]:.2f} deg), offset "
+                f"{rows[-1][3]:.1f} deg (medians over joints 1-21)",
                 flush=True,
             )
     print(

@@ -571,7 +571,8 @@ def _bvh_text(skeleton: Skeleton, frames: int) -> str:
             ]
         )
         lines.append(
-            f"{pad}\tCHANNELS {6 if depth == 0 else 3} {'Xposition Yposition Zposition ' if depth == 0 else ''}Zrotation Xrotation Yrotation"
+            f"{pad}\tCHANNELS {6 if depth == 0 else 3} "
+            f"{'Xposition Yposition Zposition ' if depth == 0 else ''}Zrotation Xrotation Yrotation"
         )
         kids = skeleton.children(j)
         for c in kids:

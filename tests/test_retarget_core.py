@@ -1,4 +1,5 @@
-"""Retargeting math: exactness on known cases, canonical poses whatever the rig, and the SMPL -> rig -> SMPL round trip."""
+"""Retargeting math: exactness on known cases, canonical poses whatever the rig, and the SMPL -> rig -> SMPL round
+trip."""
 
 import numpy as np
 import pytest
@@ -291,7 +292,8 @@ def test_same_body_through_rigs_with_other_bone_roll_and_rest_pose():
     other, world = _rig_with_other_rest_and_roll(5)
     poses = _random_poses(12, 6, 0.6)
     g_a = locals_to_globals(rotvec_to_rotmat(torch.as_tensor(poses, dtype=torch.float64)), SMPL_PARENTS)
-    # G_B[j] @ rest_B[c] = G_A[j] @ rest_A[c] for every child c: G_B[j] = G_A[j] @ W[c]^T, W the rest turn of j's children.
+    # G_B[j] @ rest_B[c] = G_A[j] @ rest_A[c] for every child c: G_B[j] = G_A[j] @ W[c]^T,
+    # W the rest turn of j's children.
     turn_of_children = torch.stack(
         [
             torch.as_tensor(world[c])

@@ -41,7 +41,8 @@ def test_missing_joint_gives_a_clear_error(tmp_path):
         ("joints: {pelvis: root, knee_left: ltibia}", "not SMPL joints"),
         ("joints: {pelvis: root}", "must map"),
         (
-            "joints: {pelvis: root, left_hip: lfemur, right_hip: lfemur, left_knee: a, right_knee: b, left_ankle: c, right_ankle: d}",
+            "joints: {pelvis: root, left_hip: lfemur, right_hip: lfemur, left_knee: a, right_knee: b, left_ankle: c, "
+            "right_ankle: d}",
             "several",
         ),
         ("up: w\njoints: {pelvis: root}", "up must be"),

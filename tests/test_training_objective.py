@@ -43,7 +43,7 @@ def test_gradient_matches_finite_differences(rep_name):
 
     value(pred).backward()
     # Central differences along a few random directions (a full Jacobian of 3 x D inputs is slow).
-    for k in range(4):
+    for _k in range(4):
         direction = torch.randn(pred.shape, generator=gen, dtype=torch.float64)
         eps = 1e-6
         numeric = (value(pred.detach() + eps * direction) - value(pred.detach() - eps * direction)) / (2 * eps)

@@ -138,9 +138,12 @@ def test_predict_cli(checkpoint, tmp_path):
     src = tmp_path / "in.npz"
     _motion().save(src)
     out = tmp_path / "out.npz"
-    run = lambda *a: subprocess.run(
-        [sys.executable, "-m", "shapecast", "predict", *map(str, a)], capture_output=True, text=True, timeout=120
-    )
+
+    def run(*a):
+        return subprocess.run(
+            [sys.executable, "-m", "shapecast", "predict", *map(str, a)], capture_output=True, text=True, timeout=120
+        )
+
     proc = run("--checkpoint", checkpoint, "--input", src, "--frames", 6, "-o", out)
     assert proc.returncode == 0, proc.stderr
     result = Motion.load(out)

@@ -63,16 +63,19 @@ def test_resume_equals_uninterrupted_run(store, tmp_path, model):
     a, b = _state(tmp_path / "full" / "last.pt"), _state(tmp_path / "split" / "last.pt")
     for k, v in a["model"]["state"].items():
         assert torch.equal(v, b["model"]["state"][k]), k
-    for (ka, va), (kb, vb) in zip(a["optimizer"]["state"].items(), b["optimizer"]["state"].items()):
+    for (_ka, va), (_kb, vb) in zip(a["optimizer"]["state"].items(), b["optimizer"]["state"].items()):
         for name in va:
             assert torch.equal(torch.as_tensor(va[name]), torch.as_tensor(vb[name]))
     assert a["scheduler"] == b["scheduler"]
     # The logs of the resumed run equal the uninterrupted ones (apart from the timing column).
-    strip = lambda p: [
-        ",".join(c for i, c in enumerate(line.split(",")) if i != idx)
-        for line in p.read_text().splitlines()
-        for idx in [p.read_text().splitlines()[0].split(",").index("it_per_s")]
-    ]
+
+    def strip(p):
+        return [
+            ",".join(c for i, c in enumerate(line.split(",")) if i != idx)
+            for line in p.read_text().splitlines()
+            for idx in [p.read_text().splitlines()[0].split(",").index("it_per_s")]
+        ]
+
     assert strip(tmp_path / "full" / "train.csv") == strip(tmp_path / "split" / "train.csv")
     assert (tmp_path / "full" / "val.csv").read_text() == (tmp_path / "split" / "val.csv").read_text()
 

@@ -98,7 +98,8 @@ class PosePrior:
         k = prior.num_components
         if prior.means.shape != (k, d) or prior.covariances.shape != (k, d, d):
             raise InputError(
-                f"pose prior must have means (K, {d}) and covariances (K, {d}, {d}), got {prior.means.shape} and {prior.covariances.shape}",
+                f"pose prior must have means (K, {d}) and covariances (K, {d}, {d}), got {prior.means.shape} and "
+                f"{prior.covariances.shape}",
                 path,
             )
         return prior

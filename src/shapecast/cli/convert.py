@@ -117,7 +117,8 @@ def convert_command(
     betas: str = typer.Option(
         "zero",
         "--betas",
-        help="SMPL shape: 'zero' (mean shape, translation scaled to its legs) or 'fit' (fitted to the source's bone lengths).",
+        help="SMPL shape: 'zero' (mean shape, translation scaled to its legs) or 'fit' (fitted to the source's bone "
+        "lengths).",
     ),
     save_map: Path | None = typer.Option(
         None, "--save-map", help="Also write the joint map used (e.g. the inferred one) as YAML, for --map."
@@ -125,7 +126,8 @@ def convert_command(
     reference: str | None = typer.Option(
         None,
         "--reference",
-        help="Trunk reference: motion (the clip's standing frames, default) or rest (the rig's rest pose stands upright).",
+        help="Trunk reference: motion (the clip's standing frames, default) or rest (the rig's rest pose stands "
+        "upright).",
     ),
     gate_file: Path | None = typer.Option(
         None,
@@ -176,7 +178,8 @@ def convert_command(
     failures = gate_failures(report, gate)
     if failures and not no_gate:
         raise InputError(
-            f"the converted body is not the source's (gate failed: {'; '.join(failures)}); nothing written. Check the map (--save-map, --map), or --no-gate",
+            f"the converted body is not the source's (gate failed: {'; '.join(failures)}); nothing written. Check the "
+            "map (--save-map, --map), or --no-gate",
             file,
         )
     for failure in failures:
@@ -190,7 +193,8 @@ def convert_command(
 
         contact_sheet([(file.name, rig, result)], sheet, frames_per_clip=6)
     print(
-        f"wrote {output}: {motion.num_frames} frames at {motion.fps:g} fps ({rig.num_frames} source frames at {rig.fps:g})"
+        f"wrote {output}: {motion.num_frames} frames at {motion.fps:g} fps ({rig.num_frames} source frames at "
+        f"{rig.fps:g})"
     )
 
 
@@ -279,9 +283,10 @@ def build_sample_command(
     groups = ", ".join(f"{k} {v}" for k, v in summary["groups"].items())
     q = summary["quality_mean"]
     print(
-        f"wrote {output}: {summary['sequences']} sequences ({frames} frames at {fps:g} fps; by source {groups}); mean over clips: "
-        f"limbs {q['limb_mean_deg']:.2g} deg, torso {q['torso_mean_deg']:.1f} deg (moving {q['torso_moving_deg']:.1f}), skating source {q['skate_source_cm_s']:.1f} "
-        f"/ converted {q['skate_converted_cm_s']:.1f} cm/s, penetration {q['penetration_cm']:.1f} cm"
+        f"wrote {output}: {summary['sequences']} sequences ({frames} frames at {fps:g} fps; by source {groups}); mean "
+        f"over clips: limbs {q['limb_mean_deg']:.2g} deg, torso {q['torso_mean_deg']:.1f} deg (moving "
+        f"{q['torso_moving_deg']:.1f}), skating source {q['skate_source_cm_s']:.1f} / converted "
+        f"{q['skate_converted_cm_s']:.1f} cm/s, penetration {q['penetration_cm']:.1f} cm"
     )
     if sheet is not None:
         draw_sample_sheet(source, sheet)

@@ -43,7 +43,8 @@ def register(app: typer.Typer) -> None:
         forecasters = [name for name in BUNDLED if name != "sampler"]  # the sampler draws futures: its picture below
         predictors = [load_predictor(bundled_checkpoint(name), device) for name in forecasters]
         _out.print(
-            f"data: {CMU_SMPL.name} (CMU motion capture retargeted to SMPL), models: {', '.join(forecasters)} + {', '.join(BASELINES)}"
+            f"data: {CMU_SMPL.name} (CMU motion capture retargeted to SMPL), models: {', '.join(forecasters)} + "
+            f"{', '.join(BASELINES)}"
         )
         run = _evaluate(
             CMU_SMPL,
@@ -56,14 +57,14 @@ def register(app: typer.Typer) -> None:
         print_summary(run, "euler")
         print_summary(run, "mpjpe_mm")
         _out.print(
-            f"\n[bold]Outside the training data:[/] {VIDEO_SMPL.name}, motion from real videos (SMPL fitted by shapecast's "
-            "video pipeline), a source none of the models was trained on"
+            f"\n[bold]Outside the training data:[/] {VIDEO_SMPL.name}, motion from real videos (SMPL fitted by "
+            "shapecast's video pipeline), a source none of the models was trained on"
         )
         # An action-conditioned model needs one of its training actions; video motion has none.
         left_out = [f"{p.model_name} ({Path(p.source).name})" for p in predictors if p.actions]
         intro = (
-            f"Motion from a source outside the models' training data: SMPL fitted by shapecast's video pipeline to real videos "
-            f"({VIDEO_SMPL.name}; pose_squats is a 5 fps video, upsampled to 25 fps by slerp)."
+            "Motion from a source outside the models' training data: SMPL fitted by shapecast's video pipeline to "
+            f"real videos ({VIDEO_SMPL.name}; pose_squats is a 5 fps video, upsampled to 25 fps by slerp)."
         )
         if left_out:
             note = (
@@ -87,7 +88,8 @@ def register(app: typer.Typer) -> None:
             CMU_SMPL, SAMPLED_CLIP, Path(out) / "sampled_futures.gif", start=SAMPLED_START, device=device
         )
         _out.print(
-            f"\n[bold]Many futures:[/] the bundled sampler's 8 futures of 2 s after 1 s of {SAMPLED_CLIP} (docs/diverse.md)"
+            f"\n[bold]Many futures:[/] the bundled sampler's 8 futures of 2 s after 1 s of {SAMPLED_CLIP} "
+            "(docs/diverse.md)"
         )
         gifs = sorted(Path(out).rglob("*.gif"))
         _out.print(f"report: {run.paths['md']}, outside the training data: {outside.paths['md']}")

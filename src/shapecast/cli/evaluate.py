@@ -26,14 +26,15 @@ def register(app: typer.Typer) -> None:
             [],
             "--model",
             "-m",
-            help="A parameter-free baseline by name (zero_velocity, constant_velocity, damped_velocity); repeat for several.",
+            help="A parameter-free baseline by name (zero_velocity, constant_velocity, damped_velocity); repeat for "
+            "several.",
         ),
         protocol: str = typer.Option(
             "martinez8",
             "--protocol",
             "-p",
-            help="martinez8 | mao256 | cmu256 | thesis1000 | all (all:STRIDE); "
-            "or the stochastic diverse_h36m | diverse_cmu (K futures per window: APD, ADE, FDE, MMADE, MMFDE; docs/diverse.md).",
+            help="martinez8 | mao256 | cmu256 | thesis1000 | all (all:STRIDE); or the stochastic diverse_h36m | "
+            "diverse_cmu (K futures per window: APD, ADE, FDE, MMADE, MMFDE; docs/diverse.md).",
         ),
         stride: int = typer.Option(None, "--stride", help="Window stride of protocol 'all' (default 5)."),
         split: str = typer.Option("test", "--split", help="Store split to evaluate; all: every sequence of the store."),
@@ -54,8 +55,9 @@ def register(app: typer.Typer) -> None:
         std_filter: str = typer.Option(
             "truth",
             "--std-filter",
-            help="Euler columns kept by the std over the scored frames of the ground truth (truth: the protocol as stated, "
-            "the published zero-velocity rows) or of the prediction (prediction: Martinez et al.'s translate.py, the published model rows).",
+            help="Euler columns kept by the std over the scored frames of the ground truth (truth: the protocol as "
+            "stated, the published zero-velocity rows) or of the prediction (prediction: Martinez et al.'s "
+            "translate.py, the published model rows).",
         ),
         samples: int = typer.Option(
             None, "--samples", help="Stochastic protocols: futures drawn per window (default: the protocol's K, 50)."
@@ -107,14 +109,17 @@ def register(app: typer.Typer) -> None:
             f"wrote {run.paths['md']}, {run.paths['csv'].name}, {run.paths['json'].name} and plots in {Path(out)}"
         )
 
-    @app.command("benchmark")
+    @app.command(
+        "benchmark",
+        help="Train or load every model of the suite, evaluate them all, write one report "
+        "(thesis Tables 6-9, Figs 39-40).",
+    )
     def benchmark(
         config: Path = typer.Option(Path("benchmarks/suite_cmu_smpl.yaml"), "--config", help="Suite YAML."),
         out: Path = typer.Option(None, "--out", "-o", help="Report folder (default: the suite's)."),
         retrain: bool = typer.Option(False, "--retrain", help="Train again even where a checkpoint exists."),
         device: str = typer.Option("cpu", "--device"),
     ) -> None:
-        """Train or load every model of the suite, evaluate them all, write one report (thesis Tables 6-9, Figs 39-40)."""
         from shapecast.tasks.benchmark import run_suite
 
         with warnings.catch_warnings(record=True) as caught:

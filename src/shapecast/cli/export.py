@@ -15,7 +15,11 @@ BVH_UNITS_M = {"m": 1.0, "cm": 0.01}
 
 
 def register(app: typer.Typer) -> None:
-    @app.command("export")
+    @app.command(
+        "export",
+        help="Write a motion as BVH (SMPL-24 skeleton of its betas, root translation, its frame rate), "
+        "or a model as ONNX.",
+    )
     def export(
         input: Path | None = typer.Argument(
             None, help="SMPL motion (.npz: converted, fitted from video, predicted, sampled) to write as BVH."
@@ -26,7 +30,8 @@ def register(app: typer.Typer) -> None:
         split_predicted: bool = typer.Option(
             False,
             "--split-predicted",
-            help="BVH: write the observed and the predicted frames as two takes, NAME_observed.bvh and NAME_predicted.bvh.",
+            help="BVH: write the observed and the predicted frames as two takes, NAME_observed.bvh and "
+            "NAME_predicted.bvh.",
         ),
         unit: str = typer.Option(
             "m", "--unit", help="BVH length unit: m (Blender's importer at scale 1) or cm (Maya, MotionBuilder)."
@@ -36,7 +41,6 @@ def register(app: typer.Typer) -> None:
         ),
         frames: int = typer.Option(25, "--frames", "-n", help="ONNX: frames the exported graph predicts."),
     ) -> None:
-        """Write a motion as BVH (SMPL-24 skeleton of its betas, root translation, its frame rate), or a model as ONNX."""
         suffix = output.suffix.lower()
         if checkpoint is not None:
             if input is not None:

@@ -73,7 +73,8 @@ def _store_rows(path: Path) -> list[tuple[str, str]]:
                 [
                     (
                         "features",
-                        f"{s.rep.num_joints} joint positions x y z (mm), FK of {s.rep.source} with the global rotation and translation zeroed",
+                        f"{s.rep.num_joints} joint positions x y z (mm), FK of {s.rep.source} with the global "
+                        "rotation and translation zeroed",
                     )
                 ]
                 if s.rep.is_positions

@@ -30,15 +30,17 @@ def pack_command(
     split: str = typer.Option(
         "default",
         "--split",
-        help="Split scheme: default, or mao (h36m/thesis: train S1,S6-S9, val S11, test S5), or dlow (h36m: train S1,S5-S8, test S9,S11; the stochastic protocol), or all (any kind: every sequence in one split 'all').",
+        help="Split scheme: default, or mao (h36m/thesis: train S1,S6-S9, val S11, test S5), or dlow (h36m: train "
+        "S1,S5-S8, test S9,S11; the stochastic protocol), or all (any kind: every sequence in one split 'all').",
     ),
     stats: str = typer.Option("train", "--stats", help="Normalisation statistics over 'train' or 'all' (the thesis)."),
     representation: str = typer.Option(
         "default",
         "--representation",
-        help="default (the files' own values), or joints for h36m / cmu: per frame the joint positions in mm by FK with the "
-        "global rotation and translation zeroed (h36m_joints66: 22 joints; cmu_joints75: 25 joints), as the 3D-joint papers; "
-        "or h36m_joints48 / cmu_joints48: 16 joints relative to the root, global rotation kept, as the stochastic protocol (docs/diverse.md).",
+        help="default (the files' own values), or joints for h36m / cmu: per frame the joint positions in mm by FK "
+        "with the global rotation and translation zeroed (h36m_joints66: 22 joints; cmu_joints75: 25 joints), as the "
+        "3D-joint papers; or h36m_joints48 / cmu_joints48: 16 joints relative to the root, global rotation kept, as "
+        "the stochastic protocol (docs/diverse.md).",
     ),
     compression: str = typer.Option(
         "none",
@@ -48,7 +50,8 @@ def pack_command(
     joint_map: Path | None = typer.Option(
         None,
         "--map",
-        help="bvh: a YAML joint map for the files of its rig (the others: the shipped map that fits, else one inferred per rig).",
+        help="bvh: a YAML joint map for the files of its rig (the others: the shipped map that fits, else one "
+        "inferred per rig).",
     ),
     gate: Path | None = typer.Option(
         None,
@@ -91,8 +94,8 @@ def pack_command(
     rate = report.source_frames / max(report.seconds, 1e-9)
     skipped = f"; skipped {len(report.skipped)} file(s), each warned above" if report.skipped else ""
     print(
-        f"wrote {report.output} ({report.representation}): {report.sequences} sequences, {report.frames} frames at {report.fps:g} fps "
-        f"(splits: {splits}) in {report.seconds:.1f} s, {rate:,.0f} source frames/s{skipped}"
+        f"wrote {report.output} ({report.representation}): {report.sequences} sequences, {report.frames} frames at "
+        f"{report.fps:g} fps (splits: {splits}) in {report.seconds:.1f} s, {rate:,.0f} source frames/s{skipped}"
     )
 
 

@@ -34,7 +34,8 @@ def register(app: typer.Typer) -> None:
         action: str = typer.Option(
             None,
             "--action",
-            help="Action label, for models trained with action one-hots (default: the motion's own; none: the no-action input, with a warning).",
+            help="Action label, for models trained with action one-hots (default: the motion's own; none: the "
+            "no-action input, with a warning).",
         ),
         sequence: str = typer.Option(
             None, "--sequence", help="Sequence name, for files that hold several (stores, thesis HDF5)."
@@ -104,13 +105,14 @@ def register(app: typer.Typer) -> None:
 
             save_forecast_samples(result, np.stack([m.features[m.predicted_from :] for m in drawn]), output, seed)
             _out.print(
-                f"{predictor.model_name}: {result.predicted_from} observed + {frames} predicted frames at {result.fps:g} fps, "
-                f"the mode and {samples} sampled futures (seed {seed}) -> {output}"
+                f"{predictor.model_name}: {result.predicted_from} observed + {frames} predicted frames at "
+                f"{result.fps:g} fps, the mode and {samples} sampled futures (seed {seed}) -> {output}"
             )
         else:
             result.save(output)
             _out.print(
-                f"{predictor.model_name}: {result.predicted_from} observed + {frames} predicted frames at {result.fps:g} fps -> {output}"
+                f"{predictor.model_name}: {result.predicted_from} observed + {frames} predicted frames at "
+                f"{result.fps:g} fps -> {output}"
             )
         if note:
             _out.print(f"[yellow]note:[/] {note}", highlight=False)
@@ -127,7 +129,8 @@ def register(app: typer.Typer) -> None:
 
 
 def _checkpoint_path(checkpoint: Path | None) -> Path | None:
-    """--checkpoint: a path, or the name of a bundled checkpoint (dct_mlp, martinez, sampler) when no such file exists."""
+    """--checkpoint: a path, or the name of a bundled checkpoint (dct_mlp, martinez, sampler) when no such file
+    exists."""
     from shapecast.forecast.predictor import BUNDLED, bundled_checkpoint
 
     if checkpoint is not None and not checkpoint.exists() and str(checkpoint) in BUNDLED:

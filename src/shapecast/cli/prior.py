@@ -60,7 +60,8 @@ def build_pose_prior_command(
     }
     atomic_write_text(output.with_suffix(".yaml"), yaml.safe_dump(settings, sort_keys=False))
     print(
-        f"wrote {output} ({components} components from {len(x)} frames of {len(names)} {split} sequences) and {output.with_suffix('.yaml')}"
+        f"wrote {output} ({components} components from {len(x)} frames of {len(names)} {split} sequences) and "
+        f"{output.with_suffix('.yaml')}"
     )
 
 

@@ -56,7 +56,8 @@ def register(app: typer.Typer) -> None:
             val = "  ".join(f"{k}={v:.4f}" for k, v in result.val.items() if k.startswith(prefix))
             zv = "  ".join(f"{k}={v:.4f}" for k, v in result.zero_velocity.items() if k.startswith(prefix))
             _out.print(
-                f"{'interrupted' if result.interrupted else 'done'} at step {result.step} in {result.wall_s:.1f} s; checkpoints in {result.out_dir}"
+                f"{'interrupted' if result.interrupted else 'done'} at step {result.step} in {result.wall_s:.1f} s; "
+                f"checkpoints in {result.out_dir}"
             )
             if val:
                 _out.print(f"{title:<18} {val}")

@@ -184,7 +184,8 @@ def change_speed(
     factor = torch.as_tensor(factor, dtype=torch.float64, device=features.device)
     if bool((factor * (frames - 1) > t - 1 + 1e-9).any()):
         raise ValueError(
-            f"{frames} frames at speed {float(factor.max()):g} need {float(factor.max()) * (frames - 1) + 1:g} input frames, got {t}"
+            f"{frames} frames at speed {float(factor.max()):g} need {float(factor.max()) * (frames - 1) + 1:g} input "
+            f"frames, got {t}"
         )
     batch = features.shape[:-2]
     first = torch.arange(batch.numel(), device=features.device).reshape(batch) * t  # each sequence's first row

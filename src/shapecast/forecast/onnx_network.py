@@ -58,7 +58,8 @@ class OnnxNetwork:
     def __init__(self, predictor, threads: int = 1):
         if predictor.actions:
             raise InputError(
-                f"the onnx backend runs networks without action labels; {predictor.model_name} has {len(predictor.actions)}",
+                f"the onnx backend runs networks without action labels; {predictor.model_name} has "
+                f"{len(predictor.actions)}",
                 predictor.source or None,
             )
         if getattr(predictor.model, "stochastic", False):

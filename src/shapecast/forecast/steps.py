@@ -7,9 +7,10 @@ Robust inputs (docs/models.md): a model trained on canonical SMPL poses (retarge
 bundled sample) sees every input brought to that form first (``canonical_smpl_poses``: an AMASS
 or video fit's own bone twists and spine split become the retargeter's), and its forecast is put
 back onto the input's own form: each joint keeps the offset it had from canonical at the last
-observed frame, so the forecast starts exactly where the input ends. A model trained with ``data.canonical_yaw`` sees each input turned
-about the vertical so that its last observed frame faces heading 0, and its forecast is turned
-back. The range check (smpl72, ``range_check=True``) scores the observed poses with the bundled
+observed frame, so the forecast starts exactly where the input ends. A model trained with
+``data.canonical_yaw`` sees each input turned about the vertical so that its last observed frame faces
+heading 0, and its forecast is turned back. The range check (smpl72, ``range_check=True``) scores the
+observed poses with the bundled
 pose prior and blends the forecast, where they are out of the range of real poses, towards the
 model's physics floor (its damped-velocity extrapolation; zero-velocity for a model without the
 floor) (``RangeCheck``).
@@ -85,8 +86,9 @@ class RangeCheck:
         if not n:
             return ""
         return (
-            f"{n} of {len(self.weight)} input(s) outside the pose prior's range (median nll {float(self.median_nll.max()):.1f} > "
-            f"{self.threshold:.1f} nats): forecast blended towards {self.fallback}, weight up to {float(self.weight.max()):.2f}"
+            f"{n} of {len(self.weight)} input(s) outside the pose prior's range (median nll "
+            f"{float(self.median_nll.max()):.1f} > {self.threshold:.1f} nats): forecast blended towards "
+            f"{self.fallback}, weight up to {float(self.weight.max()):.2f}"
         )
 
 
@@ -101,7 +103,10 @@ def _onto_input_form(pred: torch.Tensor, canon_last: torch.Tensor, input_last: t
     Its local rotation is then O_parent^T L_j O_j (the root's L_0 O_0): no FK of the forecast's
     frames; composed as quaternions, as matrices back to rotvecs (a branch per rotation) cost
     more than the rest together (50 futures of 50 frames: 61 -> 22 ms on one core)."""
-    glob = lambda f: locals_to_globals(rotvec_to_rotmat(f.reshape(*f.shape[:-1], 24, 3)), SMPL_PARENTS)
+
+    def glob(f: torch.Tensor) -> torch.Tensor:
+        return locals_to_globals(rotvec_to_rotmat(f.reshape(*f.shape[:-1], 24, 3)), SMPL_PARENTS)
+
     offset = rotmat_to_quat(glob(canon_last).transpose(-1, -2) @ glob(input_last))[:, None]  # (B, 1, 24, 4)
     local = quat_product(rotvec_to_quat(pred.reshape(*pred.shape[:-1], 24, 3)), offset)  # (B, F, 24, 4)
     parents = quat_conjugate(offset[:, :, list(SMPL_PARENTS[1:])])

@@ -472,9 +472,10 @@ def _median_nll(canon, prior_terms, prior):
 def _finish(pred, mean, std, yaw, canonical_yaw, last, terms_row, rig, free, hold, held, out):
     """pred (F, 72) float32 the network's normalised output -> out (F, 72) float32 raw: denormalised,
     turned back by yaw, put onto the input's own form (the joints free, those with a column not held),
-    the columns hold copied from held (>= 72,) the last raw frame. The input's form (steps._onto_input_form): each joint's global G_j
-    times O_j = C_j^T S_j, C and S the canonical (last (24, 3, 3)) and source (in terms_row (_K,))
-    globals of the last frame; its local (G_p O_p)^T G_j O_j = O_p^T L_j O_j needs no FK."""
+    the columns hold copied from held (>= 72,) the last raw frame. The input's form
+    (steps._onto_input_form): each joint's global G_j times O_j = C_j^T S_j, C and S the canonical
+    (last (24, 3, 3)) and source (in terms_row (_K,)) globals of the last frame; its local
+    (G_p O_p)^T G_j O_j = O_p^T L_j O_j needs no FK."""
     offset = np.empty((24, 3, 3))
     source = terms_row[_G:_C].reshape((24, 3, 3))
     for j in range(24):

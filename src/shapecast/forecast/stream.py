@@ -240,7 +240,8 @@ class Forecaster:
         if self._count < past:
             if not self.pad:
                 raise InputError(
-                    f"{self.predictor.model_name} needs {past} frames at {self.fps:g} fps, the stream has {self._count} so far"
+                    f"{self.predictor.model_name} needs {past} frames at {self.fps:g} fps, the stream has "
+                    f"{self._count} so far"
                 )
             win = np.concatenate([np.repeat(win[:1], past - len(win), 0), win])
         feats = win[:, : self.dim]

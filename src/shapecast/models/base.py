@@ -120,7 +120,8 @@ class MotionModel(nn.Module):
             self.floor = PhysicsFloor(config.representation, config.floor_frames)
             if self.floor.layout.rep.dim != config.input_dim:
                 raise ValueError(
-                    f"representation {config.representation} has {self.floor.layout.rep.dim} values per frame, input_dim is {config.input_dim}"
+                    f"representation {config.representation} has {self.floor.layout.rep.dim} values per frame, "
+                    f"input_dim is {config.input_dim}"
                 )
 
     @property

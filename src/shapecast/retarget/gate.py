@@ -79,6 +79,7 @@ def summary_line(report: dict) -> str:
     """One line of a conversion's quality: the gate's figures and the limbs'."""
     head = "n/a" if math.isnan(report["head_height_diff"]) else f"{100 * report['head_height_diff']:.0f} %"
     return (
-        f"retargeted {Path(report['source']).name or 'motion'} ({report['joint_map']}): trunk {report['trunk_diff_deg']:.1f} deg, "
-        f"head height {head}, limbs {report['limb_mean_deg']:.2f} deg, root path {report['root_path_cm']:.1f} cm; {report['reference']}"
+        f"retargeted {Path(report['source']).name or 'motion'} ({report['joint_map']}): trunk "
+        f"{report['trunk_diff_deg']:.1f} deg, head height {head}, limbs {report['limb_mean_deg']:.2f} deg, root path "
+        f"{report['root_path_cm']:.1f} cm; {report['reference']}"
     )

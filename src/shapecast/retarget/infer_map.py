@@ -255,8 +255,8 @@ class _Rig:
 
     def refuse(self, why: str) -> InputError:
         return InputError(
-            f"cannot infer a joint map for this {self.sk.num_joints}-joint rig ({', '.join(self.names[:5])}, ...): {why}; "
-            "pass one with --map map.yaml",
+            f"cannot infer a joint map for this {self.sk.num_joints}-joint rig ({', '.join(self.names[:5])}, ...): "
+            f"{why}; pass one with --map map.yaml",
             self.path,
         )
 
@@ -344,8 +344,9 @@ class _Hypothesis:
     def describe(self, rig: _Rig) -> str:
         f = self.figures
         return (
-            f"pelvis {rig.names[self.pelvis]}, chest {rig.names[self.chest]}: legs {f['leg'][0]:.2f}/{f['leg'][1]:.2f} m, "
-            f"arms {f['arm'][0]:.2f}/{f['arm'][1]:.2f} m, head {f['head']:.2f} m, trunk {f['trunk']:.2f} m, score {self.score:.2f}"
+            f"pelvis {rig.names[self.pelvis]}, chest {rig.names[self.chest]}: legs "
+            f"{f['leg'][0]:.2f}/{f['leg'][1]:.2f} m, arms {f['arm'][0]:.2f}/{f['arm'][1]:.2f} m, head {f['head']:.2f} "
+            f"m, trunk {f['trunk']:.2f} m, score {self.score:.2f}"
         )
 
 
@@ -536,7 +537,8 @@ def infer_map(rig, path: str | None = None) -> JointMap:
     if not found:
         shown = ", ".join(repr(r.names[j]) for j in range(len(r.names)) if len(r.kids[j]) >= 2)
         raise r.refuse(
-            f"no joint has the three branches of a chest (two arms and a head) above two legs (branching joints: {shown or 'none'})"
+            "no joint has the three branches of a chest (two arms and a head) above two legs (branching joints: "
+            f"{shown or 'none'})"
         )
     best = found[0]
     if best.score > 6:
@@ -586,7 +588,8 @@ def infer_map(rig, path: str | None = None) -> JointMap:
         name=f"{skeleton.name}_inferred",
         joints={k: skeleton.joint_names[j] for k, j in joints.items()},
         up=up_name,
-        description=f"inferred from the tree, bone lengths, names and motion of {skeleton.name} ({skeleton.num_joints} joints) by shapecast.retarget.infer_map",
+        description=f"inferred from the tree, bone lengths, names and motion of {skeleton.name} "
+        f"({skeleton.num_joints} joints) by shapecast.retarget.infer_map",
         path=path,
         extra={"inferred": True, "why": why},
     )

@@ -5,9 +5,9 @@
 fits its rig (else the map inferred from its tree, names and motion, printed once per rig; the
 files of the rig that ``--map`` names take that map), and
 stores SMPL (``smpl72``). A conversion that fails the gate (``retarget.gate``; thresholds
-``--gate FILE``) is skipped with one warning line and counted in the summary. Splits: a file below a folder named ``train``, ``val``
-or ``test`` joins that split, every other file ``train``. The retargeting quality summary goes
-into each sequence's attributes.
+``--gate FILE``) is skipped with one warning line and counted in the summary. Splits: a file below a
+folder named ``train``, ``val`` or ``test`` joins that split, every other file ``train``. The retargeting
+quality summary goes into each sequence's attributes.
 """
 
 from __future__ import annotations

@@ -71,7 +71,10 @@ SUMMARY_KEYS = (
     "head_height_diff",
     "root_path_cm",
 )
-TARGETS = "limbs mean <= 2 deg, p99 <= 5 deg; torso moving <= 10 deg; converted skating <= 1.2 x source + 1 cm/s; penetration <= 2 cm"
+TARGETS = (
+    "limbs mean <= 2 deg, p99 <= 5 deg; torso moving <= 10 deg; converted skating <= 1.2 x source + 1 cm/s; "
+    "penetration <= 2 cm"
+)
 _MIN_BONE_M = 1e-3
 
 

@@ -111,12 +111,17 @@ def build_sample(
         "source_groups": ", ".join(SOURCE_GROUPS),
         "canonical_smpl": True,
         "source_fps": CMU_FPS,
-        "retarget": "canonical (shapecast.retarget.canonical): trunk from the rig's segments turned onto SMPL's at each clip's "
-        "standing frames (shapecast.retarget.reference), spread along the spine; limbs from joint positions, twist from the hinge axes",
+        "retarget": (
+            "canonical (shapecast.retarget.canonical): trunk from the rig's segments turned onto SMPL's at each "
+            "clip's standing frames (shapecast.retarget.reference), spread along the spine; limbs from joint "
+            "positions, twist from the hinge axes"
+        ),
         "retarget_map": "cmu38 (li2018); the shipped map that fits (others)",
         "retarget_betas": "zero (SMPL mean shape); root translation scaled by SMPL/source leg length",
         "retarget_leg_scale": retargeter.scale,
-        "retarget_notes": "first line of each li2018 file (a rest placeholder) dropped; 120 Hz retargeted, then slerp to fps",
+        "retarget_notes": (
+            "first line of each li2018 file (a rest placeholder) dropped; 120 Hz retargeted, then slerp to fps"
+        ),
         "build_command": f"shapecast build-sample --source {source} -o {output}",
     }
     quality: dict[str, list[float]] = {k: [] for k in SUMMARY_KEYS}

@@ -329,7 +329,7 @@ def _fingers(tree: _Tree, conv: Convention, fps: float, top: str) -> None:
 def _face(tree: _Tree, conv: Convention, fps: float, top: str) -> None:
     """Eyes, jaw with a three-joint tongue, upper teeth under the head."""
     head = conv.names["head"]
-    for side, keys, sign in _SIDES:
+    for _side, keys, sign in _SIDES:
         _chain(
             tree,
             head,
@@ -384,7 +384,7 @@ def _toes(tree: _Tree, conv: Convention, fps: float, top: str) -> None:
 def _breasts(tree: _Tree, conv: Convention, fps: float, top: str) -> None:
     """A breast under the chest on each side, its translation bouncing a few millimetres."""
     bounce = 0.004 * np.sin(2 * np.pi * np.arange(tree.frames) / fps / 0.7)[:, None] * _UP
-    for side, keys, sign in _SIDES:
+    for _side, keys, sign in _SIDES:
         _chain(
             tree,
             conv.names["chest"],
@@ -645,7 +645,8 @@ def build_rig(spec: ZooSpec, original: RigMotion, first_frame: int = 0) -> ZooRi
     unit = _unit_name(spec.unit_m)
     channels = "all" if spec.messy else conv.channels
     notes.append(
-        f"{conv.up.upper()} up, {unit}, {conv.euler}{' (per joint)' if conv.euler_roles else ''}{', six channels on every joint' if channels == 'all' else ''}"
+        f"{conv.up.upper()} up, {unit}, {conv.euler}{' (per joint)' if conv.euler_roles else ''}"
+        f"{', six channels on every joint' if channels == 'all' else ''}"
     )
     by_role = {
         name: conv.euler_roles[role.rpartition(".")[2]]

@@ -188,12 +188,11 @@ def run_suite(
         f", {torch.cuda.get_device_name()}" if torch.cuda.is_available() else ", no GPU"
     )
     intro = (
-        f"Regenerate with `{command}` (from the repository root). Trained and evaluated on a {machine}, "
-        f"device `{device}`; training took {train_s / 60:.1f} min in all.\n\n"
-        f"Data: `{suite['data']}`, split `{suite['split']}`; protocol `{suite['protocol']}`. Training settings of every model are in "
-        f"`{Path(config_path).as_posix()}` and each run's `config.yaml`; models are scored from their final checkpoint.\n\n"
-        + "\n".join(table)
-        + "\n"
+        f"Regenerate with `{command}` (from the repository root). Trained and evaluated on a {machine}, device "
+        f"`{device}`; training took {train_s / 60:.1f} min in all.\n\nData: `{suite['data']}`, split "
+        f"`{suite['split']}`; protocol `{suite['protocol']}`. Training settings of every model are in "
+        f"`{Path(config_path).as_posix()}` and each run's `config.yaml`; models are scored from their final "
+        "checkpoint.\n\n" + "\n".join(table) + "\n"
     )
     run = run_evaluation(
         suite["data"],

@@ -93,10 +93,10 @@ def run_diverse_evaluation(
     }
     first = results[0]
     intro = (
-        f"{protocol.description}.\n\nStore `{data_path}` (split {split}, {data.representation.name}, {data.fps:g} fps): "
-        f"{first.windows} windows, K = {first.samples} futures each, seed {seed}; multi-modal ground truth: "
-        f"{first.multimodal_mean:.1f} windows on average within {protocol.multimodal_threshold_m:g} m of the last observed pose; "
-        f"their own APD (the spread of real futures after similar poses) {first.ground_truth_apd:.2f}. "
+        f"{protocol.description}.\n\nStore `{data_path}` (split {split}, {data.representation.name}, {data.fps:g} "
+        f"fps): {first.windows} windows, K = {first.samples} futures each, seed {seed}; multi-modal ground truth: "
+        f"{first.multimodal_mean:.1f} windows on average within {protocol.multimodal_threshold_m:g} m of the last "
+        f"observed pose; their own APD (the spread of real futures after similar poses) {first.ground_truth_apd:.2f}. "
         "Metres; APD: higher is more diverse; the others: lower is better."
     )
     out = Path(out_dir)
@@ -104,7 +104,8 @@ def run_diverse_evaluation(
     paths = {"md": out / "report.md", "json": out / "results.json", "config": out / "config.json"}
     atomic_write_text(
         paths["md"],
-        f"# shapecast evaluate: {protocol.name} on {Path(data_path).name}\n\n{intro}\n\n{diversity_table_md(results, kind)}\n",
+        f"# shapecast evaluate: {protocol.name} on "
+        f"{Path(data_path).name}\n\n{intro}\n\n{diversity_table_md(results, kind)}\n",
     )
     atomic_write_text(paths["json"], json.dumps([asdict(r) for r in results], indent=2))
     config = {

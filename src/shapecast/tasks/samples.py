@@ -60,7 +60,7 @@ def render_samples(
             smpl = rep.name == Motion.representation
             betas = data.betas.get(w.sequence, np.zeros(10, np.float32))
 
-            def motion(f: np.ndarray) -> Motion | SkeletonMotion:
+            def motion(f: np.ndarray, smpl=smpl, betas=betas, action=action) -> Motion | SkeletonMotion:
                 if smpl:
                     return Motion(
                         poses=f.reshape(len(f), 24, 3), betas=betas, fps=data.fps, action=action, predicted_from=obs

@@ -127,7 +127,8 @@ def _position_term(config: TrainConfig, data: TrainData) -> PositionTerm | None:
         return None
     if not data.rep.rotation_dims:
         raise InputError(
-            f"loss.position_weight needs a representation with rotations; {data.rep.name} holds joint positions already",
+            f"loss.position_weight needs a representation with rotations; {data.rep.name} holds joint positions "
+            "already",
             config.data.store,
         )
     loss = config.loss
@@ -205,7 +206,8 @@ class _Run:
         self.stop_at = stop_at if max_steps is None else min(max_steps, stop_at)
         self.progress = TrainProgress(self.main and config.run.progress, config.optim.iterations, self.start_step)
         self.loop_t0 = time.perf_counter()
-        # The loss sums of the current log window: a checkpoint keeps those an interruption cuts, so the resumed logs match.
+        # The loss sums of the current log window: a checkpoint keeps those an interruption cuts, so the resumed logs
+        # match.
         self.running: dict[str, Any] = {k: torch.tensor(v) for k, v in state["log_window"]["sums"].items()}
         self.window_t, self.window_steps = time.perf_counter(), state["log_window"]["steps"]
         self.step, self.val, self.interrupted = self.start_step, {}, False

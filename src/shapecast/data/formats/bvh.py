@@ -269,7 +269,8 @@ def read_bvh(path: str | Path, unit_m: float | None = None) -> RigMotion:
         unit_m = guess_length_unit_m(height)
         if unit_m is None:
             raise InputError(
-                f"cannot tell this BVH's length unit from its body's height ({height:.3g} units); give the unit (map length_unit_m)",
+                f"cannot tell this BVH's length unit from its body's height ({height:.3g} units); give the unit (map "
+                "length_unit_m)",
                 path,
             )
     if not unit_m > 0:
@@ -312,7 +313,7 @@ def _warn_stretching(
             stretching.append(f"{joints[ji].name} ({np.ptp(length):.3g})")
     if stretching:
         warnings.warn(
-            f"{path.name}: per-frame translation channels stretch the bones of {', '.join(stretching)} (range of the bone length, "
-            "file units); the joints are placed as the file says",
+            f"{path.name}: per-frame translation channels stretch the bones of {', '.join(stretching)} (range of the "
+            "bone length, file units); the joints are placed as the file says",
             stacklevel=3,
         )

@@ -47,7 +47,8 @@ def run_video(
             )
             if disagreed:
                 notes.append(
-                    f"MediaPipe read front and back differently in the frame and its mirror image in {disagreed} frames: kept the steadier view there"
+                    f"MediaPipe read front and back differently in the frame and its mirror image in {disagreed} "
+                    "frames: kept the steadier view there"
                 )
         else:
             lm_all = detect_landmarks(frames, info.width, info.height, info.fps, on_frame=advance)

@@ -96,7 +96,10 @@ def build_video_sample(
     cfg = VideoConfig()
     prior = BUNDLED_POSE_PRIOR  # what the default FitConfig (pose_prior "") loads
     attrs = {
-        "source_dataset": "real RGB videos, SMPL fitted by shapecast's video pipeline (outside the models' motion-capture training data)",
+        "source_dataset": (
+            "real RGB videos, SMPL fitted by shapecast's video pipeline (outside the models' motion-capture training "
+            "data)"
+        ),
         "source_groups": SOURCE_GROUP,
         "video_config": json.dumps(cfg.to_dict(), sort_keys=True),
         "pose_prior": prior.name,
