@@ -1,6 +1,7 @@
 """Speed of ``shapecast live`` and of the streaming API, on this machine.
 
-    .venv/bin/python benchmarks/bench_live.py [--input ../shared/data/video/pose_1.mp4] [--repeats 1] [--bodies skeleton] [--views 1,2] [--ahead 0,1] [--cold-repeats 1] [--json out.json]
+    .venv/bin/python benchmarks/bench_live.py [--input ../shared/data/video/pose_1.mp4] [--repeats 1]
+        [--bodies skeleton] [--views 1,2] [--ahead 0,1] [--cold-repeats 1] [--json out.json]
 
 0. The cold start: a fresh ``python`` process running ``run_live`` (the defaults of ``shapecast
    live``) on the input, from the process's start to its first forecast (the first frame written
@@ -46,8 +47,13 @@ import json, math, os, sys, time
 t0 = float(os.environ["SHAPECAST_BENCH_T0"])
 stages, frames = {}, []
 from shapecast.tasks.live import LiveConfig, run_live
-res = run_live(sys.argv[1], sys.argv[2], LiveConfig(max_seconds=2.0), on_frame=lambda processed, dropped: frames.append(time.time() - t0),
-               on_status=lambda text: stages.setdefault(text, time.time() - t0))
+res = run_live(
+    sys.argv[1],
+    sys.argv[2],
+    LiveConfig(max_seconds=2.0),
+    on_frame=lambda processed, dropped: frames.append(time.time() - t0),
+    on_status=lambda text: stages.setdefault(text, time.time() - t0),
+)
 first = next(i for i, t in enumerate(res.forecast_from_s) if math.isfinite(t))
 print(json.dumps({"first_forecast_s": frames[first], "stages_s": stages}))
 """
@@ -170,7 +176,8 @@ def main() -> int:
     ap.add_argument(
         "--ahead",
         default="0,1",
-        help="live with the next frame's landmarks found on a thread: 1 (--detect-ahead, the default of shapecast live), 0 (in turn) or both",
+        help="live with the next frame's landmarks found on a thread: 1 (--detect-ahead, the default of shapecast "
+        "live), 0 (in turn) or both",
     )
     ap.add_argument(
         "--stream-frames", type=int, default=600, help="frames pushed per model for the streaming API's cost"
@@ -199,7 +206,8 @@ def main() -> int:
     with progress_bar(console=console) as progress:
         stream = stream_rows(args.stream_frames, progress, args.backends.split(","))
     table = Table(
-        title="streaming API: one 30 fps frame into a 25 fps bundled model (Forecaster.push, then forecast(25)), torch 1 thread"
+        title="streaming API: one 30 fps frame into a 25 fps bundled model (Forecaster.push, then forecast(25)), "
+        "torch 1 thread"
     )
     for col in (
         "model",
@@ -225,7 +233,8 @@ def main() -> int:
         )
     console.print(table)
     console.print(
-        f"command: {' '.join(sys.argv)}; OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}; load average {os.getloadavg()[0]:.1f}"
+        f"command: {' '.join(sys.argv)}; OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}; "
+        f"load average {os.getloadavg()[0]:.1f}"
     )
     if args.json is not None:
         from shapecast.fileio import atomic_write_text
@@ -280,7 +289,8 @@ def _live_table(args, console, machine: str) -> list[dict]:
         [int(v) for v in args.ahead.split(",")],
     )
     table = Table(
-        title=f"shapecast live on {args.input.name} ({info.width}x{info.height}, {info.fps:g} fps) played in real time; {machine}"
+        title=f"shapecast live on {args.input.name} ({info.width}x{info.height}, {info.fps:g} fps) "
+        f"played in real time; {machine}"
     )
     stages = ("wait", "detect", "fit", "forecast", "output")
     for col in (

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import resource
 import time
+from functools import partial
 from pathlib import Path
 
 from rich.console import Console
@@ -53,8 +54,8 @@ def main() -> None:
             t_read, rig = _timed(read)
         except FileNotFoundError:
             continue
-        t_ret, (rig, result) = _timed(lambda: retarget(rig))
-        t_rep, _ = _timed(lambda: quality_report(rig, result))
+        t_ret, (rig, result) = _timed(partial(retarget, rig))
+        t_rep, _ = _timed(partial(quality_report, rig, result))
         n = rig.num_frames
         table.add_row(label, str(n), f"{n / t_read:,.0f}", f"{n / t_ret:,.0f}", f"{n / t_rep:,.0f}")
     console = Console()

@@ -11,11 +11,16 @@ from shapecast.cli._options import BundledCheckpoint, ForecastSeconds, MaxHeight
 
 
 def register(app: typer.Typer) -> None:
-    @app.command("live")
+    @app.command(
+        "live",
+        help="Forecast the person's motion while they move: MediaPipe landmarks -> causal SMPL fit -> "
+        "streaming forecast, on every frame the CPU keeps up with.",
+    )
     def live(
         source: str = typer.Argument(
             ...,
-            help="A video file (played at its own frame rate, as a camera), a camera (/dev/video0 or 0), or a URL ffmpeg reads.",
+            help="A video file (played at its own frame rate, as a camera), a camera (/dev/video0 or 0), "
+            "or a URL ffmpeg reads.",
         ),
         output: Path = typer.Option(
             ...,
@@ -29,7 +34,8 @@ def register(app: typer.Typer) -> None:
         mirror_view: bool = typer.Option(
             False,
             "--mirror-view/--no-mirror-view",
-            help="Also run MediaPipe on the mirrored frame (a second thread): fewer front/back mistakes, twice the detector's work.",
+            help="Also run MediaPipe on the mirrored frame (a second thread): fewer front/back mistakes, "
+            "twice the detector's work.",
         ),
         steps: int = typer.Option(
             None, "--steps", help="Optimiser steps of the causal fit per frame (default: CausalFitConfig's, 20)."
@@ -37,7 +43,8 @@ def register(app: typer.Typer) -> None:
         detect_ahead: bool = typer.Option(
             True,
             "--detect-ahead/--no-detect-ahead",
-            help="Find the next frame's landmarks on a thread while this one is fitted: more frames/s where a core is free (with --mirror-view it adds latency).",
+            help="Find the next frame's landmarks on a thread while this one is fitted: more frames/s where a core is "
+            "free (with --mirror-view it adds latency).",
         ),
         max_height: MaxHeight = 480,
         stall_timeout: float = typer.Option(
@@ -49,7 +56,6 @@ def register(app: typer.Typer) -> None:
             help="Stop after this many seconds of the source (default: its end, a stall or Ctrl-C).",
         ),
     ) -> None:
-        """Forecast the person's motion while they move: MediaPipe landmarks -> causal SMPL fit -> streaming forecast, on every frame the CPU keeps up with."""
         from contextlib import nullcontext
 
         import numpy as np
@@ -97,7 +103,8 @@ def register(app: typer.Typer) -> None:
             console.print(f"[yellow]note:[/] {note}", highlight=False)
         lat = result.latency_ms
         console.print(
-            f"{result.end_reason}: {result.processed} frames processed, {result.dropped} dropped, {result.frames_per_s:.1f} frames/s, "
+            f"{result.end_reason}: {result.processed} frames processed, {result.dropped} dropped, "
+            f"{result.frames_per_s:.1f} frames/s, "
             f"latency median {float(np.median(lat)):.0f} ms, p95 {float(np.percentile(lat, 95)):.0f} ms",
             highlight=False,
             soft_wrap=True,

@@ -31,7 +31,8 @@ def register(app: typer.Typer) -> None:
         mirror_view: bool = typer.Option(
             True,
             "--mirror-view/--no-mirror-view",
-            help="Also run MediaPipe on the mirrored frames and combine both readings: more accurate (closed loop 46 vs 56 mm); on 2 free cores no extra time, on a busy machine twice the landmark stage's.",
+            help="Also run MediaPipe on the mirrored frames and combine both readings: more accurate "
+            "(closed loop 46 vs 56 mm); on 2 free cores no extra time, on a busy machine twice the landmark stage's.",
         ),
         iterations: int = typer.Option(120, "--iterations", help="Optimiser steps of the SMPL fit."),
         max_height: MaxHeight = 720,
@@ -71,7 +72,8 @@ def register(app: typer.Typer) -> None:
         t = result.motion.num_frames
         console.print(
             f"{input.name}: {t} frames, person detected in {int(result.detected.sum())}, body fitted on "
-            f"{int(result.fitted.sum())} ({100 * result.fitted.mean():.1f}%); forecast {len(result.pred_poses)} frames at "
+            f"{int(result.fitted.sum())} ({100 * result.fitted.mean():.1f}%); "
+            f"forecast {len(result.pred_poses)} frames at "
             f"{result.forecast.fps:g} fps with {result.predictor}; total {sum(result.timings_s.values()):.1f} s",
             highlight=False,
         )

@@ -143,7 +143,8 @@ def evaluate_diversity(
     ``progress``: an optional rich Progress."""
     if abs(data.fps - protocol.fps) > 1e-6:
         raise InputError(
-            f"protocol {protocol.name} is defined at {protocol.fps:g} fps, the store has {data.fps:g} fps: pack with --fps {protocol.fps:g}",
+            f"protocol {protocol.name} is defined at {protocol.fps:g} fps, the store has {data.fps:g} fps: "
+            f"pack with --fps {protocol.fps:g}",
             data.path,
         )
     k = protocol.samples if samples is None else int(samples)

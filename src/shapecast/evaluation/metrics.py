@@ -171,7 +171,8 @@ def best_of_k_errors_m(samples_m: torch.Tensor, futures_m: torch.Tensor) -> tupl
         or samples_m.shape[2:] != futures_m.shape[2:]
     ):
         raise ValueError(
-            f"samples (B, K, T, N) {tuple(samples_m.shape)} and futures (B, M, T, N) {tuple(futures_m.shape)} do not match"
+            f"samples (B, K, T, N) {tuple(samples_m.shape)} and futures (B, M, T, N) {tuple(futures_m.shape)} "
+            "do not match"
         )
     (b, k, t, n), m = samples_m.shape, futures_m.shape[1]
     # Per frame, every sample against every candidate: (B * T, K, M), without a (B, K, M, T, N)

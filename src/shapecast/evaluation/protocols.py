@@ -330,7 +330,8 @@ for _protocol in (
         25,
         horizons_ms=(80, 160, 320, 400, 560, 720, 880, 1000),
         count=256,
-        description="CMU (Li et al. 2018 files) 3D protocol of this project: 256 seeded windows per action, 50 + 25 frames, MPJPE",
+        description="CMU (Li et al. 2018 files) 3D protocol of this project: 256 seeded windows per action, "
+        "50 + 25 frames, MPJPE",
     ),
     Protocol(
         "all",
@@ -340,18 +341,21 @@ for _protocol in (
         fps=None,
         stride=5,
         mpjpe_joints={"smpl24": tuple(range(4, 22))},
-        description="every window, stride 5 frames (AMASS style), 2 s observed + 1 s predicted (50 + 25 frames at 25 fps), any fps",
+        description="every window, stride 5 frames (AMASS style), 2 s observed + 1 s predicted "
+        "(50 + 25 frames at 25 fps), any fps",
     ),
     DiversityProtocol(
         "diverse_h36m",
         "h36m_joints48",
-        description="Human3.6M stochastic protocol (DLow and later): 16 joints, 50 Hz, 25 + 100 frames every 25th frame of S9, S11, K = 50",
+        description="Human3.6M stochastic protocol (DLow and later): 16 joints, 50 Hz, 25 + 100 frames "
+        "every 25th frame of S9, S11, K = 50",
     ),
     DiversityProtocol(
         "diverse_cmu",
         "cmu_joints48",
         stride=10,
-        description="CMU variant of the stochastic protocol: the 16 matching joints, 50 Hz, 25 + 100 frames every 10th frame, K = 50",
+        description="CMU variant of the stochastic protocol: the 16 matching joints, 50 Hz, 25 + 100 frames "
+        "every 10th frame, K = 50",
     ),
 ):
     register_protocol(_protocol)

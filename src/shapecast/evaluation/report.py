@@ -189,7 +189,8 @@ def write_report(
         for a, n in r0.windows.items()
     ]
     md.append(
-        f"Protocol `{r0.protocol}`, {len(counts)} actions, windows per action: {', '.join(counts)}. Bold: lowest of each action and horizon.\n"
+        f"Protocol `{r0.protocol}`, {len(counts)} actions, windows per action: {', '.join(counts)}. "
+        "Bold: lowest of each action and horizon.\n"
     )
     md.extend(f"Note: {n}.\n" for n in notes or [])
     for metric in ("euler", "mpjpe_mm"):

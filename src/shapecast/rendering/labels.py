@@ -33,9 +33,9 @@ def draw_text(
     """Text at ``xy`` (PIL anchor), optionally on a rounded box of colour ``box``."""
     f = font(size_px, bold)
     if box is not None:
-        l, t, r, b = draw.textbbox(xy, text, font=f, anchor=anchor)
+        left, top, right, bottom = draw.textbbox(xy, text, font=f, anchor=anchor)
         pad = max(2, size_px // 4)
-        draw.rounded_rectangle((l - pad, t - pad, r + pad, b + pad), radius=pad, fill=box)
+        draw.rounded_rectangle((left - pad, top - pad, right + pad, bottom + pad), radius=pad, fill=box)
     draw.text(xy, text, font=f, fill=fill, anchor=anchor)
 
 

@@ -206,7 +206,7 @@ def strip_image(clip: Clip, headers: Sequence[tuple[str, str]], progress: bool, 
         for c, (title, subtitle) in enumerate(headers):
             draw_text(d, (c * w + w // 2, 3), title, s, bold=True, anchor="ma")
             draw_text(d, (c * w + w // 2, 3 + s + 2), subtitle, round(s * 0.8), anchor="ma", fill=(90, 90, 90))
-            for r, panel in enumerate(clip.panels):
+            for r, _panel in enumerate(clip.panels):
                 img = _draw(clip, c, r)
                 canvas.paste(Image.fromarray(img), (c * w, header + r * h))
                 bar.advance(task)

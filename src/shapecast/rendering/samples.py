@@ -134,7 +134,10 @@ def _layers(samples: list[MotionBase], n_obs: int | None, opts: RenderOptions) -
             f"a {samples[0].representation} motion can only be drawn as a skeleton", samples[0].source or None
         )
     first_m, skeleton = samples[0].drawn_joints_m()
-    as_float = lambda j: torch.as_tensor(np.asarray(j), dtype=torch.float32)
+
+    def as_float(j):
+        return torch.as_tensor(np.asarray(j), dtype=torch.float32)
+
     hips = opts.hips if opts.hips is not None else hips_of(skeleton.joint_names)
     return skeleton_layers(
         as_float(first_m),

@@ -39,7 +39,8 @@ def aligned(gt: Motion, pred: Motion, name: str, n_obs: int | None) -> tuple[Mot
         start = 0
     elif n_obs is None:
         raise InputError(
-            f"prediction {name!r} holds only forecast frames: say where they start (ground truth's predicted_from or observed_frames)",
+            f"prediction {name!r} holds only forecast frames: say where they start "
+            "(ground truth's predicted_from or observed_frames)",
             pred.source or None,
         )
     else:

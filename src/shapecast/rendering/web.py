@@ -280,7 +280,8 @@ _PAGE = """<!doctype html>
   .swatch {{ width: 12px; height: 12px; border-radius: 3px; display: inline-block; }}
   #bar {{ left: 10px; right: 10px; bottom: 10px; display: flex; align-items: center; gap: 10px; }}
   #timeline {{ flex: 1; height: 8px; border-radius: 4px; -webkit-appearance: none; appearance: none; }}
-  #timeline::-webkit-slider-thumb {{ -webkit-appearance: none; width: 14px; height: 18px; border-radius: 3px; background: #223; }}
+  #timeline::-webkit-slider-thumb {{ -webkit-appearance: none; width: 14px; height: 18px; \
+border-radius: 3px; background: #223; }}
   #status {{ min-width: 270px; font-variant-numeric: tabular-nums; font-weight: 600; }}
   button {{ width: 36px; }}
 </style>
@@ -292,7 +293,8 @@ _PAGE = """<!doctype html>
 <div class="panel" id="bar"><button id="play" title="play / pause (space)">&#10074;&#10074;</button>
 <input type="range" id="timeline" min="0" value="0" step="1" title="scrub (arrow keys: one frame)">
 <span id="status"></span>
-<select id="speed" title="playback speed"><option value="0.25">0.25x</option><option value="0.5">0.5x</option><option value="1" selected>1x</option><option value="2">2x</option></select></div>
+<select id="speed" title="playback speed"><option value="0.25">0.25x</option><option value="0.5">0.5x</option>\
+<option value="1" selected>1x</option><option value="2">2x</option></select></div>
 <script id="shapecast-data" type="application/json">{data}</script>
 <script>
 {script}

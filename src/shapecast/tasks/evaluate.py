@@ -125,7 +125,8 @@ def run_evaluation(
     page = samples.pop("html", None)
     if page is not None:
         notes.append(
-            f"the sample windows in 3D: {Path(page).relative_to(Path(out_dir)).as_posix()} (opens in a browser, no server)"
+            f"the sample windows in 3D: {Path(page).relative_to(Path(out_dir)).as_posix()} "
+            "(opens in a browser, no server)"
         )
     paths = write_report(
         results,
@@ -221,7 +222,8 @@ def _scoring_notes(protocol: Protocol, data: EvalData, std_filter: str) -> list[
     notes = []
     if data.representation.is_positions:
         notes.append(
-            f"the store holds joint positions ({data.representation.name}): the Euler and exp-map metrics do not apply; "
+            f"the store holds joint positions ({data.representation.name}): "
+            "the Euler and exp-map metrics do not apply; "
             "MPJPE is over the source skeleton's joints, filled in as the 3D protocols do"
         )
     elif std_filter != "truth":
@@ -237,7 +239,8 @@ def _scoring_notes(protocol: Protocol, data: EvalData, std_filter: str) -> list[
         ]
         if between:
             notes.append(
-                f"at {data.fps:g} fps these horizons fall between frames, each is read at the nearest predicted frame: {', '.join(between)}"
+                f"at {data.fps:g} fps these horizons fall between frames, each is read at the nearest predicted frame: "
+                f"{', '.join(between)}"
             )
     return notes
 

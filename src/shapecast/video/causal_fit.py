@@ -9,8 +9,8 @@ frames fitted before it, which stay fixed: a causal smoother in the objective it
 revised later.
 
 Cost: the objective, its gradient (by hand, reverse mode) and Adam's update are numba kernels in
-float64 (``video.fit_terms_numba``, the twin of ``video.fit_terms``), so a step takes ~20 µs instead of the ~3 ms of torch
-autograd on one frame's tiny tensors; they are compiled, or loaded from numba's cache, when a
+float64 (``video.fit_terms_numba``, the twin of ``video.fit_terms``), so a step takes ~20 µs instead of the ~3 ms of
+torch autograd on one frame's tiny tensors; they are compiled, or loaded from numba's cache, when a
 ``CausalFit`` is made. They run on the CPU whatever ``FitConfig.device`` says.
 
 Shape: the betas of the offline fit (``fit_betas``: bone lengths' medians) over the detected frames

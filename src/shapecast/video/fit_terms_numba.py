@@ -412,7 +412,8 @@ def rot_velocity_term(rotvec, hist, w, grad_rotvec):
 
 @numba.njit(cache=True, nogil=True)
 def root_velocity_term(root, hist, w, g_root):
-    """The root orientation's change (root (3, 3)) since the last frame -> its value; adds its gradient into g_root (3, 3)."""
+    """The root orientation's change (root (3, 3)) since the last frame -> its value; adds its gradient into
+    g_root (3, 3)."""
     value = 0.0
     for a in range(3):
         for b in range(3):

@@ -177,7 +177,8 @@ class FrameSource:
             self._finish(f"frame {self.read} is corrupt ({e.problem})")
         except (OSError, RuntimeError, ValueError) as e:
             self._finish(
-                f"frame {self.read} could not be read ({str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__})"
+                f"frame {self.read} could not be read "
+                f"({str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__})"
             )
 
     def get(self, timeout_s: float) -> LiveFrame | None:

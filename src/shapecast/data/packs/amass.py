@@ -96,7 +96,8 @@ register_pack_kind(
     PackKind(
         "amass",
         "smpl72",
-        "AMASS folder (or one .npz): SMPL / SMPL-H / SMPL-X fits, splits by sub-dataset (files of no AMASS sub-dataset: test)",
+        "AMASS folder (or one .npz): SMPL / SMPL-H / SMPL-X fits, splits by sub-dataset "
+        "(files of no AMASS sub-dataset: test)",
         _amass_list,
         _amass_read,
         {"default": _amass_split},

@@ -17,7 +17,8 @@ class LiveConfig:
     source silent this long ends the run; queue_size: frames the reader keeps for the consumer;
     realtime: pace the source by its timestamps (None: files and URLs with a duration);
     max_seconds: stop after this much of the source (None: at its end); detect_ahead: find the next
-    frame's landmarks on a thread while this frame is fitted, forecast and drawn (``video.live_detection.DetectAhead``)."""
+    frame's landmarks on a thread while this frame is fitted, forecast and drawn
+    (``video.live_detection.DetectAhead``)."""
 
     seconds: float = 1.0
     checkpoint: str | None = None
