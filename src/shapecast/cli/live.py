@@ -88,11 +88,10 @@ def register(app: typer.Typer) -> None:
             # Until the first frame: the model, MediaPipe and the compiled kernels load, each named as it starts.
             task = progress.add_task("starting", total=None) if progress is not None else None
 
+            # On a terminal only: piped, stderr keeps its one summary (or error) line.
             def on_status(text: str) -> None:
                 if progress is not None:
                     progress.update(task, description=text)
-                else:
-                    console.print(text, highlight=False)
 
             def on_frame(processed: int, dropped: int) -> None:
                 if progress is not None:
