@@ -13,6 +13,10 @@ model:
   num_blocks: 48
   layer_norm: true
   velocity_weight: 1.0
+  # The forecast on a damped-velocity extrapolation of the last frames (docs/models.md). cmu256,
+  # 15 minutes each, the two at once (docs/performance.md): MPJPE 80 / 160 / 320 / 1000 ms
+  # 37.1 / 66.9 / 102.3 / 124.4 -> 33.0 / 59.8 / 97.5 / 122.5 mm (560 ms: 115.7 -> 120.3).
+  physics_floor: true
 data:
   store: data/cmu_li2018.h5
   train_split: train
