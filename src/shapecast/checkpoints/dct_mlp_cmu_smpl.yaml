@@ -4,6 +4,9 @@ model:
   past_frames: 50
   num_actions: 0
   relative_input: true
+  physics_floor: true
+  floor_frames: 25
+  representation: smpl72
   output_frames: 25
   num_blocks: 48
   layer_norm: true
@@ -25,6 +28,9 @@ data:
   speed:
   - 0.8
   - 1.25
+  betas_spread: 0.0
+  rates: null
+  observed_noise_deg: 0.0
 optim:
   optimizer: adamw
   lr: 0.001
@@ -50,6 +56,7 @@ loss:
   ignore_constant_dims: true
   position_weight: 10.0
   position_velocity_weight: 10.0
+  early_frames_power: 1.0
 eval:
   every: 200
   windows: 512
@@ -64,7 +71,7 @@ eval:
   - 560
   - 1000
 run:
-  out_dir: runs/cmu_smpl_v2/dct_mlp
+  out_dir: runs/cmu_smpl/dct_mlp
   seed: 0
   device: auto
   num_threads: 1

@@ -4,6 +4,9 @@ model:
   past_frames: 50
   num_actions: 0
   relative_input: true
+  physics_floor: true
+  floor_frames: 25
+  representation: smpl72
   cell: gru
   hidden_size: 256
   num_layers: 1
@@ -28,6 +31,9 @@ data:
   speed:
   - 0.7
   - 1.4
+  betas_spread: 0.0
+  rates: null
+  observed_noise_deg: 0.0
 optim:
   optimizer: adam
   lr: 0.001
@@ -53,6 +59,7 @@ loss:
   ignore_constant_dims: true
   position_weight: 10.0
   position_velocity_weight: 10.0
+  early_frames_power: 0.0
 eval:
   every: 250
   windows: 512
@@ -67,7 +74,7 @@ eval:
   - 560
   - 1000
 run:
-  out_dir: runs/cmu_smpl_v2/martinez
+  out_dir: runs/cmu_smpl/martinez
   seed: 0
   device: auto
   num_threads: 1

@@ -4,12 +4,16 @@ model:
   past_frames: 25
   num_actions: 0
   relative_input: false
+  physics_floor: false
+  floor_frames: 25
+  representation: ''
   future_frames: 50
   objective: best_of_k
   latent_dim: 16
   hidden: 96
   encoder_blocks: 1
   decoder_blocks: 1
+  dropout: 0.0
   past_coefficients: 10
   dct_coefficients: 10
   train_samples: 10
@@ -34,6 +38,9 @@ data:
   speed:
   - 0.8
   - 1.25
+  betas_spread: 0.0
+  rates: null
+  observed_noise_deg: 0.0
 optim:
   optimizer: adamw
   lr: 0.001
@@ -59,6 +66,7 @@ loss:
   ignore_constant_dims: true
   position_weight: 0.0
   position_velocity_weight: 0.0
+  early_frames_power: 0.0
 eval:
   every: 1000
   windows: 512
@@ -78,6 +86,6 @@ run:
   device: auto
   num_threads: 1
   log_every: 10
-  progress: false
+  progress: true
   precision: fp32
   compile: false
