@@ -19,6 +19,9 @@ __all__ = [
     "BundledCheckpoint",
     "PanelBody",
     "MaxHeight",
+    "BundledStore",
+    "StoreFps",
+    "Quiet",
 ]
 
 # A motion shown with predictions of it (render, view).
@@ -50,3 +53,8 @@ PanelBody = Annotated[
     str, typer.Option("--body", help="Right panel: skeleton (fast) or mannequin (shaded mesh, slower).")
 ]
 MaxHeight = Annotated[int, typer.Option("--max-height", help="Output video height cap in pixels.")]
+
+# A store built from source data (build-sample, build-video-sample, pack).
+BundledStore = Annotated[Path, typer.Option("-o", "--output", help="Store to write (default: the bundled one).")]
+StoreFps = Annotated[float, typer.Option("--fps", help="Frame rate of the store.")]
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")]

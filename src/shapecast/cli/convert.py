@@ -13,6 +13,7 @@ from rich.console import Console
 from rich.table import Table
 
 from shapecast.cli._console import warn
+from shapecast.cli._options import BundledStore, Quiet, StoreFps
 from shapecast.errors import InputError
 from shapecast.fileio import atomic_write_text
 from shapecast.sample_data import CMU_SMPL
@@ -263,15 +264,15 @@ def build_sample_command(
         "--source",
         help="CMU Li et al. 2018 folder (train/, test/); the ASF/AMC and BVH takes are looked for beside it.",
     ),
-    output: Path = typer.Option(CMU_SMPL, "-o", "--output", help="Store to write (default: the bundled one)."),
-    fps: float = typer.Option(25.0, "--fps", help="Frame rate of the store."),
+    output: BundledStore = CMU_SMPL,
+    fps: StoreFps = 25.0,
     sheet: Path | None = typer.Option(
         None, "--contact-sheet", help="Also draw the contact sheet PNG (source beside SMPL)."
     ),
     extras: bool = typer.Option(
         True, "--extras/--no-extras", help="Also the ASF/AMC, BVH 131 and salsa takes beside the source folder (train)."
     ),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    quiet: Quiet = False,
 ) -> None:
     """Build the bundled sample dataset: every free CMU capture retargeted to canonical SMPL, packed as a store."""
     from shapecast.retarget.sample import build_sample, draw_sample_sheet

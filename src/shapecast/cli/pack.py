@@ -9,6 +9,7 @@ from rich.console import Console
 
 import shapecast.retarget.pack  # noqa: F401  (registers the bvh kind)
 from shapecast.cli._console import warn
+from shapecast.cli._options import Quiet
 from shapecast.data.packing import pack, pack_kinds
 
 _console = Console(stderr=True)
@@ -58,7 +59,7 @@ def pack_command(
         "--gate",
         help="bvh: a YAML file overriding the gate's thresholds; files whose conversion fails it are skipped.",
     ),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    quiet: Quiet = False,
 ) -> None:
     """Pack a dataset into a store (see docs/architecture.md for the schema)."""
     options = {}

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from shapecast.cli._options import BundledStore, Quiet, StoreFps
 from shapecast.sample_data import VIDEO_SMPL
 
 
@@ -15,9 +16,9 @@ def build_video_sample_command(
         "--videos",
         help="Folder of the videos (*.mp4, *.mov, ...); a LICENSE* file beside them is stored with the motion.",
     ),
-    output: Path = typer.Option(VIDEO_SMPL, "-o", "--output", help="Store to write (default: the bundled one)."),
-    fps: float = typer.Option(25.0, "--fps", help="Frame rate of the store."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    output: BundledStore = VIDEO_SMPL,
+    fps: StoreFps = 25.0,
+    quiet: Quiet = False,
 ) -> None:
     """Fit SMPL to every video of a folder and pack the longest fitted segment of each as a test-split store."""
     from shapecast.tasks.video.sample import build_video_sample, list_videos

@@ -54,30 +54,11 @@ def cross(a, b, out):
 
 
 @numba.njit(cache=True, nogil=True)
-def matmul(a, b, out):
-    """(3, 3) a @ b -> out (3, 3)."""
-    b00, b01, b02, b10, b11, b12, b20, b21, b22 = (
-        b[0, 0],
-        b[0, 1],
-        b[0, 2],
-        b[1, 0],
-        b[1, 1],
-        b[1, 2],
-        b[2, 0],
-        b[2, 1],
-        b[2, 2],
-    )
-    a00, a01, a02, a10, a11, a12, a20, a21, a22 = (
-        a[0, 0],
-        a[0, 1],
-        a[0, 2],
-        a[1, 0],
-        a[1, 1],
-        a[1, 2],
-        a[2, 0],
-        a[2, 1],
-        a[2, 2],
-    )
+def _matmul_entries(a00, a01, a02, a10, a11, a12, a20, a21, a22, b, out):
+    """(3, 3) A @ b -> out (3, 3), A given by its entries (read before out is written: out may be b)."""
+    b00, b01, b02 = b[0, 0], b[0, 1], b[0, 2]
+    b10, b11, b12 = b[1, 0], b[1, 1], b[1, 2]
+    b20, b21, b22 = b[2, 0], b[2, 1], b[2, 2]
     out[0, 0], out[0, 1], out[0, 2] = (
         a00 * b00 + a01 * b10 + a02 * b20,
         a00 * b01 + a01 * b11 + a02 * b21,
@@ -96,45 +77,15 @@ def matmul(a, b, out):
 
 
 @numba.njit(cache=True, nogil=True)
+def matmul(a, b, out):
+    """(3, 3) a @ b -> out (3, 3)."""
+    _matmul_entries(a[0, 0], a[0, 1], a[0, 2], a[1, 0], a[1, 1], a[1, 2], a[2, 0], a[2, 1], a[2, 2], b, out)
+
+
+@numba.njit(cache=True, nogil=True)
 def matmul_tn(a, b, out):
     """(3, 3) a^T @ b -> out (3, 3)."""
-    b00, b01, b02, b10, b11, b12, b20, b21, b22 = (
-        b[0, 0],
-        b[0, 1],
-        b[0, 2],
-        b[1, 0],
-        b[1, 1],
-        b[1, 2],
-        b[2, 0],
-        b[2, 1],
-        b[2, 2],
-    )
-    a00, a01, a02, a10, a11, a12, a20, a21, a22 = (
-        a[0, 0],
-        a[0, 1],
-        a[0, 2],
-        a[1, 0],
-        a[1, 1],
-        a[1, 2],
-        a[2, 0],
-        a[2, 1],
-        a[2, 2],
-    )
-    out[0, 0], out[0, 1], out[0, 2] = (
-        a00 * b00 + a10 * b10 + a20 * b20,
-        a00 * b01 + a10 * b11 + a20 * b21,
-        a00 * b02 + a10 * b12 + a20 * b22,
-    )
-    out[1, 0], out[1, 1], out[1, 2] = (
-        a01 * b00 + a11 * b10 + a21 * b20,
-        a01 * b01 + a11 * b11 + a21 * b21,
-        a01 * b02 + a11 * b12 + a21 * b22,
-    )
-    out[2, 0], out[2, 1], out[2, 2] = (
-        a02 * b00 + a12 * b10 + a22 * b20,
-        a02 * b01 + a12 * b11 + a22 * b21,
-        a02 * b02 + a12 * b12 + a22 * b22,
-    )
+    _matmul_entries(a[0, 0], a[1, 0], a[2, 0], a[0, 1], a[1, 1], a[2, 1], a[0, 2], a[1, 2], a[2, 2], b, out)
 
 
 @numba.njit(cache=True, nogil=True)

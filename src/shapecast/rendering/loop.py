@@ -10,6 +10,7 @@ from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import nullcontext
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -19,11 +20,22 @@ from shapecast.progress import progress_bar
 from shapecast.rendering.camera import Camera, follow_cameras
 from shapecast.rendering.labels import draw_text, label_panel, to_rgb8
 from shapecast.rendering.layers import Layer
-from shapecast.rendering.options import GROUND_TRUTH, OBSERVED_COLOUR
+from shapecast.rendering.options import GROUND_TRUTH, OBSERVED_COLOUR, RenderOptions
+from shapecast.rendering.output import GIF_MAX_FPS
 from shapecast.rendering.scene import Stage, render_panel
+from shapecast.rendering.timeline import output_frames, strip_frames
 from shapecast.threads import torch_threads
 
-__all__ = ["Clip", "prepare", "iter_clip", "render_clip", "strip_image", "render_threads"]
+__all__ = [
+    "Clip",
+    "prepare",
+    "prepare_strip",
+    "prepare_animation",
+    "iter_clip",
+    "render_clip",
+    "strip_image",
+    "render_threads",
+]
 
 
 @dataclass
@@ -83,6 +95,50 @@ def prepare(
     target_dist = float(np.linalg.norm((cams[0][0].eye - groups[0][0][0].mean(axis=0))[[0, 2]]))
     stage = Stage.build(cams[0][0], floor_y, target_dist)
     return Clip(panels, frames, cams, stage, fps, n_obs, antialias)
+
+
+def prepare_strip(
+    layers: list[Layer], layout: str, num_frames: int, fps: float, n_obs: int | None, opts: RenderOptions, source
+) -> tuple[Clip, list, tuple[int, int]]:
+    """A strip's (.png) clip of ``layers`` on a timeline of ``num_frames`` at ``fps``: the frames at
+    ``opts.offsets``, their headers and the cell size (H, W)."""
+    idx, headers = strip_frames(num_frames, fps, n_obs, opts.offsets, source)
+    size = opts.size or 256
+    cell = (size, (size * 3 // 4) // 2 * 2)
+    # Strip cells follow their bodies exactly: no smoothing over time.
+    clip = prepare(
+        layers,
+        layout,
+        idx,
+        fps,
+        n_obs,
+        cell,
+        smooth_s=0.0,
+        antialias=opts.antialias or 2,
+        azimuth_deg=opts.azimuth_deg,
+    )
+    return clip, headers, cell
+
+
+def prepare_animation(
+    layers: list[Layer],
+    layout: str,
+    num_frames: int,
+    fps: float,
+    n_obs: int | None,
+    path: Path | None,
+    opts: RenderOptions,
+    frames: int | None,
+) -> tuple[Clip, float]:
+    """The clip of an animation (GIF, MP4 or frames; ``path``'s suffix, None: frames) of ``frames``
+    output frames (None: all) of ``layers`` on a timeline of ``num_frames`` at ``fps``, and its
+    frame rate."""
+    size = opts.size or 512
+    max_fps = GIF_MAX_FPS if path is not None and path.suffix.lower() == ".gif" else None
+    idx, rate = output_frames(num_frames, fps, opts.fps, frames, max_fps)
+    return prepare(
+        layers, layout, idx, fps, n_obs, (size, size), antialias=opts.antialias or 1, azimuth_deg=opts.azimuth_deg
+    ), rate
 
 
 def _draw(clip: Clip, k: int, p: int) -> np.ndarray:

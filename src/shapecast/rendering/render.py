@@ -19,10 +19,9 @@ import torch
 from shapecast.data.motion import Motion, MotionBase
 from shapecast.errors import InputError
 from shapecast.rendering.layers import Layer, hips_of, motion_layers, skeleton_layers
-from shapecast.rendering.loop import Clip, iter_clip, prepare, render_clip, strip_image
+from shapecast.rendering.loop import Clip, iter_clip, prepare_animation, prepare_strip, render_clip, strip_image
 from shapecast.rendering.options import GROUND_TRUTH, THESIS_STRIP_OFFSETS, RenderOptions
-from shapecast.rendering.output import GIF_MAX_FPS, check_output_path, write_frames, write_png
-from shapecast.rendering.timeline import output_frames, strip_frames
+from shapecast.rendering.output import check_output_path, write_frames, write_png
 from shapecast.threads import torch_threads
 
 __all__ = [
@@ -106,21 +105,7 @@ def _render(
     """Draw the layers (on a timeline of ``num_frames`` at ``fps``) into ``path``: a strip for .png,
     an animation for .gif / .mp4, the frames for None."""
     if path is not None and path.suffix.lower() == ".png":
-        idx, headers = strip_frames(num_frames, fps, n_obs, opts.offsets, source)
-        size = opts.size or 256
-        cell = (size, (size * 3 // 4) // 2 * 2)
-        # Strip cells follow their bodies exactly: no smoothing over time.
-        clip = prepare(
-            layers,
-            "side",
-            idx,
-            fps,
-            n_obs,
-            cell,
-            smooth_s=0.0,
-            antialias=opts.antialias or 2,
-            azimuth_deg=opts.azimuth_deg,
-        )
+        clip, headers, cell = prepare_strip(layers, "side", num_frames, fps, n_obs, opts, source)
         return write_png(strip_image(clip, headers, opts.progress, cell), path)
     clip, rate = _animation(layers, n_obs, num_frames, fps, path, opts)
     images = render_clip(clip, opts.labels, opts.progress)
@@ -131,12 +116,7 @@ def _animation(
     layers: list[Layer], n_obs: int | None, num_frames: int, fps: float, path: Path | None, opts: RenderOptions
 ) -> tuple[Clip, float]:
     """The clip of an animation (GIF, MP4 or frames) and its frame rate."""
-    size = opts.size or 512
-    max_fps = GIF_MAX_FPS if path is not None and path.suffix.lower() == ".gif" else None
-    idx, rate = output_frames(num_frames, fps, opts.fps, opts.frames, max_fps)
-    return prepare(
-        layers, opts.layout, idx, fps, n_obs, (size, size), antialias=opts.antialias or 1, azimuth_deg=opts.azimuth_deg
-    ), rate
+    return prepare_animation(layers, opts.layout, num_frames, fps, n_obs, path, opts, opts.frames)
 
 
 def iter_motion_frames(

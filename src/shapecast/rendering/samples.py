@@ -22,12 +22,12 @@ from shapecast.errors import InputError
 from shapecast.progress import progress_bar
 from shapecast.rendering.labels import draw_text, label_panel
 from shapecast.rendering.layers import Layer, hips_of, motion_layers, skeleton_layers
-from shapecast.rendering.loop import prepare
+from shapecast.rendering.loop import prepare_animation, prepare_strip
 from shapecast.rendering.options import MODEL_COLOURS, OBSERVED_COLOUR, RenderOptions
-from shapecast.rendering.output import GIF_MAX_FPS, check_output_path, write_frames, write_png
+from shapecast.rendering.output import check_output_path, write_frames, write_png
 from shapecast.rendering.raster import coverage
 from shapecast.rendering.scene import SHADOW_STRENGTH, render_panel, shadow_mask
-from shapecast.rendering.timeline import forecast_frames, output_frames, strip_frames
+from shapecast.rendering.timeline import forecast_frames
 
 __all__ = ["render_samples", "SAMPLES_ALPHA"]
 
@@ -80,39 +80,16 @@ def render_samples(
     name = title or f"{len(samples)} sampled futures"
     strip = path is not None and path.suffix.lower() == ".png"
     if strip:
-        idx, headers = strip_frames(first.num_frames, first.fps, n_obs, opts.offsets, first.source or None)
-        size = opts.size or 256
-        cell = (size, (size * 3 // 4) // 2 * 2)
-        clip = prepare(
-            layers,
-            "overlay",
-            idx,
-            first.fps,
-            n_obs,
-            cell,
-            smooth_s=0.0,
-            antialias=opts.antialias or 2,
-            azimuth_deg=opts.azimuth_deg,
+        clip, headers, cell = prepare_strip(
+            layers, "overlay", first.num_frames, first.fps, n_obs, opts, first.source or None
         )
     else:
-        size = opts.size or 512
-        max_fps = GIF_MAX_FPS if path is not None and path.suffix.lower() == ".gif" else None
         frames = opts.frames if opts.frames is not None else forecast_frames(n_obs, first.fps)
-        idx, rate = output_frames(first.num_frames, first.fps, opts.fps, frames, max_fps)
-        clip = prepare(
-            layers,
-            "overlay",
-            idx,
-            first.fps,
-            n_obs,
-            (size, size),
-            antialias=opts.antialias or 1,
-            azimuth_deg=opts.azimuth_deg,
-        )
+        clip, rate = prepare_animation(layers, "overlay", first.num_frames, first.fps, n_obs, path, opts, frames)
     images = []
     with progress_bar("rendering samples", enabled=opts.progress) as bar:
-        task = bar.add_task("rendering samples", total=len(idx))
-        for k in range(len(idx)):
+        task = bar.add_task("rendering samples", total=len(clip.frames))
+        for k in range(len(clip.frames)):
             image = _composite(clip, k, alpha)
             if opts.labels and not strip:
                 image = _label(image, clip, k, name)

@@ -41,23 +41,9 @@ __all__ = ["quality_report", "LIMB_JOINTS", "SUMMARY_KEYS", "TARGETS", "check_ta
 
 # A bone is named by its child joint; these children end limb bones, every other bone is torso/neck.
 LIMB_JOINTS = frozenset(
-    SMPL_JOINT_NAMES.index(n)
-    for n in (
-        "left_knee",
-        "right_knee",
-        "left_ankle",
-        "right_ankle",
-        "left_foot",
-        "right_foot",
-        "left_shoulder",
-        "right_shoulder",
-        "left_elbow",
-        "right_elbow",
-        "left_wrist",
-        "right_wrist",
-        "left_hand",
-        "right_hand",
-    )
+    SMPL_JOINT_NAMES.index(f"{side}_{part}")
+    for side in ("left", "right")
+    for part in ("knee", "ankle", "foot", "shoulder", "elbow", "wrist", "hand")
 )
 SUMMARY_KEYS = (
     "limb_mean_deg",

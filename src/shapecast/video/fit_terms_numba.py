@@ -399,28 +399,29 @@ def accel_term(joints, hip_cam, flip, hist, w, g_joints, grad_hip):
 
 
 @numba.njit(cache=True, nogil=True)
+def _velocity_term(x, x1, k1, weight, grad):
+    """weight * the squared change per frame of x (2-D) since x1, k1 frames before -> its value; adds
+    its gradient into grad (x's shape)."""
+    value = 0.0
+    for i in range(x.shape[0]):
+        for a in range(x.shape[1]):
+            d = (x[i, a] - x1[i, a]) / k1
+            value += weight * d * d
+            grad[i, a] += 2 * weight * d / k1
+    return value
+
+
+@numba.njit(cache=True, nogil=True)
 def rot_velocity_term(rotvec, hist, w, grad_rotvec):
     """The local rotations' velocity since the last frame -> its value; adds its gradient into grad_rotvec (24, 3)."""
-    value = 0.0
-    for j in range(rotvec.shape[0]):
-        for a in range(3):
-            d = (rotvec[j, a] - hist.rotvec1[j, a]) / hist.k1
-            value += w.rot_velocity * d * d
-            grad_rotvec[j, a] += 2 * w.rot_velocity * d / hist.k1
-    return value
+    return _velocity_term(rotvec, hist.rotvec1, hist.k1, w.rot_velocity, grad_rotvec)
 
 
 @numba.njit(cache=True, nogil=True)
 def root_velocity_term(root, hist, w, g_root):
     """The root orientation's change (root (3, 3)) since the last frame -> its value; adds its gradient into
     g_root (3, 3)."""
-    value = 0.0
-    for a in range(3):
-        for b in range(3):
-            d = (root[a, b] - hist.rotmat1[a, b]) / hist.k1
-            value += w.root_velocity * d * d
-            g_root[a, b] += 2 * w.root_velocity * d / hist.k1
-    return value
+    return _velocity_term(root, hist.rotmat1, hist.k1, w.root_velocity, g_root)
 
 
 @numba.njit(cache=True, nogil=True)

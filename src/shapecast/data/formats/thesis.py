@@ -18,27 +18,13 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from shapecast.data.formats.h36m import H36M_ACTIONS
 from shapecast.data.motion import Motion
 from shapecast.errors import InputError
 
 THESIS_FPS = 50.0
-THESIS_ACTIONS = (
-    "directions",
-    "discussion",
-    "eating",
-    "greeting",
-    "phoning",
-    "posing",
-    "purchases",
-    "sitting",
-    "sittingdown",
-    "smoking",
-    "takingphoto",
-    "waiting",
-    "walking",
-    "walkingdog",
-    "walkingtogether",
-)
+# The 15 Human3.6M actions in the order of its Table 2: alphabetical.
+THESIS_ACTIONS = tuple(sorted(H36M_ACTIONS))
 _S11_ACTIONS = tuple(a for a in THESIS_ACTIONS if a not in ("directions", "phoning"))
 _SUBJECT_BLOCKS = (("S1", 0), ("S6", 30), ("S7", 60), ("S8", 90), ("S9", 120), ("S11", 150), ("S5", 176))
 NUM_KEYS = 206

@@ -13,7 +13,23 @@ from shapecast.tasks.live.config import LiveConfig, LiveResult
 from shapecast.video.causal_fit import FrameFit
 from shapecast.video.live_source import LiveFrame
 
-__all__ = ["Recorder", "save_live_npz"]
+__all__ = ["RECORD_FIELDS", "Recorder", "save_live_npz"]
+
+# The per-frame records, in order: a Recorder's rows (its arrays, LiveResult's) and the .npz's keys.
+RECORD_FIELDS = (
+    "index",
+    "t_s",
+    "latency_ms",
+    "detected",
+    "fitted",
+    "poses",
+    "trans",
+    "betas",
+    "joints_m",
+    "forecast_poses",
+    "forecast_trans",
+    "forecast_from_s",
+)
 
 
 class Recorder:
@@ -21,23 +37,7 @@ class Recorder:
 
     def __init__(self, horizon: int):
         self.horizon = horizon
-        self.rows: dict[str, list] = {
-            k: []
-            for k in (
-                "index",
-                "t_s",
-                "latency_ms",
-                "detected",
-                "fitted",
-                "poses",
-                "trans",
-                "betas",
-                "joints_m",
-                "forecast_poses",
-                "forecast_trans",
-                "forecast_from_s",
-            )
-        }
+        self.rows: dict[str, list] = {k: [] for k in RECORD_FIELDS}
 
     def add(
         self, frame: LiveFrame, latency_ms: float, detected: bool, fit: FrameFit, forecast, forecast_from_s: float
@@ -84,23 +84,7 @@ def save_live_npz(result: LiveResult, path: Path, cfg: LiveConfig) -> None:
     with atomic_path(path, suffix=".npz") as tmp:
         np.savez_compressed(
             tmp,
-            **{
-                k: getattr(result, k)
-                for k in (
-                    "index",
-                    "t_s",
-                    "latency_ms",
-                    "detected",
-                    "fitted",
-                    "poses",
-                    "trans",
-                    "betas",
-                    "joints_m",
-                    "forecast_poses",
-                    "forecast_trans",
-                    "forecast_from_s",
-                )
-            },
+            **{k: getattr(result, k) for k in RECORD_FIELDS},
             forecast_fps=np.float64(result.forecast_fps),
             fps=np.float64(result.fps),
             read=np.int64(result.read),
