@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,27 +22,40 @@ class VideoInfo:
     num_frames_estimate: int
 
 
-def _open(path: Path):
-    import imageio_ffmpeg
-
-    if not path.is_file():
-        raise InputError("file not found", path)
+def read_header(
+    start: Callable[[], Iterator], readable: str, noun: str, where
+) -> tuple[Iterator, int, int, float, float]:
+    """Start an imageio-ffmpeg reader (``start()``) and check its stream header -> (reader, width,
+    height, fps, duration_s as given); a source ffmpeg cannot read, or without picture or frame
+    rate, is an ``InputError`` about ``where`` ("not a readable {readable} (...)", "{noun} has no
+    picture stream", "{noun} has no frame rate"; the reader closed)."""
     try:
-        reader = imageio_ffmpeg.read_frames(str(path), pix_fmt="rgb24")
+        reader = start()
         meta = next(reader)
     except (OSError, RuntimeError, StopIteration) as e:
+        text = str(e).strip()
         raise InputError(
-            f"not a readable video ({str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__})", path
+            f"not a readable {readable} ({text.splitlines()[-1] if text else type(e).__name__})", where
         ) from None
     width, height = (int(v) for v in meta.get("size", (0, 0)))
     fps = float(meta.get("fps") or 0.0)
     if width <= 0 or height <= 0:
         reader.close()
-        raise InputError("video has no picture stream", path)
+        raise InputError(f"{noun} has no picture stream", where)
     if not np.isfinite(fps) or fps <= 0:
         reader.close()
-        raise InputError("video has no frame rate", path)
-    duration = float(meta.get("duration") or 0.0)
+        raise InputError(f"{noun} has no frame rate", where)
+    return reader, width, height, fps, float(meta.get("duration") or 0.0)
+
+
+def _open(path: Path):
+    import imageio_ffmpeg
+
+    if not path.is_file():
+        raise InputError("file not found", path)
+    reader, width, height, fps, duration = read_header(
+        lambda: imageio_ffmpeg.read_frames(str(path), pix_fmt="rgb24"), "video", "video", path
+    )
     return reader, VideoInfo(path, width, height, fps, max(int(round(duration * fps)), 0))
 
 

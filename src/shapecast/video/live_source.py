@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from shapecast.errors import InputError
+from shapecast.video.frames import read_header
 
 __all__ = ["LiveFrame", "FrameSource", "open_source", "source_kind"]
 
@@ -218,22 +219,10 @@ def _probe(source: str) -> tuple[int, int, float, float]:
     import imageio_ffmpeg
 
     path, options = _ffmpeg_input(source)
-    try:
-        reader = imageio_ffmpeg.read_frames(path, input_params=options)
-        meta = next(reader)
-        reader.close()
-    except (OSError, RuntimeError, StopIteration) as e:
-        text = str(e).strip()
-        raise InputError(
-            f"not a readable video source ({text.splitlines()[-1] if text else type(e).__name__})", source
-        ) from None
-    width, height = (int(v) for v in meta.get("size", (0, 0)))
-    fps = float(meta.get("fps") or 0.0)
-    if width <= 0 or height <= 0:
-        raise InputError("source has no picture stream", source)
-    if not np.isfinite(fps) or fps <= 0:
-        raise InputError("source has no frame rate", source)
-    duration = float(meta.get("duration") or 0.0)
+    reader, width, height, fps, duration = read_header(
+        lambda: imageio_ffmpeg.read_frames(path, input_params=options), "video source", "source", source
+    )
+    reader.close()
     return width, height, fps, duration if np.isfinite(duration) else 0.0
 
 
