@@ -40,6 +40,7 @@ __all__ = [
     "pack_representation",
     "file_only",
     "subject_split",
+    "folder_split",
     "relative_name",
     "ALL_SPLIT",
 ]
@@ -136,6 +137,12 @@ def subject_split(scheme: dict[str, tuple[str, ...]]) -> Callable[[PackItem], st
         return None
 
     return split
+
+
+def folder_split(item: PackItem) -> str:
+    """The split scheme of a kind whose files lie in split folders (``train/``, ``test/``): the
+    item's ``split_folder`` attribute (which ``pack`` does not store)."""
+    return item.attrs["split_folder"]
 
 
 def pack_representation(kind: PackKind, representation: str | None) -> str:

@@ -16,7 +16,7 @@ import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from shapecast.data.packing import PackItem, PackKind, SkipFile, register_pack_kind
+from shapecast.data.packing import PackItem, PackKind, SkipFile, folder_split, register_pack_kind
 from shapecast.errors import InputError
 from shapecast.retarget.core import retarget
 from shapecast.retarget.gate import Gate, gate_failures, load_gate
@@ -85,7 +85,7 @@ register_pack_kind(
         "folder of mocap files (.bvh, .amc + .asf) retargeted to SMPL-24 with the shipped joint maps",
         list_mocap_files,
         read_mocap_items,
-        {"default": lambda item: item.attrs["split_folder"]},
+        {"default": folder_split},
         canonical_smpl=True,
         options=("joint_map", "gate"),
     )

@@ -7,7 +7,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from shapecast.data.formats.cmu import CMU_ACKNOWLEDGEMENT, list_cmu_files, read_cmu_txt
-from shapecast.data.packing import PackItem, PackKind, register_pack_kind
+from shapecast.data.packing import PackItem, PackKind, folder_split, register_pack_kind
 
 
 def _cmu_list(source: Path, warn) -> list[Path]:
@@ -34,7 +34,7 @@ register_pack_kind(
         "CMU exponential-map text of Li et al. 2018: train|test/<action>/*.txt (120 Hz)",
         _cmu_list,
         _cmu_read,
-        {"default": lambda item: item.attrs["split_folder"]},
+        {"default": folder_split},
         acknowledgement=CMU_ACKNOWLEDGEMENT,
     )
 )
