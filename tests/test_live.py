@@ -11,6 +11,7 @@ import time
 import numpy as np
 import pytest
 import torch
+from bundled_models import without_the_floor
 from fixtures_video import hip_centred, synthetic_clip
 from scipy.spatial.transform import Rotation, Slerp
 
@@ -34,41 +35,10 @@ def walk() -> Motion:
         return store.motion(name).slice(0, 150)
 
 
-def _on_the_floor(name: str) -> Predictor:
-    """The bundled checkpoint's network on the physics floor (damping 0.8 per frame): the
-    streaming path runs the floor inside the network, and falls back towards its extrapolation."""
-    from shapecast.models import build_model
-    from shapecast.models.floor import damping_steps
-
-    p = Predictor.load(bundled_checkpoint(name), device="cpu")
-    model = build_model(p.model.name, {**p.model.config.to_dict(), "physics_floor": True, "representation": "smpl72"})
-    missing, unexpected = model.load_state_dict(
-        p.model.state_dict(), strict=False
-    )  # the network's weights; the floor's below
-    assert not unexpected and missing and all(k.startswith("floor.") for k in missing)
-    model.floor.set_normalisation(p.mean, p.std)
-    model.floor.set_steps(damping_steps(0.8, model.config.floor_frames, 24))
-    return Predictor(
-        model,
-        p.mean,
-        p.std,
-        p.representation,
-        p.fps,
-        p.actions,
-        p.hold_dims,
-        "cpu",
-        p.source,
-        p.train_config,
-        p.canonical_yaw,
-        True,
-        p.canonical_smpl,
-    )
-
-
-@pytest.fixture(scope="module", params=["dct_mlp", "martinez", "dct_mlp on the floor"])
+@pytest.fixture(scope="module", params=["dct_mlp", "martinez", "dct_mlp without the floor"])
 def predictor(request) -> Predictor:
-    if request.param.endswith("on the floor"):
-        return _on_the_floor(request.param.split()[0])
+    if request.param.endswith("without the floor"):
+        return without_the_floor(request.param.split()[0])
     return Predictor.load(bundled_checkpoint(request.param), device="cpu")
 
 
@@ -222,7 +192,7 @@ def test_the_per_frame_terms_give_the_exact_paths_numbers(predictor, walk, monke
 def test_the_onnx_backend_equals_torch(walk, floor):
     """backend="onnx" (the network alone through onnxruntime, with the physics floor inside it
     where the model has one) against the exact torch backend."""
-    predictor = _on_the_floor("dct_mlp") if floor else Predictor.load(bundled_checkpoint("dct_mlp"), device="cpu")
+    predictor = Predictor.load(bundled_checkpoint("dct_mlp"), device="cpu") if floor else without_the_floor("dct_mlp")
     fast, exact = Forecaster(predictor, input_fps=walk.fps, backend="onnx"), Forecaster(predictor, input_fps=walk.fps)
     for f in (fast, exact):
         _stream(f, walk, frames=range(60))

@@ -13,7 +13,7 @@ import torch
 from models_synthetic import write_synthetic_store
 
 from shapecast.data.store import Store
-from shapecast.forecast.checkpoint import load_checkpoint
+from shapecast.forecast.checkpoint import load_checkpoint, save_checkpoint
 from shapecast.forecast.predictor import Predictor, bundled_checkpoint, damped_velocity_predictor
 from shapecast.models import available_models, build_model, model_class
 from shapecast.models.floor import damping_steps, fit_steps, floor_layout
@@ -200,13 +200,18 @@ def test_training_starts_from_the_fitted_floor_and_learns_it(floor_run):
     assert p.model.floor is not None and p.predict_features(np.zeros((12, 72), np.float32), 7).shape == (7, 72)
 
 
-def test_a_checkpoint_from_before_the_floor_loads_without_it():
-    """The bundled checkpoints predate the switch: their configs lack it, so it is off and the
-    weights load exactly (no floor parameters expected)."""
+def test_a_checkpoint_from_before_the_floor_loads_without_it(tmp_path):
+    """A checkpoint written before the switch (the bundled ones rewritten as they were then: no
+    floor keys in the config, no floor parameters): the switch is off and the weights load exactly."""
     for name in ("dct_mlp", "martinez"):
         ckpt = load_checkpoint(bundled_checkpoint(name))
-        assert "physics_floor" not in ckpt["model"]["config"]
-        p = Predictor.load(bundled_checkpoint(name), device="cpu")
+        assert ckpt["model"]["config"]["physics_floor"]  # the bundled recipes stand on the floor
+        for key in ("physics_floor", "floor_frames", "representation"):
+            del ckpt["model"]["config"][key]
+        ckpt["model"]["state"] = {k: v for k, v in ckpt["model"]["state"].items() if not k.startswith("floor.")}
+        old = tmp_path / f"{name}.pt"
+        save_checkpoint(old, {k: v for k, v in ckpt.items() if k not in ("format", "version", "package_version")})
+        p = Predictor.load(old, device="cpu")
         assert p.model.floor is None and not p.model.config.physics_floor
         assert set(p.model.state_dict()) == set(ckpt["model"]["state"])
 

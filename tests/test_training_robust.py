@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from bundled_models import without_the_floor
 from models_synthetic import write_synthetic_store
 from scipy.spatial.transform import Rotation
 
@@ -335,14 +336,17 @@ def test_range_check_passes_real_test_motion():
 
 
 def test_range_check_flags_shuffled_joints_and_falls_back_towards_zero_velocity():
-    p = Predictor.load()
+    # A model without the physics floor falls back towards zero-velocity (with it: towards its
+    # damped extrapolation, tests/test_physics_floor.py).
+    p = without_the_floor("dct_mlp")
     shuffled = _shuffled(_real_test_windows(p.past_frames))
     with pytest.warns(UserWarning, match="outside the pose prior's range"):
         fallback = p.predict_features(shuffled, 10)
     check = p.last_range_check
     assert check.flagged.all() and (check.weight > 0).all() and "zero-velocity" in check.note()
-    raw = Predictor.load(range_check=False).predict_features(shuffled, 10)
-    assert Predictor.load(range_check=False).last_range_check is None
+    p.range_check = False
+    raw = p.predict_features(shuffled, 10)
+    assert p.last_range_check is None
 
     def to_hold(f: torch.Tensor) -> torch.Tensor:  # (N,) mean rotation-matrix distance to the last observed pose
         pose = rotvec_to_rotmat(f.reshape(*f.shape[:2], 24, 3))
@@ -358,7 +362,7 @@ def test_predict_cli_prints_the_range_note(tmp_path, run_cli):
     shuffled = _shuffled(_real_test_windows(60)[:1])[0].numpy()
     Motion(poses=shuffled, fps=25.0, source="shuffled").save(tmp_path / "in.npz")
     code, out = run_cli(["predict", "-i", tmp_path / "in.npz", "-o", tmp_path / "out.npz", "-n", "5"])
-    assert code == 0 and "note:" in out and "zero-velocity" in out
+    assert code == 0 and "note:" in out and "the damped extrapolation" in out  # the bundled model's floor
     code, out = run_cli(
         ["predict", "-i", tmp_path / "in.npz", "-o", tmp_path / "out2.npz", "-n", "5", "--no-range-check"]
     )
