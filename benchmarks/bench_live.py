@@ -259,7 +259,7 @@ def _cold_table(args, console, machine: str) -> list[dict]:
     table = Table(
         title=f"cold start of run_live on {args.input.name}: a fresh process to its first forecast; {machine}"
     )
-    stages = ("loading the model", "starting MediaPipe", "compiling kernels (first run only)")
+    stages = ("loading the model", "starting MediaPipe", "warming the kernels (a first run compiles them)")
     for col in ("run", "first forecast s (<= 5)", *(f"{s} from s" for s in stages)):
         table.add_column(col, justify="right")
     for r in rows:

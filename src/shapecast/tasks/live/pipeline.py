@@ -92,7 +92,7 @@ def run_live(
             # The kernels load (compile, on a machine's first run) on the pool's thread while
             # MediaPipe starts: much of both runs outside the GIL (LLVM, MediaPipe's graph).
             fit = pool.submit(_stream_fit, src, cfg)
-            forecaster = pool.submit(Forecaster, predictor, max_gap_s=cfg.fit.fit.max_gap_s, pad=True)
+            forecaster = pool.submit(_warm_forecaster, predictor, cfg)
             if detector is None:
                 status("starting MediaPipe")
                 from shapecast.video.mediapipe_pose import FrameDetector
@@ -100,7 +100,7 @@ def run_live(
                 mp = FrameDetector(src.width, src.height, src.fps, mirror=cfg.mirror_view)
                 detector = mp.detect
             if not forecaster.done():
-                status("compiling kernels (first run only)")
+                status("warming the kernels (a first run compiles them)")
             result = _run(src, out_path, cfg, predictor, detector, fit.result(), forecaster.result(), on_frame)
         finally:
             src.close()
@@ -126,6 +126,18 @@ def _checked(cfg: LiveConfig, out_path: str | Path) -> Path:
     if out_path.suffix.lower() != ".mp4":
         raise InputError("output must be an .mp4 file", out_path)
     return out_path
+
+
+def _warm_forecaster(predictor, cfg: LiveConfig) -> Forecaster:
+    """A fresh Forecaster of the stream, after a throwaway one has forecast once: a process's first
+    forecast pays ~1.4 s of lazy set-up (the window kernels' dispatch, torch's first forward), here on
+    the kernels' thread while MediaPipe starts instead of at the first frame."""
+    warm = Forecaster(predictor, max_gap_s=cfg.fit.fit.max_gap_s, pad=True)
+    warm.push(np.zeros(warm.dim, np.float32), t_s=0.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a zero pose may sit outside the pose prior
+        warm.forecast(max(1, int(round(cfg.seconds * predictor.fps))))
+    return Forecaster(predictor, max_gap_s=cfg.fit.fit.max_gap_s, pad=True)
 
 
 def _stream_fit(src: FrameSource, cfg: LiveConfig) -> StreamFit:
