@@ -129,14 +129,13 @@ def _checked(cfg: LiveConfig, out_path: str | Path) -> Path:
 
 
 def _warm_forecaster(predictor, cfg: LiveConfig) -> Forecaster:
-    """A fresh Forecaster of the stream, after a throwaway one has forecast once: a process's first
-    forecast pays ~1.4 s of lazy set-up (the window kernels' dispatch, torch's first forward), here on
-    the kernels' thread while MediaPipe starts instead of at the first frame."""
+    """A fresh Forecaster of the stream, after a throwaway one has forecast once (from the rest pose,
+    inside the pose prior): a process's first forecast pays ~1.4 s of lazy set-up, most of it roma's
+    import under a floor model's first forward, here on the kernels' thread while MediaPipe starts
+    instead of at the first frame."""
     warm = Forecaster(predictor, max_gap_s=cfg.fit.fit.max_gap_s, pad=True)
     warm.push(np.zeros(warm.dim, np.float32), t_s=0.0)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # a zero pose may sit outside the pose prior
-        warm.forecast(max(1, int(round(cfg.seconds * predictor.fps))))
+    warm.forecast(max(1, int(round(cfg.seconds * predictor.fps))))
     return Forecaster(predictor, max_gap_s=cfg.fit.fit.max_gap_s, pad=True)
 
 
