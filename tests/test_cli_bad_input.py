@@ -249,6 +249,19 @@ def _o(tmp: Path, name: str) -> str:
     return str(tmp / "out" / name)
 
 
+def _convert_with_map(tmp: Path, map_file: Path) -> list[str]:
+    """``shapecast convert`` of a real CMU text clip with ``--map map_file``."""
+    return [
+        "convert",
+        str(text_table(tmp / "walking_1.txt", 117)),
+        "-o",
+        _o(tmp, "x.npz"),
+        "-q",
+        "--map",
+        str(map_file),
+    ]
+
+
 CASES = {
     # info
     "info-missing": lambda t: (["info", str(t / "nope.npz")], "nope.npz"),
@@ -373,63 +386,23 @@ CASES = {
         "01_01.amc",
     ),
     "convert-map-bad-yaml": lambda t: (
-        [
-            "convert",
-            str(text_table(t / "walking_1.txt", 117)),
-            "-o",
-            _o(t, "x.npz"),
-            "-q",
-            "--map",
-            str(config_yaml(t / "map.yaml", "pelvis: [unclosed\n")),
-        ],
+        _convert_with_map(t, config_yaml(t / "map.yaml", "pelvis: [unclosed\n")),
         "map.yaml",
     ),
     "convert-map-not-a-map": lambda t: (
-        [
-            "convert",
-            str(text_table(t / "walking_1.txt", 117)),
-            "-o",
-            _o(t, "x.npz"),
-            "-q",
-            "--map",
-            str(config_yaml(t / "map.yaml", "pelvis: hips\n")),
-        ],
+        _convert_with_map(t, config_yaml(t / "map.yaml", "pelvis: hips\n")),
         "map.yaml",
     ),
     "convert-map-missing-joint": lambda t: (
-        [
-            "convert",
-            str(text_table(t / "walking_1.txt", 117)),
-            "-o",
-            _o(t, "x.npz"),
-            "-q",
-            "--map",
-            str(config_yaml(t / "map.yaml", "base: cmu38\njoints:\n  left_knee: no_such_joint\n")),
-        ],
+        _convert_with_map(t, config_yaml(t / "map.yaml", "base: cmu38\njoints:\n  left_knee: no_such_joint\n")),
         "map.yaml",
     ),
     "convert-map-not-smpl": lambda t: (
-        [
-            "convert",
-            str(text_table(t / "walking_1.txt", 117)),
-            "-o",
-            _o(t, "x.npz"),
-            "-q",
-            "--map",
-            str(config_yaml(t / "map.yaml", "base: cmu38\njoints:\n  tail: hips\n")),
-        ],
+        _convert_with_map(t, config_yaml(t / "map.yaml", "base: cmu38\njoints:\n  tail: hips\n")),
         "map.yaml",
     ),
     "convert-map-missing-file": lambda t: (
-        [
-            "convert",
-            str(text_table(t / "walking_1.txt", 117)),
-            "-o",
-            _o(t, "x.npz"),
-            "-q",
-            "--map",
-            str(t / "nomap.yaml"),
-        ],
+        _convert_with_map(t, t / "nomap.yaml"),
         "nomap.yaml",
     ),
     # build-sample
