@@ -111,9 +111,14 @@ def test_bvh_channel_orders_offsets_end_sites(tmp_path, newline):
 
 def test_bvh_unit_guess_and_frame_time(tmp_path):
     path = tmp_path / "cm.bvh"
-    path.write_text(_bvh_text(_bvh_frames(2), frame_time="0.0083333"))
+    # The unit is guessed from the animated body's extent: a standing take (rotations zero), so the
+    # guess does not hang on the module RNG's draws (random turns of this five-joint fixture can
+    # fold it below 100 units, where inches fit first).
+    frames = _bvh_frames(2)
+    frames[:, 3:] = 0
+    path.write_text(_bvh_text(frames, frame_time="0.0083333"))
     rig = read_bvh(path)
-    # rest height: 20 + 5 (arm) + 85 + 5 (leg) = 115 cm -> centimetres
+    # height: 20 + 5 (arm) + 85 + 5 (leg) = 115 cm -> centimetres
     assert rig.meta["file_unit_m"] == 0.01 and rig.meta["unit_guessed"]
     assert rig.fps == 120.0
     assert guess_length_unit_m(1.7) == 1.0 and guess_length_unit_m(1700) == 0.001
