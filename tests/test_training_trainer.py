@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -13,6 +14,7 @@ import yaml
 from models_synthetic import write_synthetic_store
 
 from shapecast.errors import InputError
+from shapecast.training import trainer
 from shapecast.training.config import ScheduleConfig, TrainConfig, load_config
 from shapecast.training.optim import lr_factor
 from shapecast.training.trainer import train
@@ -328,3 +330,22 @@ def test_time_budget_stops_on_time_and_the_schedule_reaches_its_end(store, tmp_p
     assert not (tmp_path / "best.pt").exists()  # nothing validated: nothing chosen
     with pytest.raises(InputError, match="minutes"):
         train(config(store, tmp_path / "bad", optim={"minutes": 0.0}))
+
+
+def test_a_budget_spent_between_two_checks_still_ends_with_last_pt(store, tmp_path, monkeypatch):
+    """The budget runs out after a step's end-of-run check said it had not (a slow moment on a
+    loaded machine, as on a CI run): the run takes one more step and saves it, never stops
+    without last.pt."""
+    original = trainer._Run.validate_or_save
+
+    def stall_after_step_5(run):
+        final = original(run)
+        if run.step == 5:
+            time.sleep(1.5)  # past the 1.2 s budget, after this step's check
+        return final
+
+    monkeypatch.setattr(trainer._Run, "validate_or_save", stall_after_step_5)
+    cfg = config(store, tmp_path, optim={"minutes": 0.02, "iterations": 20}, data={"val_split": "none"})
+    result = train(cfg)
+    assert result.step == 6
+    assert _state(tmp_path / "last.pt")["step"] == 6

@@ -255,10 +255,9 @@ class _Run:
         self.model.train()
         while self.step < self.stop_at:
             if self.budget_s is not None:
-                spent = self.budget_fraction()
-                if spent >= 1.0 and self.step > self.start_step:
-                    break
-                self.position["step"] = min(round(spent * iterations), iterations)
+                # The run ends in validate_or_save, which saves: a budget found spent here (time passed
+                # since that check) still gets this step, never a stop without last.pt.
+                self.position["step"] = min(round(self.budget_fraction() * iterations), iterations)
             self.train_step()
             self.log_step()
             final = self.validate_or_save()
