@@ -284,3 +284,22 @@ def test_numba_forward_kinematics_equals_geometrys():
     np.testing.assert_allclose(local, rot.rotvec_to_rotmat(torch.tensor(rv)).numpy(), atol=1e-12)
     np.testing.assert_allclose(glob, want_glob[0].numpy(), atol=1e-12)
     np.testing.assert_allclose(pos, want_pos[0].numpy(), atol=1e-12)
+
+
+def test_plain_torch_quaternions_equal_romas_across_the_series_switch():
+    """rotvec_to_quat, quat_to_rotvec and quat_product are written here (roma's import is too slow for
+    the live start): equal to roma's on random rotations, on both sides of the small-angle series
+    (switch at 1e-3), at 0, at pi, for q and -q; their gradient at the identity is finite and exact."""
+    import roma
+
+    near = [0.0, 1e-9, 0.999e-3, 1e-3, 1.001e-3, 2e-3, 2.001e-3, math.pi, math.pi - 1e-7]
+    rv = torch.cat([torch.tensor([[a, 0.0, 0.0] for a in near], dtype=torch.float64), torch.randn(500, 3).double() * 2])
+    torch.testing.assert_close(rot.rotvec_to_quat(rv), roma.rotvec_to_unitquat(rv), atol=1e-15, rtol=0)
+    q = roma.rotvec_to_unitquat(rv)
+    for quat in (q, -q):
+        torch.testing.assert_close(rot.quat_to_rotvec(quat), roma.unitquat_to_rotvec(quat), atol=1e-14, rtol=0)
+    p = roma.random_unitquat(len(q), dtype=torch.float64)
+    torch.testing.assert_close(rot.quat_product(p, q), roma.quat_product(p, q), atol=1e-15, rtol=0)
+    x = torch.zeros(2, 3, dtype=torch.float64, requires_grad=True)
+    rot.quat_to_rotvec(rot.rotvec_to_quat(x)).sum().backward()
+    torch.testing.assert_close(x.grad, torch.ones_like(x))  # the round trip is the identity map

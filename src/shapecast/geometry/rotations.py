@@ -6,7 +6,11 @@ XYZW order (..., 4), as roma and scipy use; ``sixd`` the 6D representation of Zh
 (..., 6): the first two columns of the matrix, column after column.
 
 The general conversions are roma's; this module adds the 6D representation and the Euler
-conversion of the motion-prediction protocol, which must be reproduced exactly.
+conversion of the motion-prediction protocol, which must be reproduced exactly. The three
+quaternion functions every forecast runs (the physics floor: ``rotvec_to_quat``,
+``quat_to_rotvec``, ``quat_product``) are written here in plain torch: roma's import loads
+torch._dynamo (1.3 s of the live cold start's 5 s, docs/performance.md "Live"); the tests hold
+them to scipy and to roma.
 """
 
 from __future__ import annotations
@@ -54,12 +58,24 @@ def rotmat_to_rotvec(rotmat: torch.Tensor) -> torch.Tensor:
 
 def rotvec_to_quat(rotvec: torch.Tensor) -> torch.Tensor:
     """(..., 3) axis-angle -> (..., 4) unit quaternion, XYZW."""
-    return _roma().rotvec_to_unitquat(rotvec)
+    angle = rotvec.norm(dim=-1, keepdim=True)
+    small = angle < 1e-3
+    safe = torch.where(small, torch.ones_like(angle), angle)  # no 0/0 in the unused branch's gradient
+    # sin(a/2)/a, by its Taylor series near 0 (error < 1e-14 there)
+    scale = torch.where(small, 0.5 - angle.square() / 48.0, torch.sin(0.5 * safe) / safe)
+    return torch.cat([rotvec * scale, torch.cos(0.5 * angle)], dim=-1)
 
 
 def quat_to_rotvec(quat: torch.Tensor) -> torch.Tensor:
     """(..., 4) unit quaternion XYZW -> (..., 3) axis-angle, angle in [0, pi]."""
-    return _roma().unitquat_to_rotvec(quat)
+    quat = torch.where(quat[..., 3:] < 0, -quat, quat)  # q and -q: the same rotation; w >= 0 gives angle <= pi
+    xyz, w = quat[..., :3], quat[..., 3:]
+    s = xyz.norm(dim=-1, keepdim=True)
+    small = s < 1e-3
+    safe = torch.where(small, torch.ones_like(s), s)
+    # angle / sin(angle/2) with angle = 2 atan2(s, w); near s = 0 its series 2/w (1 - s^2 / (3 w^2))
+    scale = torch.where(small, 2.0 / w * (1.0 - s.square() / (3.0 * w.square())), 2.0 * torch.atan2(safe, w) / safe)
+    return xyz * scale
 
 
 def rotmat_to_quat(rotmat: torch.Tensor) -> torch.Tensor:
@@ -74,7 +90,9 @@ def quat_to_rotmat(quat: torch.Tensor) -> torch.Tensor:
 
 def quat_product(p: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
     """(..., 4), (..., 4) XYZW, broadcast -> (..., 4): the rotation q, then p (as rotmat(p) @ rotmat(q))."""
-    return _roma().quat_product(p, q)
+    pv, pw, qv, qw = p[..., :3], p[..., 3:], q[..., :3], q[..., 3:]
+    pv, qv = torch.broadcast_tensors(pv, qv)
+    return torch.cat([pw * qv + qw * pv + torch.linalg.cross(pv, qv), pw * qw - (pv * qv).sum(-1, keepdim=True)], -1)
 
 
 def quat_conjugate(quat: torch.Tensor) -> torch.Tensor:

@@ -130,9 +130,8 @@ def _checked(cfg: LiveConfig, out_path: str | Path) -> Path:
 
 def _warm_forecaster(predictor, cfg: LiveConfig) -> Forecaster:
     """A fresh Forecaster of the stream, after a throwaway one has forecast once (from the rest pose,
-    inside the pose prior): a process's first forecast pays ~1.4 s of lazy set-up, most of it roma's
-    import under a floor model's first forward, here on the kernels' thread while MediaPipe starts
-    instead of at the first frame."""
+    inside the pose prior): a process's first forecast pays ~0.3 s of torch's lazy set-up, here on
+    the kernels' thread while MediaPipe starts instead of at the first frame."""
     warm = Forecaster(predictor, max_gap_s=cfg.fit.fit.max_gap_s, pad=True)
     warm.push(np.zeros(warm.dim, np.float32), t_s=0.0)
     warm.forecast(max(1, int(round(cfg.seconds * predictor.fps))))
