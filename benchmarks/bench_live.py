@@ -7,8 +7,9 @@
    live``) on the input, from the process's start to its first forecast (the first frame written
    with a forecast ghost; target <= 5 s), first with an empty numba cache (a machine's first run:
    the kernels compile), then ``--cold-repeats`` times with the cache it left (every later
-   start); with the second each stage of the start began at (``run_live``'s ``on_status``). The
-   numba cache of these rows is a temporary ``NUMBA_CACHE_DIR``: the package's is left alone.
+   start), and the first start on a machine set up by ``make`` (``shapecast prepare`` compiled the
+   kernels ahead); with each, when each stage of the start began (``run_live``'s ``on_status``).
+   The numba caches of these rows are temporary ``NUMBA_CACHE_DIR``s: the package's is left alone.
 1. The live pipeline (``run_live``: reader thread, MediaPipe, causal fit, streaming forecast,
    drawing, encoding) on the input played in real time, as if a camera: frames processed per second
    of the run, frames dropped, and the latency from a frame's arrival to its forecast (median, p95;
@@ -61,18 +62,37 @@ print(json.dumps({"first_forecast_s": frames[first], "stages_s": stages}))
 
 def cold_start_rows(path: Path, repeats: int) -> list[dict]:
     rows = []
-    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as prepared:
         for run in ["empty numba cache"] + ["warm numba cache"] * repeats:
-            env = {**os.environ, "NUMBA_CACHE_DIR": cache, "SHAPECAST_BENCH_T0": repr(time.time())}
-            out = subprocess.run(
-                [sys.executable, "-c", _COLD_START, str(path), str(Path(tmp) / "cold.mp4")],
-                env=env,
-                capture_output=True,
-                text=True,
-                check=True,
-            )
-            rows.append({"run": run, **json.loads(out.stdout.strip().splitlines()[-1])})
+            rows.append({"run": run, **_cold_start(path, cache)})
+        # A machine set up by `make` (or `shapecast prepare` after a pip install): the kernels compiled
+        # ahead of the first start.
+        t0 = time.perf_counter()
+        subprocess.run(
+            [sys.executable, "-m", "shapecast", "prepare"],
+            env={**os.environ, "NUMBA_CACHE_DIR": prepared},
+            capture_output=True,
+            check=True,
+        )
+        prepare_s = time.perf_counter() - t0
+        rows.append(
+            {"run": f"first start after `shapecast prepare` ({prepare_s:.0f} s)", **_cold_start(path, prepared)}
+        )
     return rows
+
+
+def _cold_start(path: Path, numba_cache: str) -> dict:
+    """One fresh process's run_live with this numba cache -> its first forecast's and stages' times."""
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "NUMBA_CACHE_DIR": numba_cache, "SHAPECAST_BENCH_T0": repr(time.time())}
+        out = subprocess.run(
+            [sys.executable, "-c", _COLD_START, str(path), str(Path(tmp) / "cold.mp4")],
+            env=env,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def live_rows(path: Path, bodies: list[str], views: list[int], repeats: int, ahead: list[int] = (1,)) -> list[dict]:

@@ -3,10 +3,12 @@ source under a slow consumer, and ``shapecast live`` ending cleanly however its 
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -420,15 +422,44 @@ def test_the_panel_draws_the_body_and_its_forecast_ghost(body):
 
 
 def test_the_live_path_never_imports_roma_or_torch_dynamo():
-    """Their import is ~1.5 s of a cold start: the live modules and the skeleton panel's ghost do
-    without them (a fresh process: this one has imported both)."""
+    """Their import is ~1.3 s of a cold start: the live modules, the skeleton panel's ghost and a
+    forecast of the bundled model on the physics floor (its SO(3) steps) do without them (a fresh
+    process: this one has imported both)."""
     code = (
         "import sys, numpy as np; import shapecast.tasks.live; from shapecast.video.live_panel import ghost_joints; "
+        "from shapecast.forecast.predictor import Predictor, bundled_checkpoint; "
+        "from shapecast.forecast.stream import Forecaster; "
         "ghost_joints((np.zeros((1, 24, 3), np.float32), np.zeros((1, 3), np.float32)), np.zeros(10, np.float32)); "
+        "f = Forecaster(Predictor.load(bundled_checkpoint('dct_mlp'), device='cpu'), pad=True); "
+        "assert f.predictor.model.floor is not None; f.push(np.zeros(f.dim, np.float32), t_s=0.0); f.forecast(10); "
         "print('roma' in sys.modules, 'torch._dynamo' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
+
+
+def test_prepare_leaves_nothing_for_a_live_start_to_compile(tmp_path):
+    """`shapecast prepare` into an empty numba cache; then a live run in a fresh process (a scripted
+    detector on synthetic frames) loads every kernel it uses from there: it writes nothing to the
+    cache, which any kernel compiled on the way would (an index and its code)."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    out = subprocess.run(
+        [sys.executable, "-m", "shapecast", "prepare"], env=env, capture_output=True, text=True, check=True
+    )
+    assert "live kernels compiled and cached in" in out.stderr
+    cached = {p: p.stat().st_mtime_ns for p in (tmp_path / "numba").rglob("*")}
+    assert any(p.suffix == ".nbc" for p in cached)
+    code = (
+        f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
+        "from fixtures_video import synthetic_clip; from test_live import _FakeDetector, _frames; "
+        "from shapecast.tasks.live import LiveConfig, run_live; from shapecast.video.live_source import FrameSource; "
+        "src = FrameSource(_frames(12), 32, 32, fps=30.0, realtime=False, queue_size=1000); "
+        f"r = run_live(src, {str(tmp_path / 'live.mp4')!r}, LiveConfig(seconds=0.4), "
+        "detector=_FakeDetector(synthetic_clip(20)[2])); print(r.processed)"
+    )
+    run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert run.stdout.split()[-1] == "12"
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "numba").rglob("*")} == cached
 
 
 # ---------------------------------------------------------------------------------------------

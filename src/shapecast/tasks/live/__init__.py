@@ -6,7 +6,7 @@ live in their layers: the frame source and the detector thread (``video.live_sou
 (``rendering.output.Mp4Writer``)."""
 
 from shapecast.tasks.live.config import LiveConfig, LiveResult
-from shapecast.tasks.live.pipeline import run_live
+from shapecast.tasks.live.pipeline import compile_kernels, run_live
 from shapecast.tasks.live.record import save_live_npz
 
-__all__ = ["LiveConfig", "LiveResult", "run_live", "save_live_npz"]
+__all__ = ["LiveConfig", "LiveResult", "compile_kernels", "run_live", "save_live_npz"]

@@ -91,7 +91,7 @@ def run_live(
         try:
             # The kernels load (compile, on a machine's first run) on the pool's thread while
             # MediaPipe starts: much of both runs outside the GIL (LLVM, MediaPipe's graph).
-            fit = pool.submit(_stream_fit, src, cfg)
+            fit = pool.submit(_stream_fit, src.width, src.height, src.fps, cfg)
             forecaster = pool.submit(_warm_forecaster, predictor, cfg)
             if detector is None:
                 status("starting MediaPipe")
@@ -138,10 +138,22 @@ def _warm_forecaster(predictor, cfg: LiveConfig) -> Forecaster:
     return Forecaster(predictor, max_gap_s=cfg.fit.fit.max_gap_s, pad=True)
 
 
-def _stream_fit(src: FrameSource, cfg: LiveConfig) -> StreamFit:
-    """The causal fit of the source, its kernels (and the panel's, on a still body) warmed up."""
+def _stream_fit(width: int, height: int, fps: float, cfg: LiveConfig) -> StreamFit:
+    """The causal fit of a width x height source, its kernels (and the panel's, on a still body) warmed up."""
     ghost_joints((np.zeros((1, 24, 3), np.float32), np.zeros((1, 3), np.float32)), np.zeros(10, np.float32))
-    return StreamFit(src.width, src.height, src.fps, cfg.fit)
+    return StreamFit(width, height, fps, cfg.fit)
+
+
+def compile_kernels(cfg: LiveConfig | None = None) -> float:
+    """Compile the live path's numba kernels (the causal fit's, the streaming forecast's, the
+    panel's FK) into numba's cache, as a run's start does -> seconds taken. Once per machine and
+    source version (~30 s on a 2-core CPU): every later start loads them in under a second."""
+    cfg = cfg or LiveConfig()
+    t0 = time.perf_counter()
+    with torch_threads(1):
+        _stream_fit(640, 480, 30.0, cfg)
+        _warm_forecaster(video_predictor(cfg.checkpoint)[0], cfg)
+    return time.perf_counter() - t0
 
 
 def _run(
