@@ -18,7 +18,7 @@ from shapecast.evaluation.diversity import DIVERSITY_METRICS, Copies, DiversityR
 from shapecast.evaluation.evaluate import load_eval_data, model_label
 from shapecast.evaluation.protocols import get_protocol
 from shapecast.fileio import atomic_write_text
-from shapecast.forecast.predictor import baseline_predictor, load_predictor
+from shapecast.forecast.predictor import Predictor, baseline_predictor, load_predictor
 from shapecast.progress import progress_bar
 
 __all__ = ["DiverseRun", "as_sampler", "diversity_table_md", "run_diverse_evaluation", "render_sampled_futures"]
@@ -31,10 +31,9 @@ class DiverseRun:
     protocol: str
 
 
-def as_sampler(predictor):
+def as_sampler(predictor: Predictor) -> Predictor | Copies:
     """A Predictor of a sampler as it is; any other predictor as ``Copies`` of its one future."""
-    model = getattr(predictor, "model", None)
-    return predictor if getattr(model, "stochastic", False) else Copies(predictor)
+    return predictor if predictor.model.stochastic else Copies(predictor)
 
 
 def diversity_table_md(results: list[DiversityResult], extra: dict[str, dict[str, str]] | None = None) -> str:
@@ -82,7 +81,7 @@ def run_diverse_evaluation(
     if not preds:
         raise InputError("nothing to evaluate: give a checkpoint or a model name")
     names = [model_label(p) for p in preds]
-    sources = [getattr(p, "source", "") or n for p, n in zip(preds, names)]
+    sources = [p.source or n for p, n in zip(preds, names)]
     for i, p in enumerate(preds):  # two checkpoints of one model: tell them apart by file
         p.name = f"{names[i]} ({Path(sources[i]).stem})" if names.count(names[i]) > 1 else names[i]
     samplers = [as_sampler(p) for p in preds]

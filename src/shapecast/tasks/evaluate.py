@@ -190,10 +190,10 @@ def _predictors(
         raise InputError("nothing to evaluate: give a checkpoint or a model name")
     _unique_names(preds, sources)
     for p in preds:
-        rep = getattr(p, "representation", data.representation.name)
-        if rep != data.representation.name:
+        if p.representation != data.representation.name:
             raise InputError(
-                f"model {p.name} predicts {rep} features, the store holds {data.representation.name}", data.path
+                f"model {p.name} predicts {p.representation} features, the store holds {data.representation.name}",
+                data.path,
             )
     return preds, sources
 
@@ -301,8 +301,8 @@ def _run_config(
         "models": [
             {
                 "name": p.name,
-                "source": getattr(p, "source", "") or s,
-                "train_config": getattr(p, "train_config", None) or None,
+                "source": p.source or s,
+                "train_config": p.train_config or None,
             }
             for p, s in zip(preds, sources)
         ],

@@ -13,6 +13,7 @@ import torch
 from shapecast.data.motion import Motion, SkeletonMotion
 from shapecast.evaluation.evaluate import EvalData, _predict
 from shapecast.evaluation.protocols import Protocol, Window
+from shapecast.forecast.predictor import Predictor
 from shapecast.rendering import RenderOptions, render_motion
 from shapecast.rendering.timeline import forecast_frames
 from shapecast.rendering.web import ViewerPage
@@ -21,7 +22,7 @@ __all__ = ["render_samples"]
 
 
 def _window_predictions(
-    predictors, data: EvalData, protocol: Protocol, window: Window, action: str, device
+    predictors: list[Predictor], data: EvalData, protocol: Protocol, window: Window, action: str, device
 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """-> gt (O + P, D) and {model: (O + P, D)} observed frames followed by the prediction."""
     obs, fut = protocol.observed_frames, protocol.predicted_frames
@@ -29,7 +30,7 @@ def _window_predictions(
     gt = x[window.start : window.start + obs + fut]
     preds = {}
     for p in predictors:
-        context = max(int(getattr(p, "past_frames", obs)), obs)
+        context = max(p.past_frames, obs)
         past = torch.as_tensor(x[window.start + obs - context : window.start + obs][None], device=device)
         future = _predict(p, past, fut, action)[0].cpu().numpy()
         preds[p.name] = np.concatenate([gt[:obs], future], axis=0)
@@ -37,7 +38,7 @@ def _window_predictions(
 
 
 def render_samples(
-    predictors,
+    predictors: list[Predictor],
     data: EvalData,
     protocol: Protocol,
     windows: dict[str, list[Window]],
