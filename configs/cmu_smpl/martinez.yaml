@@ -58,6 +58,11 @@ loss:
   # video sample dct_mlp moves ahead of zero-velocity at every horizon.
   position_weight: 10.0
   position_velocity_weight: 10.0
+  # Predicted frame k weighs 1/k in those terms (as dct_mlp). Held out at full steps
+  # (docs/performance.md): 80 ms on li2018 / asfamc / salsa / bvh131 30.0 / 29.4 / 51.8 / 28.0 ->
+  # 29.0 / 26.8 / 49.2 / 27.0 mm, 160 ms better on every fold; 0.7-1.9 mm worse at 400-560 ms and
+  # 3.5 at 1000 ms on li2018.
+  early_frames_power: 1.0
 eval:
   every: 250
   windows: 512

@@ -59,7 +59,7 @@ loss:
   ignore_constant_dims: true
   position_weight: 10.0
   position_velocity_weight: 10.0
-  early_frames_power: 0.0
+  early_frames_power: 1.0
 eval:
   every: 250
   windows: 512
