@@ -46,23 +46,23 @@ suite:
   split: test
   batch_size: 256
 command: shapecast benchmark --config benchmarks/suite_cmu_smpl.yaml
-argv: [.venv/bin/shapecast, benchmark, --config, benchmarks/suite_cmu_smpl.yaml]
+argv: [.venv/bin/shapecast, benchmark, --config, benchmarks/suite_cmu_smpl.yaml, --retrain]
 models:
 - {label: martinez, source: trained into runs/benchmark_cmu_smpl/martinez, steps: 300,
-  train_s: 72.34048204800274, params: 271944, checkpoint: runs/benchmark_cmu_smpl/martinez/last.pt}
+  train_s: 42.53994833300021, params: 271944, checkpoint: runs/benchmark_cmu_smpl/martinez/last.pt}
 - {label: srivastava, source: trained into runs/benchmark_cmu_smpl/srivastava, steps: 300,
-  train_s: 133.726173138999, params: 725136, checkpoint: runs/benchmark_cmu_smpl/srivastava/last.pt}
+  train_s: 81.47238658999777, params: 725136, checkpoint: runs/benchmark_cmu_smpl/srivastava/last.pt}
 - {label: erd_residual, source: trained into runs/benchmark_cmu_smpl/erd_residual,
-  steps: 300, train_s: 76.72460847399998, params: 249800, checkpoint: runs/benchmark_cmu_smpl/erd_residual/last.pt}
-- {label: erd, source: trained into runs/benchmark_cmu_smpl/erd, steps: 300, train_s: 76.5002887160008,
+  steps: 300, train_s: 42.472717360997194, params: 249800, checkpoint: runs/benchmark_cmu_smpl/erd_residual/last.pt}
+- {label: erd, source: trained into runs/benchmark_cmu_smpl/erd, steps: 300, train_s: 43.26777940800093,
   params: 249800, checkpoint: runs/benchmark_cmu_smpl/erd/last.pt}
 - {label: simple_residual, source: trained into runs/benchmark_cmu_smpl/simple_residual,
-  steps: 300, train_s: 68.20218625399866, params: 244808, checkpoint: runs/benchmark_cmu_smpl/simple_residual/last.pt}
+  steps: 300, train_s: 31.6224378889965, params: 244808, checkpoint: runs/benchmark_cmu_smpl/simple_residual/last.pt}
 - {label: dct_mlp, source: trained into runs/benchmark_cmu_smpl/dct_mlp, steps: 300,
-  train_s: 72.03802084500057, params: 139824, checkpoint: runs/benchmark_cmu_smpl/dct_mlp/last.pt}
+  train_s: 49.28516918400055, params: 139824, checkpoint: runs/benchmark_cmu_smpl/dct_mlp/last.pt}
 - {label: dct_mlp_bundled, source: loaded src/shapecast/checkpoints/dct_mlp_cmu_smpl.pt,
   steps: 1200, train_s: 0.0, params: 140424, checkpoint: src/shapecast/checkpoints/dct_mlp_cmu_smpl.pt}
 - {label: martinez_bundled, source: loaded src/shapecast/checkpoints/martinez_cmu_smpl.pt,
   steps: 1500, train_s: 0.0, params: 272544, checkpoint: src/shapecast/checkpoints/martinez_cmu_smpl.pt}
-train_s: 500.4
-total_s: 643.7
+train_s: 291.4
+total_s: 377.1
