@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -335,17 +334,17 @@ def test_time_budget_stops_on_time_and_the_schedule_reaches_its_end(store, tmp_p
 def test_a_budget_spent_between_two_checks_still_ends_with_last_pt(store, tmp_path, monkeypatch):
     """The budget runs out after a step's end-of-run check said it had not (a slow moment on a
     loaded machine, as on a CI run): the run takes one more step and saves it, never stops
-    without last.pt."""
-    original = trainer._Run.validate_or_save
+    without last.pt. The clock is the test's: no time spent until step 5's check, all of it after."""
+    original, spent = trainer._Run.validate_or_save, {"after_step_5": False}
 
-    def stall_after_step_5(run):
+    def check_then_stall(run):
         final = original(run)
-        if run.step == 5:
-            time.sleep(1.5)  # past the 1.2 s budget, after this step's check
+        spent["after_step_5"] = run.step >= 5
         return final
 
-    monkeypatch.setattr(trainer._Run, "validate_or_save", stall_after_step_5)
-    cfg = config(store, tmp_path, optim={"minutes": 0.02, "iterations": 20}, data={"val_split": "none"})
+    monkeypatch.setattr(trainer._Run, "validate_or_save", check_then_stall)
+    monkeypatch.setattr(trainer._Run, "elapsed_s", lambda run: 1e9 if spent["after_step_5"] else 0.0)
+    cfg = config(store, tmp_path, optim={"minutes": 1.0, "iterations": 20}, data={"val_split": "none"})
     result = train(cfg)
     assert result.step == 6
     assert _state(tmp_path / "last.pt")["step"] == 6
