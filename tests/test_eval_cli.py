@@ -160,3 +160,35 @@ def test_tables_of_positions_carry_every_baseline(tmp_path, run_cli):
         ]
     )
     assert code == 0 and "damped_velocity" in (out / "report.md").read_text(), output
+
+
+def test_bundled_checkpoints_by_name(tmp_path, run_cli):
+    """`-c martinez` is the bundled martinez (no such file here): the same rows as its path gives; a
+    name that is neither a file nor bundled is one error line naming the choices."""
+    from shapecast.forecast.predictor import bundled_checkpoint
+    from shapecast.sample_data import CMU_SMPL
+
+    def rows(*checkpoints):
+        out = tmp_path / "r"
+        args = ["evaluate", "--data", str(CMU_SMPL), "-p", "all", "--stride", "50", "--no-baselines", "-o", str(out)]
+        code, output = run_cli([*args, "--renders", "0", *[a for c in checkpoints for a in ("-c", str(c))]])
+        assert code == 0, output
+        return [
+            (r["model"], r["action"], r["horizon_ms"], r["value"])
+            for r in json.loads((out / "results.json").read_text())
+        ]
+
+    by_name = rows("martinez", "dct_mlp")
+    assert {r[0] for r in by_name} == {"martinez", "dct_mlp"}
+    assert by_name == rows(bundled_checkpoint("martinez"), bundled_checkpoint("dct_mlp"))
+    code, output = run_cli(["evaluate", "--data", str(CMU_SMPL), "-c", "nosuch", "-o", str(tmp_path / "x")])
+    assert code == 2 and "nosuch: checkpoint not found (a file, or a bundled one: dct_mlp, martinez, sampler)" in output
+    # motion packed at its capture rate: the error says how to pack it at the model's
+    at_50 = tmp_path / "at_50.h5"
+    with StoreWriter(at_50, kind="amass", representation="smpl72", fps=50, compression=None) as w:
+        zeros = np.zeros((150, 72), np.float32)
+        w.add("test.walk_1", zeros, trans=zeros[:, :3], betas=np.zeros(10, np.float32), split="test", action="walk")
+        w.finish(stats_over="all")
+    code, output = run_cli(["evaluate", "--data", str(at_50), "-c", "martinez", "-p", "all", "-o", str(tmp_path / "y")])
+    assert code == 2 and "runs at 25 fps, the store at 50 fps (pack the source at the model's rate" in output, output
+    assert "--fps 25" in output

@@ -47,7 +47,10 @@ Sequence = Annotated[str | None, typer.Option("--sequence", help="Sequence name,
 # A person's body fitted from video and forecast (video, live).
 ForecastSeconds = Annotated[float, typer.Option("--seconds", "-s", help="Forecast horizon in seconds.")]
 BundledCheckpoint = Annotated[
-    Path | None, typer.Option("--checkpoint", "-c", help="Trained checkpoint (default: the bundled one).")
+    Path | None,
+    typer.Option(
+        "--checkpoint", "-c", help="Trained checkpoint, or a bundled one by name: dct_mlp (the default), martinez."
+    ),
 ]
 PanelBody = Annotated[
     str, typer.Option("--body", help="Right panel: skeleton (fast) or mannequin (shaded mesh, slower).")

@@ -20,7 +20,10 @@ def register(app: typer.Typer) -> None:
     def evaluate(
         data: Path = typer.Option(..., "--data", "-d", help="Packed store (.h5) whose test split is scored."),
         checkpoint: list[Path] = typer.Option(
-            [], "--checkpoint", "-c", help="A trained checkpoint; repeat for several."
+            [],
+            "--checkpoint",
+            "-c",
+            help="A trained checkpoint, or a bundled one by name (dct_mlp, martinez, sampler); repeat for several.",
         ),
         model: list[str] = typer.Option(
             [],

@@ -37,7 +37,10 @@ def register(app: typer.Typer) -> None:
             "m", "--unit", help="BVH length unit: m (Blender's importer at scale 1) or cm (Maya, MotionBuilder)."
         ),
         checkpoint: Path | None = typer.Option(
-            None, "--checkpoint", "-c", help="Trained checkpoint to export as ONNX (-o model.onnx)."
+            None,
+            "--checkpoint",
+            "-c",
+            help="Trained checkpoint (or a bundled one by name: dct_mlp, martinez) to export as ONNX (-o model.onnx).",
         ),
         frames: int = typer.Option(25, "--frames", "-n", help="ONNX: frames the exported graph predicts."),
     ) -> None:

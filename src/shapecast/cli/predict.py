@@ -82,7 +82,7 @@ def register(app: typer.Typer) -> None:
         if model is not None:
             predictor = Predictor.from_model(model, representation=motion.representation, fps=motion.fps, device=device)
         else:
-            predictor = Predictor.load(_checkpoint_path(checkpoint), device=device, range_check=range_check)
+            predictor = Predictor.load(checkpoint, device=device, range_check=range_check)
         drawn = []
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -126,13 +126,3 @@ def register(app: typer.Typer) -> None:
                 # One body, observed + predicted: the renderer marks the frames after predicted_from.
                 render_motion(result, None, render, frames=forecast_frames(result.predicted_from, result.fps))
             _out.print(f"rendered {render}")
-
-
-def _checkpoint_path(checkpoint: Path | None) -> Path | None:
-    """--checkpoint: a path, or the name of a bundled checkpoint (dct_mlp, martinez, sampler) when no such file
-    exists."""
-    from shapecast.forecast.predictor import BUNDLED, bundled_checkpoint
-
-    if checkpoint is not None and not checkpoint.exists() and str(checkpoint) in BUNDLED:
-        return bundled_checkpoint(str(checkpoint))
-    return checkpoint

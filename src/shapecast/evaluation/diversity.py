@@ -46,7 +46,7 @@ import torch
 
 from shapecast.data.representation import Representation, get_representation
 from shapecast.errors import InputError
-from shapecast.evaluation.evaluate import EvalData, model_label
+from shapecast.evaluation.evaluate import EvalData, fps_mismatch, model_label
 from shapecast.evaluation.metrics import average_pairwise_distance_m, best_of_k_errors_m
 from shapecast.evaluation.protocols import DiversityProtocol, Window
 from shapecast.forecast.predictor import Predictor
@@ -161,7 +161,7 @@ def evaluate_diversity(
             )
         fps = getattr(s, "fps", None)
         if fps is not None and abs(fps - data.fps) > 1e-6:
-            raise InputError(f"model {label} runs at {fps:g} fps, the store at {data.fps:g} fps", data.path)
+            raise fps_mismatch(label, fps, data)
         if getattr(s, "representation", rep.name) != rep.name:
             raise InputError(
                 f"model {label} predicts {s.representation} features, the store holds {rep.name}", data.path

@@ -351,8 +351,16 @@ def _scores(
 
 def _check_predictor(predictor: Predictor, data: EvalData) -> None:
     if abs(predictor.fps - data.fps) > 1e-6:
-        label, fps = model_label(predictor), predictor.fps
-        raise InputError(f"model {label} runs at {fps:g} fps, the store at {data.fps:g} fps", data.path)
+        raise fps_mismatch(model_label(predictor), predictor.fps, data)
+
+
+def fps_mismatch(label: str, fps: float, data: EvalData) -> InputError:
+    """The error of a model run at another rate than the store's, with the way out."""
+    return InputError(
+        f"model {label} runs at {fps:g} fps, the store at {data.fps:g} fps (pack the source at the model's rate: "
+        f"shapecast pack ... --fps {fps:g})",
+        data.path,
+    )
 
 
 def evaluate_predictors(

@@ -34,6 +34,7 @@ from shapecast.models.base import MotionModel
 __all__ = [
     "Predictor",
     "load_predictor",
+    "resolve_checkpoint",
     "baseline_predictor",
     "damped_velocity_predictor",
     "BASELINES",
@@ -54,10 +55,21 @@ def bundled_checkpoint(name: str = "dct_mlp") -> Path:
     return path
 
 
+def resolve_checkpoint(path: str | Path | None) -> Path:
+    """A checkpoint's path: ``path`` itself, or where no such file exists and ``path`` names a bundled
+    checkpoint (dct_mlp, martinez, sampler), that one; ``None``: the bundled dct_mlp."""
+    if path is None:
+        return bundled_checkpoint("dct_mlp")
+    if not Path(path).exists() and str(path) in BUNDLED:
+        return bundled_checkpoint(str(path))
+    return Path(path)
+
+
 def load_predictor(path: str | Path | None = None, device: str | torch.device = "cpu") -> Predictor:
-    """A trained checkpoint (``None``: the bundled dct_mlp) as a ``Predictor``."""
-    if path is not None and not Path(path).exists():
-        raise InputError("checkpoint not found", path)
+    """A trained checkpoint (a path, a bundled one's name, ``None``: the bundled dct_mlp) as a ``Predictor``."""
+    path = resolve_checkpoint(path)
+    if not path.exists():
+        raise InputError(f"checkpoint not found (a file, or a bundled one: {', '.join(BUNDLED)})", path)
     return Predictor.load(path, device=device)
 
 
@@ -200,8 +212,8 @@ class Predictor:
     def load(
         cls, path: str | Path | None = None, device: str | torch.device = "auto", range_check: bool = True
     ) -> Predictor:
-        """A trained checkpoint (``None``: the bundled dct_mlp)."""
-        path = bundled_checkpoint("dct_mlp") if path is None else Path(path)
+        """A trained checkpoint (a path, a bundled one's name, ``None``: the bundled dct_mlp)."""
+        path = resolve_checkpoint(path)
         ckpt = load_checkpoint(path)
         m = ckpt["model"]
         try:
