@@ -135,7 +135,7 @@ def export_predictor(
     range check in the graph (default: as the predictor does it; smpl72 only)."""
     import onnxruntime as ort
 
-    if getattr(predictor.model, "stochastic", False):
+    if predictor.model.stochastic:
         raise InputError(
             f"{predictor.model_name} draws many futures from random codes: ONNX export covers the deterministic "
             "models only",

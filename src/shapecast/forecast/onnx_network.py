@@ -62,7 +62,7 @@ class OnnxNetwork:
                 f"{len(predictor.actions)}",
                 predictor.source or None,
             )
-        if getattr(predictor.model, "stochastic", False):
+        if predictor.model.stochastic:
             raise InputError(
                 f"{predictor.model_name} draws futures from random codes: the onnx backend covers deterministic models",
                 predictor.source or None,

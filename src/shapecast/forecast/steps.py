@@ -10,10 +10,9 @@ back onto the input's own form: each joint keeps the offset it had from canonica
 observed frame, so the forecast starts exactly where the input ends. A model trained with
 ``data.canonical_yaw`` sees each input turned about the vertical so that its last observed frame faces
 heading 0, and its forecast is turned back. The range check (smpl72, ``range_check=True``) scores the
-observed poses with the bundled
-pose prior and blends the forecast, where they are out of the range of real poses, towards the
-model's physics floor (its damped-velocity extrapolation; zero-velocity for a model without the
-floor) (``RangeCheck``).
+observed poses with the bundled pose prior and blends the forecast, where they are out of the range
+of real poses, towards the model's physics floor (its damped-velocity extrapolation; zero-velocity
+for a model without the floor) (``RangeCheck``).
 """
 
 from __future__ import annotations
