@@ -34,7 +34,7 @@ from shapecast.evaluation.protocols import get_protocol
 from shapecast.fileio import atomic_write_text, save_figure
 from shapecast.forecast.checkpoint import load_checkpoint
 from shapecast.forecast.predictor import BASELINES, Predictor, baseline_predictor
-from shapecast.training.config import load_config
+from shapecast.training.config import budget_run_overrides, load_config
 from shapecast.training.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,16 +44,7 @@ PROTOCOL = "cmu256"
 def _train(recipe: str, store: Path, out_dir: Path, minutes: float, seed: int, threads: int) -> Path:
     """``recipe``: ``name`` of configs/cmu/<name>.yaml, with ``:KEY=VALUE`` changes after it."""
     name, *changes = recipe.split(":")
-    overrides = [
-        f"data.store={store}",
-        f"optim.minutes={minutes}",
-        "data.val_split=none",
-        f"run.out_dir={out_dir}",
-        f"run.seed={seed}",
-        f"run.num_threads={threads}",
-        "run.progress=false",
-        *changes,
-    ]
+    overrides = [*budget_run_overrides(store, out_dir, minutes, seed, threads), *changes]
     train(load_config(ROOT / "configs" / "cmu" / f"{name}.yaml", overrides))
     return out_dir / "last.pt"
 

@@ -35,27 +35,15 @@ from shapecast.fileio import atomic_write_text, save_figure
 from shapecast.forecast.checkpoint import load_checkpoint
 from shapecast.forecast.predictor import Predictor, baseline_predictor, bundled_checkpoint
 from shapecast.tasks.diverse import diversity_table_md
-from shapecast.training.config import TrainConfig, load_config
+from shapecast.training.config import TrainConfig, budget_run_overrides, load_config
 from shapecast.training.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]
 PROTOCOL = "diverse_cmu"
 
 
-def _run_settings(store: Path, out_dir: Path, minutes: float, seed: int, threads: int) -> list[str]:
-    return [
-        f"data.store={store}",
-        f"optim.minutes={minutes}",
-        "data.val_split=none",
-        f"run.out_dir={out_dir}",
-        f"run.seed={seed}",
-        f"run.num_threads={threads}",
-        "run.progress=false",
-    ]
-
-
 def _train_sampler(objective: str, store: Path, out_dir: Path, minutes: float, seed: int, threads: int) -> Path:
-    overrides = [f"model.objective={objective}", *_run_settings(store, out_dir, minutes, seed, threads)]
+    overrides = [f"model.objective={objective}", *budget_run_overrides(store, out_dir, minutes, seed, threads)]
     train(load_config(ROOT / "configs" / "cmu" / "sampler.yaml", overrides))
     return out_dir / "last.pt"
 
@@ -63,7 +51,7 @@ def _train_sampler(objective: str, store: Path, out_dir: Path, minutes: float, s
 def _train_dct_mlp(store: Path, out_dir: Path, minutes: float, seed: int, threads: int) -> Path:
     """siMLPe's network on the sampler's data, augmentation, optimiser and schedule."""
     sampler = load_config(
-        ROOT / "configs" / "cmu" / "sampler.yaml", _run_settings(store, out_dir, minutes, seed, threads)
+        ROOT / "configs" / "cmu" / "sampler.yaml", budget_run_overrides(store, out_dir, minutes, seed, threads)
     ).to_dict()
     sampler["model"] = {
         "name": "dct_mlp",

@@ -14,7 +14,7 @@ from models_synthetic import write_synthetic_store
 
 from shapecast.errors import InputError
 from shapecast.training import trainer
-from shapecast.training.config import ScheduleConfig, TrainConfig, load_config
+from shapecast.training.config import ScheduleConfig, TrainConfig, budget_run_overrides, load_config
 from shapecast.training.optim import lr_factor
 from shapecast.training.trainer import train
 
@@ -170,6 +170,15 @@ def test_config_file_overrides_and_errors(tmp_path):
         load_config(path)
     with pytest.raises(InputError, match="section.key=value"):
         load_config(tmp_path / "c.yaml", ["lr"])
+
+
+def test_budget_run_overrides_give_a_timed_run_without_validation():
+    """What bench_accuracy and bench_diverse train with, on a recipe that validates and runs 10 minutes."""
+    recipe = load_config(REPO / "configs/cmu/sampler.yaml")
+    assert (recipe.data.val_split, recipe.optim.minutes, recipe.run.progress) == ("test", 10, True)
+    cfg = load_config(REPO / "configs/cmu/sampler.yaml", budget_run_overrides("s.h5", "out/x", 2.5, 7, 1))
+    assert (cfg.data.store, cfg.run.out_dir, cfg.optim.minutes) == ("s.h5", "out/x", 2.5)
+    assert (cfg.data.val_split, cfg.run.seed, cfg.run.num_threads, cfg.run.progress) == ("none", 7, 1, False)
 
 
 def test_shipped_configs_are_valid():

@@ -22,6 +22,7 @@ __all__ = [
     "TrainConfig",
     "load_config",
     "apply_overrides",
+    "budget_run_overrides",
 ]
 
 
@@ -248,6 +249,21 @@ def apply_overrides(values: dict[str, Any], overrides: list[str], source: str | 
                 raise InputError(f"--set {key}: {part} is not a section", source)
         node[parts[-1]] = _parse_value(text)
     return values
+
+
+def budget_run_overrides(store: str | Path, out_dir: str | Path, minutes: float, seed: int, threads: int) -> list[str]:
+    """The ``--set`` strings of a benchmark's training run: ``store``, a wall-clock budget of ``minutes``,
+    no validation split (the test windows never choose the checkpoint: ``last.pt`` is scored), no
+    progress bar."""
+    return [
+        f"data.store={store}",
+        f"optim.minutes={minutes}",
+        "data.val_split=none",
+        f"run.out_dir={out_dir}",
+        f"run.seed={seed}",
+        f"run.num_threads={threads}",
+        "run.progress=false",
+    ]
 
 
 def load_config(path: str | Path, overrides: list[str] | None = None) -> TrainConfig:
