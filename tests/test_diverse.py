@@ -157,7 +157,7 @@ class _Fixed:
 
     def __init__(self, offsets: np.ndarray):
         self.offsets = torch.as_tensor(offsets, dtype=torch.float32)
-        self.name, self.past_frames = "fixed", 1
+        self.name, self.past_frames, self.fps, self.representation = "fixed", 1, None, None
 
     def sample_features(self, past, frames, k, seed=0):
         return past[:, -1:][:, None] + self.offsets[None, :k, :frames]

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import torch
@@ -54,6 +55,7 @@ from shapecast.forecast.predictor import Predictor
 __all__ = [
     "DIVERSITY_METRICS",
     "DiversityResult",
+    "Sampler",
     "Copies",
     "diversity_windows",
     "multimodal_groups",
@@ -94,6 +96,19 @@ def multimodal_groups(last_poses_m: torch.Tensor, threshold_m: float) -> list[to
     return [torch.nonzero(row < threshold_m).flatten() for row in dist]
 
 
+class Sampler(Protocol):
+    """What ``evaluate_diversity`` scores: a ``Predictor`` of a sampler, ``Copies`` of any predictor,
+    or any object with these (``fps`` / ``representation`` None: not checked against the store)."""
+
+    name: str
+    past_frames: int
+    fps: float | None
+    representation: str | None
+
+    def sample_features(self, past: torch.Tensor, frames: int, k: int, seed: int = 0) -> torch.Tensor:
+        """past (B, T, D) -> (B, k, frames, D)."""
+
+
 class Copies:
     """A deterministic predictor scored as a sampler: k copies of its one forecast."""
 
@@ -127,7 +142,7 @@ class DiversityResult:
 
 
 def evaluate_diversity(
-    samplers: list[Predictor | Copies],
+    samplers: list[Sampler],
     data: EvalData,
     protocol: DiversityProtocol,
     samples: int | None = None,
@@ -136,9 +151,9 @@ def evaluate_diversity(
     device: str | torch.device = "cpu",
     progress=None,
 ) -> list[DiversityResult]:
-    """Score every sampler (``sample_features``, ``past_frames``; a ``Predictor`` of a sampler, or
-    ``Copies`` of any predictor) on ``data``'s sequences under ``protocol`` with ``samples`` (default
-    the protocol's K) futures per window. The batch of windows starting at window n draws with seed
+    """Score every sampler (``Sampler``: a ``Predictor`` of a sampler, ``Copies`` of any predictor)
+    on ``data``'s sequences under ``protocol`` with ``samples`` (default the protocol's K) futures
+    per window. The batch of windows starting at window n draws with seed
     ``seed + n`` (so the numbers depend on ``batch_size`` too: keep the default 32 to compare).
     ``progress``: an optional rich Progress."""
     if abs(data.fps - protocol.fps) > 1e-6:
@@ -155,14 +170,13 @@ def evaluate_diversity(
     obs, fut = protocol.observed_frames, protocol.predicted_frames
     for s in samplers:
         label = model_label(s)
-        if getattr(s, "past_frames", obs) > obs:
+        if s.past_frames > obs:
             raise InputError(
                 f"model {label} reads {s.past_frames} observed frames, protocol {protocol.name} gives {obs}"
             )
-        fps = getattr(s, "fps", None)
-        if fps is not None and abs(fps - data.fps) > 1e-6:
-            raise fps_mismatch(label, fps, data)
-        if getattr(s, "representation", rep.name) != rep.name:
+        if s.fps is not None and abs(s.fps - data.fps) > 1e-6:
+            raise fps_mismatch(label, s.fps, data)
+        if s.representation is not None and s.representation != rep.name:
             raise InputError(
                 f"model {label} predicts {s.representation} features, the store holds {rep.name}", data.path
             )
