@@ -4,7 +4,7 @@
     .venv/bin/python benchmarks/bench_rigs.py --write-only DIR [--frames N]       # build and write the zoo
     PYTHONPATH=OTHER/src .venv/bin/python benchmarks/bench_rigs.py --convert-only DIR --markdown out.md
 
-The zoo (``shapecast.retarget.zoo``: 22 rigs, real takes of ../shared/data rewritten exactly into
+The zoo (``shapecast.retarget.zoo``: 24 rigs, real takes of ../shared/data rewritten exactly into
 the rigs production tools export) is written as BVH files plus ``zoo.json``. Each file is then read
 and retargeted with no map (``shapecast.retarget.read_rig`` + ``retarget``), and each original take
 (the same frames) with its own shipped map: the expected answer. ``--convert-only`` needs nothing

@@ -109,6 +109,33 @@ def test_bvh_channel_orders_offsets_end_sites(tmp_path, newline):
         assert np.allclose(pos[:, rig.skeleton.index(name)].numpy(), expected * 0.01, atol=1e-6), name
 
 
+def test_bvh_joint_names_of_several_words_and_keyword_names(tmp_path):
+    """3ds Max Biped writes "JOINT Bip001 L Thigh"; Unreal's root joint is "root": the same file with
+    such names reads to the same motion under those names."""
+    frames = _bvh_frames(5)
+    plain = tmp_path / "plain.bvh"
+    plain.write_text(_bvh_text(frames))
+    spaced = tmp_path / "spaced.bvh"
+    names = {"Hips": "root", "Chest": "Bip001  Spine3", "Arm": "Bip001 L UpperArm", "Leg": "Bip001 L Thigh"}
+    text = _bvh_text(frames)
+    for old, new in names.items():
+        text = text.replace(f"ROOT {old}\n", f"ROOT {new}\n").replace(f"JOINT {old}\n", f"JOINT {new}\n")
+    spaced.write_text(text)
+    a, b = read_bvh(plain, unit_m=0.01), read_bvh(spaced, unit_m=0.01)
+    assert b.skeleton.joint_names == (
+        "root",
+        "Bip001 Spine3",
+        "Bip001 L UpperArm",
+        "Bip001 L UpperArm_end",
+        "Bip001 L Thigh",
+        "Bip001 L Thigh_end",
+    )
+    assert torch.equal(a.forward()[1], b.forward()[1])
+    spaced.write_text(text.replace("JOINT Bip001 L Thigh\n  {", "JOINT Bip001 L Thigh\n"))
+    with pytest.raises(InputError, match="Bip001 L Thigh: expected '{', found 'OFFSET'"):
+        read_bvh(spaced, unit_m=0.01)
+
+
 def test_bvh_unit_guess_and_frame_time(tmp_path):
     path = tmp_path / "cm.bvh"
     # The unit is guessed from the animated body's extent: a standing take (rotations zero), so the

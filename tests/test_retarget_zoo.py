@@ -69,14 +69,14 @@ def _descendants(sk: Skeleton, j: int) -> list[int]:
 
 @needs_shared
 def test_the_zoo_has_every_convention_twice_every_take_and_unit(zoo):
-    assert len(zoo) >= 22 and len({z.name for z in zoo}) == len(zoo)
+    assert len(zoo) >= 24 and len({z.name for z in zoo}) == len(zoo)
     for conv in CONVENTIONS:
         assert {z.name for z in zoo if z.convention == conv.key} == {conv.key, f"{conv.key}_messy"}
     uses = {take: sum(z.take == take for z in zoo) for take in TAKES}
     assert min(uses.values()) >= 4, uses
     assert {z.unit for z in zoo if z.name.endswith("_messy")} == {"mm", "cm", "inch", "m"}
     assert {z.name for z in zoo if z.up == "z"} == {
-        f"{k}{v}" for k in ("unreal", "vicon", "rigify") for v in ("", "_messy")
+        f"{k}{v}" for k in ("unreal", "vicon", "rigify", "biped") for v in ("", "_messy")
     }
     assert all(z.rig.up_axis == z.up for z in zoo)
     sizes = [z.rig.skeleton.num_joints for z in zoo]
@@ -223,7 +223,11 @@ def test_every_file_parses_with_bvhio_to_01mm(zoo, originals, written):
         container = bvhio.readAsBvh(path)
         assert container.FrameCount == FRAMES
         root = bvhio.readAsHierarchy(path)
-        joints = {j.Name: j for j, _, _ in root.layout()}
+        # By file order: bvhio cuts a name at its first space (Biped's "Bip001 L Thigh" -> "Bip001").
+        in_file = re.findall(r"^\s*(?:ROOT|JOINT) (.+?)\s*$", Path(path).read_text(), flags=re.M)
+        layout = [j for j, _, _ in root.layout()]
+        assert len(layout) == len(in_file)
+        joints = dict(zip(in_file, layout))
         names = originals[z.take].skeleton.joint_names
         kept = [i for i, n in enumerate(names) if z.renamed[n] in joints]  # bvhio keeps no End Sites
         assert len(kept) >= 28

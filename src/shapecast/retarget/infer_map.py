@@ -181,6 +181,21 @@ _ARM_WORDS = {
     "pinky",
     "little",
 }
+# Hands, fingers and toes are chains of numbered segments, not split bones (Biped's Finger2 > Finger21).
+_DIGIT_WORDS = {
+    "hand",
+    "finger",
+    "fingers",
+    "thumb",
+    "index",
+    "middle",
+    "mid",
+    "ring",
+    "pinky",
+    "little",
+    "toe",
+    "toes",
+}
 _HEAD_WORDS = {"head", "neck", "skull"}
 _WRIST_REACH = 0.15  # the hand and fingers beyond the wrist: shorter than this fraction of the height
 _SAME_PLACE_M = 1e-3  # a bone shorter than this joins two joints at one place
@@ -221,6 +236,11 @@ def _smpl_spine_fractions() -> tuple[float, float]:
     return float(along[1] / along[3]), float(along[2] / along[3])
 
 
+def _finger_number(tokens: list[str]) -> int | None:
+    """The n of a name ``Finger<n>...`` (Rokoko's ``LeftFinger3``, Biped's ``Bip001 L Finger21``: 2), else None."""
+    return next((int(b[0]) for a, b in zip(tokens, tokens[1:]) if a == "finger" and b.isdigit()), None)
+
+
 class _Rig:
     """A skeleton's tree without the subtrees that are not the body, its bone lengths, and joint
     positions from its motion (up to ``_MOTION_FRAMES`` frames, rig axes; the rest pose without).
@@ -232,6 +252,7 @@ class _Rig:
         self.names = skeleton.joint_names
         self.parents = skeleton.parents
         self.tokens = [name_tokens(n) for n in self.names]
+        self.first_finger = 0 if any(_finger_number(t) == 0 for t in self.tokens) else 1
         n = skeleton.num_joints
         self.kept = [True] * n
         for j, p in enumerate(self.parents):  # parents come first: a kept flag is final when read
@@ -280,19 +301,23 @@ class _Rig:
         return out
 
     def helper(self, j: int) -> bool:
-        """A twist, roll, share, corrective or metatarsal bone, or the second half of a split bone (Rigify's
-        ``DEF-thigh.L.001`` below ``DEF-thigh.L``: its name is its parent's and a number)."""
+        """A twist, roll, share, corrective or metatarsal bone, or the second half of a split limb bone
+        (Rigify's ``DEF-thigh.L.001`` below ``DEF-thigh.L``: its name is its parent's and a number)."""
         if any(t in _HELPER_WORDS for t in self.tokens[j]):
             return True
         p = self.parents[j]
         words = [t for t in self.tokens[j] if not t.isdigit()]
         same = p >= 0 and len(words) < len(self.tokens[j]) and words == [t for t in self.tokens[p] if not t.isdigit()]
-        return same and bool(set(words) & (_LEG_WORDS | _ARM_WORDS))
+        return same and bool(set(words) & (_LEG_WORDS | _ARM_WORDS) - _DIGIT_WORDS)
 
     def middle_finger(self, j: int) -> bool:
-        """Named as the middle finger: ``Middle``, ``Mid``, Xsens's ``Third``, Rokoko's ``Finger3``."""
-        t = self.tokens[j]
-        return bool(_MIDDLE & set(t)) or any(a == "finger" and b == "3" for a, b in zip(t, t[1:]))
+        """Named as the middle finger: ``Middle``, ``Mid``, Xsens's ``Third``, or the third of numbered
+        fingers: ``Finger3`` (Rokoko counts from 1) or ``Finger2`` in a rig with a ``Finger0`` (3ds
+        Max Biped counts from 0)."""
+        if _MIDDLE & set(self.tokens[j]):
+            return True
+        n = _finger_number(self.tokens[j])
+        return n is not None and n == self.first_finger + 2
 
     def places(self, chain: list[int], skip_helpers: bool) -> list[tuple[float, list[int]]]:
         """``chain`` (below some top joint) grouped into places: [(length along the chain from the

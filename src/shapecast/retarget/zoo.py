@@ -27,7 +27,7 @@ answer is known: the original take's own conversion. The rewrites, each exact:
 Per convention the zoo has its own export (its naming, hierarchy, rest, up axis, unit, channel
 order, twist bones and the clutter its exports carry) and a messy variant (all clutter, six
 channels everywhere, a placeholder root with the root motion on its child, rest offsets along
-local +x, a unit cycling through mm / cm / inch / m): 22 rigs over 5 real takes.
+local +x, a unit cycling through mm / cm / inch / m): 24 rigs over 5 real takes.
 """
 
 from __future__ import annotations
@@ -124,7 +124,7 @@ class ZooSpec:
 
 
 def zoo_specs() -> list[ZooSpec]:
-    """The 22 rigs: per convention its own export and its messy variant, the takes cycled over them
+    """The 24 rigs: per convention its own export and its messy variant, the takes cycled over them
     (so each take is used 4-5 times and no convention has one take twice), messy units cycling
     mm / cm / inch / m."""
     specs = []

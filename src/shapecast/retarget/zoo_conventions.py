@@ -485,6 +485,31 @@ _RIGIFY = _roles(
         "eye": "DEF-eye.{L}",
     },
 )
+_BIPED_S = {
+    "hip_helper": "Bip001 {L} ThighRoot",
+    "thigh": "Bip001 {L} Thigh",
+    "shin": "Bip001 {L} Calf",
+    "foot": "Bip001 {L} Foot",
+    "toe": "Bip001 {L} Toe0",
+    "collar": "Bip001 {L} Clavicle",
+    "upperarm": "Bip001 {L} UpperArm",
+    "forearm": "Bip001 {L} Forearm",
+    "wrist": "Bip001 {L} ForeTwist",
+    "hand": "Bip001 {L} Hand",
+    "eye": "Bip001 {L} Eye",
+}
+_BIPED = _roles(
+    {
+        "hips": "Bip001 Pelvis",
+        "waist": "Bip001 Spine1",
+        "spine": "Bip001 Spine2",
+        "chest": "Bip001 Spine3",
+        "neck": "Bip001 Neck1",
+        "neck_upper": "Bip001 Neck2",
+        "head": "Bip001 Head",
+    },
+    _BIPED_S,
+)
 _HUMANIK_S = {
     "hip_helper": "{Left}HipRoot",
     "thigh": "{Left}UpLeg",
@@ -718,5 +743,34 @@ CONVENTIONS = (
         leaves=_twists(_HUMANIK_S, "{Left}{bone}Roll", ("UpLeg", "Leg", "Arm", "ForeArm"), (0.5,)),
         clutter=("fingers",),
     ),
+    Convention(
+        "biped",
+        "3ds Max Biped",
+        "z",
+        0.0254,
+        "ZXY",
+        _BIPED,
+        # Fingers counted from 0 (the thumb), segments "", 1, 2: Finger2, Finger21, Finger22.
+        ("Bip001 {L} Finger{Finger}{Seg}", ("0", "1", "2", "3", "4"), ("", "1", "2")),
+        ("Bip001 {L} {Word}", "Bip001 {Word}"),
+        "Bip001",
+        placeholder_clean=True,
+        # Biped's two quirks: the thighs hang from the first spine link, not the pelvis, and the
+        # clavicles from the neck, not the chest.
+        inserts=(
+            (
+                "Bip001 Spine",
+                _BIPED["hips"],
+                (_BIPED["waist"], _BIPED["left.hip_helper"], _BIPED["right.hip_helper"]),
+                0.3,
+            ),
+            _between(_BIPED, "Bip001 Spine2", "waist", "chest"),
+            ("Bip001 Neck", _BIPED["chest"], (_BIPED["neck"], _BIPED["left.collar"], _BIPED["right.collar"]), 1.0),
+        ),
+        leaves=(("Bip001 HeadNub", _BIPED["head"], "", 0.0, (0.0, 0.18, 0.0)),)
+        + _both((("Bip001 {L} Toe0Nub", "Bip001 {L} Toe0", "", 0.0, (0.0, 0.0, 0.05)),)),
+        follows=(("Bip001 Footsteps", "Bip001", ""),),
+        clutter=("fingers",),
+    ),
 )
-"""The eleven conventions, in the order the zoo cycles takes and messy units over them."""
+"""The twelve conventions, in the order the zoo cycles takes and messy units over them."""

@@ -50,6 +50,9 @@ _UNIT_RANGES = (
     (800.0, 3200.0, 0.001),
 )
 _CHANNELS = {"xposition", "yposition", "zposition", "xrotation", "yrotation", "zrotation"}
+_KEYWORDS = {"ROOT", "JOINT", "OFFSET", "CHANNELS", "MOTION"}
+"""Where a joint's name of several words ends at the latest (a missing "{" is reported, not read as
+the name); its first word may be anything ("ROOT root")."""
 
 
 class BvhJoint:
@@ -89,8 +92,12 @@ def parse_bvh_hierarchy(text: str, path: str | Path | None = None) -> tuple[list
                 raise InputError(f"{tok[i]} outside the ROOT block", path)
             need(2)
             parent = stack[-1] if stack else -1
-            name = f"{joints[parent].name}_end" if t == "END" else tok[i + 1]
-            i += 2
+            # A name runs to the "{": 3ds Max Biped writes "JOINT Bip01 L Thigh".
+            end = i + 2
+            while end < len(tok) and tok[end] not in ("{", "}") and tok[end] not in _KEYWORDS:
+                end += 1
+            name = f"{joints[parent].name}_end" if t == "END" else " ".join(tok[i + 1 : end])
+            i = end
             need(1)
             if tok[i] != "{":
                 raise InputError(f"BVH joint {name}: expected '{{', found {tok[i]!r}", path)
