@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import torch
 import yaml
-from bench_generalization import HORIZONS_MS, fold_store
+from bench_generalization import fold_store
 
 from shapecast.evaluation.evaluate import EvalData, load_eval_data
 from shapecast.evaluation.protocols import get_protocol
@@ -99,28 +99,30 @@ def main() -> None:
     if not 1 <= args.velocities < PROTOCOL.observed_frames:
         ap.error(f"--velocities must be in 1 .. {PROTOCOL.observed_frames - 1}")
     torch.set_num_threads(1)
-    frames = [i for _, i in sorted(PROTOCOL.horizon_indices(25.0).items())]
+    horizons = PROTOCOL.horizons_ms
     lines = [
         f"`benchmarks/bench_linear_bound.py --velocities {args.velocities}`: MPJPE mm (ratio to "
         "zero-velocity), protocol `all`, mean over actions",
         "",
-        "| left out | predictor | " + " | ".join(f"{h} ms" for h in HORIZONS_MS) + " |",
-        "|---" * (len(HORIZONS_MS) + 2) + "|",
+        "| left out | predictor | " + " | ".join(f"{h:g} ms" for h in horizons) + " |",
+        "|---" * (len(horizons) + 2) + "|",
     ]
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         for source in args.sources.split(","):
             store = fold_store(args.store, source, Path(tmp) / f"fold_{source}.h5")
-            train, test = (
-                window_joints_m(load_eval_data(store, "train")),
-                window_joints_m(load_eval_data(store, "test")),
-            )
+            train_data, test_data = load_eval_data(store, "train"), load_eval_data(store, "test")
+            if abs(test_data.fps - 25.0) > 1e-6:
+                ap.error(f"{args.store}: {test_data.fps:g} fps; the folds' windows are protocol all's at 25 fps")
+            index = PROTOCOL.horizon_indices(test_data.fps)
+            frames = [index[h] for h in horizons]
+            train, test = window_joints_m(train_data), window_joints_m(test_data)
             weights = {
                 "linear, fitted on the other sources": fit_filter(train, args.velocities, frames),
                 "linear, fitted on the left-out source (oracle)": fit_filter(test, args.velocities, frames),
             }
             rows = scores_mm(test, args.velocities, frames, weights)
-            results[source] = {name: dict(zip(HORIZONS_MS, map(float, row))) for name, row in rows.items()}
+            results[source] = {name: dict(zip(horizons, map(float, row))) for name, row in rows.items()}
             zero = rows["zero_velocity"]
             for name, row in rows.items():
                 cells = " | ".join(f"{v:.1f} ({v / z:.2f})" for v, z in zip(row, zero))
