@@ -157,6 +157,7 @@ _LEG_WORDS = {
     "buttock",
     "metatarsals",
 }
+_HAND_WORDS = {"hand", "finger", "fingers", "thumb", "index", "middle", "mid", "ring", "pinky", "little"}
 _ARM_WORDS = {
     "collar",
     "clavicle",
@@ -170,32 +171,10 @@ _ARM_WORDS = {
     "elbow",
     "radius",
     "wrist",
-    "hand",
-    "finger",
-    "fingers",
-    "thumb",
-    "index",
-    "middle",
-    "mid",
-    "ring",
-    "pinky",
-    "little",
+    *_HAND_WORDS,
 }
 # Hands, fingers and toes are chains of numbered segments, not split bones (Biped's Finger2 > Finger21).
-_DIGIT_WORDS = {
-    "hand",
-    "finger",
-    "fingers",
-    "thumb",
-    "index",
-    "middle",
-    "mid",
-    "ring",
-    "pinky",
-    "little",
-    "toe",
-    "toes",
-}
+_DIGIT_WORDS = _HAND_WORDS | {"toe", "toes"}
 _HEAD_WORDS = {"head", "neck", "skull"}
 _WRIST_REACH = 0.15  # the hand and fingers beyond the wrist: shorter than this fraction of the height
 _SAME_PLACE_M = 1e-3  # a bone shorter than this joins two joints at one place
