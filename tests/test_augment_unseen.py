@@ -103,6 +103,10 @@ def test_observed_frames_get_noise_of_the_given_rms_angle_and_the_future_none(st
     angles = _angle_deg(plain["past"].reshape(512, 10, 24, 3), noisy["past"].reshape(512, 10, 24, 3))
     assert abs(float(angles.square().mean().sqrt()) - 2.0) < 0.05
     assert float(angles.min()) > 0  # every joint of every observed frame
+    half = _batch(store, Augmentation(observed_noise_deg=2.0, observed_noise_share=0.5), 512)
+    turned = _angle_deg(plain["past"].reshape(512, 10, 24, 3), half["past"].reshape(512, 10, 24, 3)).amax((1, 2))
+    assert 0.4 < float((turned > 0.01).float().mean()) < 0.6  # about half of the windows, whole
+    assert torch.equal(half["past"][turned <= 0.01], plain["past"][turned <= 0.01])
     # The turn is R exp(e): applied in the joint's own frame, its angle is |e| (hand-checked on one).
     r = torch.tensor([[0.0, 0.0, 3.0]])
     g = torch.Generator().manual_seed(0)
@@ -138,7 +142,13 @@ def test_bad_options_are_refused(store, tmp_path):
     from shapecast.data.store import StoreWriter
     from shapecast.errors import InputError
 
-    for bad in (dict(betas_spread=-1.0), dict(rates=()), dict(rates=(0.0,)), dict(observed_noise_deg=-2.0)):
+    for bad in (
+        dict(betas_spread=-1.0),
+        dict(rates=()),
+        dict(rates=(0.0,)),
+        dict(observed_noise_deg=-2.0),
+        dict(observed_noise_share=1.5),
+    ):
         with pytest.raises(ValueError):
             Augmentation(**bad)
     joints = tmp_path / "joints.h5"

@@ -66,7 +66,9 @@ class Augmentation:
     window is the motion as captured at that rate and resampled to the store's
     (``capture_rate_positions``; a rate at or above the store's leaves it as it is), or None.
     observed_noise_deg: RMS angle of an independent random rotation on every joint of every
-    observed frame (``rotation_noise``; the supervised frames stay clean)."""
+    observed frame (``rotation_noise``; the supervised frames stay clean); observed_noise_share:
+    the share of windows that get it (the others stay clean, so a model can tell clean input from
+    noisy and trust the clean one)."""
 
     time_reversal: bool = False
     mirror: float = 0.0
@@ -74,6 +76,7 @@ class Augmentation:
     betas_spread: float = 0.0
     rates: tuple[float, ...] | None = None
     observed_noise_deg: float = 0.0
+    observed_noise_share: float = 1.0
 
     def __post_init__(self):
         if not 0.0 <= self.mirror <= 1.0:
@@ -86,6 +89,8 @@ class Augmentation:
             raise ValueError(f"rates must be a list of frame rates > 0, got {list(self.rates)}")
         if not self.observed_noise_deg >= 0:
             raise ValueError(f"observed_noise_deg must be >= 0, got {self.observed_noise_deg}")
+        if not 0.0 <= self.observed_noise_share <= 1.0:
+            raise ValueError(f"observed_noise_share is a probability in [0, 1], got {self.observed_noise_share}")
 
     @property
     def in_rotation_space(self) -> bool:

@@ -394,6 +394,9 @@ class WindowDataset(Dataset):
             noisy = rotation_noise(observed.reshape(*observed.shape[:2], -1, 3), a.observed_noise_deg, gen).reshape(
                 observed.shape
             )
+            if a.observed_noise_share < 1.0:
+                noised = torch.rand(batch, generator=gen, device=self.device) < a.observed_noise_share
+                noisy = torch.where(noised[:, None, None], noisy, observed)
             window = window.clone()
             window[:, : self.past_frames, rot] = noisy
         if self.canonical_yaw:

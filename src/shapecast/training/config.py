@@ -44,7 +44,8 @@ class DataConfig:
     SMPL betas are drawn from around its sequence's (its body shape and bone lengths; smpl72).
     rates: capture rates (fps), one drawn per training window, which is then the motion as
     captured at that rate and resampled to the store's, or null. observed_noise_deg: RMS angle of
-    a random rotation on every joint of every observed frame of a training window."""
+    a random rotation on every joint of every observed frame of a training window;
+    observed_noise_share: the share of training windows that get it."""
 
     store: str = ""
     train_split: str = "train"
@@ -62,6 +63,7 @@ class DataConfig:
     betas_spread: float = 0.0
     rates: list[float] | None = None
     observed_noise_deg: float = 0.0
+    observed_noise_share: float = 1.0
 
 
 @dataclass

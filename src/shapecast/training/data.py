@@ -53,6 +53,7 @@ def load_train_data(config: TrainConfig, device: torch.device) -> TrainData:
             d.betas_spread,
             None if d.rates is None else tuple(d.rates),
             d.observed_noise_deg,
+            d.observed_noise_share,
         )
     except ValueError as e:
         raise InputError(f"data: {e}") from None
