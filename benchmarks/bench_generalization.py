@@ -8,7 +8,10 @@ split).
 
 The sources are the bundled store's ``source_group``s (``shapecast.retarget.sample.SOURCE_GROUPS``):
 li2018 (CMU exponential-map clips: the left-out test is its test split), asfamc, bvh131, salsa
-(each left out whole). Each fold trains every model with its ``configs/cmu_smpl/<model>.yaml``: for
+(each left out whole); each left-out source is also scored played at half speed (``--slow``: the
+sample rebuilt from ``--shared``'s 120 Hz takes at 50 fps and read at 25, as a slower performer
+moves; the baselines' damping fitted at normal speed). Each fold trains every model with its
+``configs/cmu_smpl/<model>.yaml``: for
 the recipe's own step count, as the bundled checkpoints were trained (the default), or under the same
 wall-clock budget with ``--minutes`` (``optim.minutes``; on a loaded machine that can be a fraction of
 the recipe's steps, and the table says how many were reached), validating on nothing (the left-out source must
@@ -21,7 +24,8 @@ frames at 25 fps, every window 5 frames apart), MPJPE in mm (root zeroed), mean 
 
 ``--set`` changes every model's recipe (an ablation), ``--step-fraction F`` gives every model that
 fraction of its recipe's steps (the schedule scaled with it: shorter ablations), ``--tag`` names the
-variant in the rows.
+variant in the rows, ``--models-from DIR`` scores the fold models of an earlier run again (new tables,
+no training).
 Prints one table per left-out source and writes ``results.md`` / ``results.json`` / ``config.yaml``
 (the resolved settings) into ``--out``.
 """
@@ -40,8 +44,9 @@ from shapecast.data.store import Store, StoreWriter
 from shapecast.evaluation.evaluate import evaluate_predictors, load_eval_data
 from shapecast.evaluation.protocols import get_protocol
 from shapecast.fileio import atomic_write_text
+from shapecast.forecast.checkpoint import load_checkpoint
 from shapecast.forecast.predictor import BASELINES, Predictor, baseline_predictor, bundled_checkpoint
-from shapecast.retarget.sample import SOURCE_GROUPS
+from shapecast.retarget.sample import SOURCE_GROUPS, build_sample
 from shapecast.sample_data import CMU_SMPL, VIDEO_SMPL
 from shapecast.training.config import load_config
 from shapecast.training.trainer import train
@@ -50,10 +55,12 @@ ROOT = Path(__file__).resolve().parents[1]
 HORIZONS_MS = (80, 160, 320, 400, 560, 1000)
 
 
-def fold_store(bundled: Path, left_out: str, path: Path) -> Path:
+def fold_store(bundled: Path, left_out: str, path: Path, fps: float | None = None) -> Path:
     """A store whose train split is every bundled train sequence of the other sources and whose test
-    split is the left-out source (li2018: its test split)."""
+    split is the left-out source (li2018: its test split). ``fps``: the rate its frames are read at
+    (default the source store's; a store built at twice the rate read at this one plays at half speed)."""
     with Store(bundled) as src:
+        fps = fps or src.fps
         group = {n: str(src.attrs(n).get("source_group", "li2018")) for n in src.sequence_names()}
         train_names = [n for n in src.split("train") if group[n] != left_out]
         test_names = (
@@ -63,7 +70,7 @@ def fold_store(bundled: Path, left_out: str, path: Path) -> Path:
             path,
             kind=src.kind,
             representation=src.representation,
-            fps=src.fps,
+            fps=fps,
             acknowledgement=src.acknowledgement,
             actions=src.actions,
             attrs={"canonical_smpl": src.canonical_smpl, "left_out": left_out},
@@ -71,7 +78,7 @@ def fold_store(bundled: Path, left_out: str, path: Path) -> Path:
             for split, names in (("train", train_names), ("test", test_names)):
                 for n in names:
                     a = {k: v for k, v in src.attrs(n).items() if k != "fps"}
-                    w.add(n, src.features(n), trans=src.trans(n), betas=src.betas(n), split=split, fps=src.fps, **a)
+                    w.add(n, src.features(n), trans=src.trans(n), betas=src.betas(n), split=split, fps=fps, **a)
             w.finish(stats_over="train")
     return path
 
@@ -159,8 +166,26 @@ def main() -> None:
         metavar="KEY=VALUE",
         help="override a setting of every model's config (repeatable)",
     )
+    ap.add_argument(
+        "--models-from",
+        type=Path,
+        default=None,
+        help="score the fold models an earlier run left in this --out (<source>/<model>/last.pt), not train them",
+    )
     ap.add_argument("--no-bundled", action="store_true", help="skip the bundled checkpoints")
     ap.add_argument("--no-video", action="store_true", help="skip the table on the bundled video sample")
+    ap.add_argument(
+        "--slow",
+        type=float,
+        default=0.5,
+        help="also score each left-out source played at this speed (0: not)",
+    )
+    ap.add_argument(
+        "--shared",
+        type=Path,
+        default=ROOT.parent / "shared" / "data" / "cmu-li2018",
+        help="the li2018 folder the bundled sample was built from (--slow rebuilds it from the 120 Hz takes)",
+    )
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -182,6 +207,14 @@ def main() -> None:
         "",
     ]
     trained: dict[str, Path] = {}
+    slow_sample = None
+    if args.slow:
+        # Rebuilt from the takes' 120 Hz at fps / slow and read at fps: a slower performer, every
+        # frame a sample of the capture (no interpolated steps for a model to recognise).
+        with Store(args.store) as src:
+            fps = src.fps
+        slow_sample = args.out / "sample_slow.h5"
+        build_sample(args.shared, slow_sample, fps=fps / args.slow, progress=False)
     for left_out in [s for s in args.sources.split(",") if s]:
         t0 = time.perf_counter()
         store = fold_store(args.store, left_out, args.out / f"fold_{left_out}.h5")
@@ -190,9 +223,13 @@ def main() -> None:
             b: baseline_predictor(b, data) for b in BASELINES
         }  # damped_velocity: fitted on the fold's train split
         for m in models:
-            ckpt, steps = train_model(
-                m, store, args.out / left_out / m, args.minutes, args.step_fraction, args.seed, args.set
-            )
+            if args.models_from:
+                ckpt = args.models_from / left_out / m / "last.pt"
+                steps = int(load_checkpoint(ckpt)["step"])
+            else:
+                ckpt, steps = train_model(
+                    m, store, args.out / left_out / m, args.minutes, args.step_fraction, args.seed, args.set
+                )
             label = f"{m}{variant} (without {left_out}, {steps} steps)"
             predictors[label] = Predictor.load(ckpt, device="cpu")
             trained[label] = ckpt
@@ -201,6 +238,12 @@ def main() -> None:
         rows = score(predictors, data)
         results[left_out] = rows
         block = table(f"left out: {left_out} ({len(data.sequences)} sequences, {time.perf_counter() - t0:.0f} s)", rows)
+        if slow_sample is not None:
+            slow = load_eval_data(fold_store(slow_sample, left_out, args.out / f"fold_{left_out}_slow.h5", data.fps))
+            for b in BASELINES:  # damped_velocity: fitted on the fold's train split at normal speed
+                predictors[b] = baseline_predictor(b, slow, fitted_on=store)
+            results[f"{left_out} at {args.slow:g}x"] = rows = score(predictors, slow)
+            block += "\n\n" + table(f"left out: {left_out}, played at {args.slow:g}x speed", rows)
         print(block + "\n", flush=True)
         md += [block, ""]
         atomic_write_text(args.out / "results.json", json.dumps(results, indent=1) + "\n")
