@@ -25,7 +25,7 @@ frames at 25 fps, every window 5 frames apart), MPJPE in mm (root zeroed), mean 
 ``--set`` changes every model's recipe (an ablation), ``--step-fraction F`` gives every model that
 fraction of its recipe's steps (the schedule scaled with it: shorter ablations), ``--tag`` names the
 variant in the rows, ``--models-from DIR`` scores the fold models of an earlier run again (new tables,
-no training).
+no training), ``--checkpoint PATH`` scores a trained checkpoint beside the bundled ones.
 Prints one table per left-out source and writes ``results.md`` / ``results.json`` / ``config.yaml``
 (the resolved settings) into ``--out``.
 """
@@ -172,6 +172,13 @@ def main() -> None:
         default=None,
         help="score the fold models an earlier run left in this --out (<source>/<model>/last.pt), not train them",
     )
+    ap.add_argument(
+        "--checkpoint",
+        action="append",
+        type=Path,
+        default=[],
+        help="also score this trained checkpoint beside the bundled ones (repeatable)",
+    )
     ap.add_argument("--no-bundled", action="store_true", help="skip the bundled checkpoints")
     ap.add_argument("--no-video", action="store_true", help="skip the table on the bundled video sample")
     ap.add_argument(
@@ -190,7 +197,10 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     args.out.mkdir(parents=True, exist_ok=True)
     models = [m for m in args.models.split(",") if m]
-    settings = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}
+    settings = {
+        k: str(v) if isinstance(v, Path) else [str(p) for p in v] if k == "checkpoint" else v
+        for k, v in vars(args).items()
+    }
     atomic_write_text(args.out / "config.yaml", yaml.safe_dump(settings, sort_keys=False))
     results: dict[str, dict] = {}
     budget = (
@@ -207,6 +217,9 @@ def main() -> None:
         "",
     ]
     trained: dict[str, Path] = {}
+    paths = {f"bundled {m}": bundled_checkpoint(m) for m in (() if args.no_bundled else ("dct_mlp", "martinez"))}
+    paths.update({str(c): c for c in args.checkpoint})
+    checkpoints = {label: Predictor.load(c, device="cpu") for label, c in paths.items()}
     slow_sample = None
     if args.slow:
         # Rebuilt from the takes' 120 Hz at fps / slow and read at fps: a slower performer, every
@@ -233,8 +246,7 @@ def main() -> None:
             label = f"{m}{variant} (without {left_out}, {steps} steps)"
             predictors[label] = Predictor.load(ckpt, device="cpu")
             trained[label] = ckpt
-        for m in () if args.no_bundled else ("dct_mlp", "martinez"):
-            predictors[f"bundled {m}"] = Predictor.load(bundled_checkpoint(m), device="cpu")
+        predictors.update(checkpoints)
         rows = score(predictors, data)
         results[left_out] = rows
         block = table(f"left out: {left_out} ({len(data.sequences)} sequences, {time.perf_counter() - t0:.0f} s)", rows)
@@ -251,8 +263,7 @@ def main() -> None:
         data = load_eval_data(VIDEO_SMPL, "test")
         predictors = {b: baseline_predictor(b, data, fitted_on=args.store) for b in BASELINES}
         predictors.update({label: Predictor.load(ckpt, device="cpu") for label, ckpt in trained.items()})
-        for m in () if args.no_bundled else ("dct_mlp", "martinez"):
-            predictors[f"bundled {m}"] = Predictor.load(bundled_checkpoint(m), device="cpu")
+        predictors.update(checkpoints)
         rows = score(predictors, data)
         results["video"] = rows
         block = table(
