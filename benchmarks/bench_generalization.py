@@ -11,11 +11,11 @@ li2018 (CMU exponential-map clips: the left-out test is its test split), asfamc,
 (each left out whole); each left-out source is also scored played at half speed (``--slow``: the
 sample rebuilt from ``--shared``'s 120 Hz takes at 50 fps and read at 25, as a slower performer
 moves; the baselines' damping fitted at normal speed). Each fold trains every model with its
-``configs/cmu_smpl/<model>.yaml``: for
-the recipe's own step count, as the bundled checkpoints were trained (the default), or under the same
-wall-clock budget with ``--minutes`` (``optim.minutes``; on a loaded machine that can be a fraction of
-the recipe's steps, and the table says how many were reached), validating on nothing (the left-out source must
-not choose the checkpoint: ``last.pt`` is scored). Protocol ``all`` (50 observed + 25 predicted
+``configs/cmu_smpl/<model>.yaml``: for the recipe's own step count, as the bundled checkpoints were
+trained (the default), or under the same wall-clock budget with ``--minutes`` (``optim.minutes``; on
+a loaded machine that can be a fraction of the recipe's steps, and the table says how many were
+reached), validating on nothing (the left-out source must not choose the checkpoint: ``last.pt`` is
+scored). Protocol ``all`` (50 observed + 25 predicted
 frames at 25 fps, every window 5 frames apart), MPJPE in mm (root zeroed), mean over actions.
 
     .venv/bin/python benchmarks/bench_generalization.py --out runs/generalization
@@ -221,7 +221,9 @@ def main() -> None:
     paths.update({str(c): c for c in args.checkpoint})
     checkpoints = {label: Predictor.load(c, device="cpu") for label, c in paths.items()}
     slow_sample = None
-    if args.slow:
+    if args.slow and not args.shared.is_dir():
+        print(f"warning: {args.shared}: no such folder, the half-speed tables left out (--shared)", flush=True)
+    elif args.slow:
         # Rebuilt from the takes' 120 Hz at fps / slow and read at fps: a slower performer, every
         # frame a sample of the capture (no interpolated steps for a model to recognise).
         with Store(args.store) as src:
