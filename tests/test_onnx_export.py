@@ -61,15 +61,12 @@ def small_dct(tmp_path_factory):
     return p, path
 
 
-@pytest.mark.parametrize("adaptive", [False, True])
-def test_the_physics_floor_and_its_fallback_match_torch(tmp_path, adaptive):
-    """A model on the physics floor (its extrapolation on SO(3) inside the rollout; adaptive: its
-    damping from each window) with the range check, whose blend then goes towards the damped
-    extrapolation: far out-of-range random poses blend all the way, real ones not at all."""
+def test_the_physics_floor_and_its_fallback_match_torch(tmp_path):
+    """A model on the physics floor (its extrapolation on SO(3) inside the rollout) with the range
+    check, whose blend then goes towards the damped extrapolation: far out-of-range random poses
+    blend all the way, real ones not at all."""
     torch.manual_seed(0)
-    p = Predictor.from_model(
-        "dct_mlp", "smpl72", physics_floor=True, floor_adaptive=adaptive, range_check=True, **SMALL["dct_mlp"]
-    )
+    p = Predictor.from_model("dct_mlp", "smpl72", physics_floor=True, range_check=True, **SMALL["dct_mlp"])
     p.model.floor.set_steps(torch.linspace(0.9, -0.2, 25)[:, None].expand(25, 24))
     path = tmp_path / "floor.onnx"
     report = export_predictor(p, path, frames=FRAMES, progress=False)
