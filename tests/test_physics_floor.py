@@ -16,7 +16,7 @@ from shapecast.data.store import Store
 from shapecast.forecast.checkpoint import load_checkpoint, save_checkpoint
 from shapecast.forecast.predictor import Predictor, bundled_checkpoint, damped_velocity_predictor
 from shapecast.models import available_models, build_model, model_class
-from shapecast.models.floor import damping_steps, fit_steps, floor_layout, persistence
+from shapecast.models.floor import damping_steps, fit_steps, floor_layout
 from shapecast.sample_data import CMU_SMPL
 from shapecast.training.config import TrainConfig
 from shapecast.training.trainer import train
@@ -75,43 +75,6 @@ def test_with_the_residual_zeroed_the_forecast_is_the_damped_extrapolation(name,
     rot = out[0, :, 12:15].double()
     torch.testing.assert_close(rot.norm(dim=-1), expected, atol=2e-6, rtol=0)
     torch.testing.assert_close(rot / rot.norm(dim=-1, keepdim=True), AXIS.double().expand(frames, 3), atol=1e-5, rtol=0)
-    assert out[..., :12].abs().max() == 0 and out[..., 15:].abs().max() == 0
-
-
-def _decaying_spin(first: float, step: float, r: float, frames: int, joint: int = 4) -> torch.Tensor:
-    """(1, frames, 72): joint ``joint`` about AXIS, its n-th step ``step`` r^n rad."""
-    angles = first + torch.cat([torch.zeros(1), torch.cumsum(step * r ** torch.arange(frames - 1.0), 0)])
-    x = torch.zeros(1, frames, 72)
-    x[0, :, 3 * joint : 3 * joint + 3] = (angles[:, None].double() * AXIS.double()).float()
-    return x
-
-
-def test_persistence_is_the_ratio_of_each_step_to_the_one_before():
-    layout = floor_layout("smpl72")
-    cases = (_decaying_spin(0.2, 0.1, 0.8, 12), _spin(0.2, 0.1, 12), _spin(0.0, 0.0, 12))
-    rho = [float(persistence(x, layout)) for x in cases]
-    assert rho[0] == pytest.approx(0.8, abs=1e-5) and rho[1] == pytest.approx(1.0, abs=1e-5) and rho[2] == 0.0
-    to_and_fro = torch.cat([_spin(0.2, 0.1, 2), _spin(0.3, -0.1, 2)] * 3, dim=1)  # steps +, 0, -, 0 ...
-    assert float(persistence(to_and_fro, layout)) == 0.0  # clamped: the steps reverse
-
-
-@pytest.mark.parametrize("name, settings", [("dct_mlp", dict(num_blocks=2, output_frames=4)), ("martinez", {})])
-def test_the_adaptive_floor_continues_a_decaying_spin_exactly(name, settings):
-    """Steps w r^n: rho = r, and with the factors at their start (1 - 1e-3) and the residual zeroed
-    the k-th predicted angle is last + w_last (c_1 + ... + c_k), c_j = r^j (1 - 1e-3): the
-    spin's own continuation, damped by 1e-3 a frame."""
-    r, w, frames = 0.8, 0.1, 6
-    past = _decaying_spin(0.2, w, r, 12)
-    model = build_model(
-        name, input_dim=72, past_frames=12, representation="smpl72", physics_floor=True, floor_adaptive=True, **settings
-    )
-    _zero_residual(model)
-    with torch.no_grad():
-        out = model(past, frames)
-    last_step, last = w * r**10, 0.2 + w * sum(r**n for n in range(11))
-    c = [r**j * (1 - 1e-3) for j in range(1, frames + 1)]
-    expected = torch.tensor([last + last_step * sum(c[:k]) for k in range(1, frames + 1)], dtype=torch.float64)
-    torch.testing.assert_close(out[0, :, 12:15].double().norm(dim=-1), expected, atol=2e-6, rtol=0)
     assert out[..., :12].abs().max() == 0 and out[..., 15:].abs().max() == 0
 
 

@@ -47,8 +47,6 @@ class ModelConfig:
     change from the last frame it was given; its step factors per joint and predicted frame for
     the first ``floor_frames`` frames (later frames take the last one's), fitted to the training
     data by the trainer and learned with the network. Off in checkpoints from before it.
-    floor_adaptive: the floor's damping from each window's own last steps (``PhysicsFloor``,
-    adaptive), the learned factors on top; nothing fitted.
     representation: the store's feature layout (``shapecast.data.representation``; the trainer
     fills it in); needed by the physics floor.
     """
@@ -59,7 +57,6 @@ class ModelConfig:
     relative_input: bool = False
     physics_floor: bool = False
     floor_frames: int = 25
-    floor_adaptive: bool = False
     representation: str = ""
 
     def to_dict(self) -> dict[str, Any]:
@@ -120,7 +117,7 @@ class MotionModel(nn.Module):
         if config.physics_floor:
             if not config.representation:
                 raise ValueError("physics_floor needs the model's representation (the trainer sets it from the store)")
-            self.floor = PhysicsFloor(config.representation, config.floor_frames, adaptive=config.floor_adaptive)
+            self.floor = PhysicsFloor(config.representation, config.floor_frames)
             if self.floor.layout.rep.dim != config.input_dim:
                 raise ValueError(
                     f"representation {config.representation} has {self.floor.layout.rep.dim} values per frame, "

@@ -18,13 +18,6 @@ group and predicted frame for the first ``frames`` frames (later frames take the
 at R_t), and inside a trained model they are learned further with the network. A model with the
 floor adds the floor's increments to its own forecast in feature space, so with the network's
 residual zeroed (its forecast the last observed frame) the forecast is exactly the extrapolation.
-
-The adaptive floor (``adaptive=True``) takes the damping from the window itself: its persistence
-rho in [0, 1], the least-squares ratio of each of the last ``PERSISTENCE_STEPS`` frame-to-frame
-steps to the one before over every joint (``persistence``), and c_k = rho^k a_k with learned factors
-a (per group and frame, starting at 1): motion that keeps its velocity (a slow, smooth take) gets
-nearly constant velocity, dance's reversals a fast decay, where one fitted damping is right for
-the training data's pace only.
 """
 
 from __future__ import annotations
@@ -43,13 +36,10 @@ __all__ = [
     "damped_extrapolation",
     "fit_steps",
     "damping_steps",
-    "persistence",
 ]
 
 # Fitted step factors are kept inside (-1, 1) by this margin, so their atanh stays finite and learnable.
 _STEP_MARGIN = 1e-3
-# The adaptive floor's persistence is measured over this many of the last observed steps.
-PERSISTENCE_STEPS = 8
 
 
 class FloorLayout:
@@ -95,36 +85,17 @@ def damping_steps(damping: torch.Tensor | float, frames: int, groups: int) -> to
 
 
 def extrapolation_coefficients(steps: torch.Tensor, frames: int) -> torch.Tensor:
-    """steps ([B,] K, G) step factors c per predicted frame and group -> s ([B,] frames, G),
-    s_k = c_1 + ... + c_k, frames past K taking c_K."""
-    rows = torch.arange(frames, device=steps.device).clamp(max=steps.shape[-2] - 1)
-    return torch.cumsum(steps[..., rows, :], dim=-2)
-
-
-def persistence(past: torch.Tensor, layout: FloorLayout, steps: int = PERSISTENCE_STEPS) -> torch.Tensor:
-    """past (B, T >= 3, D) raw -> rho (B,) in [0, 1]: sum <w_t, w_{t-1}> / sum |w_{t-1}|^2 over the
-    last ``steps`` frame-to-frame steps w (rotations: R_{t-1}^T R_t as axis-angle, the shorter way
-    round; a layout without rotations: the position differences) and every group. 1: each step
-    repeats the one before; 0: the steps reverse, or nothing moves."""
-    window = past[:, -(steps + 1) :]
-    if layout.rotation[1]:
-        q = rotvec_to_quat(layout.columns(window, layout.rotation))
-        step = quat_product(quat_conjugate(q[:, :-1]), q[:, 1:])
-        w = quat_to_rotvec(torch.where(step[..., 3:] < 0, -step, step))  # (B, steps, R, 3)
-    else:
-        p = layout.columns(window, layout.linear)
-        w = p[:, 1:] - p[:, :-1]
-    num = (w[:, 1:] * w[:, :-1]).sum((1, 2, 3))
-    den = w[:, :-1].square().sum((1, 2, 3))
-    return torch.where(den > 1e-12, num / den.clamp_min(1e-12), torch.zeros_like(num)).clamp(0.0, 1.0)
+    """steps (K, G) step factors c per predicted frame and group -> s (frames, G), s_k = c_1 + ... + c_k,
+    frames past K taking c_K."""
+    rows = torch.arange(frames, device=steps.device).clamp(max=steps.shape[0] - 1)
+    return torch.cumsum(steps[rows], dim=0)
 
 
 def damped_extrapolation(past: torch.Tensor, coefficients: torch.Tensor, layout: FloorLayout) -> torch.Tensor:
-    """past (B, T >= 2, D) raw features, coefficients ([B,] F, G) (``extrapolation_coefficients``) ->
+    """past (B, T >= 2, D) raw features, coefficients (F, G) (``extrapolation_coefficients``) ->
     (B, F, D) raw: the damped extrapolation of the last two frames (module doc)."""
     n_rot = layout.rotation[1]
-    coefficients = coefficients.to(past.dtype)
-    coefficients = (coefficients if coefficients.dim() == 3 else coefficients[None])[..., None]  # (B | 1, F, G, 1)
+    coefficients = coefficients.to(past.dtype)[None, :, :, None]  # (1, F, G, 1)
     parts = []
     if n_rot:
         r = layout.columns(past[:, -2:], layout.rotation)  # (B, 2, R, 3)
@@ -153,22 +124,17 @@ class PhysicsFloor(nn.Module):
     normalisation (mean, std (D,)) of the features the model reads, set by the trainer
     (``set_normalisation``) and saved with the weights."""
 
-    def __init__(self, representation: str, frames: int, adaptive: bool = False):
+    def __init__(self, representation: str, frames: int):
         super().__init__()
         if frames < 1:
             raise ValueError(f"floor_frames must be >= 1, got {frames}")
         self.layout = floor_layout(representation)
-        self.adaptive = adaptive
         dim = self.layout.rep.dim
         self.register_buffer("mean", torch.zeros(dim))
         self.register_buffer("std", torch.ones(dim))
         # Stored as atanh(c), so any value learned stays a step factor in (-1, 1). Until fitted
-        # (``set_steps``): a velocity that halves every frame, c_k = 0.5^k; adaptive: the factors a
-        # on rho^k, all 1 (the window's own damping alone).
-        start = damping_steps(0.5, frames, self.layout.groups)
-        if adaptive:
-            start = torch.full_like(start, 1.0 - _STEP_MARGIN)
-        self.step_atanh = nn.Parameter(torch.atanh(start))
+        # (``set_steps``): a velocity that halves every frame, c_k = 0.5^k.
+        self.step_atanh = nn.Parameter(torch.atanh(damping_steps(0.5, frames, self.layout.groups)))
 
     @property
     def steps(self) -> torch.Tensor:
@@ -187,25 +153,15 @@ class PhysicsFloor(nn.Module):
         self.mean.copy_(torch.as_tensor(mean, dtype=self.mean.dtype))
         self.std.copy_(torch.as_tensor(std, dtype=self.std.dtype))
 
-    @property
-    def observed_frames(self) -> int:
-        """How many of the last observed frames the extrapolation reads."""
-        return PERSISTENCE_STEPS + 1 if self.adaptive else 2
-
     def extrapolate(self, past: torch.Tensor, frames: int) -> torch.Tensor:
-        """past (B, T >= 2, D) raw -> (B, frames, D) raw: the damped extrapolation (adaptive: its
-        damping from the last ``PERSISTENCE_STEPS`` steps, T >= 3)."""
-        steps = self.steps
-        if self.adaptive:
-            k = torch.arange(1, steps.shape[0] + 1, dtype=past.dtype, device=past.device)
-            steps = persistence(past, self.layout)[:, None, None] ** k[:, None] * steps.to(past)  # (B, K, G)
-        return damped_extrapolation(past, extrapolation_coefficients(steps, frames), self.layout)
+        """past (B, T >= 2, D) raw -> (B, frames, D) raw: the damped extrapolation."""
+        return damped_extrapolation(past, extrapolation_coefficients(self.steps, frames), self.layout)
 
     def increments(self, past: torch.Tensor, frames: int) -> torch.Tensor:
         """past (B, T >= 2, D) normalised -> (B, frames, D) normalised: each predicted frame of the
         extrapolation minus the last observed frame."""
         mean, std = self.mean.to(past), self.std.to(past)
-        raw = past[:, -self.observed_frames :] * std + mean
+        raw = past[:, -2:] * std + mean
         return (self.extrapolate(raw, frames) - raw[:, -1:]) / std
 
 

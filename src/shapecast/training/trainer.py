@@ -372,8 +372,7 @@ def _build_model(config: TrainConfig, settings: dict[str, Any], data: TrainData,
         model.floor is not None
     ):  # its start: the step factors that best extrapolate the training motion (resume loads them)
         model.floor.set_normalisation(data.mean, data.std)
-        if not model.floor.adaptive:  # the adaptive floor's factors start at 1 (rho^k alone)
-            model.floor.set_steps(fit_steps(data.train.raw_sequences(), data.rep.name, model.config.floor_frames))
+        model.floor.set_steps(fit_steps(data.train.raw_sequences(), data.rep.name, model.config.floor_frames))
     return model.to(device)
 
 
