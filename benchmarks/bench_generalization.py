@@ -48,7 +48,7 @@ from shapecast.forecast.checkpoint import load_checkpoint
 from shapecast.forecast.predictor import BASELINES, Predictor, baseline_predictor, bundled_checkpoint
 from shapecast.retarget.sample import SOURCE_GROUPS, build_sample
 from shapecast.sample_data import CMU_SMPL, VIDEO_SMPL
-from shapecast.training.config import load_config
+from shapecast.training.config import budget_run_overrides, load_config
 from shapecast.training.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -88,16 +88,7 @@ def train_model(
 ) -> tuple[Path, int]:
     """Train one fold's model; returns its last checkpoint and the steps it reached. ``fraction``:
     that fraction of the recipe's iterations, the lr schedule's constant part scaled with them."""
-    budget = [] if minutes is None else [f"optim.minutes={minutes}"]
-    overrides = [
-        f"data.store={store}",
-        *budget,
-        "data.val_split=none",
-        f"run.out_dir={out_dir}",
-        f"run.seed={seed}",
-        "run.progress=false",
-        *extra,
-    ]
+    overrides = [*budget_run_overrides(store, out_dir, minutes, seed, None), *extra]
     path = ROOT / "configs" / "cmu_smpl" / f"{model}.yaml"
     if fraction is not None:
         recipe = load_config(path)
@@ -198,7 +189,7 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     models = [m for m in args.models.split(",") if m]
     settings = {
-        k: str(v) if isinstance(v, Path) else [str(p) for p in v] if k == "checkpoint" else v
+        k: str(v) if isinstance(v, Path) else [str(x) for x in v] if isinstance(v, list) else v
         for k, v in vars(args).items()
     }
     atomic_write_text(args.out / "config.yaml", yaml.safe_dump(settings, sort_keys=False))
@@ -253,9 +244,9 @@ def main() -> None:
         results[left_out] = rows
         block = table(f"left out: {left_out} ({len(data.sequences)} sequences, {time.perf_counter() - t0:.0f} s)", rows)
         if slow_sample is not None:
+            # The same predictors: the slow store has the fold's rate, and damped_velocity stays
+            # fitted on the fold's train split at normal speed.
             slow = load_eval_data(fold_store(slow_sample, left_out, args.out / f"fold_{left_out}_slow.h5", data.fps))
-            for b in BASELINES:  # damped_velocity: fitted on the fold's train split at normal speed
-                predictors[b] = baseline_predictor(b, slow, fitted_on=store)
             results[f"{left_out} at {args.slow:g}x"] = rows = score(predictors, slow)
             block += "\n\n" + table(f"left out: {left_out}, played at {args.slow:g}x speed", rows)
         print(block + "\n", flush=True)

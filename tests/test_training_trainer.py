@@ -179,6 +179,9 @@ def test_budget_run_overrides_give_a_timed_run_without_validation():
     cfg = load_config(REPO / "configs/cmu/sampler.yaml", budget_run_overrides("s.h5", "out/x", 2.5, 7, 1))
     assert (cfg.data.store, cfg.run.out_dir, cfg.optim.minutes) == ("s.h5", "out/x", 2.5)
     assert (cfg.data.val_split, cfg.run.seed, cfg.run.num_threads, cfg.run.progress) == ("none", 7, 1, False)
+    steps = load_config(REPO / "configs/cmu/sampler.yaml", budget_run_overrides("s.h5", "out/x", None, 7, None))
+    assert (steps.optim.minutes, steps.run.num_threads) == (recipe.optim.minutes, recipe.run.num_threads)
+    assert (steps.data.val_split, steps.run.progress) == ("none", False)
 
 
 def test_shipped_configs_are_valid():

@@ -253,17 +253,19 @@ def apply_overrides(values: dict[str, Any], overrides: list[str], source: str | 
     return values
 
 
-def budget_run_overrides(store: str | Path, out_dir: str | Path, minutes: float, seed: int, threads: int) -> list[str]:
-    """The ``--set`` strings of a benchmark's training run: ``store``, a wall-clock budget of ``minutes``,
-    no validation split (the test windows never choose the checkpoint: ``last.pt`` is scored), no
-    progress bar."""
+def budget_run_overrides(
+    store: str | Path, out_dir: str | Path, minutes: float | None, seed: int, threads: int | None
+) -> list[str]:
+    """The ``--set`` strings of a benchmark's training run: ``store``, a wall-clock budget of ``minutes``
+    (None: the recipe's own), no validation split (the test windows never choose the checkpoint:
+    ``last.pt`` is scored), ``threads`` (None: the recipe's), no progress bar."""
     return [
         f"data.store={store}",
-        f"optim.minutes={minutes}",
+        *([] if minutes is None else [f"optim.minutes={minutes}"]),
         "data.val_split=none",
         f"run.out_dir={out_dir}",
         f"run.seed={seed}",
-        f"run.num_threads={threads}",
+        *([] if threads is None else [f"run.num_threads={threads}"]),
         "run.progress=false",
     ]
 
