@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -41,6 +42,7 @@ import torch
 import yaml
 
 from shapecast.data.store import Store, StoreWriter
+from shapecast.errors import InputError
 from shapecast.evaluation.evaluate import evaluate_predictors, load_eval_data
 from shapecast.evaluation.protocols import get_protocol
 from shapecast.fileio import atomic_write_text
@@ -272,4 +274,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except InputError as e:  # a missing or damaged --checkpoint / --models-from file: one line
+        print(f"error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
